@@ -1,0 +1,282 @@
+"""Validation of array inputs at the public boundary.
+
+The input policy (documented in ``docs/input_policy.md``):
+
+* **Rejected** with :class:`~utrack_core.errors.UtrackError` naming the argument and the
+  first offending row: wrong shape, non-numeric or complex dtype, NaN/inf, ``x2 < x1`` or
+  ``y2 < y1``, scores outside [0, 1], non-integral labels, covariances that are not
+  symmetric or not positive semi-definite beyond the tolerances below.
+* **Repaired** with :class:`~utrack_core.errors.UtrackNumericalWarning`: covariances whose
+  relative asymmetry is at most :data:`SYMMETRY_RTOL` are symmetrised (silently when it is
+  below :data:`SILENT_SYMMETRY_RTOL`, i.e. round-off); eigenvalues in
+  ``[-PSD_RTOL * lambda_max, 0)`` are clipped to zero.
+
+Internal helpers trust their inputs; only these functions check.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ._typing import FloatArray, IntArray
+from .errors import UtrackError, UtrackNumericalWarning
+
+__all__ = [
+    "PSD_RTOL",
+    "SILENT_SYMMETRY_RTOL",
+    "SYMMETRY_RTOL",
+    "as_boxes",
+    "as_covariances",
+    "as_labels",
+    "as_scores",
+]
+
+#: Largest relative asymmetry ``max|C - C^T| / max|C|`` that is repaired by symmetrising.
+SYMMETRY_RTOL = 1e-6
+#: Asymmetry below this is float round-off and is symmetrised without a warning.
+SILENT_SYMMETRY_RTOL = 1e-10
+#: Most negative eigenvalue, relative to the largest, that is clipped to zero.
+PSD_RTOL = 1e-8
+
+
+def _as_float(value: npt.ArrayLike, name: str) -> FloatArray:
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise UtrackError(f"{name} must be a rectangular numeric array: {exc}") from None
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.floating)
+        or np.issubdtype(arr.dtype, np.integer)
+        or arr.dtype == np.bool_
+    ):
+        raise UtrackError(f"{name} must be a real numeric array, got dtype {arr.dtype}")
+    return np.asarray(arr, dtype=np.float64)
+
+
+def _first_bad_row(bad: npt.NDArray[np.bool_]) -> int:
+    return int(np.flatnonzero(bad.reshape(bad.shape[0], -1).any(axis=1))[0])
+
+
+def as_boxes(value: npt.ArrayLike, name: str = "boxes") -> FloatArray:
+    """Check and convert xyxy boxes.
+
+    Parameters
+    ----------
+    value : array_like, shape (N, 4)
+        ``[x1, y1, x2, y2]`` in pixels with ``x1 <= x2`` and ``y1 <= y2``.
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    ndarray of float64, shape (N, 4)
+        A float64 array (a new one unless `value` already was float64).
+
+    Raises
+    ------
+    UtrackError
+        On a wrong shape or dtype, NaN/inf, or broken xyxy order (the message names the row).
+    """
+    boxes = _as_float(value, name)
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+        raise UtrackError(f"{name} must have shape (N, 4), got {boxes.shape}")
+    finite = np.isfinite(boxes)
+    if not finite.all():
+        row = _first_bad_row(~finite)
+        raise UtrackError(f"{name} contains NaN or inf (row {row}: {boxes[row].tolist()})")
+    bad = boxes[:, 2:] < boxes[:, :2]
+    if bad.any():
+        row = _first_bad_row(bad)
+        raise UtrackError(
+            f"{name} must be xyxy with x1 <= x2 and y1 <= y2 (row {row}: {boxes[row].tolist()}); "
+            "for xywh input call convert_boxes(b, 'xywh', 'xyxy')"
+        )
+    return boxes
+
+
+def as_scores(value: npt.ArrayLike, n: int, name: str = "scores") -> FloatArray:
+    """Check and convert detection scores.
+
+    Parameters
+    ----------
+    value : array_like, shape (N,)
+        Confidence in [0, 1].
+    n : int
+        Expected length N.
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    ndarray of float64, shape (N,)
+
+    Raises
+    ------
+    UtrackError
+        On a wrong shape, NaN, or a value outside [0, 1].
+    """
+    scores = _as_float(value, name)
+    if scores.shape != (n,):
+        raise UtrackError(f"{name} must have shape ({n},), got {scores.shape}")
+    bad = ~((scores >= 0.0) & (scores <= 1.0))  # NaN fails both comparisons
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise UtrackError(f"{name} must lie in [0, 1] (row {row}: {scores[row]!r})")
+    return scores
+
+
+def as_labels(value: npt.ArrayLike | None, n: int, name: str = "labels") -> IntArray:
+    """Check and convert integer class labels.
+
+    Parameters
+    ----------
+    value : array_like of int, shape (N,), or None
+        Class ids; ``None`` means every row has class 0. Floats are accepted when
+        they hold integral values (as in MOTChallenge text files).
+    n : int
+        Expected length N.
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    ndarray of int64, shape (N,)
+
+    Raises
+    ------
+    UtrackError
+        On a wrong shape or a non-integral value.
+    """
+    if value is None:
+        return np.zeros(n, dtype=np.int64)
+    arr = np.asarray(value)
+    if np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
+        labels = arr.astype(np.int64)
+    else:
+        flt = _as_float(arr, name)
+        ok = np.isfinite(flt) & (flt == np.round(flt)) & (np.abs(flt) < 2.0**62)
+        if not ok.all():
+            row = int(np.flatnonzero(~ok.reshape(-1))[0])
+            raise UtrackError(f"{name} must be integers (row {row}: {flt.reshape(-1)[row]!r})")
+        labels = flt.astype(np.int64)
+    if labels.shape != (n,):
+        raise UtrackError(f"{name} must have shape ({n},), got {labels.shape}")
+    return labels
+
+
+def as_covariances(value: npt.ArrayLike, n: int, name: str = "covariances") -> FloatArray:
+    """Check, convert and (within tolerance) repair box covariances.
+
+    Parameters
+    ----------
+    value : array_like, shape (N, 4, 4) or (N, 4)
+        Covariances over ``(x1, y1, x2, y2)`` in pixels squared, or per-coordinate
+        variances (taken as diagonal covariances).
+    n : int
+        Expected number of rows N.
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    ndarray of float64, shape (N, 4, 4)
+        Exactly symmetric, positive semi-definite covariances.
+
+    Raises
+    ------
+    UtrackError
+        On a wrong shape, NaN/inf, negative variances, asymmetry above
+        :data:`SYMMETRY_RTOL` or an eigenvalue below ``-PSD_RTOL * lambda_max``.
+
+    Warns
+    -----
+    UtrackNumericalWarning
+        When a covariance was symmetrised or had tiny negative eigenvalues clipped.
+    """
+    cov = _as_float(value, name)
+    if cov.ndim == 2 and cov.shape == (n, 4):
+        if not np.isfinite(cov).all():
+            row = _first_bad_row(~np.isfinite(cov))
+            raise UtrackError(f"{name} (variances) contain NaN or inf (row {row})")
+        if (cov < 0).any():
+            row = _first_bad_row(cov < 0)
+            raise UtrackError(f"{name} (variances) must be >= 0 (row {row}: {cov[row].tolist()})")
+        out = np.zeros((n, 4, 4))
+        idx = np.arange(4)
+        out[:, idx, idx] = cov
+        return out
+    if cov.shape != (n, 4, 4):
+        raise UtrackError(f"{name} must have shape ({n}, 4, 4) or ({n}, 4), got {cov.shape}")
+    if n == 0:
+        return cov.copy()
+    finite = np.isfinite(cov)
+    if not finite.all():
+        row = _first_bad_row(~finite)
+        raise UtrackError(f"{name} contain NaN or inf (row {row})")
+    return _repair_covariances(cov, name)
+
+
+def _repair_covariances(cov: FloatArray, name: str) -> FloatArray:
+    scale = np.abs(cov).max(axis=(1, 2))
+    safe_scale = np.where(scale > 0, scale, 1.0)
+    asym = np.abs(cov - cov.swapaxes(1, 2)).max(axis=(1, 2)) / safe_scale
+    if (asym > SYMMETRY_RTOL).any():
+        row = int(np.flatnonzero(asym > SYMMETRY_RTOL)[0])
+        raise UtrackError(
+            f"{name} must be symmetric (row {row}: relative asymmetry {asym[row]:.3g} "
+            f"> tolerance {SYMMETRY_RTOL:g})"
+        )
+    out = cov
+    if (asym > 0).any():
+        if (asym > SILENT_SYMMETRY_RTOL).any():
+            warnings.warn(
+                f"{name}: {int((asym > SILENT_SYMMETRY_RTOL).sum())} covariance(s) symmetrised "
+                f"(relative asymmetry up to {asym.max():.3g})",
+                UtrackNumericalWarning,
+                stacklevel=3,
+            )
+        out = 0.5 * (cov + cov.swapaxes(1, 2))
+    diag = np.diagonal(out, axis1=1, axis2=2)
+    if (diag < 0).any():
+        row = _first_bad_row(diag < 0)
+        raise UtrackError(
+            f"{name} must be positive semi-definite (row {row} has a negative variance: "
+            f"{diag[row].tolist()})"
+        )
+    evals = np.linalg.eigvalsh(out)
+    lam_min, lam_max = evals[:, 0], evals[:, -1]
+    negative = lam_min < 0
+    if negative.any():
+        tol = PSD_RTOL * np.maximum(lam_max, 0.0)
+        too_negative = lam_min < -tol
+        if too_negative.any():
+            row = int(np.flatnonzero(too_negative)[0])
+            raise UtrackError(
+                f"{name} must be positive semi-definite (row {row}: smallest eigenvalue "
+                f"{lam_min[row]:.6g}, largest {lam_max[row]:.6g})"
+            )
+        warnings.warn(
+            f"{name}: clipped tiny negative eigenvalues of {int(negative.sum())} covariance(s) "
+            f"to zero (down to {lam_min.min():.3g})",
+            UtrackNumericalWarning,
+            stacklevel=3,
+        )
+        out = out.copy()
+        rows = np.flatnonzero(negative)
+        w, v = np.linalg.eigh(out[rows])
+        w = np.maximum(w, 0.0)
+        fixed = (v * w[:, None, :]) @ v.swapaxes(1, 2)
+        out[rows] = 0.5 * (fixed + fixed.swapaxes(1, 2))
+    return out
+
+
+def check_array_field(value: Any, n: int, name: str) -> npt.NDArray[Any]:
+    """Check an extra per-row field: any array whose first dimension is N."""
+    arr = np.asarray(value)
+    if arr.ndim == 0 or arr.shape[0] != n:
+        raise UtrackError(f"extra field {name!r} must have a leading dimension {n}, got {arr.shape}")
+    return arr

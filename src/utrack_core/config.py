@@ -1,0 +1,424 @@
+"""Typed, frozen tracker configurations and helpers to build them from mappings.
+
+Every hyperparameter lives in a frozen, keyword-only dataclass whose default is the
+published value, with its source named next to it. ``config_from_mapping`` rejects
+unknown keys (TrackEval accepts typos silently); ``apply_overrides`` implements the
+command line's ``--set key=value``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, TypeVar
+
+from .ellipse import EllipseRule
+from .errors import UtrackError
+from .kalman import MeasurementNoise
+
+__all__ = [
+    "ByteTrackConfig",
+    "OCSORTConfig",
+    "UncertaintyConfig",
+    "apply_overrides",
+    "config_from_mapping",
+    "config_to_dict",
+]
+
+C = TypeVar("C")
+
+
+def _check_unit(name: str, value: float, *, low: float = 0.0, high: float = 1.0) -> None:
+    if not (isinstance(value, (int, float)) and low <= value <= high):
+        raise UtrackError(f"{name} must lie in [{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class UncertaintyConfig:
+    """The UncertaintyTrack extensions (Lee & Waslander, arXiv 2402.12303; SPEC 2-7).
+
+    Every switch defaults to *off*, so a tracker with ``UncertaintyConfig()`` is exactly
+    its baseline. :func:`utrack_core.presets.uncertaintytrack` turns them on with the
+    paper's values.
+
+    Parameters
+    ----------
+    measurement_noise : {"fixed", "jacobian", "released"}
+        Extension 1. ``"fixed"``: the baseline's R. ``"jacobian"``: ``R = J S J^T`` from the
+        detection covariance (paper). ``"released"``: the authors' released variant.
+        Detections without covariances always use the fixed R.
+    ellipse_filter : bool
+        Extension 2: confidence-ellipse filtering with `tau1` and `tau2`.
+    tau1, tau2 : float
+        Thresholds before association and before the relaxation stage (paper, MOT17
+        ByteTrack: 0.7 / 0.3).
+    ellipse_rule : {"paper", "released", "axis_aligned"}
+        See :func:`utrack_core.ellipse.ellipse_filter`.
+    ellipse_prob : float
+        Probability mass of the corner ellipses (0.95, paper).
+    relaxation : bool
+        Extension 3: a last GIoU stage on enlarged boxes.
+    relaxation_min_giou : float
+        A relaxed pair is accepted iff ``GIoU >= relaxation_min_giou`` (0.3, paper).
+    relaxation_score_weighted : bool
+        Accept iff ``GIoU * score >= relaxation_min_giou`` (OC-SORT in the released code).
+    greedy_matching : bool
+        Extension 4: greedy matching in the relaxation stage instead of Hungarian.
+    greedy_order : {"entropy", "input"}
+        Visiting order of the greedy stage: ascending entropy (paper) or the detection
+        order (what the released code effectively does).
+    mahalanobis_gate : float or None
+        Forbid first-stage pairs whose squared Mahalanobis distance under
+        ``H P H^T + R_det`` exceeds this (e.g. ``CHI2_4DOF_95 = 9.4877``); None = off.
+    births_from_relaxed_boxes : bool
+        Released OC-SORT MOT17 behaviour: new tracks start from enlarged boxes.
+    """
+
+    measurement_noise: MeasurementNoise = "fixed"
+    ellipse_filter: bool = False
+    tau1: float = 0.7
+    tau2: float = 0.3
+    ellipse_rule: EllipseRule = "paper"
+    ellipse_prob: float = 0.95
+    relaxation: bool = False
+    relaxation_min_giou: float = 0.3
+    relaxation_score_weighted: bool = False
+    greedy_matching: bool = False
+    greedy_order: Literal["entropy", "input"] = "entropy"
+    mahalanobis_gate: float | None = None
+    births_from_relaxed_boxes: bool = False
+
+    def __post_init__(self) -> None:
+        if self.measurement_noise not in ("fixed", "jacobian", "released"):
+            raise UtrackError(
+                "measurement_noise must be 'fixed', 'jacobian' or 'released', "
+                f"got {self.measurement_noise!r}"
+            )
+        if self.ellipse_rule not in ("paper", "released", "axis_aligned"):
+            raise UtrackError(f"ellipse_rule must be 'paper', 'released' or 'axis_aligned', got {self.ellipse_rule!r}")
+        if self.greedy_order not in ("entropy", "input"):
+            raise UtrackError(f"greedy_order must be 'entropy' or 'input', got {self.greedy_order!r}")
+        for name in ("tau1", "tau2"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise UtrackError(f"{name} must be a positive number, got {value!r}")
+        _check_unit("ellipse_prob", self.ellipse_prob)
+        if not 0.0 < self.ellipse_prob < 1.0:
+            raise UtrackError(f"ellipse_prob must lie in (0, 1), got {self.ellipse_prob!r}")
+        _check_unit("relaxation_min_giou", self.relaxation_min_giou, low=-1.0)
+        if self.mahalanobis_gate is not None and not self.mahalanobis_gate > 0:
+            raise UtrackError(f"mahalanobis_gate must be positive or None, got {self.mahalanobis_gate!r}")
+
+    @property
+    def any_enabled(self) -> bool:
+        """Whether any extension changes the baseline's behaviour."""
+        return (
+            self.measurement_noise != "fixed"
+            or self.ellipse_filter
+            or self.relaxation
+            or self.mahalanobis_gate is not None
+            or self.births_from_relaxed_boxes
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ByteTrackConfig:
+    """BYTE hyperparameters (Zhang et al., ECCV 2022).
+
+    Defaults follow ifzhang/ByteTrack ``tools/track.py`` and
+    ``yolox/tracker/byte_tracker.py`` (MIT) at commit d1bf019.
+
+    Parameters
+    ----------
+    high_score_threshold : float
+        ``--track_thresh`` 0.6; high detections have ``score > high_score_threshold``.
+    low_score_threshold : float
+        Literal 0.1; low detections have ``low < score < high`` (both strict).
+    new_track_score_margin : float
+        ``det_thresh = track_thresh + 0.1``; a new track needs ``score >= det_thresh``.
+    first_round_max_cost : float
+        ``--match_thresh`` 0.9, on the score-fused ``1 - IoU * score``.
+    second_round_max_cost : float
+        Literal 0.5, on ``1 - IoU`` (low-score round).
+    unconfirmed_max_cost : float
+        Literal 0.7 (unconfirmed tracks vs remaining high detections).
+    duplicate_max_cost : float
+        Literal 0.15 in ``remove_duplicate_stracks``.
+    track_buffer : int
+        ``--track_buffer`` 30 frames at 30 fps.
+    frame_rate : float
+        ``frame_rate`` 30; the lost buffer is ``int(frame_rate / 30 * track_buffer)``.
+    fuse_score : bool
+        ``not --mot20``: fuse scores into the first-round and unconfirmed costs.
+    iou_pixel_offset : float
+        1.0: ``cython_bbox``'s ``+1`` inclusive-pixel IoU used by the reference.
+    class_aware : bool
+        Associate only within a class (not in the reference; off for parity).
+    uncertainty : UncertaintyConfig
+        The UncertaintyTrack extensions (all off by default).
+    """
+
+    high_score_threshold: float = 0.6
+    low_score_threshold: float = 0.1
+    new_track_score_margin: float = 0.1
+    first_round_max_cost: float = 0.9
+    second_round_max_cost: float = 0.5
+    unconfirmed_max_cost: float = 0.7
+    duplicate_max_cost: float = 0.15
+    track_buffer: int = 30
+    frame_rate: float = 30.0
+    fuse_score: bool = True
+    iou_pixel_offset: float = 1.0
+    class_aware: bool = False
+    uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.low_score_threshold < self.high_score_threshold <= 1.0:
+            raise UtrackError(
+                "need 0 <= low_score_threshold < high_score_threshold <= 1, "
+                f"got {self.low_score_threshold} and {self.high_score_threshold}"
+            )
+        _check_unit("new_track_score_margin", self.new_track_score_margin)
+        for name in ("first_round_max_cost", "second_round_max_cost", "unconfirmed_max_cost",
+                     "duplicate_max_cost"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 < v <= 2.0):
+                raise UtrackError(f"{name} must lie in (0, 2], got {v!r}")
+        if not (isinstance(self.track_buffer, int) and self.track_buffer >= 0):
+            raise UtrackError(f"track_buffer must be a non-negative int, got {self.track_buffer!r}")
+        if not (isinstance(self.frame_rate, (int, float)) and self.frame_rate > 0):
+            raise UtrackError(f"frame_rate must be positive, got {self.frame_rate!r}")
+        if not isinstance(self.uncertainty, UncertaintyConfig):
+            raise UtrackError("uncertainty must be an UncertaintyConfig")
+
+    @property
+    def max_time_lost(self) -> int:
+        """Frames a lost track is kept: ``int(frame_rate / 30 * track_buffer)``."""
+        return int(self.frame_rate / 30.0 * self.track_buffer)
+
+    @property
+    def new_track_threshold(self) -> float:
+        """``det_thresh = high_score_threshold + new_track_score_margin``."""
+        return self.high_score_threshold + self.new_track_score_margin
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class OCSORTConfig:
+    """OC-SORT hyperparameters (Cao et al., CVPR 2023).
+
+    Defaults follow noahcao/OC_SORT ``utils/args.py`` and the ``OCSort`` constructor as
+    its MOT17 evaluator builds it (``trackers/ocsort_tracker/ocsort.py``, MIT).
+
+    Parameters
+    ----------
+    det_threshold : float
+        ``--track_thresh`` 0.6; detections with ``score > det_threshold`` are associated.
+    low_score_threshold : float
+        Literal 0.1: lower bound of the BYTE stage's detections.
+    iou_threshold : float
+        ``--iou_thresh`` 0.3.
+    delta_t : int
+        ``--deltat`` 3: observation gap used for the velocity direction (OCM).
+    inertia : float
+        ``--inertia`` 0.2: weight of the direction-consistency cost.
+    max_age : int
+        ``max_age`` 30: frames without update before a track is removed.
+    min_hits : int
+        ``min_hits`` 3: updates before a track is output.
+    use_byte : bool
+        ``--use_byte`` False: the optional BYTE stage with low-score detections.
+    frame_rate : float
+        Frame rate the ``max_age`` refers to (30); ``max_age`` is scaled by
+        ``frame_rate / 30`` only when `scale_max_age_with_frame_rate` is set.
+    scale_max_age_with_frame_rate : bool
+        Off in the reference.
+    class_aware : bool
+        Associate only within a class (not in the reference).
+    uncertainty : UncertaintyConfig
+        The UncertaintyTrack extensions (all off by default).
+    """
+
+    det_threshold: float = 0.6
+    low_score_threshold: float = 0.1
+    iou_threshold: float = 0.3
+    delta_t: int = 3
+    inertia: float = 0.2
+    max_age: int = 30
+    min_hits: int = 3
+    use_byte: bool = False
+    frame_rate: float = 30.0
+    scale_max_age_with_frame_rate: bool = False
+    class_aware: bool = False
+    uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
+
+    def __post_init__(self) -> None:
+        _check_unit("det_threshold", self.det_threshold)
+        _check_unit("low_score_threshold", self.low_score_threshold)
+        if self.low_score_threshold >= self.det_threshold:
+            raise UtrackError(
+                f"low_score_threshold ({self.low_score_threshold}) must be below "
+                f"det_threshold ({self.det_threshold})"
+            )
+        _check_unit("iou_threshold", self.iou_threshold)
+        for name in ("delta_t", "max_age", "min_hits"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= (1 if name == "delta_t" else 0)):
+                raise UtrackError(f"{name} must be a non-negative int (delta_t >= 1), got {v!r}")
+        if not (isinstance(self.inertia, (int, float)) and self.inertia >= 0):
+            raise UtrackError(f"inertia must be >= 0, got {self.inertia!r}")
+        if not (isinstance(self.frame_rate, (int, float)) and self.frame_rate > 0):
+            raise UtrackError(f"frame_rate must be positive, got {self.frame_rate!r}")
+        if not isinstance(self.uncertainty, UncertaintyConfig):
+            raise UtrackError("uncertainty must be an UncertaintyConfig")
+
+    @property
+    def effective_max_age(self) -> int:
+        """``max_age``, scaled by ``frame_rate / 30`` when that option is on."""
+        if self.scale_max_age_with_frame_rate:
+            return int(self.frame_rate / 30.0 * self.max_age)
+        return self.max_age
+
+
+def _field_types(cls: type[Any]) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
+    """Build a config dataclass from a (nested) mapping, rejecting unknown keys.
+
+    Parameters
+    ----------
+    cls : type
+        A config dataclass such as :class:`ByteTrackConfig`.
+    data : mapping
+        Field values; nested config fields take nested mappings.
+
+    Returns
+    -------
+    An instance of `cls`.
+
+    Raises
+    ------
+    UtrackError
+        On unknown keys or invalid values.
+
+    Examples
+    --------
+    >>> config_from_mapping(ByteTrackConfig, {"track_buffer": 60}).track_buffer
+    60
+    """
+    if not dataclasses.is_dataclass(cls):
+        raise UtrackError(f"{cls!r} is not a config dataclass")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise UtrackError(f"unknown {cls.__name__} keys: {sorted(unknown)}; valid keys: {sorted(names)}")
+    hints = _field_types(cls)
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        hint = hints[key]
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+            value = config_from_mapping(hint, value)
+        kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise UtrackError(f"invalid {cls.__name__}: {exc}") from None
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """Nested plain-dict view of a config (for reports and JSON)."""
+    return dataclasses.asdict(config)
+
+
+def _coerce(text: str, hint: Any, key: str) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if text.lower() in ("none", "null") and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(text, arg, key)
+            except UtrackError as exc:
+                errors.append(str(exc))
+        raise UtrackError(f"cannot parse {key}={text!r}: " + "; ".join(errors))
+    if origin is Literal:
+        if text not in args:
+            raise UtrackError(f"{key} must be one of {list(args)}, got {text!r}")
+        return text
+    if hint is bool:
+        low = text.lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise UtrackError(f"{key} must be a boolean (true/false), got {text!r}")
+    if hint is int:
+        try:
+            return int(text)
+        except ValueError:
+            raise UtrackError(f"{key} must be an integer, got {text!r}") from None
+    if hint is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise UtrackError(f"{key} must be a number, got {text!r}") from None
+    if hint is str:
+        return text
+    raise UtrackError(f"{key} cannot be set from the command line")
+
+
+def apply_overrides(config: C, overrides: Sequence[str]) -> C:
+    """Apply ``key=value`` strings (dotted keys for nested configs) to a frozen config.
+
+    Parameters
+    ----------
+    config : dataclass instance
+        The base configuration.
+    overrides : sequence of str
+        E.g. ``["track_buffer=60", "uncertainty.tau1=0.6"]``.
+
+    Returns
+    -------
+    A new config of the same type.
+
+    Raises
+    ------
+    UtrackError
+        On a malformed item, an unknown key or a value of the wrong type.
+
+    Examples
+    --------
+    >>> apply_overrides(ByteTrackConfig(), ["uncertainty.relaxation=true"]).uncertainty.relaxation
+    True
+    """
+    for item in overrides:
+        if "=" not in item:
+            raise UtrackError(f"override {item!r} must look like KEY=VALUE")
+        key, text = item.split("=", 1)
+        path = key.strip().split(".")
+        config = _replace_path(config, path, text.strip(), key.strip())
+    return config
+
+
+def _replace_path(obj: Any, path: list[str], text: str, full_key: str) -> Any:
+    names = {f.name for f in dataclasses.fields(obj)}
+    head = path[0]
+    if head not in names:
+        raise UtrackError(f"unknown {type(obj).__name__} key {full_key!r}; valid keys: {sorted(names)}")
+    hint = _field_types(type(obj))[head]
+    if len(path) > 1:
+        child = getattr(obj, head)
+        if not dataclasses.is_dataclass(child):
+            raise UtrackError(f"{head!r} has no sub-keys (in {full_key!r})")
+        value = _replace_path(child, path[1:], text, full_key)
+    else:
+        value = _coerce(text, hint, full_key)
+    return dataclasses.replace(obj, **{head: value})

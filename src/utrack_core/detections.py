@@ -1,0 +1,281 @@
+"""One frame of detections: an immutable struct of arrays.
+
+``Detections`` is the format every part of the project exchanges: the trackers consume
+it, the file readers produce it, and ``probyolox`` emits it. Arrays are validated and
+copied on construction and made read-only, so a ``Detections`` can be shared freely.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from ._typing import FloatArray, IntArray
+from ._validation import as_boxes, as_covariances, as_labels, as_scores, check_array_field
+from .errors import UtrackError
+
+__all__ = ["Detection", "Detections"]
+
+
+class Detection(NamedTuple):
+    """One row of :class:`Detections` (a convenience view; trackers use the arrays).
+
+    Attributes
+    ----------
+    box : ndarray of float64, shape (4,)
+        xyxy, pixels.
+    score : float
+        Confidence in [0, 1].
+    label : int
+        Class id.
+    covariance : ndarray of float64, shape (4, 4), or None
+        Box covariance over ``(x1, y1, x2, y2)``, pixels squared.
+    """
+
+    box: FloatArray
+    score: float
+    label: int
+    covariance: FloatArray | None
+
+
+def _freeze(arr: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Detections:
+    """Detections of one frame, as arrays over N rows.
+
+    Parameters
+    ----------
+    boxes : array_like, shape (N, 4)
+        Mean boxes, xyxy in pixels (x right, y down), ``x1 <= x2`` and ``y1 <= y2``.
+    scores : array_like, shape (N,)
+        Confidences in [0, 1].
+    labels : array_like of int, shape (N,), optional
+        Class ids; default all 0.
+    covariances : array_like, shape (N, 4, 4) or (N, 4), optional
+        Box covariances over ``(x1, y1, x2, y2)`` in pixels squared (symmetric PSD), or
+        per-coordinate variances taken as diagonal covariances. ``None`` when the detector
+        gives no uncertainty; the uncertainty extensions then fall back to the baselines.
+    extras : mapping of str to array_like, optional
+        Extra per-row fields (e.g. ``{"embedding": (N, 128)}``), each with leading dim N.
+
+    Raises
+    ------
+    UtrackError
+        When a field has the wrong shape or holds invalid values (the message names the
+        field and the first bad row). See ``docs/input_policy.md``.
+
+    Examples
+    --------
+    >>> dets = Detections(boxes=[[0, 0, 10, 20], [5, 5, 15, 25]], scores=[0.9, 0.4])
+    >>> len(dets), dets.boxes.dtype, dets.labels.tolist()
+    (2, dtype('float64'), [0, 0])
+    >>> len(dets[dets.scores > 0.5])
+    1
+    """
+
+    boxes: FloatArray
+    scores: FloatArray
+    labels: IntArray = None  # type: ignore[assignment]
+    covariances: FloatArray | None = None
+    extras: Mapping[str, npt.NDArray[Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        boxes = as_boxes(self.boxes).copy()
+        n = boxes.shape[0]
+        scores = as_scores(self.scores, n).copy()
+        labels = as_labels(self.labels, n).copy()
+        covs = None
+        if self.covariances is not None:
+            covs = np.array(as_covariances(self.covariances, n), copy=True)
+        extras = {}
+        for key, value in dict(self.extras).items():
+            if not isinstance(key, str):
+                raise UtrackError(f"extras keys must be str, got {key!r}")
+            extras[key] = _freeze(check_array_field(value, n, key).copy())
+        object.__setattr__(self, "boxes", _freeze(boxes))
+        object.__setattr__(self, "scores", _freeze(scores))
+        object.__setattr__(self, "labels", _freeze(labels))
+        object.__setattr__(self, "covariances", None if covs is None else _freeze(covs))
+        object.__setattr__(self, "extras", MappingProxyType(extras))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def _trusted(
+        cls,
+        boxes: FloatArray,
+        scores: FloatArray,
+        labels: IntArray,
+        covariances: FloatArray | None,
+        extras: Mapping[str, npt.NDArray[Any]],
+    ) -> Detections:
+        """Build without validation from arrays that already satisfy the invariants."""
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "boxes", _freeze(boxes))
+        object.__setattr__(obj, "scores", _freeze(scores))
+        object.__setattr__(obj, "labels", _freeze(labels))
+        object.__setattr__(obj, "covariances", None if covariances is None else _freeze(covariances))
+        object.__setattr__(obj, "extras", MappingProxyType({k: _freeze(v) for k, v in extras.items()}))
+        return obj
+
+    @classmethod
+    def empty(cls, *, with_covariances: bool = False) -> Detections:
+        """Return zero detections (``with_covariances`` gives a (0, 4, 4) covariance array)."""
+        return cls._trusted(
+            np.zeros((0, 4)),
+            np.zeros(0),
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, 4, 4)) if with_covariances else None,
+            {},
+        )
+
+    @classmethod
+    def from_array(
+        cls,
+        array: npt.ArrayLike,
+        *,
+        box_format: str = "xyxy",
+        covariances: npt.ArrayLike | None = None,
+    ) -> Detections:
+        """Build from the ``(N, 5)`` / ``(N, 6)`` arrays trackers exchange.
+
+        Parameters
+        ----------
+        array : array_like, shape (N, 5) or (N, 6)
+            Columns ``[x1, y1, x2, y2, score]`` (ByteTrack, OC-SORT) or
+            ``[x1, y1, x2, y2, score, class]`` (boxmot); the box columns are in
+            `box_format`.
+        box_format : {"xyxy", "xywh", "cxcywh"}
+            Format of the first four columns.
+        covariances : array_like, shape (N, 4, 4) or (N, 4), optional
+            Box covariances, in **xyxy** pixels squared whatever `box_format` is.
+
+        Returns
+        -------
+        Detections
+
+        Examples
+        --------
+        >>> Detections.from_array([[10, 20, 30, 40, 0.8, 2]]).labels.tolist()
+        [2]
+        """
+        from .boxes import convert_boxes
+
+        arr = np.asarray(array, dtype=np.float64)
+        if arr.ndim == 2 and arr.shape[0] == 0 and arr.shape[1] in (0, 5, 6):
+            return cls.empty(with_covariances=covariances is not None)
+        if arr.ndim != 2 or arr.shape[1] not in (5, 6):
+            raise UtrackError(f"array must have shape (N, 5) or (N, 6), got {arr.shape}")
+        boxes = arr[:, :4]
+        if box_format != "xyxy":
+            if not np.isfinite(boxes).all():
+                raise UtrackError("array contains NaN or inf box coordinates")
+            boxes = convert_boxes(boxes, box_format, "xyxy")  # type: ignore[arg-type]
+        labels = arr[:, 5] if arr.shape[1] == 6 else None
+        return cls(boxes=boxes, scores=arr[:, 4], labels=labels, covariances=covariances)
+
+    @classmethod
+    def concatenate(cls, parts: Iterable[Detections]) -> Detections:
+        """Concatenate several ``Detections`` row-wise.
+
+        Covariances are kept only if every part has them; extras only those present in
+        every part.
+        """
+        items = list(parts)
+        if not items:
+            return cls.empty()
+        for i, p in enumerate(items):
+            if not isinstance(p, Detections):
+                raise UtrackError(f"parts[{i}] is {type(p).__name__}, not Detections")
+        covs = None
+        if all(p.covariances is not None for p in items):
+            covs = np.concatenate([p.covariances for p in items])  # type: ignore[misc]
+        keys = set(items[0].extras).intersection(*(p.extras for p in items[1:]))
+        return cls._trusted(
+            np.concatenate([p.boxes for p in items]),
+            np.concatenate([p.scores for p in items]),
+            np.concatenate([p.labels for p in items]),
+            covs,
+            {k: np.concatenate([p.extras[k] for p in items]) for k in sorted(keys)},
+        )
+
+    # ------------------------------------------------------------------ access
+    def __len__(self) -> int:
+        return int(self.boxes.shape[0])
+
+    @property
+    def has_covariances(self) -> bool:
+        """Whether the rows carry box covariances."""
+        return self.covariances is not None
+
+    def __getitem__(self, index: int | slice | Sequence[int] | npt.NDArray[Any]) -> Any:
+        """Row view for an int; ``Detections`` for a slice, an index array or a mask.
+
+        Boolean masks must have length N; integer arrays select (and may reorder) rows.
+        """
+        if isinstance(index, (int, np.integer)):
+            i = int(index)
+            n = len(self)
+            if not -n <= i < n:
+                raise IndexError(f"detection index {i} out of range for {n} detections")
+            cov = None if self.covariances is None else self.covariances[i]
+            return Detection(self.boxes[i], float(self.scores[i]), int(self.labels[i]), cov)
+        if not isinstance(index, slice):
+            idx = np.asarray(index)
+            if idx.dtype == np.bool_:
+                if idx.shape != (len(self),):
+                    raise IndexError(f"boolean mask must have shape ({len(self)},), got {idx.shape}")
+            elif idx.size == 0:
+                idx = idx.astype(np.int64)
+            elif not np.issubdtype(idx.dtype, np.integer):
+                raise IndexError(f"index must be int, slice, mask or int array, got {idx.dtype}")
+            index = idx  # type: ignore[assignment]
+        return Detections._trusted(
+            self.boxes[index],
+            self.scores[index],
+            self.labels[index],
+            None if self.covariances is None else self.covariances[index],
+            {k: v[index] for k, v in self.extras.items()},
+        )
+
+    def __iter__(self) -> Any:
+        return (self[i] for i in range(len(self)))
+
+    def __repr__(self) -> str:
+        cov = "with" if self.has_covariances else "without"
+        extra = f", extras={sorted(self.extras)}" if self.extras else ""
+        return f"Detections(n={len(self)}, {cov} covariances{extra})"
+
+    def to_array(self) -> FloatArray:
+        """Return ``(N, 6)`` float64 ``[x1, y1, x2, y2, score, label]``."""
+        return np.column_stack([self.boxes, self.scores, self.labels.astype(np.float64)])
+
+    def with_covariances(self, covariances: npt.ArrayLike | None) -> Detections:
+        """Return a copy with other covariances (validated), or without any (``None``)."""
+        covs = None if covariances is None else as_covariances(covariances, len(self)).copy()
+        return Detections._trusted(self.boxes, self.scores, self.labels, covs, dict(self.extras))
+
+    def equals(self, other: Detections) -> bool:
+        """Exact equality of every array (NaN-free by construction)."""
+        if not isinstance(other, Detections) or len(self) != len(other):
+            return False
+        if (self.covariances is None) != (other.covariances is None):
+            return False
+        same = (
+            np.array_equal(self.boxes, other.boxes)
+            and np.array_equal(self.scores, other.scores)
+            and np.array_equal(self.labels, other.labels)
+        )
+        if self.covariances is not None and other.covariances is not None:
+            same = same and np.array_equal(self.covariances, other.covariances)
+        return bool(same) and set(self.extras) == set(other.extras) and all(
+            np.array_equal(v, other.extras[k]) for k, v in self.extras.items()
+        )

@@ -1,0 +1,362 @@
+"""Confidence ellipses of box corners, the ellipse filter, relaxed boxes and entropy.
+
+SPEC sections 1-4. A box Gaussian has mean ``[x1, y1, x2, y2]`` and covariance ``S``
+(4x4, pixels squared); ``S[0:2, 0:2]`` is the top-left corner block and ``S[2:4, 2:4]``
+the bottom-right one. The ``prob`` confidence ellipse of a 2-D Gaussian ``N(m, C)`` is
+``{x : (x - m)^T C^-1 (x - m) <= r2}`` with ``r2 = chi2.ppf(prob, 2) = -2 ln(1 - prob)``.
+
+Image convention: x right, y down, so a positive angle turns clockwise on screen.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from ._typing import BoolArray, FloatArray
+from .errors import UtrackError
+
+__all__ = [
+    "CHI2_2DOF_95",
+    "ENTROPY_JITTER",
+    "CornerEllipses",
+    "Ellipse",
+    "EllipseRule",
+    "chi2_2dof_quantile",
+    "confidence_ellipse",
+    "corner_ellipses",
+    "corner_extents",
+    "ellipse_filter",
+    "gaussian_entropy",
+    "relax_boxes",
+]
+
+EllipseRule = Literal["paper", "released", "axis_aligned"]
+
+#: ``chi2.ppf(0.95, 2) = -2 ln 0.05``: squared radius of the 95 % ellipse of a 2-D Gaussian.
+CHI2_2DOF_95 = float(-2.0 * np.log(0.05))
+#: Added to the diagonal of a singular covariance before its log-determinant (pixels^2).
+ENTROPY_JITTER = 1e-4
+
+
+def chi2_2dof_quantile(prob: float) -> float:
+    """Quantile of the chi-square distribution with 2 degrees of freedom.
+
+    Parameters
+    ----------
+    prob : float
+        Probability in (0, 1).
+
+    Returns
+    -------
+    float
+        ``-2 ln(1 - prob)`` (closed form; no SciPy needed).
+
+    Examples
+    --------
+    >>> round(chi2_2dof_quantile(0.95), 6)
+    5.991465
+    """
+    if not 0.0 < prob < 1.0:
+        raise UtrackError(f"prob must lie in (0, 1), got {prob!r}")
+    return float(-2.0 * np.log1p(-prob))
+
+
+class Ellipse(NamedTuple):
+    """Batched 2-D ellipses.
+
+    Attributes
+    ----------
+    center : ndarray of float64, shape (..., 2)
+        Centre ``(x, y)`` in pixels.
+    semi_axes : ndarray of float64, shape (..., 2)
+        ``(a, b)``, semi-major first, pixels.
+    angle : ndarray of float64, shape (...,)
+        Direction of the major axis in radians from +x toward +y, in [-pi/2, pi/2).
+    """
+
+    center: FloatArray
+    semi_axes: FloatArray
+    angle: FloatArray
+
+
+class CornerEllipses(NamedTuple):
+    """The confidence ellipses of the top-left and bottom-right corners of N boxes."""
+
+    top_left: Ellipse
+    bottom_right: Ellipse
+
+
+def _check_cov2(cov: FloatArray) -> None:
+    if cov.ndim < 2 or cov.shape[-2:] != (2, 2):
+        raise UtrackError(f"cov must have shape (..., 2, 2), got {cov.shape}")
+
+
+def confidence_ellipse(mean: npt.ArrayLike, cov: npt.ArrayLike, *, prob: float = 0.95) -> Ellipse:
+    """Confidence ellipses of 2-D Gaussians.
+
+    Parameters
+    ----------
+    mean : array_like, shape (..., 2)
+        Centres in pixels.
+    cov : array_like, shape (..., 2, 2)
+        Symmetric PSD covariances in pixels squared.
+    prob : float, keyword-only
+        Probability mass inside the ellipse.
+
+    Returns
+    -------
+    Ellipse
+        ``semi_axes = sqrt(r2 * eigenvalues)`` (major first) and the major-axis angle.
+
+    Examples
+    --------
+    >>> e = confidence_ellipse([0., 0.], [[4., 0.], [0., 1.]])
+    >>> np.round(e.semi_axes / np.sqrt(chi2_2dof_quantile(0.95)), 6).tolist(), float(e.angle)
+    ([2.0, 1.0], 0.0)
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    c = np.asarray(cov, dtype=np.float64)
+    _check_cov2(c)
+    if m.shape != c.shape[:-1]:
+        raise UtrackError(f"mean shape {m.shape} does not match cov shape {c.shape}")
+    r2 = chi2_2dof_quantile(prob)
+    evals, evecs = np.linalg.eigh(c)  # ascending
+    semi_axes = np.sqrt(r2 * np.maximum(evals[..., ::-1], 0.0))
+    angle = np.arctan2(evecs[..., 1, -1], evecs[..., 0, -1])
+    angle = (angle + np.pi / 2) % np.pi - np.pi / 2  # eigenvector sign is arbitrary
+    return Ellipse(m.copy(), semi_axes, angle)
+
+
+def _semi_axes_2x2(c: FloatArray, r2: float) -> FloatArray:
+    """Closed-form semi-axes (..., 2) (major first) of 2x2 symmetric blocks (fast path)."""
+    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
+    mid = 0.5 * (a + d)
+    rad = np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
+    lam = np.stack([mid + rad, np.maximum(mid - rad, 0.0)], axis=-1)
+    return np.sqrt(r2 * lam)
+
+
+def _as_box_covs(covariances: npt.ArrayLike) -> FloatArray:
+    cov = np.asarray(covariances, dtype=np.float64)
+    if cov.ndim != 3 or cov.shape[1:] != (4, 4):
+        raise UtrackError(f"covariances must have shape (N, 4, 4), got {cov.shape}")
+    return cov
+
+
+def corner_ellipses(
+    boxes: npt.ArrayLike, covariances: npt.ArrayLike, *, prob: float = 0.95
+) -> CornerEllipses:
+    """Confidence ellipses of both corners of N box Gaussians.
+
+    Parameters
+    ----------
+    boxes : array_like, shape (N, 4)
+        Mean boxes, xyxy pixels.
+    covariances : array_like, shape (N, 4, 4)
+        Box covariances over ``(x1, y1, x2, y2)``, pixels squared.
+    prob : float, keyword-only
+        Probability mass inside each ellipse (0.95 in the paper).
+
+    Returns
+    -------
+    CornerEllipses
+        Each ellipse batched over N.
+    """
+    b = np.asarray(boxes, dtype=np.float64)
+    cov = _as_box_covs(covariances)
+    if b.shape != (cov.shape[0], 4):
+        raise UtrackError(f"boxes must have shape ({cov.shape[0]}, 4), got {b.shape}")
+    return CornerEllipses(
+        confidence_ellipse(b[:, :2], cov[:, :2, :2], prob=prob),
+        confidence_ellipse(b[:, 2:], cov[:, 2:, 2:], prob=prob),
+    )
+
+
+def corner_extents(covariances: npt.ArrayLike, *, prob: float = 0.95) -> FloatArray:
+    """Axis-aligned half-extents of both corner ellipses.
+
+    Parameters
+    ----------
+    covariances : array_like, shape (N, 4, 4)
+        Box covariances over ``(x1, y1, x2, y2)``, pixels squared.
+    prob : float, keyword-only
+        Probability mass inside each ellipse.
+
+    Returns
+    -------
+    ndarray of float64, shape (N, 4)
+        ``[ex_tl, ey_tl, ex_br, ey_br]`` with ``ex = sqrt(r2 * C[0, 0])`` and
+        ``ey = sqrt(r2 * C[1, 1])``: the exact half-width and half-height of the
+        bounding rectangle of each ellipse, in pixels.
+
+    Examples
+    --------
+    >>> c = np.diag([4., 1., 0., 9.])[None]
+    >>> np.round(corner_extents(c) / np.sqrt(CHI2_2DOF_95), 6).tolist()
+    [[2.0, 1.0, 0.0, 3.0]]
+    """
+    cov = _as_box_covs(covariances)
+    r2 = chi2_2dof_quantile(prob)
+    return np.sqrt(r2 * np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
+
+
+def relax_boxes(
+    boxes: npt.ArrayLike, covariances: npt.ArrayLike | None, *, prob: float = 0.95
+) -> FloatArray:
+    """Enlarge boxes to the extremities of their corner ellipses (SPEC section 3).
+
+    Parameters
+    ----------
+    boxes : array_like, shape (N, 4)
+        Mean boxes, xyxy pixels.
+    covariances : array_like, shape (N, 4, 4), or None
+        Box covariances. ``None`` returns the boxes unchanged (no uncertainty known).
+    prob : float, keyword-only
+        Probability mass of the ellipses.
+
+    Returns
+    -------
+    ndarray of float64, shape (N, 4)
+        ``[x1 - ex_tl, y1 - ey_tl, x2 + ex_br, y2 + ey_br]``.
+
+    Examples
+    --------
+    >>> r2 = CHI2_2DOF_95
+    >>> relax_boxes([[10., 10., 20., 20.]], np.diag([1 / r2, 4 / r2, 0., 1 / r2])[None])
+    array([[ 9.,  8., 20., 21.]])
+    """
+    b = np.array(boxes, dtype=np.float64)
+    if b.ndim != 2 or b.shape[1] != 4:
+        raise UtrackError(f"boxes must have shape (N, 4), got {b.shape}")
+    if covariances is None:
+        return b
+    ext = corner_extents(covariances, prob=prob)
+    if ext.shape[0] != b.shape[0]:
+        raise UtrackError(f"covariances must have {b.shape[0]} rows, got {ext.shape[0]}")
+    b[:, :2] -= ext[:, :2]
+    b[:, 2:] += ext[:, 2:]
+    return b
+
+
+def ellipse_filter(
+    boxes: npt.ArrayLike,
+    covariances: npt.ArrayLike | None,
+    tau: float,
+    *,
+    rule: EllipseRule = "paper",
+    prob: float = 0.95,
+    image_size: tuple[float, float] | None = None,
+) -> BoolArray:
+    """Which detections pass the confidence-ellipse filter (SPEC section 2).
+
+    Parameters
+    ----------
+    boxes : array_like, shape (N, 4)
+        Mean boxes, xyxy pixels.
+    covariances : array_like, shape (N, 4, 4), or None
+        Box covariances; ``None`` keeps every detection (nothing to judge by).
+    tau : float
+        Threshold relative to the box size (``tau1`` or ``tau2`` of the paper), > 0.
+    rule : {"paper", "released", "axis_aligned"}, keyword-only
+        ``"paper"``: keep iff ``max(a_tl, a_br) <= tau * w`` and ``max(b_tl, b_br) <= tau * h``
+        with ``a``/``b`` the semi-major/minor axes. ``"released"``: the authors' code — the
+        full axis lengths ``2a``, ``2b`` truncated to integers, halved, compared with strict
+        ``<``, and ``w``, ``h`` measured after clipping the box to `image_size` (when given).
+        ``"axis_aligned"``: ``max(ex_tl, ex_br) <= tau * w`` and ``max(ey_tl, ey_br) <= tau * h``
+        with the axis-aligned half-extents (horizontal uncertainty against width, vertical
+        against height).
+    prob : float, keyword-only
+        Probability mass of the ellipses (0.95 in the paper).
+    image_size : (width, height), keyword-only, optional
+        Only used by ``rule="released"``.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True where the detection is kept.
+
+    Examples
+    --------
+    >>> boxes = np.array([[0., 0., 10., 20.], [0., 0., 10., 20.]])
+    >>> covs = np.stack([np.eye(4), 100 * np.eye(4)])
+    >>> ellipse_filter(boxes, covs, 0.6).tolist()
+    [True, False]
+    """
+    b = np.asarray(boxes, dtype=np.float64)
+    if b.ndim != 2 or b.shape[1] != 4:
+        raise UtrackError(f"boxes must have shape (N, 4), got {b.shape}")
+    if not (np.isfinite(tau) and tau > 0):
+        raise UtrackError(f"tau must be a positive number, got {tau!r}")
+    if rule not in ("paper", "released", "axis_aligned"):
+        raise UtrackError(f"rule must be 'paper', 'released' or 'axis_aligned', got {rule!r}")
+    n = b.shape[0]
+    if covariances is None:
+        return np.ones(n, dtype=bool)
+    cov = _as_box_covs(covariances)
+    if cov.shape[0] != n:
+        raise UtrackError(f"covariances must have {n} rows, got {cov.shape[0]}")
+    w = b[:, 2] - b[:, 0]
+    h = b[:, 3] - b[:, 1]
+    r2 = chi2_2dof_quantile(prob)
+    if rule == "axis_aligned":
+        ext = corner_extents(cov, prob=prob)
+        return (np.maximum(ext[:, 0], ext[:, 2]) <= tau * w) & (
+            np.maximum(ext[:, 1], ext[:, 3]) <= tau * h
+        )
+    tl = _semi_axes_2x2(cov[:, :2, :2], r2)
+    br = _semi_axes_2x2(cov[:, 2:, 2:], r2)
+    major = np.maximum(tl[:, 0], br[:, 0])
+    minor = np.maximum(tl[:, 1], br[:, 1])
+    if rule == "paper":
+        return (major <= tau * w) & (minor <= tau * h)
+    # released: integer full axes, strict comparison, box clipped to the image
+    if image_size is not None:
+        width, height = image_size
+        cx = np.clip(b[:, [0, 2]], 0.0, width)
+        cy = np.clip(b[:, [1, 3]], 0.0, height)
+        w = cx[:, 1] - cx[:, 0]
+        h = cy[:, 1] - cy[:, 0]
+    major_r = np.trunc(2.0 * major) / 2.0
+    minor_r = np.trunc(2.0 * minor) / 2.0
+    return (major_r < tau * w) & (minor_r < tau * h)
+
+
+def gaussian_entropy(covariances: npt.ArrayLike | None, n: int | None = None) -> FloatArray:
+    """Differential entropy of 4-D box Gaussians (SPEC section 4).
+
+    Parameters
+    ----------
+    covariances : array_like, shape (N, 4, 4), or None
+        Box covariances in pixels squared. ``None`` (no uncertainty known) gives zeros of
+        length `n`, so an entropy order degrades to the input order.
+    n : int, optional
+        Number of rows when `covariances` is None.
+
+    Returns
+    -------
+    ndarray of float64, shape (N,)
+        ``0.5 * log det(S) + 2 * (1 + log(2 pi))`` in nats. Where ``S`` is singular,
+        :data:`ENTROPY_JITTER` times the identity is added first, so the value is finite.
+
+    Examples
+    --------
+    >>> float(np.round(gaussian_entropy(np.eye(4)[None])[0], 6))
+    5.675754
+    """
+    if covariances is None:
+        if n is None:
+            raise UtrackError("n is required when covariances is None")
+        return np.zeros(n)
+    cov = _as_box_covs(covariances)
+    const = 2.0 * (1.0 + np.log(2.0 * np.pi))
+    sign, logdet = np.linalg.slogdet(cov)
+    singular = sign <= 0
+    if singular.any():
+        jittered = cov[singular] + ENTROPY_JITTER * np.eye(4)
+        _, logdet_j = np.linalg.slogdet(jittered)
+        logdet = logdet.copy()
+        logdet[singular] = logdet_j
+    return 0.5 * logdet + const

@@ -1,0 +1,409 @@
+"""Assignment: Hungarian (with two gating semantics) and greedy matching.
+
+Costs are ``(T, D)`` with **rows = tracks, columns = detections**; lower is better;
+``+inf`` marks a forbidden pair and NaN is rejected. Every matcher returns
+:class:`Matches`.
+
+Gating semantics (they solve *different* problems):
+
+``"filter"``
+    Solve the minimum-cost assignment of ``min(T, D)`` pairs, then drop pairs whose cost
+    exceeds `max_cost` (SORT and OC-SORT). Forbidden pairs are used only when unavoidable
+    and are then dropped too.
+``"augment"``
+    Leaving a row or a column unmatched costs ``max_cost / 2``; the solver minimises the
+    total, so a pair is taken only if it pays, and never when its cost is ``>= max_cost``
+    (``lap.lapjv(extend_cost=True, cost_limit=max_cost)``, ByteTrack).
+
+Solvers: ``lap`` when installed (bit-compatible with ByteTrack/OC-SORT), else SciPy's
+``linear_sum_assignment``, else a pure-NumPy shortest-augmenting-path solver (the
+Jonker-Volgenant/Crouse algorithm SciPy also uses) with the same optimal cost.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from ._typing import FloatArray, IntArray
+from .errors import UtrackError
+
+__all__ = [
+    "Gating",
+    "Matches",
+    "Solver",
+    "available_solvers",
+    "greedy",
+    "greedy_ordered",
+    "hungarian",
+    "linear_sum_assignment_numpy",
+]
+
+Gating = Literal["filter", "augment"]
+Solver = Literal["auto", "lap", "scipy", "numpy"]
+
+
+class Matches(NamedTuple):
+    """Result of a matching.
+
+    Attributes
+    ----------
+    pairs : ndarray of int64, shape (K, 2)
+        ``(row, col)`` = (track, detection) pairs, sorted by row.
+    unmatched_rows : ndarray of int64, shape (T - K,)
+        Sorted rows without a partner.
+    unmatched_cols : ndarray of int64, shape (D - K,)
+        Sorted columns without a partner.
+    """
+
+    pairs: IntArray
+    unmatched_rows: IntArray
+    unmatched_cols: IntArray
+
+
+def _check_cost(cost: npt.ArrayLike) -> FloatArray:
+    c = np.asarray(cost, dtype=np.float64)
+    if c.ndim != 2:
+        raise UtrackError(f"cost must be a 2-D (tracks, detections) array, got shape {c.shape}")
+    if np.isnan(c).any():
+        r, k = np.argwhere(np.isnan(c))[0]
+        raise UtrackError(f"cost contains NaN at ({r}, {k}); use +inf to forbid a pair")
+    if (c == -np.inf).any():
+        raise UtrackError("cost contains -inf; costs must be finite or +inf (forbidden)")
+    return c
+
+
+def _matches_from_pairs(pairs: IntArray, n_rows: int, n_cols: int) -> Matches:
+    pairs = pairs[np.argsort(pairs[:, 0], kind="stable")] if len(pairs) else pairs
+    row_used = np.zeros(n_rows, dtype=bool)
+    col_used = np.zeros(n_cols, dtype=bool)
+    row_used[pairs[:, 0]] = True
+    col_used[pairs[:, 1]] = True
+    return Matches(
+        pairs.astype(np.int64, copy=False).reshape(-1, 2),
+        np.flatnonzero(~row_used).astype(np.int64),
+        np.flatnonzero(~col_used).astype(np.int64),
+    )
+
+
+def _empty_matches(n_rows: int, n_cols: int) -> Matches:
+    return Matches(
+        np.zeros((0, 2), dtype=np.int64),
+        np.arange(n_rows, dtype=np.int64),
+        np.arange(n_cols, dtype=np.int64),
+    )
+
+
+def available_solvers() -> list[str]:
+    """Names of the assignment back-ends importable here, fastest first."""
+    out = []
+    try:
+        import lap  # noqa: F401
+
+        out.append("lap")
+    except ImportError:
+        pass
+    try:
+        from scipy.optimize import linear_sum_assignment  # noqa: F401
+
+        out.append("scipy")
+    except ImportError:
+        pass
+    out.append("numpy")
+    return out
+
+
+def linear_sum_assignment_numpy(cost: npt.ArrayLike) -> tuple[IntArray, IntArray]:
+    """Minimum-cost rectangular assignment in pure NumPy.
+
+    Parameters
+    ----------
+    cost : array_like, shape (N, M)
+        Finite costs.
+
+    Returns
+    -------
+    rows, cols : ndarray of int64, shape (min(N, M),)
+        The optimal pairs, sorted by row (the same contract as
+        ``scipy.optimize.linear_sum_assignment``).
+
+    Notes
+    -----
+    Shortest augmenting paths with dual variables (Jonker & Volgenant 1987, in the
+    rectangular form of Crouse 2016). One augmentation per row; each Dijkstra step is a
+    vectorised pass over the columns, so the cost is ``O(N^2 M)`` in the worst case and
+    much less on the sparse-looking matrices of tracking.
+
+    Examples
+    --------
+    >>> linear_sum_assignment_numpy([[4., 1., 3.], [2., 0., 5.], [3., 2., 2.]])
+    (array([0, 1, 2]), array([1, 0, 2]))
+    """
+    c = np.asarray(cost, dtype=np.float64)
+    if c.ndim != 2:
+        raise UtrackError(f"cost must be 2-D, got shape {c.shape}")
+    if not np.isfinite(c).all():
+        raise UtrackError("linear_sum_assignment_numpy needs finite costs")
+    transposed = c.shape[0] > c.shape[1]
+    if transposed:
+        c = c.T
+    n, m = c.shape
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    u = np.zeros(n)
+    v = np.zeros(m)
+    col4row = np.full(n, -1, dtype=np.int64)
+    row4col = np.full(m, -1, dtype=np.int64)
+    for cur_row in range(n):
+        shortest = np.full(m, np.inf)
+        path = np.full(m, -1, dtype=np.int64)
+        scanned_rows = np.zeros(n, dtype=bool)
+        scanned_cols = np.zeros(m, dtype=bool)
+        min_val = 0.0
+        i = cur_row
+        sink = -1
+        while sink < 0:
+            scanned_rows[i] = True
+            reduced = min_val + c[i] - u[i] - v
+            better = ~scanned_cols & (reduced < shortest)
+            path[better] = i
+            shortest[better] = reduced[better]
+            cand = np.where(scanned_cols, np.inf, shortest)
+            min_val = float(cand.min())
+            ties = np.flatnonzero(cand == min_val)
+            free = ties[row4col[ties] < 0]
+            j = int(free[0]) if len(free) else int(ties[0])  # prefer an unassigned column
+            scanned_cols[j] = True
+            if row4col[j] < 0:
+                sink = j
+            else:
+                i = int(row4col[j])
+        u[cur_row] += min_val
+        others = scanned_rows.copy()
+        others[cur_row] = False
+        u[others] += min_val - shortest[col4row[others]]
+        v[scanned_cols] -= min_val - shortest[scanned_cols]
+        j = sink
+        while True:
+            i = int(path[j])
+            row4col[j] = i
+            col4row[i], j = j, int(col4row[i])
+            if i == cur_row:
+                break
+    rows = np.arange(n, dtype=np.int64)
+    cols = col4row
+    if transposed:
+        order = np.argsort(cols)
+        return cols[order].astype(np.int64), rows[order]
+    return rows, cols
+
+
+def _pick_solver(solver: Solver) -> str:
+    if solver != "auto":
+        if solver not in ("lap", "scipy", "numpy"):
+            raise UtrackError(f"solver must be 'auto', 'lap', 'scipy' or 'numpy', got {solver!r}")
+        return solver
+    return available_solvers()[0]
+
+
+def _solve_full(c: FloatArray, solver: str) -> IntArray:
+    """Optimal assignment of min(N, M) pairs of a finite matrix, as (K, 2) pairs."""
+    if solver == "lap":
+        import lap
+
+        _, x, _ = lap.lapjv(c, extend_cost=True)
+        rows = np.flatnonzero(x >= 0)
+        return np.column_stack([rows, x[rows]]).astype(np.int64)
+    if solver == "scipy":
+        from scipy.optimize import linear_sum_assignment
+
+        r, k = linear_sum_assignment(c)
+    else:
+        r, k = linear_sum_assignment_numpy(c)
+    return np.column_stack([r, k]).astype(np.int64)
+
+
+def hungarian(
+    cost: npt.ArrayLike,
+    *,
+    max_cost: float = np.inf,
+    gating: Gating = "filter",
+    solver: Solver = "auto",
+) -> Matches:
+    """Optimal (minimum total cost) matching of tracks to detections.
+
+    Parameters
+    ----------
+    cost : array_like, shape (T, D)
+        Rows = tracks, columns = detections; lower is better; ``+inf`` forbids a pair.
+    max_cost : float, keyword-only
+        Gating threshold, interpreted according to `gating`.
+    gating : {"filter", "augment"}, keyword-only
+        ``"filter"``: solve, then drop pairs with ``cost > max_cost`` (SORT, OC-SORT).
+        ``"augment"``: an unmatched row or column costs ``max_cost / 2``, so pairs with
+        ``cost >= max_cost`` are never taken (ByteTrack's ``lap.lapjv(cost_limit=...)``);
+        needs a finite `max_cost`.
+    solver : {"auto", "lap", "scipy", "numpy"}, keyword-only
+        Back-end; ``"auto"`` takes the fastest installed. All give the same optimal cost;
+        ties may be broken differently (``lap`` reproduces the reference trackers).
+
+    Returns
+    -------
+    Matches
+
+    Raises
+    ------
+    UtrackError
+        On a non-2-D cost, NaN or -inf entries, an unknown option, or ``gating="augment"``
+        with an infinite `max_cost`.
+
+    Examples
+    --------
+    >>> cost = np.array([[0.1, 0.9], [0.8, 0.95]])
+    >>> hungarian(cost, max_cost=0.9, gating="augment").pairs.tolist()
+    [[0, 0]]
+    >>> hungarian(cost, max_cost=1.0).pairs.tolist()
+    [[0, 0], [1, 1]]
+    """
+    c = _check_cost(cost)
+    if gating not in ("filter", "augment"):
+        raise UtrackError(f"gating must be 'filter' or 'augment', got {gating!r}")
+    if np.isnan(max_cost):
+        raise UtrackError("max_cost must not be NaN")
+    n_rows, n_cols = c.shape
+    if c.size == 0:
+        return _empty_matches(n_rows, n_cols)
+    name = _pick_solver(solver)
+    if gating == "augment":
+        if not np.isfinite(max_cost):
+            raise UtrackError("gating='augment' needs a finite max_cost")
+        allowed = c < max_cost
+        if not allowed.any():
+            return _empty_matches(n_rows, n_cols)
+        if name == "lap":
+            import lap
+
+            c_lap = np.where(np.isinf(c), max_cost * 2.0 + 1.0, c)
+            _, x, _ = lap.lapjv(c_lap, extend_cost=True, cost_limit=max_cost)
+            rows = np.flatnonzero(x >= 0)
+            pairs = np.column_stack([rows, x[rows]]).astype(np.int64)
+        else:
+            # pairing (r, k) changes the total by cost - max_cost; pad to a square zero matrix
+            gain = np.where(allowed, c - max_cost, 0.0)
+            size = max(n_rows, n_cols)
+            padded = np.zeros((size, size))
+            padded[:n_rows, :n_cols] = gain
+            pairs = _solve_full(padded, name)
+            pairs = pairs[(pairs[:, 0] < n_rows) & (pairs[:, 1] < n_cols)]
+        keep = allowed[pairs[:, 0], pairs[:, 1]]
+        return _matches_from_pairs(pairs[keep], n_rows, n_cols)
+    finite = np.isfinite(c)
+    if not finite.any():
+        return _empty_matches(n_rows, n_cols)
+    if finite.all():
+        work = c
+    else:
+        # Forbidden pairs get a cost no combination of allowed pairs can reach.
+        span = float(np.abs(c[finite]).max())
+        big = (span + 1.0) * (min(n_rows, n_cols) + 1) * 2.0
+        work = np.where(finite, c, big)
+    pairs = _solve_full(work, name)
+    keep = finite[pairs[:, 0], pairs[:, 1]] & (c[pairs[:, 0], pairs[:, 1]] <= max_cost)
+    return _matches_from_pairs(pairs[keep], n_rows, n_cols)
+
+
+def greedy(cost: npt.ArrayLike, *, max_cost: float = np.inf) -> Matches:
+    """Globally greedy matching: repeatedly take the cheapest remaining allowed pair.
+
+    Parameters
+    ----------
+    cost : array_like, shape (T, D)
+        Rows = tracks, columns = detections; ``+inf`` forbids a pair.
+    max_cost : float, keyword-only
+        Pairs with ``cost > max_cost`` are never taken.
+
+    Returns
+    -------
+    Matches
+        Ties are broken by ``(cost, row, col)``, so the result is deterministic.
+
+    Examples
+    --------
+    >>> greedy([[0.1, 0.2], [0.15, 0.9]], max_cost=0.5).pairs.tolist()
+    [[0, 0]]
+    """
+    c = _check_cost(cost)
+    n_rows, n_cols = c.shape
+    ok = np.isfinite(c) & (c <= max_cost)
+    rr, kk = np.nonzero(ok)  # row-major, so (row, col) order within equal costs
+    if len(rr) == 0:
+        return _empty_matches(n_rows, n_cols)
+    order = np.argsort(c[rr, kk], kind="stable")
+    rr, kk = rr[order], kk[order]
+    row_used = np.zeros(n_rows, dtype=bool)
+    col_used = np.zeros(n_cols, dtype=bool)
+    pairs = []
+    # Loop over candidate pairs only until every row or column is used.
+    for r, k in zip(rr.tolist(), kk.tolist()):
+        if row_used[r] or col_used[k]:
+            continue
+        row_used[r] = col_used[k] = True
+        pairs.append((r, k))
+        if len(pairs) == min(n_rows, n_cols):
+            break
+    return _matches_from_pairs(np.array(pairs, dtype=np.int64).reshape(-1, 2), n_rows, n_cols)
+
+
+def greedy_ordered(
+    cost: npt.ArrayLike, col_order: npt.ArrayLike, *, max_cost: float = np.inf
+) -> Matches:
+    """Greedy matching that visits detections (columns) in a given order.
+
+    Each visited detection takes the cheapest still-free track whose cost is
+    ``<= max_cost`` (ties by track index). With ``col_order`` = ascending entropy this is
+    UncertaintyTrack's entropy-based greedy matching (SPEC section 4): the most certain
+    detections choose first.
+
+    Parameters
+    ----------
+    cost : array_like, shape (T, D)
+        Rows = tracks, columns = detections; ``+inf`` forbids a pair.
+    col_order : array_like of int, shape (D,)
+        A permutation of ``range(D)``: the visiting order.
+    max_cost : float, keyword-only
+        Pairs with ``cost > max_cost`` are never taken.
+
+    Returns
+    -------
+    Matches
+
+    Examples
+    --------
+    >>> cost = np.array([[0.2, 0.1]])          # one track, two detections
+    >>> greedy_ordered(cost, [0, 1]).pairs.tolist(), greedy_ordered(cost, [1, 0]).pairs.tolist()
+    ([[0, 0]], [[0, 1]])
+    """
+    c = _check_cost(cost)
+    n_rows, n_cols = c.shape
+    order = np.asarray(col_order)
+    if (
+        order.shape != (n_cols,)
+        or not np.issubdtype(order.dtype, np.integer)
+        or not np.array_equal(np.sort(order), np.arange(n_cols))
+    ):
+        raise UtrackError(f"col_order must be a permutation of range({n_cols}), got {order!r}")
+    masked = np.where(np.isfinite(c) & (c <= max_cost), c, np.inf)
+    row_free = np.ones(n_rows, dtype=bool)
+    pairs = []
+    for k in order.tolist():
+        if not row_free.any():
+            break
+        col = np.where(row_free, masked[:, k], np.inf)
+        r = int(np.argmin(col))  # first minimum: ties by track index
+        if np.isfinite(col[r]):
+            row_free[r] = False
+            pairs.append((r, k))
+    return _matches_from_pairs(np.array(pairs, dtype=np.int64).reshape(-1, 2), n_rows, n_cols)
+
