@@ -37,10 +37,8 @@ def class_gate(cost: FloatArray, track_labels: IntArray, det_labels: IntArray) -
     return np.where(track_labels[:, None] == det_labels[None, :], cost, np.inf)
 
 
-def ellipse_keep(
-    dets: Detections, idx: IntArray, tau: float, unc: UncertaintyConfig
-) -> IntArray:
-    """Indices among `idx` that pass the ellipse filter with `tau` (all when no covariances)."""
+def ellipse_keep(dets: Detections, idx: IntArray, tau: float, unc: UncertaintyConfig) -> IntArray:
+    """Return the indices among `idx` passing the ellipse filter (all without covariances)."""
     if not unc.ellipse_filter or dets.covariances is None or len(idx) == 0:
         return idx
     keep = ellipse_filter(
@@ -57,8 +55,9 @@ def relaxation_match(
     unc: UncertaintyConfig,
     *,
     track_labels: IntArray | None = None,
+    solver: str = "auto",
 ) -> Matches:
-    """The relaxation stage (SPEC 3-4): GIoU of enlarged boxes, Hungarian or entropy-greedy.
+    """Run the relaxation stage (SPEC 3-4): GIoU of enlarged boxes, Hungarian or entropy-greedy.
 
     Rows are the candidate tracks (their last observed detection box and covariance),
     columns the candidate detections ``det_idx``. A pair is allowed iff
@@ -81,4 +80,4 @@ def relaxation_match(
         else:
             order = np.arange(len(det_idx))
         return greedy_ordered(cost, order)
-    return hungarian(cost, gating="filter")
+    return hungarian(cost, gating="filter", solver=solver)  # type: ignore[arg-type]

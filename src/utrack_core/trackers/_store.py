@@ -31,7 +31,7 @@ class TrackStore:
 
     def __getattr__(self, name: str) -> npt.NDArray[Any]:
         try:
-            return self._arrays[name]  # type: ignore[no-any-return]
+            return self._arrays[name]
         except KeyError:
             raise AttributeError(name) from None
 
@@ -41,7 +41,7 @@ class TrackStore:
     def __setitem__(self, name: str, value: npt.NDArray[Any]) -> None:
         self._arrays[name] = value
 
-    def take(self, index: npt.NDArray[Any]) -> TrackStore:
+    def take(self, index: Any) -> TrackStore:
         """Rows `index` (int array or boolean mask), in that order."""
         return TrackStore({k: v[index] for k, v in self._arrays.items()})
 

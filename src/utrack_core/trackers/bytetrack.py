@@ -62,7 +62,7 @@ def _mean_to_xyxy(mean: FloatArray) -> FloatArray:
 
 
 def _det_ref_boxes(boxes: FloatArray) -> FloatArray:
-    """Detection boxes after the reference's tlbr -> tlwh -> tlbr round trip."""
+    """Return detection boxes after the reference's tlbr -> tlwh -> tlbr round trip."""
     w = boxes[:, 2] - boxes[:, 0]
     h = boxes[:, 3] - boxes[:, 1]
     return np.stack([boxes[:, 0], boxes[:, 1], w + boxes[:, 0], h + boxes[:, 1]], axis=1)
@@ -119,7 +119,9 @@ class ByteTrack:
         return len(self._store)
 
     # ------------------------------------------------------------------ helpers
-    def _measurement_noise(self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray) -> FloatArray:
+    def _measurement_noise(
+        self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
+    ) -> FloatArray:
         R = self.motion.fixed_measurement_noise(prior_mean)
         mode = self.config.uncertainty.measurement_noise
         if mode != "fixed" and dets.covariances is not None and len(det_idx):
@@ -129,8 +131,14 @@ class ByteTrack:
         return R
 
     def _cost(
-        self, track_boxes: FloatArray, track_labels: IntArray, det_boxes: FloatArray,
-        det_scores: FloatArray, det_labels: IntArray, *, fuse: bool,
+        self,
+        track_boxes: FloatArray,
+        track_labels: IntArray,
+        det_boxes: FloatArray,
+        det_scores: FloatArray,
+        det_labels: IntArray,
+        *,
+        fuse: bool,
     ) -> FloatArray:
         cfg = self.config
         cost = 1.0 - _iou_trusted(track_boxes, det_boxes, cfg.iou_pixel_offset)
@@ -141,7 +149,12 @@ class ByteTrack:
         return cost
 
     def _mahalanobis_gate(
-        self, cost: FloatArray, mean: FloatArray, cov: FloatArray, dets: Detections, det_idx: IntArray
+        self,
+        cost: FloatArray,
+        mean: FloatArray,
+        cov: FloatArray,
+        dets: Detections,
+        det_idx: IntArray,
     ) -> FloatArray:
         gate = self.config.uncertainty.mahalanobis_gate
         if gate is None or cost.size == 0:
@@ -153,11 +166,15 @@ class ByteTrack:
         d2 = mahalanobis_sq(proj, z, R)
         return np.where(d2 <= gate, cost, np.inf)
 
-    def _measurement_noise_matrix(self, mean: FloatArray, dets: Detections, det_idx: IntArray) -> FloatArray:
+    def _measurement_noise_matrix(
+        self, mean: FloatArray, dets: Detections, det_idx: IntArray
+    ) -> FloatArray:
         """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
         if dets.covariances is not None and self.config.uncertainty.measurement_noise != "fixed":
             return detection_measurement_noise(
-                dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcyah",
+                dets.boxes[det_idx],
+                dets.covariances[det_idx],
+                fmt="cxcyah",
                 mode=self.config.uncertainty.measurement_noise,
             )
         if dets.covariances is not None:
@@ -223,10 +240,16 @@ class ByteTrack:
         track_boxes = _mean_to_xyxy(mean) if n_old else np.zeros((0, 4))
 
         # First association: high detections vs the pool.
-        c1 = self._cost(track_boxes[pool], store.label[pool], ref_boxes[high_idx],
-                        scores[high_idx], labels[high_idx], fuse=True)
+        c1 = self._cost(
+            track_boxes[pool],
+            store.label[pool],
+            ref_boxes[high_idx],
+            scores[high_idx],
+            labels[high_idx],
+            fuse=True,
+        )
         c1 = self._mahalanobis_gate(c1, mean[pool], cov[pool], dets, high_idx)
-        m1 = hungarian(c1, max_cost=cfg.first_round_max_cost, gating="augment")
+        m1 = hungarian(c1, max_cost=cfg.first_round_max_cost, gating="augment", solver=cfg.solver)
         upd_rows = [pool[m1.pairs[:, 0]]]
         upd_dets = [high_idx[m1.pairs[:, 1]]]
         u_pool = pool[m1.unmatched_rows]
@@ -234,10 +257,16 @@ class ByteTrack:
 
         # Second association: low detections vs the remaining *tracked* tracks.
         r_tracked = u_pool[u_pool < T_tr]
-        c2 = self._cost(track_boxes[r_tracked], store.label[r_tracked], ref_boxes[low_idx],
-                        scores[low_idx], labels[low_idx], fuse=False)
+        c2 = self._cost(
+            track_boxes[r_tracked],
+            store.label[r_tracked],
+            ref_boxes[low_idx],
+            scores[low_idx],
+            labels[low_idx],
+            fuse=False,
+        )
         c2 = self._mahalanobis_gate(c2, mean[r_tracked], cov[r_tracked], dets, low_idx)
-        m2 = hungarian(c2, max_cost=cfg.second_round_max_cost, gating="augment")
+        m2 = hungarian(c2, max_cost=cfg.second_round_max_cost, gating="augment", solver=cfg.solver)
         upd_rows.append(r_tracked[m2.pairs[:, 0]])
         upd_dets.append(low_idx[m2.pairs[:, 1]])
         newly_lost = r_tracked[m2.unmatched_rows]
@@ -245,9 +274,15 @@ class ByteTrack:
         still_lost = u_pool[u_pool >= T_tr]
 
         # Unconfirmed tracks (not predicted, as the reference) vs remaining high detections.
-        c3 = self._cost(track_boxes[unconfirmed], store.label[unconfirmed], ref_boxes[rem_high],
-                        scores[rem_high], labels[rem_high], fuse=True)
-        m3 = hungarian(c3, max_cost=cfg.unconfirmed_max_cost, gating="augment")
+        c3 = self._cost(
+            track_boxes[unconfirmed],
+            store.label[unconfirmed],
+            ref_boxes[rem_high],
+            scores[rem_high],
+            labels[rem_high],
+            fuse=True,
+        )
+        m3 = hungarian(c3, max_cost=cfg.unconfirmed_max_cost, gating="augment", solver=cfg.solver)
         upd_rows.append(unconfirmed[m3.pairs[:, 0]])
         upd_dets.append(rem_high[m3.pairs[:, 1]])
         removed_unconfirmed = unconfirmed[m3.unmatched_rows]
@@ -262,8 +297,13 @@ class ByteTrack:
             cand_dets = np.concatenate([rem_high, rem_low]).astype(np.int64)
             if len(cand_tracks) and len(cand_dets):
                 m4 = relaxation_match(
-                    store.obs_box[cand_tracks], store.obs_cov[cand_tracks], dets, cand_dets, unc,
+                    store.obs_box[cand_tracks],
+                    store.obs_cov[cand_tracks],
+                    dets,
+                    cand_dets,
+                    unc,
                     track_labels=store.label[cand_tracks] if cfg.class_aware else None,
+                    solver=cfg.solver,
                 )
                 rows = cand_tracks[m4.pairs[:, 0]]
                 cols = cand_dets[m4.pairs[:, 1]]
@@ -285,7 +325,9 @@ class ByteTrack:
         act = activated.copy()
         if len(rows_all):
             R = self._measurement_noise(mean[rows_all], dets, dets_all)
-            post = self.motion.update(Gaussian(mean[rows_all], cov[rows_all]), _det_xyah(boxes[dets_all]), R)
+            post = self.motion.update(
+                Gaussian(mean[rows_all], cov[rows_all]), _det_xyah(boxes[dets_all]), R
+            )
             mean[rows_all] = post.mean
             cov[rows_all] = post.cov
             score[rows_all] = scores[dets_all]
@@ -311,34 +353,52 @@ class ByteTrack:
         init = self.motion.initiate(_det_xyah(birth_boxes), R_birth)
         new_ids = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         self._next_id += nb
-        born = TrackStore({
-            "id": new_ids,
-            "mean": init.mean,
-            "cov": init.cov,
-            "activated": np.full(nb, frame_id == 1, dtype=bool),
-            "score": scores[births].copy(),
-            "label": labels[births].copy(),
-            "start_frame": np.full(nb, frame_id, dtype=np.int64),
-            "end_frame": np.full(nb, frame_id, dtype=np.int64),
-            "obs_box": boxes[births].copy(),
-            "obs_cov": np.zeros((nb, 4, 4)) if dets.covariances is None else dets.covariances[births].copy(),
-            "det_index": births.astype(np.int64),
-        })
-        work = TrackStore({
-            "id": store.id, "mean": mean, "cov": cov, "activated": act, "score": score,
-            "label": store.label, "start_frame": store.start_frame, "end_frame": end_frame,
-            "obs_box": obs_box, "obs_cov": obs_cov, "det_index": det_index,
-        }).concat(born)
+        born = TrackStore(
+            {
+                "id": new_ids,
+                "mean": init.mean,
+                "cov": init.cov,
+                "activated": np.full(nb, frame_id == 1, dtype=bool),
+                "score": scores[births].copy(),
+                "label": labels[births].copy(),
+                "start_frame": np.full(nb, frame_id, dtype=np.int64),
+                "end_frame": np.full(nb, frame_id, dtype=np.int64),
+                "obs_box": boxes[births].copy(),
+                "obs_cov": np.zeros((nb, 4, 4))
+                if dets.covariances is None
+                else dets.covariances[births].copy(),
+                "det_index": births.astype(np.int64),
+            }
+        )
+        work = TrackStore(
+            {
+                "id": store.id,
+                "mean": mean,
+                "cov": cov,
+                "activated": act,
+                "score": score,
+                "label": store.label,
+                "start_frame": store.start_frame,
+                "end_frame": end_frame,
+                "obs_box": obs_box,
+                "obs_cov": obs_cov,
+                "det_index": det_index,
+            }
+        ).concat(born)
 
         # Step 5: list bookkeeping in the reference's order.
         dead = np.zeros(n_old + nb, dtype=bool)
         dead[removed_unconfirmed] = True
         lost_flag = np.zeros(n_old + nb, dtype=bool)
         lost_flag[newly_lost] = True
-        refound = np.concatenate([pool[m1.pairs[:, 0]][pool[m1.pairs[:, 0]] >= T_tr], refind_relaxed])
+        refound = np.concatenate(
+            [pool[m1.pairs[:, 0]][pool[m1.pairs[:, 0]] >= T_tr], refind_relaxed]
+        )
         old_tracked = np.arange(T_tr)
         kept_tracked = old_tracked[~(dead[:T_tr] | lost_flag[:T_tr])]
-        tracked_list = np.concatenate([kept_tracked, np.arange(n_old, n_old + nb), refound]).astype(np.int64)
+        tracked_list = np.concatenate([kept_tracked, np.arange(n_old, n_old + nb), refound]).astype(
+            np.int64
+        )
         old_lost = np.arange(T_tr, n_old)
         old_lost = old_lost[~np.isin(old_lost, refound)]
         expired = frame_id - end_frame[old_lost] > cfg.max_time_lost

@@ -125,7 +125,7 @@ class OCSORT:
 
     def reset(self) -> None:
         """Forget every track; ids restart at 1 and the frame counter at 0."""
-        self._store = TrackStore.empty_like(_spec(self.config.delta_t))  # type: ignore[arg-type]
+        self._store = TrackStore.empty_like(_spec(self.config.delta_t))
         self._next_id = 1
         self.frame_count = 0
 
@@ -199,7 +199,12 @@ class OCSORT:
         w1, h1 = np.sqrt(z1[:, 2] * z1[:, 3]), np.sqrt(z1[:, 2] / z1[:, 3])
         w2, h2 = np.sqrt(z2[:, 2] * z2[:, 3]), np.sqrt(z2[:, 2] / z2[:, 3])
         d = np.stack(
-            [(z2[:, 0] - z1[:, 0]) / gaps, (z2[:, 1] - z1[:, 1]) / gaps, (w2 - w1) / gaps, (h2 - h1) / gaps],
+            [
+                (z2[:, 0] - z1[:, 0]) / gaps,
+                (z2[:, 1] - z1[:, 1]) / gaps,
+                (w2 - w1) / gaps,
+                (h2 - h1) / gaps,
+            ],
             axis=1,
         )
         mean = s.saved_mean[rows].copy()
@@ -246,7 +251,11 @@ class OCSORT:
 
     # ------------------------------------------------------------------ association
     def _first_association(
-        self, det_boxes5: FloatArray, trk_boxes: FloatArray, s: TrackStore, dets: Detections,
+        self,
+        det_boxes5: FloatArray,
+        trk_boxes: FloatArray,
+        s: TrackStore,
+        dets: Detections,
         det_idx: IntArray,
     ) -> tuple[IntArray, IntArray, IntArray]:
         """``associate``: IoU + velocity-direction consistency; returns (D, T)-indexed lists."""
@@ -276,7 +285,9 @@ class OCSORT:
         diff_angle = (np.pi / 2.0 - np.abs(np.arccos(cos))) / np.pi
         valid = (prev[:, 4] >= 0).astype(np.float64)[:, None]
         angle_cost = ((valid * diff_angle) * cfg.inertia).T * det_boxes5[:, 4][:, None]  # (D, T)
-        iou = _iou_trusted(det_boxes5[:, :4], trk_boxes)  # (D, T), rows = detections as the reference
+        iou = _iou_trusted(
+            det_boxes5[:, :4], trk_boxes
+        )  # (D, T), rows = detections as the reference
         allowed = self._allowed(s, dets, det_idx, trk_rows=np.arange(T))
         if allowed is not None:
             iou = np.where(allowed, iou, 0.0)
@@ -288,7 +299,7 @@ class OCSORT:
             matched = np.argwhere(a).astype(np.int64)
         else:
             # Rows are detections here, as in the reference (lap breaks ties by row order).
-            matched = hungarian(-(iou + angle_cost)).pairs
+            matched = hungarian(-(iou + angle_cost), solver=cfg.solver).pairs
         um_d = np.setdiff1d(np.arange(D), matched[:, 0])
         um_t = np.setdiff1d(np.arange(T), matched[:, 1])
         low = iou[matched[:, 0], matched[:, 1]] < cfg.iou_threshold
@@ -310,14 +321,21 @@ class OCSORT:
             z = _xyxy_to_z(dets.boxes[det_idx])
             R = self._det_R(dets, det_idx)
             if cfg.uncertainty.measurement_noise == "fixed" and dets.covariances is not None:
-                R = detection_measurement_noise(dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcysr")
+                R = detection_measurement_noise(
+                    dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcysr"
+                )
             g = (mahalanobis_sq(proj, z, R) <= gate).T
             mask = g if mask is None else (mask & g)
         return mask
 
     def _iou_rematch(
-        self, left_boxes: FloatArray, trk_boxes: FloatArray, s: TrackStore, dets: Detections,
-        det_idx: IntArray, trk_rows: IntArray,
+        self,
+        left_boxes: FloatArray,
+        trk_boxes: FloatArray,
+        s: TrackStore,
+        dets: Detections,
+        det_idx: IntArray,
+        trk_rows: IntArray,
     ) -> tuple[IntArray, bool]:
         """OCR / BYTE stage: plain IoU assignment, pairs below the threshold skipped.
 
@@ -331,7 +349,7 @@ class OCSORT:
             iou = np.where(allowed, iou, 0.0)
         if iou.size == 0 or not iou.max() > thr:
             return np.zeros((0, 2), dtype=np.int64), False
-        pairs = hungarian(-iou).pairs
+        pairs = hungarian(-iou, solver=self.config.solver).pairs
         return pairs[iou[pairs[:, 0], pairs[:, 1]] >= thr], True
 
     # ------------------------------------------------------------------ main entry
@@ -359,7 +377,9 @@ class OCSORT:
         boxes, scores = dets.boxes, dets.scores
         valid = positive_size(boxes)
         high = np.flatnonzero(valid & (scores > cfg.det_threshold))
-        second = np.flatnonzero(valid & (scores > cfg.low_score_threshold) & (scores < cfg.det_threshold))
+        second = np.flatnonzero(
+            valid & (scores > cfg.low_score_threshold) & (scores < cfg.det_threshold)
+        )
         high = ellipse_keep(dets, high, unc.tau1, unc)
         second = ellipse_keep(dets, second, unc.tau1, unc)
         boxes5 = np.column_stack([boxes, scores])
@@ -398,7 +418,9 @@ class OCSORT:
         if len(um_d) and len(um_t):
             left = high[um_d]
             # OCR: last observations of the unmatched tracks (unchanged by this frame's updates)
-            pairs, solved = self._iou_rematch(boxes5[left, :4], s.last_obs[um_t, :4], s, dets, left, um_t)
+            pairs, solved = self._iou_rematch(
+                boxes5[left, :4], s.last_obs[um_t, :4], s, dets, left, um_t
+            )
             if solved:
                 rows = um_t[pairs[:, 1]]
                 self._observe(s, rows, dets, left[pairs[:, 0]], boxes5[left[pairs[:, 0]]])
@@ -411,14 +433,23 @@ class OCSORT:
         um_d = um_d[np.isin(rem, keep)]
         if unc.relaxation and len(um_t):
             cand = high[um_d]
-            extra = ellipse_keep(dets, second, unc.tau2, unc) if cfg.use_byte else np.zeros(0, dtype=np.int64)
+            extra = (
+                ellipse_keep(dets, second, unc.tau2, unc)
+                if cfg.use_byte
+                else np.zeros(0, dtype=np.int64)
+            )
             cand_all = np.concatenate([cand, extra]).astype(np.int64)
             has_obs = s.hits[um_t] > 0
             trk = um_t[has_obs]
             if len(cand_all) and len(trk):
                 m = relaxation_match(
-                    s.last_obs[trk, :4], s.obs_cov[trk], dets, cand_all, unc,
+                    s.last_obs[trk, :4],
+                    s.obs_cov[trk],
+                    dets,
+                    cand_all,
+                    unc,
                     track_labels=s.label[trk] if cfg.class_aware else None,
+                    solver=cfg.solver,
                 )
                 rows = trk[m.pairs[:, 0]]
                 cols = cand_all[m.pairs[:, 1]]
@@ -438,38 +469,43 @@ class OCSORT:
             bboxes = relax_boxes(bboxes, dets.covariances[births], prob=unc.ellipse_prob)
         R0 = None
         if unc.measurement_noise != "fixed" and dets.covariances is not None and nb:
-            R0 = detection_measurement_noise(bboxes, dets.covariances[births], fmt="cxcysr",
-                                             mode=unc.measurement_noise)
+            R0 = detection_measurement_noise(
+                bboxes, dets.covariances[births], fmt="cxcysr", mode=unc.measurement_noise
+            )
         init = self.motion.initiate(_xyxy_to_z(bboxes), R0)
         dt = cfg.delta_t
-        born = TrackStore({
-            "id": np.arange(self._next_id, self._next_id + nb, dtype=np.int64),
-            "mean": init.mean,
-            "cov": init.cov,
-            "age": np.zeros(nb, dtype=np.int64),
-            "hits": np.zeros(nb, dtype=np.int64),
-            "hit_streak": np.zeros(nb, dtype=np.int64),
-            "time_since_update": np.zeros(nb, dtype=np.int64),
-            "last_obs": np.full((nb, 5), -1.0),
-            "obs_cov": np.zeros((nb, 4, 4)) if dets.covariances is None else dets.covariances[births].copy(),
-            "label": dets.labels[births].copy(),
-            "velocity": np.zeros((nb, 2)),
-            "has_velocity": np.zeros(nb, dtype=bool),
-            "ring_obs": np.full((nb, dt, 5), -1.0),
-            "ring_age": np.full((nb, dt), -(10**9), dtype=np.int64),
-            "last_z": _xyxy_to_z(bboxes),
-            "observed": np.zeros(nb, dtype=bool),
-            "frozen": np.zeros(nb, dtype=bool),
-            "saved_mean": np.zeros((nb, 7)),
-            "saved_cov": np.zeros((nb, 7, 7)),
-            "saved_offset": np.zeros(nb, dtype=np.int64),
-            "det_index": births.astype(np.int64),
-        })
+        born = TrackStore(
+            {
+                "id": np.arange(self._next_id, self._next_id + nb, dtype=np.int64),
+                "mean": init.mean,
+                "cov": init.cov,
+                "age": np.zeros(nb, dtype=np.int64),
+                "hits": np.zeros(nb, dtype=np.int64),
+                "hit_streak": np.zeros(nb, dtype=np.int64),
+                "time_since_update": np.zeros(nb, dtype=np.int64),
+                "last_obs": np.full((nb, 5), -1.0),
+                "obs_cov": np.zeros((nb, 4, 4))
+                if dets.covariances is None
+                else dets.covariances[births].copy(),
+                "label": dets.labels[births].copy(),
+                "velocity": np.zeros((nb, 2)),
+                "has_velocity": np.zeros(nb, dtype=bool),
+                "ring_obs": np.full((nb, dt, 5), -1.0),
+                "ring_age": np.full((nb, dt), -(10**9), dtype=np.int64),
+                "last_z": _xyxy_to_z(bboxes),
+                "observed": np.zeros(nb, dtype=bool),
+                "frozen": np.zeros(nb, dtype=bool),
+                "saved_mean": np.zeros((nb, 7)),
+                "saved_cov": np.zeros((nb, 7, 7)),
+                "saved_offset": np.zeros(nb, dtype=np.int64),
+                "det_index": births.astype(np.int64),
+            }
+        )
         self._next_id += nb
         s = s.concat(born)
 
         out = self._output(s)
-        alive = s.time_since_update <= cfg.effective_max_age
+        alive = np.asarray(s.time_since_update <= cfg.effective_max_age, dtype=bool)
         self._store = s.take(alive)
         return out
 

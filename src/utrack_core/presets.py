@@ -1,0 +1,126 @@
+"""Ready-made configurations: the baselines and UncertaintyTrack as published.
+
+Thresholds are those of the UncertaintyTrack paper (Lee & Waslander, arXiv 2402.12303,
+Sec. V): ``tau1 / tau2`` = 0.7 / 0.3 (ByteTrack) and 0.6 / 0.3 (OC-SORT) on MOT17,
+0.65 / 0.3 for both on BDD100K. ``released=True`` switches every behaviour in which the
+authors' released code (TRAILab/UncertaintyTrack) differs from the paper to the released
+one (SPEC sections 2-7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Literal, overload
+
+from .config import ByteTrackConfig, OCSORTConfig, UncertaintyConfig
+from .errors import UtrackError
+
+__all__ = ["PAPER_THRESHOLDS", "baseline", "uncertaintytrack"]
+
+TrackerName = Literal["bytetrack", "ocsort"]
+DatasetName = Literal["mot17", "bdd100k"]
+
+#: ``(tau1, tau2)`` per (tracker, dataset), from the paper.
+PAPER_THRESHOLDS: dict[tuple[str, str], tuple[float, float]] = {
+    ("bytetrack", "mot17"): (0.7, 0.3),
+    ("ocsort", "mot17"): (0.6, 0.3),
+    ("bytetrack", "bdd100k"): (0.65, 0.3),
+    ("ocsort", "bdd100k"): (0.65, 0.3),
+}
+
+
+def _check(tracker: str, dataset: str) -> None:
+    if tracker not in ("bytetrack", "ocsort"):
+        raise UtrackError(f"tracker must be 'bytetrack' or 'ocsort', got {tracker!r}")
+    if dataset not in ("mot17", "bdd100k"):
+        raise UtrackError(f"dataset must be 'mot17' or 'bdd100k', got {dataset!r}")
+
+
+@overload
+def baseline(tracker: Literal["bytetrack"], dataset: DatasetName = ...) -> ByteTrackConfig: ...
+@overload
+def baseline(tracker: Literal["ocsort"], dataset: DatasetName = ...) -> OCSORTConfig: ...
+def baseline(
+    tracker: TrackerName, dataset: DatasetName = "mot17"
+) -> ByteTrackConfig | OCSORTConfig:
+    """Return the official baseline configuration.
+
+    Parameters
+    ----------
+    tracker : {"bytetrack", "ocsort"}
+        Which tracker.
+    dataset : {"mot17", "bdd100k"}
+        ``"bdd100k"`` turns on class-aware association (8 classes); everything else keeps
+        the official MOT17 values.
+
+    Returns
+    -------
+    ByteTrackConfig or OCSORTConfig
+
+    Examples
+    --------
+    >>> baseline("bytetrack").first_round_max_cost
+    0.9
+    """
+    _check(tracker, dataset)
+    multi_class = dataset == "bdd100k"
+    if tracker == "bytetrack":
+        return ByteTrackConfig(class_aware=multi_class)
+    return OCSORTConfig(class_aware=multi_class)
+
+
+@overload
+def uncertaintytrack(
+    tracker: Literal["bytetrack"] = ..., dataset: DatasetName = ..., *, released: bool = ...
+) -> ByteTrackConfig: ...
+@overload
+def uncertaintytrack(
+    tracker: Literal["ocsort"], dataset: DatasetName = ..., *, released: bool = ...
+) -> OCSORTConfig: ...
+def uncertaintytrack(
+    tracker: TrackerName = "bytetrack", dataset: DatasetName = "mot17", *, released: bool = False
+) -> ByteTrackConfig | OCSORTConfig:
+    """UncertaintyTrack on top of ByteTrack or OC-SORT, with the paper's thresholds.
+
+    Parameters
+    ----------
+    tracker : {"bytetrack", "ocsort"}
+        The base tracker.
+    dataset : {"mot17", "bdd100k"}
+        Selects ``tau1 / tau2`` (and class-aware association on BDD100K).
+    released : bool, keyword-only
+        Reproduce the authors' released code where it differs from the paper: KF noise
+        ``"released"``, ellipse rule ``"released"``, greedy order ``"input"``, OC-SORT's
+        score-weighted GIoU and, for OC-SORT on MOT17, no relaxation stage but births from
+        enlarged boxes.
+
+    Returns
+    -------
+    ByteTrackConfig or OCSORTConfig
+        Pass it to ``ByteTrack(config)`` or ``OCSORT(config)``.
+
+    Examples
+    --------
+    >>> cfg = uncertaintytrack("ocsort", "mot17")
+    >>> cfg.uncertainty.tau1, cfg.uncertainty.relaxation
+    (0.6, True)
+    """
+    _check(tracker, dataset)
+    tau1, tau2 = PAPER_THRESHOLDS[(tracker, dataset)]
+    unc = UncertaintyConfig(
+        measurement_noise="released" if released else "jacobian",
+        ellipse_filter=True,
+        tau1=tau1,
+        tau2=tau2,
+        ellipse_rule="released" if released else "paper",
+        relaxation=True,
+        relaxation_min_giou=0.3,
+        greedy_matching=True,
+        greedy_order="input" if released else "entropy",
+    )
+    if released and tracker == "ocsort":
+        unc = replace(unc, relaxation_score_weighted=True)
+        if dataset == "mot17":
+            unc = replace(unc, relaxation=False, births_from_relaxed_boxes=True)
+    base = baseline(tracker, dataset)
+    return replace(base, uncertainty=unc)

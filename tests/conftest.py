@@ -1,0 +1,33 @@
+"""Shared test fixtures: the location of ../shared and a header with library versions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+
+
+def pytest_report_header(config: pytest.Config) -> list[str]:
+    lines = [f"numpy {np.__version__}"]
+    for name in ("scipy", "lap", "torch", "trackeval"):
+        try:
+            mod = __import__(name)
+            lines.append(f"{name} {getattr(mod, '__version__', '?')}")
+        except ImportError:
+            lines.append(f"{name} not installed")
+    lines.append(
+        f"shared data: {SHARED if SHARED.is_dir() else 'absent (tests that need it skip)'}"
+    )
+    return [", ".join(lines)]
+
+
+def shared_path(*parts: str) -> Path:
+    """Path under ../shared, or skip the test with a clear reason when it is absent."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"needs {path} (the team's shared data folder beside the repository)")
+    return path
