@@ -31,6 +31,11 @@ __all__ = [
 C = TypeVar("C")
 
 
+def _check_solver(solver: str) -> None:
+    if solver not in ("auto", "lap", "scipy", "numpy"):
+        raise UtrackError(f"solver must be 'auto', 'lap', 'scipy' or 'numpy', got {solver!r}")
+
+
 def _check_unit(name: str, value: float, *, low: float = 0.0, high: float = 1.0) -> None:
     if not (isinstance(value, (int, float)) and low <= value <= high):
         raise UtrackError(f"{name} must lie in [{low}, {high}], got {value!r}")
@@ -157,6 +162,9 @@ class ByteTrackConfig:
         1.0: ``cython_bbox``'s ``+1`` inclusive-pixel IoU used by the reference.
     class_aware : bool
         Associate only within a class (not in the reference; off for parity).
+    solver : {"auto", "lap", "scipy", "numpy"}
+        Assignment back-end (see :func:`utrack_core.matching.hungarian`); ``"auto"`` takes
+        the fastest installed. Only ``lap`` reproduces the reference's tie-breaking.
     uncertainty : UncertaintyConfig
         The UncertaintyTrack extensions (all off by default).
     """
@@ -173,9 +181,11 @@ class ByteTrackConfig:
     fuse_score: bool = True
     iou_pixel_offset: float = 1.0
     class_aware: bool = False
+    solver: Literal["auto", "lap", "scipy", "numpy"] = "auto"
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
 
     def __post_init__(self) -> None:
+        _check_solver(self.solver)
         if not 0.0 <= self.low_score_threshold < self.high_score_threshold <= 1.0:
             raise UtrackError(
                 "need 0 <= low_score_threshold < high_score_threshold <= 1, "
@@ -237,6 +247,8 @@ class OCSORTConfig:
         Off in the reference.
     class_aware : bool
         Associate only within a class (not in the reference).
+    solver : {"auto", "lap", "scipy", "numpy"}
+        Assignment back-end; ``"auto"`` takes the fastest installed.
     uncertainty : UncertaintyConfig
         The UncertaintyTrack extensions (all off by default).
     """
@@ -252,9 +264,11 @@ class OCSORTConfig:
     frame_rate: float = 30.0
     scale_max_age_with_frame_rate: bool = False
     class_aware: bool = False
+    solver: Literal["auto", "lap", "scipy", "numpy"] = "auto"
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
 
     def __post_init__(self) -> None:
+        _check_solver(self.solver)
         _check_unit("det_threshold", self.det_threshold)
         _check_unit("low_score_threshold", self.low_score_threshold)
         if self.low_score_threshold >= self.det_threshold:
