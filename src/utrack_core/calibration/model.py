@@ -1,0 +1,394 @@
+"""Learned box covariances for deterministic detectors.
+
+A detector's box error ``e = gt - det`` (pixels, over ``x1, y1, x2, y2``) is modelled,
+in units of the box size ``s = (w, h, w, h)``, as a heteroscedastic Gaussian
+
+``e / s  ~  N(mu(f), D(f) C D(f))``,  ``D(f) = diag(exp(f @ beta))``,  ``mu(f) = f @ alpha``
+
+with ``f`` the standardised inference-time features of :mod:`.features` (plus an
+intercept), ``beta`` a log-standard-deviation regression per coordinate, ``alpha`` a bias
+regression and ``C`` a constant 4x4 correlation matrix. Because the tracker keeps the
+detector's box as the mean, the covariance a model assigns is the second moment about the
+detection: ``S = diag(s) (D C D + mu mu^T) diag(s)``, symmetric positive definite by
+construction.
+
+Fitting is pure NumPy: ridge least squares for ``alpha``, then Newton's method on the
+(convex) Gaussian negative log-likelihood of each coordinate for ``beta``, then the
+correlation of the standardised residuals for ``C``.
+
+Two simple baselines share the interface: :class:`ConstantCovarianceModel` (one pixel
+covariance for every box) and :class:`SizeProportionalModel` (one covariance in box-size
+units). Models are saved as small JSON files (``docs/calibration.md``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .._typing import FloatArray
+from ..errors import UtrackError
+from .features import FEATURE_NAMES, detection_features
+
+__all__ = [
+    "MODEL_FORMAT",
+    "ConstantCovarianceModel",
+    "CovarianceModel",
+    "HeteroscedasticModel",
+    "SizeProportionalModel",
+    "fit_model",
+    "load_model",
+]
+
+#: Format tag written in every model file.
+MODEL_FORMAT = "utrack-covariance-model"
+MODEL_VERSION = 1
+#: Log-std (in box-size units) is clipped to this range when predicting: 0.1 % .. 200 %.
+LOG_STD_RANGE = (float(np.log(1e-3)), float(np.log(2.0)))
+#: Variance floor in pixels squared, so tiny boxes still get a positive-definite covariance.
+MIN_VARIANCE_PX = 1e-4
+
+
+def _size_scale(boxes: FloatArray) -> FloatArray:
+    w = np.maximum(boxes[:, 2] - boxes[:, 0], 1e-3)
+    h = np.maximum(boxes[:, 3] - boxes[:, 1], 1e-3)
+    return np.stack([w, h, w, h], axis=1)
+
+
+def _floor(cov: FloatArray) -> FloatArray:
+    cov = 0.5 * (cov + cov.swapaxes(1, 2))
+    idx = np.arange(4)
+    cov[:, idx, idx] += MIN_VARIANCE_PX
+    return cov
+
+
+class CovarianceModel:
+    """Interface of a covariance model: box covariances from detector outputs."""
+
+    kind: ClassVar[str] = ""
+
+    def predict(
+        self, boxes: FloatArray, scores: FloatArray, image_size: tuple[float, float]
+    ) -> FloatArray:
+        """Covariances of one frame's detections.
+
+        Parameters
+        ----------
+        boxes : ndarray of float64, shape (N, 4)
+            All detections of the frame, xyxy pixels.
+        scores : ndarray of float64, shape (N,)
+            Their scores in [0, 1].
+        image_size : (width, height)
+            Image size in pixels.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, 4, 4)
+            Symmetric positive-definite covariances over ``(x1, y1, x2, y2)``, pixels².
+        """
+        if len(boxes) == 0:
+            return np.zeros((0, 4, 4))
+        return self.covariance_from_features(detection_features(boxes, scores, image_size), boxes)
+
+    def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
+        """Covariances (N, 4, 4) from precomputed features (N, F) and boxes (N, 4)."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (without the format header)."""
+        raise NotImplementedError
+
+    def save(self, path: str | os.PathLike[str], *, metadata: dict[str, Any] | None = None) -> None:
+        """Write the model as JSON, atomically.
+
+        Parameters
+        ----------
+        path : str or PathLike
+            Output file.
+        metadata : dict, optional
+            Free-form provenance (training data, split, command) stored with the model.
+        """
+        from ..io.atomic import atomic_write
+
+        doc = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "kind": self.kind}
+        doc.update(self.to_dict())
+        doc["metadata"] = metadata or {}
+        with atomic_write(path) as fh:
+            json.dump(doc, fh, indent=1)
+            fh.write("\n")
+
+
+@dataclass(frozen=True)
+class ConstantCovarianceModel(CovarianceModel):
+    """The same pixel covariance for every detection (baseline).
+
+    Attributes
+    ----------
+    covariance : ndarray of float64, shape (4, 4)
+        Second moment of the training errors, pixels².
+    """
+
+    covariance: FloatArray
+    kind: ClassVar[str] = "constant"
+
+    @classmethod
+    def fit(cls, errors: FloatArray) -> ConstantCovarianceModel:
+        """Fit from pixel errors ``gt - det`` of shape (K, 4)."""
+        return cls(errors.T @ errors / max(len(errors), 1))
+
+    def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
+        """See :meth:`CovarianceModel.covariance_from_features` (features unused)."""
+        return _floor(np.broadcast_to(self.covariance, (len(boxes), 4, 4)).copy())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description."""
+        return {"covariance": self.covariance.tolist()}
+
+
+@dataclass(frozen=True)
+class SizeProportionalModel(CovarianceModel):
+    """A covariance proportional to the box size (baseline): ``diag(s) M diag(s)``.
+
+    Attributes
+    ----------
+    normalised_covariance : ndarray of float64, shape (4, 4)
+        Second moment of the errors divided by ``(w, h, w, h)``.
+    """
+
+    normalised_covariance: FloatArray
+    kind: ClassVar[str] = "size_proportional"
+
+    @classmethod
+    def fit(cls, errors: FloatArray, boxes: FloatArray) -> SizeProportionalModel:
+        """Fit from pixel errors (K, 4) and the detection boxes (K, 4)."""
+        r = errors / _size_scale(boxes)
+        return cls(r.T @ r / max(len(r), 1))
+
+    def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
+        """See :meth:`CovarianceModel.covariance_from_features` (features unused)."""
+        s = _size_scale(boxes)
+        return _floor(s[:, :, None] * self.normalised_covariance[None] * s[:, None, :])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description."""
+        return {"normalised_covariance": self.normalised_covariance.tolist()}
+
+
+@dataclass(frozen=True)
+class HeteroscedasticModel(CovarianceModel):
+    """Feature-dependent Gaussian error model (the module docstring gives the form).
+
+    Attributes
+    ----------
+    feature_names : tuple of str
+        Feature columns (see :data:`~.features.FEATURE_NAMES`).
+    feature_mean, feature_std : ndarray of float64, shape (F,)
+        Standardisation of the features (from the training data).
+    alpha : ndarray of float64, shape (F + 1, 4)
+        Bias regression (intercept first), box-size units.
+    beta : ndarray of float64, shape (F + 1, 4)
+        Log-standard-deviation regression (intercept first).
+    correlation : ndarray of float64, shape (4, 4)
+        Correlation of the standardised residuals.
+    """
+
+    feature_names: tuple[str, ...]
+    feature_mean: FloatArray
+    feature_std: FloatArray
+    alpha: FloatArray
+    beta: FloatArray
+    correlation: FloatArray
+    kind: ClassVar[str] = "heteroscedastic"
+
+    def design(self, features: FloatArray) -> FloatArray:
+        """Standardised design matrix (N, F + 1) with an intercept column."""
+        z = (features - self.feature_mean) / self.feature_std
+        return np.column_stack([np.ones(len(z)), z])
+
+    def normalised_moments(self, features: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Bias (N, 4) and standard deviations (N, 4) in box-size units."""
+        X = self.design(features)
+        mu = X @ self.alpha
+        std = np.exp(np.clip(X @ self.beta, *LOG_STD_RANGE))
+        return mu, std
+
+    def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
+        """See :meth:`CovarianceModel.covariance_from_features`."""
+        mu, std = self.normalised_moments(features)
+        s = _size_scale(boxes)
+        d = std * s
+        m = mu * s
+        cov = d[:, :, None] * self.correlation[None] * d[:, None, :] + m[:, :, None] * m[:, None, :]
+        return _floor(cov)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description."""
+        return {
+            "feature_names": list(self.feature_names),
+            "feature_mean": self.feature_mean.tolist(),
+            "feature_std": self.feature_std.tolist(),
+            "alpha": self.alpha.tolist(),
+            "beta": self.beta.tolist(),
+            "correlation": self.correlation.tolist(),
+        }
+
+
+def _fit_log_std(X: FloatArray, r: FloatArray, ridge: float, max_iter: int = 100) -> FloatArray:
+    """Newton's method for ``min sum(theta + r^2 exp(-2 theta) / 2) + ridge/2 |beta|^2``.
+
+    ``theta = X beta``; the objective is convex in beta. The intercept is not penalised.
+    """
+    n, p = X.shape
+    beta = np.zeros(p)
+    beta[0] = 0.5 * np.log(max(float(np.mean(r**2)), 1e-12))
+    pen = np.full(p, ridge * n)
+    pen[0] = 0.0
+    r2 = r**2
+
+    def objective(b: FloatArray) -> float:
+        t = X @ b
+        return float(np.sum(t + 0.5 * r2 * np.exp(-2 * t)) + 0.5 * np.sum(pen * b**2))
+
+    current = objective(beta)
+    for _ in range(max_iter):
+        t = X @ beta
+        q = r2 * np.exp(-2 * t)
+        grad = X.T @ (1.0 - q) + pen * beta
+        hess = (X * (2.0 * q)[:, None]).T @ X + np.diag(pen) + 1e-9 * np.eye(p)
+        step = np.linalg.solve(hess, grad)
+        size = 1.0
+        while size > 1e-6:
+            cand = beta - size * step
+            value = objective(cand)
+            if value <= current:
+                break
+            size *= 0.5
+        else:
+            break
+        gain = current - value
+        beta, current = cand, value
+        if gain < 1e-10 * max(abs(current), 1.0):
+            break
+    return beta
+
+
+def fit_model(
+    features: FloatArray, errors: FloatArray, boxes: FloatArray, *, ridge: float = 1e-3
+) -> HeteroscedasticModel:
+    """Fit the heteroscedastic model from matched detections.
+
+    Parameters
+    ----------
+    features : ndarray of float64, shape (K, F)
+        :func:`~.features.detection_features` rows of the matched detections.
+    errors : ndarray of float64, shape (K, 4)
+        ``gt - det`` corner errors in pixels.
+    boxes : ndarray of float64, shape (K, 4)
+        The matched detection boxes (for the size normalisation).
+    ridge : float, keyword-only
+        Ridge penalty per sample on the (standardised) non-intercept coefficients.
+
+    Returns
+    -------
+    HeteroscedasticModel
+
+    Raises
+    ------
+    UtrackError
+        With fewer matched pairs than ``4 * (F + 1)``, or non-finite inputs.
+    """
+    k, f = features.shape
+    if errors.shape != (k, 4) or boxes.shape != (k, 4):
+        raise UtrackError(f"need errors and boxes of shape ({k}, 4), got {errors.shape}, {boxes.shape}")
+    if k < 4 * (f + 1):
+        raise UtrackError(f"need at least {4 * (f + 1)} matched detections to fit, got {k}")
+    if not (np.isfinite(features).all() and np.isfinite(errors).all()):
+        raise UtrackError("features and errors must be finite")
+    mean = features.mean(axis=0)
+    std = features.std(axis=0)
+    std = np.where(std > 1e-9, std, 1.0)
+    X = np.column_stack([np.ones(k), (features - mean) / std])
+    r = errors / _size_scale(boxes)
+    pen = np.full(f + 1, ridge * k)
+    pen[0] = 0.0
+    alpha = np.linalg.solve(X.T @ X + np.diag(pen) + 1e-9 * np.eye(f + 1), X.T @ r)
+    resid = r - X @ alpha
+    beta = np.column_stack([_fit_log_std(X, resid[:, j], ridge) for j in range(4)])
+    zs = resid / np.exp(X @ beta)
+    corr = np.corrcoef(zs.T)
+    corr = 0.5 * (corr + corr.T)
+    np.fill_diagonal(corr, 1.0)
+    evals, evecs = np.linalg.eigh(corr)
+    corr = (evecs * np.maximum(evals, 1e-6)) @ evecs.T  # keep it positive definite
+    dn = np.sqrt(np.diag(corr))
+    corr = corr / dn[:, None] / dn[None, :]
+    return HeteroscedasticModel(
+        feature_names=FEATURE_NAMES, feature_mean=mean, feature_std=std,
+        alpha=alpha, beta=beta, correlation=corr,
+    )
+
+
+def _array(doc: dict[str, Any], key: str, shape: tuple[int, ...], path: str) -> FloatArray:
+    try:
+        arr = np.asarray(doc[key], dtype=np.float64)
+    except KeyError:
+        raise UtrackError(f"{path}: model file lacks {key!r}") from None
+    except (TypeError, ValueError):
+        raise UtrackError(f"{path}: {key!r} is not a numeric array") from None
+    if arr.shape != shape or not np.isfinite(arr).all():
+        raise UtrackError(f"{path}: {key!r} must be a finite array of shape {shape}, got {arr.shape}")
+    return arr
+
+
+def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
+    """Read a model written by :meth:`CovarianceModel.save`.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        A JSON model file.
+
+    Returns
+    -------
+    CovarianceModel
+        A :class:`HeteroscedasticModel`, :class:`ConstantCovarianceModel` or
+        :class:`SizeProportionalModel`.
+
+    Raises
+    ------
+    UtrackError
+        When the file is not a model file of a known version, or is malformed.
+    """
+    p = os.fspath(path)
+    try:
+        with open(p, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UtrackError(f"{p}: cannot read a covariance model: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
+        raise UtrackError(f"{p}: not a {MODEL_FORMAT} file")
+    if doc.get("version") != MODEL_VERSION:
+        raise UtrackError(f"{p}: unsupported model version {doc.get('version')!r} (expected {MODEL_VERSION})")
+    kind = doc.get("kind")
+    if kind == ConstantCovarianceModel.kind:
+        return ConstantCovarianceModel(_array(doc, "covariance", (4, 4), p))
+    if kind == SizeProportionalModel.kind:
+        return SizeProportionalModel(_array(doc, "normalised_covariance", (4, 4), p))
+    if kind == HeteroscedasticModel.kind:
+        names = doc.get("feature_names")
+        if names != list(FEATURE_NAMES):
+            raise UtrackError(f"{p}: feature_names {names!r} differ from this version's {list(FEATURE_NAMES)}")
+        f = len(FEATURE_NAMES)
+        return HeteroscedasticModel(
+            feature_names=FEATURE_NAMES,
+            feature_mean=_array(doc, "feature_mean", (f,), p),
+            feature_std=_array(doc, "feature_std", (f,), p),
+            alpha=_array(doc, "alpha", (f + 1, 4), p),
+            beta=_array(doc, "beta", (f + 1, 4), p),
+            correlation=_array(doc, "correlation", (4, 4), p),
+        )
+    raise UtrackError(f"{p}: unknown model kind {kind!r}")

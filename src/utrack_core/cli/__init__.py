@@ -1,0 +1,69 @@
+"""The ``utrack`` command line: ``track``, ``eval``, ``calibrate``, ``show``, ``demo``.
+
+A thin layer over the library: every subcommand parses its arguments, calls library
+functions and prints. ``main(argv) -> int`` never calls ``sys.exit`` itself, so it can be
+tested in-process; the console script wraps it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import UtrackError
+from ._common import CommandError
+
+__all__ = ["main"]
+
+EPILOG = """Run `utrack <command> --help` for the options and examples of each command.
+The first thing to try: `utrack demo` (bundled sample, no download)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    from . import calibrate, demo, evaluate, show, track
+
+    parser = argparse.ArgumentParser(
+        prog="utrack",
+        description="UncertaintyTrack: multi-object tracking with detection box covariances.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"utrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in (track, evaluate, calibrate, show, demo):
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 1 failure, 2 usage error)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits on --help and on usage errors
+        return int(exc.code) if isinstance(exc.code, int) else 2
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args))
+    except CommandError as exc:
+        print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
+        return exc.status
+    except UtrackError as exc:
+        print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except (OSError, ImportError) as exc:
+        print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"utrack {args.command}: interrupted (finished files are complete; "
+              "re-run to resume)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

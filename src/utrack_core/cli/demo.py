@@ -1,0 +1,98 @@
+"""``utrack demo``: the bundled sample end to end, baseline vs UncertaintyTrack."""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ._common import CommandError, emit_json, say
+
+SAMPLE = "MOT17-09-FRCNN"
+COLUMNS = ("MOTA", "IDF1", "HOTA", "FP", "FN", "IDs")
+PAIRS = (("bytetrack", "ut-bytetrack"), ("ocsort", "ut-ocsort"))
+
+
+def add_parser(sub: Any) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(
+        "demo",
+        help="run the bundled sample: ByteTrack/OC-SORT vs UncertaintyTrack",
+        description="Track the bundled MOT17-09 val half (YOLOX-X detections with learned "
+        "covariances) with ByteTrack, OC-SORT and their UncertaintyTrack variants, score "
+        "them with TrackEval and print the comparison. No download, no extra data.",
+    )
+    p.add_argument("--output", type=Path, help="keep the result files in this folder")
+    p.add_argument("--quiet", action="store_true", help="only the table")
+    p.add_argument("--json", action="store_true", help="print the scores as JSON")
+    p.set_defaults(func=run)
+
+
+def sample_dir() -> Path:
+    """Folder of the bundled sample sequence."""
+    return Path(str(resources.files("utrack_core") / "data" / "sample" / SAMPLE))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``utrack demo``."""
+    from ..calibration import apply_to_detections, load_model
+    from ..io import iter_frames, read_detections, read_seqinfo, write_mot_results
+    from ..runner import build_tracker, track_frames, tracker_config
+
+    src = sample_dir()
+    if not (src / "det.txt").is_file():
+        raise CommandError(f"the bundled sample is missing from {src}; reinstall utrack-core")
+    info = read_seqinfo(src / "seqinfo.ini")
+    model = load_model(src / "covariance_model.json")
+    size = (float(info.im_width), float(info.im_height))
+    frames = [
+        (f, apply_to_detections(model, d, size))
+        for f, d in iter_frames(read_detections(src / "det.txt"), 1, info.seq_length)
+    ]
+    n_dets = sum(len(d) for _, d in frames)
+    say(f"sample: {SAMPLE} val half, {len(frames)} frames, {n_dets} detections with learned "
+        "covariances (model fitted on the other six MOT17 sequences)", quiet=args.quiet)
+    out_root = args.output or Path(tempfile.mkdtemp(prefix="utrack-demo-"))
+    results: dict[str, Any] = {}
+    for names in PAIRS:
+        for name in names:
+            tracker = build_tracker(tracker_config(name))
+            res_dir = out_root / name
+            res_dir.mkdir(parents=True, exist_ok=True)
+            write_mot_results(res_dir / f"{SAMPLE}.txt", track_frames(tracker, frames))
+            results[name] = {"results": str(res_dir)}
+    try:
+        from ..eval import evaluate_mot_challenge
+    except ImportError as exc:  # pragma: no cover - eval is NumPy-only at import
+        raise CommandError(str(exc)) from None
+    gt_root = src.parent
+    scores: dict[str, dict[str, float]] = {}
+    for name in results:
+        try:
+            ev = evaluate_mot_challenge(gt_root, results[name]["results"], sequences=[SAMPLE])
+        except ImportError:
+            raise CommandError(
+                "scoring needs TrackEval: pip install 'utrack-core[eval]' (results are in "
+                f"{out_root})"
+            ) from None
+        c = ev.combined
+        scores[name] = {k: getattr(c, k) for k in COLUMNS}
+    lines = [f"{'tracker':14s}" + "".join(f"{k:>9s}" for k in COLUMNS) + f"{'IDs %':>9s}"]
+    for base, ut in PAIRS:
+        for name in (base, ut):
+            s = scores[name]
+            row = f"{name:14s}" + "".join(
+                f"{s[k]:9.2f}" if k in ("MOTA", "IDF1", "HOTA") else f"{int(s[k]):9d}" for k in COLUMNS
+            )
+            if name == ut:
+                b = scores[base]["IDs"]
+                rel = 100.0 * (s["IDs"] - b) / b if b else float("nan")
+                row += f"{rel:+8.1f}%"
+            lines.append(row)
+    print("\n".join(lines))
+    say(f"results: {out_root}", quiet=args.quiet)
+    if args.json:
+        emit_json({"sample": SAMPLE, "scores": scores, "results": str(out_root)})
+    return 0

@@ -1,0 +1,159 @@
+"""``utrack track``: run a tracker over a detection file or a folder of sequences."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+from ..config import config_to_dict
+from ..errors import UtrackError
+from ..runner import TRACKER_NAMES, build_tracker, track_file, tracker_config
+from ._common import CommandError, Progress, emit_json, say
+
+EXAMPLES = """examples:
+  utrack track --tracker ut-bytetrack --detections dets/MOT17-09.txt --output out/MOT17-09.txt
+  utrack track --tracker bytetrack --detections dets/ --output results/ \\
+      --gt MOT17/train --split second-half
+  utrack track --tracker ut-ocsort --detections dets/ --output results/ \\
+      --set uncertainty.tau1=0.5 --set max_age=60
+"""
+
+SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
+
+
+def add_parser(sub: Any) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(
+        "track",
+        help="track a detection file or a folder of sequences",
+        description="Run ByteTrack, OC-SORT or their UncertaintyTrack variants and write "
+        "MOTChallenge result files (frame,id,x,y,w,h,score,-1,-1,-1).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--tracker", required=True, choices=TRACKER_NAMES)
+    p.add_argument("--detections", required=True, type=Path,
+                   help="a detection file (utrack-detections or MOT det.txt) or a folder of <seq>.txt")
+    p.add_argument("--output", required=True, type=Path,
+                   help="result file, or a folder (one <seq>.txt per sequence) for a folder input")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field (dotted keys for uncertainty.*); repeatable")
+    p.add_argument("--dataset", choices=["mot17", "bdd100k"], default="mot17",
+                   help="selects the paper's thresholds of the UncertaintyTrack variants")
+    p.add_argument("--released", action="store_true",
+                   help="use the authors' released behaviour where it differs from the paper")
+    p.add_argument("--gt", type=Path,
+                   help="folder of <seq>/seqinfo.ini (frame ranges and rates for --split)")
+    p.add_argument("--split", choices=sorted(SPLITS), default="all",
+                   help="frames to track (MOT17 half-val protocol; needs --gt); output frames "
+                   "are renumbered from 1 as the half-val ground truth")
+    p.add_argument("--min-box-area", type=float, default=0.0,
+                   help="drop output boxes with w*h <= this (reference evaluators: 100)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="re-track sequences whose result file exists (default: skip them, "
+                   "so an interrupted folder run resumes)")
+    p.add_argument("--scale-buffer-with-frame-rate", action="store_true",
+                   help="set frame_rate from <gt>/<seq>/seqinfo.ini so the lost-track buffer "
+                   "is in seconds (the reference trackers assume 30 fps everywhere)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.set_defaults(func=run)
+
+
+def _frame_range(gt: Path | None, name: str, split: str) -> tuple[int, int | None, bool]:
+    if split == "all" and gt is None:
+        return 1, None, False
+    if gt is None:
+        raise CommandError("--split needs --gt (the folder holding <seq>/seqinfo.ini)", 2)
+    from ..eval.half_split import half_split_range
+    from ..io import read_seqinfo
+
+    info_path = gt / name / "seqinfo.ini"
+    if not info_path.is_file():
+        raise CommandError(f"{info_path}: missing (needed for the frame range of {name})")
+    info = read_seqinfo(info_path)
+    first, last = half_split_range(info.seq_length, SPLITS[split])  # type: ignore[arg-type]
+    return first, last, split != "all"
+
+
+def _gt_name(gt: Path | None, stem: str) -> str:
+    """The gt folder name of a detection file (MOT17 detector suffixes are interchangeable)."""
+    if gt is None or (gt / stem).is_dir():
+        return stem
+    for suffix in ("-SDP", "-DPM", "-FRCNN"):
+        if stem.endswith(suffix):
+            base = stem[: -len(suffix)]
+            for alt in ("-FRCNN", "-SDP", "-DPM"):
+                if (gt / (base + alt)).is_dir():
+                    return base + alt
+    return stem
+
+
+def _with_sequence_frame_rate(config: Any, gt: Path | None, name: str) -> Any:
+    if gt is None or not (gt / name / "seqinfo.ini").is_file():
+        raise CommandError(f"--scale-buffer-with-frame-rate needs {name}/seqinfo.ini under --gt")
+    from ..io import read_seqinfo
+
+    rate = float(read_seqinfo(gt / name / "seqinfo.ini").frame_rate)
+    if hasattr(config, "scale_max_age_with_frame_rate"):
+        return dataclasses.replace(config, frame_rate=rate, scale_max_age_with_frame_rate=True)
+    return dataclasses.replace(config, frame_rate=rate)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``utrack track``."""
+    try:
+        config = tracker_config(args.tracker, dataset=args.dataset, released=args.released,
+                                overrides=args.set)
+    except UtrackError as exc:
+        raise CommandError(str(exc), 2) from None
+    src: Path = args.detections
+    if not src.exists():
+        raise CommandError(f"{src}: no such file or folder")
+    if src.is_dir():
+        jobs = sorted(src.glob("*.txt"))
+        if not jobs:
+            raise CommandError(f"{src}: no <seq>.txt detection files")
+        out_dir: Path = args.output
+        if out_dir.exists() and not out_dir.is_dir():
+            raise CommandError(f"{out_dir}: must be a folder when --detections is a folder")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        targets = [(j, out_dir / f"{_gt_name(args.gt, j.stem)}.txt") for j in jobs]
+    else:
+        if args.output.is_dir():
+            raise CommandError(f"{args.output}: is a folder; give a file name for one sequence")
+        if args.output.parent and not args.output.parent.exists():
+            args.output.parent.mkdir(parents=True, exist_ok=True)
+        targets = [(src, args.output)]
+    summary: dict[str, Any] = {"tracker": args.tracker, "config": config_to_dict(config),
+                               "sequences": {}}
+    bar = Progress(len(targets), "tracking", quiet=args.quiet or len(targets) == 1)
+    for det_path, out_path in targets:
+        name = out_path.stem
+        if out_path.exists() and not args.overwrite and src.is_dir():
+            summary["sequences"][name] = {"skipped": "result exists (use --overwrite)"}
+            bar.step()
+            continue
+        first, last, renumber = _frame_range(args.gt, _gt_name(args.gt, det_path.stem), args.split)
+        cfg = config
+        if args.scale_buffer_with_frame_rate:
+            cfg = _with_sequence_frame_rate(config, args.gt, name)
+        result = track_file(build_tracker(cfg), det_path, out_path, first_frame=first,
+                            last_frame=last, renumber=renumber, min_box_area=args.min_box_area)
+        summary["sequences"][name] = {
+            "detections": os.fspath(det_path), "output": os.fspath(out_path),
+            "frames": result.frames, "input_detections": result.detections,
+            "rows": result.rows, "seconds": round(result.seconds, 4),
+            "frame_range": [first, last], "renumbered": renumber,
+        }
+        if len(targets) == 1 or args.quiet is False and not bar.enabled:
+            say(f"{name}: {result.frames} frames, {result.rows} rows -> {out_path} "
+                f"({result.frames / max(result.seconds, 1e-9):.0f} frames/s)", quiet=args.quiet)
+        bar.step()
+    bar.close()
+    if args.json:
+        emit_json(summary)
+    return 0

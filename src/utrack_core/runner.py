@@ -1,0 +1,201 @@
+"""Run a tracker over a sequence: detection file in, MOTChallenge result file out.
+
+The command line (``utrack track``) and the benchmarks use these; so can a user's own
+scripts. Trackers are named ``bytetrack``, ``ocsort``, ``ut-bytetrack`` and
+``ut-ocsort`` (UncertaintyTrack on top of the base tracker, paper settings).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from .config import ByteTrackConfig, OCSORTConfig, apply_overrides
+from .detections import Detections
+from .errors import UtrackError
+from .presets import baseline, uncertaintytrack
+from .tracks import Tracks
+from .trackers import OCSORT, ByteTrack
+
+__all__ = [
+    "TRACKER_NAMES",
+    "SequenceResult",
+    "Tracker",
+    "build_tracker",
+    "track_file",
+    "track_frames",
+    "tracker_config",
+]
+
+TrackerName = Literal["bytetrack", "ocsort", "ut-bytetrack", "ut-ocsort"]
+TRACKER_NAMES: tuple[str, ...] = ("bytetrack", "ocsort", "ut-bytetrack", "ut-ocsort")
+
+
+class Tracker(Protocol):
+    """What every tracker offers: one ``update`` per frame and ``reset``."""
+
+    def update(self, detections: Detections, *, frame_gap: int = 1) -> Tracks:
+        """Advance one frame."""
+        ...
+
+    def reset(self) -> None:
+        """Forget all tracks."""
+        ...
+
+
+def tracker_config(
+    name: str,
+    *,
+    dataset: Literal["mot17", "bdd100k"] = "mot17",
+    released: bool = False,
+    overrides: Sequence[str] = (),
+) -> ByteTrackConfig | OCSORTConfig:
+    """Configuration of a named tracker with ``key=value`` overrides applied.
+
+    Parameters
+    ----------
+    name : {"bytetrack", "ocsort", "ut-bytetrack", "ut-ocsort"}
+        Base tracker or its UncertaintyTrack variant.
+    dataset : {"mot17", "bdd100k"}, keyword-only
+        Selects the paper's thresholds for the UncertaintyTrack variants.
+    released : bool, keyword-only
+        Use the authors' released behaviour where it differs from the paper.
+    overrides : sequence of str, keyword-only
+        ``key=value`` items (dotted keys for the ``uncertainty`` block).
+
+    Returns
+    -------
+    ByteTrackConfig or OCSORTConfig
+
+    Examples
+    --------
+    >>> tracker_config("ut-ocsort", overrides=["uncertainty.tau1=0.5"]).uncertainty.tau1
+    0.5
+    """
+    if name not in TRACKER_NAMES:
+        raise UtrackError(f"unknown tracker {name!r}; choose one of {list(TRACKER_NAMES)}")
+    base = "bytetrack" if name.endswith("bytetrack") else "ocsort"
+    if name.startswith("ut-"):
+        cfg: ByteTrackConfig | OCSORTConfig = uncertaintytrack(base, dataset, released=released)  # type: ignore[call-overload]
+    else:
+        cfg = baseline(base, dataset)  # type: ignore[call-overload]
+    return apply_overrides(cfg, overrides)
+
+
+def build_tracker(config: ByteTrackConfig | OCSORTConfig) -> ByteTrack | OCSORT:
+    """A new tracker for a configuration."""
+    if isinstance(config, ByteTrackConfig):
+        return ByteTrack(config)
+    if isinstance(config, OCSORTConfig):
+        return OCSORT(config)
+    raise UtrackError(f"expected a ByteTrackConfig or OCSORTConfig, got {type(config).__name__}")
+
+
+def track_frames(
+    tracker: Tracker, frames: Iterable[tuple[int, Detections]]
+) -> Iterator[tuple[int, Tracks]]:
+    """Update `tracker` on every frame and yield its output.
+
+    Parameters
+    ----------
+    tracker : Tracker
+        A fresh (or reset) tracker.
+    frames : iterable of (int, Detections)
+        Strictly increasing frames. A jump from frame ``f`` to ``f + k`` passes
+        ``frame_gap=k`` (use :func:`~utrack_core.io.iter_frames` to feed empty frames
+        instead, as the reference evaluators do).
+
+    Yields
+    ------
+    (int, Tracks)
+    """
+    previous: int | None = None
+    for frame, dets in frames:
+        gap = 1 if previous is None else frame - previous
+        if gap < 1:
+            raise UtrackError(f"frames must increase strictly; got {frame} after {previous}")
+        previous = frame
+        yield frame, tracker.update(dets, frame_gap=gap)
+
+
+@dataclass(frozen=True)
+class SequenceResult:
+    """Summary of one tracked sequence.
+
+    Attributes
+    ----------
+    frames : int
+        Frames processed.
+    detections : int
+        Detections read.
+    rows : int
+        Result rows written.
+    seconds : float
+        Wall time of the tracking loop (reading and writing included).
+    """
+
+    frames: int
+    detections: int
+    rows: int
+    seconds: float
+
+
+def track_file(
+    tracker: Tracker,
+    detections_path: str | os.PathLike[str],
+    output_path: str | os.PathLike[str],
+    *,
+    first_frame: int = 1,
+    last_frame: int | None = None,
+    renumber: bool = False,
+    min_box_area: float = 0.0,
+) -> SequenceResult:
+    """Track one sequence from a detection file into a MOTChallenge result file.
+
+    Parameters
+    ----------
+    tracker : Tracker
+        A fresh tracker.
+    detections_path : str or PathLike
+        ``utrack-detections`` or MOTChallenge ``det.txt`` file.
+    output_path : str or PathLike
+        Result file ``frame,id,x,y,w,h,score,-1,-1,-1`` (written atomically).
+    first_frame, last_frame : int, keyword-only
+        Frames to track (inclusive; ``last_frame=None``: to the last detection). Every
+        frame in the range is fed to the tracker, empty ones included.
+    renumber : bool, keyword-only
+        Write frames renumbered from 1 (``frame - first_frame + 1``), as the MOT17
+        half-val ground truth expects.
+    min_box_area : float, keyword-only
+        Drop output boxes with ``w * h <= min_box_area`` (the reference evaluators use 100;
+        0 keeps everything). Reported, explicit output filter.
+
+    Returns
+    -------
+    SequenceResult
+    """
+    from .io import iter_frames, read_detections, write_mot_results
+
+    frames = None if last_frame is None else range(first_frame, last_frame + 1)
+    counts = {"frames": 0, "dets": 0, "rows": 0}
+    start = time.perf_counter()
+
+    def rows() -> Iterator[tuple[int, Tracks]]:
+        pairs = read_detections(detections_path, frames=frames)
+        for frame, dets in iter_frames(pairs, first_frame, last_frame):
+            counts["frames"] += 1
+            counts["dets"] += len(dets)
+            out = tracker.update(dets)
+            if min_box_area > 0 and len(out):
+                wh = out.boxes[:, 2:] - out.boxes[:, :2]
+                out = out[wh[:, 0] * wh[:, 1] > min_box_area]
+            counts["rows"] += len(out)
+            yield (frame - first_frame + 1 if renumber else frame), out
+
+    write_mot_results(output_path, rows())
+    return SequenceResult(
+        counts["frames"], counts["dets"], counts["rows"], time.perf_counter() - start
+    )
