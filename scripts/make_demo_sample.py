@@ -50,7 +50,9 @@ def main() -> int:
     rows = rows[rows[:, 6] >= 0.1]
     with open(OUT / SEQ / "det.txt", "w") as fh:
         for r in rows:
-            fh.write(f"{int(r[0])},-1,{r[2]:.1f},{r[3]:.1f},{r[4]:.1f},{r[5]:.1f},{r[6]:.2f},-1,-1,-1\n")
+            fh.write(
+                f"{int(r[0])},-1,{r[2]:.1f},{r[3]:.1f},{r[4]:.1f},{r[5]:.1f},{r[6]:.2f},-1,-1,-1\n"
+            )
     det_tmp.unlink()
     # leave-one-out covariance model: val halves of the other six sequences
     sources = [s for s in find_sequences(dets_dir, gt_dir) if s.name != SEQ]

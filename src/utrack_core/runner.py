@@ -17,8 +17,8 @@ from .config import ByteTrackConfig, OCSORTConfig, apply_overrides
 from .detections import Detections
 from .errors import UtrackError
 from .presets import baseline, uncertaintytrack
-from .tracks import Tracks
 from .trackers import OCSORT, ByteTrack
+from .tracks import Tracks
 
 __all__ = [
     "TRACKER_NAMES",
@@ -53,7 +53,7 @@ def tracker_config(
     released: bool = False,
     overrides: Sequence[str] = (),
 ) -> ByteTrackConfig | OCSORTConfig:
-    """Configuration of a named tracker with ``key=value`` overrides applied.
+    """Return the configuration of a named tracker with ``key=value`` overrides applied.
 
     Parameters
     ----------
@@ -86,7 +86,7 @@ def tracker_config(
 
 
 def build_tracker(config: ByteTrackConfig | OCSORTConfig) -> ByteTrack | OCSORT:
-    """A new tracker for a configuration."""
+    """Return a new tracker for a configuration."""
     if isinstance(config, ByteTrackConfig):
         return ByteTrack(config)
     if isinstance(config, OCSORTConfig):

@@ -303,7 +303,9 @@ def fit_model(
     """
     k, f = features.shape
     if errors.shape != (k, 4) or boxes.shape != (k, 4):
-        raise UtrackError(f"need errors and boxes of shape ({k}, 4), got {errors.shape}, {boxes.shape}")
+        raise UtrackError(
+            f"need errors and boxes of shape ({k}, 4), got {errors.shape}, {boxes.shape}"
+        )
     if k < 4 * (f + 1):
         raise UtrackError(f"need at least {4 * (f + 1)} matched detections to fit, got {k}")
     if not (np.isfinite(features).all() and np.isfinite(errors).all()):
@@ -327,8 +329,12 @@ def fit_model(
     dn = np.sqrt(np.diag(corr))
     corr = corr / dn[:, None] / dn[None, :]
     return HeteroscedasticModel(
-        feature_names=FEATURE_NAMES, feature_mean=mean, feature_std=std,
-        alpha=alpha, beta=beta, correlation=corr,
+        feature_names=FEATURE_NAMES,
+        feature_mean=mean,
+        feature_std=std,
+        alpha=alpha,
+        beta=beta,
+        correlation=corr,
     )
 
 
@@ -340,7 +346,9 @@ def _array(doc: dict[str, Any], key: str, shape: tuple[int, ...], path: str) -> 
     except (TypeError, ValueError):
         raise UtrackError(f"{path}: {key!r} is not a numeric array") from None
     if arr.shape != shape or not np.isfinite(arr).all():
-        raise UtrackError(f"{path}: {key!r} must be a finite array of shape {shape}, got {arr.shape}")
+        raise UtrackError(
+            f"{path}: {key!r} must be a finite array of shape {shape}, got {arr.shape}"
+        )
     return arr
 
 
@@ -372,7 +380,9 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
     if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
         raise UtrackError(f"{p}: not a {MODEL_FORMAT} file")
     if doc.get("version") != MODEL_VERSION:
-        raise UtrackError(f"{p}: unsupported model version {doc.get('version')!r} (expected {MODEL_VERSION})")
+        raise UtrackError(
+            f"{p}: unsupported model version {doc.get('version')!r} (expected {MODEL_VERSION})"
+        )
     kind = doc.get("kind")
     if kind == ConstantCovarianceModel.kind:
         return ConstantCovarianceModel(_array(doc, "covariance", (4, 4), p))
@@ -381,7 +391,9 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
     if kind == HeteroscedasticModel.kind:
         names = doc.get("feature_names")
         if names != list(FEATURE_NAMES):
-            raise UtrackError(f"{p}: feature_names {names!r} differ from this version's {list(FEATURE_NAMES)}")
+            raise UtrackError(
+                f"{p}: feature_names {names!r} differ from this version's {list(FEATURE_NAMES)}"
+            )
         f = len(FEATURE_NAMES)
         return HeteroscedasticModel(
             feature_names=FEATURE_NAMES,

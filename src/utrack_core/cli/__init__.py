@@ -22,7 +22,7 @@ The first thing to try: `utrack demo` (bundled sample, no download)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
+    """Build the argument parser with every subcommand."""
     from . import calibrate, demo, evaluate, show, track
 
     parser = argparse.ArgumentParser(
@@ -60,8 +60,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"utrack {args.command}: interrupted (finished files are complete; "
-              "re-run to resume)", file=sys.stderr)
+        print(
+            f"utrack {args.command}: interrupted (finished files are complete; re-run to resume)",
+            file=sys.stderr,
+        )
         return 130
 
 

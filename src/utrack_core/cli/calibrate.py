@@ -39,22 +39,39 @@ def add_parser(sub: Any) -> None:
     acts.required = True
 
     def data_args(q: argparse.ArgumentParser) -> None:
-        q.add_argument("--detections", required=True, type=Path,
-                       help="folder of <seq>.txt detection files")
-        q.add_argument("--gt", required=True, type=Path,
-                       help="folder of <seq>/gt/gt.txt + <seq>/seqinfo.ini")
-        q.add_argument("--split", choices=sorted(SPLITS), default="all",
-                       help="frames of every sequence to use (MOT17 half-val protocol)")
-        q.add_argument("--exclude", nargs="+", default=[], metavar="SEQ",
-                       help="sequences to leave out (e.g. the one to evaluate)")
+        q.add_argument(
+            "--detections", required=True, type=Path, help="folder of <seq>.txt detection files"
+        )
+        q.add_argument(
+            "--gt", required=True, type=Path, help="folder of <seq>/gt/gt.txt + <seq>/seqinfo.ini"
+        )
+        q.add_argument(
+            "--split",
+            choices=sorted(SPLITS),
+            default="all",
+            help="frames of every sequence to use (MOT17 half-val protocol)",
+        )
+        q.add_argument(
+            "--exclude",
+            nargs="+",
+            default=[],
+            metavar="SEQ",
+            help="sequences to leave out (e.g. the one to evaluate)",
+        )
         q.add_argument("--iou", type=float, default=0.5, help="detection-gt matching IoU")
-        q.add_argument("--min-score", type=float, default=0.1, help="ignore lower-scoring detections")
+        q.add_argument(
+            "--min-score", type=float, default=0.1, help="ignore lower-scoring detections"
+        )
 
     fit = acts.add_parser("fit", help="fit a model on labelled sequences")
     data_args(fit)
     fit.add_argument("--output", required=True, type=Path, help="model file (JSON)")
-    fit.add_argument("--kind", choices=KINDS, default="heteroscedastic",
-                     help="the learned model or one of the two simple baselines")
+    fit.add_argument(
+        "--kind",
+        choices=KINDS,
+        default="heteroscedastic",
+        help="the learned model or one of the two simple baselines",
+    )
     fit.add_argument("--ridge", type=float, default=1e-3, help="ridge penalty of the regressions")
     fit.add_argument("--quiet", action="store_true")
     fit.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -64,9 +81,14 @@ def add_parser(sub: Any) -> None:
     app.add_argument("--model", required=True, type=Path)
     app.add_argument("--detections", required=True, type=Path, help="detection file")
     app.add_argument("--output", required=True, type=Path, help="utrack-detections file")
-    app.add_argument("--image-size", type=float, nargs=2, metavar=("W", "H"),
-                     help="image size in pixels (default: seqinfo.ini next to the file, "
-                     "else the extent of the detections)")
+    app.add_argument(
+        "--image-size",
+        type=float,
+        nargs=2,
+        metavar=("W", "H"),
+        help="image size in pixels (default: seqinfo.ini next to the file, "
+        "else the extent of the detections)",
+    )
     app.add_argument("--seqinfo", type=Path, help="take the image size from this seqinfo.ini")
     app.add_argument("--min-score", type=float, default=0.0, help="drop lower-scoring detections")
     app.add_argument("--quiet", action="store_true")
@@ -91,8 +113,10 @@ def _collect(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     for src in sources:
         frames = split_frames(src.gt_dir, SPLITS[args.split])  # type: ignore[arg-type]
         part = collect_matches(src, frames, iou_threshold=args.iou, min_score=args.min_score)
-        say(f"{src.name}: frames {frames.start}-{frames.stop - 1}, {len(part)} matched detections",
-            quiet=args.quiet)
+        say(
+            f"{src.name}: frames {frames.start}-{frames.stop - 1}, {len(part)} matched detections",
+            quiet=args.quiet,
+        )
         parts.append(part)
     return MatchedDetections.concatenate(parts), parts
 
@@ -101,7 +125,7 @@ def run_fit(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate fit``."""
     from ..calibration import ConstantCovarianceModel, SizeProportionalModel, fit_model
 
-    data, parts = _collect(args)
+    data = _collect(args)[0]
     if args.kind == "heteroscedastic":
         model: Any = fit_model(data.features, data.errors, data.boxes, ridge=args.ridge)
     elif args.kind == "constant":
@@ -110,13 +134,20 @@ def run_fit(args: argparse.Namespace) -> int:
         model = SizeProportionalModel.fit(data.errors, data.boxes)
     meta = {
         "command": "utrack calibrate fit " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "",
-        "detections": os.fspath(args.detections), "gt": os.fspath(args.gt),
-        "split": args.split, "sequences": list(data.sequence_names), "excluded": args.exclude,
-        "matched_detections": len(data), "iou": args.iou, "min_score": args.min_score,
+        "detections": os.fspath(args.detections),
+        "gt": os.fspath(args.gt),
+        "split": args.split,
+        "sequences": list(data.sequence_names),
+        "excluded": args.exclude,
+        "matched_detections": len(data),
+        "iou": args.iou,
+        "min_score": args.min_score,
     }
     model.save(args.output, metadata=meta)
-    say(f"fitted a {args.kind} model on {len(data)} matched detections -> {args.output}",
-        quiet=args.quiet)
+    say(
+        f"fitted a {args.kind} model on {len(data)} matched detections -> {args.output}",
+        quiet=args.quiet,
+    )
     if args.json:
         emit_json({"model": os.fspath(args.output), **meta})
     return 0
@@ -127,9 +158,11 @@ def _image_size(args: argparse.Namespace) -> tuple[tuple[float, float], str]:
 
     if args.image_size:
         return (float(args.image_size[0]), float(args.image_size[1])), "--image-size"
-    candidates = [args.seqinfo] if args.seqinfo else [
-        args.detections.parent / "seqinfo.ini", args.detections.parent.parent / "seqinfo.ini"
-    ]
+    candidates = (
+        [args.seqinfo]
+        if args.seqinfo
+        else [args.detections.parent / "seqinfo.ini", args.detections.parent.parent / "seqinfo.ini"]
+    )
     for c in candidates:
         if c is not None and c.is_file():
             info = read_seqinfo(c)
@@ -154,11 +187,20 @@ def run_apply(args: argparse.Namespace) -> int:
     if args.output.parent and not args.output.parent.exists():
         args.output.parent.mkdir(parents=True)
     n = apply_model(model, args.detections, args.output, size, min_score=args.min_score)
-    say(f"{n} detections with covariances -> {args.output} (image size {size[0]:g}x{size[1]:g} "
-        f"from {origin})", quiet=args.quiet)
+    say(
+        f"{n} detections with covariances -> {args.output} (image size {size[0]:g}x{size[1]:g} "
+        f"from {origin})",
+        quiet=args.quiet,
+    )
     if args.json:
-        emit_json({"output": os.fspath(args.output), "detections": n, "image_size": size,
-                   "image_size_from": origin})
+        emit_json(
+            {
+                "output": os.fspath(args.output),
+                "detections": n,
+                "image_size": size,
+                "image_size_from": origin,
+            }
+        )
     return 0
 
 
@@ -167,16 +209,24 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from ..calibration import MatchedDetections, evaluate_model, load_model
 
     model = load_model(args.model)
-    _, parts = _collect(args)
+    parts = _collect(args)[1]
     out: dict[str, Any] = {}
     for part in [*parts, MatchedDetections.concatenate(parts)]:
         name = part.sequence_names[0] if len(part.sequence_names) == 1 else "ALL"
-        q = evaluate_model(model, part, rng=np.random.default_rng(args.seed), num_samples=args.samples)
-        out[name] = {"matched": q.num_matched, "nll": q.nll, "energy_score": q.energy_score,
-                     "coverage_95": q.coverage.corner_rate}
+        q = evaluate_model(
+            model, part, rng=np.random.default_rng(args.seed), num_samples=args.samples
+        )
+        out[name] = {
+            "matched": q.num_matched,
+            "nll": q.nll,
+            "energy_score": q.energy_score,
+            "coverage_95": q.coverage.corner_rate,
+        }
         if not args.quiet:
-            print(f"{name:16s} n={q.num_matched:6d} NLL={q.nll:8.3f} ES={q.energy_score:8.3f} "
-                  f"coverage95={100 * q.coverage.corner_rate:5.1f}%")
+            print(
+                f"{name:16s} n={q.num_matched:6d} NLL={q.nll:8.3f} ES={q.energy_score:8.3f} "
+                f"coverage95={100 * q.coverage.corner_rate:5.1f}%"
+            )
     if args.json:
         emit_json(out)
     return 0

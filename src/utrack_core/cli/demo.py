@@ -26,7 +26,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--output", type=Path, help="keep the result files in this folder")
     p.add_argument("--quiet", action="store_true", help="only the table")
-    p.add_argument("--json", action="store_true", help="print the scores as JSON")
+    p.add_argument("--json", action="store_true", help="print the scores as JSON (no table)")
     p.set_defaults(func=run)
 
 
@@ -52,8 +52,11 @@ def run(args: argparse.Namespace) -> int:
         for f, d in iter_frames(read_detections(src / "det.txt"), 1, info.seq_length)
     ]
     n_dets = sum(len(d) for _, d in frames)
-    say(f"sample: {SAMPLE} val half, {len(frames)} frames, {n_dets} detections with learned "
-        "covariances (model fitted on the other six MOT17 sequences)", quiet=args.quiet)
+    say(
+        f"sample: {SAMPLE} val half, {len(frames)} frames, {n_dets} detections with learned "
+        "covariances (model fitted on the other six MOT17 sequences)",
+        quiet=args.quiet,
+    )
     out_root = args.output or Path(tempfile.mkdtemp(prefix="utrack-demo-"))
     results: dict[str, Any] = {}
     for names in PAIRS:
@@ -84,14 +87,16 @@ def run(args: argparse.Namespace) -> int:
         for name in (base, ut):
             s = scores[name]
             row = f"{name:14s}" + "".join(
-                f"{s[k]:9.2f}" if k in ("MOTA", "IDF1", "HOTA") else f"{int(s[k]):9d}" for k in COLUMNS
+                f"{s[k]:9.2f}" if k in ("MOTA", "IDF1", "HOTA") else f"{int(s[k]):9d}"
+                for k in COLUMNS
             )
             if name == ut:
                 b = scores[base]["IDs"]
                 rel = 100.0 * (s["IDs"] - b) / b if b else float("nan")
                 row += f"{rel:+8.1f}%"
             lines.append(row)
-    print("\n".join(lines))
+    if not args.json:
+        print("\n".join(lines), flush=True)
     say(f"results: {out_root}", quiet=args.quiet)
     if args.json:
         emit_json({"sample": SAMPLE, "scores": scores, "results": str(out_root)})

@@ -33,8 +33,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--gt", required=True, type=Path, help="ground-truth folder (or BDD100K JSON)")
     p.add_argument("--results", required=True, type=Path, help="folder of <seq>.txt (or JSON)")
     p.add_argument("--format", choices=["mot", "bdd100k"], default="mot")
-    p.add_argument("--benchmark", choices=["MOT15", "MOT16", "MOT17", "MOT20"], default="MOT17",
-                   help="MOTChallenge rules (distractor classes)")
+    p.add_argument(
+        "--benchmark",
+        choices=["MOT15", "MOT16", "MOT17", "MOT20"],
+        default="MOT17",
+        help="MOTChallenge rules (distractor classes)",
+    )
     p.add_argument("--sequences", nargs="+", help="evaluate only these sequences")
     p.add_argument("--json", type=Path, dest="json_path", help="write the scores as JSON")
     p.add_argument("--csv", type=Path, dest="csv_path", help="write one row per sequence as CSV")

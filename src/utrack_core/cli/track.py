@@ -35,29 +35,64 @@ def add_parser(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--tracker", required=True, choices=TRACKER_NAMES)
-    p.add_argument("--detections", required=True, type=Path,
-                   help="a detection file (utrack-detections or MOT det.txt) or a folder of <seq>.txt")
-    p.add_argument("--output", required=True, type=Path,
-                   help="result file, or a folder (one <seq>.txt per sequence) for a folder input")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config field (dotted keys for uncertainty.*); repeatable")
-    p.add_argument("--dataset", choices=["mot17", "bdd100k"], default="mot17",
-                   help="selects the paper's thresholds of the UncertaintyTrack variants")
-    p.add_argument("--released", action="store_true",
-                   help="use the authors' released behaviour where it differs from the paper")
-    p.add_argument("--gt", type=Path,
-                   help="folder of <seq>/seqinfo.ini (frame ranges and rates for --split)")
-    p.add_argument("--split", choices=sorted(SPLITS), default="all",
-                   help="frames to track (MOT17 half-val protocol; needs --gt); output frames "
-                   "are renumbered from 1 as the half-val ground truth")
-    p.add_argument("--min-box-area", type=float, default=0.0,
-                   help="drop output boxes with w*h <= this (reference evaluators: 100)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="re-track sequences whose result file exists (default: skip them, "
-                   "so an interrupted folder run resumes)")
-    p.add_argument("--scale-buffer-with-frame-rate", action="store_true",
-                   help="set frame_rate from <gt>/<seq>/seqinfo.ini so the lost-track buffer "
-                   "is in seconds (the reference trackers assume 30 fps everywhere)")
+    p.add_argument(
+        "--detections",
+        required=True,
+        type=Path,
+        help="a detection file (utrack-detections or MOT det.txt) or a folder of <seq>.txt",
+    )
+    p.add_argument(
+        "--output",
+        required=True,
+        type=Path,
+        help="result file, or a folder (one <seq>.txt per sequence) for a folder input",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field (dotted keys for uncertainty.*); repeatable",
+    )
+    p.add_argument(
+        "--dataset",
+        choices=["mot17", "bdd100k"],
+        default="mot17",
+        help="selects the paper's thresholds of the UncertaintyTrack variants",
+    )
+    p.add_argument(
+        "--released",
+        action="store_true",
+        help="use the authors' released behaviour where it differs from the paper",
+    )
+    p.add_argument(
+        "--gt", type=Path, help="folder of <seq>/seqinfo.ini (frame ranges and rates for --split)"
+    )
+    p.add_argument(
+        "--split",
+        choices=sorted(SPLITS),
+        default="all",
+        help="frames to track (MOT17 half-val protocol; needs --gt); output frames "
+        "are renumbered from 1 as the half-val ground truth",
+    )
+    p.add_argument(
+        "--min-box-area",
+        type=float,
+        default=0.0,
+        help="drop output boxes with w*h <= this (reference evaluators: 100)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="re-track sequences whose result file exists (default: skip them, "
+        "so an interrupted folder run resumes)",
+    )
+    p.add_argument(
+        "--scale-buffer-with-frame-rate",
+        action="store_true",
+        help="set frame_rate from <gt>/<seq>/seqinfo.ini so the lost-track buffer "
+        "is in seconds (the reference trackers assume 30 fps everywhere)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.set_defaults(func=run)
@@ -80,7 +115,7 @@ def _frame_range(gt: Path | None, name: str, split: str) -> tuple[int, int | Non
 
 
 def _gt_name(gt: Path | None, stem: str) -> str:
-    """The gt folder name of a detection file (MOT17 detector suffixes are interchangeable)."""
+    """Return the gt folder name of a detection file (MOT17 detector suffixes match)."""
     if gt is None or (gt / stem).is_dir():
         return stem
     for suffix in ("-SDP", "-DPM", "-FRCNN"):
@@ -106,8 +141,9 @@ def _with_sequence_frame_rate(config: Any, gt: Path | None, name: str) -> Any:
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack track``."""
     try:
-        config = tracker_config(args.tracker, dataset=args.dataset, released=args.released,
-                                overrides=args.set)
+        config = tracker_config(
+            args.tracker, dataset=args.dataset, released=args.released, overrides=args.set
+        )
     except UtrackError as exc:
         raise CommandError(str(exc), 2) from None
     src: Path = args.detections
@@ -128,8 +164,11 @@ def run(args: argparse.Namespace) -> int:
         if args.output.parent and not args.output.parent.exists():
             args.output.parent.mkdir(parents=True, exist_ok=True)
         targets = [(src, args.output)]
-    summary: dict[str, Any] = {"tracker": args.tracker, "config": config_to_dict(config),
-                               "sequences": {}}
+    summary: dict[str, Any] = {
+        "tracker": args.tracker,
+        "config": config_to_dict(config),
+        "sequences": {},
+    }
     bar = Progress(len(targets), "tracking", quiet=args.quiet or len(targets) == 1)
     for det_path, out_path in targets:
         name = out_path.stem
@@ -141,17 +180,31 @@ def run(args: argparse.Namespace) -> int:
         cfg = config
         if args.scale_buffer_with_frame_rate:
             cfg = _with_sequence_frame_rate(config, args.gt, name)
-        result = track_file(build_tracker(cfg), det_path, out_path, first_frame=first,
-                            last_frame=last, renumber=renumber, min_box_area=args.min_box_area)
+        result = track_file(
+            build_tracker(cfg),
+            det_path,
+            out_path,
+            first_frame=first,
+            last_frame=last,
+            renumber=renumber,
+            min_box_area=args.min_box_area,
+        )
         summary["sequences"][name] = {
-            "detections": os.fspath(det_path), "output": os.fspath(out_path),
-            "frames": result.frames, "input_detections": result.detections,
-            "rows": result.rows, "seconds": round(result.seconds, 4),
-            "frame_range": [first, last], "renumbered": renumber,
+            "detections": os.fspath(det_path),
+            "output": os.fspath(out_path),
+            "frames": result.frames,
+            "input_detections": result.detections,
+            "rows": result.rows,
+            "seconds": round(result.seconds, 4),
+            "frame_range": [first, last],
+            "renumbered": renumber,
         }
-        if len(targets) == 1 or args.quiet is False and not bar.enabled:
-            say(f"{name}: {result.frames} frames, {result.rows} rows -> {out_path} "
-                f"({result.frames / max(result.seconds, 1e-9):.0f} frames/s)", quiet=args.quiet)
+        if not bar.enabled:
+            say(
+                f"{name}: {result.frames} frames, {result.rows} rows -> {out_path} "
+                f"({result.frames / max(result.seconds, 1e-9):.0f} frames/s)",
+                quiet=args.quiet,
+            )
         bar.step()
     bar.close()
     if args.json:

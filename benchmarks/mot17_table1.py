@@ -1,0 +1,193 @@
+"""Real covariances for real detections: the paper's MOT17 comparison (Table I and V).
+
+1. Learn box covariances for the YOLOX-X ablation detections with ``utrack calibrate``'s
+   model, under two protocols, and score them on every val half (NLL, Energy Score, 95 %
+   corner coverage) against two baselines fitted on the same data (a constant covariance,
+   a covariance proportional to box size):
+     (1) fit on the MOT17 first halves (the detector's own training frames) -> val halves;
+     (2) leave one sequence out: fit on the val halves of the other six -> its val half.
+2. With the protocol (2) covariances, run ByteTrack vs UncertaintyTrack-ByteTrack and
+   OC-SORT vs UncertaintyTrack-OC-SORT on MOT17 half-val, plus the component ablation, and
+   print the paper's Table I columns next to the paper's rows.
+
+  python benchmarks/mot17_table1.py [--data ../shared/data/MOT17] [--output DIR] [--quick]
+
+No threshold is tuned: tau1/tau2 and every tracker setting are the published values, so no
+number here is fitted on the sequence it is reported for (the covariance model of a
+sequence never sees that sequence).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _bench import SHARED, environment, print_environment, save_csv, table
+from ablation import ablation_configs, report, run_rows
+
+from utrack_core.calibration import (
+    ConstantCovarianceModel,
+    MatchedDetections,
+    SizeProportionalModel,
+    apply_model,
+    collect_matches,
+    evaluate_model,
+    find_sequences,
+    fit_model,
+    split_frames,
+)
+from utrack_core.eval import write_half_split_gt
+from utrack_core.io import read_seqinfo
+
+SEED = 0
+
+
+def fit_three(data: MatchedDetections) -> dict[str, object]:
+    return {
+        "learned": fit_model(data.features, data.errors, data.boxes),
+        "constant": ConstantCovarianceModel.fit(data.errors),
+        "size-proportional": SizeProportionalModel.fit(data.errors, data.boxes),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--data", type=Path, default=SHARED / "data" / "MOT17")
+    p.add_argument("--output", type=Path, default=Path("benchmarks/results/mot17_table1"))
+    p.add_argument("--quick", action="store_true", help="3 sequences, cumulative rows only")
+    p.add_argument("--samples", type=int, default=100, help="Energy Score draws per detection")
+    args = p.parse_args(argv)
+    start = time.perf_counter()
+    env = environment()
+    print_environment(env)
+    dets_dir = args.data / "detections" / "yolox_x_ablation"
+    train = args.data / "train"
+    if not dets_dir.is_dir() or not train.is_dir():
+        print(f"needs {dets_dir} and {train}", file=sys.stderr)
+        return 1
+    sources = find_sequences(dets_dir, train)
+    if args.quick:
+        sources = sources[:3]
+    names = [s.name for s in sources]
+    print(f"# data: {dets_dir} + {train}; sequences {names}; seed {SEED}")
+    first = {s.name: collect_matches(s, split_frames(s.gt_dir, "first_half")) for s in sources}
+    second = {s.name: collect_matches(s, split_frames(s.gt_dir, "second_half")) for s in sources}
+
+    # ---- probabilistic quality, both protocols
+    quality_rows = []
+    quality = {}
+    proto1 = fit_three(MatchedDetections.concatenate(list(first.values())))
+    loo_models = {}
+    for name in names:
+        loo_models[name] = fit_three(
+            MatchedDetections.concatenate([second[n] for n in names if n != name])
+        )
+    for protocol, models_for in (
+        ("(1) first halves", lambda n: proto1),
+        ("(2) leave one out", lambda n: loo_models[n]),
+    ):
+        for name in names:
+            for kind, model in models_for(name).items():
+                q = evaluate_model(
+                    model, second[name], rng=np.random.default_rng(SEED), num_samples=args.samples
+                )
+                quality[(protocol, name, kind)] = q
+                quality_rows.append(
+                    [
+                        protocol,
+                        name,
+                        kind,
+                        q.num_matched,
+                        q.nll,
+                        q.energy_score,
+                        100 * q.coverage.corner_rate,
+                    ]
+                )
+    header = ["protocol", "val half", "model", "matched", "NLL", "ES", "cov95 %"]
+    print(
+        "\nProbabilistic quality of the covariances on the val halves (lower NLL/ES is better;"
+        " coverage should be 95 %)"
+    )
+    print(table(header, quality_rows))
+    verdict = []
+    for protocol in ("(1) first halves", "(2) leave one out"):
+        wins = sum(
+            quality[(protocol, n, "learned")].nll
+            < min(
+                quality[(protocol, n, "constant")].nll,
+                quality[(protocol, n, "size-proportional")].nll,
+            )
+            for n in names
+        )
+        verdict.append(
+            f"{protocol}: learned NLL beats both baselines on {wins}/{len(names)} val halves"
+        )
+
+    # overconfidence of protocol (1): compare relative error std on first vs second halves
+    def rel_std(m: MatchedDetections) -> np.ndarray:
+        s = np.stack([m.boxes[:, 2] - m.boxes[:, 0], m.boxes[:, 3] - m.boxes[:, 1]] * 2, axis=1)
+        return (m.errors / s).std(axis=0)
+
+    growth = [float(np.mean(rel_std(second[n]) / rel_std(first[n]) - 1)) for n in names]
+    verdict.append(
+        "relative corner-error std, val vs first half: "
+        + ", ".join(f"{n[6:8]} {100 * g:+.0f}%" for n, g in zip(names, growth, strict=True))
+    )
+    print("\n" + "\n".join(verdict))
+    save_csv(args.output / "calibration_quality.csv", header, quality_rows)
+
+    # ---- tracking with protocol (2) covariances
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp_path = Path(tmp)
+        gt = tmp_path / "gt_val_half"
+        write_half_split_gt(train, gt, split="second_half", sequences=names)
+        cov_dir = tmp_path / "dets"
+        cov_dir.mkdir()
+        for s in sources:
+            info = read_seqinfo(s.gt_dir / "seqinfo.ini")
+            frames = split_frames(s.gt_dir, "second_half")
+            renumbered = tmp_path / f"{s.name}.raw.txt"
+            # val-half frames renumbered from 1, as the half-val ground truth
+            from utrack_core.eval import slice_mot_file
+
+            slice_mot_file(
+                s.detections, renumbered, num_frames=info.seq_length, split="second_half"
+            )
+            apply_model(
+                loo_models[s.name]["learned"],
+                renumbered,
+                cov_dir / f"{s.name}.txt",
+                (float(info.im_width), float(info.im_height)),
+                min_score=0.1,
+            )
+            del frames
+        results = {}
+        for tracker in ("bytetrack", "ocsort"):
+            print(f"\n{tracker} (protocol (2) covariances):")
+            rows = ablation_configs(tracker, "mot17", extra=not args.quick)
+            results[tracker] = run_rows(rows, cov_dir, gt, tmp_path / "res" / tracker, names)
+    meta = {
+        "environment": env,
+        "sequences": names,
+        "seed": SEED,
+        "covariances": "protocol (2) leave-one-out",
+        "thresholds_tuned": "none: paper tau1/tau2 and official tracker settings",
+        "verdict": verdict,
+        "seconds": time.perf_counter() - start,
+    }
+    report(results, args.output, meta, paper=True)
+    print(f"total {time.perf_counter() - start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
