@@ -29,8 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _bench import SHARED, environment, print_environment, save_csv, table
-from ablation import ablation_configs, report, run_rows
+from _bench import SHARED, environment, print_environment, save_csv, save_json, table
+from ablation import COLUMNS, ablation_configs, report, run_rows
 
 from utrack_core.calibration import (
     ConstantCovarianceModel,
@@ -57,6 +57,54 @@ def fit_three(data: MatchedDetections) -> dict[str, object]:
     }
 
 
+#: (ellipse_rule, tau2) candidates of the leave-one-out choice (tau1 stays the paper's).
+TUNE_GRID = [(rule, tau2) for rule in ("paper", "axis_aligned") for tau2 in (0.3, 0.5, 0.8)]
+
+
+def tune_loo(tracker: str, cov_dir: Path, gt: Path, out: Path, names: list[str]) -> dict:
+    """Run the grid on every sequence, choose per held-out sequence from the other six."""
+    import dataclasses
+
+    from utrack_core.eval import evaluate_mot_challenge
+    from utrack_core.presets import uncertaintytrack
+    from utrack_core.runner import build_tracker, track_file
+
+    full = uncertaintytrack(tracker, "mot17")
+    per_seq: dict[tuple[str, float], dict] = {}
+    for rule, tau2 in TUNE_GRID:
+        cfg = dataclasses.replace(full, uncertainty=dataclasses.replace(full.uncertainty, ellipse_rule=rule, tau2=tau2))
+        d = out / f"{rule}_{tau2}"
+        d.mkdir(parents=True, exist_ok=True)
+        for seq in names:
+            track_file(build_tracker(cfg), cov_dir / f"{seq}.txt", d / f"{seq}.txt", first_frame=1,
+                       last_frame=read_seqinfo(gt / seq / "seqinfo.ini").seq_length)
+        ev = evaluate_mot_challenge(gt, d, sequences=names)
+        per_seq[(rule, tau2)] = {n: ev.sequences[n] for n in names}
+
+    def objective(key: tuple[str, float], held_out: str) -> float:
+        s = [per_seq[key][n] for n in names if n != held_out]
+        gt_dets = sum(x.GT_Dets for x in s)
+        mota = 1 - sum(x.FN + x.FP + x.IDs for x in s) / max(gt_dets, 1)
+        idtp = sum(x.IDTP for x in s)
+        idf1 = 2 * idtp / max(2 * idtp + sum(x.IDFP + x.IDFN for x in s), 1)
+        return mota + idf1
+
+    chosen = {}
+    final = out / "chosen"
+    final.mkdir(parents=True, exist_ok=True)
+    for n in names:
+        best = max(TUNE_GRID, key=lambda k: objective(k, n))
+        chosen[n] = f"{best[0]} tau2={best[1]}"
+        src = out / f"{best[0]}_{best[1]}" / f"{n}.txt"
+        (final / f"{n}.txt").write_bytes(src.read_bytes())
+    ev = evaluate_mot_challenge(gt, final, sequences=names)
+    c = ev.combined
+    scores = {k: getattr(c, k) for k in COLUMNS}
+    print(f"  LOO-tuned ut-{tracker}: " + " ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}"
+                                              for k, v in scores.items()))
+    return {"chosen": chosen, "scores": scores}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -65,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--output", type=Path, default=Path("benchmarks/results/mot17_table1"))
     p.add_argument("--quick", action="store_true", help="3 sequences, cumulative rows only")
     p.add_argument("--samples", type=int, default=100, help="Energy Score draws per detection")
+    p.add_argument("--no-tune", action="store_true", help="skip the leave-one-out threshold choice")
     args = p.parse_args(argv)
     start = time.perf_counter()
     env = environment()
@@ -171,10 +220,14 @@ def main(argv: list[str] | None = None) -> int:
             )
             del frames
         results = {}
+        tuned = {}
         for tracker in ("bytetrack", "ocsort"):
             print(f"\n{tracker} (protocol (2) covariances):")
             rows = ablation_configs(tracker, "mot17", extra=not args.quick)
             results[tracker] = run_rows(rows, cov_dir, gt, tmp_path / "res" / tracker, names)
+            if not args.no_tune:
+                print(f"{tracker}: leave-one-sequence-out choice of the ellipse rule and tau2")
+                tuned[tracker] = tune_loo(tracker, cov_dir, gt, tmp_path / "tune" / tracker, names)
     meta = {
         "environment": env,
         "sequences": names,
@@ -184,7 +237,27 @@ def main(argv: list[str] | None = None) -> int:
         "verdict": verdict,
         "seconds": time.perf_counter() - start,
     }
+    meta["tuning"] = {
+        "protocol": "for each sequence, the (ellipse_rule, tau2) maximising MOTA + IDF1 pooled over the "
+        "OTHER six val halves; that sequence is then tracked with it",
+        "grid": [list(g) for g in TUNE_GRID],
+        "chosen": {t: v["chosen"] for t, v in tuned.items()},
+    }
     report(results, args.output, meta, paper=True)
+    if tuned:
+        rows_t = []
+        for tracker, v in tuned.items():
+            base = results[tracker][0]
+            rec = v["scores"]
+            rel = f"{100 * (rec['IDs'] - base['IDs']) / max(base['IDs'], 1):+.1f}%"
+            rows_t.append([f"ours {tracker}", *[base[k] for k in COLUMNS], ""])
+            rows_t.append([f"ours ut-{tracker} (LOO-tuned)", *[rec[k] for k in COLUMNS], rel])
+        print("\nTable I with leave-one-sequence-out thresholds (no sequence sees its own numbers)")
+        print(table(["Table I (tuned)", *COLUMNS, "IDs %"], rows_t))
+        for tracker, v in tuned.items():
+            print(f"  {tracker} choices: " + ", ".join(f"{n[6:8]}: {c}" for n, c in v["chosen"].items()))
+        save_csv(args.output / "table1_tuned.csv", ["Table I (tuned)", *COLUMNS, "IDs %"], rows_t)
+        save_json(args.output / "tuning.json", tuned)
     print(f"total {time.perf_counter() - start:.0f} s")
     return 0
 
