@@ -9,7 +9,10 @@ The input policy (documented in ``docs/input_policy.md``):
 * **Repaired** with :class:`~utrack_core.errors.UtrackNumericalWarning`: covariances whose
   relative asymmetry is at most :data:`SYMMETRY_RTOL` are symmetrised (silently when it is
   below :data:`SILENT_SYMMETRY_RTOL`, i.e. round-off); eigenvalues in
-  ``[-PSD_RTOL * lambda_max, 0)`` are clipped to zero.
+  ``[-PSD_RTOL * lambda_max, -SILENT_PSD_RTOL * lambda_max)`` are clipped to zero.
+* **Accepted unchanged**: eigenvalues in ``[-SILENT_PSD_RTOL * lambda_max, 0)``. They are
+  the round-off of ``eigvalsh`` on an exactly PSD but singular matrix (about half of all
+  rank-deficient covariances built as ``A @ A.T`` show one), not a defect of the input.
 
 Internal helpers trust their inputs; only these functions check.
 """
@@ -27,6 +30,7 @@ from .errors import UtrackError, UtrackNumericalWarning
 
 __all__ = [
     "PSD_RTOL",
+    "SILENT_PSD_RTOL",
     "SILENT_SYMMETRY_RTOL",
     "SYMMETRY_RTOL",
     "as_boxes",
@@ -41,6 +45,9 @@ SYMMETRY_RTOL = 1e-6
 SILENT_SYMMETRY_RTOL = 1e-10
 #: Most negative eigenvalue, relative to the largest, that is clipped to zero.
 PSD_RTOL = 1e-8
+#: Negative eigenvalues down to ``-SILENT_PSD_RTOL * lambda_max`` are eigensolver round-off
+#: (``eigvalsh``'s backward error is a few ``eps * lambda_max`` for 4x4): accepted as PSD.
+SILENT_PSD_RTOL = 1e-12
 
 
 def _as_float(value: npt.ArrayLike, name: str) -> FloatArray:
@@ -125,7 +132,7 @@ def as_scores(value: npt.ArrayLike, n: int, name: str = "scores") -> FloatArray:
     bad = ~((scores >= 0.0) & (scores <= 1.0))  # NaN fails both comparisons
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        raise UtrackError(f"{name} must lie in [0, 1] (row {row}: {scores[row]!r})")
+        raise UtrackError(f"{name} must lie in [0, 1] (row {row}: {float(scores[row])!r})")
     return scores
 
 
@@ -161,7 +168,8 @@ def as_labels(value: npt.ArrayLike | None, n: int, name: str = "labels") -> IntA
         ok = np.isfinite(flt) & (flt == np.round(flt)) & (np.abs(flt) < 2.0**62)
         if not ok.all():
             row = int(np.flatnonzero(~ok.reshape(-1))[0])
-            raise UtrackError(f"{name} must be integers (row {row}: {flt.reshape(-1)[row]!r})")
+            bad = float(flt.reshape(-1)[row])
+            raise UtrackError(f"{name} must be integers (row {row}: {bad!r})")
         labels = flt.astype(np.int64)
     if labels.shape != (n,):
         raise UtrackError(f"{name} must have shape ({n},), got {labels.shape}")
@@ -184,7 +192,9 @@ def as_covariances(value: npt.ArrayLike, n: int, name: str = "covariances") -> F
     Returns
     -------
     ndarray of float64, shape (N, 4, 4)
-        Exactly symmetric, positive semi-definite covariances.
+        Exactly symmetric covariances whose smallest eigenvalue is at least
+        ``-SILENT_PSD_RTOL * lambda_max`` (positive semi-definite to working precision).
+        May share memory with `value` when nothing had to be converted or repaired.
 
     Raises
     ------
@@ -195,7 +205,9 @@ def as_covariances(value: npt.ArrayLike, n: int, name: str = "covariances") -> F
     Warns
     -----
     UtrackNumericalWarning
-        When a covariance was symmetrised or had tiny negative eigenvalues clipped.
+        When a covariance was symmetrised (relative asymmetry above
+        :data:`SILENT_SYMMETRY_RTOL`) or had negative eigenvalues in
+        ``[-PSD_RTOL * lambda_max, -SILENT_PSD_RTOL * lambda_max)`` clipped to zero.
     """
     cov = _as_float(value, name)
     if cov.ndim == 2 and cov.shape == (n, 4):
@@ -249,10 +261,10 @@ def _repair_covariances(cov: FloatArray, name: str) -> FloatArray:
         )
     evals = np.linalg.eigvalsh(out)
     lam_min, lam_max = evals[:, 0], evals[:, -1]
-    negative = lam_min < 0
+    lam_scale = np.maximum(lam_max, 0.0)
+    negative = lam_min < -SILENT_PSD_RTOL * lam_scale
     if negative.any():
-        tol = PSD_RTOL * np.maximum(lam_max, 0.0)
-        too_negative = lam_min < -tol
+        too_negative = lam_min < -PSD_RTOL * lam_scale
         if too_negative.any():
             row = int(np.flatnonzero(too_negative)[0])
             raise UtrackError(
@@ -261,7 +273,7 @@ def _repair_covariances(cov: FloatArray, name: str) -> FloatArray:
             )
         warnings.warn(
             f"{name}: clipped tiny negative eigenvalues of {int(negative.sum())} covariance(s) "
-            f"to zero (down to {lam_min.min():.3g})",
+            f"to zero (down to {lam_min[negative].min():.3g})",
             UtrackNumericalWarning,
             stacklevel=3,
         )
@@ -275,8 +287,30 @@ def _repair_covariances(cov: FloatArray, name: str) -> FloatArray:
 
 
 def check_array_field(value: Any, n: int, name: str) -> npt.NDArray[Any]:
-    """Check an extra per-row field: any array whose first dimension is N."""
+    """Check an extra per-row field: any array whose first dimension is N.
+
+    Parameters
+    ----------
+    value : array_like, shape (N, ...)
+        The field's values, one entry per row.
+    n : int
+        Expected number of rows N.
+    name : str
+        Field name used in error messages.
+
+    Returns
+    -------
+    ndarray, shape (N, ...)
+        ``np.asarray(value)`` (not copied).
+
+    Raises
+    ------
+    UtrackError
+        If the array is 0-d or its first dimension is not N.
+    """
     arr = np.asarray(value)
     if arr.ndim == 0 or arr.shape[0] != n:
-        raise UtrackError(f"extra field {name!r} must have a leading dimension {n}, got {arr.shape}")
+        raise UtrackError(
+            f"extra field {name!r} must have a leading dimension {n}, got {arr.shape}"
+        )
     return arr

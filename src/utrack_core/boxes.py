@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import FloatArray
-from ._validation import as_boxes
+from ._validation import _as_float, as_boxes
 from .errors import UtrackError
 
 __all__ = [
@@ -49,12 +49,17 @@ def _check_format(fmt: str, name: str) -> None:
 
 
 def _as_generic(value: npt.ArrayLike, name: str) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
+    arr = _as_float(value, name)
     if arr.ndim < 1 or arr.shape[-1] != 4:
         raise UtrackError(f"{name} must have shape (..., 4), got {arr.shape}")
     if not np.isfinite(arr).all():
         raise UtrackError(f"{name} contains NaN or inf")
     return arr
+
+
+def _check_pixel_offset(pixel_offset: float) -> None:
+    if not (np.isfinite(pixel_offset) and pixel_offset >= 0):
+        raise UtrackError(f"pixel_offset must be a finite number >= 0, got {pixel_offset!r}")
 
 
 def _to_xyxy(b: FloatArray, src: str) -> FloatArray:
@@ -123,7 +128,7 @@ def _jac_from_xyxy(b: FloatArray, dst: str) -> FloatArray:
 
 def _jac_to_xyxy(b: FloatArray, src: str) -> FloatArray:
     """d(xyxy)/d(src) at src-format boxes b, shape (..., 4, 4)."""
-    p, q, u, v = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    u, v = b[..., 2], b[..., 3]
     J = np.zeros((*b.shape[:-1], 4, 4))
     if src == "xyxy":
         J[..., [0, 1, 2, 3], [0, 1, 2, 3]] = 1.0
@@ -229,6 +234,20 @@ def conversion_jacobian(boxes: npt.ArrayLike, src: BoxFormat, dst: BoxFormat) ->
     -------
     ndarray of float64, shape (..., 4, 4)
         ``J[..., i, j] = d dst_i / d src_j``.
+
+    Raises
+    ------
+    UtrackError
+        On an unknown format, NaN/inf, a negative size, or a zero-height box where an
+        aspect-ratio format is involved.
+
+    Examples
+    --------
+    >>> conversion_jacobian([[0., 0., 4., 2.]], "xyxy", "cxcywh")[0]
+    array([[ 0.5,  0. ,  0.5,  0. ],
+           [ 0. ,  0.5,  0. ,  0.5],
+           [-1. ,  0. ,  1. ,  0. ],
+           [ 0. , -1. ,  0. ,  1. ]])
     """
     _check_format(src, "src")
     _check_format(dst, "dst")
@@ -261,6 +280,12 @@ def convert_box_covariances(
     ndarray of float64, shape (..., 4, 4)
         Symmetric covariances over the `dst` coordinates.
 
+    Raises
+    ------
+    UtrackError
+        On mismatched shapes, NaN/inf covariances, or any reason
+        :func:`conversion_jacobian` rejects `boxes`.
+
     Notes
     -----
     Exact for the linear formats (xyxy, xywh, cxcywh); a first-order (delta-method)
@@ -272,13 +297,15 @@ def convert_box_covariances(
     >>> convert_box_covariances(c, [[0., 0., 10., 10.]], "xyxy", "xywh")[0, 2, 2]
     np.float64(2.0)
     """
-    cov = np.asarray(covariances, dtype=np.float64)
-    b = np.asarray(boxes, dtype=np.float64)
-    if cov.shape[-2:] != (4, 4) or cov.shape[:-2] != b.shape[:-1]:
+    cov = _as_float(covariances, "covariances")
+    b = _as_float(boxes, "boxes")
+    if cov.ndim < 2 or cov.shape[-2:] != (4, 4) or cov.shape[:-2] != b.shape[:-1]:
         raise UtrackError(
             f"covariances must have shape (..., 4, 4) matching boxes (..., 4); "
             f"got {cov.shape} and {b.shape}"
         )
+    if not np.isfinite(cov).all():
+        raise UtrackError("covariances contain NaN or inf")
     J = conversion_jacobian(b, src, dst)
     out = J @ cov @ J.swapaxes(-1, -2)
     return 0.5 * (out + out.swapaxes(-1, -2))
@@ -296,6 +323,11 @@ def box_area(boxes: npt.ArrayLike) -> FloatArray:
     -------
     ndarray of float64, shape (N,)
         ``(x2 - x1) * (y2 - y1)`` in pixels squared (0 for degenerate boxes).
+
+    Raises
+    ------
+    UtrackError
+        If `boxes` is not (N, 4), is not finite, or breaks xyxy order.
 
     Examples
     --------
@@ -338,7 +370,10 @@ def _giou_trusted(a: FloatArray, b: FloatArray) -> FloatArray:
     safe_union = np.where(union > 0, union, 1.0)
     safe_enclose = np.where(enclose > 0, enclose, 1.0)
     iou = np.where(union > 0, inter / safe_union, 0.0)
-    giou = iou - np.where(enclose > 0, (enclose - union) / safe_enclose, 0.0)
+    # enclose >= union holds exactly; in floating point union = (A + B) - inter can exceed
+    # enclose by an ulp (nested boxes), which would make GIoU > IoU. Clamp the penalty at 0.
+    penalty = np.maximum(enclose - union, 0.0)
+    giou = iou - np.where(enclose > 0, penalty / safe_enclose, 0.0)
     return giou
 
 
@@ -366,13 +401,17 @@ def box_iou(
     Raises
     ------
     UtrackError
-        If an input is not (K, 4), is not finite, or breaks xyxy order.
+        If an input is not (K, 4), is not finite, or breaks xyxy order, or if
+        `pixel_offset` is negative or not finite.
 
     Examples
     --------
+    Intersection 1 x 2 = 2, union 4 + 4 - 2 = 6:
+
     >>> box_iou(np.array([[0., 0., 2., 2.]]), np.array([[1., 0., 3., 2.]]))
     array([[0.33333333]])
     """
+    _check_pixel_offset(pixel_offset)
     return _iou_trusted(as_boxes(boxes1, "boxes1"), as_boxes(boxes2, "boxes2"), pixel_offset)
 
 
@@ -393,8 +432,15 @@ def box_giou(boxes1: npt.ArrayLike, boxes2: npt.ArrayLike) -> FloatArray:
         Degenerate cases: the penalty is 0 when the enclosing box has zero area (so the
         GIoU of two identical points is 0), never NaN.
 
+    Raises
+    ------
+    UtrackError
+        If an input is not (K, 4), is not finite, or breaks xyxy order.
+
     Examples
     --------
+    Disjoint unit squares: IoU 0, enclosing box 3 x 1 = 3, union 2, so 0 - (3 - 2) / 3:
+
     >>> box_giou([[0., 0., 1., 1.]], [[2., 0., 3., 1.]])
     array([[-0.33333333]])
     """
@@ -415,6 +461,11 @@ def clip_boxes(boxes: npt.ArrayLike, width: float, height: float) -> FloatArray:
     -------
     ndarray of float64, shape (N, 4)
         Clipped boxes; a box entirely outside becomes a zero-area box on the border.
+
+    Raises
+    ------
+    UtrackError
+        If `boxes` is invalid (see :func:`box_area`) or the image size is not positive.
 
     Examples
     --------

@@ -9,6 +9,7 @@ command line's ``--set key=value``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -36,9 +37,23 @@ def _check_solver(solver: str) -> None:
         raise UtrackError(f"solver must be 'auto', 'lap', 'scipy' or 'numpy', got {solver!r}")
 
 
+def _is_number(value: object) -> bool:
+    """Tell whether `value` is a real int or float (a bool is not: it would hide a typo)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 def _check_unit(name: str, value: float, *, low: float = 0.0, high: float = 1.0) -> None:
-    if not (isinstance(value, (int, float)) and low <= value <= high):
+    if not (_is_number(value) and low <= value <= high):
         raise UtrackError(f"{name} must lie in [{low}, {high}], got {value!r}")
+
+
+def _check_frame_rate(value: float) -> None:
+    if not (_is_number(value) and math.isfinite(value) and value > 0):
+        raise UtrackError(f"frame_rate must be a finite positive number, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -103,19 +118,30 @@ class UncertaintyConfig:
                 f"got {self.measurement_noise!r}"
             )
         if self.ellipse_rule not in ("paper", "released", "axis_aligned"):
-            raise UtrackError(f"ellipse_rule must be 'paper', 'released' or 'axis_aligned', got {self.ellipse_rule!r}")
+            raise UtrackError(
+                "ellipse_rule must be 'paper', 'released' or 'axis_aligned', "
+                f"got {self.ellipse_rule!r}"
+            )
         if self.greedy_order not in ("entropy", "input"):
-            raise UtrackError(f"greedy_order must be 'entropy' or 'input', got {self.greedy_order!r}")
+            raise UtrackError(
+                f"greedy_order must be 'entropy' or 'input', got {self.greedy_order!r}"
+            )
         for name in ("tau1", "tau2"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0):
-                raise UtrackError(f"{name} must be a positive number, got {value!r}")
-        _check_unit("ellipse_prob", self.ellipse_prob)
-        if not 0.0 < self.ellipse_prob < 1.0:
+            if not (_is_number(value) and math.isfinite(value) and value > 0):
+                raise UtrackError(f"{name} must be a finite positive number, got {value!r}")
+        if not (_is_number(self.ellipse_prob) and 0.0 < self.ellipse_prob < 1.0):
             raise UtrackError(f"ellipse_prob must lie in (0, 1), got {self.ellipse_prob!r}")
         _check_unit("relaxation_min_giou", self.relaxation_min_giou, low=-1.0)
-        if self.mahalanobis_gate is not None and not self.mahalanobis_gate > 0:
-            raise UtrackError(f"mahalanobis_gate must be positive or None, got {self.mahalanobis_gate!r}")
+        gate = self.mahalanobis_gate
+        if gate is not None and not (_is_number(gate) and gate > 0):
+            raise UtrackError(f"mahalanobis_gate must be positive or None, got {gate!r}")
+        for name in (
+            "ellipse_filter", "relaxation", "relaxation_score_weighted", "greedy_matching",
+            "births_from_relaxed_boxes",
+        ):
+            if not isinstance(getattr(self, name), bool):
+                raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
     @property
     def any_enabled(self) -> bool:
@@ -186,6 +212,9 @@ class ByteTrackConfig:
 
     def __post_init__(self) -> None:
         _check_solver(self.solver)
+        for name in ("low_score_threshold", "high_score_threshold"):
+            if not _is_number(getattr(self, name)):
+                raise UtrackError(f"{name} must be a number, got {getattr(self, name)!r}")
         if not 0.0 <= self.low_score_threshold < self.high_score_threshold <= 1.0:
             raise UtrackError(
                 "need 0 <= low_score_threshold < high_score_threshold <= 1, "
@@ -195,14 +224,21 @@ class ByteTrackConfig:
         for name in ("first_round_max_cost", "second_round_max_cost", "unconfirmed_max_cost",
                      "duplicate_max_cost"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 < v <= 2.0):
+            if not (_is_number(v) and 0.0 < v <= 2.0):
                 raise UtrackError(f"{name} must lie in (0, 2], got {v!r}")
-        if not (isinstance(self.track_buffer, int) and self.track_buffer >= 0):
+        if not (_is_int(self.track_buffer) and self.track_buffer >= 0):
             raise UtrackError(f"track_buffer must be a non-negative int, got {self.track_buffer!r}")
-        if not (isinstance(self.frame_rate, (int, float)) and self.frame_rate > 0):
-            raise UtrackError(f"frame_rate must be positive, got {self.frame_rate!r}")
+        _check_frame_rate(self.frame_rate)
+        off = self.iou_pixel_offset
+        if not (_is_number(off) and math.isfinite(off) and off >= 0):
+            raise UtrackError(f"iou_pixel_offset must be a finite number >= 0, got {off!r}")
+        for name in ("fuse_score", "class_aware"):
+            if not isinstance(getattr(self, name), bool):
+                raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.uncertainty, UncertaintyConfig):
-            raise UtrackError("uncertainty must be an UncertaintyConfig")
+            raise UtrackError(
+                f"uncertainty must be an UncertaintyConfig, got {type(self.uncertainty).__name__}"
+            )
 
     @property
     def max_time_lost(self) -> int:
@@ -279,14 +315,18 @@ class OCSORTConfig:
         _check_unit("iou_threshold", self.iou_threshold)
         for name in ("delta_t", "max_age", "min_hits"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= (1 if name == "delta_t" else 0)):
+            if not (_is_int(v) and v >= (1 if name == "delta_t" else 0)):
                 raise UtrackError(f"{name} must be a non-negative int (delta_t >= 1), got {v!r}")
-        if not (isinstance(self.inertia, (int, float)) and self.inertia >= 0):
-            raise UtrackError(f"inertia must be >= 0, got {self.inertia!r}")
-        if not (isinstance(self.frame_rate, (int, float)) and self.frame_rate > 0):
-            raise UtrackError(f"frame_rate must be positive, got {self.frame_rate!r}")
+        if not (_is_number(self.inertia) and math.isfinite(self.inertia) and self.inertia >= 0):
+            raise UtrackError(f"inertia must be a finite number >= 0, got {self.inertia!r}")
+        _check_frame_rate(self.frame_rate)
+        for name in ("use_byte", "scale_max_age_with_frame_rate", "class_aware"):
+            if not isinstance(getattr(self, name), bool):
+                raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.uncertainty, UncertaintyConfig):
-            raise UtrackError("uncertainty must be an UncertaintyConfig")
+            raise UtrackError(
+                f"uncertainty must be an UncertaintyConfig, got {type(self.uncertainty).__name__}"
+            )
 
     @property
     def effective_max_age(self) -> int:
@@ -329,7 +369,9 @@ def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names
     if unknown:
-        raise UtrackError(f"unknown {cls.__name__} keys: {sorted(unknown)}; valid keys: {sorted(names)}")
+        raise UtrackError(
+            f"unknown {cls.__name__} keys: {sorted(unknown)}; valid keys: {sorted(names)}"
+        )
     hints = _field_types(cls)
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
@@ -344,7 +386,24 @@ def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
-    """Nested plain-dict view of a config (for reports and JSON)."""
+    """Return a nested plain-dict view of a config (for reports and JSON).
+
+    Parameters
+    ----------
+    config : dataclass instance
+        E.g. a :class:`ByteTrackConfig`.
+
+    Returns
+    -------
+    dict
+        Field names to values, nested configs as nested dicts;
+        ``config_from_mapping(type(config), config_to_dict(config)) == config``.
+
+    Examples
+    --------
+    >>> config_to_dict(ByteTrackConfig())["uncertainty"]["tau1"]
+    0.7
+    """
     return dataclasses.asdict(config)
 
 
@@ -426,7 +485,9 @@ def _replace_path(obj: Any, path: list[str], text: str, full_key: str) -> Any:
     names = {f.name for f in dataclasses.fields(obj)}
     head = path[0]
     if head not in names:
-        raise UtrackError(f"unknown {type(obj).__name__} key {full_key!r}; valid keys: {sorted(names)}")
+        raise UtrackError(
+            f"unknown {type(obj).__name__} key {full_key!r}; valid keys: {sorted(names)}"
+        )
     hint = _field_types(type(obj))[head]
     if len(path) > 1:
         child = getattr(obj, head)

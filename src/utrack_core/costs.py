@@ -10,8 +10,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import FloatArray
-from ._validation import as_boxes
-from .boxes import _giou_trusted, _iou_trusted
+from ._validation import _as_float, as_boxes
+from .boxes import _check_pixel_offset, _giou_trusted, _iou_trusted
 from .ellipse import relax_boxes
 from .errors import UtrackError
 
@@ -47,11 +47,18 @@ def iou_cost(
     ndarray of float64, shape (T, D)
         Costs in [0, 1].
 
+    Raises
+    ------
+    UtrackError
+        On invalid boxes (named ``track_boxes`` / ``det_boxes``) or a negative
+        `pixel_offset`.
+
     Examples
     --------
     >>> iou_cost([[0., 0., 2., 2.]], [[1., 0., 3., 2.]])
     array([[0.66666667]])
     """
+    _check_pixel_offset(pixel_offset)
     t = as_boxes(track_boxes, "track_boxes")
     d = as_boxes(det_boxes, "det_boxes")
     return 1.0 - _iou_trusted(t, d, pixel_offset)
@@ -70,17 +77,31 @@ def fuse_score(cost: npt.ArrayLike, scores: npt.ArrayLike) -> FloatArray:
     Returns
     -------
     ndarray of float64, shape (T, D)
-        ``1 - IoU * score`` computed in the reference's order of operations.
+        ``1 - IoU * score`` computed in the reference's order of operations
+        (``1 - (1 - cost) * score``); ``+inf`` costs stay ``+inf`` for positive scores.
+
+    Raises
+    ------
+    UtrackError
+        If `cost` is not 2-D or contains NaN, or `scores` is not (D,) in [0, 1].
 
     Examples
     --------
     >>> fuse_score([[0.5]], [0.5])
     array([[0.75]])
     """
-    c = np.asarray(cost, dtype=np.float64)
-    s = np.asarray(scores, dtype=np.float64)
-    if c.ndim != 2 or s.shape != (c.shape[1],):
-        raise UtrackError(f"scores must have shape ({c.shape[-1]},) for cost {c.shape}, got {s.shape}")
+    c = _as_float(cost, "cost")
+    s = _as_float(scores, "scores")
+    if c.ndim != 2:
+        raise UtrackError(f"cost must be 2-D (tracks, detections), got shape {c.shape}")
+    if s.shape != (c.shape[1],):
+        raise UtrackError(
+            f"scores must have shape ({c.shape[1]},) for cost {c.shape}, got {s.shape}"
+        )
+    if np.isnan(c).any():
+        raise UtrackError("cost contains NaN")
+    if not ((s >= 0.0) & (s <= 1.0)).all():
+        raise UtrackError("scores must lie in [0, 1]")
     return 1.0 - (1.0 - c) * s[None, :]
 
 
@@ -98,6 +119,11 @@ def giou_cost(track_boxes: npt.ArrayLike, det_boxes: npt.ArrayLike) -> FloatArra
     -------
     ndarray of float64, shape (T, D)
         Costs in [0, 2].
+
+    Raises
+    ------
+    UtrackError
+        On invalid boxes (named ``track_boxes`` / ``det_boxes``).
 
     Examples
     --------
@@ -136,6 +162,21 @@ def relaxed_giou_cost(
     -------
     ndarray of float64, shape (T, D)
         Costs in [0, 2].
+
+    Raises
+    ------
+    UtrackError
+        On invalid boxes or covariances (see :func:`utrack_core.ellipse.relax_boxes`).
+
+    Examples
+    --------
+    Two unit-wide boxes 1 px apart touch once each is enlarged by 0.5 px per side
+    (variance ``0.25 / r2``), so the GIoU rises from -1/3 to 0:
+
+    >>> from utrack_core.ellipse import CHI2_2DOF_95 as r2
+    >>> c = np.diag([0.25 / r2, 0.0, 0.25 / r2, 0.0])[None]
+    >>> relaxed_giou_cost([[0., 0., 1., 1.]], c, [[2., 0., 3., 1.]], c).round(6)
+    array([[1.]])
     """
     t = relax_boxes(as_boxes(track_boxes, "track_boxes"), track_covariances, prob=prob)
     d = relax_boxes(as_boxes(det_boxes, "det_boxes"), det_covariances, prob=prob)

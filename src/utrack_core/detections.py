@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -97,7 +97,7 @@ class Detections:
         if self.covariances is not None:
             covs = np.array(as_covariances(self.covariances, n), copy=True)
         extras = {}
-        for key, value in dict(self.extras).items():
+        for key, value in dict(self.extras or {}).items():
             if not isinstance(key, str):
                 raise UtrackError(f"extras keys must be str, got {key!r}")
             extras[key] = _freeze(check_array_field(value, n, key).copy())
@@ -122,13 +122,33 @@ class Detections:
         object.__setattr__(obj, "boxes", _freeze(boxes))
         object.__setattr__(obj, "scores", _freeze(scores))
         object.__setattr__(obj, "labels", _freeze(labels))
-        object.__setattr__(obj, "covariances", None if covariances is None else _freeze(covariances))
-        object.__setattr__(obj, "extras", MappingProxyType({k: _freeze(v) for k, v in extras.items()}))
+        object.__setattr__(
+            obj, "covariances", None if covariances is None else _freeze(covariances)
+        )
+        object.__setattr__(
+            obj, "extras", MappingProxyType({k: _freeze(v) for k, v in extras.items()})
+        )
         return obj
 
     @classmethod
     def empty(cls, *, with_covariances: bool = False) -> Detections:
-        """Return zero detections (``with_covariances`` gives a (0, 4, 4) covariance array)."""
+        """Return zero detections.
+
+        Parameters
+        ----------
+        with_covariances : bool, keyword-only
+            Give the result a (0, 4, 4) covariance array instead of None.
+
+        Returns
+        -------
+        Detections
+            Boxes (0, 4), scores (0,), labels (0,) int64.
+
+        Examples
+        --------
+        >>> Detections.empty().boxes.shape, Detections.empty(with_covariances=True).has_covariances
+        ((0, 4), True)
+        """
         return cls._trusted(
             np.zeros((0, 4)),
             np.zeros(0),
@@ -162,16 +182,37 @@ class Detections:
         -------
         Detections
 
+        Raises
+        ------
+        UtrackError
+            On a wrong shape, an unknown `box_format`, or any invalid field (see the
+            class). An empty ``(0, 0)`` array is accepted as "no detections".
+
         Examples
         --------
         >>> Detections.from_array([[10, 20, 30, 40, 0.8, 2]]).labels.tolist()
         [2]
+        >>> Detections.from_array([[10, 20, 20, 20, 0.8]], box_format="xywh").boxes.tolist()
+        [[10.0, 20.0, 30.0, 40.0]]
         """
         from .boxes import convert_boxes
 
-        arr = np.asarray(array, dtype=np.float64)
+        if box_format not in ("xyxy", "xywh", "cxcywh"):
+            raise UtrackError(
+                f"box_format must be 'xyxy', 'xywh' or 'cxcywh', got {box_format!r}"
+            )
+        try:
+            arr = np.asarray(array, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise UtrackError(f"array must be a rectangular numeric array: {exc}") from None
         if arr.ndim == 2 and arr.shape[0] == 0 and arr.shape[1] in (0, 5, 6):
-            return cls.empty(with_covariances=covariances is not None)
+            if covariances is None:
+                return cls.empty()
+            return cls(
+                boxes=np.zeros((0, 4)),
+                scores=np.zeros(0),
+                covariances=cast("FloatArray | None", covariances),
+            )
         if arr.ndim != 2 or arr.shape[1] not in (5, 6):
             raise UtrackError(f"array must have shape (N, 5) or (N, 6), got {arr.shape}")
         boxes = arr[:, :4]
@@ -180,14 +221,39 @@ class Detections:
                 raise UtrackError("array contains NaN or inf box coordinates")
             boxes = convert_boxes(boxes, box_format, "xyxy")  # type: ignore[arg-type]
         labels = arr[:, 5] if arr.shape[1] == 6 else None
-        return cls(boxes=boxes, scores=arr[:, 4], labels=labels, covariances=covariances)
+        return cls(
+            boxes=boxes,
+            scores=arr[:, 4],
+            labels=cast("IntArray", labels),
+            covariances=cast("FloatArray | None", covariances),
+        )
 
     @classmethod
     def concatenate(cls, parts: Iterable[Detections]) -> Detections:
         """Concatenate several ``Detections`` row-wise.
 
-        Covariances are kept only if every part has them; extras only those present in
-        every part.
+        Parameters
+        ----------
+        parts : iterable of Detections
+            The frames' parts, in order (e.g. one per camera or per detector).
+
+        Returns
+        -------
+        Detections
+            N = sum of the parts' lengths. Covariances are kept only if every part has
+            them; extras only those present in every part. No parts give an empty result.
+
+        Raises
+        ------
+        UtrackError
+            If a part is not a ``Detections`` or a shared extra has different trailing
+            shapes.
+
+        Examples
+        --------
+        >>> a = Detections(boxes=[[0, 0, 1, 1]], scores=[0.5])
+        >>> len(Detections.concatenate([a, a, Detections.empty()]))
+        2
         """
         items = list(parts)
         if not items:
@@ -196,15 +262,22 @@ class Detections:
             if not isinstance(p, Detections):
                 raise UtrackError(f"parts[{i}] is {type(p).__name__}, not Detections")
         covs = None
-        if all(p.covariances is not None for p in items):
-            covs = np.concatenate([p.covariances for p in items])  # type: ignore[misc]
+        all_covs = [p.covariances for p in items if p.covariances is not None]
+        if len(all_covs) == len(items):
+            covs = np.concatenate(all_covs)
         keys = set(items[0].extras).intersection(*(p.extras for p in items[1:]))
+        extras = {}
+        for k in sorted(keys):
+            try:
+                extras[k] = np.concatenate([p.extras[k] for p in items])
+            except ValueError as exc:
+                raise UtrackError(f"extra field {k!r} cannot be concatenated: {exc}") from None
         return cls._trusted(
             np.concatenate([p.boxes for p in items]),
             np.concatenate([p.scores for p in items]),
             np.concatenate([p.labels for p in items]),
             covs,
-            {k: np.concatenate([p.extras[k] for p in items]) for k in sorted(keys)},
+            extras,
         )
 
     # ------------------------------------------------------------------ access
@@ -216,11 +289,16 @@ class Detections:
         """Whether the rows carry box covariances."""
         return self.covariances is not None
 
-    def __getitem__(self, index: int | slice | Sequence[int] | npt.NDArray[Any]) -> Any:
+    def __getitem__(
+        self, index: int | np.integer[Any] | slice | Sequence[int] | npt.NDArray[Any]
+    ) -> Any:
         """Row view for an int; ``Detections`` for a slice, an index array or a mask.
 
-        Boolean masks must have length N; integer arrays select (and may reorder) rows.
+        Boolean masks must have length N; 1-D integer arrays and lists select (and may
+        reorder or repeat) rows. Bare booleans are rejected (they are not row numbers).
         """
+        if isinstance(index, (bool, np.bool_)):
+            raise IndexError("a bare bool is not a row index; use a boolean mask of length N")
         if isinstance(index, (int, np.integer)):
             i = int(index)
             n = len(self)
@@ -232,12 +310,16 @@ class Detections:
             idx = np.asarray(index)
             if idx.dtype == np.bool_:
                 if idx.shape != (len(self),):
-                    raise IndexError(f"boolean mask must have shape ({len(self)},), got {idx.shape}")
+                    raise IndexError(
+                        f"boolean mask must have shape ({len(self)},), got {idx.shape}"
+                    )
             elif idx.size == 0:
-                idx = idx.astype(np.int64)
+                idx = idx.astype(np.int64).reshape(0)
             elif not np.issubdtype(idx.dtype, np.integer):
                 raise IndexError(f"index must be int, slice, mask or int array, got {idx.dtype}")
-            index = idx  # type: ignore[assignment]
+            elif idx.ndim != 1:
+                raise IndexError(f"integer index arrays must be 1-D, got shape {idx.shape}")
+            index = idx
         return Detections._trusted(
             self.boxes[index],
             self.scores[index],
@@ -255,16 +337,49 @@ class Detections:
         return f"Detections(n={len(self)}, {cov} covariances{extra})"
 
     def to_array(self) -> FloatArray:
-        """Return ``(N, 6)`` float64 ``[x1, y1, x2, y2, score, label]``."""
+        """Return the rows as one array (the inverse of :meth:`from_array`).
+
+        Returns
+        -------
+        ndarray of float64, shape (N, 6)
+            ``[x1, y1, x2, y2, score, label]``; covariances and extras are not included.
+        """
         return np.column_stack([self.boxes, self.scores, self.labels.astype(np.float64)])
 
     def with_covariances(self, covariances: npt.ArrayLike | None) -> Detections:
-        """Return a copy with other covariances (validated), or without any (``None``)."""
+        """Return a copy with other covariances (validated), or without any.
+
+        Parameters
+        ----------
+        covariances : array_like, shape (N, 4, 4) or (N, 4), or None
+            As in the constructor; (N, 4) variances become diagonal covariances.
+
+        Returns
+        -------
+        Detections
+            The same boxes, scores, labels and extras (shared, they are read-only).
+
+        Raises
+        ------
+        UtrackError
+            If the covariances are invalid (see ``docs/input_policy.md``).
+        """
         covs = None if covariances is None else as_covariances(covariances, len(self)).copy()
         return Detections._trusted(self.boxes, self.scores, self.labels, covs, dict(self.extras))
 
     def equals(self, other: Detections) -> bool:
-        """Exact equality of every array (NaN-free by construction)."""
+        """Exact equality of every array (NaN-free by construction).
+
+        Parameters
+        ----------
+        other : Detections
+            The detections to compare with.
+
+        Returns
+        -------
+        bool
+            True iff both have the same rows, covariances (or both none) and extras.
+        """
         if not isinstance(other, Detections) or len(self) != len(other):
             return False
         if (self.covariances is None) != (other.covariances is None):

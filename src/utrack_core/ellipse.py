@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import BoolArray, FloatArray
+from ._validation import SYMMETRY_RTOL, _as_float, as_boxes
 from .errors import UtrackError
 
 __all__ = [
@@ -89,9 +90,38 @@ class CornerEllipses(NamedTuple):
     bottom_right: Ellipse
 
 
-def _check_cov2(cov: FloatArray) -> None:
+def _check_square_covs(cov: FloatArray, name: str) -> FloatArray:
+    """Finite, symmetric within SYMMETRY_RTOL, non-negative variances; returns cov symmetrised.
+
+    Cheaper than :func:`~utrack_core._validation.as_covariances` (no eigen-decomposition,
+    no warning): the ellipse functions clip tiny negative eigenvalues to zero themselves.
+    """
+    if not np.isfinite(cov).all():
+        raise UtrackError(f"{name} contain NaN or inf")
+    if cov.size == 0:
+        return cov
+    lead = cov.shape[:-2]
+    flat = cov.reshape(-1, *cov.shape[-2:])
+    scale = np.abs(flat).max(axis=(1, 2))
+    asym = np.abs(flat - flat.swapaxes(1, 2)).max(axis=(1, 2)) / np.where(scale > 0, scale, 1.0)
+    if (asym > SYMMETRY_RTOL).any():
+        k = int(np.flatnonzero(asym > SYMMETRY_RTOL)[0])
+        idx = np.unravel_index(k, lead) if lead else ()
+        raise UtrackError(
+            f"{name} must be symmetric (at {list(map(int, idx))}: relative asymmetry "
+            f"{asym[k]:.3g} > tolerance {SYMMETRY_RTOL:g})"
+        )
+    diag = np.diagonal(cov, axis1=-2, axis2=-1)
+    if (diag < 0).any():
+        idx = np.argwhere(diag < 0)[0][:-1].tolist()
+        raise UtrackError(f"{name} must have non-negative variances (negative at {idx})")
+    return 0.5 * (cov + cov.swapaxes(-1, -2))
+
+
+def _check_cov2(cov: FloatArray) -> FloatArray:
     if cov.ndim < 2 or cov.shape[-2:] != (2, 2):
         raise UtrackError(f"cov must have shape (..., 2, 2), got {cov.shape}")
+    return _check_square_covs(cov, "cov")
 
 
 def confidence_ellipse(mean: npt.ArrayLike, cov: npt.ArrayLike, *, prob: float = 0.95) -> Ellipse:
@@ -109,19 +139,32 @@ def confidence_ellipse(mean: npt.ArrayLike, cov: npt.ArrayLike, *, prob: float =
     Returns
     -------
     Ellipse
-        ``semi_axes = sqrt(r2 * eigenvalues)`` (major first) and the major-axis angle.
+        ``center`` = `mean` (..., 2), ``semi_axes = sqrt(r2 * eigenvalues)`` (..., 2)
+        in pixels, major first, and ``angle`` (...,) of the major axis in radians from +x
+        toward +y (clockwise on screen, since y points down), in [-pi/2, pi/2). Negative
+        eigenvalues (round-off) count as 0. For a circle the angle is arbitrary.
+
+    Raises
+    ------
+    UtrackError
+        If the shapes do not match, an input is not finite, a covariance is asymmetric
+        beyond ``SYMMETRY_RTOL`` or has a negative variance, or `prob` is not in (0, 1).
 
     Examples
     --------
+    A 95 % ellipse of ``diag(4, 1)`` has semi-axes ``sqrt(5.99 * 4) = 4.90`` and
+    ``sqrt(5.99) = 2.45`` along x and y:
+
     >>> e = confidence_ellipse([0., 0.], [[4., 0.], [0., 1.]])
     >>> np.round(e.semi_axes / np.sqrt(chi2_2dof_quantile(0.95)), 6).tolist(), float(e.angle)
     ([2.0, 1.0], 0.0)
     """
-    m = np.asarray(mean, dtype=np.float64)
-    c = np.asarray(cov, dtype=np.float64)
-    _check_cov2(c)
+    m = _as_float(mean, "mean")
+    c = _check_cov2(_as_float(cov, "cov"))
     if m.shape != c.shape[:-1]:
         raise UtrackError(f"mean shape {m.shape} does not match cov shape {c.shape}")
+    if not np.isfinite(m).all():
+        raise UtrackError("mean contains NaN or inf")
     r2 = chi2_2dof_quantile(prob)
     evals, evecs = np.linalg.eigh(c)  # ascending
     semi_axes = np.sqrt(r2 * np.maximum(evals[..., ::-1], 0.0))
@@ -131,19 +174,28 @@ def confidence_ellipse(mean: npt.ArrayLike, cov: npt.ArrayLike, *, prob: float =
 
 
 def _semi_axes_2x2(c: FloatArray, r2: float) -> FloatArray:
-    """Closed-form semi-axes (..., 2) (major first) of 2x2 symmetric blocks (fast path)."""
+    """Closed-form semi-axes (..., 2) (major first) of 2x2 symmetric PSD blocks (fast path).
+
+    ``l_max = mid + rad`` has no cancellation; ``l_min`` is taken as ``det / l_max``
+    rather than ``mid - rad``, which loses all digits of a small eigenvalue next to a
+    large one (``diag(1e6, 1e-6)``: ``mid - rad`` is off by 8e-6 relative).
+    """
     a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
     mid = 0.5 * (a + d)
-    rad = np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
-    lam = np.stack([mid + rad, np.maximum(mid - rad, 0.0)], axis=-1)
+    rad = np.hypot(0.5 * (a - d), b)
+    lam_max = mid + rad
+    det = a * d - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam_min = np.where(lam_max > 0, det / np.where(lam_max > 0, lam_max, 1.0), 0.0)
+    lam = np.stack([np.maximum(lam_max, 0.0), np.clip(lam_min, 0.0, None)], axis=-1)
     return np.sqrt(r2 * lam)
 
 
-def _as_box_covs(covariances: npt.ArrayLike) -> FloatArray:
-    cov = np.asarray(covariances, dtype=np.float64)
+def _as_box_covs(covariances: npt.ArrayLike, name: str = "covariances") -> FloatArray:
+    cov = _as_float(covariances, name)
     if cov.ndim != 3 or cov.shape[1:] != (4, 4):
-        raise UtrackError(f"covariances must have shape (N, 4, 4), got {cov.shape}")
-    return cov
+        raise UtrackError(f"{name} must have shape (N, 4, 4), got {cov.shape}")
+    return _check_square_covs(cov, name)
 
 
 def corner_ellipses(
@@ -163,9 +215,25 @@ def corner_ellipses(
     Returns
     -------
     CornerEllipses
-        Each ellipse batched over N.
+        ``top_left`` centred on ``(x1, y1)`` from ``S[0:2, 0:2]`` and ``bottom_right``
+        centred on ``(x2, y2)`` from ``S[2:4, 2:4]``, each an :class:`Ellipse` batched
+        over N.
+
+    Raises
+    ------
+    UtrackError
+        On mismatched shapes, invalid boxes, or invalid covariances (see
+        :func:`confidence_ellipse`).
+
+    Examples
+    --------
+    >>> e = corner_ellipses([[0., 0., 10., 10.]], np.diag([4., 1., 1., 9.])[None])
+    >>> np.round(e.bottom_right.semi_axes / np.sqrt(CHI2_2DOF_95), 6).tolist()
+    [[3.0, 1.0]]
+    >>> bool(e.bottom_right.angle[0] == -np.pi / 2)  # major axis vertical (y down)
+    True
     """
-    b = np.asarray(boxes, dtype=np.float64)
+    b = as_boxes(boxes)
     cov = _as_box_covs(covariances)
     if b.shape != (cov.shape[0], 4):
         raise UtrackError(f"boxes must have shape ({cov.shape[0]}, 4), got {b.shape}")
@@ -192,6 +260,12 @@ def corner_extents(covariances: npt.ArrayLike, *, prob: float = 0.95) -> FloatAr
         ``ey = sqrt(r2 * C[1, 1])``: the exact half-width and half-height of the
         bounding rectangle of each ellipse, in pixels.
 
+    Raises
+    ------
+    UtrackError
+        If `covariances` is not (N, 4, 4), not finite, asymmetric beyond
+        ``SYMMETRY_RTOL`` or has a negative variance, or `prob` is not in (0, 1).
+
     Examples
     --------
     >>> c = np.diag([4., 1., 0., 9.])[None]
@@ -200,7 +274,7 @@ def corner_extents(covariances: npt.ArrayLike, *, prob: float = 0.95) -> FloatAr
     """
     cov = _as_box_covs(covariances)
     r2 = chi2_2dof_quantile(prob)
-    return np.sqrt(r2 * np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
+    return np.sqrt(r2 * np.diagonal(cov, axis1=1, axis2=2))
 
 
 def relax_boxes(
@@ -220,17 +294,24 @@ def relax_boxes(
     Returns
     -------
     ndarray of float64, shape (N, 4)
-        ``[x1 - ex_tl, y1 - ey_tl, x2 + ex_br, y2 + ey_br]``.
+        ``[x1 - ex_tl, y1 - ey_tl, x2 + ex_br, y2 + ey_br]`` in pixels (a new array),
+        with the half-extents of :func:`corner_extents`.
+
+    Raises
+    ------
+    UtrackError
+        On invalid boxes (see :func:`~utrack_core.boxes.box_area`), invalid covariances
+        (see :func:`corner_extents`) or a row-count mismatch.
 
     Examples
     --------
+    Variances ``1 / r2`` and ``4 / r2`` give half-extents 1 and 2 pixels:
+
     >>> r2 = CHI2_2DOF_95
     >>> relax_boxes([[10., 10., 20., 20.]], np.diag([1 / r2, 4 / r2, 0., 1 / r2])[None])
     array([[ 9.,  8., 20., 21.]])
     """
-    b = np.array(boxes, dtype=np.float64)
-    if b.ndim != 2 or b.shape[1] != 4:
-        raise UtrackError(f"boxes must have shape (N, 4), got {b.shape}")
+    b = as_boxes(boxes).copy()
     if covariances is None:
         return b
     ext = corner_extents(covariances, prob=prob)
@@ -278,20 +359,32 @@ def ellipse_filter(
     ndarray of bool, shape (N,)
         True where the detection is kept.
 
+    Raises
+    ------
+    UtrackError
+        On invalid boxes or covariances, a row-count mismatch, a non-positive `tau`, an
+        unknown `rule`, `prob` outside (0, 1), or a non-positive `image_size`.
+
     Examples
     --------
+    Identity covariance: a = b = sqrt(5.99) = 2.45 <= 0.6 * 10 and <= 0.6 * 20, kept;
+    ``100 I``: a = 24.5 > 6, dropped.
+
     >>> boxes = np.array([[0., 0., 10., 20.], [0., 0., 10., 20.]])
     >>> covs = np.stack([np.eye(4), 100 * np.eye(4)])
     >>> ellipse_filter(boxes, covs, 0.6).tolist()
     [True, False]
     """
-    b = np.asarray(boxes, dtype=np.float64)
-    if b.ndim != 2 or b.shape[1] != 4:
-        raise UtrackError(f"boxes must have shape (N, 4), got {b.shape}")
+    b = as_boxes(boxes)
     if not (np.isfinite(tau) and tau > 0):
         raise UtrackError(f"tau must be a positive number, got {tau!r}")
     if rule not in ("paper", "released", "axis_aligned"):
         raise UtrackError(f"rule must be 'paper', 'released' or 'axis_aligned', got {rule!r}")
+    if image_size is not None:
+        if len(image_size) != 2 or not all(np.isfinite(v) and v > 0 for v in image_size):
+            raise UtrackError(
+                f"image_size must be (width, height) with positive sizes, got {image_size!r}"
+            )
     n = b.shape[0]
     if covariances is None:
         return np.ones(n, dtype=bool)
@@ -338,18 +431,28 @@ def gaussian_entropy(covariances: npt.ArrayLike | None, n: int | None = None) ->
     Returns
     -------
     ndarray of float64, shape (N,)
-        ``0.5 * log det(S) + 2 * (1 + log(2 pi))`` in nats. Where ``S`` is singular,
-        :data:`ENTROPY_JITTER` times the identity is added first, so the value is finite.
+        ``0.5 * log det(S) + 2 * (1 + log(2 pi))`` in nats (``S`` in pixels squared, so
+        the value depends on the unit). Where ``S`` is singular (``det <= 0`` in floating
+        point), :data:`ENTROPY_JITTER` times the identity is added first, so the value is
+        finite.
+
+    Raises
+    ------
+    UtrackError
+        If `covariances` is invalid (see :func:`corner_extents`), or is None and `n` is
+        not a non-negative int.
 
     Examples
     --------
+    Identity: ``log det = 0``, so ``H = 2 (1 + log 2 pi) = 2 (1 + 1.837877) = 5.675754``:
+
     >>> float(np.round(gaussian_entropy(np.eye(4)[None])[0], 6))
     5.675754
     """
     if covariances is None:
-        if n is None:
-            raise UtrackError("n is required when covariances is None")
-        return np.zeros(n)
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise UtrackError(f"n must be a non-negative int when covariances is None, got {n!r}")
+        return np.zeros(int(n))
     cov = _as_box_covs(covariances)
     const = 2.0 * (1.0 + np.log(2.0 * np.pi))
     sign, logdet = np.linalg.slogdet(cov)
@@ -359,4 +462,5 @@ def gaussian_entropy(covariances: npt.ArrayLike | None, n: int | None = None) ->
         _, logdet_j = np.linalg.slogdet(jittered)
         logdet = logdet.copy()
         logdet[singular] = logdet_j
-    return 0.5 * logdet + const
+    out: FloatArray = 0.5 * logdet + const
+    return out

@@ -18,10 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import FloatArray
-from .boxes import conversion_jacobian
+from ._validation import _as_float
+from .boxes import _from_xyxy, conversion_jacobian
 from .errors import UtrackError
 
 __all__ = [
+    "MEASUREMENT_NOISE_RTOL",
     "RELEASED_ASPECT_VARIANCE",
     "Gaussian",
     "MeasurementNoise",
@@ -38,6 +40,10 @@ MeasurementNoise = Literal["fixed", "jacobian", "released"]
 
 #: Aspect-ratio measurement variance written by the authors' released code (SPEC section 5).
 RELEASED_ASPECT_VARIANCE = 0.1
+#: Relative floor added to the diagonal of a detector-derived R (see
+#: :func:`detection_measurement_noise`): standard deviations of ``1e-6`` times the box height
+#: for ``cx, cy`` (and ``h``), and ``1e-6 |z_i|`` for ``a``, ``s`` and ``r``.
+MEASUREMENT_NOISE_RTOL = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,21 +53,55 @@ class Gaussian:
     Attributes
     ----------
     mean : ndarray of float64, shape (..., d)
+        Means, in the units of the state (pixels, pixels per frame, ...).
     cov : ndarray of float64, shape (..., d, d)
+        Covariances, symmetric positive semi-definite, in squared state units.
+
+    Raises
+    ------
+    UtrackError
+        If the shapes do not match (``cov.shape != mean.shape + (d,)``).
+
+    Examples
+    --------
+    >>> g = Gaussian(np.zeros((3, 8)), np.broadcast_to(np.eye(8), (3, 8, 8)))
+    >>> len(g), g[1:].mean.shape
+    (3, (2, 8))
     """
 
     mean: FloatArray
     cov: FloatArray
 
+    def __post_init__(self) -> None:
+        mean, cov = self.mean, self.cov
+        if (
+            mean.ndim < 1
+            or cov.ndim != mean.ndim + 1
+            or cov.shape[:-1] != mean.shape
+            or cov.shape[-1] != mean.shape[-1]
+        ):
+            raise UtrackError(
+                f"Gaussian needs mean (..., d) and cov (..., d, d), got {mean.shape} and "
+                f"{cov.shape}"
+            )
+
     def __len__(self) -> int:
         return int(self.mean.shape[0])
 
-    def __getitem__(self, index: int | slice | npt.NDArray[np.int64] | npt.NDArray[np.bool_]) -> Gaussian:
+    def __getitem__(
+        self, index: int | slice | npt.NDArray[np.int64] | npt.NDArray[np.bool_]
+    ) -> Gaussian:
+        """Select states along the leading batch dimension."""
         return Gaussian(self.mean[index], self.cov[index])
 
 
 def _sym(c: FloatArray) -> FloatArray:
     return 0.5 * (c + c.swapaxes(-1, -2))
+
+
+def _check_matrix(name: str, mat: FloatArray, rows: int, cols: int) -> None:
+    if mat.ndim < 2 or mat.shape[-2:] != (rows, cols):
+        raise UtrackError(f"{name} must have shape (..., {rows}, {cols}), got {mat.shape}")
 
 
 def predict(state: Gaussian, F: FloatArray, Q: FloatArray) -> Gaussian:
@@ -79,8 +119,23 @@ def predict(state: Gaussian, F: FloatArray, Q: FloatArray) -> Gaussian:
     Returns
     -------
     Gaussian
-        The prior.
+        The prior, symmetrised.
+
+    Raises
+    ------
+    UtrackError
+        If `F` or `Q` is not (..., d, d).
+
+    Examples
+    --------
+    >>> F = np.array([[1., 1.], [0., 1.]])              # position += velocity
+    >>> g = predict(Gaussian(np.array([[0., 2.]]), np.eye(2)[None]), F, 0.5 * np.eye(2))
+    >>> g.mean.tolist(), g.cov[0].tolist()              # F P F^T + Q
+    ([[2.0, 2.0]], [[2.5, 1.0], [1.0, 1.5]])
     """
+    d = state.mean.shape[-1]
+    _check_matrix("F", F, d, d)
+    _check_matrix("Q", Q, d, d)
     mean = np.einsum("...ij,...j->...i", F, state.mean)
     cov = F @ state.cov @ np.swapaxes(F, -1, -2) + Q
     return Gaussian(mean, _sym(cov))
@@ -102,7 +157,23 @@ def project(state: Gaussian, H: FloatArray, R: FloatArray | None = None) -> Gaus
     -------
     Gaussian
         Means (..., m) and covariances (..., m, m).
+
+    Raises
+    ------
+    UtrackError
+        If `H` is not (m, d) or `R` is not (..., m, m).
+
+    Examples
+    --------
+    >>> g = Gaussian(np.array([[1., 2.]]), np.diag([4., 9.])[None])
+    >>> p = project(g, np.array([[1., 1.]]), np.array([[1.]]))   # x + v, var 4 + 9 + 1
+    >>> p.mean.tolist(), p.cov.tolist()
+    ([[3.0]], [[[14.0]]])
     """
+    if H.ndim != 2 or H.shape[1] != state.mean.shape[-1]:
+        raise UtrackError(f"H must have shape (m, {state.mean.shape[-1]}), got {H.shape}")
+    if R is not None:
+        _check_matrix("R", R, H.shape[0], H.shape[0])
     mean = state.mean @ H.T
     cov = H @ state.cov @ H.T
     if R is not None:
@@ -129,8 +200,39 @@ def update(state: Gaussian, z: FloatArray, R: FloatArray, H: FloatArray) -> Gaus
     -------
     Gaussian
         Posteriors. ``K = P H^T S^-1`` is obtained by solving with ``S = H P H^T + R``;
-        ``P' = (I - K H) P (I - K H)^T + K R K^T``.
+        ``P' = (I - K H) P (I - K H)^T + K R K^T`` (Joseph form, symmetrised).
+
+    Raises
+    ------
+    UtrackError
+        On a shape mismatch, or NaN/inf in `z` or `R`.
+
+    Notes
+    -----
+    The Joseph form keeps ``P'`` symmetric PSD for any gain and equals filterpy's
+    ``KalmanFilter.update(z, R=R)``, against which it is tested to 1e-9.
+
+    Examples
+    --------
+    Equal prior and measurement variances average the two:
+
+    >>> g = update(Gaussian(np.array([[0.]]), np.array([[[1.]]])), np.array([[2.]]),
+    ...            np.array([[[1.]]]), np.eye(1))
+    >>> g.mean.tolist(), g.cov.tolist()
+    ([[1.0]], [[[0.5]]])
     """
+    d = state.mean.shape[-1]
+    if H.ndim != 2 or H.shape[1] != d:
+        raise UtrackError(f"H must have shape (m, {d}), got {H.shape}")
+    m = H.shape[0]
+    z = np.asarray(z, dtype=np.float64)
+    R = np.asarray(R, dtype=np.float64)
+    z_shape = (*state.mean.shape[:-1], m)
+    if z.shape != z_shape:
+        raise UtrackError(f"z must have shape {z_shape}, got {z.shape}")
+    _check_matrix("R", R, m, m)
+    if not (np.isfinite(z).all() and np.isfinite(R).all()):
+        raise UtrackError("z and R must be finite (NaN or inf found)")
     P = state.cov
     PHt = P @ H.T  # (..., d, m)
     S = _sym(H @ PHt + R)
@@ -162,27 +264,56 @@ def mahalanobis_sq(
     -------
     ndarray of float64, shape (T, D)
         ``(z_d - mu_t)^T S^-1 (z_d - mu_t)``, chi-square distributed with m degrees of
-        freedom under the model.
+        freedom under the model (compare with ``costs.CHI2_4DOF_95`` for m = 4).
+
+    Raises
+    ------
+    UtrackError
+        On a shape mismatch, NaN/inf in `z` or `R`, or an ``S`` that is not positive
+        definite.
+
+    Examples
+    --------
+    >>> g = Gaussian(np.zeros((1, 2)), np.diag([4., 1.])[None])
+    >>> mahalanobis_sq(g, [[2., 0.], [0., 3.]])    # 2^2 / 4 and 3^2 / 1
+    array([[1., 9.]])
     """
     mu, cov = projected.mean, projected.cov
-    zz = np.asarray(z, dtype=np.float64)
-    if zz.ndim != 2 or (len(mu) and zz.shape[1] != mu.shape[1]):
-        raise UtrackError(f"z must have shape (D, {mu.shape[-1]}), got {zz.shape}")
+    if mu.ndim != 2:
+        raise UtrackError(f"projected must be batched over tracks: mean (T, m), got {mu.shape}")
+    m = mu.shape[1]
+    zz = _as_float(z, "z")
+    if zz.ndim != 2 or zz.shape[1] != m:
+        raise UtrackError(f"z must have shape (D, {m}), got {zz.shape}")
+    if not np.isfinite(zz).all():
+        raise UtrackError("z contains NaN or inf")
     T, D = mu.shape[0], zz.shape[0]
+    RR = None
+    if R is not None:
+        RR = _as_float(R, "R")
+        if RR.shape != (D, m, m):
+            raise UtrackError(f"R must have shape ({D}, {m}, {m}), got {RR.shape}")
+        if not np.isfinite(RR).all():
+            raise UtrackError("R contains NaN or inf")
     if T == 0 or D == 0:
         return np.zeros((T, D))
     diff = zz[None, :, :] - mu[:, None, :]  # (T, D, m)
-    if R is None:
-        L = np.linalg.cholesky(cov)  # (T, m, m)
-        # Solve L y = diff for all detections of a track at once.
-        y = np.linalg.solve(L, diff.swapaxes(1, 2))  # (T, m, D)
-        return np.einsum("tmd,tmd->td", y, y)
-    RR = np.asarray(R, dtype=np.float64)
-    if RR.shape != (D, zz.shape[1], zz.shape[1]):
-        raise UtrackError(f"R must have shape ({D}, {zz.shape[1]}, {zz.shape[1]}), got {RR.shape}")
-    S = cov[:, None, :, :] + RR[None, :, :, :]
-    sol = np.linalg.solve(S, diff[..., None])[..., 0]
-    return np.einsum("tdm,tdm->td", diff, sol)
+    try:
+        if RR is None:
+            L = np.linalg.cholesky(cov)  # (T, m, m)
+            # Solve L y = diff for all detections of a track at once.
+            y = np.linalg.solve(L, diff.swapaxes(1, 2))  # (T, m, D)
+            d2: FloatArray = np.einsum("tmd,tmd->td", y, y)
+            return d2
+        S = cov[:, None, :, :] + RR[None, :, :, :]
+        sol = np.linalg.solve(S, diff[..., None])[..., 0]
+    except np.linalg.LinAlgError as exc:
+        raise UtrackError(
+            f"mahalanobis_sq needs positive definite innovation covariances S ({exc}); "
+            "pass R or add measurement noise to the projection"
+        ) from None
+    d2_r: FloatArray = np.einsum("tdm,tdm->td", diff, sol)
+    return d2_r
 
 
 def detection_measurement_noise(
@@ -213,8 +344,46 @@ def detection_measurement_noise(
     Returns
     -------
     ndarray of float64, shape (N, 4, 4)
-        Symmetric PSD measurement noise in the filter's measurement units.
+        Symmetric PSD measurement noise in the filter's measurement units (pixels² for
+        ``cx, cy, h``; ``a`` and ``r`` are unitless, ``s`` is pixels²).
+
+    Raises
+    ------
+    UtrackError
+        On an unknown `fmt` or `mode` (``"fixed"`` has no detector term: use the motion
+        model's ``fixed_measurement_noise``), mismatched shapes, or a box of zero height.
+
+    Notes
+    -----
+    First-order (delta-method) propagation; tested against Monte Carlo with small noise.
+    A floor is added to the diagonal so that a zero or singular detector covariance still
+    gives an invertible innovation covariance: standard deviations of
+    ``MEASUREMENT_NOISE_RTOL`` (1e-6) times the box height for ``cx``, ``cy`` and ``h``, and
+    times ``|a|``, ``|s|``, ``|r|`` for the other coordinates (8e-5 px for an 80 px box).
+
+    Examples
+    --------
+    ``h = y2 - y1``, so ``var(h) = var(y1) + var(y2) = 2``; ``cy = (y1 + y2) / 2`` gives
+    ``var(cy) = 0.5`` and ``cov(cy, h) = (var(y2) - var(y1)) / 2 = 0``:
+
+    >>> R = detection_measurement_noise(np.array([[0., 0., 10., 20.]]), np.eye(4)[None])
+    >>> np.round([R[0, 1, 1], R[0, 3, 3], R[0, 1, 3]], 9).tolist()    # up to the floor
+    [0.5, 2.0, 0.0]
     """
+    if fmt not in ("cxcyah", "cxcysr"):
+        raise UtrackError(f"fmt must be 'cxcyah' or 'cxcysr', got {fmt!r}")
+    if mode not in ("jacobian", "released"):
+        raise UtrackError(
+            f"mode must be 'jacobian' or 'released', got {mode!r} (the 'fixed' noise comes "
+            "from the motion model's fixed_measurement_noise)"
+        )
+    boxes = _as_float(boxes, "boxes")
+    covariances = _as_float(covariances, "covariances")
+    if boxes.ndim != 2 or boxes.shape[1] != 4 or covariances.shape != (len(boxes), 4, 4):
+        raise UtrackError(
+            f"need boxes (N, 4) and covariances (N, 4, 4), got {boxes.shape} and "
+            f"{covariances.shape}"
+        )
     J = conversion_jacobian(boxes, "xyxy", fmt)
     aspect = 2 if fmt == "cxcyah" else 3
     if mode == "released":
@@ -229,6 +398,15 @@ def detection_measurement_noise(
             R[:, h, :] = 0.0
             R[:, :, h] = 0.0
             R[:, h, h] = keep
+    # A detector may report a zero or singular covariance; a tiny relative floor keeps
+    # H P H^T + R invertible (it is far below any real localisation error). The centre's
+    # floor scales with the box height, not with |cx|, so that it is translation invariant
+    # (relative to |cx| it would be a 10 px standard deviation at x = 1e7 px).
+    z = _from_xyxy(boxes, fmt)
+    scale = np.abs(z)
+    scale[:, :2] = (boxes[:, 3] - boxes[:, 1])[:, None]
+    idx = np.arange(4)
+    R[:, idx, idx] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + np.finfo(np.float64).tiny
     return _sym(R)
 
 
@@ -273,11 +451,22 @@ class XYAHMotionModel:
         return F
 
     def initiate(self, z: FloatArray, R: FloatArray | None = None) -> Gaussian:
-        """Initial states from measurements ``z`` (N, 4) ``[cx, cy, a, h]``.
+        """Build initial states from measurements.
 
-        Without `R` the covariance is ByteTrack's (position std ``2 * w_p * h``, velocity
-        std ``10 * w_v * h``, aspect literals); with a per-detection `R` (N, 4, 4) the
-        position block is `R` (SPEC section 5) and the velocity prior is unchanged.
+        Parameters
+        ----------
+        z : ndarray of float64, shape (N, 4)
+            ``[cx, cy, a, h]`` (pixels, unitless aspect ``w / h``, pixels).
+        R : ndarray of float64, shape (N, 4, 4), optional
+            Per-detection measurement noise. Without it the covariance is ByteTrack's
+            (position std ``2 * w_p * h``, velocity std ``10 * w_v * h``, aspect
+            literals); with it the position block is `R` (SPEC section 5) and the
+            velocity prior is unchanged.
+
+        Returns
+        -------
+        Gaussian
+            Means (N, 8) with zero velocity and covariances (N, 8, 8).
         """
         n = z.shape[0]
         h = z[:, 3]
@@ -327,7 +516,28 @@ class XYAHMotionModel:
         return R
 
     def predict(self, state: Gaussian, dt: float = 1.0) -> Gaussian:
-        """Predict states `dt` frames ahead (Q scaled per frame as the reference: one step)."""
+        """Predict states `dt` frames ahead.
+
+        Parameters
+        ----------
+        state : Gaussian
+            Means (N, 8) and covariances (N, 8, 8).
+        dt : float
+            A whole number of frames >= 1. A gap of k frames applies the one-frame model
+            k times, so ``Q`` (recomputed from the predicted height) accumulates.
+
+        Returns
+        -------
+        Gaussian
+            The priors.
+
+        Raises
+        ------
+        UtrackError
+            If `dt` is not a whole number >= 1.
+        """
+        if not (np.isfinite(dt) and dt >= 1 and float(dt).is_integer()):
+            raise UtrackError(f"dt must be a whole number of frames >= 1, got {dt!r}")
         if dt == 1.0:
             return predict(state, self.transition(1.0), self.process_noise(state.mean))
         # Multi-frame gaps: apply the one-frame model repeatedly so Q accumulates.
@@ -379,9 +589,20 @@ class SORTMotionModel:
         return np.diag(np.asarray(self.measurement_noise_diag))
 
     def initiate(self, z: FloatArray, R: FloatArray | None = None) -> Gaussian:
-        """Initial states from measurements ``z`` (N, 4) ``[cx, cy, s, r]``.
+        """Build initial states from measurements.
 
-        With a per-detection `R` (N, 4, 4) the position block of ``P0`` is `R`.
+        Parameters
+        ----------
+        z : ndarray of float64, shape (N, 4)
+            ``[cx, cy, s, r]`` (pixels, pixels², unitless ``w / h``).
+        R : ndarray of float64, shape (N, 4, 4), optional
+            Per-detection measurement noise; when given it replaces the position block of
+            ``P0``.
+
+        Returns
+        -------
+        Gaussian
+            Means (N, 7) with zero velocity and covariances (N, 7, 7).
         """
         n = z.shape[0]
         mean = np.zeros((n, 7))

@@ -129,6 +129,11 @@ def linear_sum_assignment_numpy(cost: npt.ArrayLike) -> tuple[IntArray, IntArray
         The optimal pairs, sorted by row (the same contract as
         ``scipy.optimize.linear_sum_assignment``).
 
+    Raises
+    ------
+    UtrackError
+        If `cost` is not 2-D or not finite (use :func:`hungarian` for ``+inf``).
+
     Notes
     -----
     Shortest augmenting paths with dual variables (Jonker & Volgenant 1987, in the
@@ -204,8 +209,24 @@ def _pick_solver(solver: Solver) -> str:
     if solver != "auto":
         if solver not in ("lap", "scipy", "numpy"):
             raise UtrackError(f"solver must be 'auto', 'lap', 'scipy' or 'numpy', got {solver!r}")
+        if solver != "numpy" and solver not in available_solvers():
+            package = "lap" if solver == "lap" else "scipy"
+            raise ImportError(
+                f"solver={solver!r} needs the optional package {package!r} "
+                f"(pip install {package}); solver='numpy' or 'auto' works without it"
+            )
         return solver
     return available_solvers()[0]
+
+
+def _check_max_cost(max_cost: float) -> float:
+    try:
+        value = float(max_cost)
+    except (TypeError, ValueError):
+        raise UtrackError(f"max_cost must be a number, got {max_cost!r}") from None
+    if np.isnan(value):
+        raise UtrackError("max_cost must not be NaN")
+    return value
 
 
 def _solve_full(c: FloatArray, solver: str) -> IntArray:
@@ -256,8 +277,11 @@ def hungarian(
     Raises
     ------
     UtrackError
-        On a non-2-D cost, NaN or -inf entries, an unknown option, or ``gating="augment"``
-        with an infinite `max_cost`.
+        On a non-2-D cost, NaN or -inf entries, an unknown option, a NaN `max_cost`,
+        ``gating="augment"`` with an infinite `max_cost`, or (``"filter"`` with ``+inf``
+        entries) finite costs so large (~1e300) that no forbidding cost exceeds them.
+    ImportError
+        If `solver` names a back-end that is not installed.
 
     Examples
     --------
@@ -270,22 +294,26 @@ def hungarian(
     c = _check_cost(cost)
     if gating not in ("filter", "augment"):
         raise UtrackError(f"gating must be 'filter' or 'augment', got {gating!r}")
-    if np.isnan(max_cost):
-        raise UtrackError("max_cost must not be NaN")
+    max_cost = _check_max_cost(max_cost)
+    if gating == "augment" and not np.isfinite(max_cost):
+        raise UtrackError(
+            f"gating='augment' needs a finite max_cost (got {max_cost}): leaving a row or "
+            "column unmatched costs max_cost / 2"
+        )
+    name = _pick_solver(solver)
     n_rows, n_cols = c.shape
     if c.size == 0:
         return _empty_matches(n_rows, n_cols)
-    name = _pick_solver(solver)
     if gating == "augment":
-        if not np.isfinite(max_cost):
-            raise UtrackError("gating='augment' needs a finite max_cost")
         allowed = c < max_cost
         if not allowed.any():
             return _empty_matches(n_rows, n_cols)
         if name == "lap":
             import lap
 
-            c_lap = np.where(np.isinf(c), max_cost * 2.0 + 1.0, c)
+            # Any entry >= max_cost is never worth taking; for max_cost > 0 this is the
+            # reference's 2 * max_cost + 1, and it stays above max_cost when max_cost < 0.
+            c_lap = np.where(np.isinf(c), max_cost + abs(max_cost) + 1.0, c)
             _, x, _ = lap.lapjv(c_lap, extend_cost=True, cost_limit=max_cost)
             rows = np.flatnonzero(x >= 0)
             pairs = np.column_stack([rows, x[rows]]).astype(np.int64)
@@ -308,6 +336,11 @@ def hungarian(
         # Forbidden pairs get a cost no combination of allowed pairs can reach.
         span = float(np.abs(c[finite]).max())
         big = (span + 1.0) * (min(n_rows, n_cols) + 1) * 2.0
+        if not np.isfinite(big):
+            raise UtrackError(
+                f"finite costs up to {span:.3g} are too large to combine with +inf entries; "
+                "rescale the costs"
+            )
         work = np.where(finite, c, big)
     pairs = _solve_full(work, name)
     keep = finite[pairs[:, 0], pairs[:, 1]] & (c[pairs[:, 0], pairs[:, 1]] <= max_cost)
@@ -329,12 +362,24 @@ def greedy(cost: npt.ArrayLike, *, max_cost: float = np.inf) -> Matches:
     Matches
         Ties are broken by ``(cost, row, col)``, so the result is deterministic.
 
+    Raises
+    ------
+    UtrackError
+        On a non-2-D cost, NaN or -inf entries, or a NaN `max_cost`.
+
+    Notes
+    -----
+    Not optimal in total cost (a cheap pair can block two slightly dearer ones), but
+    stable and ``O(TD log TD)``; with distinct costs it equals the Hungarian result
+    whenever every row's best column is also that column's best row.
+
     Examples
     --------
     >>> greedy([[0.1, 0.2], [0.15, 0.9]], max_cost=0.5).pairs.tolist()
     [[0, 0]]
     """
     c = _check_cost(cost)
+    max_cost = _check_max_cost(max_cost)
     n_rows, n_cols = c.shape
     ok = np.isfinite(c) & (c <= max_cost)
     rr, kk = np.nonzero(ok)  # row-major, so (row, col) order within equal costs
@@ -346,7 +391,7 @@ def greedy(cost: npt.ArrayLike, *, max_cost: float = np.inf) -> Matches:
     col_used = np.zeros(n_cols, dtype=bool)
     pairs = []
     # Loop over candidate pairs only until every row or column is used.
-    for r, k in zip(rr.tolist(), kk.tolist()):
+    for r, k in zip(rr.tolist(), kk.tolist(), strict=True):
         if row_used[r] or col_used[k]:
             continue
         row_used[r] = col_used[k] = True
@@ -379,6 +424,12 @@ def greedy_ordered(
     -------
     Matches
 
+    Raises
+    ------
+    UtrackError
+        On a non-2-D cost, NaN or -inf entries, a NaN `max_cost`, or a `col_order` that
+        is not an integer permutation of ``range(D)``.
+
     Examples
     --------
     >>> cost = np.array([[0.2, 0.1]])          # one track, two detections
@@ -386,6 +437,7 @@ def greedy_ordered(
     ([[0, 0]], [[0, 1]])
     """
     c = _check_cost(cost)
+    max_cost = _check_max_cost(max_cost)
     n_rows, n_cols = c.shape
     order = np.asarray(col_order)
     if (

@@ -9,12 +9,29 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import FloatArray, IntArray
+from .errors import UtrackError
 
 __all__ = ["Track", "Tracks"]
 
 
 class Track(NamedTuple):
-    """One row of :class:`Tracks` (a convenience view)."""
+    """One row of :class:`Tracks` (a convenience view).
+
+    Attributes
+    ----------
+    id : int
+        Track id.
+    box : ndarray of float64, shape (4,)
+        xyxy, pixels.
+    covariance : ndarray of float64, shape (4, 4)
+        Over ``(x1, y1, x2, y2)``, pixels squared.
+    score : float
+        Score of the last detection (-1 where the tracker has none).
+    label : int
+        Class id.
+    detection_index : int
+        Row of this frame's detections, -1 when coasting.
+    """
 
     id: int
     box: FloatArray
@@ -50,6 +67,24 @@ class Tracks:
     detection_index : ndarray of int64, shape (K,)
         Row of this frame's input ``Detections`` that updated the track; -1 when the track
         was not updated this frame.
+
+    Raises
+    ------
+    UtrackError
+        If the arrays do not share the leading length K or have the wrong trailing shapes.
+
+    Notes
+    -----
+    The arrays are not copied (trackers build them fresh every frame) but are made
+    read-only, so do not pass arrays you still intend to write to.
+
+    Examples
+    --------
+    >>> t = Tracks(ids=np.array([3, 7]), boxes=np.array([[0., 0., 2., 2.], [1., 1., 4., 5.]]),
+    ...            covariances=np.zeros((2, 4, 4)), scores=np.array([0.9, 0.8]),
+    ...            labels=np.zeros(2, dtype=np.int64), detection_index=np.array([0, -1]))
+    >>> t[1].id, t[t.detection_index >= 0].ids.tolist(), len(Tracks.empty())
+    (7, [3], 0)
     """
 
     ids: IntArray
@@ -60,12 +95,34 @@ class Tracks:
     detection_index: IntArray
 
     def __post_init__(self) -> None:
-        for name in ("ids", "boxes", "covariances", "scores", "labels", "detection_index"):
-            _ro(getattr(self, name))
+        k = np.shape(self.ids)[0] if np.ndim(self.ids) == 1 else -1
+        expected = {
+            "ids": (k,),
+            "boxes": (k, 4),
+            "covariances": (k, 4, 4),
+            "scores": (k,),
+            "labels": (k,),
+            "detection_index": (k,),
+        }
+        for name, shape in expected.items():
+            value = getattr(self, name)
+            if not isinstance(value, np.ndarray):
+                value = np.asarray(value)
+                object.__setattr__(self, name, value)
+            if value.shape != shape or k < 0:
+                want = "(K,)" if k < 0 else str(shape)
+                raise UtrackError(f"Tracks.{name} must have shape {want}, got {value.shape}")
+            _ro(value)
 
     @classmethod
     def empty(cls) -> Tracks:
-        """Return a frame without tracks."""
+        """Return a frame without tracks.
+
+        Returns
+        -------
+        Tracks
+            K = 0, every array with its trailing shape ((0, 4), (0, 4, 4), ...).
+        """
         return cls(
             ids=np.zeros(0, dtype=np.int64),
             boxes=np.zeros((0, 4)),

@@ -1,16 +1,47 @@
-"""Pieces shared by the trackers: input checks, class gating, the relaxation stage."""
+"""Pieces shared by the trackers: input checks, class gating, the uncertainty kernels.
+
+The kernels here are the trackers' trusted twins of public functions (which validate
+their inputs on every call): :func:`ellipse_masks` of
+:func:`utrack_core.ellipse.ellipse_filter`, :func:`relaxed` of
+:func:`utrack_core.ellipse.relax_boxes`, :func:`entropy` of
+:func:`utrack_core.ellipse.gaussian_entropy` and :func:`det_noise` of
+:func:`utrack_core.kalman.detection_measurement_noise`. A ``Detections`` has been
+validated once, at construction (finite, xyxy-ordered boxes; exactly symmetric PSD
+covariances), so the trackers skip the repeated checks. ``tests/trackers/test_kernels.py``
+checks each twin against its public function.
+"""
 
 from __future__ import annotations
+
+from typing import Literal
 
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _giou_trusted
+from ..boxes import _jac_from_xyxy
 from ..config import UncertaintyConfig
 from ..detections import Detections
-from ..ellipse import ellipse_filter, gaussian_entropy, relax_boxes
+from ..ellipse import ENTROPY_JITTER, _semi_axes_2x2, chi2_2dof_quantile
 from ..errors import UtrackError
-from ..matching import Matches, greedy_ordered, hungarian
+from ..kalman import RELEASED_ASPECT_VARIANCE
+from ._assign import iou_pairs, solve_full
+
+__all__ = [
+    "check_frame",
+    "class_gate",
+    "det_noise",
+    "ellipse_masks",
+    "entropy",
+    "giou_pairs",
+    "greedy_in_order",
+    "positive_size",
+    "relaxation_match",
+    "relaxed",
+]
+
+#: Above this many (track, detection) cells the relaxation stage uses overlapping pairs.
+RELAXATION_SPARSE_MIN_CELLS = 6400
+_EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
 
 
 def check_frame(detections: object, frame_gap: int) -> Detections:
@@ -37,14 +68,170 @@ def class_gate(cost: FloatArray, track_labels: IntArray, det_labels: IntArray) -
     return np.where(track_labels[:, None] == det_labels[None, :], cost, np.inf)
 
 
-def ellipse_keep(dets: Detections, idx: IntArray, tau: float, unc: UncertaintyConfig) -> IntArray:
-    """Return the indices among `idx` passing the ellipse filter (all without covariances)."""
-    if not unc.ellipse_filter or dets.covariances is None or len(idx) == 0:
-        return idx
-    keep = ellipse_filter(
-        dets.boxes[idx], dets.covariances[idx], tau, rule=unc.ellipse_rule, prob=unc.ellipse_prob
+# --------------------------------------------------------------------------- kernels
+def ellipse_masks(
+    dets: Detections, unc: UncertaintyConfig
+) -> tuple[BoolArray | None, BoolArray | None]:
+    """The ellipse filter of every detection at ``tau1`` and ``tau2`` (None when off).
+
+    Same rules as :func:`utrack_core.ellipse.ellipse_filter` without ``image_size``
+    (the trackers never clip), computed once per frame for both thresholds.
+    """
+    covs = dets.covariances
+    if not unc.ellipse_filter or covs is None:
+        return None, None
+    boxes = dets.boxes
+    w = boxes[:, 2] - boxes[:, 0]
+    h = boxes[:, 3] - boxes[:, 1]
+    r2 = chi2_2dof_quantile(unc.ellipse_prob)
+    if unc.ellipse_rule == "axis_aligned":
+        ext = np.sqrt(r2 * np.diagonal(covs, axis1=1, axis2=2))
+        major = np.maximum(ext[:, 0], ext[:, 2])
+        minor = np.maximum(ext[:, 1], ext[:, 3])
+    else:
+        tl = _semi_axes_2x2(covs[:, :2, :2], r2)
+        br = _semi_axes_2x2(covs[:, 2:, 2:], r2)
+        major = np.maximum(tl[:, 0], br[:, 0])
+        minor = np.maximum(tl[:, 1], br[:, 1])
+    if unc.ellipse_rule == "released":
+        major = np.trunc(2.0 * major) / 2.0
+        minor = np.trunc(2.0 * minor) / 2.0
+        return (
+            (major < unc.tau1 * w) & (minor < unc.tau1 * h),
+            (major < unc.tau2 * w) & (minor < unc.tau2 * h),
+        )
+    return (
+        (major <= unc.tau1 * w) & (minor <= unc.tau1 * h),
+        (major <= unc.tau2 * w) & (minor <= unc.tau2 * h),
     )
-    return idx[keep]
+
+
+def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArray:
+    """Boxes (K, 4) enlarged to their corner-ellipse extremities (copies; None = as is)."""
+    out = boxes.copy()
+    if covs is None:
+        return out
+    ext = np.sqrt(chi2_2dof_quantile(prob) * np.diagonal(covs, axis1=1, axis2=2))
+    out[:, :2] -= ext[:, :2]
+    out[:, 2:] += ext[:, 2:]
+    return out
+
+
+def entropy(covs: FloatArray | None, n: int) -> FloatArray:
+    """Differential entropy (K,) of 4-D box Gaussians, jittered where singular; zeros if None."""
+    if covs is None:
+        return np.zeros(n)
+    sign, logdet = np.linalg.slogdet(covs)
+    singular = sign <= 0
+    if singular.any():
+        _, logdet_j = np.linalg.slogdet(covs[singular] + ENTROPY_JITTER * np.eye(4))
+        logdet = logdet.copy()
+        logdet[singular] = logdet_j
+    out: FloatArray = 0.5 * logdet + 2.0 * (1.0 + np.log(2.0 * np.pi))
+    return out
+
+
+def det_noise(
+    boxes: FloatArray,
+    covs: FloatArray,
+    fmt: Literal["cxcyah", "cxcysr"],
+    mode: Literal["jacobian", "released"],
+) -> FloatArray:
+    """Detector covariances mapped to the filter's measurement noise R (K, 4, 4)."""
+    J = _jac_from_xyxy(boxes, fmt)
+    aspect = 2 if fmt == "cxcyah" else 3
+    if mode == "released":
+        J[:, aspect, :] = 0.0
+    R = J @ covs @ J.swapaxes(-1, -2)
+    if mode == "released":
+        R[:, aspect, aspect] = RELEASED_ASPECT_VARIANCE
+        if fmt == "cxcyah":
+            keep = R[:, 3, 3].copy()
+            R[:, 3, :] = 0.0
+            R[:, :, 3] = 0.0
+            R[:, 3, 3] = keep
+    out: FloatArray = 0.5 * (R + R.swapaxes(-1, -2))
+    return out
+
+
+def greedy_in_order(
+    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, order: IntArray
+) -> IntArray:
+    """Greedy matching visiting columns in `order`, over allowed edges (rows, cols, cost).
+
+    Each visited column takes its cheapest still-free row (ties: lowest row), as
+    :func:`utrack_core.matching.greedy_ordered`. A column none of whose rows is wanted
+    by another column cannot be disturbed and takes its cheapest row directly; only the
+    columns that share a row are visited one by one.
+
+    Parameters
+    ----------
+    rows, cols : ndarray of int64, shape (E,)
+        Allowed (row, column) pairs, each at most once.
+    cost : ndarray of float64, shape (E,)
+        Their costs.
+    n_rows : int
+        Number of rows.
+    order : ndarray of int64, shape (D,)
+        A permutation of the columns: the visiting order.
+
+    Returns
+    -------
+    ndarray of int64, shape (K, 2)
+        (row, col) pairs sorted by row.
+    """
+    if len(rows) == 0:
+        return _EMPTY_PAIRS
+    n_cols = len(order)
+    shared_row = np.bincount(rows, minlength=n_rows) > 1
+    contested_col = np.zeros(n_cols, dtype=bool)
+    contested_col[cols[shared_row[rows]]] = True
+    easy = ~contested_col[cols]
+    chunks = []
+    if easy.any():
+        r, c, w = rows[easy], cols[easy], cost[easy]
+        o = np.lexsort((r, w, c))  # by column, then cost, then row
+        r, c = r[o], c[o]
+        first = np.ones(len(c), dtype=bool)
+        first[1:] = c[1:] != c[:-1]
+        chunks.append(np.column_stack([r[first], c[first]]))
+    hard = ~easy
+    if hard.any():
+        r, c, w = rows[hard], cols[hard], cost[hard]
+        rank = np.empty(n_cols, dtype=np.int64)
+        rank[order] = np.arange(n_cols)
+        o = np.lexsort((r, w, rank[c]))  # by visiting order, then cost, then row
+        taken: set[int] = set()
+        done_col = -1
+        picked = []
+        for ri, ci in zip(r[o].tolist(), c[o].tolist(), strict=True):
+            if ci == done_col or ri in taken:
+                continue
+            taken.add(ri)
+            done_col = ci
+            picked.append((ri, ci))
+        chunks.append(np.array(picked, dtype=np.int64).reshape(-1, 2))
+    pairs = np.concatenate(chunks).astype(np.int64, copy=False)
+    return pairs[np.argsort(pairs[:, 0], kind="stable")]
+
+
+def giou_pairs(a: FloatArray, b: FloatArray) -> FloatArray:
+    """GIoU (E,) of box pairs ``a[i], b[i]`` with the arithmetic of ``box_giou``."""
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+    ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    union = (area_a + area_b) - inter
+    enclose = (np.maximum(a[:, 2], b[:, 2]) - np.minimum(a[:, 0], b[:, 0])) * (
+        np.maximum(a[:, 3], b[:, 3]) - np.minimum(a[:, 1], b[:, 1])
+    )
+    iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+    penalty = np.maximum(enclose - union, 0.0)
+    out: FloatArray = iou - np.where(
+        enclose > 0, penalty / np.where(enclose > 0, enclose, 1.0), 0.0
+    )
+    return out
 
 
 def relaxation_match(
@@ -55,29 +242,47 @@ def relaxation_match(
     unc: UncertaintyConfig,
     *,
     track_labels: IntArray | None = None,
-    solver: str = "auto",
-) -> Matches:
+    solver: str = "numpy",
+) -> IntArray:
     """Run the relaxation stage (SPEC 3-4): GIoU of enlarged boxes, Hungarian or entropy-greedy.
 
     Rows are the candidate tracks (their last observed detection box and covariance),
     columns the candidate detections ``det_idx``. A pair is allowed iff
     ``GIoU >= relaxation_min_giou`` (times the detection score when
-    ``relaxation_score_weighted``).
+    ``relaxation_score_weighted``). Returns local (row, col) pairs sorted by row.
+    `solver` is a resolved solver name (:func:`._assign.best_solver`).
     """
     covs = None if dets.covariances is None else dets.covariances[det_idx]
-    t_boxes = relax_boxes(track_obs_boxes, track_obs_covs, prob=unc.ellipse_prob)
-    d_boxes = relax_boxes(dets.boxes[det_idx], covs, prob=unc.ellipse_prob)
-    giou = _giou_trusted(t_boxes, d_boxes)
-    score = giou * dets.scores[det_idx][None, :] if unc.relaxation_score_weighted else giou
-    allowed = score >= unc.relaxation_min_giou
-    cost = np.where(allowed, 1.0 - giou, np.inf)
+    t_boxes = relaxed(track_obs_boxes, track_obs_covs, unc.ellipse_prob)
+    d_boxes = relaxed(dets.boxes[det_idx], covs, unc.ellipse_prob)
+    n_t, n_d = len(t_boxes), len(d_boxes)
+    # GIoU >= min_giou > 0 needs a positive intersection, so the overlapping pairs suffice.
+    if unc.relaxation_min_giou > 0 and n_t * n_d > RELAXATION_SPARSE_MIN_CELLS:
+        rel = iou_pairs(t_boxes, d_boxes, 0.0)
+        rows, cols = rel.rows, rel.cols
+    else:
+        rows = np.repeat(np.arange(n_t, dtype=np.int64), n_d)
+        cols = np.tile(np.arange(n_d, dtype=np.int64), n_t)
+    giou = giou_pairs(t_boxes[rows], d_boxes[cols])
+    score = giou * dets.scores[det_idx][cols] if unc.relaxation_score_weighted else giou
+    keep = score >= unc.relaxation_min_giou
     if track_labels is not None:
-        cost = class_gate(cost, track_labels, dets.labels[det_idx])
+        keep &= track_labels[rows] == dets.labels[det_idx][cols]
+    rows, cols, cost = rows[keep], cols[keep], 1.0 - giou[keep]
     if unc.greedy_matching:
         if unc.greedy_order == "entropy":
-            entropy = gaussian_entropy(covs, n=len(det_idx))
-            order = np.argsort(entropy, kind="stable")
+            order = np.argsort(entropy(covs, n_d), kind="stable")
         else:
-            order = np.arange(len(det_idx))
-        return greedy_ordered(cost, order)
-    return hungarian(cost, gating="filter", solver=solver)  # type: ignore[arg-type]
+            order = np.arange(n_d)
+        return greedy_in_order(rows, cols, cost, n_t, order)
+    if len(rows) == 0:
+        return _EMPTY_PAIRS
+    # "filter" gating with forbidden pairs (as hungarian): forbidden pairs get a cost no
+    # combination of allowed pairs reaches, and are dropped after solving.
+    finite = np.zeros((n_t, n_d), dtype=bool)
+    finite[rows, cols] = True
+    big = (float(np.abs(cost).max()) + 1.0) * (min(n_t, n_d) + 1) * 2.0
+    dense = np.full((n_t, n_d), big if not finite.all() else 0.0)
+    dense[rows, cols] = cost
+    pairs = solve_full(dense, solver)
+    return pairs[finite[pairs[:, 0], pairs[:, 1]]]

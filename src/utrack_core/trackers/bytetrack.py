@@ -5,34 +5,39 @@ Association schedule and life cycle follow ifzhang/ByteTrack
 commit d1bf019. Changes: explicit frozen config, all tracks held as arrays and updated in
 batches, per-detection measurement noise, optional class-aware association and frame
 gaps, the extensions of SPEC section 6. With ``UncertaintyConfig()`` (all off) the output
-equals the reference frame by frame (``tests/trackers/test_bytetrack_parity.py``).
+equals the reference frame by frame (``tests/trackers/test_parity.py``).
 
 Reference details reproduced on purpose: strict score thresholds (a score equal to a
 threshold is in neither set), ``cython_bbox``'s ``+1`` IoU, ``lap.lapjv(cost_limit=...)``
 gating, unconfirmed tracks are *not* predicted before their association, lost tracks
 have their height velocity zeroed before prediction, and duplicate removal between the
 tracked and lost lists.
+
+Speed (docs/speed.md): one overlap computation per frame serves the three association
+rounds, as a dense IoU matrix for small frames or as the list of overlapping pairs for
+large ones (:mod:`._assign`); each round's assignment is split into the components of its
+allowed pairs; the Kalman steps use the structure of the motion model (:mod:`._fastkf`);
+a frame without detections only predicts and ages the tracks.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .._typing import FloatArray, IntArray
-from ..boxes import _iou_trusted, _jac_to_xyxy
+from .._typing import BoolArray, FloatArray, IntArray
+from ..boxes import _jac_to_xyxy
 from ..config import ByteTrackConfig
-from ..costs import fuse_score
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, detection_measurement_noise, mahalanobis_sq, project
-from ..matching import hungarian
 from ..tracks import Tracks
+from . import _assign
+from ._assign import Pairs, assign_augment, best_solver, iou_dense, iou_pairs, solve_augment
 from ._common import (
     check_frame,
-    class_gate,
-    ellipse_keep,
-    positive_size,
+    ellipse_masks,
     relaxation_match,
 )
+from ._fastkf import predict_cv, q_diag_xyah, update_h
 from ._store import TrackStore
 
 __all__ = ["ByteTrack"]
@@ -50,29 +55,42 @@ _SPEC = {
     "obs_cov": ((4, 4), np.float64),
     "det_index": ((), np.int64),
 }
+_EMPTY_INT = np.zeros(0, dtype=np.int64)
 
 
 def _mean_to_xyxy(mean: FloatArray) -> FloatArray:
     """``STrack.tlbr`` of the reference: x1 = cx - a h / 2, x2 = x1 + a h (same rounding)."""
+    out = np.empty((len(mean), 4))
     w = mean[:, 2] * mean[:, 3]
     h = mean[:, 3]
-    x1 = mean[:, 0] - w / 2
-    y1 = mean[:, 1] - h / 2
-    return np.stack([x1, y1, w + x1, h + y1], axis=1)
+    np.subtract(mean[:, 0], w / 2, out=out[:, 0])
+    np.subtract(mean[:, 1], h / 2, out=out[:, 1])
+    np.add(w, out[:, 0], out=out[:, 2])
+    np.add(h, out[:, 1], out=out[:, 3])
+    return out
 
 
 def _det_ref_boxes(boxes: FloatArray) -> FloatArray:
     """Return detection boxes after the reference's tlbr -> tlwh -> tlbr round trip."""
-    w = boxes[:, 2] - boxes[:, 0]
-    h = boxes[:, 3] - boxes[:, 1]
-    return np.stack([boxes[:, 0], boxes[:, 1], w + boxes[:, 0], h + boxes[:, 1]], axis=1)
+    out = boxes.copy()
+    out[:, 2:] = (boxes[:, 2:] - boxes[:, :2]) + boxes[:, :2]
+    return out
 
 
 def _det_xyah(boxes: FloatArray) -> FloatArray:
     """``tlwh_to_xyah`` of the reference: cx = x1 + w / 2, a = w / h."""
-    w = boxes[:, 2] - boxes[:, 0]
-    h = boxes[:, 3] - boxes[:, 1]
-    return np.stack([boxes[:, 0] + w / 2, boxes[:, 1] + h / 2, w / h, h], axis=1)
+    out = np.empty((len(boxes), 4))
+    wh = boxes[:, 2:] - boxes[:, :2]
+    out[:, :2] = boxes[:, :2] + wh / 2
+    np.divide(wh[:, 0], wh[:, 1], out=out[:, 2])
+    out[:, 3] = wh[:, 1]
+    return out
+
+
+def _take(mask_len: int, idx: IntArray) -> BoolArray:
+    m = np.zeros(mask_len, dtype=bool)
+    m[idx] = True
+    return m
 
 
 class ByteTrack:
@@ -104,6 +122,11 @@ class ByteTrack:
         if not isinstance(self.config, ByteTrackConfig):
             raise TypeError(f"config must be a ByteTrackConfig, got {type(self.config).__name__}")
         self.motion = XYAHMotionModel()
+        m = self.motion
+        self._q_args = (
+            m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
+        )
+        self._solver = best_solver(self.config.solver)
         self.reset()
 
     def reset(self) -> None:
@@ -119,71 +142,103 @@ class ByteTrack:
         return len(self._store)
 
     # ------------------------------------------------------------------ helpers
+    def _predict(self, mean: FloatArray, cov: FloatArray, gap: int) -> None:
+        """Predict (K, 8) states `gap` frames ahead in place (Q accumulates per frame)."""
+        for _ in range(gap):
+            predict_cv(mean, cov, 4, q_diag_xyah(mean, *self._q_args))
+
+    def _predict_pool(self, s: TrackStore, n_tracked: int, pool: IntArray | None, gap: int) -> None:
+        """Predict the tracked-confirmed and lost rows (`pool`, None = all), lost with vh = 0."""
+        mean, cov = s.mean, s.cov
+        mean[n_tracked:, 7] = 0.0
+        if pool is None:
+            self._predict(mean, cov, gap)
+        elif len(pool):
+            pm, pc = mean[pool], cov[pool]
+            self._predict(pm, pc, gap)
+            mean[pool] = pm
+            cov[pool] = pc
+
     def _measurement_noise(
         self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
     ) -> FloatArray:
-        R = self.motion.fixed_measurement_noise(prior_mean)
         mode = self.config.uncertainty.measurement_noise
         if mode != "fixed" and dets.covariances is not None and len(det_idx):
-            R = detection_measurement_noise(
+            return detection_measurement_noise(
                 dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcyah", mode=mode
             )
+        # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
+        k = len(prior_mean)
+        h = prior_mean[:, 3]
+        std = np.empty((k, 4))
+        std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
+        std[:, 2] = self.motion.measurement_aspect_std
+        R = np.zeros((k, 4, 4))
+        R.reshape(k, 16)[:, ::5] = std**2
         return R
 
-    def _cost(
+    def _gating_noise(self, dets: Detections, det_idx: IntArray) -> FloatArray:
+        """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
+        mode = self.config.uncertainty.measurement_noise
+        if dets.covariances is not None:
+            return detection_measurement_noise(
+                dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcyah",
+                mode="jacobian" if mode == "fixed" else mode,
+            )
+        # Fixed noise depends on the track's height; use each detection's own height instead.
+        fake = np.zeros((len(det_idx), 8))
+        fake[:, :4] = _det_xyah(dets.boxes[det_idx])
+        return self.motion.fixed_measurement_noise(fake)
+
+    def _round(
         self,
-        track_boxes: FloatArray,
-        track_labels: IntArray,
-        det_boxes: FloatArray,
-        det_scores: FloatArray,
-        det_labels: IntArray,
+        rel: FloatArray | Pairs,
+        rows: IntArray,
+        cols: IntArray,
+        dets: Detections,
         *,
         fuse: bool,
-    ) -> FloatArray:
+        max_cost: float,
+    ) -> IntArray:
+        """One association round: local (row, col) pairs into `rows` x `cols`, by row.
+
+        `rel` is this frame's track x detection IoU, dense (T_all, D_all) or sparse.
+        """
         cfg = self.config
-        cost = 1.0 - _iou_trusted(track_boxes, det_boxes, cfg.iou_pixel_offset)
-        if fuse and cfg.fuse_score and cost.size:
-            cost = fuse_score(cost, det_scores)
-        if cfg.class_aware:
-            cost = class_gate(cost, track_labels, det_labels)
-        return cost
-
-    def _mahalanobis_gate(
-        self,
-        cost: FloatArray,
-        mean: FloatArray,
-        cov: FloatArray,
-        dets: Detections,
-        det_idx: IntArray,
-    ) -> FloatArray:
-        gate = self.config.uncertainty.mahalanobis_gate
-        if gate is None or cost.size == 0:
-            return cost
-        H = self.motion.H
-        proj = project(Gaussian(mean, cov), H)
-        z = _det_xyah(dets.boxes[det_idx])
-        R = self._measurement_noise_matrix(mean, dets, det_idx)
-        d2 = mahalanobis_sq(proj, z, R)
-        return np.where(d2 <= gate, cost, np.inf)
-
-    def _measurement_noise_matrix(
-        self, mean: FloatArray, dets: Detections, det_idx: IntArray
-    ) -> FloatArray:
-        """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
-        if dets.covariances is not None and self.config.uncertainty.measurement_noise != "fixed":
-            return detection_measurement_noise(
-                dets.boxes[det_idx],
-                dets.covariances[det_idx],
-                fmt="cxcyah",
-                mode=self.config.uncertainty.measurement_noise,
+        if len(rows) == 0 or len(cols) == 0:
+            return np.zeros((0, 2), dtype=np.int64)
+        scores = dets.scores[cols]
+        if isinstance(rel, Pairs):
+            rpos = np.full(len(self._store), -1, dtype=np.int64)
+            rpos[rows] = np.arange(len(rows))
+            cpos = np.full(len(dets), -1, dtype=np.int64)
+            cpos[cols] = np.arange(len(cols))
+            lr, lc = rpos[rel.rows], cpos[rel.cols]
+            sel = (lr >= 0) & (lc >= 0)
+            lr, lc = lr[sel], lc[sel]
+            cost = 1.0 - rel.iou[sel]
+            if fuse and cfg.fuse_score:
+                cost = 1.0 - (1.0 - cost) * scores[lc]
+            keep = cost < max_cost
+            if cfg.class_aware:
+                keep &= self._store.label[rows][lr] == dets.labels[cols][lc]
+            return assign_augment(
+                lr[keep], lc[keep], cost[keep], len(rows), len(cols), max_cost, self._solver
             )
-        if dets.covariances is not None:
-            return detection_measurement_noise(dets.boxes[det_idx], dets.covariances[det_idx])
-        # Fixed noise depends on the track's height; use each detection's own height instead.
-        z = _det_xyah(dets.boxes[det_idx])
-        fake = np.zeros((len(det_idx), 8))
-        fake[:, :4] = z
-        return self.motion.fixed_measurement_noise(fake)
+        sub = rel[rows][:, cols]
+        cost = 1.0 - sub
+        if fuse and cfg.fuse_score:
+            cost = 1.0 - (1.0 - cost) * scores[None, :]
+        if cfg.class_aware:
+            same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
+            cost = np.where(same, cost, np.inf)
+        gate = cfg.uncertainty.mahalanobis_gate
+        if gate is not None:
+            s = self._store
+            proj = project(Gaussian(s.mean[rows], s.cov[rows]), self.motion.H)
+            d2 = mahalanobis_sq(proj, _det_xyah(dets.boxes[cols]), self._gating_noise(dets, cols))
+            cost = np.where(d2 <= gate, cost, np.inf)
+        return solve_augment(cost, max_cost, self._solver)
 
     # ------------------------------------------------------------------ main entry
     def update(self, detections: Detections, *, frame_gap: int = 1) -> Tracks:
@@ -204,210 +259,214 @@ class ByteTrack:
             The confirmed tracks updated this frame, in the reference's list order.
         """
         dets = check_frame(detections, frame_gap)
+        gap = int(frame_gap)
+        self.frame_id += gap
+        if len(dets) == 0:
+            return self._coast(gap)
         cfg = self.config
         unc = cfg.uncertainty
-        self.frame_id += int(frame_gap)
         frame_id = self.frame_id
-        store = self._store
-        n_old = len(store)
+        s = self._store
+        n_old = len(s)
         T_tr = self._n_tracked
+        n_det = len(dets)
 
         boxes, scores, labels = dets.boxes, dets.scores, dets.labels
-        valid = positive_size(boxes)
-        high_idx = np.flatnonzero(valid & (scores > cfg.high_score_threshold))
-        low_idx = np.flatnonzero(
-            valid & (scores > cfg.low_score_threshold) & (scores < cfg.high_score_threshold)
-        )
-        low_idx = ellipse_keep(dets, low_idx, unc.tau1, unc)
-        if n_old == 0:
-            high_idx = ellipse_keep(dets, high_idx, unc.tau1, unc)
+        valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
+        high_m = valid & (scores > cfg.high_score_threshold)
+        low_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.high_score_threshold)
+        keep1, keep2 = ellipse_masks(dets, unc)
+        if keep1 is not None:
+            low_m &= keep1
+            if n_old == 0:
+                high_m &= keep1
+        high_idx = np.flatnonzero(high_m)
+        low_idx = np.flatnonzero(low_m)
         ref_boxes = _det_ref_boxes(boxes)
 
-        mean = store.mean.copy()
-        cov = store.cov.copy()
-        activated = store.activated
-        confirmed = np.flatnonzero(activated[:T_tr])
-        unconfirmed = np.flatnonzero(~activated[:T_tr])
-        pool = np.concatenate([confirmed, np.arange(T_tr, n_old)]).astype(np.int64)
+        # Step 2: predict the pool (tracked-confirmed + lost), lost with zero height velocity.
+        confirmed_m = s.activated[:T_tr]
+        if confirmed_m.all():
+            pool = np.arange(n_old)
+            unconfirmed = _EMPTY_INT
+            self._predict_pool(s, T_tr, None, gap)
+        else:
+            pool = np.concatenate([np.flatnonzero(confirmed_m), np.arange(T_tr, n_old)])
+            unconfirmed = np.flatnonzero(~confirmed_m)
+            self._predict_pool(s, T_tr, pool, gap)
+        track_boxes = _mean_to_xyxy(s.mean)
 
-        # Step 2: predict the pool (tracked + lost), lost tracks with zero height velocity.
-        if len(pool):
-            pm = mean[pool]
-            pm[pool >= T_tr, 7] = 0.0
-            pred = self.motion.predict(Gaussian(pm, cov[pool]), dt=float(frame_gap))
-            mean[pool] = pred.mean
-            cov[pool] = pred.cov
-        track_boxes = _mean_to_xyxy(mean) if n_old else np.zeros((0, 4))
+        # One overlap relation serves the three rounds (their gates reject IoU = 0).
+        sparse = (
+            n_old * n_det > _assign.SPARSE_MIN_CELLS
+            and unc.mahalanobis_gate is None
+            and max(cfg.first_round_max_cost, cfg.second_round_max_cost,
+                    cfg.unconfirmed_max_cost) <= 1.0
+        )
+        rel: FloatArray | Pairs
+        if sparse:
+            rel = iou_pairs(track_boxes, ref_boxes, cfg.iou_pixel_offset)
+        else:
+            rel = iou_dense(track_boxes, ref_boxes, cfg.iou_pixel_offset)
 
         # First association: high detections vs the pool.
-        c1 = self._cost(
-            track_boxes[pool],
-            store.label[pool],
-            ref_boxes[high_idx],
-            scores[high_idx],
-            labels[high_idx],
-            fuse=True,
-        )
-        c1 = self._mahalanobis_gate(c1, mean[pool], cov[pool], dets, high_idx)
-        m1 = hungarian(c1, max_cost=cfg.first_round_max_cost, gating="augment", solver=cfg.solver)
-        upd_rows = [pool[m1.pairs[:, 0]]]
-        upd_dets = [high_idx[m1.pairs[:, 1]]]
-        u_pool = pool[m1.unmatched_rows]
-        rem_high = high_idx[m1.unmatched_cols]
+        p1 = self._round(rel, pool, high_idx, dets, fuse=True, max_cost=cfg.first_round_max_cost)
+        m1_rows, m1_dets = pool[p1[:, 0]], high_idx[p1[:, 1]]
+        u_pool = pool[~_take(len(pool), p1[:, 0])]
+        rem_high = high_idx[~_take(len(high_idx), p1[:, 1])]
 
         # Second association: low detections vs the remaining *tracked* tracks.
         r_tracked = u_pool[u_pool < T_tr]
-        c2 = self._cost(
-            track_boxes[r_tracked],
-            store.label[r_tracked],
-            ref_boxes[low_idx],
-            scores[low_idx],
-            labels[low_idx],
-            fuse=False,
+        p2 = self._round(
+            rel, r_tracked, low_idx, dets, fuse=False, max_cost=cfg.second_round_max_cost
         )
-        c2 = self._mahalanobis_gate(c2, mean[r_tracked], cov[r_tracked], dets, low_idx)
-        m2 = hungarian(c2, max_cost=cfg.second_round_max_cost, gating="augment", solver=cfg.solver)
-        upd_rows.append(r_tracked[m2.pairs[:, 0]])
-        upd_dets.append(low_idx[m2.pairs[:, 1]])
-        newly_lost = r_tracked[m2.unmatched_rows]
-        rem_low = low_idx[m2.unmatched_cols]
+        m2_rows, m2_dets = r_tracked[p2[:, 0]], low_idx[p2[:, 1]]
+        newly_lost = r_tracked[~_take(len(r_tracked), p2[:, 0])]
+        rem_low = low_idx[~_take(len(low_idx), p2[:, 1])]
         still_lost = u_pool[u_pool >= T_tr]
 
         # Unconfirmed tracks (not predicted, as the reference) vs remaining high detections.
-        c3 = self._cost(
-            track_boxes[unconfirmed],
-            store.label[unconfirmed],
-            ref_boxes[rem_high],
-            scores[rem_high],
-            labels[rem_high],
-            fuse=True,
+        p3 = self._round(
+            rel, unconfirmed, rem_high, dets, fuse=True, max_cost=cfg.unconfirmed_max_cost
         )
-        m3 = hungarian(c3, max_cost=cfg.unconfirmed_max_cost, gating="augment", solver=cfg.solver)
-        upd_rows.append(unconfirmed[m3.pairs[:, 0]])
-        upd_dets.append(rem_high[m3.pairs[:, 1]])
-        removed_unconfirmed = unconfirmed[m3.unmatched_rows]
-        rem_high = rem_high[m3.unmatched_cols]
+        m3_rows, m3_dets = unconfirmed[p3[:, 0]], rem_high[p3[:, 1]]
+        removed_unconfirmed = unconfirmed[~_take(len(unconfirmed), p3[:, 0])]
+        rem_high = rem_high[~_take(len(rem_high), p3[:, 1])]
 
         # UncertaintyTrack: tau2 filter, then the relaxation stage on what is left.
-        rem_high = ellipse_keep(dets, rem_high, unc.tau2, unc)
-        refind_relaxed = np.zeros(0, dtype=np.int64)
+        upd_rows = [m1_rows, m2_rows, m3_rows]
+        upd_dets = [m1_dets, m2_dets, m3_dets]
+        refind_relaxed = _EMPTY_INT
+        if keep2 is not None:
+            rem_high = rem_high[keep2[rem_high]]
         if unc.relaxation:
-            rem_low = ellipse_keep(dets, rem_low, unc.tau2, unc)
-            cand_tracks = np.concatenate([newly_lost, still_lost]).astype(np.int64)
-            cand_dets = np.concatenate([rem_high, rem_low]).astype(np.int64)
+            if keep2 is not None:
+                rem_low = rem_low[keep2[rem_low]]
+            cand_tracks = np.concatenate([newly_lost, still_lost])
+            cand_dets = np.concatenate([rem_high, rem_low])
             if len(cand_tracks) and len(cand_dets):
                 m4 = relaxation_match(
-                    store.obs_box[cand_tracks],
-                    store.obs_cov[cand_tracks],
+                    s.obs_box[cand_tracks],
+                    s.obs_cov[cand_tracks],
                     dets,
                     cand_dets,
                     unc,
-                    track_labels=store.label[cand_tracks] if cfg.class_aware else None,
-                    solver=cfg.solver,
+                    track_labels=s.label[cand_tracks] if cfg.class_aware else None,
+                    solver=self._solver,
                 )
-                rows = cand_tracks[m4.pairs[:, 0]]
-                cols = cand_dets[m4.pairs[:, 1]]
+                rows = cand_tracks[m4[:, 0]]
+                cols = cand_dets[m4[:, 1]]
                 upd_rows.append(rows)
                 upd_dets.append(cols)
-                rescued = np.isin(newly_lost, rows)
-                newly_lost = newly_lost[~rescued]
+                rescued = _take(n_old, rows)
+                newly_lost = newly_lost[~rescued[newly_lost]]
                 refind_relaxed = rows[rows >= T_tr]
-                rem_high = rem_high[~np.isin(rem_high, cols)]
+                rem_high = rem_high[~_take(n_det, cols)[rem_high]]
 
         # Batched Kalman update of every matched track.
-        rows_all = np.concatenate(upd_rows).astype(np.int64)
-        dets_all = np.concatenate(upd_dets).astype(np.int64)
-        score = store.score.copy()
-        end_frame = store.end_frame.copy()
-        obs_box = store.obs_box.copy()
-        obs_cov = store.obs_cov.copy()
+        rows_all = np.concatenate(upd_rows)
+        dets_all = np.concatenate(upd_dets)
         det_index = np.full(n_old, -1, dtype=np.int64)
-        act = activated.copy()
         if len(rows_all):
-            R = self._measurement_noise(mean[rows_all], dets, dets_all)
-            post = self.motion.update(
-                Gaussian(mean[rows_all], cov[rows_all]), _det_xyah(boxes[dets_all]), R
-            )
-            mean[rows_all] = post.mean
-            cov[rows_all] = post.cov
-            score[rows_all] = scores[dets_all]
-            end_frame[rows_all] = frame_id
-            obs_box[rows_all] = boxes[dets_all]
-            obs_cov[rows_all] = 0.0 if dets.covariances is None else dets.covariances[dets_all]
+            prior_mean = s.mean[rows_all]
+            R = self._measurement_noise(prior_mean, dets, dets_all)
+            mean, cov = update_h(prior_mean, s.cov[rows_all], _det_xyah(boxes[dets_all]), R)
+            s.mean[rows_all] = mean
+            s.cov[rows_all] = cov
+            s.score[rows_all] = scores[dets_all]
+            s.end_frame[rows_all] = frame_id
+            s.obs_box[rows_all] = boxes[dets_all]
+            if dets.covariances is not None:
+                s.obs_cov[rows_all] = dets.covariances[dets_all]
+            else:
+                s.obs_cov[rows_all] = 0.0
             det_index[rows_all] = dets_all
-            act[rows_all] = True
+            s.activated[rows_all] = True
+        s["det_index"] = det_index
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
         nb = len(births)
-        birth_boxes = boxes[births]
-        if unc.births_from_relaxed_boxes and dets.covariances is not None and nb:
+        born = self._births(dets, births, frame_id) if nb else None
+
+        # Step 5: list bookkeeping in the reference's order.
+        drop = np.zeros(T_tr, dtype=bool)
+        drop[removed_unconfirmed] = True
+        drop[newly_lost] = True
+        refound = np.concatenate([m1_rows[m1_rows >= T_tr], refind_relaxed])
+        kept_tracked = np.flatnonzero(~drop)
+        old_lost = np.arange(T_tr, n_old)
+        if len(refound):
+            old_lost = old_lost[~_take(n_old, refound)[T_tr:]]
+        expired = frame_id - s.end_frame[old_lost] > cfg.max_time_lost
+        tracked_list = np.concatenate([kept_tracked, np.arange(n_old, n_old + nb), refound])
+        lost_list = np.concatenate([old_lost[~expired], newly_lost])
+
+        work = s if born is None else s.concat(born)
+        tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list)
+        self._store = work.take(np.concatenate([tracked_list, lost_list]))
+        self._n_tracked = len(tracked_list)
+        return self._output()
+
+    def _births(self, dets: Detections, births: IntArray, frame_id: int) -> TrackStore:
+        """New (unconfirmed unless frame 1) tracks for detection rows `births`."""
+        unc = self.config.uncertainty
+        nb = len(births)
+        boxes = dets.boxes[births]
+        covs = None if dets.covariances is None else dets.covariances[births]
+        birth_boxes = boxes
+        if unc.births_from_relaxed_boxes and covs is not None:
             from ..ellipse import relax_boxes
 
-            birth_boxes = relax_boxes(birth_boxes, dets.covariances[births], prob=unc.ellipse_prob)
+            birth_boxes = relax_boxes(boxes, covs, prob=unc.ellipse_prob)
         R_birth = None
-        if unc.measurement_noise != "fixed" and dets.covariances is not None and nb:
+        if unc.measurement_noise != "fixed" and covs is not None:
             R_birth = detection_measurement_noise(
-                birth_boxes, dets.covariances[births], fmt="cxcyah", mode=unc.measurement_noise
+                birth_boxes, covs, fmt="cxcyah", mode=unc.measurement_noise
             )
         init = self.motion.initiate(_det_xyah(birth_boxes), R_birth)
         new_ids = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         self._next_id += nb
-        born = TrackStore(
+        return TrackStore(
             {
                 "id": new_ids,
                 "mean": init.mean,
                 "cov": init.cov,
                 "activated": np.full(nb, frame_id == 1, dtype=bool),
-                "score": scores[births].copy(),
-                "label": labels[births].copy(),
+                "score": dets.scores[births],
+                "label": dets.labels[births],
                 "start_frame": np.full(nb, frame_id, dtype=np.int64),
                 "end_frame": np.full(nb, frame_id, dtype=np.int64),
-                "obs_box": boxes[births].copy(),
-                "obs_cov": np.zeros((nb, 4, 4))
-                if dets.covariances is None
-                else dets.covariances[births].copy(),
-                "det_index": births.astype(np.int64),
+                "obs_box": boxes,
+                "obs_cov": np.zeros((nb, 4, 4)) if covs is None else covs,
+                "det_index": births,
             }
         )
-        work = TrackStore(
-            {
-                "id": store.id,
-                "mean": mean,
-                "cov": cov,
-                "activated": act,
-                "score": score,
-                "label": store.label,
-                "start_frame": store.start_frame,
-                "end_frame": end_frame,
-                "obs_box": obs_box,
-                "obs_cov": obs_cov,
-                "det_index": det_index,
-            }
-        ).concat(born)
 
-        # Step 5: list bookkeeping in the reference's order.
-        dead = np.zeros(n_old + nb, dtype=bool)
-        dead[removed_unconfirmed] = True
-        lost_flag = np.zeros(n_old + nb, dtype=bool)
-        lost_flag[newly_lost] = True
-        refound = np.concatenate(
-            [pool[m1.pairs[:, 0]][pool[m1.pairs[:, 0]] >= T_tr], refind_relaxed]
-        )
-        old_tracked = np.arange(T_tr)
-        kept_tracked = old_tracked[~(dead[:T_tr] | lost_flag[:T_tr])]
-        tracked_list = np.concatenate([kept_tracked, np.arange(n_old, n_old + nb), refound]).astype(
-            np.int64
-        )
+    def _coast(self, gap: int) -> Tracks:
+        """A frame without detections: predict, lose every tracked track, expire old ones.
+
+        Equals the general path with N = 0: no association can match, unconfirmed tracks
+        are removed, confirmed tracked ones become lost (after the older lost ones), and
+        nothing is output.
+        """
+        s = self._store
+        T_tr, n_old = self._n_tracked, len(s)
+        if n_old == 0:
+            return Tracks.empty()
+        confirmed_m = s.activated[:T_tr]
+        if confirmed_m.all():
+            self._predict_pool(s, T_tr, None, gap)
+            newly_lost = np.arange(T_tr)
+        else:
+            newly_lost = np.flatnonzero(confirmed_m)
+            self._predict_pool(s, T_tr, np.concatenate([newly_lost, np.arange(T_tr, n_old)]), gap)
         old_lost = np.arange(T_tr, n_old)
-        old_lost = old_lost[~np.isin(old_lost, refound)]
-        expired = frame_id - end_frame[old_lost] > cfg.max_time_lost
-        lost_list = np.concatenate([old_lost[~expired], newly_lost]).astype(np.int64)
-
-        tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list)
-        self._store = work.take(np.concatenate([tracked_list, lost_list]))
-        self._n_tracked = len(tracked_list)
-        return self._output()
+        alive = old_lost[self.frame_id - s.end_frame[T_tr:] <= self.config.max_time_lost]
+        s["det_index"] = np.full(n_old, -1, dtype=np.int64)
+        self._store = s.take(np.concatenate([alive, newly_lost]))
+        self._n_tracked = 0
+        return Tracks.empty()
 
     def _remove_duplicates(
         self, work: TrackStore, tracked: IntArray, lost: IntArray
@@ -415,11 +474,18 @@ class ByteTrack:
         """``remove_duplicate_stracks``: drop the younger of overlapping tracked/lost pairs."""
         if len(tracked) == 0 or len(lost) == 0:
             return tracked, lost
-        boxes = _mean_to_xyxy(work.mean)
-        dist = 1.0 - _iou_trusted(boxes[tracked], boxes[lost], self.config.iou_pixel_offset)
-        if self.config.class_aware:
-            dist = class_gate(dist, work.label[tracked], work.label[lost])
-        p, q = np.nonzero(dist < self.config.duplicate_max_cost)
+        cfg = self.config
+        tb = _mean_to_xyxy(work.mean[tracked])
+        lb = _mean_to_xyxy(work.mean[lost])
+        if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
+            rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
+            hit = (1.0 - rel.iou) < cfg.duplicate_max_cost
+            p, q = rel.rows[hit], rel.cols[hit]
+        else:
+            p, q = np.nonzero((1.0 - iou_dense(tb, lb, cfg.iou_pixel_offset)) < cfg.duplicate_max_cost)
+        if cfg.class_aware and len(p):
+            same = work.label[tracked[p]] == work.label[lost[q]]
+            p, q = p[same], q[same]
         if len(p) == 0:
             return tracked, lost
         age = work.end_frame - work.start_frame
@@ -438,10 +504,10 @@ class ByteTrack:
         J = _jac_to_xyxy(mean[:, :4], "cxcyah")
         covs = J @ s.cov[rows][:, :4, :4] @ J.swapaxes(1, 2)
         return Tracks(
-            ids=s.id[rows].copy(),
+            ids=s.id[rows],
             boxes=_mean_to_xyxy(mean),
             covariances=0.5 * (covs + covs.swapaxes(1, 2)),
-            scores=s.score[rows].copy(),
-            labels=s.label[rows].copy(),
-            detection_index=s.det_index[rows].copy(),
+            scores=s.score[rows],
+            labels=s.label[rows],
+            detection_index=s.det_index[rows],
         )
