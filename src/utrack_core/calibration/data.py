@@ -210,7 +210,8 @@ def collect_matches(
     min_score : float, keyword-only
         Detections with a lower score are ignored (0.1: the trackers' lowest threshold).
     min_visibility : float, keyword-only
-        Ground-truth boxes less visible than this are ignored (MOT17 visibility column).
+        Ground-truth boxes less visible than this are ignored (MOT17 visibility column;
+        rows without a visibility, e.g. MOT15's, are kept).
 
     Returns
     -------
@@ -228,7 +229,8 @@ def collect_matches(
         if len(d) == 0 or frame not in gt:
             continue
         g = gt[frame]
-        use = ~g.ignore & (g.visibility >= min_visibility)
+        # MOT15 has no visibility column (-1): the threshold applies only where it is known
+        use = ~g.ignore & ((g.visibility < 0) | (g.visibility >= min_visibility))
         if (g.labels >= 0).any():
             use &= g.labels == PEDESTRIAN
         gb = g.boxes[use]

@@ -13,6 +13,7 @@ checks each twin against its public function.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -21,7 +22,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import _jac_from_xyxy
 from ..config import UncertaintyConfig
 from ..detections import Detections
-from ..ellipse import ENTROPY_JITTER, _semi_axes_2x2, chi2_2dof_quantile
+from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..errors import UtrackError
 from ..kalman import RELEASED_ASPECT_VARIANCE
 from ._assign import iou_pairs, solve_full
@@ -32,6 +33,7 @@ __all__ = [
     "det_noise",
     "ellipse_masks",
     "entropy",
+    "giou_dense",
     "giou_pairs",
     "greedy_in_order",
     "positive_size",
@@ -42,6 +44,8 @@ __all__ = [
 #: Above this many (track, detection) cells the relaxation stage uses overlapping pairs.
 RELAXATION_SPARSE_MIN_CELLS = 6400
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
+#: Flat (4x4) positions of the corner blocks' entries: top-left then bottom-right.
+_CORNER_A, _CORNER_B, _CORNER_D = np.array([0, 10]), np.array([1, 11]), np.array([5, 15])
 
 
 def check_frame(detections: object, frame_gap: int) -> Detections:
@@ -84,15 +88,21 @@ def ellipse_masks(
     w = boxes[:, 2] - boxes[:, 0]
     h = boxes[:, 3] - boxes[:, 1]
     r2 = chi2_2dof_quantile(unc.ellipse_prob)
+    flat = covs.reshape(len(covs), 16)
     if unc.ellipse_rule == "axis_aligned":
-        ext = np.sqrt(r2 * np.diagonal(covs, axis1=1, axis2=2))
+        ext = np.sqrt(r2 * flat[:, ::5])
         major = np.maximum(ext[:, 0], ext[:, 2])
         minor = np.maximum(ext[:, 1], ext[:, 3])
     else:
-        tl = _semi_axes_2x2(covs[:, :2, :2], r2)
-        br = _semi_axes_2x2(covs[:, 2:, 2:], r2)
-        major = np.maximum(tl[:, 0], br[:, 0])
-        minor = np.maximum(tl[:, 1], br[:, 1])
+        # Both corner blocks at once, with the arithmetic of ellipse._semi_axes_2x2.
+        a, b, d = flat[:, _CORNER_A], flat[:, _CORNER_B], flat[:, _CORNER_D]
+        mid = 0.5 * (a + d)
+        lam_max = mid + np.hypot(0.5 * (a - d), b)
+        det = a * d - b * b
+        pos = lam_max > 0
+        lam_min = np.where(pos, det / np.where(pos, lam_max, 1.0), 0.0)
+        major = np.sqrt(r2 * np.maximum(lam_max, 0.0).max(axis=1))
+        minor = np.sqrt(r2 * np.clip(lam_min, 0.0, None).max(axis=1))
     if unc.ellipse_rule == "released":
         major = np.trunc(2.0 * major) / 2.0
         minor = np.trunc(2.0 * minor) / 2.0
@@ -155,14 +165,19 @@ def det_noise(
 
 
 def greedy_in_order(
-    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, order: IntArray
+    rows: IntArray,
+    cols: IntArray,
+    cost: FloatArray,
+    n_rows: int,
+    n_cols: int,
+    key: Callable[[IntArray], FloatArray] | None = None,
 ) -> IntArray:
-    """Greedy matching visiting columns in `order`, over allowed edges (rows, cols, cost).
+    """Greedy matching visiting columns in a given order, over allowed edges.
 
     Each visited column takes its cheapest still-free row (ties: lowest row), as
     :func:`utrack_core.matching.greedy_ordered`. A column none of whose rows is wanted
     by another column cannot be disturbed and takes its cheapest row directly; only the
-    columns that share a row are visited one by one.
+    columns that share a row are visited one by one, so only they need a sort key.
 
     Parameters
     ----------
@@ -170,10 +185,11 @@ def greedy_in_order(
         Allowed (row, column) pairs, each at most once.
     cost : ndarray of float64, shape (E,)
         Their costs.
-    n_rows : int
-        Number of rows.
-    order : ndarray of int64, shape (D,)
-        A permutation of the columns: the visiting order.
+    n_rows, n_cols : int
+        Problem size.
+    key : callable, optional
+        Maps sorted column indices (C,) to their sort keys (C,); columns are visited by
+        ascending key, ties by index. None visits them by index.
 
     Returns
     -------
@@ -182,7 +198,6 @@ def greedy_in_order(
     """
     if len(rows) == 0:
         return _EMPTY_PAIRS
-    n_cols = len(order)
     shared_row = np.bincount(rows, minlength=n_rows) > 1
     contested_col = np.zeros(n_cols, dtype=bool)
     contested_col[cols[shared_row[rows]]] = True
@@ -198,8 +213,12 @@ def greedy_in_order(
     hard = ~easy
     if hard.any():
         r, c, w = rows[hard], cols[hard], cost[hard]
-        rank = np.empty(n_cols, dtype=np.int64)
-        rank[order] = np.arange(n_cols)
+        contested = np.flatnonzero(contested_col)
+        rank = np.zeros(n_cols, dtype=np.int64)
+        if key is None:
+            rank[contested] = np.arange(len(contested))
+        else:
+            rank[contested[np.argsort(key(contested), kind="stable")]] = np.arange(len(contested))
         o = np.lexsort((r, w, rank[c]))  # by visiting order, then cost, then row
         taken: set[int] = set()
         done_col = -1
@@ -213,6 +232,26 @@ def greedy_in_order(
         chunks.append(np.array(picked, dtype=np.int64).reshape(-1, 2))
     pairs = np.concatenate(chunks).astype(np.int64, copy=False)
     return pairs[np.argsort(pairs[:, 0], kind="stable")]
+
+
+def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
+    """GIoU (T, D) of xyxy boxes with the arithmetic of ``box_giou``."""
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    bt = b.T
+    iw = np.minimum(a[:, 2:3], bt[2]) - np.maximum(a[:, 0:1], bt[0])
+    ih = np.minimum(a[:, 3:4], bt[3]) - np.maximum(a[:, 1:2], bt[1])
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    union = (area_a[:, None] + area_b[None, :]) - inter
+    enclose = (np.maximum(a[:, 2:3], bt[2]) - np.minimum(a[:, 0:1], bt[0])) * (
+        np.maximum(a[:, 3:4], bt[3]) - np.minimum(a[:, 1:2], bt[1])
+    )
+    iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+    penalty = np.maximum(enclose - union, 0.0)
+    out: FloatArray = iou - np.where(
+        enclose > 0, penalty / np.where(enclose > 0, enclose, 1.0), 0.0
+    )
+    return out
 
 
 def giou_pairs(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -256,25 +295,30 @@ def relaxation_match(
     t_boxes = relaxed(track_obs_boxes, track_obs_covs, unc.ellipse_prob)
     d_boxes = relaxed(dets.boxes[det_idx], covs, unc.ellipse_prob)
     n_t, n_d = len(t_boxes), len(d_boxes)
+    det_scores = dets.scores[det_idx]
     # GIoU >= min_giou > 0 needs a positive intersection, so the overlapping pairs suffice.
     if unc.relaxation_min_giou > 0 and n_t * n_d > RELAXATION_SPARSE_MIN_CELLS:
         rel = iou_pairs(t_boxes, d_boxes, 0.0)
         rows, cols = rel.rows, rel.cols
+        giou = giou_pairs(t_boxes[rows], d_boxes[cols])
+        score = giou * det_scores[cols] if unc.relaxation_score_weighted else giou
+        keep = score >= unc.relaxation_min_giou
+        rows, cols, giou = rows[keep], cols[keep], giou[keep]
     else:
-        rows = np.repeat(np.arange(n_t, dtype=np.int64), n_d)
-        cols = np.tile(np.arange(n_d, dtype=np.int64), n_t)
-    giou = giou_pairs(t_boxes[rows], d_boxes[cols])
-    score = giou * dets.scores[det_idx][cols] if unc.relaxation_score_weighted else giou
-    keep = score >= unc.relaxation_min_giou
+        giou_m = giou_dense(t_boxes, d_boxes)
+        score_m = giou_m * det_scores[None, :] if unc.relaxation_score_weighted else giou_m
+        rows, cols = np.nonzero(score_m >= unc.relaxation_min_giou)
+        giou = giou_m[rows, cols]
     if track_labels is not None:
-        keep &= track_labels[rows] == dets.labels[det_idx][cols]
-    rows, cols, cost = rows[keep], cols[keep], 1.0 - giou[keep]
+        same = track_labels[rows] == dets.labels[det_idx][cols]
+        rows, cols, giou = rows[same], cols[same], giou[same]
+    cost = 1.0 - giou
     if unc.greedy_matching:
-        if unc.greedy_order == "entropy":
-            order = np.argsort(entropy(covs, n_d), kind="stable")
-        else:
-            order = np.arange(n_d)
-        return greedy_in_order(rows, cols, cost, n_t, order)
+        def entropy_of(c: IntArray) -> FloatArray:
+            return entropy(None if covs is None else covs[c], len(c))
+
+        key = entropy_of if unc.greedy_order == "entropy" else None
+        return greedy_in_order(rows, cols, cost, n_t, n_d, key)
     if len(rows) == 0:
         return _EMPTY_PAIRS
     # "filter" gating with forbidden pairs (as hungarian): forbidden pairs get a cost no
@@ -286,3 +330,14 @@ def relaxation_match(
     dense[rows, cols] = cost
     pairs = solve_full(dense, solver)
     return pairs[finite[pairs[:, 0], pairs[:, 1]]]
+
+
+def ellipse_keep(dets: Detections, idx: IntArray, tau: float, unc: UncertaintyConfig) -> IntArray:
+    """TEMP."""
+    from ..ellipse import ellipse_filter
+    if not unc.ellipse_filter or dets.covariances is None or len(idx) == 0:
+        return idx
+    keep = ellipse_filter(
+        dets.boxes[idx], dets.covariances[idx], tau, rule=unc.ellipse_rule, prob=unc.ellipse_prob
+    )
+    return idx[keep]

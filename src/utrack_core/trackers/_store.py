@@ -1,4 +1,12 @@
-"""A struct of arrays holding every live track of a tracker (no per-track objects)."""
+"""A struct of arrays holding every live track of a tracker (no per-track objects).
+
+Fields are declared as ``{name: (trailing_shape, dtype)}``. Fields with a scalar or 1-D
+trailing shape and the same dtype are packed side by side into one 2-D block, and each
+matrix-valued field (covariances) is a block of its own, so reordering the store
+(:meth:`TrackStore.take`) or appending rows (:meth:`TrackStore.concat`) costs one array
+operation per block rather than per field. A field is read as a view into its block:
+``store.age[rows] += 1`` writes through.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +16,32 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+Spec = Mapping[str, tuple[tuple[int, ...], Any]]
+
+
+class _Layout:
+    """Where each field lives: ``name -> (block, column slice or None, scalar?)``."""
+
+    __slots__ = ("blocks", "fields")
+
+    def __init__(self, spec: Spec) -> None:
+        widths: dict[str, int] = {}
+        self.fields: dict[str, tuple[str, slice | None, bool]] = {}
+        self.blocks: dict[str, tuple[tuple[int, ...], Any]] = {}
+        for name, (shape, dtype) in spec.items():
+            dt = np.dtype(dtype)
+            if len(shape) <= 1:
+                key = f"packed_{dt.name}"
+                start = widths.get(key, 0)
+                width = shape[0] if shape else 1
+                widths[key] = start + width
+                self.fields[name] = (key, slice(start, start + width), not shape)
+            else:
+                self.fields[name] = (name, None, False)
+                self.blocks[name] = (shape, dt)
+        for key, width in widths.items():
+            self.blocks[key] = ((width,), np.dtype(key.removeprefix("packed_")))
+
 
 class TrackStore:
     """Named arrays sharing a leading dimension T (one row per track).
@@ -16,39 +50,64 @@ class TrackStore:
     :meth:`concat`. All operations are vectorised over rows.
     """
 
-    __slots__ = ("_arrays",)
+    __slots__ = ("_blocks", "_layout")
 
-    def __init__(self, arrays: Mapping[str, npt.NDArray[Any]]) -> None:
-        self._arrays = dict(arrays)
+    def __init__(self, layout: _Layout, blocks: dict[str, npt.NDArray[Any]]) -> None:
+        self._layout = layout
+        self._blocks = blocks
 
     @classmethod
-    def empty_like(cls, spec: Mapping[str, tuple[tuple[int, ...], Any]]) -> TrackStore:
-        """Empty store from ``{name: (trailing_shape, dtype)}``."""
-        return cls({k: np.zeros((0, *shape), dtype=dt) for k, (shape, dt) in spec.items()})
+    def empty_like(cls, spec: Spec | _Layout) -> TrackStore:
+        """Empty store from ``{name: (trailing_shape, dtype)}`` (or a layout)."""
+        return cls.zeros(spec, 0)
+
+    @classmethod
+    def zeros(cls, spec: Spec | _Layout, n: int) -> TrackStore:
+        """Store of `n` all-zero rows."""
+        layout = spec if isinstance(spec, _Layout) else _Layout(spec)
+        blocks = {k: np.zeros((n, *shape), dtype=dt) for k, (shape, dt) in layout.blocks.items()}
+        return cls(layout, blocks)
+
+    @classmethod
+    def from_fields(cls, like: TrackStore, fields: Mapping[str, npt.ArrayLike]) -> TrackStore:
+        """Store with the layout of `like` whose rows are given field by field (all fields)."""
+        first = next(iter(fields.values()))
+        out = cls.zeros(like._layout, len(np.asarray(first)))
+        for name, value in fields.items():
+            out[name] = value
+        return out
 
     def __len__(self) -> int:
-        return int(next(iter(self._arrays.values())).shape[0])
+        return int(next(iter(self._blocks.values())).shape[0])
 
     def __getattr__(self, name: str) -> npt.NDArray[Any]:
         try:
-            return self._arrays[name]
+            block, cols, scalar = self._layout.fields[name]
         except KeyError:
             raise AttributeError(name) from None
+        arr = self._blocks[block]
+        if cols is None:
+            return arr
+        return arr[:, cols.start] if scalar else arr[:, cols]
 
     def __getitem__(self, name: str) -> npt.NDArray[Any]:
-        return self._arrays[name]
+        return self.__getattr__(name)
 
-    def __setitem__(self, name: str, value: npt.NDArray[Any]) -> None:
-        self._arrays[name] = value
+    def __setitem__(self, name: str, value: npt.ArrayLike) -> None:
+        """Overwrite every row of field `name`."""
+        self.__getattr__(name)[...] = value
 
     def take(self, index: Any) -> TrackStore:
         """Rows `index` (int array or boolean mask), in that order."""
-        return TrackStore({k: v[index] for k, v in self._arrays.items()})
+        return TrackStore(self._layout, {k: v[index] for k, v in self._blocks.items()})
 
     def concat(self, other: TrackStore) -> TrackStore:
-        """Rows of self followed by rows of `other`."""
-        return TrackStore({k: np.concatenate([v, other[k]]) for k, v in self._arrays.items()})
+        """Rows of self followed by rows of `other` (same layout)."""
+        return TrackStore(
+            self._layout,
+            {k: np.concatenate([v, other._blocks[k]]) for k, v in self._blocks.items()},
+        )
 
     def names(self) -> list[str]:
-        """Names of the arrays."""
-        return list(self._arrays)
+        """Names of the fields."""
+        return list(self._layout.fields)

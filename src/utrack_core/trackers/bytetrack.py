@@ -28,15 +28,11 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import _jac_to_xyxy
 from ..config import ByteTrackConfig
 from ..detections import Detections
-from ..kalman import Gaussian, XYAHMotionModel, detection_measurement_noise, mahalanobis_sq, project
+from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
 from . import _assign
 from ._assign import Pairs, assign_augment, best_solver, iou_dense, iou_pairs, solve_augment
-from ._common import (
-    check_frame,
-    ellipse_masks,
-    relaxation_match,
-)
+from ._common import check_frame, det_noise, ellipse_masks, relaxation_match, relaxed
 from ._fastkf import predict_cv, q_diag_xyah, update_h
 from ._store import TrackStore
 
@@ -164,9 +160,7 @@ class ByteTrack:
     ) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
         if mode != "fixed" and dets.covariances is not None and len(det_idx):
-            return detection_measurement_noise(
-                dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcyah", mode=mode
-            )
+            return det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode)
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(prior_mean)
         h = prior_mean[:, 3]
@@ -181,9 +175,9 @@ class ByteTrack:
         """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
         mode = self.config.uncertainty.measurement_noise
         if dets.covariances is not None:
-            return detection_measurement_noise(
-                dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcyah",
-                mode="jacobian" if mode == "fixed" else mode,
+            return det_noise(
+                dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah",
+                "jacobian" if mode == "fixed" else mode,
             )
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
@@ -199,6 +193,7 @@ class ByteTrack:
         *,
         fuse: bool,
         max_cost: float,
+        mahalanobis: bool = True,
     ) -> IntArray:
         """One association round: local (row, col) pairs into `rows` x `cols`, by row.
 
@@ -233,7 +228,7 @@ class ByteTrack:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
             cost = np.where(same, cost, np.inf)
         gate = cfg.uncertainty.mahalanobis_gate
-        if gate is not None:
+        if gate is not None and mahalanobis:
             s = self._store
             proj = project(Gaussian(s.mean[rows], s.cov[rows]), self.motion.H)
             d2 = mahalanobis_sq(proj, _det_xyah(dets.boxes[cols]), self._gating_noise(dets, cols))
@@ -327,7 +322,8 @@ class ByteTrack:
 
         # Unconfirmed tracks (not predicted, as the reference) vs remaining high detections.
         p3 = self._round(
-            rel, unconfirmed, rem_high, dets, fuse=True, max_cost=cfg.unconfirmed_max_cost
+            rel, unconfirmed, rem_high, dets, fuse=True, max_cost=cfg.unconfirmed_max_cost,
+            mahalanobis=False,
         )
         m3_rows, m3_dets = unconfirmed[p3[:, 0]], rem_high[p3[:, 1]]
         removed_unconfirmed = unconfirmed[~_take(len(unconfirmed), p3[:, 0])]
@@ -416,18 +412,15 @@ class ByteTrack:
         covs = None if dets.covariances is None else dets.covariances[births]
         birth_boxes = boxes
         if unc.births_from_relaxed_boxes and covs is not None:
-            from ..ellipse import relax_boxes
-
-            birth_boxes = relax_boxes(boxes, covs, prob=unc.ellipse_prob)
+            birth_boxes = relaxed(boxes, covs, unc.ellipse_prob)
         R_birth = None
         if unc.measurement_noise != "fixed" and covs is not None:
-            R_birth = detection_measurement_noise(
-                birth_boxes, covs, fmt="cxcyah", mode=unc.measurement_noise
-            )
+            R_birth = det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
         init = self.motion.initiate(_det_xyah(birth_boxes), R_birth)
         new_ids = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         self._next_id += nb
-        return TrackStore(
+        return TrackStore.from_fields(
+            self._store,
             {
                 "id": new_ids,
                 "mean": init.mean,
@@ -440,7 +433,7 @@ class ByteTrack:
                 "obs_box": boxes,
                 "obs_cov": np.zeros((nb, 4, 4)) if covs is None else covs,
                 "det_index": births,
-            }
+            },
         )
 
     def _coast(self, gap: int) -> Tracks:

@@ -451,8 +451,8 @@ class OCSORT:
                     track_labels=s.label[trk] if cfg.class_aware else None,
                     solver=cfg.solver,
                 )
-                rows = trk[m.pairs[:, 0]]
-                cols = cand_all[m.pairs[:, 1]]
+                rows = trk[m[:, 0]]
+                cols = cand_all[m[:, 1]]
                 self._observe(s, rows, dets, cols, boxes5[cols])
                 um_t = _setdiff_keep_order(um_t, rows)
                 um_d = um_d[~np.isin(high[um_d], cols)]

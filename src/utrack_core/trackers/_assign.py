@@ -1,0 +1,334 @@
+"""Association kernels of the trackers: box overlaps, dense or sparse, and assignment.
+
+Two representations of the track-detection overlap of a frame:
+
+dense
+    The full ``(T, D)`` IoU matrix, cheapest for small frames.
+sparse
+    Only the pairs whose boxes overlap, found by a sort-and-sweep over ``x1``
+    (``O((T + D) log D + pairs)``), with their IoU. Pairs that do not overlap have IoU 0,
+    so every stage whose gate rejects IoU 0 (all ByteTrack rounds, OC-SORT's OCR and BYTE
+    rounds, the relaxation stage) sees exactly the same allowed pairs.
+
+Assignments solve the same problems as :func:`utrack_core.matching.hungarian`, split into
+the connected components of the allowed-pair graph: a pair whose row and column have no
+other allowed pair is matched directly, a row (column) whose allowed pairs share no column
+(row) with another row (column) takes its cheapest one, and what is left is solved as one
+small dense problem. The optimum of the whole problem is the union of the optima of its
+components, so the result is the same optimal assignment (ties aside: equal-cost optima
+may be broken differently, as between solvers).
+
+Solvers, by name: ``"lap"`` (``lap.lapjv``, as the reference trackers), ``"lapx"``
+(``lap.lapjvr`` of the ``lapx`` distribution), ``"scipy"`` (``linear_sum_assignment``)
+and ``"numpy"`` (:func:`utrack_core.matching.linear_sum_assignment_numpy`); ``"auto"``
+takes the fastest one installed. Inputs are trusted; nothing here validates.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numpy as np
+
+from .._typing import BoolArray, FloatArray, IntArray
+from ..matching import linear_sum_assignment_numpy
+
+__all__ = [
+    "SPARSE_MIN_CELLS",
+    "Pairs",
+    "assign_augment",
+    "assign_max_weight",
+    "best_solver",
+    "iou_dense",
+    "iou_pairs",
+    "solve_augment",
+    "solve_full",
+]
+
+#: Frames whose ``T * D`` exceeds this use the sparse overlap representation.
+SPARSE_MIN_CELLS = 6400
+#: Extra pixels of the sweep window (the window only has to contain every overlap).
+SWEEP_MARGIN = 1.0
+_EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
+
+
+class Pairs(NamedTuple):
+    """Overlapping (row, column) pairs and their IoU; rows ascending."""
+
+    rows: IntArray
+    cols: IntArray
+    iou: FloatArray
+
+
+# --------------------------------------------------------------------------- solvers
+@functools.cache
+def _installed() -> tuple[bool, bool, bool]:
+    """Whether (lapx's ``lap.lapjvr``, classic ``lap.lapjv``, SciPy) can be imported."""
+    try:
+        import lap
+
+        has_lap, has_lapx = True, hasattr(lap, "lapjvr")
+    except ImportError:
+        has_lap = has_lapx = False
+    try:
+        from scipy.optimize import linear_sum_assignment  # noqa: F401
+
+        has_scipy = True
+    except ImportError:
+        has_scipy = False
+    return has_lapx, has_lap, has_scipy
+
+
+def best_solver(solver: str) -> str:
+    """Resolve ``"auto"`` to the fastest installed solver; other names pass through.
+
+    ``lapx``'s ``lapjvr`` is the fastest at every size we measured, SciPy next (and far
+    faster than classic ``lap.lapjv`` on large matrices, which it pads to square).
+    """
+    if solver != "auto":
+        return solver
+    has_lapx, has_lap, has_scipy = _installed()
+    if has_lapx:
+        return "lapx"
+    if has_scipy:
+        return "scipy"
+    return "lap" if has_lap else "numpy"
+
+
+def _pairs_from(rows: IntArray, cols: IntArray) -> IntArray:
+    out = np.empty((len(rows), 2), dtype=np.int64)
+    out[:, 0] = rows
+    out[:, 1] = cols
+    return out
+
+
+def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
+    """Pairs (K, 2), sorted by row, of the "augment" problem on a dense cost (T, D).
+
+    Leaving a row or a column unmatched costs ``max_cost / 2``; ``+inf`` is forbidden;
+    only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name.
+    """
+    allowed = cost < max_cost
+    if solver == "lapx":
+        import lap
+
+        big = max_cost + abs(max_cost) + 1.0
+        rows, cols = lap.lapjvr(np.where(allowed, cost, big), cost_limit=max_cost,
+                                return_cost=False)
+        pairs = _pairs_from(rows, cols)
+    elif solver == "lap":
+        import lap
+
+        c_lap = np.where(np.isinf(cost), max_cost + abs(max_cost) + 1.0, cost)
+        _, x, _ = lap.lapjv(c_lap, extend_cost=True, cost_limit=max_cost)
+        rows = np.flatnonzero(x >= 0)
+        pairs = _pairs_from(rows, x[rows])
+    else:
+        # Pairing (r, k) changes the total by cost - max_cost < 0; other pairs by 0.
+        gain = np.where(allowed, cost - max_cost, 0.0)
+        pairs = _solve_rect(gain, solver)
+    return pairs[allowed[pairs[:, 0], pairs[:, 1]]]
+
+
+def _solve_rect(cost: FloatArray, solver: str) -> IntArray:
+    """min(T, D) pairs of the optimal assignment of a finite rectangular cost."""
+    if solver == "scipy":
+        from scipy.optimize import linear_sum_assignment
+
+        r, k = linear_sum_assignment(cost)
+    elif solver == "lapx":
+        import lap
+
+        r, k = lap.lapjvr(cost, extend_cost=True, return_cost=False)
+    elif solver == "lap":
+        import lap
+
+        _, x, _ = lap.lapjv(cost, extend_cost=True)
+        r = np.flatnonzero(x >= 0)
+        k = x[r]
+    else:
+        r, k = linear_sum_assignment_numpy(cost)
+    return _pairs_from(r, k)
+
+
+def solve_full(cost: FloatArray, solver: str) -> IntArray:
+    """min(T, D) pairs (K, 2), sorted by row, of the optimal assignment of a finite cost."""
+    if cost.size == 0:
+        return _EMPTY_PAIRS
+    pairs = _solve_rect(cost, solver)
+    if len(pairs) > 1 and (pairs[1:, 0] < pairs[:-1, 0]).any():
+        pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+    return pairs
+
+
+# --------------------------------------------------------------------------- overlaps
+def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
+    """IoU (T, D) of xyxy boxes, with ``offset`` added to widths and heights.
+
+    The arithmetic is that of :func:`utrack_core.boxes.box_iou` (``cython_bbox`` order:
+    ``(area_a + area_b) - inter``); 0 where the union is not positive.
+    """
+    area_a = (a[:, 2] - a[:, 0] + offset) * (a[:, 3] - a[:, 1] + offset)
+    area_b = (b[:, 2] - b[:, 0] + offset) * (b[:, 3] - b[:, 1] + offset)
+    iw = np.minimum(a[:, None, 2], b[None, :, 2])
+    iw -= np.maximum(a[:, None, 0], b[None, :, 0])
+    ih = np.minimum(a[:, None, 3], b[None, :, 3])
+    ih -= np.maximum(a[:, None, 1], b[None, :, 1])
+    if offset:
+        iw += offset
+        ih += offset
+    np.maximum(iw, 0.0, out=iw)
+    np.maximum(ih, 0.0, out=ih)
+    iw *= ih  # intersection
+    union = area_a[:, None] + area_b[None, :]
+    union -= iw
+    return np.divide(iw, union, out=np.zeros_like(iw), where=union > 0)
+
+
+def _sweep(a: FloatArray, b: FloatArray, offset: float) -> tuple[IntArray, IntArray]:
+    """Candidate pairs whose x-intervals may overlap (a superset of the overlaps)."""
+    order = np.argsort(b[:, 0], kind="stable")
+    bx1 = b[order, 0]
+    reach = float((b[:, 2] - b[:, 0]).max()) + offset + SWEEP_MARGIN
+    lo = np.searchsorted(bx1, a[:, 0] - reach, "left")
+    hi = np.searchsorted(bx1, a[:, 2] + (offset + SWEEP_MARGIN), "right")
+    counts = hi - lo
+    np.maximum(counts, 0, out=counts)
+    total = int(counts.sum())
+    rows = np.repeat(np.arange(len(a), dtype=np.int64), counts)
+    starts = np.cumsum(counts) - counts
+    pos = np.arange(total, dtype=np.int64) - np.repeat(starts - lo, counts)
+    return rows, order[pos]
+
+
+def iou_pairs(a: FloatArray, b: FloatArray, offset: float) -> Pairs:
+    """Pairs of xyxy boxes with a positive intersection (``offset`` as in `iou_dense`).
+
+    Returns the same IoU values as `iou_dense` at those pairs; every other pair has IoU 0.
+    """
+    if len(a) == 0 or len(b) == 0:
+        return Pairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+    rows, cols = _sweep(a, b, offset)
+    ar, bc = a[rows], b[cols]
+    iw = np.minimum(ar[:, 2], bc[:, 2]) - np.maximum(ar[:, 0], bc[:, 0]) + offset
+    ih = np.minimum(ar[:, 3], bc[:, 3]) - np.maximum(ar[:, 1], bc[:, 1]) + offset
+    keep = (iw > 0) & (ih > 0)
+    rows, cols, ar, bc = rows[keep], cols[keep], ar[keep], bc[keep]
+    inter = iw[keep] * ih[keep]
+    area_a = (ar[:, 2] - ar[:, 0] + offset) * (ar[:, 3] - ar[:, 1] + offset)
+    area_b = (bc[:, 2] - bc[:, 0] + offset) * (bc[:, 3] - bc[:, 1] + offset)
+    union = (area_a + area_b) - inter
+    iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+    return Pairs(rows, cols, iou)
+
+
+# --------------------------------------------------------------------------- sparse assignment
+def _stars(
+    rows: IntArray, cols: IntArray, cost: FloatArray, deg_r: IntArray, deg_c: IntArray
+) -> tuple[IntArray, BoolArray]:
+    """Pairs decided locally, and the mask of edges left for the dense residual.
+
+    An edge whose row and column have degree 1 is its own component. A row all of whose
+    columns have degree 1 is the centre of a star: it takes its cheapest column (and
+    symmetrically for columns). Returns the decided pairs and the undecided edges.
+    """
+    dr, dc = deg_r[rows], deg_c[cols]
+    # Row-centred stars (isolated edges included): every column of the row has degree 1.
+    col_single = dc == 1
+    row_all_single = np.bincount(rows[~col_single], minlength=len(deg_r)) == 0
+    row_star = row_all_single[rows]
+    # Column-centred stars: every row of the column has degree 1 (and not a row star).
+    row_single = dr == 1
+    col_all_single = np.bincount(cols[~row_single], minlength=len(deg_c)) == 0
+    col_star = col_all_single[cols] & ~row_star
+    decided: list[IntArray] = []
+    for centre, other, sel in ((rows, cols, row_star), (cols, rows, col_star)):
+        if not sel.any():
+            continue
+        c, o, w = centre[sel], other[sel], cost[sel]
+        order = np.lexsort((o, w, c))  # by centre, then cost, then the other index
+        c, o = c[order], o[order]
+        first = np.ones(len(c), dtype=bool)
+        first[1:] = c[1:] != c[:-1]
+        pair = (c[first], o[first]) if centre is rows else (o[first], c[first])
+        decided.append(_pairs_from(*pair))
+    pairs = np.concatenate(decided) if decided else _EMPTY_PAIRS
+    return pairs, ~(row_star | col_star)
+
+
+def _compress(
+    rows: IntArray, cols: IntArray
+) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """Unique rows/cols of the edges and the edges' positions in them."""
+    ur, ri = np.unique(rows, return_inverse=True)
+    uc, ci = np.unique(cols, return_inverse=True)
+    return ur, uc, ri.reshape(-1), ci.reshape(-1)
+
+
+def _sorted_by_row(pairs: IntArray) -> IntArray:
+    return pairs[np.argsort(pairs[:, 0], kind="stable")] if len(pairs) > 1 else pairs
+
+
+def assign_augment(
+    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, n_cols: int,
+    max_cost: float, solver: str,
+) -> IntArray:
+    """The "augment" assignment restricted to allowed edges (every ``cost < max_cost``).
+
+    Parameters
+    ----------
+    rows, cols : ndarray of int64, shape (E,)
+        Allowed (row, column) pairs, each at most once.
+    cost : ndarray of float64, shape (E,)
+        Their costs, all ``< max_cost``; every other pair is forbidden.
+    n_rows, n_cols : int
+        Problem size.
+    max_cost : float
+        Gate; an unmatched row or column costs ``max_cost / 2``.
+    solver : str
+        A resolved solver name.
+
+    Returns
+    -------
+    ndarray of int64, shape (K, 2)
+        Matched pairs sorted by row: the optimum of the dense problem whose other
+        entries are ``+inf``.
+    """
+    if len(rows) == 0:
+        return _EMPTY_PAIRS
+    deg_r = np.bincount(rows, minlength=n_rows)
+    deg_c = np.bincount(cols, minlength=n_cols)
+    pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
+    if rest.any():
+        ur, uc, ri, ci = _compress(rows[rest], cols[rest])
+        sub = np.full((len(ur), len(uc)), np.inf)
+        sub[ri, ci] = cost[rest]
+        p = solve_augment(sub, max_cost, solver)
+        pairs = np.concatenate([pairs, _pairs_from(ur[p[:, 0]], uc[p[:, 1]])])
+    return _sorted_by_row(pairs)
+
+
+def assign_max_weight(
+    rows: IntArray, cols: IntArray, weight: FloatArray, n_rows: int, n_cols: int, solver: str
+) -> IntArray:
+    """Maximum-weight matching over positive-weight edges, as a full assignment would give.
+
+    The optimal full assignment of ``-W`` (``W >= 0``, zero off the edges) pairs the same
+    edges as the maximum-weight matching of the edges, plus zero-weight fillers; this
+    returns the edges only (pairs sorted by row).
+    """
+    if len(rows) == 0:
+        return _EMPTY_PAIRS
+    deg_r = np.bincount(rows, minlength=n_rows)
+    deg_c = np.bincount(cols, minlength=n_cols)
+    pairs, rest = _stars(rows, cols, -weight, deg_r, deg_c)
+    if rest.any():
+        ur, uc, ri, ci = _compress(rows[rest], cols[rest])
+        sub = np.zeros((len(ur), len(uc)))
+        sub[ri, ci] = -weight[rest]
+        p = solve_full(sub, solver)
+        edge = sub[p[:, 0], p[:, 1]] < 0.0
+        p = p[edge]
+        pairs = np.concatenate([pairs, _pairs_from(ur[p[:, 0]], uc[p[:, 1]])])
+    return _sorted_by_row(pairs)

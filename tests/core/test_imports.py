@@ -1,0 +1,91 @@
+"""Rule 1: the core imports NumPy and nothing else at import time; probyolox never.
+
+Each check runs in a fresh interpreter, so modules imported by other tests (SciPy, lap)
+cannot mask a violation.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import utrack_core
+
+FORBIDDEN = ("torch", "scipy", "cv2", "lap", "trackeval", "matplotlib", "PIL", "probyolox")
+PACKAGE_DIR = Path(utrack_core.__file__).resolve().parent
+
+_WALK = """
+import importlib, json, pkgutil, sys
+import utrack_core
+names = ["utrack_core"]
+names += [m.name for m in pkgutil.walk_packages(utrack_core.__path__, "utrack_core.")]
+# `python -m` entry points run a command line when imported; they are not library modules
+names = [n for n in names if not n.endswith(".__main__")]
+errors = {}
+for name in names:
+    try:
+        importlib.import_module(name)
+    except Exception as exc:  # reported, not hidden
+        errors[name] = f"{type(exc).__name__}: {exc}"
+# a None entry in sys.modules blocks an import; it is not a loaded module
+loaded = sorted({m.split(".")[0] for m, mod in sys.modules.items() if mod is not None})
+print(json.dumps({"names": names, "errors": errors, "loaded": loaded}))
+"""
+
+
+def _run(code: str) -> dict[str, list[str]]:
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    result: dict[str, list[str]] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+def test_import_utrack_core_is_numpy_only() -> None:
+    res = _run(
+        "import json, sys, utrack_core; "
+        "print(json.dumps({'loaded': sorted({m.split('.')[0] for m, mod in sys.modules.items() "
+        "if mod is not None})}))"
+    )
+    bad = set(FORBIDDEN) & set(res["loaded"])
+    assert not bad, f"import utrack_core loaded {sorted(bad)}"
+    assert "numpy" in res["loaded"]
+
+
+def test_every_submodule_is_numpy_only() -> None:
+    res = _run(_WALK)
+    names = set(res["names"])
+    # the walk really covers the core modules and the subpackages that exist
+    for mod in ("boxes", "kalman", "matching", "ellipse", "costs", "detections", "config"):
+        assert f"utrack_core.{mod}" in names
+    for sub in ("io", "eval", "trackers"):
+        if (PACKAGE_DIR / sub / "__init__.py").exists() or (PACKAGE_DIR / sub).is_dir():
+            assert any(n.startswith(f"utrack_core.{sub}.") for n in names), sub
+    assert not res["errors"], res["errors"]
+    bad = set(FORBIDDEN) & set(res["loaded"])
+    assert not bad, f"importing every utrack_core module loaded {sorted(bad)}"
+
+
+def _imported_roots(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    roots: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            roots.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            roots.add(node.module.split(".")[0])
+    return roots
+
+
+@pytest.mark.parametrize(
+    "path", sorted(PACKAGE_DIR.rglob("*.py")), ids=lambda p: str(p.relative_to(PACKAGE_DIR))
+)
+def test_core_never_imports_probyolox(path: Path) -> None:
+    """Not even lazily inside a function: probyolox may import utrack_core, never the reverse."""
+    assert "probyolox" not in _imported_roots(path)
