@@ -217,11 +217,17 @@ def test_find_sequences_pairs_detector_suffixes(tmp_path):
 def test_mot15_ground_truth_without_visibility_is_used(tmp_path):
     seq = tmp_path / "gt" / "TUD-X"
     (seq / "gt").mkdir(parents=True)
-    (seq / "seqinfo.ini").write_text("[Sequence]\nname=TUD-X\nframeRate=25\nseqLength=4\nimWidth=640\nimHeight=480\n")
+    (seq / "seqinfo.ini").write_text(
+        "[Sequence]\nname=TUD-X\nframeRate=25\nseqLength=4\nimWidth=640\nimHeight=480\n"
+    )
     # MOT15: 10 columns, conf 1, world coordinates -1 (no class, no visibility)
-    (seq / "gt" / "gt.txt").write_text("".join(f"{f},1,100,100,50,120,1,-1,-1,-1\n" for f in range(1, 5)))
+    (seq / "gt" / "gt.txt").write_text(
+        "".join(f"{f},1,100,100,50,120,1,-1,-1,-1\n" for f in range(1, 5))
+    )
     (tmp_path / "dets").mkdir()
-    (tmp_path / "dets" / "TUD-X.txt").write_text("".join(f"{f},-1,102,99,49,122,0.9,-1,-1,-1\n" for f in range(1, 5)))
+    (tmp_path / "dets" / "TUD-X.txt").write_text(
+        "".join(f"{f},-1,102,99,49,122,0.9,-1,-1,-1\n" for f in range(1, 5))
+    )
     (src,) = find_sequences(tmp_path / "dets", tmp_path / "gt")
     m = collect_matches(src, split_frames(src.gt_dir, "all"), min_visibility=0.25)
     assert len(m) == 4

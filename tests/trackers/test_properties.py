@@ -24,7 +24,9 @@ CONFIGS = {
     "ut-bytetrack": lambda: ByteTrack(uncertaintytrack("bytetrack")),
     "ut-ocsort": lambda: OCSORT(uncertaintytrack("ocsort")),
     "ut-bytetrack-classes": lambda: ByteTrack(
-        __import__("dataclasses").replace(uncertaintytrack("bytetrack", "bdd100k"), class_aware=True)
+        __import__("dataclasses").replace(
+            uncertaintytrack("bytetrack", "bdd100k"), class_aware=True
+        )
     ),
     "ocsort-byte": lambda: OCSORT(OCSORTConfig(use_byte=True)),
     "bytetrack-numpy": lambda: ByteTrack(ByteTrackConfig(solver="numpy")),
@@ -70,7 +72,9 @@ def streams(draw):
         scores = rng.choice([0.05, 0.1, 0.3, 0.6, 0.65, 0.7, 0.95, 1.0], size=k)
         labels = rng.integers(0, 3, size=k)
         covs = _covariance(rng, cov_kind, k, wh.mean(axis=1))
-        frames.append((Detections(boxes=boxes, scores=scores, labels=labels, covariances=covs), gap))
+        frames.append(
+            (Detections(boxes=boxes, scores=scores, labels=labels, covariances=covs), gap)
+        )
     return frames
 
 
@@ -104,8 +108,12 @@ def _run(make, stream):
 
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
-@settings(derandomize=True, max_examples=40, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    derandomize=True,
+    max_examples=40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(stream=streams())
 def test_trackers_survive_random_valid_streams(name, stream):
     make = CONFIGS[name]
@@ -126,6 +134,8 @@ def test_bursts_of_2000_detections(name):
         xy = rng.uniform(0, 4000, size=(n, 2))
         boxes = np.column_stack([xy, xy + rng.uniform(5, 60, size=(n, 2))])
         covs = np.broadcast_to(np.eye(4) * 4.0, (n, 4, 4))
-        out = tracker.update(Detections(boxes=boxes, scores=rng.uniform(0.1, 1, n), covariances=covs))
+        out = tracker.update(
+            Detections(boxes=boxes, scores=rng.uniform(0.1, 1, n), covariances=covs)
+        )
         assert len(np.unique(out.ids)) == len(out.ids)
         assert np.isfinite(out.boxes).all()
