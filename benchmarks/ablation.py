@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _bench import environment, print_environment, save_csv, save_json, table
 
 from utrack_core.config import UncertaintyConfig, config_to_dict
+from utrack_core.costs import CHI2_4DOF_95
 from utrack_core.presets import baseline, uncertaintytrack
 from utrack_core.runner import build_tracker, track_file
 
@@ -85,6 +86,15 @@ def ablation_configs(
             (
                 "UT without ellipse filter",
                 dataclasses.replace(base, uncertainty=dataclasses.replace(u, ellipse_filter=False)),
+            ),
+            (
+                "KF covariance + Mahalanobis gate",
+                dataclasses.replace(
+                    base,
+                    uncertainty=dataclasses.replace(
+                        off, measurement_noise=u.measurement_noise, mahalanobis_gate=CHI2_4DOF_95
+                    ),
+                ),
             ),
         ]
     return rows

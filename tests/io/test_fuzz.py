@@ -7,6 +7,7 @@ UTF-8, non-ASCII digits, JSON brackets), plus arbitrary bytes and arbitrary text
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -151,9 +152,11 @@ def _run(reader: Callable[[Path], Any], path: Path, data: bytes) -> None:
 
 
 def fuzz(max_examples: int) -> settings:
+    # CI runs a bounded, fixed-seed set; long runs scale it: UTRACK_FUZZ_EXAMPLES=5000
+    scale = os.environ.get("UTRACK_FUZZ_EXAMPLES")
     return settings(
         derandomize=True,
-        max_examples=max_examples,
+        max_examples=int(scale) if scale else max_examples,
         database=None,
         deadline=None,
         suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
