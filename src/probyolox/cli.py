@@ -1,0 +1,249 @@
+"""The ``probyolox`` command line: ``convert-onnx``, ``detect`` and ``train``.
+
+Thin layer over the library (STYLE rule 23): ``main(argv) -> int``; post-processing
+settings come from ``--config FILE.toml`` (keys of :class:`~probyolox.config.PostprocessConfig`,
+top level or under ``[postprocess]``) and repeated ``--set key=value``, unknown keys fail.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+__all__ = ["main"]
+
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Progress:
+    """A dependency-free progress bar on stderr (a line per ~10 % when not a terminal)."""
+
+    def __init__(self, stream: TextIO, enabled: bool) -> None:
+        self.stream = stream
+        self.enabled = enabled
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+        self.first: int | None = None
+        self.last_decile = -1
+
+    def __call__(self, done: int, total: int | None) -> None:
+        if not self.enabled:
+            return
+        if self.first is None:
+            self.first = done
+            self.t0 = time.perf_counter()
+        elapsed = time.perf_counter() - self.t0
+        rate = (done - self.first) / elapsed if elapsed > 0 else 0.0
+        if total:
+            frac = min(done / total, 1.0)
+            bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+            eta = (total - done) / rate if rate > 0 else float("nan")
+            text = f"[{bar}] {done}/{total} frames  {rate:5.1f} fps  eta {eta:5.0f} s"
+            decile = int(10 * frac)
+        else:
+            text = f"{done} frames  {rate:5.1f} fps"
+            decile = done // 100
+        if self.tty:
+            self.stream.write("\r" + text)
+            if total and done >= total:
+                self.stream.write("\n")
+        elif decile != self.last_decile:
+            self.stream.write(text + "\n")
+        self.last_decile = decile
+        self.stream.flush()
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="probyolox", description="Prob-YOLOX: YOLOX detections with box covariances."
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    conv = sub.add_parser(
+        "convert-onnx",
+        help="rebuild an official YOLOX checkpoint from an ONNX export",
+        description="Rebuild the official YOLOX state dict from an ONNX export whose batch "
+        "norms are folded (needs the 'onnx' package; 'onnxruntime' for --verify).",
+    )
+    conv.add_argument("onnx", type=Path, metavar="ONNX")
+    conv.add_argument("--output", "-o", type=Path, required=True, metavar="CKPT")
+    conv.add_argument(
+        "--model", default=None, help="official size (nano, tiny, s, m, l, x); default: inferred"
+    )
+    conv.add_argument(
+        "--verify",
+        action="store_true",
+        help="compare with onnxruntime on a seeded random input and report the difference",
+    )
+
+    det = sub.add_parser(
+        "detect",
+        help="detect over a video or an image folder and write a detection file",
+        description="Detect over a video or an image folder; writes the project's detection "
+        "file with covariances. Interrupted runs resume when rerun with the same settings.",
+    )
+    det.add_argument("--checkpoint", "-c", type=Path, required=True, metavar="CKPT")
+    det.add_argument("--source", "-s", type=Path, required=True, metavar="VIDEO_OR_DIR")
+    det.add_argument("--output", "-o", type=Path, required=True, metavar="PATH")
+    det.add_argument(
+        "--classes",
+        action="append",
+        default=[],
+        metavar="NAMES",
+        help="restrict to these classes (names or ids, comma-separated or repeated)",
+    )
+    det.add_argument(
+        "--frames",
+        default=None,
+        metavar="START:STOP",
+        help="0-based frame positions, STOP exclusive (output frames are numbered from 1)",
+    )
+    det.add_argument("--input-size", type=int, default=None, help="network input side (px)")
+    det.add_argument("--batch-size", type=int, default=1, help="frames per network call")
+    det.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (default)")
+    det.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    det.add_argument("--config", type=Path, default=None, help="TOML with post-processing keys")
+    det.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="post-processing setting"
+    )
+    det.add_argument("--restart", action="store_true", help="discard an interrupted run")
+    det.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    det.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    from .train.cli import add_train_arguments
+
+    train = sub.add_parser(
+        "train",
+        help="train or fine-tune Prob-YOLOX (Energy Score + Sample-IoU; see docs/training.md)",
+        description="Train or fine-tune Prob-YOLOX on MOTChallenge or COCO-format data; "
+        "under torchrun use `python -m probyolox.train` with the same options.",
+    )
+    add_train_arguments(train, verbose_flag=False)
+    return parser
+
+
+def _postprocess_config(args: argparse.Namespace) -> Any:
+    from .config import PostprocessConfig, config_from_mapping, load_toml, parse_assignment
+
+    values: dict[str, Any] = {}
+    if args.config is not None:
+        data = load_toml(args.config)
+        values.update(data.get("postprocess", data))
+    for item in args.set:
+        key, value = parse_assignment(item)
+        values[key] = value
+    return config_from_mapping(PostprocessConfig, values)
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from .checkpoint import save_checkpoint
+    from .config import ModelConfig
+    from .onnx_convert import convert_onnx
+
+    config = ModelConfig.preset(args.model) if args.model else None
+    result = convert_onnx(args.onnx, model_config=config)
+    save_checkpoint(
+        args.output,
+        result.state_dict,
+        model_config=result.model_config,
+        class_names=result.class_names,
+        metadata=result.metadata,
+    )
+    name = result.model_config.preset_name() or "custom"
+    print(
+        f"wrote {args.output}: YOLOX-{name}, {result.model_config.num_classes} classes, "
+        f"input {result.model_config.test_size[0]}x{result.model_config.test_size[1]}, "
+        f"{len(result.state_dict)} tensors"
+    )
+    if args.verify:
+        import torch
+
+        from .checkpoint import build_from_checkpoint, load_checkpoint
+        from .onnx_convert import verify_onnx
+
+        model = build_from_checkpoint(load_checkpoint(args.output))
+        generator = torch.Generator().manual_seed(0)
+        h, w = result.model_config.test_size
+        images = torch.rand((1, 3, h, w), generator=generator) * 255.0
+        diff = verify_onnx(model, args.onnx, images)
+        print(f"max |ours - onnxruntime| on a seeded random input: {diff:.3g}")
+    return EXIT_OK
+
+
+def _detect(args: argparse.Namespace) -> int:
+    import torch
+
+    from .detector import Detector, resolve_device
+    from .runner import run_detection
+    from .sources import parse_frame_range
+
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    device = resolve_device(args.device)
+    if device.type == "cuda":
+        torch.backends.cudnn.benchmark = False
+        torch.backends.cudnn.deterministic = True
+    frames = parse_frame_range(args.frames) if args.frames is not None else None
+    classes = [c.strip() for item in args.classes for c in item.split(",") if c.strip()]
+    detector = Detector.from_checkpoint(
+        args.checkpoint,
+        classes=classes or None,
+        input_size=args.input_size,
+        postprocess=_postprocess_config(args),
+        device=device,
+    )
+    progress = _Progress(sys.stderr, enabled=not args.no_progress)
+    summary = run_detection(
+        detector,
+        args.source,
+        args.output,
+        frames=frames,
+        batch_size=args.batch_size,
+        restart=args.restart,
+        overwrite=args.overwrite,
+        progress=progress,
+    )
+    resumed = f" ({summary.resumed_frames} resumed)" if summary.resumed_frames else ""
+    print(
+        f"wrote {summary.output}: {summary.frames} frames{resumed}, {summary.detections} detections"
+    )
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``probyolox`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        if args.command == "convert-onnx":
+            return _convert(args)
+        if args.command == "train":
+            from .train.cli import run_train
+
+            return run_train(args)
+        return _detect(args)
+    except KeyboardInterrupt:
+        print(
+            "\ninterrupted; rerun the same command to resume where it stopped",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as exc:
+        print(f"probyolox: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""Exception types of ``probyolox``.
+
+All subclass ``ValueError`` (bad input), so callers that catch ``ValueError`` keep working.
+"""
+
+from __future__ import annotations
+
+__all__ = ["CheckpointError", "ConfigError", "ProbYOLOXError", "SourceError"]
+
+
+class ProbYOLOXError(ValueError):
+    """Base class of the input errors raised by ``probyolox``."""
+
+
+class ConfigError(ProbYOLOXError):
+    """A configuration value is invalid or unknown."""
+
+
+class CheckpointError(ProbYOLOXError):
+    """A file is not a usable checkpoint, or its weights do not fit the model."""
+
+
+class SourceError(ProbYOLOXError):
+    """A video or image folder cannot be read, or a frame range is invalid."""
