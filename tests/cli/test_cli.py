@@ -289,3 +289,42 @@ def test_demo_runs_on_the_bundled_sample():
     # the baseline on this val half is the reference ByteTrack result (IDs 14, HOTA 65.35)
     assert data["scores"]["bytetrack"]["IDs"] == 14
     assert round(data["scores"]["bytetrack"]["HOTA"], 2) == 65.35
+
+
+def test_track_and_eval_bdd100k(tmp_path):
+    sample = shared_path("data", "BDD100K", "box_track_sample")
+    pytest.importorskip("trackeval")
+    out = tmp_path / "tracks.json"
+    proc = utrack(
+        "track",
+        "--format",
+        "bdd100k",
+        "--dataset",
+        "bdd100k",
+        "--tracker",
+        "bytetrack",
+        "--detections",
+        sample / "track_predictions.json",
+        "--output",
+        out,
+        "--json",
+        "--quiet",
+    )
+    (video,) = json.loads(proc.stdout)["videos"].values()
+    assert video["frames"] == 202 and video["rows"] > 1000
+    records = json.loads(out.read_text())
+    assert {r["videoName"] for r in records} == {"b1c66a42-6f7d68ca"}
+    ev = utrack(
+        "eval",
+        "--format",
+        "bdd100k",
+        "--gt",
+        sample / "track_sample_anns.json",
+        "--results",
+        out,
+        "--print-json",
+        "--quiet",
+    )
+    data = json.loads(ev.stdout)
+    assert set(data["per_class"]) >= {"pedestrian", "car"}
+    assert 0 < data["combined"]["MOTA"] < 100  # the class mean (mMOTA)

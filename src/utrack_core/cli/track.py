@@ -8,6 +8,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..config import config_to_dict
 from ..errors import UtrackError
 from ..runner import TRACKER_NAMES, build_tracker, track_file, tracker_config
@@ -19,6 +21,8 @@ EXAMPLES = """examples:
       --gt MOT17/train --split second-half
   utrack track --tracker ut-ocsort --detections dets/ --output results/ \\
       --set uncertainty.tau1=0.5 --set max_age=60
+  utrack track --format bdd100k --dataset bdd100k --tracker bytetrack \\
+      --detections bdd_dets.json --output bdd_tracks.json
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
@@ -64,6 +68,13 @@ def add_parser(sub: Any) -> None:
         "--released",
         action="store_true",
         help="use the authors' released behaviour where it differs from the paper",
+    )
+    p.add_argument(
+        "--format",
+        choices=["mot", "bdd100k"],
+        default="mot",
+        help="mot: detection files -> MOTChallenge results; bdd100k: a Scalabel JSON of "
+        "detections (all videos) -> a Scalabel JSON of tracks",
     )
     p.add_argument(
         "--gt", type=Path, help="folder of <seq>/seqinfo.ini (frame ranges and rates for --split)"
@@ -138,6 +149,39 @@ def _with_sequence_frame_rate(config: Any, gt: Path | None, name: str) -> Any:
     return dataclasses.replace(config, frame_rate=rate)
 
 
+def run_bdd100k(args: argparse.Namespace, config: Any) -> int:
+    """Track every video of a BDD100K (Scalabel) detection file, write Scalabel tracks."""
+    from ..io import BDD100K_TRACKING_CLASSES, read_bdd100k, write_bdd100k
+    from ..io.bdd100k import BDD100K_CLASS_IDS
+    from ..runner import track_frames
+
+    if args.detections.is_dir():
+        raise CommandError("--format bdd100k takes one JSON file of detections", 2)
+    videos = read_bdd100k(args.detections)
+    keep = np.array([BDD100K_CLASS_IDS[c] for c in BDD100K_TRACKING_CLASSES])
+    out: dict[str, list[Any]] = {}
+    summary: dict[str, Any] = {
+        "tracker": args.tracker,
+        "config": config_to_dict(config),
+        "videos": {},
+    }
+    for name, frames in videos.items():
+        tracker = build_tracker(config)
+        pairs = []
+        for frame, ann in frames:
+            d = ann[np.isin(ann.labels, keep) & ~ann.ignore].to_detections()
+            pairs.append((frame, d))
+        out[name] = list(track_frames(tracker, pairs))
+        summary["videos"][name] = {"frames": len(pairs), "rows": sum(len(t) for _, t in out[name])}
+    if args.output.parent and not args.output.parent.exists():
+        args.output.parent.mkdir(parents=True)
+    write_bdd100k(args.output, out)
+    say(f"{len(out)} video(s) tracked -> {args.output}", quiet=args.quiet)
+    if args.json:
+        emit_json(summary)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack track``."""
     try:
@@ -149,6 +193,8 @@ def run(args: argparse.Namespace) -> int:
     src: Path = args.detections
     if not src.exists():
         raise CommandError(f"{src}: no such file or folder")
+    if args.format == "bdd100k":
+        return run_bdd100k(args, config)
     if src.is_dir():
         jobs = sorted(src.glob("*.txt"))
         if not jobs:
