@@ -12,9 +12,9 @@ born and finished), with missed and low-score detections and box covariances.
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import time
-import resource
 from pathlib import Path
 
 import numpy as np
@@ -62,7 +62,9 @@ def _rss_mib() -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--objects", type=int, default=100)
     p.add_argument("--tracker", default="ut-bytetrack")
@@ -72,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     env = environment()
     print_environment(env)
-    print(f"# tracker {args.tracker}, {args.frames} frames, {args.objects} objects, seed {args.seed}")
+    print(
+        f"# tracker {args.tracker}, {args.frames} frames, {args.objects} objects, seed {args.seed}"
+    )
     tracker = build_tracker(tracker_config(args.tracker))
     window = max(args.frames // args.windows, 1)
     rows = []
@@ -86,12 +90,22 @@ def main(argv: list[str] | None = None) -> int:
         if len(out):
             max_id = max(max_id, int(out.ids.max()))
         if i % window == 0:
-            rows.append([i, 1000 * t_update / window, tracker.num_tracks, max_id,
-                         _rss_mib(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024])
+            rows.append(
+                [
+                    i,
+                    1000 * t_update / window,
+                    tracker.num_tracks,
+                    max_id,
+                    _rss_mib(),
+                    resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                ]
+            )
             t_update = 0.0
-            print(f"  frame {i:7d}: {rows[-1][1]:.3f} ms/frame, live tracks {tracker.num_tracks}, "
-                  f"ids so far {max_id}, RSS {rows[-1][4]:.1f} MiB (peak {rows[-1][5]:.1f})",
-                  flush=True)
+            print(
+                f"  frame {i:7d}: {rows[-1][1]:.3f} ms/frame, live tracks {tracker.num_tracks}, "
+                f"ids so far {max_id}, RSS {rows[-1][4]:.1f} MiB (peak {rows[-1][5]:.1f})",
+                flush=True,
+            )
     total = time.perf_counter() - start
     header = ["frames", "ms/frame (update)", "live tracks", "ids issued", "RSS MiB", "peak RSS MiB"]
     print("\n" + table(header, rows))
@@ -101,10 +115,20 @@ def main(argv: list[str] | None = None) -> int:
         "memory_growth_mib": last[4] - first[4],
         "flat": last[4] - first[4] < 5.0 and last[1] / first[1] < 1.5,
     }
-    print(f"\ntotal {total:.0f} s; last/first window time ratio {verdict['time_growth']:.2f}, "
-          f"RSS change {verdict['memory_growth_mib']:+.2f} MiB -> flat: {verdict['flat']}")
-    save_json(args.output, {"environment": env, "args": vars(args), "header": header,
-                            "rows": rows, "verdict": verdict})
+    print(
+        f"\ntotal {total:.0f} s; last/first window time ratio {verdict['time_growth']:.2f}, "
+        f"RSS change {verdict['memory_growth_mib']:+.2f} MiB -> flat: {verdict['flat']}"
+    )
+    save_json(
+        args.output,
+        {
+            "environment": env,
+            "args": vars(args),
+            "header": header,
+            "rows": rows,
+            "verdict": verdict,
+        },
+    )
     return 0
 
 
