@@ -219,7 +219,8 @@ def run_train(args: argparse.Namespace) -> int:
 
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-    dist_info = init_distributed()
+    use_cuda = args.device != "cpu" and torch.cuda.is_available()
+    dist_info = init_distributed("nccl" if use_cuda else "gloo")
     if not dist_info.is_main:
         logging.getLogger().setLevel(logging.WARNING)
     try:
@@ -227,7 +228,7 @@ def run_train(args: argparse.Namespace) -> int:
         train_cfg = config_from_mapping(TrainConfig, settings["train"])
         loss_cfg = config_from_mapping(LossConfig, settings["loss"])
         aug_cfg = config_from_mapping(AugmentConfig, settings["augment"])
-        if dist_info.distributed and args.device in ("auto", "cuda") and torch.cuda.is_available():
+        if dist_info.distributed and use_cuda:
             device = torch.device("cuda", dist_info.local_rank)
         else:
             device = resolve_device(args.device)

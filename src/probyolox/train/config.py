@@ -231,6 +231,9 @@ class TrainConfig:
     ema_decay, ema_ramp : float
         EMA decay ``ema_decay * (1 - exp(-updates / ema_ramp))`` (YOLOX ``ModelEMA``:
         0.9998 and 2000).
+    variance_lr_scale : float
+        Learning-rate multiplier of the log-variance branch (``head.logvar_preds``), which
+        starts from zero weights while everything else is pretrained (1: no difference).
     trainable : {"variance", "head", "all"}
         Fine-tuning mode: only the log-variance branch, the whole head, or everything.
     freeze_bn : bool
@@ -267,6 +270,7 @@ class TrainConfig:
     ema: bool = True
     ema_decay: float = 0.9998
     ema_ramp: float = 2000.0
+    variance_lr_scale: float = 1.0
     trainable: Trainable = "all"
     freeze_bn: bool = True
     input_size: tuple[int, int] = (416, 416)
@@ -285,7 +289,7 @@ class TrainConfig:
         _check_int(self, "log_interval", 1)
         _check_int(self, "checkpoint_interval", 1)
         _check_int(self, "num_workers", 0)
-        _check_positive(self, "basic_lr_per_img", "ema_ramp")
+        _check_positive(self, "basic_lr_per_img", "ema_ramp", "variance_lr_scale")
         _check_positive(
             self,
             "warmup_epochs",

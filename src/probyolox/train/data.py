@@ -234,7 +234,7 @@ class MOTChallengeDataset:
         if len(self.class_names) != n_classes:
             raise ConfigError(f"{len(self.class_names)} class names for {n_classes} classes")
         start, stop = frames if frames is not None else (0, None)
-        self._src = open_source(self.source)
+        self._src: Any = open_source(self.source)
         total = len(self._src)
         stop = total if stop is None else (min(stop, total) if total else stop)
         if stop <= start:
@@ -267,6 +267,7 @@ class MOTChallengeDataset:
         if self._src.identity()["kind"] == "video":
             self._cache = [image for _, image in self._src.frames(start, stop)]
             self._src.close()
+            self._src = None  # the frames are in memory; nothing to pickle for workers
             if len(self._cache) != len(self.positions):
                 raise SourceError(
                     f"{self.source}: decoded {len(self._cache)} frames of {len(self.positions)}"

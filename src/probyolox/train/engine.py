@@ -159,7 +159,10 @@ def prepare_model(
     if class_names is not None:
         names = tuple(class_names)
     if names is not None and len(names) != config.num_classes:
-        raise ConfigError(f"{len(names)} class names for {config.num_classes} classes")
+        raise ConfigError(
+            f"{len(names)} class names for the {config.num_classes} classes of the model; keep "
+            "classes of the checkpoint (classes=[...], --classes person) or set num_classes"
+        )
     model = build_model(config)
     report = load_weights(model, state)
     if report.initialized:
@@ -359,6 +362,7 @@ class Trainer:
             momentum=self.config.momentum,
             weight_decay=self.config.weight_decay,
             nesterov=self.config.nesterov,
+            variance_lr_scale=self.config.variance_lr_scale,
         )
         self.ema = (
             ModelEMA(self.model, decay=self.config.ema_decay, ramp=self.config.ema_ramp)
@@ -424,7 +428,7 @@ class Trainer:
         """One optimiser step at the current iteration; returns the loss and the lr."""
         lr = self.learning_rate(self.iteration)
         for group in self.optimizer.param_groups:
-            group["lr"] = lr
+            group["lr"] = lr * group.get("lr_scale", 1.0)
         result = self.compute_loss(images, targets, indices, self.iteration)
         if not torch.isfinite(result.total):
             raise FloatingPointError(
@@ -433,11 +437,11 @@ class Trainer:
             )
         self.optimizer.zero_grad(set_to_none=True)
         if self.scaler is not None:
-            self.scaler.scale(result.total).backward()
+            self.scaler.scale(result.total).backward()  # type: ignore[no-untyped-call]
             self.scaler.step(self.optimizer)
             self.scaler.update()
         else:
-            result.total.backward()
+            result.total.backward()  # type: ignore[no-untyped-call]
             self.optimizer.step()
         if self.ema is not None:
             self.ema.update(self.model)

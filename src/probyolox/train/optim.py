@@ -21,37 +21,52 @@ __all__ = ["ModelEMA", "build_optimizer", "yolox_warm_cos_lr"]
 
 
 def build_optimizer(
-    model: nn.Module, *, lr: float, momentum: float, weight_decay: float, nesterov: bool
+    model: nn.Module,
+    *,
+    lr: float,
+    momentum: float,
+    weight_decay: float,
+    nesterov: bool,
+    variance_lr_scale: float = 1.0,
 ) -> torch.optim.SGD:
     """SGD over the trainable parameters in YOLOX's groups.
 
     Batch-norm weights and all biases get no weight decay; every other weight (the
-    convolutions) gets `weight_decay`.
+    convolutions) gets `weight_decay`. Each group carries an ``lr_scale`` (the trainer sets
+    ``lr = schedule * lr_scale``): 1, except for the log-variance branch
+    (``head.logvar_preds``) when `variance_lr_scale` is not 1, which then gets two groups
+    of its own (weights with decay, biases without).
     """
-    no_decay_bn: list[nn.Parameter] = []
-    decay: list[nn.Parameter] = []
-    no_decay_bias: list[nn.Parameter] = []
+    groups: dict[tuple[str, float], list[nn.Parameter]] = {}
     seen: set[int] = set()
-    for module in model.modules():
+    for module_name, module in model.named_modules():
         for name, param in module.named_parameters(recurse=False):
             if not param.requires_grad or id(param) in seen:
                 continue
             seen.add(id(param))
+            is_var = f"{module_name}.".startswith("head.logvar_preds.")
+            scale = variance_lr_scale if is_var else 1.0
             if name == "bias":
-                no_decay_bias.append(param)
+                kind = "bias"
             elif isinstance(module, nn.modules.batchnorm._BatchNorm):
-                no_decay_bn.append(param)
+                kind = "bn"
             else:
-                decay.append(param)
-    groups: list[dict[str, Any]] = [
-        {"params": no_decay_bn, "weight_decay": 0.0},
-        {"params": decay, "weight_decay": weight_decay},
-        {"params": no_decay_bias, "weight_decay": 0.0},
+                kind = "decay"
+            groups.setdefault((kind, scale), []).append(param)
+    order = {"bn": 0, "decay": 1, "bias": 2}
+    param_groups: list[dict[str, Any]] = [
+        {
+            "params": params,
+            "weight_decay": weight_decay if kind == "decay" else 0.0,
+            "lr_scale": scale,
+        }
+        for (kind, scale), params in sorted(
+            groups.items(), key=lambda kv: (kv[0][1] != 1.0, order[kv[0][0]])
+        )
     ]
-    groups = [g for g in groups if g["params"]]
-    if not groups:
+    if not param_groups:
         raise ValueError("the model has no trainable parameters")
-    return torch.optim.SGD(groups, lr=lr, momentum=momentum, nesterov=nesterov)
+    return torch.optim.SGD(param_groups, lr=lr, momentum=momentum, nesterov=nesterov)
 
 
 def yolox_warm_cos_lr(

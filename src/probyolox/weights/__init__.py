@@ -32,7 +32,7 @@ BUNDLED_CHECKPOINTS: dict[str, str] = {"pets09-person": "pets09-person.json"}
 
 
 def bundled_card(name: str) -> dict[str, Any]:
-    """The card of a bundled checkpoint (``file``, ``sha256``, command, metrics, licence)."""
+    """Return the card of a bundled checkpoint (``file``, ``sha256``, command, metrics, licence)."""
     if name not in BUNDLED_CHECKPOINTS:
         raise CheckpointError(
             f"{name!r} is not a bundled checkpoint (bundled: {', '.join(BUNDLED_CHECKPOINTS)})"

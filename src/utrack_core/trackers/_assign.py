@@ -47,7 +47,7 @@ __all__ = [
 ]
 
 #: Frames whose ``T * D`` exceeds this use the sparse overlap representation.
-SPARSE_MIN_CELLS = 6400
+SPARSE_MIN_CELLS = 12000
 #: Extra pixels of the sweep window (the window only has to contain every overlap).
 SWEEP_MARGIN = 1.0
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
@@ -81,14 +81,22 @@ def _installed() -> tuple[bool, bool, bool]:
 
 
 def best_solver(solver: str) -> str:
-    """Resolve ``"auto"`` to the fastest installed solver; other names pass through.
+    """Resolve ``"auto"`` to the fastest installed solver; check that a named one is installed.
 
     ``lapx``'s ``lapjvr`` is the fastest at every size we measured, SciPy next (and far
     faster than classic ``lap.lapjv`` on large matrices, which it pads to square).
     """
-    if solver != "auto":
-        return solver
     has_lapx, has_lap, has_scipy = _installed()
+    if solver != "auto":
+        if (solver == "lap" and not has_lap) or (solver == "scipy" and not has_scipy) or (
+            solver == "lapx" and not has_lapx
+        ):
+            package = {"lap": "lap", "scipy": "scipy", "lapx": "lapx"}[solver]
+            raise ImportError(
+                f"solver={solver!r} needs the optional package {package!r} "
+                f"(pip install {package}); solver='numpy' or 'auto' works without it"
+            )
+        return solver
     if has_lapx:
         return "lapx"
     if has_scipy:
@@ -260,7 +268,7 @@ def _stars(
 def _compress(
     rows: IntArray, cols: IntArray
 ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
-    """Unique rows/cols of the edges and the edges' positions in them."""
+    """Return the unique rows and columns of the edges and the edges' positions in them."""
     ur, ri = np.unique(rows, return_inverse=True)
     uc, ci = np.unique(cols, return_inverse=True)
     return ur, uc, ri.reshape(-1), ci.reshape(-1)
@@ -274,7 +282,7 @@ def assign_augment(
     rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, n_cols: int,
     max_cost: float, solver: str,
 ) -> IntArray:
-    """The "augment" assignment restricted to allowed edges (every ``cost < max_cost``).
+    """Solve the "augment" assignment over allowed edges (every ``cost < max_cost``).
 
     Parameters
     ----------

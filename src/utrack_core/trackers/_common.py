@@ -19,12 +19,11 @@ from typing import Literal
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _jac_from_xyxy
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..errors import UtrackError
-from ..kalman import RELEASED_ASPECT_VARIANCE
+from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 from ._assign import iou_pairs, solve_full
 
 __all__ = [
@@ -44,6 +43,9 @@ __all__ = [
 #: Above this many (track, detection) cells the relaxation stage uses overlapping pairs.
 RELAXATION_SPARSE_MIN_CELLS = 6400
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
+_TINY = float(np.finfo(np.float64).tiny)
+#: Jacobian rows of the box centre, d(cx, cy) / d(x1, y1, x2, y2), over a zero 4x4.
+_JAC_CENTRE = np.array([[0.5, 0.0, 0.5, 0.0], [0.0, 0.5, 0.0, 0.5], [0.0] * 4, [0.0] * 4])
 #: Flat (4x4) positions of the corner blocks' entries: top-left then bottom-right.
 _CORNER_A, _CORNER_B, _CORNER_D = np.array([0, 10]), np.array([1, 11]), np.array([5, 15])
 
@@ -76,7 +78,7 @@ def class_gate(cost: FloatArray, track_labels: IntArray, det_labels: IntArray) -
 def ellipse_masks(
     dets: Detections, unc: UncertaintyConfig
 ) -> tuple[BoolArray | None, BoolArray | None]:
-    """The ellipse filter of every detection at ``tau1`` and ``tau2`` (None when off).
+    """Return the ellipse filter of every detection at ``tau1`` and ``tau2`` (None when off).
 
     Same rules as :func:`utrack_core.ellipse.ellipse_filter` without ``image_size``
     (the trackers never clip), computed once per frame for both thresholds.
@@ -147,9 +149,25 @@ def det_noise(
     fmt: Literal["cxcyah", "cxcysr"],
     mode: Literal["jacobian", "released"],
 ) -> FloatArray:
-    """Detector covariances mapped to the filter's measurement noise R (K, 4, 4)."""
-    J = _jac_from_xyxy(boxes, fmt)
+    """Detector covariances mapped to the filter's measurement noise R (K, 4, 4).
+
+    The arithmetic of :func:`utrack_core.kalman.detection_measurement_noise`, relative
+    floor included, for trusted inputs.
+    """
+    k = len(boxes)
+    w = boxes[:, 2] - boxes[:, 0]
+    h = boxes[:, 3] - boxes[:, 1]
+    J = np.empty((k, 4, 4))
+    J[:] = _JAC_CENTRE  # rows cx, cy; the size rows are filled below
+    # a = w / h (cxcyah row 2, cxcysr row 3): d/d(x1, y1, x2, y2) = (-1/h, w/h^2, 1/h, -w/h^2)
     aspect = 2 if fmt == "cxcyah" else 3
+    inv_h, w_h2 = -1 / h, w / h**2
+    J[:, aspect, 0], J[:, aspect, 1] = inv_h, w_h2
+    J[:, aspect, 2], J[:, aspect, 3] = -inv_h, -w_h2
+    if fmt == "cxcyah":  # h: (0, -1, 0, 1)
+        J[:, 3] = (0.0, -1.0, 0.0, 1.0)
+    else:  # s = w h: (-h, -w, h, w)
+        J[:, 2, 0], J[:, 2, 1], J[:, 2, 2], J[:, 2, 3] = -h, -w, h, w
     if mode == "released":
         J[:, aspect, :] = 0.0
     R = J @ covs @ J.swapaxes(-1, -2)
@@ -160,6 +178,14 @@ def det_noise(
             R[:, 3, :] = 0.0
             R[:, :, 3] = 0.0
             R[:, 3, 3] = keep
+    # The relative floor of detection_measurement_noise: |z| per coordinate, cx and cy by h.
+    scale = np.empty((k, 4))
+    scale[:, 0] = scale[:, 1] = h
+    if fmt == "cxcyah":
+        scale[:, 2], scale[:, 3] = np.abs(w / h), np.abs(h)
+    else:
+        scale[:, 2], scale[:, 3] = np.abs(w * h), np.abs(w / h)
+    R.reshape(k, 16)[:, ::5] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + _TINY
     out: FloatArray = 0.5 * (R + R.swapaxes(-1, -2))
     return out
 
@@ -332,12 +358,3 @@ def relaxation_match(
     return pairs[finite[pairs[:, 0], pairs[:, 1]]]
 
 
-def ellipse_keep(dets: Detections, idx: IntArray, tau: float, unc: UncertaintyConfig) -> IntArray:
-    """TEMP."""
-    from ..ellipse import ellipse_filter
-    if not unc.ellipse_filter or dets.covariances is None or len(idx) == 0:
-        return idx
-    keep = ellipse_filter(
-        dets.boxes[idx], dets.covariances[idx], tau, rule=unc.ellipse_rule, prob=unc.ellipse_prob
-    )
-    return idx[keep]

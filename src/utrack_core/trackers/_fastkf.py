@@ -20,6 +20,8 @@ from .._typing import FloatArray
 
 __all__ = ["predict_cv", "q_diag_sort", "q_diag_xyah", "solve_spd4", "update_h"]
 
+#: From this many blocks on, :func:`solve_spd4` uses the vectorised Cholesky solve.
+CHOLESKY_MIN_ROWS = 128
 #: Flat positions of the off-diagonal entries of a 4x4 matrix.
 _OFF_DIAGONAL_4 = np.flatnonzero(~np.eye(4, dtype=bool))
 
@@ -35,13 +37,13 @@ def q_diag_xyah(
     aspect_velocity_std: float,
 ) -> FloatArray:
     """ByteTrack's height-proportional process-noise variances (K, 8) for states (K, 8)."""
-    h = mean[:, 3]
-    std = np.empty((len(mean), 8))
-    std[:, 0] = std[:, 1] = std[:, 3] = weight_position * h
-    std[:, 4] = std[:, 5] = std[:, 7] = weight_velocity * h
-    std[:, 2] = aspect_std
-    std[:, 6] = aspect_velocity_std
-    return std**2
+    wp, wv = weight_position, weight_velocity
+    # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
+    # reference's w * h, and h * 0 + c == c exactly.
+    std = mean[:, 3:4] * np.array([wp, wp, 0.0, wp, wv, wv, 0.0, wv])
+    std += np.array([0.0, 0.0, aspect_std, 0.0, 0.0, 0.0, aspect_velocity_std, 0.0])
+    out: FloatArray = std**2
+    return out
 
 
 def q_diag_sort(process_noise_diag: tuple[float, ...]) -> FloatArray:
@@ -80,6 +82,35 @@ def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray
     _symmetrise_(cov)
 
 
+def _cholesky_solve4(S: FloatArray, B: FloatArray) -> FloatArray:
+    """``S^-1 B`` through a Cholesky factorisation written out for 4x4 blocks.
+
+    Vectorised over the K blocks (each step is one array operation over K), so it beats
+    a batched LAPACK call, whose cost is per block, once K is in the hundreds.
+    """
+    f = S.reshape(len(S), 16)
+    l00 = np.sqrt(f[:, 0])
+    l10, l20, l30 = f[:, 4] / l00, f[:, 8] / l00, f[:, 12] / l00
+    l11 = np.sqrt(f[:, 5] - l10 * l10)
+    l21, l31 = (f[:, 9] - l20 * l10) / l11, (f[:, 13] - l30 * l10) / l11
+    l22 = np.sqrt(f[:, 10] - l20 * l20 - l21 * l21)
+    l32 = (f[:, 14] - l30 * l20 - l31 * l21) / l22
+    l33 = np.sqrt(f[:, 15] - l30 * l30 - l31 * l31 - l32 * l32)
+    c = (l00[:, None], l10[:, None], l11[:, None], l20[:, None], l21[:, None], l22[:, None],
+         l30[:, None], l31[:, None], l32[:, None], l33[:, None])
+    m00, m10, m11, m20, m21, m22, m30, m31, m32, m33 = c
+    y0 = B[:, 0] / m00  # forward: L y = b
+    y1 = (B[:, 1] - m10 * y0) / m11
+    y2 = (B[:, 2] - m20 * y0 - m21 * y1) / m22
+    y3 = (B[:, 3] - m30 * y0 - m31 * y1 - m32 * y2) / m33
+    out = np.empty_like(B)
+    out[:, 3] = y3 / m33  # backward: L^T x = y
+    out[:, 2] = (y2 - m32 * out[:, 3]) / m22
+    out[:, 1] = (y1 - m21 * out[:, 2] - m31 * out[:, 3]) / m11
+    out[:, 0] = (y0 - m10 * out[:, 1] - m20 * out[:, 2] - m30 * out[:, 3]) / m00
+    return out
+
+
 def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     """Solve ``S X = B`` for symmetric positive-definite 4x4 blocks.
 
@@ -97,15 +128,23 @@ def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     Notes
     -----
     When every ``S`` is diagonal (the baselines: diagonal ``R`` and a block-diagonal
-    state covariance) the solve is a division; otherwise a batched LU solve
-    (``numpy.linalg.solve``).
+    state covariance) the solve is a division. Otherwise a batched LU solve
+    (``numpy.linalg.solve``) for small K, and from :data:`CHOLESKY_MIN_ROWS` blocks on a
+    Cholesky solve vectorised over K (falling back to LU should a block not be
+    numerically positive definite).
     """
     K = len(S)
-    if not S.reshape(K, 16)[:, _OFF_DIAGONAL_4].any():
-        diag = S.reshape(K, 16)[:, ::5]
-        out: FloatArray = B / diag[:, :, None]
+    flat = S.reshape(K, 16)
+    if not flat[:, _OFF_DIAGONAL_4].any():
+        out: FloatArray = B / flat[:, ::5][:, :, None]
         return out
-    return np.linalg.solve(S, B)
+    if K >= CHOLESKY_MIN_ROWS:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = _cholesky_solve4(S, B)
+        if np.isfinite(out).all():
+            return out
+    solved: FloatArray = np.linalg.solve(S, B).astype(np.float64, copy=False)
+    return solved
 
 
 def update_h(
@@ -130,8 +169,7 @@ def update_h(
         Posteriors (new arrays). ``S = P[:4, :4] + R``, ``K = P[:, :4] S^-1`` (solved),
         ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
     """
-    S = cov[:, :4, :4] + R
-    _symmetrise_(S)
+    S = cov[:, :4, :4] + R  # exactly symmetric: both terms are
     gain_t = solve_spd4(S, cov[:, :4, :])  # (K, 4, d) = S^-1 H P = (P H^T S^-1)^T
     gain = gain_t.swapaxes(1, 2)  # (K, d, 4)
     innovation = z - mean[:, :4]

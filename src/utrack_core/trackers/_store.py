@@ -50,8 +50,6 @@ class TrackStore:
     :meth:`concat`. All operations are vectorised over rows.
     """
 
-    __slots__ = ("_blocks", "_layout")
-
     def __init__(self, layout: _Layout, blocks: dict[str, npt.NDArray[Any]]) -> None:
         self._layout = layout
         self._blocks = blocks
@@ -81,14 +79,16 @@ class TrackStore:
         return int(next(iter(self._blocks.values())).shape[0])
 
     def __getattr__(self, name: str) -> npt.NDArray[Any]:
+        # Only called for names not yet in the instance dict: build the field's view once
+        # (a store's blocks never change; take/concat make new stores).
         try:
             block, cols, scalar = self._layout.fields[name]
         except KeyError:
             raise AttributeError(name) from None
         arr = self._blocks[block]
-        if cols is None:
-            return arr
-        return arr[:, cols.start] if scalar else arr[:, cols]
+        view = arr if cols is None else (arr[:, cols.start] if scalar else arr[:, cols])
+        self.__dict__[name] = view
+        return view
 
     def __getitem__(self, name: str) -> npt.NDArray[Any]:
         return self.__getattr__(name)

@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _jac_to_xyxy
 from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
@@ -52,6 +51,10 @@ _SPEC = {
     "det_index": ((), np.int64),
 }
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
+#: The constant entries of d(x1, y1, x2, y2) / d(cx, cy, a, h).
+_JAC_XYAH_CONST = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, -0.5], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.5]]
+)
 
 
 def _mean_to_xyxy(mean: FloatArray) -> FloatArray:
@@ -87,6 +90,13 @@ def _take(mask_len: int, idx: IntArray) -> BoolArray:
     m = np.zeros(mask_len, dtype=bool)
     m[idx] = True
     return m
+
+
+def _left(arr: IntArray, used: IntArray) -> IntArray:
+    """Entries of `arr` whose positions are not in `used` (order kept)."""
+    keep = np.ones(len(arr), dtype=bool)
+    keep[used] = False
+    return arr[keep]
 
 
 class ByteTrack:
@@ -220,7 +230,7 @@ class ByteTrack:
             return assign_augment(
                 lr[keep], lc[keep], cost[keep], len(rows), len(cols), max_cost, self._solver
             )
-        sub = rel[rows][:, cols]
+        sub = rel[:, cols] if len(rows) == len(rel) else rel[rows][:, cols]
         cost = 1.0 - sub
         if fuse and cfg.fuse_score:
             cost = 1.0 - (1.0 - cost) * scores[None, :]
@@ -266,7 +276,7 @@ class ByteTrack:
         T_tr = self._n_tracked
         n_det = len(dets)
 
-        boxes, scores, labels = dets.boxes, dets.scores, dets.labels
+        boxes, scores = dets.boxes, dets.scores
         valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
         high_m = valid & (scores > cfg.high_score_threshold)
         low_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.high_score_threshold)
@@ -307,8 +317,8 @@ class ByteTrack:
         # First association: high detections vs the pool.
         p1 = self._round(rel, pool, high_idx, dets, fuse=True, max_cost=cfg.first_round_max_cost)
         m1_rows, m1_dets = pool[p1[:, 0]], high_idx[p1[:, 1]]
-        u_pool = pool[~_take(len(pool), p1[:, 0])]
-        rem_high = high_idx[~_take(len(high_idx), p1[:, 1])]
+        u_pool = _left(pool, p1[:, 0])
+        rem_high = _left(high_idx, p1[:, 1])
 
         # Second association: low detections vs the remaining *tracked* tracks.
         r_tracked = u_pool[u_pool < T_tr]
@@ -316,8 +326,8 @@ class ByteTrack:
             rel, r_tracked, low_idx, dets, fuse=False, max_cost=cfg.second_round_max_cost
         )
         m2_rows, m2_dets = r_tracked[p2[:, 0]], low_idx[p2[:, 1]]
-        newly_lost = r_tracked[~_take(len(r_tracked), p2[:, 0])]
-        rem_low = low_idx[~_take(len(low_idx), p2[:, 1])]
+        newly_lost = _left(r_tracked, p2[:, 0])
+        rem_low = _left(low_idx, p2[:, 1])
         still_lost = u_pool[u_pool >= T_tr]
 
         # Unconfirmed tracks (not predicted, as the reference) vs remaining high detections.
@@ -326,8 +336,8 @@ class ByteTrack:
             mahalanobis=False,
         )
         m3_rows, m3_dets = unconfirmed[p3[:, 0]], rem_high[p3[:, 1]]
-        removed_unconfirmed = unconfirmed[~_take(len(unconfirmed), p3[:, 0])]
-        rem_high = rem_high[~_take(len(rem_high), p3[:, 1])]
+        removed_unconfirmed = _left(unconfirmed, p3[:, 0])
+        rem_high = _left(rem_high, p3[:, 1])
 
         # UncertaintyTrack: tau2 filter, then the relaxation stage on what is left.
         upd_rows = [m1_rows, m2_rows, m3_rows]
@@ -399,13 +409,15 @@ class ByteTrack:
         lost_list = np.concatenate([old_lost[~expired], newly_lost])
 
         work = s if born is None else s.concat(born)
-        tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list)
-        self._store = work.take(np.concatenate([tracked_list, lost_list]))
+        post = _mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
+        tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list, post)
+        order = np.concatenate([tracked_list, lost_list])
+        self._store = work.take(order)
         self._n_tracked = len(tracked_list)
-        return self._output()
+        return self._output(post[tracked_list])
 
     def _births(self, dets: Detections, births: IntArray, frame_id: int) -> TrackStore:
-        """New (unconfirmed unless frame 1) tracks for detection rows `births`."""
+        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`."""
         unc = self.config.uncertainty
         nb = len(births)
         boxes = dets.boxes[births]
@@ -437,7 +449,7 @@ class ByteTrack:
         )
 
     def _coast(self, gap: int) -> Tracks:
-        """A frame without detections: predict, lose every tracked track, expire old ones.
+        """Advance a frame without detections: predict, lose tracked tracks, expire old ones.
 
         Equals the general path with N = 0: no association can match, unconfirmed tracks
         are removed, confirmed tracked ones become lost (after the older lost ones), and
@@ -462,20 +474,26 @@ class ByteTrack:
         return Tracks.empty()
 
     def _remove_duplicates(
-        self, work: TrackStore, tracked: IntArray, lost: IntArray
+        self,
+        work: TrackStore,
+        tracked: IntArray,
+        lost: IntArray,
+        boxes: FloatArray | None = None,
     ) -> tuple[IntArray, IntArray]:
         """``remove_duplicate_stracks``: drop the younger of overlapping tracked/lost pairs."""
         if len(tracked) == 0 or len(lost) == 0:
             return tracked, lost
         cfg = self.config
-        tb = _mean_to_xyxy(work.mean[tracked])
-        lb = _mean_to_xyxy(work.mean[lost])
+        if boxes is None:
+            boxes = _mean_to_xyxy(work.mean)
+        tb, lb = boxes[tracked], boxes[lost]
         if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
             hit = (1.0 - rel.iou) < cfg.duplicate_max_cost
             p, q = rel.rows[hit], rel.cols[hit]
         else:
-            p, q = np.nonzero((1.0 - iou_dense(tb, lb, cfg.iou_pixel_offset)) < cfg.duplicate_max_cost)
+            dist = 1.0 - iou_dense(tb, lb, cfg.iou_pixel_offset)
+            p, q = np.nonzero(dist < cfg.duplicate_max_cost)
         if cfg.class_aware and len(p):
             same = work.label[tracked[p]] == work.label[lost[q]]
             p, q = p[same], q[same]
@@ -490,16 +508,25 @@ class ByteTrack:
         drop_tracked[p[~(tp > tq)]] = True
         return tracked[~drop_tracked], lost[~drop_lost]
 
-    def _output(self) -> Tracks:
+    def _output(self, tracked_boxes: FloatArray | None = None) -> Tracks:
+        """Report the confirmed tracked tracks (`tracked_boxes`: posterior boxes of the list)."""
         s = self._store
         rows = np.flatnonzero(s.activated[: self._n_tracked])
         mean = s.mean[rows]
-        J = _jac_to_xyxy(mean[:, :4], "cxcyah")
-        covs = J @ s.cov[rows][:, :4, :4] @ J.swapaxes(1, 2)
+        boxes = _mean_to_xyxy(mean) if tracked_boxes is None else tracked_boxes[rows]
+        # d(x1, y1, x2, y2) / d(cx, cy, a, h): x = cx -+ a h / 2, y = cy -+ h / 2.
+        J = np.empty((len(rows), 4, 4))
+        J[:] = _JAC_XYAH_CONST
+        half_h, half_a = 0.5 * mean[:, 3], 0.5 * mean[:, 2]
+        J[:, 0, 2], J[:, 0, 3] = -half_h, -half_a
+        J[:, 2, 2], J[:, 2, 3] = half_h, half_a
+        covs = J @ s.cov[rows, :4, :4] @ J.swapaxes(1, 2)
+        covs += covs.swapaxes(1, 2)
+        covs *= 0.5
         return Tracks(
             ids=s.id[rows],
-            boxes=_mean_to_xyxy(mean),
-            covariances=0.5 * (covs + covs.swapaxes(1, 2)),
+            boxes=boxes,
+            covariances=covs,
             scores=s.score[rows],
             labels=s.label[rows],
             detection_index=s.det_index[rows],

@@ -6,13 +6,19 @@ config, all tracks held as arrays and predicted/updated in batches, observation-
 re-update (ORU) replayed from a saved Gaussian instead of a copied object ``__dict__``,
 per-detection measurement noise, optional class-aware association and frame gaps, and
 the extensions of SPEC section 7. With ``UncertaintyConfig()`` the output equals the
-reference frame by frame (``tests/trackers/test_ocsort_parity.py``).
+reference frame by frame (``tests/trackers/test_parity.py``).
 
 Reference details reproduced on purpose: the one-to-one shortcut of the first
 association, matches with ``IoU < iou_threshold`` dropped after solving, the order in
 which unmatched detections start tracks, ORU applying the new observation twice (as the
 last virtual observation and then for real), and the output rules (reversed creation
 order, last observation as box, KF state for tracks born this frame).
+
+Speed (docs/speed.md): the first association is a dense assignment by the reference's
+definition (its direction term gives every pair a cost), solved with the fastest
+installed solver; the OCR and BYTE rounds only gain from overlapping pairs and are solved
+on those (:mod:`._assign`); every matched track of a frame is observed in one batched
+Kalman update (:mod:`._fastkf`); the uncertainty kernels skip repeated validation.
 """
 
 from __future__ import annotations
@@ -20,19 +26,23 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _iou_trusted, _jac_to_xyxy
+from ..boxes import _jac_to_xyxy
 from ..config import OCSORTConfig
 from ..detections import Detections
-from ..kalman import Gaussian, SORTMotionModel, detection_measurement_noise, mahalanobis_sq, project
-from ..matching import hungarian
+from ..kalman import Gaussian, SORTMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from ._common import check_frame, ellipse_keep, positive_size, relaxation_match
+from . import _assign
+from ._assign import assign_max_weight, best_solver, iou_dense, iou_pairs, solve_full
+from ._common import check_frame, det_noise, ellipse_masks, relaxation_match, relaxed
+from ._fastkf import predict_cv, update_h
 from ._store import TrackStore
 
 __all__ = ["OCSORT"]
 
 #: Added to the norm of a displacement before normalising it (reference literal).
 DIRECTION_EPS = 1e-6
+_EMPTY_INT = np.zeros(0, dtype=np.int64)
+_EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
 
 
 def _spec(delta_t: int) -> dict[str, tuple[tuple[int, ...], object]]:
@@ -65,20 +75,25 @@ def _xyxy_to_z(b: FloatArray) -> FloatArray:
     """``convert_bbox_to_z``: [cx, cy, s, r] from xyxy (reference rounding)."""
     w = b[:, 2] - b[:, 0]
     h = b[:, 3] - b[:, 1]
-    x = b[:, 0] + w / 2.0
-    y = b[:, 1] + h / 2.0
-    return np.stack([x, y, w * h, w / h], axis=1)
+    out = np.empty((len(b), 4))
+    out[:, 0] = b[:, 0] + w / 2.0
+    out[:, 1] = b[:, 1] + h / 2.0
+    out[:, 2] = w * h
+    out[:, 3] = w / h
+    return out
 
 
 def _x_to_xyxy(mean: FloatArray) -> FloatArray:
     """``convert_x_to_bbox``: w = sqrt(s r), h = s / w; NaN where s r < 0."""
+    out = np.empty((len(mean), 4))
     with np.errstate(invalid="ignore", divide="ignore"):
         w = np.sqrt(mean[:, 2] * mean[:, 3])
         h = mean[:, 2] / w
-    return np.stack(
-        [mean[:, 0] - w / 2.0, mean[:, 1] - h / 2.0, mean[:, 0] + w / 2.0, mean[:, 1] + h / 2.0],
-        axis=1,
-    )
+    out[:, 0] = mean[:, 0] - w / 2.0
+    out[:, 1] = mean[:, 1] - h / 2.0
+    out[:, 2] = mean[:, 0] + w / 2.0
+    out[:, 3] = mean[:, 1] + h / 2.0
+    return out
 
 
 def _direction(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
@@ -92,8 +107,35 @@ def _direction(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
     return np.stack([dy, dx], axis=1) / norm[:, None]
 
 
-def _setdiff_keep_order(a: IntArray, remove: IntArray) -> IntArray:
-    return a[~np.isin(a, remove)]
+def _mask(n: int, idx: IntArray) -> BoolArray:
+    m = np.zeros(n, dtype=bool)
+    m[idx] = True
+    return m
+
+
+def _previous_obs(s: TrackStore, rows: IntArray | None, delta_t: int) -> FloatArray:
+    """Return ``k_previous_obs`` (K, 5) of `rows` (None = every row).
+
+    The observation ``delta_t`` frames back, else the closest newer one, else the last
+    one (-1s for tracks never observed).
+    """
+    last = s.last_obs if rows is None else s.last_obs[rows]
+    ring_age = s.ring_age if rows is None else s.ring_age[rows]
+    age = s.age if rows is None else s.age[rows]
+    # Ages age - delta_t, ..., age - 1 (oldest first, the reference's search order) and
+    # the ring slot each would occupy; a slot holds that observation iff its age matches.
+    back = age[:, None] - np.arange(delta_t, 0, -1)[None, :]
+    slot = back % delta_t
+    at = np.arange(len(age))[:, None]
+    hit = ring_age[at, slot] == back
+    prev = last.copy()
+    found = hit.any(axis=1)
+    if found.any():
+        rows_f = np.flatnonzero(found)
+        first = hit[rows_f].argmax(axis=1)
+        ring_rows = rows_f if rows is None else rows[rows_f]
+        prev[rows_f] = s.ring_obs[ring_rows, slot[rows_f, first]]
+    return prev
 
 
 class OCSORT:
@@ -121,6 +163,8 @@ class OCSORT:
         if not isinstance(self.config, OCSORTConfig):
             raise TypeError(f"config must be an OCSORTConfig, got {type(self.config).__name__}")
         self.motion = SORTMotionModel()
+        self._q_diag = np.asarray(self.motion.process_noise_diag, dtype=np.float64)
+        self._solver = best_solver(self.config.solver)
         self.reset()
 
     def reset(self) -> None:
@@ -136,39 +180,35 @@ class OCSORT:
 
     # ------------------------------------------------------------------ Kalman helpers
     def _fixed_R(self, n: int) -> FloatArray:
-        return np.broadcast_to(self.motion.R, (n, 4, 4)).copy()
+        R = np.zeros((n, 4, 4))
+        R.reshape(n, 16)[:, ::5] = self.motion.measurement_noise_diag
+        return R
 
     def _det_R(self, dets: Detections, idx: IntArray) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
         if mode == "fixed" or dets.covariances is None or len(idx) == 0:
             return self._fixed_R(len(idx))
-        return detection_measurement_noise(
-            dets.boxes[idx], dets.covariances[idx], fmt="cxcysr", mode=mode
-        )
+        return det_noise(dets.boxes[idx], dets.covariances[idx], "cxcysr", mode)
 
-    def _observe(
-        self, s: TrackStore, rows: IntArray, dets: Detections, idx: IntArray, boxes5: FloatArray
-    ) -> None:
+    def _observe(self, s: TrackStore, rows: IntArray, dets: Detections, idx: IntArray) -> None:
         """``KalmanBoxTracker.update(bbox)`` for matched rows (in place on the store arrays)."""
         if len(rows) == 0:
             return
         dt = self.config.delta_t
+        boxes5 = np.empty((len(idx), 5))
+        boxes5[:, :4] = dets.boxes[idx]
+        boxes5[:, 4] = dets.scores[idx]
         age = s.age[rows]
         # Velocity direction from the observation delta_t steps back (or the closest newer one).
-        prev = s.last_obs[rows].copy()
-        found = np.zeros(len(rows), dtype=bool)
-        for k in range(dt, 0, -1):
-            slot = (age - k) % dt
-            hit = ~found & (s.ring_age[rows, slot] == age - k)
-            prev[hit] = s.ring_obs[rows[hit], slot[hit]]
-            found |= hit
+        prev = _previous_obs(s, rows, dt)
         has_prev = s.last_obs[rows].sum(axis=1) >= 0
-        vel = _direction(prev[:, :4], boxes5[:, :4])
-        s.velocity[rows[has_prev]] = vel[has_prev]
-        s.has_velocity[rows[has_prev]] = True
+        if has_prev.any():
+            vel = _direction(prev[has_prev, :4], boxes5[has_prev, :4])
+            s.velocity[rows[has_prev]] = vel
+            s.has_velocity[rows[has_prev]] = True
         s.last_obs[rows] = boxes5
         s.obs_cov[rows] = 0.0 if dets.covariances is None else dets.covariances[idx]
-        gaps = s.time_since_update[rows].copy()
+        gaps = s.time_since_update[rows]
         slot_now = age % dt
         s.ring_obs[rows, slot_now] = boxes5
         s.ring_age[rows, slot_now] = age
@@ -182,9 +222,9 @@ class OCSORT:
         oru = ~s.observed[rows] & s.frozen[rows]
         if oru.any():
             self._replay(s, rows[oru], z[oru], gaps[oru])
-        g = self.motion.update(Gaussian(s.mean[rows], s.cov[rows]), z, R)
-        s.mean[rows] = g.mean
-        s.cov[rows] = g.cov
+        mean, cov = update_h(s.mean[rows], s.cov[rows], z, R)
+        s.mean[rows] = mean
+        s.cov[rows] = cov
         s.observed[rows] = True
         s.last_z[rows] = z
 
@@ -207,32 +247,52 @@ class OCSORT:
             ],
             axis=1,
         )
-        mean = s.saved_mean[rows].copy()
-        cov = s.saved_cov[rows].copy()
+        mean = s.saved_mean[rows]
+        cov = s.saved_cov[rows]
         R = self._fixed_R(len(rows))
-        F, Q, H = self.motion.F, self.motion.Q, self.motion.H
-        from ..kalman import predict as kf_predict
-        from ..kalman import update as kf_update
-
         # Step i (from offset-1 to gap-1) observes the virtual box of frame t0 + i + 1.
         max_gap = int(gaps.max())
-        gaps = gaps.astype(np.int64)
-        for i in range(int(offset.min()) - 1, max_gap):
-            active = (i >= offset - 1) & (i < gaps)
-            if not active.any():
-                continue
-            a = np.flatnonzero(active)
-            x = z1[a, 0] + (i + 1) * d[a, 0]
-            y = z1[a, 1] + (i + 1) * d[a, 1]
-            w = w1[a] + (i + 1) * d[a, 2]
-            h = h1[a] + (i + 1) * d[a, 3]
-            zv = np.stack([x, y, w * h, w / h], axis=1)
-            g = kf_update(Gaussian(mean[a], cov[a]), zv, R[a], H)
-            mean[a], cov[a] = g.mean, g.cov
-            more = a[i < gaps[a] - 1]
-            if len(more):
-                g = kf_predict(Gaussian(mean[more], cov[more]), F, Q)
-                mean[more], cov[more] = g.mean, g.cov
+        gaps_i = gaps_int.astype(np.int64)
+        if (offset == offset[0]).all():
+            # Rows sorted by gap: the rows still replaying at step i are a suffix, so each
+            # step works on slices of the sorted arrays (views; no gathering).
+            order = np.argsort(gaps_i, kind="stable")
+            g, zs, ds, ws, hs = gaps_i[order], z1[order], d[order], w1[order], h1[order]
+            ms, cs, Rs = mean[order], cov[order], R[order]
+            zv = np.empty((len(rows), 4))
+            for i in range(int(offset[0]) - 1, max_gap):
+                a = int(np.searchsorted(g, i, "right"))  # first row with gap > i
+                step = float(i + 1)
+                w = ws[a:] + step * ds[a:, 2]
+                h = hs[a:] + step * ds[a:, 3]
+                za = zv[a:]
+                za[:, 0] = zs[a:, 0] + step * ds[a:, 0]
+                za[:, 1] = zs[a:, 1] + step * ds[a:, 1]
+                za[:, 2] = w * h
+                za[:, 3] = w / h
+                ms[a:], cs[a:] = update_h(ms[a:], cs[a:], za, Rs[a:])
+                b = int(np.searchsorted(g, i + 1, "right"))  # rows that go on predicting
+                if b < len(g):
+                    predict_cv(ms[b:], cs[b:], 3, self._q_diag)
+            mean[order] = ms
+            cov[order] = cs
+        else:
+            for i in range(int(offset.min()) - 1, max_gap):
+                active = (i >= offset - 1) & (i < gaps_i)
+                if not active.any():
+                    continue
+                a_idx = np.flatnonzero(active)
+                x = z1[a_idx, 0] + (i + 1) * d[a_idx, 0]
+                y = z1[a_idx, 1] + (i + 1) * d[a_idx, 1]
+                w = w1[a_idx] + (i + 1) * d[a_idx, 2]
+                h = h1[a_idx] + (i + 1) * d[a_idx, 3]
+                zi = np.stack([x, y, w * h, w / h], axis=1)
+                mean[a_idx], cov[a_idx] = update_h(mean[a_idx], cov[a_idx], zi, R[a_idx])
+                more = a_idx[i < gaps_i[a_idx] - 1]
+                if len(more):
+                    pm, pc = mean[more], cov[more]
+                    predict_cv(pm, pc, 3, self._q_diag)
+                    mean[more], cov[more] = pm, pc
         s.mean[rows] = mean
         s.cov[rows] = cov
         s.frozen[rows] = False
@@ -241,8 +301,7 @@ class OCSORT:
         """``kf.update(None)``: freeze the prior of the first missed frame for ORU."""
         if len(rows) == 0:
             return
-        first = s.observed[rows]
-        f = rows[first]
+        f = rows[s.observed[rows]]
         s.saved_mean[f] = s.mean[f]
         s.saved_cov[f] = s.cov[f]
         s.saved_offset[f] = s.time_since_update[f]
@@ -251,79 +310,62 @@ class OCSORT:
 
     # ------------------------------------------------------------------ association
     def _first_association(
-        self,
-        det_boxes5: FloatArray,
-        trk_boxes: FloatArray,
-        s: TrackStore,
-        dets: Detections,
-        det_idx: IntArray,
+        self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_boxes: FloatArray
     ) -> tuple[IntArray, IntArray, IntArray]:
         """``associate``: IoU + velocity-direction consistency; returns (D, T)-indexed lists."""
         cfg = self.config
-        D, T = len(det_boxes5), len(trk_boxes)
+        D, T = len(det_idx), len(trk_boxes)
         if T == 0:
-            return np.zeros((0, 2), dtype=np.int64), np.arange(D), np.zeros(0, dtype=np.int64)
-        age = s.age
-        # k_previous_obs: the observation delta_t steps back, else the closest newer one, else last.
-        prev = np.where(s.hits[:, None] > 0, s.last_obs, -1.0)
-        found = np.zeros(T, dtype=bool)
-        for k in range(cfg.delta_t, 0, -1):
-            slot = (age - k) % cfg.delta_t
-            hit = ~found & (s.ring_age[np.arange(T), slot] == age - k)
-            prev[hit] = s.ring_obs[np.flatnonzero(hit), slot[hit]]
-            found |= hit
-        cx1 = (det_boxes5[:, 0] + det_boxes5[:, 2]) / 2.0
-        cy1 = (det_boxes5[:, 1] + det_boxes5[:, 3]) / 2.0
-        cx2 = ((prev[:, 0] + prev[:, 2]) / 2.0)[:, None]
-        cy2 = ((prev[:, 1] + prev[:, 3]) / 2.0)[:, None]
-        dx = cx1[None, :] - cx2
-        dy = cy1[None, :] - cy2
-        norm = np.sqrt(dx**2 + dy**2) + DIRECTION_EPS
-        X, Y = dx / norm, dy / norm  # (T, D)
-        vel = np.where(s.has_velocity[:, None], s.velocity, 0.0)
-        cos = np.clip(vel[:, 1][:, None] * X + vel[:, 0][:, None] * Y, -1.0, 1.0)
-        diff_angle = (np.pi / 2.0 - np.abs(np.arccos(cos))) / np.pi
-        valid = (prev[:, 4] >= 0).astype(np.float64)[:, None]
-        angle_cost = ((valid * diff_angle) * cfg.inertia).T * det_boxes5[:, 4][:, None]  # (D, T)
-        iou = _iou_trusted(
-            det_boxes5[:, :4], trk_boxes
-        )  # (D, T), rows = detections as the reference
-        allowed = self._allowed(s, dets, det_idx, trk_rows=np.arange(T))
+            return _EMPTY_PAIRS, np.arange(D), _EMPTY_INT
+        if D == 0:
+            return _EMPTY_PAIRS, _EMPTY_INT, np.arange(T)
+        cost, iou = _first_round_cost(
+            s, dets.boxes[det_idx], dets.scores[det_idx], trk_boxes, cfg.delta_t, cfg.inertia
+        )
+        allowed = self._allowed(s, dets, det_idx, None)
         if allowed is not None:
             iou = np.where(allowed, iou, 0.0)
-            angle_cost = np.where(allowed, angle_cost, 0.0)
-        if D == 0:
-            return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), np.arange(T)
+            cost = np.where(allowed, cost, 0.0)
         a = iou > cfg.iou_threshold
         if a.sum(1).max() == 1 and a.sum(0).max() == 1:
             matched = np.argwhere(a).astype(np.int64)
         else:
             # Rows are detections here, as in the reference (lap breaks ties by row order).
-            matched = hungarian(-(iou + angle_cost), solver=cfg.solver).pairs
-        um_d = np.setdiff1d(np.arange(D), matched[:, 0])
-        um_t = np.setdiff1d(np.arange(T), matched[:, 1])
+            np.add(cost, iou, out=cost)
+            np.negative(cost, out=cost)
+            matched = solve_full(cost, self._solver)
+        um_d = np.flatnonzero(~_mask(D, matched[:, 0]))
+        um_t = np.flatnonzero(~_mask(T, matched[:, 1]))
         low = iou[matched[:, 0], matched[:, 1]] < cfg.iou_threshold
-        um_d = np.concatenate([um_d, matched[low, 0]]).astype(np.int64)
-        um_t = np.concatenate([um_t, matched[low, 1]]).astype(np.int64)
-        return matched[~low], um_d, um_t
+        if low.any():
+            um_d = np.concatenate([um_d, matched[low, 0]])
+            um_t = np.concatenate([um_t, matched[low, 1]])
+            matched = matched[~low]
+        return matched, um_d, um_t
 
     def _allowed(
-        self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_rows: IntArray
+        self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_rows: IntArray | None
     ) -> BoolArray | None:
         """(D, T) mask of pairs allowed by the class and Mahalanobis options, or None."""
         cfg = self.config
+        gate = cfg.uncertainty.mahalanobis_gate
+        if not cfg.class_aware and gate is None:
+            return None
+        labels = s.label if trk_rows is None else s.label[trk_rows]
         mask = None
         if cfg.class_aware:
-            mask = dets.labels[det_idx][:, None] == s.label[trk_rows][None, :]
-        gate = cfg.uncertainty.mahalanobis_gate
-        if gate is not None and len(det_idx) and len(trk_rows):
-            proj = project(Gaussian(s.mean[trk_rows], s.cov[trk_rows]), self.motion.H)
+            mask = dets.labels[det_idx][:, None] == labels[None, :]
+        if gate is not None and len(det_idx) and len(labels):
+            mean = s.mean if trk_rows is None else s.mean[trk_rows]
+            cov = s.cov if trk_rows is None else s.cov[trk_rows]
+            proj = project(Gaussian(mean, cov), self.motion.H)
             z = _xyxy_to_z(dets.boxes[det_idx])
-            R = self._det_R(dets, det_idx)
-            if cfg.uncertainty.measurement_noise == "fixed" and dets.covariances is not None:
-                R = detection_measurement_noise(
-                    dets.boxes[det_idx], dets.covariances[det_idx], fmt="cxcysr"
-                )
+            if dets.covariances is not None:
+                mode = cfg.uncertainty.measurement_noise
+                R = det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcysr",
+                              "jacobian" if mode == "fixed" else mode)
+            else:
+                R = self._fixed_R(len(det_idx))
             g = (mahalanobis_sq(proj, z, R) <= gate).T
             mask = g if mask is None else (mask & g)
         return mask
@@ -341,16 +383,34 @@ class OCSORT:
 
         Returns the (left, track) pairs and whether the assignment ran at all (the reference
         only solves, and re-sorts its unmatched lists, when some IoU exceeds the threshold).
+        The full assignment of ``-IoU`` pairs the same overlapping boxes as the maximum-IoU
+        matching of the overlapping pairs, which is what large frames solve.
         """
         thr = self.config.iou_threshold
-        iou = _iou_trusted(left_boxes, trk_boxes)
+        n_l, n_t = len(left_boxes), len(trk_boxes)
         allowed = self._allowed(s, dets, det_idx, trk_rows)
+        gate = self.config.uncertainty.mahalanobis_gate
+        if n_l * n_t > _assign.SPARSE_MIN_CELLS and gate is None:
+            rel = iou_pairs(left_boxes, trk_boxes, 0.0)
+            r, c, iou = rel.rows, rel.cols, rel.iou
+            if allowed is not None:
+                keep = allowed[r, c]
+                r, c, iou = r[keep], c[keep], iou[keep]
+            if len(iou) == 0 or not iou.max() > thr:
+                return _EMPTY_PAIRS, False
+            pairs = assign_max_weight(r, c, iou, n_l, n_t, self._solver)
+            # IoU of each matched pair: look its (row, col) key up among the edges'.
+            keys = r * n_t + c
+            order = np.argsort(keys)
+            at = order[np.searchsorted(keys, pairs[:, 0] * n_t + pairs[:, 1], sorter=order)]
+            return pairs[iou[at] >= thr], True
+        iou_m = iou_dense(left_boxes, trk_boxes, 0.0)
         if allowed is not None:
-            iou = np.where(allowed, iou, 0.0)
-        if iou.size == 0 or not iou.max() > thr:
-            return np.zeros((0, 2), dtype=np.int64), False
-        pairs = hungarian(-iou, solver=self.config.solver).pairs
-        return pairs[iou[pairs[:, 0], pairs[:, 1]] >= thr], True
+            iou_m = np.where(allowed, iou_m, 0.0)
+        if iou_m.size == 0 or not iou_m.max() > thr:
+            return _EMPTY_PAIRS, False
+        pairs = solve_full(-iou_m, self._solver)
+        return pairs[iou_m[pairs[:, 0], pairs[:, 1]] >= thr], True
 
     # ------------------------------------------------------------------ main entry
     def update(self, detections: Detections, *, frame_gap: int = 1) -> Tracks:
@@ -375,28 +435,28 @@ class OCSORT:
         gap = int(frame_gap)
         self.frame_count += gap
         boxes, scores = dets.boxes, dets.scores
-        valid = positive_size(boxes)
-        high = np.flatnonzero(valid & (scores > cfg.det_threshold))
-        second = np.flatnonzero(
-            valid & (scores > cfg.low_score_threshold) & (scores < cfg.det_threshold)
-        )
-        high = ellipse_keep(dets, high, unc.tau1, unc)
-        second = ellipse_keep(dets, second, unc.tau1, unc)
-        boxes5 = np.column_stack([boxes, scores])
+        valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
+        high_m = valid & (scores > cfg.det_threshold)
+        second_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.det_threshold)
+        keep1, keep2 = ellipse_masks(dets, unc)
+        if keep1 is not None:
+            high_m &= keep1
+            second_m &= keep1
+        high = np.flatnonzero(high_m)
+        second = np.flatnonzero(second_m)
 
-        s = TrackStore({k: s_arr.copy() for k, s_arr in self._store._arrays.items()})
-        s["det_index"] = np.full(len(s), -1, dtype=np.int64)
+        s = self._store
+        s["det_index"] = -1
         # Predict every track (with the reference's non-negative area clamp).
         if len(s):
+            mean = s.mean
             for _ in range(gap):
-                clamp = (s.mean[:, 6] + s.mean[:, 2]) <= 0
-                s.mean[clamp, 6] = 0.0
-                g = self.motion.predict(Gaussian(s.mean, s.cov))
-                s["mean"], s["cov"] = g.mean, g.cov
+                mean[(mean[:, 6] + mean[:, 2]) <= 0, 6] = 0.0
+                predict_cv(mean, s.cov, 3, self._q_diag)
             s.age[:] += gap
             s.hit_streak[s.time_since_update > 0] = 0
             s.time_since_update[:] += gap
-            pred = _x_to_xyxy(s.mean)
+            pred = _x_to_xyxy(mean)
             ok = ~np.isnan(pred).any(axis=1)
             if not ok.all():
                 s = s.take(ok)
@@ -404,43 +464,43 @@ class OCSORT:
         else:
             pred = np.zeros((0, 4))
 
-        matched, um_d, um_t = self._first_association(boxes5[high], pred, s, dets, high)
-        self._observe(s, matched[:, 1], dets, high[matched[:, 0]], boxes5[high[matched[:, 0]]])
+        matched, um_d, um_t = self._first_association(s, dets, high, pred)
+        obs_rows = [matched[:, 1]]
+        obs_dets = [high[matched[:, 0]]]
 
         if cfg.use_byte and len(second) and len(um_t):
-            pairs, solved = self._iou_rematch(boxes5[second, :4], pred[um_t], s, dets, second, um_t)
+            pairs, solved = self._iou_rematch(
+                boxes[second], pred[um_t], s, dets, second, um_t
+            )
             if solved:
                 rows = um_t[pairs[:, 1]]
-                self._observe(s, rows, dets, second[pairs[:, 0]], boxes5[second[pairs[:, 0]]])
-                um_t = np.setdiff1d(um_t, rows)
-                second = second[~np.isin(np.arange(len(second)), pairs[:, 0])]
+                obs_rows.append(rows)
+                obs_dets.append(second[pairs[:, 0]])
+                um_t = np.flatnonzero(_mask(len(s), um_t) & ~_mask(len(s), rows))
+                second = second[~_mask(len(second), pairs[:, 0])]
 
         if len(um_d) and len(um_t):
             left = high[um_d]
             # OCR: last observations of the unmatched tracks (unchanged by this frame's updates)
             pairs, solved = self._iou_rematch(
-                boxes5[left, :4], s.last_obs[um_t, :4], s, dets, left, um_t
+                boxes[left], s.last_obs[um_t, :4], s, dets, left, um_t
             )
             if solved:
                 rows = um_t[pairs[:, 1]]
-                self._observe(s, rows, dets, left[pairs[:, 0]], boxes5[left[pairs[:, 0]]])
-                um_d = np.setdiff1d(um_d, um_d[pairs[:, 0]])
-                um_t = np.setdiff1d(um_t, rows)
+                obs_rows.append(rows)
+                obs_dets.append(left[pairs[:, 0]])
+                um_d = np.flatnonzero(_mask(len(high), um_d) & ~_mask(len(high), um_d[pairs[:, 0]]))
+                um_t = np.flatnonzero(_mask(len(s), um_t) & ~_mask(len(s), rows))
 
         # UncertaintyTrack: tau2, then relaxation between what is left.
-        rem = high[um_d]
-        keep = ellipse_keep(dets, rem, unc.tau2, unc)
-        um_d = um_d[np.isin(rem, keep)]
+        if keep2 is not None:
+            um_d = um_d[keep2[high[um_d]]]
         if unc.relaxation and len(um_t):
-            cand = high[um_d]
-            extra = (
-                ellipse_keep(dets, second, unc.tau2, unc)
-                if cfg.use_byte
-                else np.zeros(0, dtype=np.int64)
+            extra = second[keep2[second]] if (cfg.use_byte and keep2 is not None) else (
+                second if cfg.use_byte else _EMPTY_INT
             )
-            cand_all = np.concatenate([cand, extra]).astype(np.int64)
-            has_obs = s.hits[um_t] > 0
-            trk = um_t[has_obs]
+            cand_all = np.concatenate([high[um_d], extra])
+            trk = um_t[s.hits[um_t] > 0]
             if len(cand_all) and len(trk):
                 m = relaxation_match(
                     s.last_obs[trk, :4],
@@ -449,65 +509,55 @@ class OCSORT:
                     cand_all,
                     unc,
                     track_labels=s.label[trk] if cfg.class_aware else None,
-                    solver=cfg.solver,
+                    solver=self._solver,
                 )
                 rows = trk[m[:, 0]]
                 cols = cand_all[m[:, 1]]
-                self._observe(s, rows, dets, cols, boxes5[cols])
-                um_t = _setdiff_keep_order(um_t, rows)
-                um_d = um_d[~np.isin(high[um_d], cols)]
+                obs_rows.append(rows)
+                obs_dets.append(cols)
+                um_t = um_t[~_mask(len(s), rows)[um_t]]
+                um_d = um_d[~_mask(len(dets), cols)[high[um_d]]]
 
+        # Every match of the frame in one batch (the stages matched disjoint tracks).
+        self._observe(s, np.concatenate(obs_rows), dets, np.concatenate(obs_dets))
         self._miss(s, um_t)
 
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
-        nb = len(births)
-        bboxes = boxes[births]
-        if unc.births_from_relaxed_boxes and dets.covariances is not None and nb:
-            from ..ellipse import relax_boxes
-
-            bboxes = relax_boxes(bboxes, dets.covariances[births], prob=unc.ellipse_prob)
-        R0 = None
-        if unc.measurement_noise != "fixed" and dets.covariances is not None and nb:
-            R0 = detection_measurement_noise(
-                bboxes, dets.covariances[births], fmt="cxcysr", mode=unc.measurement_noise
-            )
-        init = self.motion.initiate(_xyxy_to_z(bboxes), R0)
-        dt = cfg.delta_t
-        born = TrackStore(
-            {
-                "id": np.arange(self._next_id, self._next_id + nb, dtype=np.int64),
-                "mean": init.mean,
-                "cov": init.cov,
-                "age": np.zeros(nb, dtype=np.int64),
-                "hits": np.zeros(nb, dtype=np.int64),
-                "hit_streak": np.zeros(nb, dtype=np.int64),
-                "time_since_update": np.zeros(nb, dtype=np.int64),
-                "last_obs": np.full((nb, 5), -1.0),
-                "obs_cov": np.zeros((nb, 4, 4))
-                if dets.covariances is None
-                else dets.covariances[births].copy(),
-                "label": dets.labels[births].copy(),
-                "velocity": np.zeros((nb, 2)),
-                "has_velocity": np.zeros(nb, dtype=bool),
-                "ring_obs": np.full((nb, dt, 5), -1.0),
-                "ring_age": np.full((nb, dt), -(10**9), dtype=np.int64),
-                "last_z": _xyxy_to_z(bboxes),
-                "observed": np.zeros(nb, dtype=bool),
-                "frozen": np.zeros(nb, dtype=bool),
-                "saved_mean": np.zeros((nb, 7)),
-                "saved_cov": np.zeros((nb, 7, 7)),
-                "saved_offset": np.zeros(nb, dtype=np.int64),
-                "det_index": births.astype(np.int64),
-            }
-        )
-        self._next_id += nb
-        s = s.concat(born)
+        if len(births):
+            s = s.concat(self._births(s, dets, births))
 
         out = self._output(s)
-        alive = np.asarray(s.time_since_update <= cfg.effective_max_age, dtype=bool)
-        self._store = s.take(alive)
+        alive = s.time_since_update <= cfg.effective_max_age
+        self._store = s if alive.all() else s.take(alive)
         return out
+
+    def _births(self, s: TrackStore, dets: Detections, births: IntArray) -> TrackStore:
+        unc = self.config.uncertainty
+        nb = len(births)
+        covs = None if dets.covariances is None else dets.covariances[births]
+        bboxes = dets.boxes[births]
+        if unc.births_from_relaxed_boxes and covs is not None:
+            bboxes = relaxed(bboxes, covs, unc.ellipse_prob)
+        R0 = None
+        if unc.measurement_noise != "fixed" and covs is not None:
+            R0 = det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
+        z = _xyxy_to_z(bboxes)
+        init = self.motion.initiate(z, R0)
+        born = TrackStore.zeros(s._layout, nb)
+        born["id"] = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
+        born["mean"] = init.mean
+        born["cov"] = init.cov
+        born["last_obs"] = -1.0
+        if covs is not None:
+            born["obs_cov"] = covs
+        born["label"] = dets.labels[births]
+        born["ring_obs"] = -1.0
+        born["ring_age"] = -(10**9)
+        born["last_z"] = z
+        born["det_index"] = births
+        self._next_id += nb
+        return born
 
     def _output(self, s: TrackStore) -> Tracks:
         cfg = self.config
@@ -515,20 +565,65 @@ class OCSORT:
             (s.hit_streak >= cfg.min_hits) | (self.frame_count <= cfg.min_hits)
         )
         rows = np.flatnonzero(show)[::-1]
-        no_obs = s.last_obs[rows].sum(axis=1) < 0
-        boxes = s.last_obs[rows, :4].copy()
-        boxes[no_obs] = _x_to_xyxy(s.mean[rows[no_obs]])
+        last = s.last_obs[rows]
+        boxes = last[:, :4].copy()
+        no_obs = last.sum(axis=1) < 0
         mean = s.mean[rows]
+        if no_obs.any():
+            boxes[no_obs] = _x_to_xyxy(mean[no_obs])
         # state covariance mapped to xyxy (s and r clamped positive for the Jacobian)
         z = mean[:, :4].copy()
         z[:, 2:] = np.maximum(z[:, 2:], 1e-12)
         J = _jac_to_xyxy(z, "cxcysr")
-        covs = J @ s.cov[rows][:, :4, :4] @ J.swapaxes(1, 2)
+        covs = J @ s.cov[rows, :4, :4] @ J.swapaxes(1, 2)
         return Tracks(
-            ids=s.id[rows].copy(),
+            ids=s.id[rows],
             boxes=boxes,
             covariances=0.5 * (covs + covs.swapaxes(1, 2)),
-            scores=s.last_obs[rows, 4].copy(),
-            labels=s.label[rows].copy(),
-            detection_index=s.det_index[rows].copy(),
+            scores=last[:, 4].copy(),
+            labels=s.label[rows],
+            detection_index=s.det_index[rows],
         )
+
+
+def _first_round_cost(
+    s: TrackStore,
+    det_boxes: FloatArray,
+    det_scores: FloatArray,
+    trk_boxes: FloatArray,
+    delta_t: int,
+    inertia: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Direction-consistency cost and IoU of the first association, both (D, T).
+
+    ``angle[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi * score_d`` with
+    ``cos`` between track t's velocity and the direction from its previous observation
+    (``delta_t`` back) to detection d, in the reference's order of operations.
+    """
+    prev = _previous_obs(s, None, delta_t)
+    never = s.hits <= 0
+    if never.any():
+        prev[never] = -1.0
+    cx1 = (det_boxes[:, 0] + det_boxes[:, 2]) / 2.0
+    cy1 = (det_boxes[:, 1] + det_boxes[:, 3]) / 2.0
+    cx2 = ((prev[:, 0] + prev[:, 2]) / 2.0)[:, None]
+    cy2 = ((prev[:, 1] + prev[:, 3]) / 2.0)[:, None]
+    dx = cx1[None, :] - cx2  # (T, D)
+    dy = cy1[None, :] - cy2
+    norm = np.sqrt(dx**2 + dy**2)
+    norm += DIRECTION_EPS
+    dx /= norm
+    dy /= norm
+    vel = np.where(s.has_velocity[:, None], s.velocity, 0.0)
+    cos = vel[:, 1][:, None] * dx
+    cos += vel[:, 0][:, None] * dy
+    np.clip(cos, -1.0, 1.0, out=cos)
+    angle = np.arccos(cos, out=cos)  # in [0, pi]: the reference's abs() is the identity
+    np.subtract(np.pi / 2.0, angle, out=angle)
+    angle /= np.pi
+    # valid * diff * inertia: valid is 0 or 1, so one product with valid * inertia.
+    weight = (prev[:, 4] >= 0).astype(np.float64) * inertia
+    angle *= weight[:, None]
+    cost = angle.T * det_scores[:, None]  # (D, T)
+    iou = iou_dense(det_boxes, trk_boxes, 0.0)
+    return cost, iou

@@ -58,7 +58,7 @@ def test_steps_on_a_tiny_batch_reduce_the_loss(tiny, tmp_path, mode: str) -> Non
         tiny,
         tmp_path,
         config=small_config(trainable=mode, freeze_bn=mode != "all", ema=False,
-                            basic_lr_per_img=(0.02 if mode == "all" else 0.2) / 4),
+                            basic_lr_per_img=(0.02 if mode == "all" else 3.0) / 4),
     )  # fmt: skip
     images, targets, indices = tiny.batch(trainer.training_set.dataset, range(4))
 
@@ -69,7 +69,7 @@ def test_steps_on_a_tiny_batch_reduce_the_loss(tiny, tmp_path, mode: str) -> Non
     before = loss_now()
     for _ in range(steps):
         result, _ = trainer.train_step(images, targets, indices)
-        assert math.isfinite(float(result.total))
+        assert math.isfinite(float(result.total.detach()))
     after = loss_now()
     total_before = sum(before[k] for k in ("box", "regression", "obj", "cls"))
     total_after = sum(after[k] for k in ("box", "regression", "obj", "cls"))
@@ -77,6 +77,7 @@ def test_steps_on_a_tiny_batch_reduce_the_loss(tiny, tmp_path, mode: str) -> Non
         assert total_after < 0.7 * total_before, (before, after)
     else:  # only the variance trains: its terms fall, objectness and classes stay put
         assert after["regression"] < 0.9 * before["regression"], (before, after)
+        assert after["box"] < 0.9 * before["box"], (before, after)
         assert after["obj"] == pytest.approx(before["obj"], rel=1e-5)
 
 
@@ -161,6 +162,12 @@ def test_optimizer_groups_follow_yolox(tiny) -> None:
     assert not any(id(p) in bn_ids for p in opt.param_groups[1]["params"])
     assert all(p.ndim == 1 for p in opt.param_groups[2]["params"])
     assert sum(len(g["params"]) for g in opt.param_groups) == len(list(model.parameters()))
+    scaled = build_optimizer(model, lr=0.01, momentum=0.9, weight_decay=5e-4, nesterov=True,
+                             variance_lr_scale=10.0)  # fmt: skip
+    assert [g["lr_scale"] for g in scaled.param_groups] == [1.0, 1.0, 1.0, 10.0, 10.0]
+    var_ids = {id(p) for p in model.head.logvar_preds.parameters()}
+    assert {id(p) for g in scaled.param_groups[3:] for p in g["params"]} == var_ids
+    assert [g["weight_decay"] for g in scaled.param_groups[3:]] == [5e-4, 0.0]
 
 
 def test_warm_cos_schedule() -> None:
@@ -236,7 +243,7 @@ def test_every_loss_variant_runs(tiny, regression: str, box_loss: str) -> None:
     crit = ProbYOLOXCriterion(LossConfig(regression=regression, box_loss=box_loss, num_samples=8))
     result = crit(model(images), targets)
     result.total.backward()
-    assert math.isfinite(float(result.total)) and result.terms["num_fg"] > 0
+    assert math.isfinite(float(result.total.detach())) and result.terms["num_fg"] > 0
     var_grad = model.head.logvar_preds[0].bias.grad
     trains_variance = not (regression == "l1" and box_loss == "iou")
     assert (var_grad is not None and var_grad.abs().sum() > 0) == trains_variance

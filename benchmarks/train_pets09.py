@@ -1,0 +1,583 @@
+"""Fine-tune the COCO YOLOX-nano into a one-class (person) Prob-YOLOX on PETS09-S2L1.
+
+Reproduce (from the repository root, data in ../shared; about 2-3 minutes of training and
+1 minute of evaluation on one CPU thread):
+
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install
+
+The shipped ``pets09-person`` used exactly the defaults (the recorded command adds them
+explicitly): 8 epochs of 49 iterations, batch 8, input 320x416 (the 416 letterbox scale of
+768x576 frames, less padding), ``trainable="variance"`` (only the log-variance branch
+learns: scores and box means stay the COCO model's), ``variance_lr_scale=10``, Energy Score
+(Euclidean) + Sample-IoU with M = 100 samples, YOLOX warm-up (1 epoch) + cosine, EMA,
+frozen batch norms, seed 0. ``--trainable head`` fine-tunes the whole head instead
+(``benchmarks/logs/train_pets09_head.log``).
+
+Use ``--threads 1`` on a shared machine: with 2 threads a niced process can stall in
+OpenMP barriers whenever another job holds one core (6 s instead of 0.3 s an iteration).
+
+What it does:
+
+1. converts ``../shared/models/yolox_nano_coco/yolox_nano.onnx`` and keeps the ``person``
+   row of the class head: a one-class model that scores persons exactly as the COCO model
+   does, with the untrained (constant) log-variance branch -- the **baseline**;
+2. fine-tunes it (``probyolox.train.Trainer``, settings below, seeded) on the **first half**
+   of PETS09-S2L1: ``vtest.avi`` positions 0..397 = MOT15 gt frames 1..398
+   (``utrack_core.eval.half_split_range(795, "first_half")``; video frame i = gt frame i+1);
+3. stores the EMA weights in float16 (float32 for 1-D tensors), which loading upcasts;
+4. evaluates on the **second half** (positions 398..794 = gt frames 399..795): AP50 over
+   all detections, and NLL / Energy Score / 95 %-ellipse coverage of the detections with
+   score >= 0.1 matched one-to-one to gt at IoU >= 0.5 (``utrack_core.eval``), for the
+   baseline, the fine-tuned model, and the fine-tuned model with its variance branch reset
+   to the prior (separates the effect of the learned variances from the better means);
+5. with ``--install``: copies the checkpoint to ``src/probyolox/weights/pets09-person.pt``,
+   writes its card ``pets09-person.json`` (sha256, command, metrics, licence) and the
+   detection fixture of ``tests/detector/train/test_pets09_checkpoint.py``.
+
+``--evaluate-only CKPT`` skips training (the "full evaluation" benchmark of a shipped or
+other checkpoint: ``--evaluate-only pets09-person``). Everything printed also goes to
+``benchmarks/logs/train_pets09.log`` (``evaluate_pets09.log`` with ``--evaluate-only``;
+``--log``); results to
+``benchmarks/results/train_pets09/`` (git-ignored).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("UTRACK_SHARED_DIR", ROOT.parent / "shared"))
+ONNX = SHARED / "models" / "yolox_nano_coco" / "yolox_nano.onnx"
+VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
+GT = SHARED / "data" / "MOT15" / "train" / "PETS09-S2L1" / "gt" / "gt.txt"
+SEQ_LENGTH = 795  # MOT15 PETS09-S2L1 seqinfo.ini
+WEIGHTS_DIR = ROOT / "src" / "probyolox" / "weights"
+FIXTURE = ROOT / "tests" / "data" / "pets09_person" / "detections_398_400.json"
+FIXTURE_POSITIONS = (398, 401)  # the first three frames of the second half
+QUALITY_SCORE_THRESHOLD = 0.1
+MATCH_IOU = 0.5
+ENERGY_SAMPLES = 1000
+
+
+class Tee:
+    """Print to stdout and append to a log file."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.fh = None
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self.fh = path.open("w", encoding="utf-8")
+
+    def __call__(self, *parts: object) -> None:
+        text = " ".join(str(p) for p in parts)
+        print(text, flush=True)
+        if self.fh is not None:
+            self.fh.write(text + "\n")
+            self.fh.flush()
+
+
+def split_positions() -> dict[str, tuple[int, int]]:
+    """0-based video positions [start, stop) of the MOT half split of PETS09-S2L1."""
+    from utrack_core.eval import half_split_range
+
+    first = half_split_range(SEQ_LENGTH, "first_half")
+    second = half_split_range(SEQ_LENGTH, "second_half")
+    return {"train": (first[0] - 1, first[1]), "val": (second[0] - 1, second[1])}
+
+
+def environment(threads: int) -> dict:
+    import cv2
+
+    import probyolox
+    import utrack_core
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True
+            ).stdout.strip()
+        )
+    except (OSError, subprocess.CalledProcessError):
+        sha, dirty = "unknown", True
+    return {
+        "python": sys.version.split()[0],
+        "torch": str(torch.__version__),
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+        "probyolox": probyolox.__version__,
+        "utrack_core": utrack_core.__version__,
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "torch_threads": threads,
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "git_sha": sha + (" (uncommitted changes)" if dirty else ""),
+    }
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def compact_state(state: dict) -> dict:
+    """float16 storage for floating tensors with >= 2 dims; 1-D (bn, bias) stay float32."""
+    return {
+        k: (
+            v.half()
+            if v.is_floating_point() and v.ndim >= 2
+            else v.float()
+            if v.is_floating_point()
+            else v
+        )
+        for k, v in state.items()
+    }
+
+
+def ground_truth(frames: range) -> tuple[dict, dict]:
+    from utrack_core.io import read_mot_ground_truth
+
+    gt, ignore = {}, {}
+    wanted = set(frames)
+    for frame, ann in read_mot_ground_truth(GT, frames=wanted):
+        gt[frame] = np.asarray(ann.boxes)
+        ignore[frame] = np.asarray(ann.ignore, dtype=bool)
+    for f in wanted:
+        gt.setdefault(f, np.zeros((0, 4)))
+        ignore.setdefault(f, np.zeros(0, dtype=bool))
+    return gt, ignore
+
+
+def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
+    """AP50 over all detections; NLL/ES/coverage of matched detections with score >= 0.1."""
+    from probyolox.metrics import average_precision
+    from utrack_core.eval import match_boxes_by_iou, probabilistic_quality
+
+    ap = average_precision(
+        ((f, d.boxes, d.scores) for f, d in pairs), gt, iou_threshold=MATCH_IOU, ignore=ignore
+    )
+    means, covs, targets = [], [], []
+    for frame, dets in pairs:
+        keep = dets.scores >= QUALITY_SCORE_THRESHOLD
+        g = gt[frame][~ignore[frame]]
+        if not keep.any() or len(g) == 0:
+            continue
+        boxes, cov = dets.boxes[keep], dets.covariances[keep]
+        match = match_boxes_by_iou(boxes, g, iou_threshold=MATCH_IOU)
+        means.append(boxes[match[:, 0]])
+        covs.append(cov[match[:, 0]])
+        targets.append(g[match[:, 1]])
+    q = probabilistic_quality(
+        np.concatenate(means),
+        np.concatenate(covs),
+        np.concatenate(targets),
+        rng=np.random.default_rng(0),
+        num_samples=ENERGY_SAMPLES,
+    )
+    sd = np.sqrt(np.diagonal(np.concatenate(covs), axis1=1, axis2=2))
+    return {
+        "ap50": ap.ap,
+        "num_gt": ap.num_gt,
+        "num_det": ap.num_det,
+        "matched": q.num_matched,
+        "nll": q.nll,
+        "energy_score": q.energy_score,
+        "coverage95_corner": q.coverage.corner_rate,
+        "coverage95_both": q.coverage.both_rate,
+        "mean_sd_px": float(sd.mean()),
+    }
+
+
+def detect(detector, frames: tuple[int, int]) -> list:
+    return list(detector.detect_source(VIDEO, frames=frames))
+
+
+def reset_variance(state: dict) -> dict:
+    """The same weights with the log-variance branch back at its untrained prior."""
+    from probyolox.models.head import DEFAULT_LOGVAR_INIT
+
+    out = dict(state)
+    for k, v in state.items():
+        if k.startswith("head.logvar_preds."):
+            out[k] = (
+                torch.zeros_like(v)
+                if k.endswith("weight")
+                else torch.full_like(v, DEFAULT_LOGVAR_INIT)
+            )
+    return out
+
+
+def evaluate(label: str, checkpoint, log: Tee, frames: tuple[int, int], gt, ignore) -> dict:
+    from probyolox import Detector
+
+    detector = Detector.from_checkpoint(checkpoint, device="cpu")
+    t0 = time.perf_counter()
+    pairs = detect(detector, frames)
+    seconds = time.perf_counter() - t0
+    metrics = detection_metrics(pairs, gt, ignore)
+    metrics["detect_seconds"] = seconds
+    log(
+        f"  {label:<36} AP50 {metrics['ap50']:.4f}  NLL {metrics['nll']:8.3f}  "
+        f"ES {metrics['energy_score']:7.3f} px  cov95 corners {metrics['coverage95_corner']:.3f}"
+        f" both {metrics['coverage95_both']:.3f}  matched {metrics['matched']}  "
+        f"({seconds:.0f} s)"
+    )
+    return metrics
+
+
+def write_fixture(checkpoint: Path, path: Path) -> None:
+    """Detections of the first three second-half frames, for the reproduction test."""
+    from probyolox import Detector
+
+    detector = Detector.from_checkpoint(checkpoint, device="cpu")
+    frames = []
+    for frame, dets in detect(detector, FIXTURE_POSITIONS):
+        frames.append(
+            {
+                "frame": frame,
+                "boxes": dets.boxes.round(4).tolist(),
+                "scores": dets.scores.round(6).tolist(),
+                "covariances": dets.covariances.round(4).tolist(),
+            }
+        )
+    payload = {
+        "what": "probyolox detect --checkpoint pets09-person on vtest.avi positions 398-400 "
+        "(gt frames 399-401), default post-processing, 416 px, CPU",
+        "checkpoint_sha256": sha256(checkpoint),
+        "torch": str(torch.__version__),
+        "frames": frames,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+
+
+def write_markdown_card(card: dict, path: Path) -> None:
+    """A human-readable twin of the JSON card."""
+    rows = [
+        "| model | AP50 | NLL | ES (px) | 95 % coverage, corners (both) |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for label, m in card["evaluation"]["metrics"].items():
+        rows.append(
+            f"| {label} | {m['ap50']:.4f} | {m['nll']:.2f} | {m['energy_score']:.3f} | "
+            f"{m['coverage95_corner']:.3f} ({m['coverage95_both']:.3f}) |"
+        )
+    text = f"""# `{card["name"]}`
+
+{card["architecture"]}.
+
+- file: `{card["file"]}` ({card["bytes"]} bytes), sha256 `{card["sha256"]}`
+- initial weights: {card["init"]}
+- data: {card["data"]}
+- command: `{card["command"]}` ({card["train_seconds"] / 60:.1f} min of training)
+- environment: torch {card["environment"]["torch"]}, {card["environment"]["cpu"]},
+  {card["environment"]["torch_threads"]} thread(s)
+
+Second half of PETS09-S2L1 ({card["evaluation"]["frames"]}). {card["evaluation"]["ap"]};
+{card["evaluation"]["quality"]}.
+
+{chr(10).join(rows)}
+
+**Licence.** {card["licence"]}
+
+Written by `benchmarks/train_pets09.py --install`; the JSON card next to this file is what
+`probyolox.weights` reads.
+"""
+    path.write_text(text, encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--epochs", type=int, default=8)
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--trainable", default="variance", choices=["variance", "head", "all"])
+    parser.add_argument("--input-size", default="320,416", help="training input H,W")
+    parser.add_argument("--num-samples", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads for training")
+    parser.add_argument(
+        "--eval-threads",
+        type=int,
+        default=1,
+        help="torch threads for the evaluation (1 avoids OpenMP stalls on a shared machine)",
+    )
+    parser.add_argument("--max-iterations", type=int, default=None, help="smoke test")
+    parser.add_argument(
+        "--val-limit", type=int, default=None, help="smoke test: first N val frames"
+    )
+    parser.add_argument("--set", action="append", default=[], metavar="[SECTION.]KEY=VALUE")
+    parser.add_argument("--install", action="store_true", help="ship the result in the package")
+    parser.add_argument("--evaluate-only", default=None, metavar="CKPT")
+    parser.add_argument(
+        "--output-dir", type=Path, default=ROOT / "benchmarks" / "results" / "train_pets09"
+    )
+    parser.add_argument(
+        "--log",
+        type=Path,
+        default=None,
+        help="default benchmarks/logs/train_pets09.log (evaluate_pets09.log with --evaluate-only)",
+    )
+    args = parser.parse_args(argv)
+
+    from probyolox.checkpoint import load_checkpoint, save_checkpoint
+    from probyolox.config import config_from_mapping, parse_assignment
+    from probyolox.onnx_convert import convert_onnx
+    from probyolox.train import (
+        AugmentConfig,
+        LossConfig,
+        MOTChallengeDataset,
+        TrainConfig,
+        Trainer,
+        prepare_model,
+    )
+
+    torch.set_num_threads(args.threads)
+    out = args.output_dir
+    out.mkdir(parents=True, exist_ok=True)
+    if args.log is None:
+        name = "evaluate_pets09.log" if args.evaluate_only else "train_pets09.log"
+        args.log = ROOT / "benchmarks" / "logs" / name
+    log = Tee(args.log)
+    command = "nice -n 10 .venv/bin/python benchmarks/train_pets09.py " + " ".join(
+        shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])
+    )
+    env = environment(torch.get_num_threads())
+    log(f"command: {command}")
+    log(f"started: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
+    log("environment: " + json.dumps(env))
+    halves = split_positions()
+    if args.val_limit is not None:
+        halves["val"] = (halves["val"][0], halves["val"][0] + args.val_limit)
+    log(f"video positions: train {halves['train']}, val {halves['val']} (gt frame = position + 1)")
+    val_frames = range(halves["val"][0] + 1, halves["val"][1] + 1)
+    gt, ignore = ground_truth(val_frames)
+
+    if args.evaluate_only is not None:
+        torch.set_num_threads(args.eval_threads)
+        log(f"evaluating {args.evaluate_only} on the second half ({len(val_frames)} frames):")
+        metrics = evaluate(args.evaluate_only, args.evaluate_only, log, halves["val"], gt, ignore)
+        (out / "evaluate_only.json").write_text(json.dumps(metrics, indent=1) + "\n")
+        return 0
+
+    # 1. baseline: COCO nano, person row only, untrained variance
+    conv = convert_onnx(ONNX)
+    coco = save_checkpoint(
+        out / "yolox_nano_coco.pth",
+        conv.state_dict,
+        model_config=conv.model_config,
+        class_names=conv.class_names,
+        metadata=conv.metadata,
+    )
+    model, model_config, class_names, provenance = prepare_model(coco, classes=["person"])
+    baseline = save_checkpoint(
+        out / "baseline_person.pt",
+        model.state_dict(),
+        model_config=model_config,
+        class_names=class_names,
+        metadata={
+            "provenance": provenance,
+            "note": "COCO YOLOX-nano, person row, untrained variance",
+        },
+    )
+
+    # 2. fine-tune on the first half
+    settings: dict[str, dict] = {"train": {}, "loss": {}, "augment": {}}
+    settings["train"].update(
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        warmup_epochs=1.0,
+        no_aug_epochs=1,
+        trainable=args.trainable,
+        freeze_bn=True,
+        input_size=[int(v) for v in args.input_size.split(",")],
+        seed=args.seed,
+        checkpoint_interval=max(args.epochs, 1),
+        variance_lr_scale=10.0,
+    )
+    settings["loss"].update(num_samples=args.num_samples)
+    for item in args.set:
+        key, value = parse_assignment(item)
+        section, _, name = key.rpartition(".")
+        settings[section or "train"][name] = value
+    train_cfg = config_from_mapping(TrainConfig, settings["train"])
+    loss_cfg = config_from_mapping(LossConfig, settings["loss"])
+    aug_cfg = config_from_mapping(AugmentConfig, settings["augment"])
+    log("train config: " + json.dumps(train_cfg.to_dict()))
+    log("loss config: " + json.dumps(loss_cfg.to_dict()))
+    log("augment config: " + json.dumps(aug_cfg.to_dict()))
+    t0 = time.perf_counter()
+    dataset = MOTChallengeDataset(VIDEO, GT, frames=halves["train"], classes=(1,))
+    log(
+        f"training set: {len(dataset)} frames, {sum(len(dataset.load(i).boxes) for i in range(len(dataset)))} boxes "
+        f"(decoded in {time.perf_counter() - t0:.1f} s)"
+    )
+    run_dir = out / "run"
+    if run_dir.exists() and args.max_iterations is None:
+        shutil.rmtree(run_dir)
+    trainer = Trainer(
+        model,
+        model_config,
+        dataset,
+        run_dir,
+        config=train_cfg,
+        loss=loss_cfg,
+        augment=aug_cfg,
+        class_names=class_names,
+        device="cpu",
+        metadata={
+            "provenance": provenance,
+            "data": {
+                "sequence": "PETS09-S2L1 (MOT15), first half",
+                "video": f"vtest.avi positions {halves['train'][0]}..{halves['train'][1] - 1}",
+                "gt_frames": f"{halves['train'][0] + 1}..{halves['train'][1]}",
+            },
+            "command": command,
+        },
+    )
+    epoch_seen = [-1]
+
+    def progress(p) -> None:
+        if p.iteration % 10 == 0 or p.iteration == p.total_iterations or p.epoch != epoch_seen[0]:
+            epoch_seen[0] = p.epoch
+            t = p.terms
+            log(
+                f"  ep {p.epoch + 1}/{p.epochs} it {p.iteration:4d}/{p.total_iterations} "
+                f"lr {p.lr:.2e} loss {t['total']:.4f} (box {t['box']:.4f} es {t['regression']:.4f} "
+                f"obj {t['obj']:.4f} cls {t['cls']:.4f}) fg {t['num_fg']:.0f}  {p.elapsed / 60:5.1f} min"
+            )
+
+    log(f"training: {trainer.total_iters} iterations ({trainer.iters_per_epoch} per epoch)")
+    result = trainer.fit(progress=progress, max_iterations=args.max_iterations)
+    train_seconds = result.seconds
+    log(
+        f"trained in {train_seconds / 60:.1f} min ({train_seconds / max(result.iterations, 1):.2f} s/iteration)"
+    )
+
+    # 3. compact checkpoint
+    final = load_checkpoint(result.model_path)
+    shipped_meta = {
+        k: v
+        for k, v in final.metadata.items()
+        if k not in ("format_version", "model_config", "class_names")
+    }
+    shipped_meta["storage"] = (
+        "float16 for tensors with >= 2 dims, float32 otherwise; loading upcasts"
+    )
+    shipped_meta["train"]["seconds"] = train_seconds
+    shipped_meta["environment"] = env
+    shipped = save_checkpoint(
+        out / "pets09-person.pt",
+        compact_state(final.state_dict),
+        model_config=final.model_config,
+        class_names=final.class_names,
+        metadata=shipped_meta,
+    )
+    digest = sha256(shipped)
+    log(f"checkpoint: {shipped} ({shipped.stat().st_size / 1e6:.2f} MB, sha256 {digest})")
+
+    # 4. evaluation on the second half
+    torch.set_num_threads(args.eval_threads)
+    log(
+        f"evaluation on the second half ({len(val_frames)} frames, gt frames {val_frames[0]}..{val_frames[-1]}):"
+    )
+    ckpt = load_checkpoint(shipped)
+    prior = save_checkpoint(
+        out / "finetuned_prior_variance.pt",
+        reset_variance(ckpt.state_dict),
+        model_config=ckpt.model_config,
+        class_names=ckpt.class_names,
+    )
+    metrics = {
+        "baseline (COCO person, untrained variance)": evaluate(
+            "baseline: COCO person, prior variance", baseline, log, halves["val"], gt, ignore
+        ),
+        "fine-tuned, variance reset to the prior": evaluate(
+            "fine-tuned means, prior variance", prior, log, halves["val"], gt, ignore
+        ),
+        "fine-tuned (pets09-person)": evaluate(
+            "fine-tuned (pets09-person)", shipped, log, halves["val"], gt, ignore
+        ),
+    }
+    summary = {
+        "command": command,
+        "environment": env,
+        "train_seconds": train_seconds,
+        "iterations": result.iterations,
+        "train_config": train_cfg.to_dict(),
+        "loss_config": loss_cfg.to_dict(),
+        "augment_config": aug_cfg.to_dict(),
+        "checkpoint_sha256": digest,
+        "checkpoint_bytes": shipped.stat().st_size,
+        "evaluation": {
+            "frames": f"gt {val_frames[0]}..{val_frames[-1]} (video positions {halves['val'][0]}..{halves['val'][1] - 1})",
+            "ap": "AP50 over all detections (score >= 0.01), VOC all-point, probyolox.metrics",
+            "quality": f"detections with score >= {QUALITY_SCORE_THRESHOLD} matched greedily at IoU >= {MATCH_IOU}; "
+            f"NLL nats, Energy Score px ({ENERGY_SAMPLES} samples, rng 0), 95 % corner ellipses",
+            "metrics": metrics,
+        },
+    }
+    (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+
+    if args.install:
+        WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
+        dst = WEIGHTS_DIR / "pets09-person.pt"
+        shutil.copyfile(shipped, dst)
+        card = {
+            "name": "pets09-person",
+            "file": dst.name,
+            "sha256": digest,
+            "bytes": dst.stat().st_size,
+            "architecture": "YOLOX-nano + Prob-YOLOX log-variance head, 1 class (person), test size 416",
+            "init": "COCO YOLOX-nano (Megvii-BaseDetection/YOLOX, Apache-2.0), converted from "
+            "../shared/models/yolox_nano_coco/yolox_nano.onnx; person row of the class head kept",
+            "data": "PETS09-S2L1 first half: vtest.avi positions 0..397 with MOT15 gt frames 1..398",
+            "command": command,
+            "train_seconds": train_seconds,
+            "train_config": train_cfg.to_dict(),
+            "loss_config": loss_cfg.to_dict(),
+            "augment_config": aug_cfg.to_dict(),
+            "environment": env,
+            "evaluation": summary["evaluation"],
+            "licence": "Weights derived from YOLOX-nano (Apache-2.0, (c) Megvii Inc.) and trained on "
+            "PETS 2009 S2.L1 footage (University of Reading; research use) with MOT15 ground truth "
+            "(CC BY-NC-SA 3.0: attribution, non-commercial, share alike). Use for research and "
+            "non-commercial purposes only, and credit PETS 2009 and MOTChallenge.",
+        }
+        (WEIGHTS_DIR / "pets09-person.json").write_text(
+            json.dumps(card, indent=1) + "\n", encoding="utf-8"
+        )
+        write_markdown_card(card, WEIGHTS_DIR / "pets09-person.md")
+        write_fixture(dst, FIXTURE)
+        log(f"installed {dst}, its card and the fixture {FIXTURE.relative_to(ROOT)}")
+    log(f"finished: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,222 @@
+"""The trackers' fast kernels against the public functions they stand in for.
+
+Every trusted twin in ``utrack_core.trackers._common`` / ``_assign`` / ``_fastkf`` must
+give the result of its public counterpart (which validates its inputs on every call), so
+a change in one is caught here rather than by a drifting tracker.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from utrack_core import Detections
+from utrack_core.boxes import box_giou, box_iou
+from utrack_core.config import UncertaintyConfig
+from utrack_core.ellipse import ellipse_filter, gaussian_entropy, relax_boxes
+from utrack_core.kalman import (
+    Gaussian,
+    SORTMotionModel,
+    XYAHMotionModel,
+    detection_measurement_noise,
+    update,
+)
+from utrack_core.matching import greedy_ordered, hungarian
+from utrack_core.trackers import _assign, _common, _fastkf
+
+
+def _boxes(rng, n, scale=100.0):
+    xy = rng.uniform(0, 10 * scale, size=(n, 2))
+    return np.column_stack([xy, xy + rng.uniform(0.2 * scale, scale, size=(n, 2))])
+
+
+def _covs(rng, n, kind):
+    if kind == "zero":
+        return np.zeros((n, 4, 4))
+    if kind == "diag":
+        c = np.zeros((n, 4, 4))
+        c[:, range(4), range(4)] = rng.uniform(0.5, 200.0, size=(n, 4))
+        return c
+    a = rng.normal(size=(n, 4, 4)) * 4.0
+    return a @ a.transpose(0, 2, 1)
+
+
+@pytest.mark.parametrize("kind", ["zero", "diag", "full"])
+@pytest.mark.parametrize("rule", ["paper", "released", "axis_aligned"])
+def test_ellipse_masks_equal_ellipse_filter(kind, rule):
+    rng = np.random.default_rng(1)
+    boxes = _boxes(rng, 200, scale=20.0)
+    dets = Detections(boxes=boxes, scores=np.full(200, 0.9), covariances=_covs(rng, 200, kind))
+    unc = UncertaintyConfig(ellipse_filter=True, tau1=0.6, tau2=0.3, ellipse_rule=rule)
+    k1, k2 = _common.ellipse_masks(dets, unc)
+    for got, tau in ((k1, 0.6), (k2, 0.3)):
+        want = ellipse_filter(dets.boxes, dets.covariances, tau, rule=rule)
+        np.testing.assert_array_equal(got, want)
+    assert _common.ellipse_masks(dets, UncertaintyConfig()) == (None, None)
+
+
+@pytest.mark.parametrize("kind", ["zero", "diag", "full"])
+def test_relaxed_and_entropy_equal_the_public_functions(kind):
+    rng = np.random.default_rng(2)
+    boxes, covs = _boxes(rng, 50), _covs(rng, 50, kind)
+    want = relax_boxes(boxes, covs, prob=0.9)
+    np.testing.assert_array_equal(_common.relaxed(boxes, covs, 0.9), want)
+    np.testing.assert_array_equal(_common.relaxed(boxes, None, 0.9), boxes)
+    np.testing.assert_array_equal(_common.entropy(covs, 50), gaussian_entropy(covs))
+    np.testing.assert_array_equal(_common.entropy(None, 3), np.zeros(3))
+
+
+@pytest.mark.parametrize(("fmt", "mode", "kind"), list(itertools.product(
+    ["cxcyah", "cxcysr"], ["jacobian", "released"], ["zero", "diag", "full"])))
+def test_det_noise_equals_detection_measurement_noise(fmt, mode, kind):
+    rng = np.random.default_rng(3)
+    boxes, covs = _boxes(rng, 40), _covs(rng, 40, kind)
+    want = detection_measurement_noise(boxes, covs, fmt=fmt, mode=mode)
+    np.testing.assert_allclose(_common.det_noise(boxes, covs, fmt, mode), want, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("offset", [0.0, 1.0])
+def test_iou_dense_and_pairs_equal_box_iou(offset):
+    rng = np.random.default_rng(4)
+    a, b = _boxes(rng, 120), _boxes(rng, 150)
+    b[:3] = a[:3]  # identical boxes
+    b[3, 2] = b[3, 0]  # zero width
+    want = box_iou(a, b, pixel_offset=offset)
+    np.testing.assert_array_equal(_assign.iou_dense(a, b, offset), want)
+    p = _assign.iou_pairs(a, b, offset)
+    got = np.zeros_like(want)
+    got[p.rows, p.cols] = p.iou
+    np.testing.assert_array_equal(got, want)
+    assert (p.iou > 0).all() or offset == 0.0
+    assert len(set(zip(p.rows.tolist(), p.cols.tolist(), strict=True))) == len(p.rows)
+    assert _assign.iou_pairs(a[:0], b, offset).rows.shape == (0,)
+
+
+def test_giou_kernels_equal_box_giou():
+    rng = np.random.default_rng(5)
+    a, b = _boxes(rng, 30), _boxes(rng, 40)
+    want = box_giou(a, b)
+    np.testing.assert_array_equal(_common.giou_dense(a, b), want)
+    r, c = np.nonzero(np.ones_like(want, dtype=bool))
+    np.testing.assert_array_equal(_common.giou_pairs(a[r], b[c]), want[r, c])
+
+
+def _prior(rng, k, d):
+    a = rng.normal(size=(k, d, d))
+    mean = rng.normal(size=(k, d)) * 10.0
+    mean[:, 3] = np.abs(mean[:, 3]) + 50.0
+    return mean, a @ a.transpose(0, 2, 1) + np.eye(d)
+
+
+def test_predict_cv_equals_the_motion_models():
+    rng = np.random.default_rng(6)
+    xyah, sort = XYAHMotionModel(), SORTMotionModel()
+    mean, cov = _prior(rng, 30, 8)
+    want = xyah.predict(Gaussian(mean, cov))
+    q = _fastkf.q_diag_xyah(mean, xyah.std_weight_position, xyah.std_weight_velocity,
+                            xyah.aspect_std, xyah.aspect_velocity_std)
+    _fastkf.predict_cv(mean, cov, 4, q)
+    np.testing.assert_allclose(mean, want.mean, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(cov, want.cov, rtol=1e-13, atol=1e-12)
+    mean, cov = _prior(rng, 30, 7)
+    want = sort.predict(Gaussian(mean, cov))
+    _fastkf.predict_cv(mean, cov, 3, _fastkf.q_diag_sort(sort.process_noise_diag))
+    np.testing.assert_allclose(mean, want.mean, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(cov, want.cov, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize("d", [7, 8])
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_update_h_equals_the_kalman_update(d, diagonal):
+    rng = np.random.default_rng(7)
+    mean, cov = _prior(rng, 25, d)
+    R = _covs(rng, 25, "full") + np.eye(4)
+    if diagonal:  # the baselines: block-diagonal P, diagonal R (the division path)
+        cov = np.zeros((25, d, d))
+        cov[:, range(d), range(d)] = rng.uniform(1, 5, size=(25, d))
+        R = np.zeros((25, 4, 4))
+        R[:, range(4), range(4)] = rng.uniform(1, 5, size=(25, 4))
+    z = rng.normal(size=(25, 4)) * 10.0
+    want = update(Gaussian(mean, cov), z, R, np.eye(4, d))
+    got_mean, got_cov = _fastkf.update_h(mean, cov, z, R)
+    np.testing.assert_allclose(got_mean, want.mean, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(got_cov, want.cov, rtol=1e-10, atol=1e-10)
+    np.testing.assert_array_equal(got_cov, got_cov.transpose(0, 2, 1))
+
+
+def _sparse_cost(rng, t, d, density):
+    cost = np.where(rng.random((t, d)) < density, rng.uniform(0, 1, (t, d)).round(3), np.inf)
+    return cost
+
+
+@pytest.mark.parametrize("solver", ["numpy", "scipy", "lap", "lapx"])
+@pytest.mark.parametrize(("t", "d", "density"), [(40, 50, 0.04), (60, 30, 0.1), (7, 9, 0.5)])
+def test_assign_augment_equals_hungarian(solver, t, d, density):
+    if solver in ("scipy", "lap"):
+        pytest.importorskip(solver)
+    if solver == "lapx" and not hasattr(pytest.importorskip("lap"), "lapjvr"):
+        pytest.skip("lapx is not installed")
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        cost = _sparse_cost(rng, t, d, density)
+        ref = hungarian(cost, max_cost=0.8, gating="augment", solver="numpy").pairs
+        ref_total = cost[ref[:, 0], ref[:, 1]].sum() + 0.4 * (t + d - 2 * len(ref))
+        for pairs in (
+            _assign.solve_augment(cost, 0.8, solver),
+            _assign.assign_augment(*np.nonzero(cost < 0.8), cost[cost < 0.8], t, d, 0.8, solver),
+        ):
+            assert (np.diff(pairs[:, 0]) > 0).all()
+            assert len(np.unique(pairs[:, 1])) == len(pairs)
+            total = cost[pairs[:, 0], pairs[:, 1]].sum() + 0.4 * (t + d - 2 * len(pairs))
+            assert total == pytest.approx(ref_total, abs=1e-9)
+
+
+def test_assign_max_weight_equals_the_full_assignment():
+    rng = np.random.default_rng(9)
+    for _ in range(30):
+        w = np.where(rng.random((30, 25)) < 0.08, rng.uniform(0.01, 1, (30, 25)), 0.0)
+        ref = hungarian(-w, solver="numpy").pairs
+        ref = ref[w[ref[:, 0], ref[:, 1]] > 0]
+        r, c = np.nonzero(w > 0)
+        got = _assign.assign_max_weight(r, c, w[r, c], 30, 25, "numpy")
+        assert w[got[:, 0], got[:, 1]].sum() == pytest.approx(w[ref[:, 0], ref[:, 1]].sum())
+        assert (w[got[:, 0], got[:, 1]] > 0).all()
+        assert _assign.solve_full(-w[:0], "numpy").shape == (0, 2)
+
+
+def test_greedy_in_order_equals_greedy_ordered():
+    rng = np.random.default_rng(10)
+    for _ in range(50):
+        cost = np.where(rng.random((12, 15)) < 0.2, rng.integers(0, 4, (12, 15)) / 4, np.inf)
+        order = rng.permutation(15)
+        want = greedy_ordered(cost, order).pairs
+        r, c = np.nonzero(np.isfinite(cost))
+        rank = np.empty(15)
+        rank[order] = np.arange(15)
+        got = _common.greedy_in_order(r, c, cost[r, c], 12, 15, rank.__getitem__)
+        np.testing.assert_array_equal(got, want)
+
+
+def test_best_solver_resolves_auto_and_checks_named_solvers(monkeypatch):
+    assert _assign.best_solver("auto") in ("lapx", "scipy", "lap", "numpy")
+    assert _assign.best_solver("numpy") == "numpy"
+    monkeypatch.setattr(_assign, "_installed", lambda: (False, False, False))
+    assert _assign.best_solver("auto") == "numpy"
+    for name in ("lap", "scipy", "lapx"):
+        with pytest.raises(ImportError, match=f"needs the optional package '{name}'"):
+            _assign.best_solver(name)
+
+
+@pytest.mark.parametrize("k", [5, 300])
+def test_solve_spd4_equals_linalg_solve(k):
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(k, 4, 4))
+    S = a @ a.transpose(0, 2, 1) + 0.1 * np.eye(4)
+    B = rng.normal(size=(k, 4, 7))
+    np.testing.assert_allclose(_fastkf.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
+                               atol=1e-9)
+    S[0] = -np.eye(4)  # not positive definite: falls back to LU
+    np.testing.assert_allclose(_fastkf.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
+                               atol=1e-9)
