@@ -98,8 +98,11 @@ def run(args: argparse.Namespace) -> int:
     if not args.json:
         print("\n".join(lines), flush=True)
     say(f"results: {out_root}", quiet=args.quiet)
-    say("ut-* use the paper's MOT17 settings unchanged; with these calibrated covariances its "
-        "ellipse thresholds drop true detections (see docs/results_mot17.md).", quiet=args.quiet)
+    say(
+        "ut-* use the paper's MOT17 settings unchanged; with these calibrated covariances its "
+        "ellipse thresholds drop true detections (see docs/results_mot17.md).",
+        quiet=args.quiet,
+    )
     if args.json:
         emit_json({"sample": SAMPLE, "scores": scores, "results": str(out_root)})
     return 0
