@@ -177,21 +177,26 @@ def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
     The arithmetic is that of :func:`utrack_core.boxes.box_iou` (``cython_bbox`` order:
     ``(area_a + area_b) - inter``); 0 where the union is not positive.
     """
-    area_a = (a[:, 2] - a[:, 0] + offset) * (a[:, 3] - a[:, 1] + offset)
-    area_b = (b[:, 2] - b[:, 0] + offset) * (b[:, 3] - b[:, 1] + offset)
-    iw = np.minimum(a[:, None, 2], b[None, :, 2])
-    iw -= np.maximum(a[:, None, 0], b[None, :, 0])
-    ih = np.minimum(a[:, None, 3], b[None, :, 3])
-    ih -= np.maximum(a[:, None, 1], b[None, :, 1])
+    at, bt = a.T, b.T  # coordinate rows: broadcasting runs along contiguous columns
+    area_a = (at[2] - at[0] + offset) * (at[3] - at[1] + offset)
+    area_b = (bt[2] - bt[0] + offset) * (bt[3] - bt[1] + offset)
+    iw: FloatArray = np.minimum(at[2][:, None], bt[2])
+    iw -= np.maximum(at[0][:, None], bt[0])
+    ih = np.minimum(at[3][:, None], bt[3])
+    ih -= np.maximum(at[1][:, None], bt[1])
     if offset:
         iw += offset
         ih += offset
     np.maximum(iw, 0.0, out=iw)
     np.maximum(ih, 0.0, out=ih)
     iw *= ih  # intersection
-    union = area_a[:, None] + area_b[None, :]
+    union = area_a[:, None] + area_b
     union -= iw
-    return np.divide(iw, union, out=np.zeros_like(iw), where=union > 0)
+    if union.size and union.min() > 0:  # the usual case: no masked division needed
+        iw /= union
+        return iw
+    out: FloatArray = np.divide(iw, union, out=np.zeros_like(iw), where=union > 0)
+    return out
 
 
 def _sweep(a: FloatArray, b: FloatArray, offset: float) -> tuple[IntArray, IntArray]:

@@ -96,15 +96,19 @@ def ellipse_masks(
         major = np.maximum(ext[:, 0], ext[:, 2])
         minor = np.maximum(ext[:, 1], ext[:, 3])
     else:
-        # Both corner blocks at once, with the arithmetic of ellipse._semi_axes_2x2.
-        a, b, d = flat[:, _CORNER_A], flat[:, _CORNER_B], flat[:, _CORNER_D]
+        # Both corner blocks at once, with the arithmetic of ellipse._semi_axes_2x2; laid
+        # out (2, K) so that every operation runs along the K detections.
+        flat_t = flat.T
+        a, b, d = flat_t[_CORNER_A], flat_t[_CORNER_B], flat_t[_CORNER_D]
         mid = 0.5 * (a + d)
         lam_max = mid + np.hypot(0.5 * (a - d), b)
         det = a * d - b * b
         pos = lam_max > 0
         lam_min = np.where(pos, det / np.where(pos, lam_max, 1.0), 0.0)
-        major = np.sqrt(r2 * np.maximum(lam_max, 0.0).max(axis=1))
-        minor = np.sqrt(r2 * np.clip(lam_min, 0.0, None).max(axis=1))
+        np.maximum(lam_max, 0.0, out=lam_max)
+        np.maximum(lam_min, 0.0, out=lam_min)
+        major = np.sqrt(r2 * np.maximum(lam_max[0], lam_max[1]))
+        minor = np.sqrt(r2 * np.maximum(lam_min[0], lam_min[1]))
     if unc.ellipse_rule == "released":
         major = np.trunc(2.0 * major) / 2.0
         minor = np.trunc(2.0 * minor) / 2.0
@@ -272,6 +276,13 @@ def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
     enclose = (np.maximum(a[:, 2:3], bt[2]) - np.minimum(a[:, 0:1], bt[0])) * (
         np.maximum(a[:, 3:4], bt[3]) - np.minimum(a[:, 1:2], bt[1])
     )
+    if union.size and union.min() > 0 and enclose.min() > 0:
+        # The usual case, with the same values as the masked expressions below.
+        penalty = np.maximum(enclose - union, 0.0)
+        penalty /= enclose
+        fast: FloatArray = inter / union
+        fast -= penalty
+        return fast
     iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
     penalty = np.maximum(enclose - union, 0.0)
     out: FloatArray = iou - np.where(

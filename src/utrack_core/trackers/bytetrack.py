@@ -159,6 +159,14 @@ class ByteTrack:
         mean[n_tracked:, 7] = 0.0
         if pool is None:
             self._predict(mean, cov, gap)
+        elif 2 * len(pool) >= len(mean):
+            # Most rows predict: predict every row in place and restore the others (rows
+            # are independent, so the pool's results are those of predicting it alone).
+            skip = np.flatnonzero(~_take(len(mean), pool))
+            sm, sc = mean[skip], cov[skip]
+            self._predict(mean, cov, gap)
+            mean[skip] = sm
+            cov[skip] = sc
         elif len(pool):
             pm, pc = mean[pool], cov[pool]
             self._predict(pm, pc, gap)

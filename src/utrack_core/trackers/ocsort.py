@@ -172,6 +172,7 @@ class OCSORT:
         self._store = TrackStore.empty_like(_spec(self.config.delta_t))
         self._next_id = 1
         self.frame_count = 0
+        self._prev_all: tuple[TrackStore, FloatArray] | None = None
 
     @property
     def num_tracks(self) -> int:
@@ -200,7 +201,10 @@ class OCSORT:
         boxes5[:, 4] = dets.scores[idx]
         age = s.age[rows]
         # Velocity direction from the observation delta_t steps back (or the closest newer one).
-        prev = _previous_obs(s, rows, dt)
+        cached = self._prev_all
+        prev = cached[1][rows] if cached is not None and cached[0] is s else (
+            _previous_obs(s, rows, dt)
+        )
         has_prev = s.last_obs[rows].sum(axis=1) >= 0
         if has_prev.any():
             vel = _direction(prev[has_prev, :4], boxes5[has_prev, :4])
@@ -259,20 +263,26 @@ class OCSORT:
             order = np.argsort(gaps_i, kind="stable")
             g, zs, ds, ws, hs = gaps_i[order], z1[order], d[order], w1[order], h1[order]
             ms, cs, Rs = mean[order], cov[order], R[order]
-            zv = np.empty((len(rows), 4))
-            for i in range(int(offset[0]) - 1, max_gap):
-                a = int(np.searchsorted(g, i, "right"))  # first row with gap > i
-                step = float(i + 1)
-                w = ws[a:] + step * ds[a:, 2]
-                h = hs[a:] + step * ds[a:, 3]
-                za = zv[a:]
-                za[:, 0] = zs[a:, 0] + step * ds[a:, 0]
-                za[:, 1] = zs[a:, 1] + step * ds[a:, 1]
-                za[:, 2] = w * h
-                za[:, 3] = w / h
-                ms[a:], cs[a:] = update_h(ms[a:], cs[a:], za, Rs[a:])
-                b = int(np.searchsorted(g, i + 1, "right"))  # rows that go on predicting
-                if b < len(g):
+            # Every step's virtual observations at once (the same elementwise arithmetic
+            # as step by step), and the first row still replaying at each step.
+            first = int(offset[0]) - 1
+            steps_i = np.arange(first, max_gap)
+            starts = np.searchsorted(g, np.arange(first, max_gap + 1), "right").tolist()
+            step = (steps_i + 1).astype(np.float64)[:, None]
+            w = ws[None, :] + step * ds[None, :, 2]
+            h = hs[None, :] + step * ds[None, :, 3]
+            zv = np.empty((len(steps_i), len(rows), 4))
+            zv[:, :, 0] = zs[None, :, 0] + step * ds[None, :, 0]
+            zv[:, :, 1] = zs[None, :, 1] + step * ds[None, :, 1]
+            zv[:, :, 2] = w * h
+            with np.errstate(divide="ignore", invalid="ignore"):  # rows past their gap
+                np.divide(w, h, out=zv[:, :, 3])
+            n_rows = len(g)
+            for j in range(len(steps_i)):
+                a = starts[j]  # first row with gap > i
+                ms[a:], cs[a:] = update_h(ms[a:], cs[a:], zv[j, a:], Rs[a:])
+                b = starts[j + 1]  # rows that go on predicting
+                if b < n_rows:
                     predict_cv(ms[b:], cs[b:], 3, self._q_diag)
             mean[order] = ms
             cov[order] = cs
@@ -319,9 +329,11 @@ class OCSORT:
             return _EMPTY_PAIRS, np.arange(D), _EMPTY_INT
         if D == 0:
             return _EMPTY_PAIRS, _EMPTY_INT, np.arange(T)
-        cost, iou = _first_round_cost(
+        cost, iou, prev_all = _first_round_cost(
             s, dets.boxes[det_idx], dets.scores[det_idx], trk_boxes, cfg.delta_t, cfg.inertia
         )
+        # The observation history does not change before _observe: reuse it there.
+        self._prev_all = (s, prev_all)
         allowed = self._allowed(s, dets, det_idx, None)
         if allowed is not None:
             iou = np.where(allowed, iou, 0.0)
@@ -434,6 +446,7 @@ class OCSORT:
         unc = cfg.uncertainty
         gap = int(frame_gap)
         self.frame_count += gap
+        self._prev_all = None
         boxes, scores = dets.boxes, dets.scores
         valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
         high_m = valid & (scores > cfg.det_threshold)
@@ -593,16 +606,20 @@ def _first_round_cost(
     trk_boxes: FloatArray,
     delta_t: int,
     inertia: float,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Direction-consistency cost and IoU of the first association, both (D, T).
+
+    Also returns ``k_previous_obs`` (T, 5) of every track (:func:`_previous_obs`).
 
     ``angle[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi * score_d`` with
     ``cos`` between track t's velocity and the direction from its previous observation
     (``delta_t`` back) to detection d, in the reference's order of operations.
     """
-    prev = _previous_obs(s, None, delta_t)
+    prev_all = _previous_obs(s, None, delta_t)
+    prev = prev_all
     never = s.hits <= 0
     if never.any():
+        prev = prev_all.copy()
         prev[never] = -1.0
     cx1 = (det_boxes[:, 0] + det_boxes[:, 2]) / 2.0
     cy1 = (det_boxes[:, 1] + det_boxes[:, 3]) / 2.0
@@ -626,4 +643,4 @@ def _first_round_cost(
     angle *= weight[:, None]
     cost = angle.T * det_scores[:, None]  # (D, T)
     iou = iou_dense(det_boxes, trk_boxes, 0.0)
-    return cost, iou
+    return cost, iou, prev_all
