@@ -10,7 +10,7 @@ keeps the confidence column as the file has it (MOTChallenge results use ``-1``)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -220,3 +220,21 @@ class Annotations:
             np.array_equal(getattr(self, name), getattr(other, name))
             for name in ("ids", "boxes", "scores", "labels", "visibility", "ignore")
         )
+
+
+class TrackRows(Protocol):
+    """What the result writers need of one frame (``Tracks`` or ``Annotations``)."""
+
+    @property
+    def ids(self) -> IntArray: ...
+    @property
+    def boxes(self) -> FloatArray: ...
+    @property
+    def scores(self) -> FloatArray: ...
+
+
+class LabelledRows(TrackRows, Protocol):
+    """:class:`TrackRows` with class ids (what the BDD100K writer needs)."""
+
+    @property
+    def labels(self) -> IntArray: ...

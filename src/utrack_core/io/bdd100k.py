@@ -23,15 +23,15 @@ import os
 import re
 from collections.abc import Generator, Iterable, Mapping
 from types import MappingProxyType
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from .._typing import BoolArray, FloatArray, IntArray
+from .._typing import BoolArray
 from ..errors import FormatError, UtrackError
 from . import _lines
 from ._lines import MAX_INTEGER
-from .annotations import UNKNOWN, Annotations
+from .annotations import UNKNOWN, Annotations, LabelledRows
 from .atomic import atomic_write
 
 __all__ = [
@@ -420,20 +420,7 @@ def read_bdd100k(
     }
 
 
-class _LabelledRows(Protocol):
-    """What :func:`write_bdd100k` needs of one frame (``Tracks`` or ``Annotations``)."""
-
-    @property
-    def ids(self) -> IntArray: ...
-    @property
-    def boxes(self) -> FloatArray: ...
-    @property
-    def scores(self) -> FloatArray: ...
-    @property
-    def labels(self) -> IntArray: ...
-
-
-def _labels_json(rows: _LabelledRows, names: Mapping[int, str], where: str) -> list[dict[str, Any]]:
+def _labels_json(rows: LabelledRows, names: Mapping[int, str], where: str) -> list[dict[str, Any]]:
     boxes = np.asarray(rows.boxes, dtype=np.float64)
     scores = np.asarray(rows.scores, dtype=np.float64)
     if not (np.isfinite(boxes).all() and np.isfinite(scores).all()):
@@ -464,7 +451,7 @@ def _labels_json(rows: _LabelledRows, names: Mapping[int, str], where: str) -> l
 
 def write_bdd100k(
     path: str | os.PathLike[str],
-    videos: Mapping[str, Iterable[tuple[int, _LabelledRows]]],
+    videos: Mapping[str, Iterable[tuple[int, LabelledRows]]],
     *,
     class_map: Mapping[str, int] | None = None,
     legacy_index: bool = False,

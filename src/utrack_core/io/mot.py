@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 import os
 from collections.abc import Collection, Iterable, Iterator
-from typing import Literal, Protocol
+from typing import Literal
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from ..detections import Detections
 from ..errors import FormatError, UtrackError
 from . import _lines
 from ._lines import MAX_INTEGER, all_columns, bad_integer, fmt, raise_first
-from .annotations import UNKNOWN, Annotations
+from .annotations import UNKNOWN, Annotations, TrackRows
 from .atomic import atomic_write
 
 __all__ = [
@@ -427,17 +427,6 @@ def read_mot_results(
 # --------------------------------------------------------------------------- writing
 
 
-class _TrackRows(Protocol):
-    """What the result writers need of one frame (``Tracks`` or ``Annotations``)."""
-
-    @property
-    def ids(self) -> IntArray: ...
-    @property
-    def boxes(self) -> FloatArray: ...
-    @property
-    def scores(self) -> FloatArray: ...
-
-
 def _format_lines(
     frames: IntArray, ids: IntArray, xywh: FloatArray, scores: FloatArray, decimals: int | None
 ) -> str:
@@ -471,7 +460,7 @@ def _check_result_rows(
 
 def write_mot_results(
     path: str | os.PathLike[str],
-    data: FloatArray | Iterable[tuple[int, _TrackRows]],
+    data: FloatArray | Iterable[tuple[int, TrackRows]],
     *,
     decimals: int | None = None,
 ) -> None:
