@@ -57,7 +57,6 @@ DEFAULT_OUTPUT = REPO / "benchmarks" / "results" / "speed.json"
 FULL_NS = (10, 50, 200, 500, 1000)
 QUICK_NS = (10, 50)
 #: Name of each stage function of our trackers, as wrapped by the per-stage profile.
-STAGES = ("predict", "costs", "matching", "update")
 
 
 # --------------------------------------------------------------------------- stream
@@ -142,8 +141,19 @@ def _version(dist: str) -> str:
         return "not installed"
 
 
+def our_backends() -> list[str]:
+    """Kernel backends to time: numba (when installed) and NumPy."""
+    from utrack_core.trackers._backend import _numba_available
+
+    return (["numba"] if _numba_available() else []) + ["numpy"]
+
+
 def our_cases() -> list[Case]:
+    """Our four trackers on every available kernel backend, e.g. ``utrack ByteTrack [numba]``."""
+    from dataclasses import replace
+
     from utrack_core import Detections
+    from utrack_core.config import ByteTrackConfig, OCSORTConfig
     from utrack_core.presets import uncertaintytrack
     from utrack_core.trackers import OCSORT, ByteTrack
 
@@ -156,15 +166,23 @@ def our_cases() -> list[Case]:
     def step(t: Any, d: Any) -> Any:
         return t.update(d)
 
-    ut_bt = uncertaintytrack("bytetrack")
-    ut_oc = uncertaintytrack("ocsort")
     v = _version("utrack-core")
-    return [
-        Case("utrack ByteTrack", "bytetrack", True, ByteTrack, plain, step, v),
-        Case("utrack UT-ByteTrack", "bytetrack", True, lambda: ByteTrack(ut_bt), with_cov, step, v),
-        Case("utrack OC-SORT", "ocsort", True, OCSORT, plain, step, v),
-        Case("utrack UT-OC-SORT", "ocsort", True, lambda: OCSORT(ut_oc), with_cov, step, v),
-    ]
+    cases = []
+    for b in our_backends():
+        bt = ByteTrackConfig(backend=b)
+        oc = OCSORTConfig(backend=b)
+        ut_bt = replace(uncertaintytrack("bytetrack"), backend=b)
+        ut_oc = replace(uncertaintytrack("ocsort"), backend=b)
+        cases += [
+            Case(f"utrack ByteTrack [{b}]", "bytetrack", True, lambda c=bt: ByteTrack(c), plain,
+                 step, v),
+            Case(f"utrack UT-ByteTrack [{b}]", "bytetrack", True, lambda c=ut_bt: ByteTrack(c),
+                 with_cov, step, v),
+            Case(f"utrack OC-SORT [{b}]", "ocsort", True, lambda c=oc: OCSORT(c), plain, step, v),
+            Case(f"utrack UT-OC-SORT [{b}]", "ocsort", True, lambda c=ut_oc: OCSORT(c),
+                 with_cov, step, v),
+        ]
+    return cases
 
 
 def roboflow_cases() -> tuple[list[Case], list[str]]:
@@ -384,14 +402,16 @@ def time_detections(stream: list[Frame], repeats: int) -> dict[str, float]:
     return out
 
 
-#: Our trackers' stage functions, by stage: (module, attribute) pairs the profile wraps.
+#: Our trackers' stage functions, by stage: (module, attribute) pairs the profile wraps,
+#: or ("kernels", field) for a field of the tracker's kernel set (trackers._backend).
 STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
-    "predict": (("utrack_core.trackers._fastkf", "predict_cv"),),
+    "predict": (("kernels", "predict_xyah"), ("kernels", "predict_sort")),
     "costs": (
-        ("utrack_core.trackers._assign", "iou_dense"),
+        ("kernels", "iou_dense"),
+        ("kernels", "giou_dense"),
+        ("kernels", "first_round_cost"),
+        ("kernels", "previous_obs"),
         ("utrack_core.trackers._assign", "iou_pairs"),
-        ("utrack_core.trackers.ocsort", "_first_round_cost"),
-        ("utrack_core.trackers._common", "giou_dense"),
         ("utrack_core.trackers._common", "giou_pairs"),
     ),
     "matching": (
@@ -401,23 +421,59 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("utrack_core.trackers._assign", "assign_max_weight"),
         ("utrack_core.trackers._common", "greedy_in_order"),
     ),
-    "update": (("utrack_core.trackers._fastkf", "update_h"),),
+    "update": (
+        ("kernels", "update_rows"),
+        ("kernels", "update_h"),
+        ("kernels", "replay_sort"),
+        ("kernels", "det_noise"),
+    ),
+    "ellipses": (("kernels", "ellipse_masks"), ("kernels", "relaxed"), ("kernels", "entropy")),
 }
+STAGES = tuple(STAGE_FUNCTIONS)
 
 
 @contextlib.contextmanager
-def stage_timers() -> Iterator[dict[str, float]]:
+def stage_timers(tracker: Any) -> Iterator[dict[str, float]]:
     """Wrap our trackers' stage functions with timers (used by the profile only).
 
-    Every module of the package that holds a stage function gets the wrapper, so internal
-    calls are seen too; a stage function called inside another one counts for the outer.
-    Functions that do not exist are skipped.
+    Kernel-set fields are wrapped on `tracker` itself (its ``_k``); every module of the
+    package that holds a stage function gets the wrapper, so internal calls are seen too.
+    A stage function called inside another one counts for the outer. Functions that do
+    not exist are skipped.
     """
+    import dataclasses
+
     acc = dict.fromkeys(STAGES, 0.0)
     depth = [0]
     saved: list[tuple[Any, str, Any]] = []
+
+    def wrap(fn: Any, stage: str) -> Any:
+        def wrapped(*a: Any, **k: Any) -> Any:
+            if depth[0]:
+                return fn(*a, **k)
+            depth[0] += 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                acc[stage] += time.perf_counter() - t0
+                depth[0] -= 1
+
+        return wrapped
+
+    kern = getattr(tracker, "_k", None)
+    if kern is not None:
+        fields = {
+            attr: wrap(getattr(kern, attr), stage)
+            for stage, names in STAGE_FUNCTIONS.items()
+            for module_name, attr in names
+            if module_name == "kernels"
+        }
+        tracker._k = dataclasses.replace(kern, **fields)
     for stage, names in STAGE_FUNCTIONS.items():
         for module_name, attr in names:
+            if module_name == "kernels":
+                continue
             try:
                 module = importlib.import_module(module_name)
             except ImportError:
@@ -425,18 +481,7 @@ def stage_timers() -> Iterator[dict[str, float]]:
             fn = getattr(module, attr, None)
             if fn is None:
                 continue
-
-            def wrapped(*a: Any, _fn: Any = fn, _stage: str = stage, **k: Any) -> Any:
-                if depth[0]:
-                    return _fn(*a, **k)
-                depth[0] += 1
-                t0 = time.perf_counter()
-                try:
-                    return _fn(*a, **k)
-                finally:
-                    acc[_stage] += time.perf_counter() - t0
-                    depth[0] -= 1
-
+            wrapped = wrap(fn, stage)
             for mod in list(sys.modules.values()):
                 if getattr(mod, "__name__", "").startswith("utrack_core") and (
                     getattr(mod, attr, None) is fn
@@ -448,6 +493,8 @@ def stage_timers() -> Iterator[dict[str, float]]:
     finally:
         for mod, attr, fn in saved:
             setattr(mod, attr, fn)
+        if kern is not None:
+            tracker._k = kern
 
 
 def profile_case(case: Case, stream: list[Frame], warmup: int) -> dict[str, float]:
@@ -456,7 +503,7 @@ def profile_case(case: Case, stream: list[Frame], warmup: int) -> dict[str, floa
     tracker = case.make()
     for inp in inputs[:warmup]:
         case.step(tracker, inp)
-    with stage_timers() as acc:
+    with stage_timers(tracker) as acc:
         t0 = time.perf_counter()
         for inp in inputs[warmup:]:
             case.step(tracker, inp)
@@ -655,7 +702,11 @@ def check_targets(results: list[Result], imp: dict[str, Any]) -> list[dict[str, 
             }
         )
 
-    for ours in ("utrack ByteTrack", "utrack UT-ByteTrack"):
+    ours_names = {r.tracker for r in results if r.ours}
+    backends = [b for b in ("numba", "numpy") if any(n.endswith(f"[{b}]") for n in ours_names)]
+    bt_names = [f"{t} [{b}]" for b in backends for t in ("utrack ByteTrack", "utrack UT-ByteTrack")]
+    oc_names = [f"{t} [{b}]" for b in backends for t in ("utrack OC-SORT", "utrack UT-OC-SORT")]
+    for ours in bt_names:
         add(
             f"{ours} N=50 >= 4x faster than trackers ByteTrack",
             ms(ours, 50),
@@ -679,7 +730,7 @@ def check_targets(results: list[Result], imp: dict[str, Any]) -> list[dict[str, 
                 5.0,
                 "a ByteTrack peer" if fp is None else fp[0],
             )
-    for ours in ("utrack OC-SORT", "utrack UT-OC-SORT"):
+    for ours in oc_names:
         add(
             f"{ours} N=50 >= 4x faster than trackers OC-SORT",
             ms(ours, 50),
@@ -869,10 +920,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     print("\nUncertaintyTrack extra cost over the plain baseline (ms/frame):")
     ut_cost: dict[str, dict[str, float]] = {}
-    for base, ut in (
-        ("utrack ByteTrack", "utrack UT-ByteTrack"),
-        ("utrack OC-SORT", "utrack UT-OC-SORT"),
-    ):
+    for base, ut in [
+        (f"utrack {a} [{b}]", f"utrack UT-{a} [{b}]")
+        for b in our_backends()
+        for a in ("ByteTrack", "OC-SORT")
+    ]:
         for n in ns:
             b = next((r for r in results if r.tracker == base and r.n == n), None)
             u = next((r for r in results if r.tracker == ut and r.n == n), None)
@@ -888,7 +940,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in ns:
         e = extras[str(n)]
         dc = e["detections_construction_ms"]
-        empty = ", ".join(f"{k.split()[-1]} {v:.3f}" for k, v in e["empty_frame_ms"].items())
+        empty = ", ".join(
+            f"{k.removeprefix('utrack ')} {v:.3f}" for k, v in e["empty_frame_ms"].items()
+        )
         print(
             f"  N={n:5d}: Detections {dc['without_covariances']:.3f} / with covariances "
             f"{dc['with_covariances']:.3f}; empty frame: {empty}"

@@ -37,6 +37,11 @@ def _check_solver(solver: str) -> None:
         raise UtrackError(f"solver must be 'auto', 'lap', 'scipy' or 'numpy', got {solver!r}")
 
 
+def _check_backend(backend: str) -> None:
+    if backend not in ("auto", "numpy", "numba"):
+        raise UtrackError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
+
+
 def _is_number(value: object) -> bool:
     """Tell whether `value` is a real int or float (a bool is not: it would hide a typo)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -191,6 +196,11 @@ class ByteTrackConfig:
     solver : {"auto", "lap", "scipy", "numpy"}
         Assignment back-end (see :func:`utrack_core.matching.hungarian`); ``"auto"`` takes
         the fastest installed. Only ``lap`` reproduces the reference's tie-breaking.
+    backend : {"auto", "numpy", "numba"}
+        Implementation of the numeric kernels (Kalman steps, overlaps, ellipses):
+        ``"numba"`` compiles them (optional package ``numba``), ``"numpy"`` uses array
+        expressions; ``"auto"`` takes numba when installed unless the environment variable
+        ``UTRACK_BACKEND`` names one. Same results to rounding (docs/speed.md).
     uncertainty : UncertaintyConfig
         The UncertaintyTrack extensions (all off by default).
     """
@@ -208,10 +218,12 @@ class ByteTrackConfig:
     iou_pixel_offset: float = 1.0
     class_aware: bool = False
     solver: Literal["auto", "lap", "scipy", "numpy"] = "auto"
+    backend: Literal["auto", "numpy", "numba"] = "auto"
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
 
     def __post_init__(self) -> None:
         _check_solver(self.solver)
+        _check_backend(self.backend)
         for name in ("low_score_threshold", "high_score_threshold"):
             if not _is_number(getattr(self, name)):
                 raise UtrackError(f"{name} must be a number, got {getattr(self, name)!r}")
@@ -285,6 +297,8 @@ class OCSORTConfig:
         Associate only within a class (not in the reference).
     solver : {"auto", "lap", "scipy", "numpy"}
         Assignment back-end; ``"auto"`` takes the fastest installed.
+    backend : {"auto", "numpy", "numba"}
+        Implementation of the numeric kernels, as in :class:`ByteTrackConfig`.
     uncertainty : UncertaintyConfig
         The UncertaintyTrack extensions (all off by default).
     """
@@ -301,10 +315,12 @@ class OCSORTConfig:
     scale_max_age_with_frame_rate: bool = False
     class_aware: bool = False
     solver: Literal["auto", "lap", "scipy", "numpy"] = "auto"
+    backend: Literal["auto", "numpy", "numba"] = "auto"
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
 
     def __post_init__(self) -> None:
         _check_solver(self.solver)
+        _check_backend(self.backend)
         _check_unit("det_threshold", self.det_threshold)
         _check_unit("low_score_threshold", self.low_score_threshold)
         if self.low_score_threshold >= self.det_threshold:

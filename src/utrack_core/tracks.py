@@ -115,6 +115,31 @@ class Tracks:
             _ro(value)
 
     @classmethod
+    def _trusted(
+        cls,
+        ids: IntArray,
+        boxes: FloatArray,
+        covariances: FloatArray,
+        scores: FloatArray,
+        labels: IntArray,
+        detection_index: IntArray,
+    ) -> Tracks:
+        """Build from arrays a tracker made this frame, skipping the shape checks.
+
+        For the trackers' per-frame output only: the arrays must already have the
+        documented dtypes and shapes (tests/trackers check every frame's output through
+        the public constructor's rules); they are made read-only as in ``__init__``.
+        """
+        out = object.__new__(cls)
+        for name, value in (
+            ("ids", ids), ("boxes", boxes), ("covariances", covariances), ("scores", scores),
+            ("labels", labels), ("detection_index", detection_index),
+        ):
+            value.flags.writeable = False
+            object.__setattr__(out, name, value)
+        return out
+
+    @classmethod
     def empty(cls) -> Tracks:
         """Return a frame without tracks.
 

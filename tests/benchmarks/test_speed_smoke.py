@@ -5,13 +5,19 @@ Only the structure of the output is checked; no timing is asserted.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-OURS = {"utrack ByteTrack", "utrack UT-ByteTrack", "utrack OC-SORT", "utrack UT-OC-SORT"}
+BACKENDS = ["numpy"] + (["numba"] if importlib.util.find_spec("numba") else [])
+OURS = {
+    f"utrack {t} [{b}]"
+    for t in ("ByteTrack", "UT-ByteTrack", "OC-SORT", "UT-OC-SORT")
+    for b in BACKENDS
+}
 
 
 def test_speed_quick_writes_a_complete_report(tmp_path):
@@ -19,7 +25,7 @@ def test_speed_quick_writes_a_complete_report(tmp_path):
     res = subprocess.run(
         [sys.executable, str(REPO / "benchmarks" / "speed.py"), "--quick", "--ours-only",
          "--output", str(out)],
-        capture_output=True, text=True, timeout=120, cwd=REPO, check=False,
+        capture_output=True, text=True, timeout=300, cwd=REPO, check=False,
     )
     assert res.returncode == 0, res.stderr[-2000:]
     for line in ("command:", "versions:", "seed:", "import utrack_core:", "Targets:"):
@@ -46,6 +52,8 @@ def test_speed_quick_writes_a_complete_report(tmp_path):
         assert per["detections_construction_ms"]["with_covariances"] > 0
         for name in OURS:
             prof = report["profile_ms"][n][name]
-            assert set(prof) == {"predict", "costs", "matching", "update", "other", "total"}
+            assert set(prof) == {
+                "predict", "costs", "matching", "update", "ellipses", "other", "total"
+            }
             assert prof["total"] > 0
     assert out.with_suffix(".csv").read_text().startswith("tracker,family,ours,n,ms_per_frame")

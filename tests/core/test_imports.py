@@ -16,7 +16,9 @@ import pytest
 
 import utrack_core
 
-FORBIDDEN = ("torch", "scipy", "cv2", "lap", "trackeval", "matplotlib", "PIL", "probyolox")
+FORBIDDEN = (
+    "torch", "scipy", "cv2", "lap", "trackeval", "matplotlib", "PIL", "probyolox", "numba",
+)
 PACKAGE_DIR = Path(utrack_core.__file__).resolve().parent
 
 _WALK = """
@@ -24,8 +26,10 @@ import importlib, json, pkgutil, sys
 import utrack_core
 names = ["utrack_core"]
 names += [m.name for m in pkgutil.walk_packages(utrack_core.__path__, "utrack_core.")]
-# `python -m` entry points run a command line when imported; they are not library modules
-names = [n for n in names if not n.endswith(".__main__")]
+# `python -m` entry points run a command line when imported; they are not library modules.
+# The numba kernels (trackers._jit_*) are the optional accelerator itself: only the
+# "numba" backend imports them (test_numpy_backend_never_imports_numba).
+names = [n for n in names if not n.endswith(".__main__") and "._jit_" not in n]
 errors = {}
 for name in names:
     try:
@@ -70,6 +74,39 @@ def test_every_submodule_is_numpy_only() -> None:
     assert not res["errors"], res["errors"]
     bad = set(FORBIDDEN) & set(res["loaded"])
     assert not bad, f"importing every utrack_core module loaded {sorted(bad)}"
+
+
+_NUMPY_BACKEND = """
+import json, sys
+import numpy as np
+from utrack_core import Detections
+from utrack_core.config import ByteTrackConfig, OCSORTConfig
+from utrack_core.presets import uncertaintytrack
+from utrack_core.trackers import OCSORT, ByteTrack
+dets = Detections(boxes=np.array([[0., 0., 10., 20.]]), scores=np.array([0.9]),
+                  covariances=np.eye(4)[None])
+for t in (ByteTrack(ByteTrackConfig(backend="numpy")), OCSORT(OCSORTConfig(backend="numpy")),
+          ByteTrack(uncertaintytrack("bytetrack")), OCSORT(uncertaintytrack("ocsort"))):
+    for _ in range(3):
+        t.update(dets)
+loaded = sorted({m.split(".")[0] for m, mod in sys.modules.items() if mod is not None})
+print(json.dumps({"loaded": loaded}))
+"""
+
+
+def test_numpy_backend_never_imports_numba() -> None:
+    """Trackers on the NumPy kernels (the default without numba) run on NumPy alone."""
+    import os
+
+    env = {**os.environ, "UTRACK_BACKEND": "numpy"}
+    out = subprocess.run(
+        [sys.executable, "-c", _NUMPY_BACKEND], check=False, capture_output=True, text=True,
+        timeout=120, env=env,
+    )
+    assert out.returncode == 0, out.stderr
+    loaded = json.loads(out.stdout.strip().splitlines()[-1])["loaded"]
+    assert "numba" not in loaded
+    assert not {"torch", "cv2", "trackeval"} & set(loaded)  # SciPy/lap: the solver's choice
 
 
 def _imported_roots(path: Path) -> set[str]:

@@ -8,6 +8,8 @@ covariances; and the same stream gives the same output twice.
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -17,6 +19,7 @@ from utrack_core import Detections
 from utrack_core.config import ByteTrackConfig, OCSORTConfig
 from utrack_core.presets import uncertaintytrack
 from utrack_core.trackers import OCSORT, ByteTrack
+from utrack_core.tracks import Tracks
 
 CONFIGS = {
     "bytetrack": lambda: ByteTrack(),
@@ -85,6 +88,14 @@ def _run(make, stream):
     max_id = 0
     for dets, gap in stream:
         out = tracker.update(dets, frame_gap=gap)
+        # the trackers build Tracks without its checks: every field must pass them anyway
+        rebuilt = Tracks(**{f.name: np.array(getattr(out, f.name)) for f in fields(Tracks)})
+        for f in fields(Tracks):
+            got = getattr(out, f.name)
+            assert got.dtype == getattr(rebuilt, f.name).dtype and not got.flags.writeable
+        assert out.ids.dtype == np.int64 and out.labels.dtype == np.int64
+        assert out.detection_index.dtype == np.int64
+        assert out.boxes.dtype == out.covariances.dtype == out.scores.dtype == np.float64
         assert np.isfinite(out.boxes).all() and np.isfinite(out.covariances).all()
         assert np.isfinite(out.scores).all()
         assert len(np.unique(out.ids)) == len(out.ids)

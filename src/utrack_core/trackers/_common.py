@@ -14,7 +14,7 @@ checks each twin against its public function.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..errors import UtrackError
 from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 from ._assign import iou_pairs, solve_full
+
+if TYPE_CHECKING:
+    from ._backend import Kernels
 
 __all__ = [
     "check_frame",
@@ -319,6 +322,7 @@ def relaxation_match(
     *,
     track_labels: IntArray | None = None,
     solver: str = "numpy",
+    kern: Kernels | None = None,
 ) -> IntArray:
     """Run the relaxation stage (SPEC 3-4): GIoU of enlarged boxes, Hungarian or entropy-greedy.
 
@@ -326,11 +330,15 @@ def relaxation_match(
     columns the candidate detections ``det_idx``. A pair is allowed iff
     ``GIoU >= relaxation_min_giou`` (times the detection score when
     ``relaxation_score_weighted``). Returns local (row, col) pairs sorted by row.
-    `solver` is a resolved solver name (:func:`._assign.best_solver`).
+    `solver` is a resolved solver name (:func:`._assign.best_solver`); `kern` the
+    kernels to use (None: the NumPy ones of this module).
     """
+    relax, giou_d, ent = (relaxed, giou_dense, entropy) if kern is None else (
+        kern.relaxed, kern.giou_dense, kern.entropy
+    )
     covs = None if dets.covariances is None else dets.covariances[det_idx]
-    t_boxes = relaxed(track_obs_boxes, track_obs_covs, unc.ellipse_prob)
-    d_boxes = relaxed(dets.boxes[det_idx], covs, unc.ellipse_prob)
+    t_boxes = relax(track_obs_boxes, track_obs_covs, unc.ellipse_prob)
+    d_boxes = relax(dets.boxes[det_idx], covs, unc.ellipse_prob)
     n_t, n_d = len(t_boxes), len(d_boxes)
     det_scores = dets.scores[det_idx]
     # GIoU >= min_giou > 0 needs a positive intersection, so the overlapping pairs suffice.
@@ -342,7 +350,7 @@ def relaxation_match(
         keep = score >= unc.relaxation_min_giou
         rows, cols, giou = rows[keep], cols[keep], giou[keep]
     else:
-        giou_m = giou_dense(t_boxes, d_boxes)
+        giou_m = giou_d(t_boxes, d_boxes)
         score_m = giou_m * det_scores[None, :] if unc.relaxation_score_weighted else giou_m
         rows, cols = np.nonzero(score_m >= unc.relaxation_min_giou)
         giou = giou_m[rows, cols]
@@ -352,7 +360,7 @@ def relaxation_match(
     cost = 1.0 - giou
     if unc.greedy_matching:
         def entropy_of(c: IntArray) -> FloatArray:
-            return entropy(None if covs is None else covs[c], len(c))
+            return ent(None if covs is None else covs[c], len(c))
 
         key = entropy_of if unc.greedy_order == "entropy" else None
         return greedy_in_order(rows, cols, cost, n_t, n_d, key)

@@ -16,9 +16,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._typing import FloatArray
+from .._typing import BoolArray, FloatArray, IntArray
 
-__all__ = ["predict_cv", "q_diag_sort", "q_diag_xyah", "solve_spd4", "update_h"]
+__all__ = [
+    "predict_cv",
+    "predict_sort",
+    "predict_xyah",
+    "q_diag_sort",
+    "q_diag_xyah",
+    "replay_sort",
+    "solve_spd4",
+    "update_h",
+    "update_rows",
+]
 
 #: From this many blocks on, :func:`solve_spd4` uses the vectorised Cholesky solve.
 CHOLESKY_MIN_ROWS = 128
@@ -180,3 +190,160 @@ def update_h(
     new_cov = joseph + gain @ R @ gain_t
     _symmetrise_(new_cov)
     return new_mean, new_cov
+
+
+def predict_xyah(
+    mean: FloatArray,
+    cov: FloatArray,
+    weight_position: float,
+    weight_velocity: float,
+    aspect_std: float,
+    aspect_velocity_std: float,
+    gap: int,
+    mask: BoolArray | None,
+) -> None:
+    """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
+
+    Each frame uses :func:`q_diag_xyah` of the current state, then :func:`predict_cv`.
+    Rows are independent, so when most rows predict, every row is predicted and the
+    others restored (one pass over contiguous arrays instead of a gather and a scatter).
+    """
+    args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
+    if mask is None:
+        for _ in range(gap):
+            predict_cv(mean, cov, 4, q_diag_xyah(mean, *args))
+        return
+    pool = np.flatnonzero(mask)
+    if 2 * len(pool) >= len(mean):
+        skip = np.flatnonzero(~mask)
+        sm, sc = mean[skip], cov[skip]
+        for _ in range(gap):
+            predict_cv(mean, cov, 4, q_diag_xyah(mean, *args))
+        mean[skip] = sm
+        cov[skip] = sc
+    elif len(pool):
+        pm, pc = mean[pool], cov[pool]
+        for _ in range(gap):
+            predict_cv(pm, pc, 4, q_diag_xyah(pm, *args))
+        mean[pool] = pm
+        cov[pool] = pc
+
+
+def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:
+    """OC-SORT's prediction of every row, `gap` frames, in place.
+
+    Each frame first zeroes the area velocity where it would make the area non-positive
+    (the reference's clamp), then applies :func:`predict_cv` with the constant `q_diag` (7,).
+    """
+    for _ in range(gap):
+        mean[(mean[:, 6] + mean[:, 2]) <= 0, 6] = 0.0
+        predict_cv(mean, cov, 3, q_diag)
+
+
+def update_rows(
+    mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
+) -> None:
+    """:func:`update_h` of the distinct rows `rows` of `mean` (T, d) / `cov` (T, d, d), in place."""
+    m, c = update_h(mean[rows], cov[rows], z, R)
+    mean[rows] = m
+    cov[rows] = c
+
+
+def replay_sort(
+    mean: FloatArray,
+    cov: FloatArray,
+    z1: FloatArray,
+    z2: FloatArray,
+    gaps: IntArray,
+    offset: IntArray,
+    r_diag: FloatArray,
+    q_diag: FloatArray,
+) -> None:
+    """OC-SORT's observation-centric re-update (ORU) along a virtual path, in place.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 7)
+        Each row's saved prior (the state predicted into the first missed frame).
+    cov : ndarray of float64, shape (K, 7, 7)
+        Its covariance.
+    z1, z2 : ndarray of float64, shape (K, 4)
+        Last observation before the gap and the new one, ``[cx, cy, s, r]``.
+    gaps : ndarray of int64, shape (K,)
+        Frames from `z1` to `z2`.
+    offset : ndarray of int64, shape (K,)
+        Frames from `z1` to the saved prior.
+    r_diag : ndarray of float64, shape (4,)
+        Diagonal of the (fixed) measurement noise of the virtual observations.
+    q_diag : ndarray of float64, shape (7,)
+        Diagonal of the process noise.
+
+    Notes
+    -----
+    Width and height move linearly from `z1` to `z2`; step ``i`` (``offset - 1 <= i <
+    gaps``) updates with the virtual box of frame ``i + 1`` and, unless it is the last
+    step, predicts one frame. Rows are independent; all rows at a step run as one batch.
+    """
+    k = len(mean)
+    if k == 0:
+        return
+    R = np.zeros((k, 4, 4))
+    R.reshape(k, 16)[:, ::5] = r_diag
+    gaps_f = gaps.astype(np.float64)
+    w1, h1 = np.sqrt(z1[:, 2] * z1[:, 3]), np.sqrt(z1[:, 2] / z1[:, 3])
+    w2, h2 = np.sqrt(z2[:, 2] * z2[:, 3]), np.sqrt(z2[:, 2] / z2[:, 3])
+    d = np.stack(
+        [
+            (z2[:, 0] - z1[:, 0]) / gaps_f,
+            (z2[:, 1] - z1[:, 1]) / gaps_f,
+            (w2 - w1) / gaps_f,
+            (h2 - h1) / gaps_f,
+        ],
+        axis=1,
+    )
+    max_gap = int(gaps.max())
+    if (offset == offset[0]).all():
+        # Rows sorted by gap: the rows still replaying at step i are a suffix, so each
+        # step works on slices of the sorted arrays (views; no gathering).
+        order = np.argsort(gaps, kind="stable")
+        g, zs, ds, ws, hs = gaps[order], z1[order], d[order], w1[order], h1[order]
+        ms, cs, Rs = mean[order], cov[order], R[order]
+        # Every step's virtual observations at once (the same elementwise arithmetic as
+        # step by step), and the first row still replaying at each step.
+        first = int(offset[0]) - 1
+        steps_i = np.arange(first, max_gap)
+        starts = np.searchsorted(g, np.arange(first, max_gap + 1), "right").tolist()
+        step = (steps_i + 1).astype(np.float64)[:, None]
+        w = ws[None, :] + step * ds[None, :, 2]
+        h = hs[None, :] + step * ds[None, :, 3]
+        zv = np.empty((len(steps_i), k, 4))
+        zv[:, :, 0] = zs[None, :, 0] + step * ds[None, :, 0]
+        zv[:, :, 1] = zs[None, :, 1] + step * ds[None, :, 1]
+        zv[:, :, 2] = w * h
+        with np.errstate(divide="ignore", invalid="ignore"):  # rows past their gap
+            np.divide(w, h, out=zv[:, :, 3])
+        for j in range(len(steps_i)):
+            a = starts[j]  # first row with gap > i
+            ms[a:], cs[a:] = update_h(ms[a:], cs[a:], zv[j, a:], Rs[a:])
+            b = starts[j + 1]  # rows that go on predicting
+            if b < k:
+                predict_cv(ms[b:], cs[b:], 3, q_diag)
+        mean[order] = ms
+        cov[order] = cs
+        return
+    for i in range(int(offset.min()) - 1, max_gap):
+        active = (i >= offset - 1) & (i < gaps)
+        if not active.any():
+            continue
+        a_idx = np.flatnonzero(active)
+        x = z1[a_idx, 0] + (i + 1) * d[a_idx, 0]
+        y = z1[a_idx, 1] + (i + 1) * d[a_idx, 1]
+        w_i = w1[a_idx] + (i + 1) * d[a_idx, 2]
+        h_i = h1[a_idx] + (i + 1) * d[a_idx, 3]
+        zi = np.stack([x, y, w_i * h_i, w_i / h_i], axis=1)
+        mean[a_idx], cov[a_idx] = update_h(mean[a_idx], cov[a_idx], zi, R[a_idx])
+        more = a_idx[i < gaps[a_idx] - 1]
+        if len(more):
+            pm, pc = mean[more], cov[more]
+            predict_cv(pm, pc, 3, q_diag)
+            mean[more], cov[more] = pm, pc

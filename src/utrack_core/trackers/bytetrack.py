@@ -30,9 +30,9 @@ from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
 from . import _assign
-from ._assign import Pairs, assign_augment, best_solver, iou_dense, iou_pairs, solve_augment
-from ._common import check_frame, det_noise, ellipse_masks, relaxation_match, relaxed
-from ._fastkf import predict_cv, q_diag_xyah, update_h
+from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
+from ._backend import kernels
+from ._common import check_frame, relaxation_match
 from ._store import TrackStore
 
 __all__ = ["ByteTrack"]
@@ -86,6 +86,24 @@ def _det_xyah(boxes: FloatArray) -> FloatArray:
     return out
 
 
+def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
+    """State covariances of store rows `rows` mapped to xyxy (K, 4, 4), symmetrised.
+
+    ``J P[:4, :4] J^T`` with ``J = d(x1, y1, x2, y2) / d(cx, cy, a, h)`` at each row's
+    state (``x = cx -+ a h / 2``, ``y = cy -+ h / 2``); `mean` (T, 8), `cov` (T, 8, 8).
+    """
+    m = mean[rows]
+    J = np.empty((len(rows), 4, 4))
+    J[:] = _JAC_XYAH_CONST
+    half_h, half_a = 0.5 * m[:, 3], 0.5 * m[:, 2]
+    J[:, 0, 2], J[:, 0, 3] = -half_h, -half_a
+    J[:, 2, 2], J[:, 2, 3] = half_h, half_a
+    covs: FloatArray = J @ cov[rows, :4, :4] @ J.swapaxes(1, 2)
+    covs += covs.swapaxes(1, 2)
+    covs *= 0.5
+    return covs
+
+
 def _take(mask_len: int, idx: IntArray) -> BoolArray:
     m = np.zeros(mask_len, dtype=bool)
     m[idx] = True
@@ -133,6 +151,7 @@ class ByteTrack:
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
         )
         self._solver = best_solver(self.config.solver)
+        self._k = kernels(self.config.backend)
         self.reset()
 
     def reset(self) -> None:
@@ -148,37 +167,21 @@ class ByteTrack:
         return len(self._store)
 
     # ------------------------------------------------------------------ helpers
-    def _predict(self, mean: FloatArray, cov: FloatArray, gap: int) -> None:
-        """Predict (K, 8) states `gap` frames ahead in place (Q accumulates per frame)."""
-        for _ in range(gap):
-            predict_cv(mean, cov, 4, q_diag_xyah(mean, *self._q_args))
-
-    def _predict_pool(self, s: TrackStore, n_tracked: int, pool: IntArray | None, gap: int) -> None:
-        """Predict the tracked-confirmed and lost rows (`pool`, None = all), lost with vh = 0."""
-        mean, cov = s.mean, s.cov
-        mean[n_tracked:, 7] = 0.0
-        if pool is None:
-            self._predict(mean, cov, gap)
-        elif 2 * len(pool) >= len(mean):
-            # Most rows predict: predict every row in place and restore the others (rows
-            # are independent, so the pool's results are those of predicting it alone).
-            skip = np.flatnonzero(~_take(len(mean), pool))
-            sm, sc = mean[skip], cov[skip]
-            self._predict(mean, cov, gap)
-            mean[skip] = sm
-            cov[skip] = sc
-        elif len(pool):
-            pm, pc = mean[pool], cov[pool]
-            self._predict(pm, pc, gap)
-            mean[pool] = pm
-            cov[pool] = pc
+    def _predict_pool(
+        self, s: TrackStore, n_tracked: int, pool: BoolArray | None, gap: int
+    ) -> None:
+        """Predict tracked-confirmed and lost rows (mask `pool`, None = all); lost with vh = 0."""
+        s.mean[n_tracked:, 7] = 0.0
+        self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
     def _measurement_noise(
         self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
     ) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
         if mode != "fixed" and dets.covariances is not None and len(det_idx):
-            return det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode)
+            return self._k.det_noise(
+                dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode
+            )
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(prior_mean)
         h = prior_mean[:, 3]
@@ -193,13 +196,13 @@ class ByteTrack:
         """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
         mode = self.config.uncertainty.measurement_noise
         if dets.covariances is not None:
-            return det_noise(
+            return self._k.det_noise(
                 dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah",
                 "jacobian" if mode == "fixed" else mode,
             )
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
-        fake[:, :4] = _det_xyah(dets.boxes[det_idx])
+        fake[:, :4] = self._k.det_xyah(dets.boxes[det_idx])
         return self.motion.fixed_measurement_noise(fake)
 
     def _round(
@@ -249,7 +252,9 @@ class ByteTrack:
         if gate is not None and mahalanobis:
             s = self._store
             proj = project(Gaussian(s.mean[rows], s.cov[rows]), self.motion.H)
-            d2 = mahalanobis_sq(proj, _det_xyah(dets.boxes[cols]), self._gating_noise(dets, cols))
+            d2 = mahalanobis_sq(
+                proj, self._k.det_xyah(dets.boxes[cols]), self._gating_noise(dets, cols)
+            )
             cost = np.where(d2 <= gate, cost, np.inf)
         return solve_augment(cost, max_cost, self._solver)
 
@@ -288,7 +293,8 @@ class ByteTrack:
         valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
         high_m = valid & (scores > cfg.high_score_threshold)
         low_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.high_score_threshold)
-        keep1, keep2 = ellipse_masks(dets, unc)
+        k = self._k
+        keep1, keep2 = k.ellipse_masks(dets, unc)
         if keep1 is not None:
             low_m &= keep1
             if n_old == 0:
@@ -304,10 +310,12 @@ class ByteTrack:
             unconfirmed = _EMPTY_INT
             self._predict_pool(s, T_tr, None, gap)
         else:
-            pool = np.concatenate([np.flatnonzero(confirmed_m), np.arange(T_tr, n_old)])
+            pool_m = np.ones(n_old, dtype=bool)
+            pool_m[:T_tr] = confirmed_m
+            pool = np.flatnonzero(pool_m)
             unconfirmed = np.flatnonzero(~confirmed_m)
-            self._predict_pool(s, T_tr, pool, gap)
-        track_boxes = _mean_to_xyxy(s.mean)
+            self._predict_pool(s, T_tr, pool_m, gap)
+        track_boxes = k.mean_to_xyxy(s.mean)
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
         sparse = (
@@ -320,7 +328,7 @@ class ByteTrack:
         if sparse:
             rel = iou_pairs(track_boxes, ref_boxes, cfg.iou_pixel_offset)
         else:
-            rel = iou_dense(track_boxes, ref_boxes, cfg.iou_pixel_offset)
+            rel = k.iou_dense(track_boxes, ref_boxes, cfg.iou_pixel_offset)
 
         # First association: high detections vs the pool.
         p1 = self._round(rel, pool, high_idx, dets, fuse=True, max_cost=cfg.first_round_max_cost)
@@ -367,6 +375,7 @@ class ByteTrack:
                     unc,
                     track_labels=s.label[cand_tracks] if cfg.class_aware else None,
                     solver=self._solver,
+                    kern=k,
                 )
                 rows = cand_tracks[m4[:, 0]]
                 cols = cand_dets[m4[:, 1]]
@@ -382,11 +391,8 @@ class ByteTrack:
         dets_all = np.concatenate(upd_dets)
         det_index = np.full(n_old, -1, dtype=np.int64)
         if len(rows_all):
-            prior_mean = s.mean[rows_all]
-            R = self._measurement_noise(prior_mean, dets, dets_all)
-            mean, cov = update_h(prior_mean, s.cov[rows_all], _det_xyah(boxes[dets_all]), R)
-            s.mean[rows_all] = mean
-            s.cov[rows_all] = cov
+            R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
+            k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = boxes[dets_all]
@@ -417,7 +423,7 @@ class ByteTrack:
         lost_list = np.concatenate([old_lost[~expired], newly_lost])
 
         work = s if born is None else s.concat(born)
-        post = _mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
+        post = k.mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
         tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list, post)
         order = np.concatenate([tracked_list, lost_list])
         self._store = work.take(order)
@@ -432,11 +438,11 @@ class ByteTrack:
         covs = None if dets.covariances is None else dets.covariances[births]
         birth_boxes = boxes
         if unc.births_from_relaxed_boxes and covs is not None:
-            birth_boxes = relaxed(boxes, covs, unc.ellipse_prob)
+            birth_boxes = self._k.relaxed(boxes, covs, unc.ellipse_prob)
         R_birth = None
         if unc.measurement_noise != "fixed" and covs is not None:
-            R_birth = det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
-        init = self.motion.initiate(_det_xyah(birth_boxes), R_birth)
+            R_birth = self._k.det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
+        init = self.motion.initiate(self._k.det_xyah(birth_boxes), R_birth)
         new_ids = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         self._next_id += nb
         return TrackStore.from_fields(
@@ -473,7 +479,9 @@ class ByteTrack:
             newly_lost = np.arange(T_tr)
         else:
             newly_lost = np.flatnonzero(confirmed_m)
-            self._predict_pool(s, T_tr, np.concatenate([newly_lost, np.arange(T_tr, n_old)]), gap)
+            pool_m = np.ones(n_old, dtype=bool)
+            pool_m[:T_tr] = confirmed_m
+            self._predict_pool(s, T_tr, pool_m, gap)
         old_lost = np.arange(T_tr, n_old)
         alive = old_lost[self.frame_id - s.end_frame[T_tr:] <= self.config.max_time_lost]
         s["det_index"] = np.full(n_old, -1, dtype=np.int64)
@@ -493,14 +501,14 @@ class ByteTrack:
             return tracked, lost
         cfg = self.config
         if boxes is None:
-            boxes = _mean_to_xyxy(work.mean)
+            boxes = self._k.mean_to_xyxy(work.mean)
         tb, lb = boxes[tracked], boxes[lost]
         if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
             hit = (1.0 - rel.iou) < cfg.duplicate_max_cost
             p, q = rel.rows[hit], rel.cols[hit]
         else:
-            dist = 1.0 - iou_dense(tb, lb, cfg.iou_pixel_offset)
+            dist = 1.0 - self._k.iou_dense(tb, lb, cfg.iou_pixel_offset)
             p, q = np.nonzero(dist < cfg.duplicate_max_cost)
         if cfg.class_aware and len(p):
             same = work.label[tracked[p]] == work.label[lost[q]]
@@ -520,18 +528,10 @@ class ByteTrack:
         """Report the confirmed tracked tracks (`tracked_boxes`: posterior boxes of the list)."""
         s = self._store
         rows = np.flatnonzero(s.activated[: self._n_tracked])
-        mean = s.mean[rows]
-        boxes = _mean_to_xyxy(mean) if tracked_boxes is None else tracked_boxes[rows]
-        # d(x1, y1, x2, y2) / d(cx, cy, a, h): x = cx -+ a h / 2, y = cy -+ h / 2.
-        J = np.empty((len(rows), 4, 4))
-        J[:] = _JAC_XYAH_CONST
-        half_h, half_a = 0.5 * mean[:, 3], 0.5 * mean[:, 2]
-        J[:, 0, 2], J[:, 0, 3] = -half_h, -half_a
-        J[:, 2, 2], J[:, 2, 3] = half_h, half_a
-        covs = J @ s.cov[rows, :4, :4] @ J.swapaxes(1, 2)
-        covs += covs.swapaxes(1, 2)
-        covs *= 0.5
-        return Tracks(
+        k = self._k
+        boxes = k.mean_to_xyxy(s.mean[rows]) if tracked_boxes is None else tracked_boxes[rows]
+        covs = k.xyah_cov_to_xyxy(s.mean, s.cov, rows)
+        return Tracks._trusted(
             ids=s.id[rows],
             boxes=boxes,
             covariances=covs,

@@ -33,8 +33,8 @@ from ..kalman import Gaussian, SORTMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
 from . import _assign
 from ._assign import assign_max_weight, best_solver, iou_dense, iou_pairs, solve_full
-from ._common import check_frame, det_noise, ellipse_masks, relaxation_match, relaxed
-from ._fastkf import predict_cv, update_h
+from ._backend import kernels
+from ._common import check_frame, relaxation_match
 from ._store import TrackStore
 
 __all__ = ["OCSORT"]
@@ -114,14 +114,27 @@ def _mask(n: int, idx: IntArray) -> BoolArray:
 
 
 def _previous_obs(s: TrackStore, rows: IntArray | None, delta_t: int) -> FloatArray:
-    """Return ``k_previous_obs`` (K, 5) of `rows` (None = every row).
+    """Return ``k_previous_obs`` (K, 5) of store rows `rows` (None = every row)."""
+    return previous_obs(s.last_obs, s.ring_obs, s.ring_age, s.age, rows, delta_t)
+
+
+def previous_obs(
+    last_obs: FloatArray,
+    ring_obs: FloatArray,
+    ring_age: IntArray,
+    age: IntArray,
+    rows: IntArray | None,
+    delta_t: int,
+) -> FloatArray:
+    """Return ``k_previous_obs`` (K, 5) of `rows` (None = every row) from the store fields.
 
     The observation ``delta_t`` frames back, else the closest newer one, else the last
-    one (-1s for tracks never observed).
+    one (-1s for tracks never observed). `last_obs` (T, 5), `ring_obs` (T, delta_t, 5):
+    observations by ``age % delta_t``, `ring_age` (T, delta_t): their ages, `age` (T,).
     """
-    last = s.last_obs if rows is None else s.last_obs[rows]
-    ring_age = s.ring_age if rows is None else s.ring_age[rows]
-    age = s.age if rows is None else s.age[rows]
+    last = last_obs if rows is None else last_obs[rows]
+    ring_age = ring_age if rows is None else ring_age[rows]
+    age = age if rows is None else age[rows]
     # Ages age - delta_t, ..., age - 1 (oldest first, the reference's search order) and
     # the ring slot each would occupy; a slot holds that observation iff its age matches.
     back = age[:, None] - np.arange(delta_t, 0, -1)[None, :]
@@ -134,8 +147,22 @@ def _previous_obs(s: TrackStore, rows: IntArray | None, delta_t: int) -> FloatAr
         rows_f = np.flatnonzero(found)
         first = hit[rows_f].argmax(axis=1)
         ring_rows = rows_f if rows is None else rows[rows_f]
-        prev[rows_f] = s.ring_obs[ring_rows, slot[rows_f, first]]
+        prev[rows_f] = ring_obs[ring_rows, slot[rows_f, first]]
     return prev
+
+
+def sort_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
+    """State covariances of store rows `rows` mapped to xyxy (K, 4, 4), symmetrised.
+
+    ``J P[:4, :4] J^T`` with ``J = d(x1, y1, x2, y2) / d(cx, cy, s, r)`` at each row's
+    state, ``s`` and ``r`` clamped to at least 1e-12; `mean` (T, 7), `cov` (T, 7, 7).
+    """
+    z = mean[rows, :4]  # a copy (fancy index)
+    z[:, 2:] = np.maximum(z[:, 2:], 1e-12)
+    J = _jac_to_xyxy(z, "cxcysr")
+    covs = J @ cov[rows, :4, :4] @ J.swapaxes(1, 2)
+    out: FloatArray = 0.5 * (covs + covs.swapaxes(1, 2))
+    return out
 
 
 class OCSORT:
@@ -164,7 +191,9 @@ class OCSORT:
             raise TypeError(f"config must be an OCSORTConfig, got {type(self.config).__name__}")
         self.motion = SORTMotionModel()
         self._q_diag = np.asarray(self.motion.process_noise_diag, dtype=np.float64)
+        self._r_diag = np.asarray(self.motion.measurement_noise_diag, dtype=np.float64)
         self._solver = best_solver(self.config.solver)
+        self._k = kernels(self.config.backend)
         self.reset()
 
     def reset(self) -> None:
@@ -189,13 +218,14 @@ class OCSORT:
         mode = self.config.uncertainty.measurement_noise
         if mode == "fixed" or dets.covariances is None or len(idx) == 0:
             return self._fixed_R(len(idx))
-        return det_noise(dets.boxes[idx], dets.covariances[idx], "cxcysr", mode)
+        return self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcysr", mode)
 
     def _observe(self, s: TrackStore, rows: IntArray, dets: Detections, idx: IntArray) -> None:
         """``KalmanBoxTracker.update(bbox)`` for matched rows (in place on the store arrays)."""
         if len(rows) == 0:
             return
         dt = self.config.delta_t
+        k = self._k
         boxes5 = np.empty((len(idx), 5))
         boxes5[:, :4] = dets.boxes[idx]
         boxes5[:, 4] = dets.scores[idx]
@@ -203,11 +233,11 @@ class OCSORT:
         # Velocity direction from the observation delta_t steps back (or the closest newer one).
         cached = self._prev_all
         prev = cached[1][rows] if cached is not None and cached[0] is s else (
-            _previous_obs(s, rows, dt)
+            k.previous_obs(s.last_obs, s.ring_obs, s.ring_age, s.age, rows, dt)
         )
         has_prev = s.last_obs[rows].sum(axis=1) >= 0
         if has_prev.any():
-            vel = _direction(prev[has_prev, :4], boxes5[has_prev, :4])
+            vel = k.direction(prev[has_prev, :4], boxes5[has_prev, :4])
             s.velocity[rows[has_prev]] = vel
             s.has_velocity[rows[has_prev]] = True
         s.last_obs[rows] = boxes5
@@ -220,15 +250,13 @@ class OCSORT:
         s.hits[rows] += 1
         s.hit_streak[rows] += 1
         s.det_index[rows] = idx
-        z = _xyxy_to_z(boxes5[:, :4])
+        z = k.xyxy_to_z(boxes5[:, :4])
         R = self._det_R(dets, idx)
         # ORU: tracks re-found after a gap replay a linear virtual trajectory first.
         oru = ~s.observed[rows] & s.frozen[rows]
         if oru.any():
             self._replay(s, rows[oru], z[oru], gaps[oru])
-        mean, cov = update_h(s.mean[rows], s.cov[rows], z, R)
-        s.mean[rows] = mean
-        s.cov[rows] = cov
+        k.update_rows(s.mean, s.cov, rows, z, R)
         s.observed[rows] = True
         s.last_z[rows] = z
 
@@ -237,72 +265,12 @@ class OCSORT:
 
         `gaps_int` (K,) are the frames between the last observation and `z2` (K, 4).
         """
-        z1 = s.last_z[rows]
-        gaps = gaps_int.astype(np.float64)
-        offset = s.saved_offset[rows]
-        w1, h1 = np.sqrt(z1[:, 2] * z1[:, 3]), np.sqrt(z1[:, 2] / z1[:, 3])
-        w2, h2 = np.sqrt(z2[:, 2] * z2[:, 3]), np.sqrt(z2[:, 2] / z2[:, 3])
-        d = np.stack(
-            [
-                (z2[:, 0] - z1[:, 0]) / gaps,
-                (z2[:, 1] - z1[:, 1]) / gaps,
-                (w2 - w1) / gaps,
-                (h2 - h1) / gaps,
-            ],
-            axis=1,
-        )
         mean = s.saved_mean[rows]
         cov = s.saved_cov[rows]
-        R = self._fixed_R(len(rows))
-        # Step i (from offset-1 to gap-1) observes the virtual box of frame t0 + i + 1.
-        max_gap = int(gaps.max())
-        gaps_i = gaps_int.astype(np.int64)
-        if (offset == offset[0]).all():
-            # Rows sorted by gap: the rows still replaying at step i are a suffix, so each
-            # step works on slices of the sorted arrays (views; no gathering).
-            order = np.argsort(gaps_i, kind="stable")
-            g, zs, ds, ws, hs = gaps_i[order], z1[order], d[order], w1[order], h1[order]
-            ms, cs, Rs = mean[order], cov[order], R[order]
-            # Every step's virtual observations at once (the same elementwise arithmetic
-            # as step by step), and the first row still replaying at each step.
-            first = int(offset[0]) - 1
-            steps_i = np.arange(first, max_gap)
-            starts = np.searchsorted(g, np.arange(first, max_gap + 1), "right").tolist()
-            step = (steps_i + 1).astype(np.float64)[:, None]
-            w = ws[None, :] + step * ds[None, :, 2]
-            h = hs[None, :] + step * ds[None, :, 3]
-            zv = np.empty((len(steps_i), len(rows), 4))
-            zv[:, :, 0] = zs[None, :, 0] + step * ds[None, :, 0]
-            zv[:, :, 1] = zs[None, :, 1] + step * ds[None, :, 1]
-            zv[:, :, 2] = w * h
-            with np.errstate(divide="ignore", invalid="ignore"):  # rows past their gap
-                np.divide(w, h, out=zv[:, :, 3])
-            n_rows = len(g)
-            for j in range(len(steps_i)):
-                a = starts[j]  # first row with gap > i
-                ms[a:], cs[a:] = update_h(ms[a:], cs[a:], zv[j, a:], Rs[a:])
-                b = starts[j + 1]  # rows that go on predicting
-                if b < n_rows:
-                    predict_cv(ms[b:], cs[b:], 3, self._q_diag)
-            mean[order] = ms
-            cov[order] = cs
-        else:
-            for i in range(int(offset.min()) - 1, max_gap):
-                active = (i >= offset - 1) & (i < gaps_i)
-                if not active.any():
-                    continue
-                a_idx = np.flatnonzero(active)
-                x = z1[a_idx, 0] + (i + 1) * d[a_idx, 0]
-                y = z1[a_idx, 1] + (i + 1) * d[a_idx, 1]
-                w = w1[a_idx] + (i + 1) * d[a_idx, 2]
-                h = h1[a_idx] + (i + 1) * d[a_idx, 3]
-                zi = np.stack([x, y, w * h, w / h], axis=1)
-                mean[a_idx], cov[a_idx] = update_h(mean[a_idx], cov[a_idx], zi, R[a_idx])
-                more = a_idx[i < gaps_i[a_idx] - 1]
-                if len(more):
-                    pm, pc = mean[more], cov[more]
-                    predict_cv(pm, pc, 3, self._q_diag)
-                    mean[more], cov[more] = pm, pc
+        self._k.replay_sort(
+            mean, cov, s.last_z[rows], z2, gaps_int, s.saved_offset[rows],
+            self._r_diag, self._q_diag,
+        )
         s.mean[rows] = mean
         s.cov[rows] = cov
         s.frozen[rows] = False
@@ -329,8 +297,11 @@ class OCSORT:
             return _EMPTY_PAIRS, np.arange(D), _EMPTY_INT
         if D == 0:
             return _EMPTY_PAIRS, _EMPTY_INT, np.arange(T)
-        cost, iou, prev_all = _first_round_cost(
-            s, dets.boxes[det_idx], dets.scores[det_idx], trk_boxes, cfg.delta_t, cfg.inertia
+        prev_all = self._k.previous_obs(s.last_obs, s.ring_obs, s.ring_age, s.age, None,
+                                        cfg.delta_t)
+        cost, iou = self._k.first_round_cost(
+            prev_all, s.hits, s.has_velocity, s.velocity, dets.boxes[det_idx],
+            dets.scores[det_idx], trk_boxes, cfg.inertia,
         )
         # The observation history does not change before _observe: reuse it there.
         self._prev_all = (s, prev_all)
@@ -374,7 +345,7 @@ class OCSORT:
             z = _xyxy_to_z(dets.boxes[det_idx])
             if dets.covariances is not None:
                 mode = cfg.uncertainty.measurement_noise
-                R = det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcysr",
+                R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcysr",
                               "jacobian" if mode == "fixed" else mode)
             else:
                 R = self._fixed_R(len(det_idx))
@@ -416,7 +387,7 @@ class OCSORT:
             order = np.argsort(keys)
             at = order[np.searchsorted(keys, pairs[:, 0] * n_t + pairs[:, 1], sorter=order)]
             return pairs[iou[at] >= thr], True
-        iou_m = iou_dense(left_boxes, trk_boxes, 0.0)
+        iou_m = self._k.iou_dense(left_boxes, trk_boxes, 0.0)
         if allowed is not None:
             iou_m = np.where(allowed, iou_m, 0.0)
         if iou_m.size == 0 or not iou_m.max() > thr:
@@ -451,7 +422,8 @@ class OCSORT:
         valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
         high_m = valid & (scores > cfg.det_threshold)
         second_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.det_threshold)
-        keep1, keep2 = ellipse_masks(dets, unc)
+        k = self._k
+        keep1, keep2 = k.ellipse_masks(dets, unc)
         if keep1 is not None:
             high_m &= keep1
             second_m &= keep1
@@ -462,14 +434,11 @@ class OCSORT:
         s["det_index"] = -1
         # Predict every track (with the reference's non-negative area clamp).
         if len(s):
-            mean = s.mean
-            for _ in range(gap):
-                mean[(mean[:, 6] + mean[:, 2]) <= 0, 6] = 0.0
-                predict_cv(mean, s.cov, 3, self._q_diag)
+            k.predict_sort(s.mean, s.cov, self._q_diag, gap)
             s.age[:] += gap
             s.hit_streak[s.time_since_update > 0] = 0
             s.time_since_update[:] += gap
-            pred = _x_to_xyxy(mean)
+            pred = k.x_to_xyxy(s.mean)
             ok = ~np.isnan(pred).any(axis=1)
             if not ok.all():
                 s = s.take(ok)
@@ -523,6 +492,7 @@ class OCSORT:
                     unc,
                     track_labels=s.label[trk] if cfg.class_aware else None,
                     solver=self._solver,
+                    kern=k,
                 )
                 rows = trk[m[:, 0]]
                 cols = cand_all[m[:, 1]]
@@ -551,11 +521,11 @@ class OCSORT:
         covs = None if dets.covariances is None else dets.covariances[births]
         bboxes = dets.boxes[births]
         if unc.births_from_relaxed_boxes and covs is not None:
-            bboxes = relaxed(bboxes, covs, unc.ellipse_prob)
+            bboxes = self._k.relaxed(bboxes, covs, unc.ellipse_prob)
         R0 = None
         if unc.measurement_noise != "fixed" and covs is not None:
-            R0 = det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
-        z = _xyxy_to_z(bboxes)
+            R0 = self._k.det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
+        z = self._k.xyxy_to_z(bboxes)
         init = self.motion.initiate(z, R0)
         born = TrackStore.zeros(s._layout, nb)
         born["id"] = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
@@ -581,18 +551,12 @@ class OCSORT:
         last = s.last_obs[rows]
         boxes = last[:, :4].copy()
         no_obs = last.sum(axis=1) < 0
-        mean = s.mean[rows]
         if no_obs.any():
-            boxes[no_obs] = _x_to_xyxy(mean[no_obs])
-        # state covariance mapped to xyxy (s and r clamped positive for the Jacobian)
-        z = mean[:, :4].copy()
-        z[:, 2:] = np.maximum(z[:, 2:], 1e-12)
-        J = _jac_to_xyxy(z, "cxcysr")
-        covs = J @ s.cov[rows, :4, :4] @ J.swapaxes(1, 2)
-        return Tracks(
+            boxes[no_obs] = self._k.x_to_xyxy(s.mean[rows[no_obs]])
+        return Tracks._trusted(
             ids=s.id[rows],
             boxes=boxes,
-            covariances=0.5 * (covs + covs.swapaxes(1, 2)),
+            covariances=self._k.sort_cov_to_xyxy(s.mean, s.cov, rows),
             scores=last[:, 4].copy(),
             labels=s.label[rows],
             detection_index=s.det_index[rows],
@@ -607,17 +571,37 @@ def _first_round_cost(
     delta_t: int,
     inertia: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`first_round_cost` of a store; also returns ``k_previous_obs`` (T, 5)."""
+    prev_all = _previous_obs(s, None, delta_t)
+    cost, iou = first_round_cost(
+        prev_all, s.hits, s.has_velocity, s.velocity, det_boxes, det_scores, trk_boxes, inertia
+    )
+    return cost, iou, prev_all
+
+
+def first_round_cost(
+    prev_all: FloatArray,
+    hits: IntArray,
+    has_velocity: BoolArray,
+    velocity: FloatArray,
+    det_boxes: FloatArray,
+    det_scores: FloatArray,
+    trk_boxes: FloatArray,
+    inertia: float,
+) -> tuple[FloatArray, FloatArray]:
     """Direction-consistency cost and IoU of the first association, both (D, T).
 
-    Also returns ``k_previous_obs`` (T, 5) of every track (:func:`_previous_obs`).
+    `prev_all` (T, 5) is ``k_previous_obs`` of every track (:func:`previous_obs`),
+    `hits` (T,), `has_velocity` (T,) and `velocity` (T, 2) (unit ``(dy, dx)``) the store
+    fields, `det_boxes` (D, 4) / `det_scores` (D,) the detections, `trk_boxes` (T, 4) the
+    predicted track boxes, all xyxy pixels.
 
     ``angle[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi * score_d`` with
     ``cos`` between track t's velocity and the direction from its previous observation
     (``delta_t`` back) to detection d, in the reference's order of operations.
     """
-    prev_all = _previous_obs(s, None, delta_t)
     prev = prev_all
-    never = s.hits <= 0
+    never = hits <= 0
     if never.any():
         prev = prev_all.copy()
         prev[never] = -1.0
@@ -631,7 +615,7 @@ def _first_round_cost(
     norm += DIRECTION_EPS
     dx /= norm
     dy /= norm
-    vel = np.where(s.has_velocity[:, None], s.velocity, 0.0)
+    vel = np.where(has_velocity[:, None], velocity, 0.0)
     cos = vel[:, 1][:, None] * dx
     cos += vel[:, 0][:, None] * dy
     np.clip(cos, -1.0, 1.0, out=cos)
@@ -643,4 +627,4 @@ def _first_round_cost(
     angle *= weight[:, None]
     cost = angle.T * det_scores[:, None]  # (D, T)
     iou = iou_dense(det_boxes, trk_boxes, 0.0)
-    return cost, iou, prev_all
+    return cost, iou

@@ -1,0 +1,189 @@
+"""Which implementation of the per-frame numeric kernels a tracker uses.
+
+Two interchangeable sets of kernels compute the trackers' hot paths:
+
+``"numpy"``
+    Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._common` and the box
+    conversions of the two trackers). Always available; the reference implementation.
+``"numba"``
+    The same computations as compiled loops (:mod:`._jit_kf`, :mod:`._jit_geom`,
+    :mod:`._jit_track`), one call per kernel instead of tens of small NumPy calls; at
+    tens of objects per frame NumPy's per-call overhead is most of a frame's cost.
+    Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
+    are compiled on first use and cached on disk (numba's ``cache=True``).
+
+``"auto"`` takes ``"numba"`` when it can be imported, else ``"numpy"``; the environment
+variable ``UTRACK_BACKEND`` (``numpy`` or ``numba``), when set, decides ``"auto"`` instead
+(for instance to keep a short-lived process from compiling). Both sets give
+the same results to rounding (each numba kernel is tested against its NumPy twin to
+1e-10 relative or better); the association logic, life cycle and bookkeeping are the
+same Python code for both.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from .._typing import BoolArray, FloatArray, IntArray
+from ..config import UncertaintyConfig
+from ..detections import Detections
+from ..errors import UtrackError
+
+__all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
+
+Backend = Literal["auto", "numpy", "numba"]
+#: Environment variable that decides ``backend="auto"`` when set.
+ENV_VAR = "UTRACK_BACKEND"
+_NAMES = ("auto", "numpy", "numba")
+
+
+@dataclass(frozen=True, slots=True)
+class Kernels:
+    """One implementation of every kernel (see the NumPy twins for each contract)."""
+
+    name: str
+    # Kalman filter (_fastkf)
+    predict_xyah: Callable[
+        [FloatArray, FloatArray, float, float, float, float, int, BoolArray | None], None
+    ]
+    predict_sort: Callable[[FloatArray, FloatArray, FloatArray, int], None]
+    update_h: Callable[
+        [FloatArray, FloatArray, FloatArray, FloatArray], tuple[FloatArray, FloatArray]
+    ]
+    update_rows: Callable[[FloatArray, FloatArray, IntArray, FloatArray, FloatArray], None]
+    replay_sort: Callable[
+        [FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, FloatArray,
+         FloatArray],
+        None,
+    ]
+    # geometry (_assign, _common)
+    iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
+    giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
+    ellipse_masks: Callable[
+        [Detections, UncertaintyConfig], tuple[BoolArray | None, BoolArray | None]
+    ]
+    relaxed: Callable[[FloatArray, FloatArray | None, float], FloatArray]
+    entropy: Callable[[FloatArray | None, int], FloatArray]
+    det_noise: Callable[[FloatArray, FloatArray, Any, Any], FloatArray]
+    # box and state conversions of the trackers (bytetrack, ocsort)
+    mean_to_xyxy: Callable[[FloatArray], FloatArray]
+    det_xyah: Callable[[FloatArray], FloatArray]
+    xyxy_to_z: Callable[[FloatArray], FloatArray]
+    x_to_xyxy: Callable[[FloatArray], FloatArray]
+    xyah_cov_to_xyxy: Callable[[FloatArray, FloatArray, IntArray], FloatArray]
+    sort_cov_to_xyxy: Callable[[FloatArray, FloatArray, IntArray], FloatArray]
+    previous_obs: Callable[
+        [FloatArray, FloatArray, IntArray, IntArray, IntArray | None, int], FloatArray
+    ]
+    first_round_cost: Callable[
+        [FloatArray, IntArray, BoolArray, FloatArray, FloatArray, FloatArray, FloatArray, float],
+        tuple[FloatArray, FloatArray],
+    ]
+    direction: Callable[[FloatArray, FloatArray], FloatArray]
+
+
+@functools.cache
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def resolve_backend(backend: str) -> str:
+    """Resolve ``"auto"``; check that a named backend is known and installed.
+
+    Raises
+    ------
+    UtrackError
+        For an unknown name.
+    ImportError
+        For ``"numba"`` when numba is not installed.
+    """
+    if backend not in _NAMES:
+        raise UtrackError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
+    if backend == "auto":
+        env = os.environ.get(ENV_VAR, "").strip().lower()
+        if env in ("numpy", "numba"):
+            backend = env
+        elif env:
+            raise UtrackError(f"{ENV_VAR} must be 'numpy' or 'numba', got {env!r}")
+        else:
+            return "numba" if _numba_available() else "numpy"
+    if backend == "numba" and not _numba_available():
+        raise ImportError(
+            "backend='numba' needs the optional package 'numba' "
+            "(pip install numba, or utrack-core[fast]); backend='numpy' or 'auto' works without it"
+        )
+    return backend
+
+
+def kernels(backend: str) -> Kernels:
+    """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``)."""
+    return _kernels_of(resolve_backend(backend))
+
+
+@functools.cache
+def _kernels_of(name: str) -> Kernels:
+    return _numba_kernels() if name == "numba" else _numpy_kernels()
+
+
+def _numpy_kernels() -> Kernels:
+    from . import _assign, _common, _fastkf, bytetrack, ocsort
+
+    return Kernels(
+        name="numpy",
+        predict_xyah=_fastkf.predict_xyah,
+        predict_sort=_fastkf.predict_sort,
+        update_h=_fastkf.update_h,
+        update_rows=_fastkf.update_rows,
+        replay_sort=_fastkf.replay_sort,
+        iou_dense=_assign.iou_dense,
+        giou_dense=_common.giou_dense,
+        ellipse_masks=_common.ellipse_masks,
+        relaxed=_common.relaxed,
+        entropy=_common.entropy,
+        det_noise=_common.det_noise,
+        mean_to_xyxy=bytetrack._mean_to_xyxy,
+        det_xyah=bytetrack._det_xyah,
+        xyxy_to_z=ocsort._xyxy_to_z,
+        x_to_xyxy=ocsort._x_to_xyxy,
+        xyah_cov_to_xyxy=bytetrack.xyah_cov_to_xyxy,
+        sort_cov_to_xyxy=ocsort.sort_cov_to_xyxy,
+        previous_obs=ocsort.previous_obs,
+        first_round_cost=ocsort.first_round_cost,
+        direction=ocsort._direction,
+    )
+
+
+def _numba_kernels() -> Kernels:
+    from . import _jit_geom, _jit_kf, _jit_track
+
+    return Kernels(
+        name="numba",
+        predict_xyah=_jit_kf.predict_xyah,
+        predict_sort=_jit_kf.predict_sort,
+        update_h=_jit_kf.update_h,
+        update_rows=_jit_kf.update_rows,
+        replay_sort=_jit_kf.replay_sort,
+        iou_dense=_jit_geom.iou_dense,
+        giou_dense=_jit_geom.giou_dense,
+        ellipse_masks=_jit_geom.ellipse_masks,
+        relaxed=_jit_geom.relaxed,
+        entropy=_jit_geom.entropy,
+        det_noise=_jit_geom.det_noise,
+        mean_to_xyxy=_jit_track.mean_to_xyxy,
+        det_xyah=_jit_track.det_xyah,
+        xyxy_to_z=_jit_track.xyxy_to_z,
+        x_to_xyxy=_jit_track.x_to_xyxy,
+        xyah_cov_to_xyxy=_jit_track.xyah_cov_to_xyxy,
+        sort_cov_to_xyxy=_jit_track.sort_cov_to_xyxy,
+        previous_obs=_jit_track.previous_obs,
+        first_round_cost=_jit_track.first_round_cost,
+        direction=_jit_track.direction,
+    )

@@ -1,0 +1,564 @@
+"""Numba twins of the trackers' geometry kernels (optional accelerator).
+
+Each public function here computes what its namesake computes (:func:`._assign.iou_dense`,
+:func:`._common.giou_dense`, :func:`._common.ellipse_masks`, :func:`._common.relaxed`,
+:func:`._common.entropy`, :func:`._common.det_noise`) in one compiled loop instead of a
+sequence of small NumPy calls (at ~50 objects per frame the per-call overhead of NumPy
+dominates). The NumPy functions stay the reference and the default;
+``tests/trackers/test_jit_geom.py`` compares every function with its twin.
+
+The overlaps, the ellipse masks and the relaxed boxes do the twin's operations in the
+twin's order and are bit identical. :func:`entropy` is bit identical for diagonal (and
+zero) covariances, whose LU factors are exact in LAPACK as here. A full covariance is
+factorised by LU with partial pivoting, which agrees with LAPACK's log-determinant to
+about ``3e-18 kappa`` (measured; at most 4e-13 over 1e5 random matrices) where ``kappa =
+sum_ij |(LU)^-1_ji| (|L| |U|)_ij``, the first-order sensitivity of ``log|det|`` to the
+rounding of the factorisation, is at most ``_ENTROPY_MAX_KAPPA``; a matrix that is worse
+conditioned, has a zero pivot or a determinant sign not positive
+(its sign, which decides the jitter, could differ from LAPACK's) is handed to the twin's
+:func:`numpy.linalg.slogdet` instead, so the decision is LAPACK's. :func:`det_noise`
+forms the products of ``J C J^T`` in index order with separate multiplications and
+additions, where NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds):
+agreement to rounding, about 1e-13 relative to ``|J| |C| |J|^T``.
+
+Inputs are trusted, as in the twins: float arrays must be float64 with the documented
+shapes; any strides are accepted, although each distinct memory layout (C, F or any)
+compiles its own specialisation on first use. Besides their outputs the kernels allocate
+one scratch per call: a (5, D) column copy of ``b`` in the overlaps (contiguous columns
+let the cell loop vectorise), a 4x4 matrix in :func:`entropy`. The module imports
+:mod:`numba`, so import it only when numba is installed; compiled code is cached on disk
+(``cache=True``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Literal
+
+import numba
+import numpy as np
+
+from .._typing import BoolArray, FloatArray
+from ..config import UncertaintyConfig
+from ..detections import Detections
+from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
+from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+
+__all__ = ["det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense", "relaxed"]
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+_TINY = float(np.finfo(np.float64).tiny)
+#: The constant of the entropy, evaluated as the twin evaluates it.
+_ENTROPY_CONST = float(2.0 * (1.0 + np.log(2.0 * np.pi)))
+#: A full covariance whose log-determinant sensitivity ``kappa`` exceeds this goes to
+#: LAPACK (the two factorisations' log-determinants differ by ~3e-18 kappa, measured).
+_ENTROPY_MAX_KAPPA = 1e4
+_RULE_CODES = {"paper": 0, "released": 1, "axis_aligned": 2}
+_FMT_CODES = {"cxcyah": 0, "cxcysr": 1}
+_MODE_CODES = {"jacobian": 0, "released": 1}
+
+_quantile = functools.lru_cache(maxsize=32)(chi2_2dof_quantile)
+
+
+# --------------------------------------------------------------------------- overlaps
+def _columns(b: FloatArray, offset: float) -> FloatArray:
+    """``b``'s coordinates as rows (4, D), then its areas with ``offset`` (the scratch).
+
+    Contiguous columns let the cell loops of the overlap kernels vectorise.
+    """
+    n_b = b.shape[0]
+    cols = np.empty((5, n_b))
+    for j in range(n_b):
+        cols[0, j] = b[j, 0]
+        cols[1, j] = b[j, 1]
+        cols[2, j] = b[j, 2]
+        cols[3, j] = b[j, 3]
+        cols[4, j] = (b[j, 2] - b[j, 0] + offset) * (b[j, 3] - b[j, 1] + offset)
+    return cols
+
+
+_columns_nb = _jit(_columns)
+
+
+def _iou_dense_impl(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
+    """IoU (T, D) with the arithmetic of ``_assign.iou_dense``."""
+    n_a, n_b = a.shape[0], b.shape[0]
+    out = np.empty((n_a, n_b))
+    cols = _columns_nb(b, offset)
+    bx1, by1, bx2, by2, area_b = cols[0], cols[1], cols[2], cols[3], cols[4]
+    add = offset != 0.0
+    for i in range(n_a):
+        ax1, ay1, ax2, ay2 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+        area_a = (ax2 - ax1 + offset) * (ay2 - ay1 + offset)
+        row = out[i]
+        for j in range(n_b):
+            iw = (ax2 if ax2 < bx2[j] else bx2[j]) - (ax1 if ax1 > bx1[j] else bx1[j])
+            ih = (ay2 if ay2 < by2[j] else by2[j]) - (ay1 if ay1 > by1[j] else by1[j])
+            if add:
+                iw += offset
+                ih += offset
+            iw = iw if iw > 0.0 else 0.0
+            ih = ih if ih > 0.0 else 0.0
+            inter = iw * ih
+            union = (area_a + area_b[j]) - inter
+            ratio = inter / union  # inf or NaN where union <= 0: not kept
+            row[j] = ratio if union > 0.0 else 0.0
+    return out
+
+
+_iou_dense_nb = _jit(_iou_dense_impl)
+
+
+def _giou_dense_impl(a: FloatArray, b: FloatArray) -> FloatArray:
+    """GIoU (T, D) with the arithmetic of ``_common.giou_dense`` (either branch)."""
+    n_a, n_b = a.shape[0], b.shape[0]
+    out = np.empty((n_a, n_b))
+    cols = _columns_nb(b, 0.0)
+    bx1, by1, bx2, by2, area_b = cols[0], cols[1], cols[2], cols[3], cols[4]
+    for i in range(n_a):
+        ax1, ay1, ax2, ay2 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+        area_a = (ax2 - ax1) * (ay2 - ay1)
+        row = out[i]
+        for j in range(n_b):
+            iw = (ax2 if ax2 < bx2[j] else bx2[j]) - (ax1 if ax1 > bx1[j] else bx1[j])
+            ih = (ay2 if ay2 < by2[j] else by2[j]) - (ay1 if ay1 > by1[j] else by1[j])
+            inter = iw * ih if (iw > 0.0 and ih > 0.0) else 0.0
+            union = (area_a + area_b[j]) - inter
+            enclose = ((ax2 if ax2 > bx2[j] else bx2[j]) - (ax1 if ax1 < bx1[j] else bx1[j])) * (
+                (ay2 if ay2 > by2[j] else by2[j]) - (ay1 if ay1 < by1[j] else by1[j])
+            )
+            ratio = inter / union  # inf or NaN where not positive: not kept
+            iou = ratio if union > 0.0 else 0.0
+            gap = enclose - union
+            gap = gap if gap > 0.0 else 0.0
+            penalty = gap / enclose
+            row[j] = iou - (penalty if enclose > 0.0 else 0.0)
+    return out
+
+
+_giou_dense_nb = _jit(_giou_dense_impl)
+
+
+# --------------------------------------------------------------------------- ellipses
+def _max_nan(x: float, y: float) -> float:
+    """``np.maximum`` of two floats (NaN propagates)."""
+    return x if (x >= y or x != x) else y
+
+
+_max_nan_nb = _jit(_max_nan)
+
+
+def _block_eig(a: float, b: float, d: float) -> tuple[float, float]:
+    """Clipped eigenvalues (max, min) of ``[[a, b], [b, d]]`` as ``_common.ellipse_masks``."""
+    lam_max = 0.5 * (a + d) + math.hypot(0.5 * (a - d), b)
+    det = a * d - b * b
+    lam_min = det / lam_max if lam_max > 0.0 else 0.0
+    return _max_nan_nb(lam_max, 0.0), _max_nan_nb(lam_min, 0.0)
+
+
+_block_eig_nb = _jit(_block_eig)
+
+
+def _ellipse_masks_impl(
+    boxes: FloatArray, covs: FloatArray, r2: float, rule: int, tau1: float, tau2: float
+) -> tuple[BoolArray, BoolArray]:
+    """Both ellipse-filter masks (K,); `rule` 0 paper, 1 released, 2 axis-aligned."""
+    k = boxes.shape[0]
+    keep1 = np.empty(k, dtype=np.bool_)
+    keep2 = np.empty(k, dtype=np.bool_)
+    for n in range(k):
+        w = boxes[n, 2] - boxes[n, 0]
+        h = boxes[n, 3] - boxes[n, 1]
+        if rule == 2:
+            major = _max_nan_nb(math.sqrt(r2 * covs[n, 0, 0]), math.sqrt(r2 * covs[n, 2, 2]))
+            minor = _max_nan_nb(math.sqrt(r2 * covs[n, 1, 1]), math.sqrt(r2 * covs[n, 3, 3]))
+        else:
+            max_a, min_a = _block_eig_nb(covs[n, 0, 0], covs[n, 0, 1], covs[n, 1, 1])
+            max_b, min_b = _block_eig_nb(covs[n, 2, 2], covs[n, 2, 3], covs[n, 3, 3])
+            major = math.sqrt(r2 * _max_nan_nb(max_a, max_b))
+            minor = math.sqrt(r2 * _max_nan_nb(min_a, min_b))
+        if rule == 1:
+            major = np.trunc(2.0 * major) / 2.0
+            minor = np.trunc(2.0 * minor) / 2.0
+            keep1[n] = (major < tau1 * w) and (minor < tau1 * h)
+            keep2[n] = (major < tau2 * w) and (minor < tau2 * h)
+        else:
+            keep1[n] = (major <= tau1 * w) and (minor <= tau1 * h)
+            keep2[n] = (major <= tau2 * w) and (minor <= tau2 * h)
+    return keep1, keep2
+
+
+_ellipse_masks_nb = _jit(_ellipse_masks_impl)
+
+
+def _relaxed_impl(boxes: FloatArray, covs: FloatArray, q: float) -> FloatArray:
+    """Boxes (K, 4) enlarged by ``sqrt(q * var)`` of each corner coordinate."""
+    k = boxes.shape[0]
+    out = np.empty((k, 4))
+    for n in range(k):
+        out[n, 0] = boxes[n, 0] - math.sqrt(q * covs[n, 0, 0])
+        out[n, 1] = boxes[n, 1] - math.sqrt(q * covs[n, 1, 1])
+        out[n, 2] = boxes[n, 2] + math.sqrt(q * covs[n, 2, 2])
+        out[n, 3] = boxes[n, 3] + math.sqrt(q * covs[n, 3, 3])
+    return out
+
+
+_relaxed_nb = _jit(_relaxed_impl)
+
+
+# --------------------------------------------------------------------------- entropy
+def _entropy_impl(
+    covs: FloatArray, jitter: float, const: float, max_kappa: float
+) -> tuple[FloatArray, BoolArray]:
+    """Entropies (K,) and the rows (K,) left to LAPACK (their entropy is not set)."""
+    k = covs.shape[0]
+    out = np.empty(k)
+    defer = np.zeros(k, dtype=np.bool_)
+    lu = np.empty((4, 4))  # scratch for the whole call
+    x = np.empty(4)
+    for n in range(k):
+        diagonal = True
+        for i in range(4):
+            for j in range(4):
+                if i != j and covs[n, i, j] != 0.0:
+                    diagonal = False
+        if diagonal:
+            # LU is exact (U = the diagonal, no pivoting), in LAPACK as here; slogdet's
+            # sign is 0 at a zero pivot, else the product of the signs.
+            for attempt in range(2):
+                add = jitter if attempt == 1 else 0.0
+                sign = 1.0
+                logdet = 0.0
+                for i in range(4):
+                    d = covs[n, i, i] + add
+                    if d == 0.0:
+                        sign = 0.0
+                        break
+                    if d < 0.0:
+                        sign = -sign
+                    logdet += math.log(abs(d))
+                if sign > 0.0 or attempt == 1:
+                    break
+            out[n] = 0.5 * (logdet if sign != 0.0 else -math.inf) + const
+            continue
+        for i in range(4):
+            for j in range(4):
+                lu[i, j] = covs[n, i, j]
+        sign = 1.0
+        for j in range(4):  # right-looking LU with partial pivoting (dgetf2's order)
+            p = j
+            best = abs(lu[j, j])
+            for i in range(j + 1, 4):
+                if abs(lu[i, j]) > best:
+                    best = abs(lu[i, j])
+                    p = i
+            if p != j:
+                sign = -sign
+                for c in range(4):
+                    tmp = lu[j, c]
+                    lu[j, c] = lu[p, c]
+                    lu[p, c] = tmp
+            piv = lu[j, j]
+            if piv == 0.0:
+                sign = 0.0
+                break
+            for i in range(j + 1, 4):
+                lu[i, j] /= piv
+                for c in range(j + 1, 4):
+                    lu[i, c] -= lu[i, j] * lu[j, c]
+        if sign == 0.0:
+            defer[n] = True
+            continue
+        # First-order bound of the change of log|det| under LAPACK's backward error
+        # (|E| <= 4 eps |L| |U|): 4 eps sum_ij |(LU)^-1_ji| (|L| |U|)_ij.
+        kappa = 0.0
+        for c in range(4):
+            for r in range(4):  # x = (LU)^-1 e_c: L y = e_c, then U x = y
+                s = 1.0 if r == c else 0.0
+                for m in range(r):
+                    s -= lu[r, m] * x[m]
+                x[r] = s
+            for r in range(3, -1, -1):
+                s = x[r]
+                for m in range(r + 1, 4):
+                    s -= lu[r, m] * x[m]
+                x[r] = s / lu[r, r]
+            for r in range(4):
+                b = 0.0
+                for m in range(min(c, r) + 1):
+                    b += (1.0 if m == c else abs(lu[c, m])) * abs(lu[m, r])
+                kappa += abs(x[r]) * b
+        if kappa > max_kappa:
+            defer[n] = True
+        logdet = 0.0
+        for j in range(4):
+            u = lu[j, j]
+            if u < 0.0:
+                sign = -sign
+            logdet += math.log(abs(u))
+        if sign <= 0.0:
+            defer[n] = True  # singular to LAPACK's rounding: the twin adds the jitter
+        if not defer[n]:
+            out[n] = 0.5 * logdet + const
+    return out, defer
+
+
+_entropy_nb = _jit(_entropy_impl)
+
+
+# --------------------------------------------------------------------------- noise
+def _jrow_dot(kind: int, p: float, q: float, v0: float, v1: float, v2: float,
+              v3: float) -> float:
+    """Dot product of a Jacobian row with ``v``, in index order, zero entries skipped.
+
+    Row kinds: centre x ``(1/2, 0, 1/2, 0)``, centre y ``(0, 1/2, 0, 1/2)``, ``(p, q, -p,
+    -q)`` (aspect ``p = -1/h, q = w/h^2``; area ``p = -h, q = -w``), height ``(0, -1, 0,
+    1)`` and zero.
+    """
+    if kind == 0:
+        return 0.5 * v0 + 0.5 * v2
+    if kind == 1:
+        return 0.5 * v1 + 0.5 * v3
+    if kind == 2:
+        return ((p * v0 + q * v1) + (-p) * v2) + (-q) * v3
+    if kind == 3:
+        return -v1 + v3
+    return 0.0
+
+
+_jrow_dot_nb = _jit(_jrow_dot)
+
+
+def _det_noise_impl(
+    boxes: FloatArray, covs: FloatArray, fmt: int, mode: int, rtol: float, tiny: float,
+    aspect_var: float,
+) -> FloatArray:
+    """``sym(J C J^T + floor)`` (K, 4, 4); `fmt` 0 cxcyah, 1 cxcysr; `mode` 0 jacobian."""
+    k = boxes.shape[0]
+    out = np.empty((k, 4, 4))
+    aspect = 2 if fmt == 0 else 3
+    for n in range(k):
+        w = boxes[n, 2] - boxes[n, 0]
+        h = boxes[n, 3] - boxes[n, 1]
+        inv_h = -1 / h
+        w_h2 = w / (h * h)
+        # Row kinds and (p, q) of J's rows 2 and 3 (rows 0 and 1 are the centre).
+        if fmt == 0:
+            k2, p2, q2, k3, p3, q3 = 2, inv_h, w_h2, 3, 0.0, 0.0
+        else:
+            k2, p2, q2, k3, p3, q3 = 2, -h, -w, 2, inv_h, w_h2
+        if mode == 1:
+            if aspect == 2:
+                k2 = 4
+            else:
+                k3 = 4
+        R = out[n]
+        for i in range(4):
+            if i == 0:
+                ki, pi, qi = 0, 0.0, 0.0
+            elif i == 1:
+                ki, pi, qi = 1, 0.0, 0.0
+            elif i == 2:
+                ki, pi, qi = k2, p2, q2
+            else:
+                ki, pi, qi = k3, p3, q3
+            # Row i of M = J C (column c of C), then row i of R = M J^T.
+            m0 = _jrow_dot_nb(ki, pi, qi, covs[n, 0, 0], covs[n, 1, 0], covs[n, 2, 0],
+                              covs[n, 3, 0])
+            m1 = _jrow_dot_nb(ki, pi, qi, covs[n, 0, 1], covs[n, 1, 1], covs[n, 2, 1],
+                              covs[n, 3, 1])
+            m2 = _jrow_dot_nb(ki, pi, qi, covs[n, 0, 2], covs[n, 1, 2], covs[n, 2, 2],
+                              covs[n, 3, 2])
+            m3 = _jrow_dot_nb(ki, pi, qi, covs[n, 0, 3], covs[n, 1, 3], covs[n, 2, 3],
+                              covs[n, 3, 3])
+            R[i, 0] = _jrow_dot_nb(0, 0.0, 0.0, m0, m1, m2, m3)
+            R[i, 1] = _jrow_dot_nb(1, 0.0, 0.0, m0, m1, m2, m3)
+            R[i, 2] = _jrow_dot_nb(k2, p2, q2, m0, m1, m2, m3)
+            R[i, 3] = _jrow_dot_nb(k3, p3, q3, m0, m1, m2, m3)
+        if mode == 1:
+            R[aspect, aspect] = aspect_var
+            if fmt == 0:
+                for c in range(3):
+                    R[3, c] = 0.0
+                    R[c, 3] = 0.0
+        # The relative floor: |z| per coordinate, cx and cy by h.
+        if fmt == 0:
+            s2, s3 = abs(w / h), abs(h)
+        else:
+            s2, s3 = abs(w * h), abs(w / h)
+        t = rtol * h
+        R[0, 0] += t * t + tiny
+        R[1, 1] += t * t + tiny
+        t = rtol * s2
+        R[2, 2] += t * t + tiny
+        t = rtol * s3
+        R[3, 3] += t * t + tiny
+        for i in range(4):
+            for j in range(i + 1, 4):
+                v = 0.5 * (R[i, j] + R[j, i])
+                R[i, j] = v
+                R[j, i] = v
+    return out
+
+
+_det_noise_nb = _jit(_det_noise_impl)
+
+
+# --------------------------------------------------------------------------- public
+def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
+    """IoU of xyxy boxes, with ``offset`` added to widths and heights.
+
+    Parameters
+    ----------
+    a : ndarray of float64, shape (T, 4)
+        Boxes ``x1, y1, x2, y2``.
+    b : ndarray of float64, shape (D, 4)
+        Boxes ``x1, y1, x2, y2``.
+    offset : float
+        Added to every width and height (0 or 1).
+
+    Returns
+    -------
+    ndarray of float64, shape (T, D)
+        As :func:`._assign.iou_dense` (``(area_a + area_b) - inter``; 0 where the union
+        is not positive), bit identical.
+    """
+    out: FloatArray = _iou_dense_nb(a, b, float(offset))
+    return out
+
+
+def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
+    """GIoU of xyxy boxes with the arithmetic of ``box_giou``.
+
+    Parameters
+    ----------
+    a : ndarray of float64, shape (T, 4)
+        Boxes ``x1, y1, x2, y2``.
+    b : ndarray of float64, shape (D, 4)
+        Boxes ``x1, y1, x2, y2``.
+
+    Returns
+    -------
+    ndarray of float64, shape (T, D)
+        As :func:`._common.giou_dense`, bit identical.
+    """
+    out: FloatArray = _giou_dense_nb(a, b)
+    return out
+
+
+def ellipse_masks(
+    dets: Detections, unc: UncertaintyConfig
+) -> tuple[BoolArray | None, BoolArray | None]:
+    """Ellipse filter of every detection at ``tau1`` and ``tau2``, in one pass.
+
+    Parameters
+    ----------
+    dets : Detections
+        The frame's K detections (boxes (K, 4), covariances (K, 4, 4) or None).
+    unc : UncertaintyConfig
+        Supplies ``ellipse_filter``, ``ellipse_rule``, ``ellipse_prob``, ``tau1``, ``tau2``.
+
+    Returns
+    -------
+    keep1, keep2 : ndarray of bool, shape (K,), or None
+        As :func:`._common.ellipse_masks`; ``(None, None)`` when the filter is off or
+        the detections have no covariances.
+    """
+    covs = dets.covariances
+    if not unc.ellipse_filter or covs is None:
+        return None, None
+    keep1, keep2 = _ellipse_masks_nb(
+        dets.boxes, covs, _quantile(unc.ellipse_prob), _RULE_CODES[unc.ellipse_rule],
+        float(unc.tau1), float(unc.tau2),
+    )
+    k1: BoolArray = keep1
+    k2: BoolArray = keep2
+    return k1, k2
+
+
+def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArray:
+    """Boxes enlarged to their corner-ellipse extremities.
+
+    Parameters
+    ----------
+    boxes : ndarray of float64, shape (K, 4)
+        Boxes ``x1, y1, x2, y2``.
+    covs : ndarray of float64, shape (K, 4, 4), or None
+        Corner covariances; None returns a copy of `boxes`.
+    prob : float
+        Probability mass of the corner ellipses, in (0, 1).
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4)
+        A new array, as :func:`._common.relaxed`, bit identical.
+    """
+    if covs is None:
+        return boxes.copy()
+    out: FloatArray = _relaxed_nb(boxes, covs, _quantile(prob))
+    return out
+
+
+def entropy(covs: FloatArray | None, n: int) -> FloatArray:
+    """Differential entropy of 4-D box Gaussians, jittered where singular.
+
+    Parameters
+    ----------
+    covs : ndarray of float64, shape (K, 4, 4), or None
+        Symmetric PSD covariances.
+    n : int
+        Length of the zeros returned when `covs` is None.
+
+    Returns
+    -------
+    ndarray of float64, shape (K,) or (n,)
+        As :func:`._common.entropy`: ``ENTROPY_JITTER`` is added to the diagonal where
+        :func:`numpy.linalg.slogdet` finds the sign not positive.
+    """
+    if covs is None:
+        return np.zeros(n)
+    out: FloatArray
+    defer: BoolArray
+    out, defer = _entropy_nb(covs, ENTROPY_JITTER, _ENTROPY_CONST, _ENTROPY_MAX_KAPPA)
+    if defer.any():  # ill-conditioned or singular: the twin's LAPACK route
+        sub = covs[defer]
+        sign, logdet = np.linalg.slogdet(sub)
+        singular = sign <= 0
+        if singular.any():
+            logdet[singular] = np.linalg.slogdet(sub[singular] + ENTROPY_JITTER * np.eye(4))[1]
+        out[defer] = 0.5 * logdet + _ENTROPY_CONST
+    return out
+
+
+def det_noise(
+    boxes: FloatArray,
+    covs: FloatArray,
+    fmt: Literal["cxcyah", "cxcysr"],
+    mode: Literal["jacobian", "released"],
+) -> FloatArray:
+    """Detector covariances mapped to the filter's measurement noise R.
+
+    Parameters
+    ----------
+    boxes : ndarray of float64, shape (K, 4)
+        Boxes ``x1, y1, x2, y2`` of positive height.
+    covs : ndarray of float64, shape (K, 4, 4)
+        Their corner covariances.
+    fmt : {"cxcyah", "cxcysr"}
+        The filter's measurement format.
+    mode : {"jacobian", "released"}
+        As :func:`utrack_core.kalman.detection_measurement_noise`.
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4, 4)
+        As :func:`._common.det_noise` (relative floor and symmetrisation included), to
+        rounding.
+    """
+    out: FloatArray = _det_noise_nb(
+        boxes, covs, _FMT_CODES[fmt], _MODE_CODES[mode], MEASUREMENT_NOISE_RTOL, _TINY,
+        RELEASED_ASPECT_VARIANCE,
+    )
+    return out

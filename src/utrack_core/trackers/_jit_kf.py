@@ -1,0 +1,502 @@
+"""Numba twins of the trackers' Kalman kernels (optional accelerator).
+
+Each public function here computes what its namesake in :mod:`._fastkf` computes, in one
+compiled loop over the rows instead of a sequence of small NumPy calls (at ~50 objects
+per frame the per-call overhead of NumPy dominates). The NumPy functions stay the
+reference and the default; ``tests/trackers/test_jit_kf.py`` compares every function
+with its twin.
+
+The prediction does the twin's additions in the twin's order and is bit identical. The
+update forms the same products as :func:`._fastkf.update_h` (summed in index order,
+where NumPy hands them to BLAS) and solves each innovation covariance on its own: a
+division where the block is diagonal, else a Cholesky factorisation, falling back to LU
+with partial pivoting should the block not be numerically positive definite. Results
+agree with the twin to rounding (about 1e-15 relative times the condition number of
+``S``). An exactly singular ``S``, for which LAPACK raises, gives inf or NaN here; no
+floating-point warnings are raised (``error_model="numpy"``).
+
+Inputs are trusted, as in :mod:`._fastkf`: float arrays must be float64, integer arrays
+int64 and masks bool, with the documented shapes; any strides are accepted (store fields
+are strided views into packed blocks), although each distinct memory layout (C, F or
+any) compiles its own specialisation on first use. The module imports :mod:`numba`, so
+import it only when numba is installed; compiled code is cached on disk (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .._typing import BoolArray, FloatArray, IntArray
+
+__all__ = [
+    "predict_cv",
+    "predict_sort",
+    "predict_xyah",
+    "replay_sort",
+    "update_h",
+    "update_rows",
+]
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+#: Stand-in for ``mask=None`` (the kernel then ignores it).
+_NO_MASK = np.zeros(0, dtype=np.bool_)
+
+
+# --------------------------------------------------------------------------- one-row steps
+def _symmetrise_impl(P: FloatArray) -> None:
+    """``P <- (P + P^T) / 2`` in place, for one (d, d) block."""
+    d = P.shape[0]
+    for i in range(d):
+        for j in range(i + 1, d):
+            v = (P[i, j] + P[j, i]) * 0.5
+            P[i, j] = v
+            P[j, i] = v
+
+
+_symmetrise = _jit(_symmetrise_impl)
+
+
+def _cv_transition_impl(m: FloatArray, P: FloatArray, n_vel: int) -> None:
+    """``m <- F m``, ``P <- F P F^T`` for one row (the additions of ``predict_cv``)."""
+    d = P.shape[0]
+    for k in range(n_vel):
+        m[k] += m[4 + k]
+    for k in range(n_vel):  # F P: add the velocity rows onto the position rows
+        for j in range(d):
+            P[k, j] += P[4 + k, j]
+    for i in range(d):  # (F P) F^T: the same on the columns
+        for k in range(n_vel):
+            P[i, k] += P[i, 4 + k]
+
+
+_cv_transition = _jit(_cv_transition_impl)
+
+
+def _cv_step_impl(m: FloatArray, P: FloatArray, n_vel: int, q: FloatArray) -> None:
+    """One frame of ``predict_cv`` for one row with the process-noise diagonal `q` (d,)."""
+    _cv_transition(m, P, n_vel)
+    for i in range(P.shape[0]):
+        P[i, i] += q[i]
+    _symmetrise(P)
+
+
+_cv_step = _jit(_cv_step_impl)
+
+
+def _solve4_impl(work: FloatArray, d: int) -> None:
+    """``X = S^-1 B`` for one 4x4 block and `d` columns of B.
+
+    ``work`` rows 0-3 hold S (columns 0-3), rows 8-11 hold B and rows 4-7 receive X.
+
+    A division when S is diagonal (bit identical to the twin's division path), else the
+    Cholesky solve of ``_fastkf._cholesky_solve4`` (same expressions), else LU with
+    partial pivoting (rows 0-3 are then overwritten by the factors).
+    """
+    s00, s11, s22, s33 = work[0, 0], work[1, 1], work[2, 2], work[3, 3]
+    diagonal = True
+    for i in range(4):
+        for j in range(4):
+            if i != j and work[i, j] != 0.0:
+                diagonal = False
+    if diagonal:
+        for j in range(d):
+            work[4, j] = work[8, j] / s00
+            work[5, j] = work[9, j] / s11
+            work[6, j] = work[10, j] / s22
+            work[7, j] = work[11, j] / s33
+        return
+    s10, s20, s30 = work[1, 0], work[2, 0], work[3, 0]
+    s21, s31, s32 = work[2, 1], work[3, 1], work[3, 2]
+    if s00 > 0.0:
+        l00 = math.sqrt(s00)
+        l10, l20, l30 = s10 / l00, s20 / l00, s30 / l00
+        a11 = s11 - l10 * l10
+        if a11 > 0.0:
+            l11 = math.sqrt(a11)
+            l21, l31 = (s21 - l20 * l10) / l11, (s31 - l30 * l10) / l11
+            a22 = s22 - l20 * l20 - l21 * l21
+            if a22 > 0.0:
+                l22 = math.sqrt(a22)
+                l32 = (s32 - l30 * l20 - l31 * l21) / l22
+                a33 = s33 - l30 * l30 - l31 * l31 - l32 * l32
+                if a33 > 0.0:
+                    l33 = math.sqrt(a33)
+                    for j in range(d):
+                        y0 = work[8, j] / l00  # forward: L y = b
+                        y1 = (work[9, j] - l10 * y0) / l11
+                        y2 = (work[10, j] - l20 * y0 - l21 * y1) / l22
+                        y3 = (work[11, j] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+                        x3 = y3 / l33  # backward: L^T x = y
+                        x2 = (y2 - l32 * x3) / l22
+                        x1 = (y1 - l21 * x2 - l31 * x3) / l11
+                        x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00
+                        work[4, j] = x0
+                        work[5, j] = x1
+                        work[6, j] = x2
+                        work[7, j] = x3
+                    return
+    # Not numerically positive definite: LU with partial pivoting (as LAPACK's gesv).
+    for k in range(4):
+        for j in range(d):
+            work[4 + k, j] = work[8 + k, j]
+    for k in range(4):
+        p = k
+        big = abs(work[k, k])
+        for i in range(k + 1, 4):
+            if abs(work[i, k]) > big:
+                big = abs(work[i, k])
+                p = i
+        if p != k:
+            for j in range(4):
+                t = work[k, j]
+                work[k, j] = work[p, j]
+                work[p, j] = t
+            for j in range(d):
+                t = work[4 + k, j]
+                work[4 + k, j] = work[4 + p, j]
+                work[4 + p, j] = t
+        for i in range(k + 1, 4):
+            f = work[i, k] / work[k, k]
+            for j in range(k + 1, 4):
+                work[i, j] -= f * work[k, j]
+            for j in range(d):
+                work[4 + i, j] -= f * work[4 + k, j]
+    for k in range(3, -1, -1):
+        for j in range(d):
+            acc = work[4 + k, j]
+            for m in range(k + 1, 4):
+                acc -= work[k, m] * work[4 + m, j]
+            work[4 + k, j] = acc / work[k, k]
+
+
+_solve4 = _jit(_solve4_impl)
+
+
+def _update_one_impl(
+    mi: FloatArray, Pi: FloatArray, z: FloatArray, R: FloatArray, mo: FloatArray,
+    Po: FloatArray, work: FloatArray,
+) -> None:
+    """``update_h`` of one row: prior (`mi`, `Pi`) to posterior (`mo`, `Po`).
+
+    The outputs may be the inputs (in place). `work` (15, W >= max(d, 4)) is scratch whose
+    columns ``d:`` of rows 8-11 are zero: the loops over columns run over all W (a fixed
+    trip count of 8 lets the compiler vectorise them, where 7 would not).
+    """
+    d = Pi.shape[0]
+    W = work.shape[1]
+    for i in range(4):
+        for j in range(4):
+            work[i, j] = Pi[i, j] + R[i, j]
+    for k in range(4):  # H P, kept: the rows of Pi may be overwritten below
+        for j in range(d):
+            work[8 + k, j] = Pi[k, j]
+    _solve4(work, W)  # rows 4-7: gain^T = S^-1 H P (4, d), zeros beyond
+    e0, e1, e2, e3 = z[0] - mi[0], z[1] - mi[1], z[2] - mi[2], z[3] - mi[3]
+    for i in range(d):
+        acc = 0.0
+        acc += work[4, i] * e0
+        acc += work[5, i] * e1
+        acc += work[6, i] * e2
+        acc += work[7, i] * e3
+        mo[i] = mi[i] + acc
+    for i in range(d):  # row i of the Joseph form
+        g0, g1, g2, g3 = work[4, i], work[5, i], work[6, i], work[7, i]  # gain[i, :]
+        # left = P - gain (H P): the first four entries of its row i.
+        l0 = Pi[i, 0] - (((0.0 + g0 * work[8, 0]) + g1 * work[9, 0]) + g2 * work[10, 0]
+                         + g3 * work[11, 0])
+        l1 = Pi[i, 1] - (((0.0 + g0 * work[8, 1]) + g1 * work[9, 1]) + g2 * work[10, 1]
+                         + g3 * work[11, 1])
+        l2 = Pi[i, 2] - (((0.0 + g0 * work[8, 2]) + g1 * work[9, 2]) + g2 * work[10, 2]
+                         + g3 * work[11, 2])
+        l3 = Pi[i, 3] - (((0.0 + g0 * work[8, 3]) + g1 * work[9, 3]) + g2 * work[10, 3]
+                         + g3 * work[11, 3])
+        gr0 = g0 * R[0, 0] + g1 * R[1, 0] + g2 * R[2, 0] + g3 * R[3, 0]  # (gain R)[i, :]
+        gr1 = g0 * R[0, 1] + g1 * R[1, 1] + g2 * R[2, 1] + g3 * R[3, 1]
+        gr2 = g0 * R[0, 2] + g1 * R[1, 2] + g2 * R[2, 2] + g3 * R[3, 2]
+        gr3 = g0 * R[0, 3] + g1 * R[1, 3] + g2 * R[2, 3] + g3 * R[3, 3]
+        for j in range(W):  # (gain H P)[i, j], (left H^T gain^T)[i, j], (gain R gain^T)[i, j]
+            x0, x1, x2, x3 = work[4, j], work[5, j], work[6, j], work[7, j]
+            work[12, j] = (((0.0 + g0 * work[8, j]) + g1 * work[9, j]) + g2 * work[10, j]
+                           + g3 * work[11, j])
+            work[13, j] = ((0.0 + l0 * x0) + l1 * x1) + l2 * x2 + l3 * x3
+            work[14, j] = ((0.0 + gr0 * x0) + gr1 * x1) + gr2 * x2 + gr3 * x3
+        for j in range(d):  # joseph = left - left H^T gain^T, plus gain R gain^T
+            Po[i, j] = ((Pi[i, j] - work[12, j]) - work[13, j]) + work[14, j]
+    _symmetrise(Po)
+
+
+_update_one = _jit(_update_one_impl)
+
+
+# --------------------------------------------------------------------------- batch kernels
+def _predict_cv_impl(
+    mean: FloatArray, cov: FloatArray, n_vel: int, q: FloatArray, q_stride: int
+) -> None:
+    for r in range(mean.shape[0]):
+        _cv_step(mean[r], cov[r], n_vel, q[r * q_stride])
+
+
+def _predict_xyah_impl(
+    mean: FloatArray, cov: FloatArray, wp: float, wv: float, aspect_std: float,
+    aspect_velocity_std: float, gap: int, mask: BoolArray, use_mask: bool,
+) -> None:
+    for r in range(mean.shape[0]):
+        if use_mask and not mask[r]:
+            continue
+        m, P = mean[r], cov[r]
+        for _ in range(gap):
+            h = m[3]
+            # q_diag_xyah: std = h * w_i + c_i, squared (h * 0 + c as in the twin).
+            s0, s4 = h * wp + 0.0, h * wv + 0.0
+            s2, s6 = h * 0.0 + aspect_std, h * 0.0 + aspect_velocity_std
+            _cv_transition(m, P, 4)
+            P[0, 0] += s0 * s0
+            P[1, 1] += s0 * s0
+            P[2, 2] += s2 * s2
+            P[3, 3] += s0 * s0
+            P[4, 4] += s4 * s4
+            P[5, 5] += s4 * s4
+            P[6, 6] += s6 * s6
+            P[7, 7] += s4 * s4
+            _symmetrise(P)
+
+
+def _predict_sort_impl(mean: FloatArray, cov: FloatArray, q: FloatArray, gap: int) -> None:
+    for r in range(mean.shape[0]):
+        m, P = mean[r], cov[r]
+        for _ in range(gap):
+            if m[6] + m[2] <= 0:
+                m[6] = 0.0
+            _cv_step(m, P, 3, q)
+
+
+def _update_h_impl(
+    mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray, out_mean: FloatArray,
+    out_cov: FloatArray,
+) -> None:
+    work = np.zeros((15, max(cov.shape[2], 8)))
+    for r in range(mean.shape[0]):
+        _update_one(mean[r], cov[r], z[r], R[r], out_mean[r], out_cov[r], work)
+
+
+def _update_rows_impl(
+    mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
+) -> None:
+    work = np.zeros((15, max(cov.shape[2], 8)))
+    for n in range(rows.shape[0]):
+        r = rows[n]
+        m, P = mean[r], cov[r]
+        _update_one(m, P, z[n], R[n], m, P, work)
+
+
+def _replay_sort_impl(
+    mean: FloatArray, cov: FloatArray, z1: FloatArray, z2: FloatArray, gaps: IntArray,
+    offset: IntArray, r_diag: FloatArray, q: FloatArray,
+) -> None:
+    work = np.zeros((15, max(cov.shape[2], 8)))
+    R = np.zeros((4, 4))
+    for k in range(4):
+        R[k, k] = r_diag[k]
+    zi = np.empty(4)
+    for r in range(mean.shape[0]):
+        m, P = mean[r], cov[r]
+        a0, a1, a2, a3 = z1[r, 0], z1[r, 1], z1[r, 2], z1[r, 3]
+        b0, b1, b2, b3 = z2[r, 0], z2[r, 1], z2[r, 2], z2[r, 3]
+        w1, h1 = math.sqrt(a2 * a3), math.sqrt(a2 / a3)
+        w2, h2 = math.sqrt(b2 * b3), math.sqrt(b2 / b3)
+        n_gap = gaps[r]
+        g = float(n_gap)
+        d0, d1, d2, d3 = (b0 - a0) / g, (b1 - a1) / g, (w2 - w1) / g, (h2 - h1) / g
+        for i in range(offset[r] - 1, n_gap):
+            step = float(i + 1)
+            w = w1 + step * d2
+            h = h1 + step * d3
+            zi[0] = a0 + step * d0
+            zi[1] = a1 + step * d1
+            zi[2] = w * h
+            zi[3] = w / h
+            _update_one(m, P, zi, R, m, P, work)
+            if i < n_gap - 1:
+                _cv_step(m, P, 3, q)
+
+
+_predict_cv_nb = _jit(_predict_cv_impl)
+_predict_xyah_nb = _jit(_predict_xyah_impl)
+_predict_sort_nb = _jit(_predict_sort_impl)
+_update_h_nb = _jit(_update_h_impl)
+_update_rows_nb = _jit(_update_rows_impl)
+_replay_sort_nb = _jit(_replay_sort_impl)
+
+
+# --------------------------------------------------------------------------- public API
+def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray) -> None:
+    """One-frame constant-velocity prediction, in place (:func:`._fastkf.predict_cv`).
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, d)
+        States; coordinate ``k < n_vel`` has its velocity at index ``4 + k``.
+    cov : ndarray of float64, shape (K, d, d)
+        Covariances, symmetric.
+    n_vel : int
+        Number of coordinates with a velocity (4 for ``xyah``, 3 for ``xysr``).
+    q_diag : ndarray of float64, shape (K, d) or (d,)
+        Diagonal of the process noise ``Q`` (per row, or shared).
+    """
+    if q_diag.ndim == 1:
+        _predict_cv_nb(mean, cov, n_vel, q_diag.reshape(1, -1), 0)
+    else:
+        _predict_cv_nb(mean, cov, n_vel, q_diag, 1)
+
+
+def predict_xyah(
+    mean: FloatArray,
+    cov: FloatArray,
+    weight_position: float,
+    weight_velocity: float,
+    aspect_std: float,
+    aspect_velocity_std: float,
+    gap: int,
+    mask: BoolArray | None,
+) -> None:
+    """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 8)
+        States ``[cx, cy, a, h, vcx, vcy, va, vh]``.
+    cov : ndarray of float64, shape (K, 8, 8)
+        Covariances, symmetric.
+    weight_position, weight_velocity : float
+        Height-proportional process-noise std weights.
+    aspect_std, aspect_velocity_std : float
+        Constant process-noise stds of the aspect ratio and its velocity.
+    gap : int
+        Frames to predict (the process noise accumulates frame by frame).
+    mask : ndarray of bool, shape (K,), or None
+        Rows to predict; the others are left untouched.
+
+    Notes
+    -----
+    Each frame uses the process noise of :func:`._fastkf.q_diag_xyah` for the current
+    state, then :func:`predict_cv` with ``n_vel = 4``.
+    """
+    if mask is None:
+        _predict_xyah_nb(mean, cov, weight_position, weight_velocity, aspect_std,
+                         aspect_velocity_std, gap, _NO_MASK, False)
+    else:
+        _predict_xyah_nb(mean, cov, weight_position, weight_velocity, aspect_std,
+                         aspect_velocity_std, gap, mask, True)
+
+
+def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:
+    """OC-SORT's prediction of every row, `gap` frames, in place.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 7)
+        States ``[cx, cy, s, r, vcx, vcy, vs]``.
+    cov : ndarray of float64, shape (K, 7, 7)
+        Covariances, symmetric.
+    q_diag : ndarray of float64, shape (7,)
+        Diagonal of the constant process noise.
+    gap : int
+        Frames to predict.
+
+    Notes
+    -----
+    Each frame first zeroes the area velocity where ``vs + s <= 0`` (the reference's
+    clamp), then applies :func:`predict_cv` with ``n_vel = 3``.
+    """
+    _predict_sort_nb(mean, cov, q_diag, gap)
+
+
+def update_h(
+    mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Measurement update with ``H = [I_4 0]`` and a per-measurement noise (Joseph form).
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, d)
+        Priors (``d >= 4``; 7 or 8 in the trackers).
+    cov : ndarray of float64, shape (K, d, d)
+        Prior covariances, symmetric.
+    z : ndarray of float64, shape (K, 4)
+        Measurements (the first four state coordinates).
+    R : ndarray of float64, shape (K, 4, 4)
+        Measurement noises, symmetric.
+
+    Returns
+    -------
+    mean, cov : ndarray of float64, shapes (K, d) and (K, d, d)
+        Posteriors (new arrays). ``S = P[:4, :4] + R``, ``K = P[:, :4] S^-1`` (solved),
+        ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
+    """
+    new_mean = np.empty(mean.shape)
+    new_cov = np.empty(cov.shape)
+    _update_h_nb(mean, cov, z, R, new_mean, new_cov)
+    return new_mean, new_cov
+
+
+def update_rows(
+    mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
+) -> None:
+    """:func:`update_h` of some rows, in place.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (T, d)
+        States; rows `rows` are replaced by their posteriors.
+    cov : ndarray of float64, shape (T, d, d)
+        Covariances, likewise.
+    rows : ndarray of int64, shape (K,)
+        Distinct row indices (non-negative).
+    z : ndarray of float64, shape (K, 4)
+        Measurement of each row of `rows`.
+    R : ndarray of float64, shape (K, 4, 4)
+        Its measurement noise.
+    """
+    _update_rows_nb(mean, cov, rows, z, R)
+
+
+def replay_sort(
+    mean: FloatArray,
+    cov: FloatArray,
+    z1: FloatArray,
+    z2: FloatArray,
+    gaps: IntArray,
+    offset: IntArray,
+    r_diag: FloatArray,
+    q_diag: FloatArray,
+) -> None:
+    """OC-SORT's observation-centric re-update (ORU) along a virtual path, in place.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 7)
+        Each row's saved prior (the state predicted into the first missed frame).
+    cov : ndarray of float64, shape (K, 7, 7)
+        Its covariance.
+    z1, z2 : ndarray of float64, shape (K, 4)
+        Last observation before the gap and the new one, ``[cx, cy, s, r]``.
+    gaps : ndarray of int64, shape (K,)
+        Frames from `z1` to `z2` (positive).
+    offset : ndarray of int64, shape (K,)
+        Frames from `z1` to the saved prior.
+    r_diag : ndarray of float64, shape (4,)
+        Diagonal of the (fixed) measurement noise of the virtual observations.
+    q_diag : ndarray of float64, shape (7,)
+        Diagonal of the process noise.
+
+    Notes
+    -----
+    Width and height move linearly from `z1` to `z2`; step ``i`` (``offset - 1 <= i <
+    gaps``) updates with the virtual box of frame ``i + 1`` and, unless it is the last
+    step, predicts one frame (without the area clamp). Rows are independent.
+    """
+    _replay_sort_nb(mean, cov, z1, z2, gaps, offset, r_diag, q_diag)

@@ -1,0 +1,591 @@
+"""Numba twins of the trackers' small per-frame array kernels (optional accelerator).
+
+Each public function here computes exactly what a NumPy helper of
+:mod:`utrack_core.trackers.bytetrack` or :mod:`utrack_core.trackers.ocsort` computes, in one
+compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame the
+per-call overhead of NumPy dominates). The NumPy helpers stay the reference and the
+default; ``tests/trackers/test_jit_track.py`` compares every function with its twin.
+
+The arithmetic is done in the twin's order: the box conversions, :func:`direction`,
+:func:`previous_obs` and the IoU of :func:`first_round_cost` are bit identical to their
+twins; the covariance products (``J P J^T``, which NumPy hands to BLAS) and the
+``arccos`` of the direction cost may differ in the last bits (well within 1e-12
+relative). NaN appears where the twin gives NaN; no floating-point warnings are raised
+(``error_model="numpy"``).
+
+Inputs are trusted, as in :mod:`._assign`: float arrays must be float64, integer arrays
+int64 and masks bool, with the documented shapes; any strides are accepted (store fields
+are strided views into packed blocks), although each distinct memory layout (C, F or
+any) compiles its own specialisation on first use. The module imports :mod:`numba`, so
+import it only when numba is installed; compiled code is cached on disk (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .._typing import BoolArray, FloatArray, IntArray
+
+__all__ = [
+    "det_xyah",
+    "direction",
+    "first_round_cost",
+    "mean_to_xyxy",
+    "previous_obs",
+    "sort_cov_to_xyxy",
+    "x_to_xyxy",
+    "xyah_cov_to_xyxy",
+    "xyxy_to_z",
+]
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+#: ``ocsort.DIRECTION_EPS`` (reference literal; repeated here so that this module does not
+#: import the tracker modules).
+_DIRECTION_EPS = 1e-6
+#: Floor of s and r in the Jacobian of OC-SORT's output covariances.
+_SR_FLOOR = 1e-12
+_EMPTY_ROWS = np.zeros(0, dtype=np.int64)
+
+
+# --------------------------------------------------------------------------- scalar helpers
+def _nan_max_impl(a: float, b: float) -> float:
+    """``np.maximum`` of two floats (NaN propagates)."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+_nan_max = _jit(_nan_max_impl)
+
+
+def _jpjt_sym_impl(J: FloatArray, P: FloatArray, out: FloatArray) -> None:
+    """``C = (J @ P) @ J.T``, then ``out = (C + C.T) * 0.5``; 4 x 4 `J`, `P` >= 4 x 4.
+
+    Every product is formed (zeros of `J` included) and summed in index order, as the
+    matrix products, so NaN and inf propagate as there. `out` (4, 4) holds `C` before it
+    is symmetrised in place.
+    """
+    for i in range(4):
+        a0 = J[i, 0] * P[0, 0] + J[i, 1] * P[1, 0] + J[i, 2] * P[2, 0] + J[i, 3] * P[3, 0]
+        a1 = J[i, 0] * P[0, 1] + J[i, 1] * P[1, 1] + J[i, 2] * P[2, 1] + J[i, 3] * P[3, 1]
+        a2 = J[i, 0] * P[0, 2] + J[i, 1] * P[1, 2] + J[i, 2] * P[2, 2] + J[i, 3] * P[3, 2]
+        a3 = J[i, 0] * P[0, 3] + J[i, 1] * P[1, 3] + J[i, 2] * P[2, 3] + J[i, 3] * P[3, 3]
+        for m in range(4):
+            out[i, m] = a0 * J[m, 0] + a1 * J[m, 1] + a2 * J[m, 2] + a3 * J[m, 3]
+    for i in range(4):
+        for m in range(i, 4):
+            sym = (out[i, m] + out[m, i]) * 0.5
+            out[i, m] = sym
+            out[m, i] = sym
+
+
+_jpjt_sym = _jit(_jpjt_sym_impl)
+
+
+# --------------------------------------------------------------------------- box conversions
+def _mean_to_xyxy_impl(mean: FloatArray) -> FloatArray:
+    n = mean.shape[0]
+    out = np.empty((n, 4))
+    for i in range(n):
+        w = mean[i, 2] * mean[i, 3]
+        h = mean[i, 3]
+        x1 = mean[i, 0] - w / 2
+        y1 = mean[i, 1] - h / 2
+        out[i, 0] = x1
+        out[i, 1] = y1
+        out[i, 2] = w + x1
+        out[i, 3] = h + y1
+    return out
+
+
+def _det_xyah_impl(boxes: FloatArray) -> FloatArray:
+    n = boxes.shape[0]
+    out = np.empty((n, 4))
+    for i in range(n):
+        w = boxes[i, 2] - boxes[i, 0]
+        h = boxes[i, 3] - boxes[i, 1]
+        out[i, 0] = boxes[i, 0] + w / 2
+        out[i, 1] = boxes[i, 1] + h / 2
+        out[i, 2] = w / h
+        out[i, 3] = h
+    return out
+
+
+def _xyxy_to_z_impl(boxes: FloatArray) -> FloatArray:
+    n = boxes.shape[0]
+    out = np.empty((n, 4))
+    for i in range(n):
+        w = boxes[i, 2] - boxes[i, 0]
+        h = boxes[i, 3] - boxes[i, 1]
+        out[i, 0] = boxes[i, 0] + w / 2.0
+        out[i, 1] = boxes[i, 1] + h / 2.0
+        out[i, 2] = w * h
+        out[i, 3] = w / h
+    return out
+
+
+def _x_to_xyxy_impl(mean: FloatArray) -> FloatArray:
+    n = mean.shape[0]
+    out = np.empty((n, 4))
+    for i in range(n):
+        w = np.sqrt(mean[i, 2] * mean[i, 3])
+        h = mean[i, 2] / w
+        out[i, 0] = mean[i, 0] - w / 2.0
+        out[i, 1] = mean[i, 1] - h / 2.0
+        out[i, 2] = mean[i, 0] + w / 2.0
+        out[i, 3] = mean[i, 1] + h / 2.0
+    return out
+
+
+def _direction_impl(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
+    n = from_boxes.shape[0]
+    out = np.empty((n, 2))
+    for i in range(n):
+        cx1 = (from_boxes[i, 0] + from_boxes[i, 2]) / 2.0
+        cy1 = (from_boxes[i, 1] + from_boxes[i, 3]) / 2.0
+        cx2 = (to_boxes[i, 0] + to_boxes[i, 2]) / 2.0
+        cy2 = (to_boxes[i, 1] + to_boxes[i, 3]) / 2.0
+        dy = cy2 - cy1
+        dx = cx2 - cx1
+        norm = np.sqrt(dy * dy + dx * dx) + _DIRECTION_EPS
+        out[i, 0] = dy / norm
+        out[i, 1] = dx / norm
+    return out
+
+
+_mean_to_xyxy_nb = _jit(_mean_to_xyxy_impl)
+_det_xyah_nb = _jit(_det_xyah_impl)
+_xyxy_to_z_nb = _jit(_xyxy_to_z_impl)
+_x_to_xyxy_nb = _jit(_x_to_xyxy_impl)
+_direction_nb = _jit(_direction_impl)
+
+
+# --------------------------------------------------------------------------- covariances
+def _xyah_cov_impl(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
+    n = rows.shape[0]
+    out = np.empty((n, 4, 4))
+    J = np.zeros((4, 4))
+    # d(x1, y1, x2, y2) / d(cx, cy, a, h): x = cx -+ a h / 2, y = cy -+ h / 2.
+    J[0, 0] = J[2, 0] = 1.0
+    J[1, 1] = J[3, 1] = 1.0
+    J[1, 3] = -0.5
+    J[3, 3] = 0.5
+    for q in range(n):
+        r = rows[q]
+        half_h = 0.5 * mean[r, 3]
+        half_a = 0.5 * mean[r, 2]
+        J[0, 2] = -half_h
+        J[0, 3] = -half_a
+        J[2, 2] = half_h
+        J[2, 3] = half_a
+        _jpjt_sym(J, cov[r], out[q])
+    return out
+
+
+def _sort_cov_impl(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
+    n = rows.shape[0]
+    out = np.empty((n, 4, 4))
+    J = np.zeros((4, 4))
+    J[0, 0] = J[2, 0] = 1.0
+    J[1, 1] = J[3, 1] = 1.0
+    for q in range(n):
+        r = rows[q]
+        u = _nan_max(mean[r, 2], _SR_FLOOR)  # s
+        v = _nan_max(mean[r, 3], _SR_FLOOR)  # r
+        # boxes._jac_to_xyxy "cxcysr": w = sqrt(s r), h = sqrt(s / r)
+        w = np.sqrt(u * v)
+        h = np.sqrt(u / v)
+        dw_ds = v / (2 * w)
+        dw_dr = u / (2 * w)
+        dh_ds = 1 / (2 * v * h)
+        dh_dr = -u / (2 * (v * v) * h)
+        J[0, 2] = -dw_ds / 2
+        J[0, 3] = -dw_dr / 2
+        J[2, 2] = dw_ds / 2
+        J[2, 3] = dw_dr / 2
+        J[1, 2] = -dh_ds / 2
+        J[1, 3] = -dh_dr / 2
+        J[3, 2] = dh_ds / 2
+        J[3, 3] = dh_dr / 2
+        _jpjt_sym(J, cov[r], out[q])
+    return out
+
+
+_xyah_cov_nb = _jit(_xyah_cov_impl)
+_sort_cov_nb = _jit(_sort_cov_impl)
+
+
+# --------------------------------------------------------------------------- OC-SORT rounds
+def _previous_obs_impl(
+    last_obs: FloatArray,
+    ring_obs: FloatArray,
+    ring_age: IntArray,
+    age: IntArray,
+    rows: IntArray,
+    all_rows: bool,
+    delta_t: int,
+) -> FloatArray:
+    n = last_obs.shape[0] if all_rows else rows.shape[0]
+    out = np.empty((n, 5))
+    for q in range(n):
+        r = q if all_rows else rows[q]
+        a = age[r]
+        found = -1
+        # Ages a - delta_t, ..., a - 1, oldest first (the reference's search order).
+        for k in range(delta_t, 0, -1):
+            back = a - k
+            slot = back % delta_t
+            if ring_age[r, slot] == back:
+                found = slot
+                break
+        if found >= 0:
+            for c in range(5):
+                out[q, c] = ring_obs[r, found, c]
+        else:
+            for c in range(5):
+                out[q, c] = last_obs[r, c]
+    return out
+
+
+def _first_round_impl(
+    prev_all: FloatArray,
+    hits: IntArray,
+    has_velocity: BoolArray,
+    velocity: FloatArray,
+    det_boxes: FloatArray,
+    det_scores: FloatArray,
+    trk_boxes: FloatArray,
+    inertia: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Compute the two (D, T) matrices of ``first_round_cost``, row by row of detections.
+
+    The per-track terms are first gathered into one small contiguous (9, T) scratch block
+    (the only allocation besides the outputs), so that the pair loop runs along
+    contiguous rows without branches and compiles to SIMD; ``arccos`` (a scalar libm call)
+    is applied in a second pass over each cost row.
+    """
+    n_det = det_boxes.shape[0]
+    n_trk = prev_all.shape[0]
+    cost = np.empty((n_det, n_trk))
+    iou = np.empty((n_det, n_trk))
+    tv = np.empty((9, n_trk))
+    for t in range(n_trk):
+        # Previous-observation centre (-1s if never updated), velocity (0 without one),
+        # weight valid * inertia, predicted box.
+        if hits[t] <= 0:
+            p0 = p1 = p2 = p3 = p4 = -1.0
+        else:
+            p0 = prev_all[t, 0]
+            p1 = prev_all[t, 1]
+            p2 = prev_all[t, 2]
+            p3 = prev_all[t, 3]
+            p4 = prev_all[t, 4]
+        tv[0, t] = (p0 + p2) / 2.0
+        tv[1, t] = (p1 + p3) / 2.0
+        if has_velocity[t]:
+            tv[2, t] = velocity[t, 1]
+            tv[3, t] = velocity[t, 0]
+        else:
+            tv[2, t] = 0.0
+            tv[3, t] = 0.0
+        tv[4, t] = (1.0 if p4 >= 0 else 0.0) * inertia
+        for j in range(4):
+            tv[5 + j, t] = trk_boxes[t, j]
+    cx2, cy2, vx, vy, weight = tv[0], tv[1], tv[2], tv[3], tv[4]
+    bx1, by1, bx2, by2 = tv[5], tv[6], tv[7], tv[8]
+    half_pi = np.pi / 2.0
+    for d in range(n_det):
+        ax1, ay1, ax2, ay2 = det_boxes[d, 0], det_boxes[d, 1], det_boxes[d, 2], det_boxes[d, 3]
+        cx1 = (ax1 + ax2) / 2.0
+        cy1 = (ay1 + ay2) / 2.0
+        area_a = (ax2 - ax1 + 0.0) * (ay2 - ay1 + 0.0)
+        crow = cost[d]
+        irow = iou[d]
+        for t in range(n_trk):
+            # Cosine between the velocity and the unit direction previous obs -> detection.
+            dx = cx1 - cx2[t]
+            dy = cy1 - cy2[t]
+            norm = np.sqrt(dx * dx + dy * dy)
+            norm += _DIRECTION_EPS
+            dx /= norm
+            dy /= norm
+            c = vx[t] * dx
+            c += vy[t] * dy
+            c = -1.0 if c < -1.0 else c  # np.clip (NaN stays NaN)
+            c = 1.0 if c > 1.0 else c
+            crow[t] = c
+            # iou_dense(det_boxes, trk_boxes, 0.0) in its order of operations. Plain
+            # min / max instead of np.minimum / np.maximum: they differ only for NaN
+            # coordinates, which make that box's area, hence the union, NaN, so the IoU
+            # is 0 either way.
+            area_b = (bx2[t] - bx1[t] + 0.0) * (by2[t] - by1[t] + 0.0)
+            iw = min(ax2, bx2[t]) - max(ax1, bx1[t])
+            ih = min(ay2, by2[t]) - max(ay1, by1[t])
+            iw = max(iw, 0.0)
+            ih = max(ih, 0.0)
+            inter = iw * ih
+            union = area_a + area_b
+            union -= inter
+            irow[t] = inter / union if union > 0 else 0.0
+        score = det_scores[d]
+        for t in range(n_trk):
+            angle = (half_pi - math.acos(crow[t])) / np.pi
+            angle *= weight[t]
+            crow[t] = angle * score
+    return cost, iou
+
+
+_previous_obs_nb = _jit(_previous_obs_impl)
+_first_round_nb = _jit(_first_round_impl)
+
+
+# --------------------------------------------------------------------------- public wrappers
+def mean_to_xyxy(mean: FloatArray) -> FloatArray:
+    """ByteTrack's ``STrack.tlbr``: xyxy boxes of ``[cx, cy, a, h, ...]`` states.
+
+    Twin of ``bytetrack._mean_to_xyxy`` (same rounding: x1 = cx - a h / 2, x2 = x1 + a h).
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, M), M >= 4
+        States; only the first four columns are read. Any strides.
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4)
+        The boxes.
+    """
+    out: FloatArray = _mean_to_xyxy_nb(mean)
+    return out
+
+
+def det_xyah(boxes: FloatArray) -> FloatArray:
+    """``tlwh_to_xyah`` of ByteTrack: ``[cx, cy, a, h]`` of xyxy boxes (a = w / h).
+
+    Twin of ``bytetrack._det_xyah``.
+
+    Parameters
+    ----------
+    boxes : ndarray of float64, shape (K, 4)
+        xyxy boxes. Any strides.
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4)
+        ``[cx, cy, a, h]``; ``a`` is inf or NaN where h = 0.
+    """
+    out: FloatArray = _det_xyah_nb(boxes)
+    return out
+
+
+def xyxy_to_z(boxes: FloatArray) -> FloatArray:
+    """``convert_bbox_to_z`` of OC-SORT: ``[cx, cy, s, r]`` of xyxy boxes.
+
+    Twin of ``ocsort._xyxy_to_z``.
+
+    Parameters
+    ----------
+    boxes : ndarray of float64, shape (K, 4)
+        xyxy boxes. Any strides.
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4)
+        Centre, area s = w h and aspect r = w / h.
+    """
+    out: FloatArray = _xyxy_to_z_nb(boxes)
+    return out
+
+
+def x_to_xyxy(mean: FloatArray) -> FloatArray:
+    """``convert_x_to_bbox`` of OC-SORT: xyxy boxes of ``[cx, cy, s, r, ...]`` states.
+
+    Twin of ``ocsort._x_to_xyxy``: w = sqrt(s r), h = s / w.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, M), M >= 4
+        States; only the first four columns are read. Any strides.
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4)
+        The boxes; NaN in the rows where s r < 0 (no warning).
+    """
+    out: FloatArray = _x_to_xyxy_nb(mean)
+    return out
+
+
+def direction(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
+    """``speed_direction`` of OC-SORT: unit (dy, dx) between box centres, row by row.
+
+    Twin of ``ocsort._direction``.
+
+    Parameters
+    ----------
+    from_boxes, to_boxes : ndarray of float64, shape (K, >= 4)
+        xyxy boxes (extra columns are ignored). Any strides.
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 2)
+        ``(dy, dx) / (|(dy, dx)| + 1e-6)``.
+    """
+    out: FloatArray = _direction_nb(from_boxes, to_boxes)
+    return out
+
+
+def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
+    """ByteTrack's output covariances: the state covariance of `rows` mapped to xyxy.
+
+    ``0.5 (C + C^T)`` with ``C = J P[:4, :4] J^T`` and ``J = d(x1, y1, x2, y2) /
+    d(cx, cy, a, h)`` at each row's state, as ``ByteTrack._output`` computes them.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (T, M), M >= 4
+        ``[cx, cy, a, h, ...]`` states of the store. Any strides.
+    cov : ndarray of float64, shape (T, N, N), N >= 4
+        Their covariances; the leading 4 x 4 blocks are read. Any strides.
+    rows : ndarray of int64, shape (K,)
+        Store rows to map, in output order (trusted: 0 <= rows < T).
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4, 4)
+        Symmetric xyxy covariances.
+    """
+    out: FloatArray = _xyah_cov_nb(mean, cov, rows)
+    return out
+
+
+def sort_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
+    """OC-SORT's output covariances: the state covariance of `rows` mapped to xyxy.
+
+    ``0.5 (C + C^T)`` with ``C = J P[:4, :4] J^T`` and ``J`` the ``"cxcysr"`` Jacobian of
+    ``boxes._jac_to_xyxy`` at each row's ``[cx, cy, s, r]``, s and r clamped to at least
+    1e-12, as ``OCSORT._output`` computes them.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (T, M), M >= 4
+        ``[cx, cy, s, r, ...]`` states of the store. Any strides.
+    cov : ndarray of float64, shape (T, N, N), N >= 4
+        Their covariances; the leading 4 x 4 blocks are read. Any strides.
+    rows : ndarray of int64, shape (K,)
+        Store rows to map, in output order (trusted: 0 <= rows < T).
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 4, 4)
+        Symmetric xyxy covariances.
+    """
+    out: FloatArray = _sort_cov_nb(mean, cov, rows)
+    return out
+
+
+def previous_obs(
+    last_obs: FloatArray,
+    ring_obs: FloatArray,
+    ring_age: IntArray,
+    age: IntArray,
+    rows: IntArray | None,
+    delta_t: int,
+) -> FloatArray:
+    """OC-SORT's ``k_previous_obs`` of store rows, from the store fields passed explicitly.
+
+    Twin of ``ocsort._previous_obs(store, rows, delta_t)``: the observation ``delta_t``
+    frames back, else the closest newer one in the ring, else the last one (-1s for
+    tracks never observed).
+
+    Parameters
+    ----------
+    last_obs : ndarray of float64, shape (T, 5)
+        ``[x1, y1, x2, y2, score]`` of each track's last observation. Any strides.
+    ring_obs : ndarray of float64, shape (T, delta_t, 5)
+        Observations by ``age % delta_t``. Any strides.
+    ring_age : ndarray of int64, shape (T, delta_t)
+        The age at which each ring slot was written. Any strides.
+    age : ndarray of int64, shape (T,)
+        Track ages. Any strides.
+    rows : ndarray of int64, shape (K,), or None
+        Rows to look up, in output order (trusted: 0 <= rows < T); None for every row.
+    delta_t : int
+        Ring length (>= 1).
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 5)
+        The previous observations (K = T when `rows` is None).
+    """
+    if rows is None:
+        out: FloatArray = _previous_obs_nb(
+            last_obs, ring_obs, ring_age, age, _EMPTY_ROWS, True, int(delta_t)
+        )
+    else:
+        out = _previous_obs_nb(last_obs, ring_obs, ring_age, age, rows, False, int(delta_t))
+    return out
+
+
+def first_round_cost(
+    prev_all: FloatArray,
+    hits: IntArray,
+    has_velocity: BoolArray,
+    velocity: FloatArray,
+    det_boxes: FloatArray,
+    det_scores: FloatArray,
+    trk_boxes: FloatArray,
+    inertia: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Direction-consistency cost and IoU of OC-SORT's first association, in one loop.
+
+    The ``cost`` and ``iou`` of ``ocsort._first_round_cost`` (whose third result is
+    ``prev_all`` itself): ``cost[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi *
+    score_d`` with ``cos`` between track t's velocity and the unit direction from its
+    previous observation to detection d (clipped to [-1, 1]), and ``iou = iou_dense(
+    det_boxes, trk_boxes, 0.0)``.
+
+    Parameters
+    ----------
+    prev_all : ndarray of float64, shape (T, 5)
+        ``k_previous_obs`` of every track (:func:`previous_obs` with ``rows=None``); rows
+        of tracks with ``hits <= 0`` are read as -1s. Any strides.
+    hits : ndarray of int64, shape (T,)
+        Updates of each track. Any strides.
+    has_velocity : ndarray of bool, shape (T,)
+        Whether each track has a velocity direction (else it counts as 0). Any strides.
+    velocity : ndarray of float64, shape (T, 2)
+        Unit direction ``(dy, dx)`` of each track. Any strides.
+    det_boxes : ndarray of float64, shape (D, 4)
+        xyxy detection boxes. Any strides.
+    det_scores : ndarray of float64, shape (D,)
+        Detection scores. Any strides.
+    trk_boxes : ndarray of float64, shape (T, 4)
+        Predicted xyxy track boxes, one per row of `prev_all` (trusted). Any strides.
+    inertia : float
+        Weight of the direction term.
+
+    Returns
+    -------
+    cost : ndarray of float64, shape (D, T)
+        The weighted direction-consistency term.
+    iou : ndarray of float64, shape (D, T)
+        IoU of every detection-track pair (0 where the union is not positive).
+    """
+    cost, iou = _first_round_nb(
+        prev_all,
+        hits,
+        has_velocity,
+        velocity,
+        det_boxes,
+        det_scores,
+        trk_boxes,
+        float(inertia),
+    )
+    return cost, iou
