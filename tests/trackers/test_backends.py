@@ -125,3 +125,22 @@ def test_uncertainty_config_is_untouched_by_the_backend():
     assert dataclasses.replace(ut, backend="numpy").uncertainty == ut.uncertainty
     plain = dataclasses.replace(ByteTrackConfig(), backend="numpy")
     assert plain.uncertainty == UncertaintyConfig()
+
+
+def test_numba_setup_failure_falls_back_under_auto_and_raises_when_named(monkeypatch):
+    def broken(name):
+        if name == "numba":
+            raise RuntimeError("cannot cache function 'f': no locator available")
+        return real(name)
+
+    real = _backend._kernels_of
+    monkeypatch.delenv(_backend.ENV_VAR, raising=False)
+    monkeypatch.setattr(_backend, "_numba_available", lambda: True)
+    monkeypatch.setattr(_backend, "_kernels_of", broken)
+    with pytest.warns(RuntimeWarning, match="NUMBA_CACHE_DIR.*using the NumPy kernels"):
+        assert _backend.kernels("auto").name == "numpy"
+    with pytest.raises(UtrackError, match="backend='numba': numba kernels could not be set up"):
+        _backend.kernels("numba")
+    monkeypatch.setenv(_backend.ENV_VAR, "numba")  # asked for explicitly: no silent fallback
+    with pytest.raises(UtrackError, match="no locator available"):
+        _backend.kernels("auto")

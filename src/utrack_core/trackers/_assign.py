@@ -42,6 +42,7 @@ __all__ = [
     "best_solver",
     "iou_dense",
     "iou_pairs",
+    "round_pairs",
     "solve_augment",
     "solve_full",
 ]
@@ -137,6 +138,45 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
         gain = np.where(allowed, cost - max_cost, 0.0)
         pairs = _solve_rect(gain, solver)
     return pairs[allowed[pairs[:, 0], pairs[:, 1]]]
+
+
+def round_pairs(
+    rel: FloatArray,
+    rows: IntArray,
+    cols: IntArray,
+    scores: FloatArray | None,
+    max_cost: float,
+    solver: str,
+) -> IntArray:
+    """Local (row, col) pairs, sorted by row, of one ByteTrack association round.
+
+    Parameters
+    ----------
+    rel : ndarray of float64, shape (T_all, D_all)
+        This frame's track x detection IoU (dense).
+    rows, cols : ndarray of int64, shapes (R,) and (C,)
+        The round's tracks and detections; ``len(rows) == T_all`` means every row in
+        order.
+    scores : ndarray of float64, shape (C,), or None
+        Detection scores fused into the cost, ``1 - (1 - (1 - IoU)) * score`` (the
+        reference's order of operations), or None for ``1 - IoU``.
+    max_cost : float
+        Gate of the "augment" problem (:func:`solve_augment`).
+    solver : str
+        Resolved solver name.
+
+    Returns
+    -------
+    ndarray of int64, shape (K, 2)
+        Indices into `rows` and `cols`.
+    """
+    if len(rows) == 0 or len(cols) == 0:
+        return _EMPTY_PAIRS
+    sub = rel[:, cols] if len(rows) == len(rel) else rel[rows][:, cols]
+    cost = 1.0 - sub
+    if scores is not None:
+        cost = 1.0 - (1.0 - cost) * scores[None, :]
+    return solve_augment(cost, max_cost, solver)
 
 
 def _solve_rect(cost: FloatArray, solver: str) -> IntArray:

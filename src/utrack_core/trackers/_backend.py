@@ -7,23 +7,28 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     conversions of the two trackers). Always available; the reference implementation.
 ``"numba"``
     The same computations as compiled loops (:mod:`._jit_kf`, :mod:`._jit_geom`,
-    :mod:`._jit_track`), one call per kernel instead of tens of small NumPy calls; at
-    tens of objects per frame NumPy's per-call overhead is most of a frame's cost.
+    :mod:`._jit_track`, :mod:`._jit_assign`), one call per kernel instead of tens of
+    small NumPy calls; at tens of objects per frame NumPy's per-call overhead is most of
+    a frame's cost.
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
     are compiled on first use and cached on disk (numba's ``cache=True``).
 
 ``"auto"`` takes ``"numba"`` when it can be imported, else ``"numpy"``; the environment
 variable ``UTRACK_BACKEND`` (``numpy`` or ``numba``), when set, decides ``"auto"`` instead
-(for instance to keep a short-lived process from compiling). Both sets give
-the same results to rounding (each numba kernel is tested against its NumPy twin to
-1e-10 relative or better); the association logic, life cycle and bookkeeping are the
-same Python code for both.
+(for instance to keep a short-lived process from compiling). Both sets give the same
+results to rounding (each numba kernel is tested against its NumPy twin to 1e-10
+relative or better, most bit for bit); the life cycle and bookkeeping are the same Python
+code for both. One difference in kind: ByteTrack's association rounds on the numba
+backend split each assignment into its components before solving (the same optimum;
+equal-cost optima may be broken differently, as between solvers), except with
+``solver="lap"``, which keeps the reference's dense problems and tie-breaking.
 """
 
 from __future__ import annotations
 
 import functools
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -60,6 +65,10 @@ class Kernels:
          FloatArray],
         None,
     ]
+    # association (_assign)
+    round_pairs: Callable[
+        [FloatArray, IntArray, IntArray, FloatArray | None, float, str], IntArray
+    ]
     # geometry (_assign, _common)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
     giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
@@ -88,9 +97,10 @@ class Kernels:
 
 @functools.cache
 def _numba_available() -> bool:
+    """Whether numba imports (a numba too old for this NumPy raises ImportError there)."""
     try:
         import numba  # noqa: F401
-    except ImportError:
+    except Exception:  # any failure to import means "not available"
         return False
     return True
 
@@ -124,8 +134,32 @@ def resolve_backend(backend: str) -> str:
 
 
 def kernels(backend: str) -> Kernels:
-    """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``)."""
-    return _kernels_of(resolve_backend(backend))
+    """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``).
+
+    Raises
+    ------
+    UtrackError
+        For ``"numba"`` (named, or chosen by ``UTRACK_BACKEND``) when numba is installed
+        but its kernels cannot be set up (typically: no writable directory for numba's
+        on-disk cache; set ``NUMBA_CACHE_DIR``). ``"auto"`` falls back to NumPy instead,
+        with a ``RuntimeWarning`` saying why.
+    """
+    name = resolve_backend(backend)
+    if name != "numba":
+        return _kernels_of(name)
+    try:
+        return _kernels_of("numba")
+    except (RuntimeError, OSError) as exc:
+        chosen = backend == "auto" and not os.environ.get(ENV_VAR, "").strip()
+        advice = (
+            "numba kernels could not be set up "
+            f"({type(exc).__name__}: {exc}); numba needs a writable cache directory "
+            "(set NUMBA_CACHE_DIR)"
+        )
+        if not chosen:
+            raise UtrackError(f"backend='numba': {advice}") from exc
+        warnings.warn(f"{advice}; using the NumPy kernels", RuntimeWarning, stacklevel=2)
+        return _kernels_of("numpy")
 
 
 @functools.cache
@@ -143,6 +177,7 @@ def _numpy_kernels() -> Kernels:
         update_h=_fastkf.update_h,
         update_rows=_fastkf.update_rows,
         replay_sort=_fastkf.replay_sort,
+        round_pairs=_assign.round_pairs,
         iou_dense=_assign.iou_dense,
         giou_dense=_common.giou_dense,
         ellipse_masks=_common.ellipse_masks,
@@ -162,7 +197,7 @@ def _numpy_kernels() -> Kernels:
 
 
 def _numba_kernels() -> Kernels:
-    from . import _jit_geom, _jit_kf, _jit_track
+    from . import _jit_assign, _jit_geom, _jit_kf, _jit_track
 
     return Kernels(
         name="numba",
@@ -171,6 +206,7 @@ def _numba_kernels() -> Kernels:
         update_h=_jit_kf.update_h,
         update_rows=_jit_kf.update_rows,
         replay_sort=_jit_kf.replay_sort,
+        round_pairs=_jit_assign.round_pairs,
         iou_dense=_jit_geom.iou_dense,
         giou_dense=_jit_geom.giou_dense,
         ellipse_masks=_jit_geom.ellipse_masks,

@@ -152,6 +152,8 @@ class ByteTrack:
         )
         self._solver = best_solver(self.config.solver)
         self._k = kernels(self.config.backend)
+        # solver="lap" promises the reference's tie-breaking: keep its dense problems whole.
+        self._round_pairs = _assign.round_pairs if self._solver == "lap" else self._k.round_pairs
         self.reset()
 
     def reset(self) -> None:
@@ -241,15 +243,18 @@ class ByteTrack:
             return assign_augment(
                 lr[keep], lc[keep], cost[keep], len(rows), len(cols), max_cost, self._solver
             )
+        gate = cfg.uncertainty.mahalanobis_gate if mahalanobis else None
+        fused = scores if (fuse and cfg.fuse_score) else None
+        if not cfg.class_aware and gate is None:
+            return self._round_pairs(rel, rows, cols, fused, max_cost, self._solver)
         sub = rel[:, cols] if len(rows) == len(rel) else rel[rows][:, cols]
         cost = 1.0 - sub
-        if fuse and cfg.fuse_score:
-            cost = 1.0 - (1.0 - cost) * scores[None, :]
+        if fused is not None:
+            cost = 1.0 - (1.0 - cost) * fused[None, :]
         if cfg.class_aware:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
             cost = np.where(same, cost, np.inf)
-        gate = cfg.uncertainty.mahalanobis_gate
-        if gate is not None and mahalanobis:
+        if gate is not None:
             s = self._store
             proj = project(Gaussian(s.mean[rows], s.cov[rows]), self.motion.H)
             d2 = mahalanobis_sq(
