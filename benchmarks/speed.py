@@ -601,6 +601,56 @@ def import_time(repeats: int) -> dict[str, Any]:
             "heavy_modules_loaded": [] if loaded == "-" else loaded.split(",")}
 
 
+_STARTUP = """
+import json, time
+t0 = time.perf_counter()
+import numpy as np
+from utrack_core import Detections
+from utrack_core.presets import uncertaintytrack
+from utrack_core.trackers import OCSORT, ByteTrack
+t1 = time.perf_counter()
+trackers = [ByteTrack(), ByteTrack(uncertaintytrack("bytetrack")), OCSORT(),
+            OCSORT(uncertaintytrack("ocsort"))]
+t2 = time.perf_counter()
+rng = np.random.default_rng(0)
+xy = rng.uniform(0, 1000, (30, 2))
+boxes = np.column_stack([xy, xy + rng.uniform(20, 80, (30, 2))])
+covs = np.zeros((30, 4, 4))
+covs[:, range(4), range(4)] = rng.uniform(1, 20, (30, 4))
+for i in range(6):
+    d = Detections(boxes=boxes + i, scores=np.full(30, 0.9), covariances=covs)
+    for t in trackers:
+        t.update(d if i != 4 else d[:0])
+t3 = time.perf_counter()
+print(json.dumps({"import_ms": (t1 - t0) * 1e3, "construct_ms": (t2 - t1) * 1e3,
+                  "first_frames_ms": (t3 - t2) * 1e3, "backend": trackers[0]._k.name}))
+"""
+
+
+def startup_time() -> dict[str, Any]:
+    """One-off cost of a fresh process: import, build the four trackers, run 6 frames each.
+
+    Per backend; for numba with an empty compilation cache (``NUMBA_CACHE_DIR`` pointing
+    to a new directory: every kernel compiles) and again with that cache filled (what
+    every later process of an installation pays).
+    """
+    from utrack_core.trackers._backend import _numba_available
+
+    out: dict[str, Any] = {}
+    runs = [("numpy", None)]
+    if _numba_available():
+        runs += [("numba (cold cache)", "cold"), ("numba (warm cache)", "warm")]
+    with tempfile.TemporaryDirectory() as cache:
+        for label, mode in runs:
+            env = dict(os.environ, UTRACK_BACKEND="numpy" if mode is None else "numba")
+            if mode is not None:
+                env["NUMBA_CACHE_DIR"] = cache
+            res = subprocess.run([sys.executable, "-c", _STARTUP], capture_output=True,
+                                 text=True, check=True, cwd=REPO, env=env)
+            out[label] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
 # --------------------------------------------------------------------------- environment
 def environment() -> dict[str, Any]:
     cpu = platform.processor() or ""
@@ -866,6 +916,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{imp['heavy_modules_loaded'] or 'none'}"
     )
 
+    startup = startup_time()
+    for label, st in startup.items():
+        print(
+            f"fresh process, {label}: import {st['import_ms']:.0f} ms, 4 trackers built in "
+            f"{st['construct_ms']:.0f} ms, their first 6 frames {st['first_frames_ms']:.0f} ms"
+        )
+
     results: list[Result] = []
     profiles: dict[str, dict[str, dict[str, float]]] = {}
     extras: dict[str, dict[str, Any]] = {}
@@ -982,6 +1039,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "environment": env,
         "skipped": skipped,
         "import_time": imp,
+        "startup": startup,
         "results": [r.__dict__ for r in results],
         "uncertainty_extra_ms": ut_cost,
         "per_n": extras,

@@ -31,7 +31,7 @@ def test_speed_quick_writes_a_complete_report(tmp_path):
     for line in ("command:", "versions:", "seed:", "import utrack_core:", "Targets:"):
         assert line in res.stdout
     report = json.loads(out.read_text())
-    for key in ("command", "config", "environment", "import_time", "results", "per_n",
+    for key in ("command", "config", "environment", "import_time", "startup", "results", "per_n",
                 "profile_ms", "targets", "uncertainty_extra_ms", "skipped"):
         assert key in report
     env = report["environment"]
