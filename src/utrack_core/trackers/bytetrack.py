@@ -17,7 +17,9 @@ Speed (docs/speed.md): one overlap computation per frame serves the three associ
 rounds, as a dense IoU matrix for small frames or as the list of overlapping pairs for
 large ones (:mod:`._assign`); each round's assignment is split into the components of its
 allowed pairs; the Kalman steps use the structure of the motion model (:mod:`._fastkf`);
-a frame without detections only predicts and ages the tracks.
+a frame without detections only predicts and ages the tracks. The numeric kernels come
+from the configured back-end (``config.backend``, :mod:`._backend`): NumPy, or their
+compiled numba twins.
 """
 
 from __future__ import annotations

@@ -18,7 +18,9 @@ Speed (docs/speed.md): the first association is a dense assignment by the refere
 definition (its direction term gives every pair a cost), solved with the fastest
 installed solver; the OCR and BYTE rounds only gain from overlapping pairs and are solved
 on those (:mod:`._assign`); every matched track of a frame is observed in one batched
-Kalman update (:mod:`._fastkf`); the uncertainty kernels skip repeated validation.
+Kalman update (:mod:`._fastkf`); the uncertainty kernels skip repeated validation. The
+numeric kernels come from the configured back-end (``config.backend``, :mod:`._backend`):
+NumPy, or their compiled numba twins.
 """
 
 from __future__ import annotations
