@@ -66,6 +66,22 @@ def test_sample_iou_point_mass_and_shape() -> None:
     )
 
 
+@pytest.mark.parametrize("logvar_value", [9.21, 20.0, 60.0])
+def test_sample_iou_is_finite_for_huge_float32_variances(logvar_value) -> None:
+    # exp(0.5 * 9.21) = 100 standard deviations of dw: unclamped samples overflow exp()
+    mu = torch.zeros((3, 4), requires_grad=True)
+    logvar = torch.full((3, 4), logvar_value, requires_grad=True)
+    grids = torch.tensor([[5.0, 5.0], [1.0, 2.0], [30.0, 7.0]])
+    strides = torch.tensor([8.0, 16.0, 32.0])
+    target = decode_boxes(torch.zeros((3, 4)), grids, strides)
+    loss = sample_iou_loss(mu, logvar, target, grids, strides, num_samples=200,
+                           generator=torch.Generator().manual_seed(0))
+    assert torch.isfinite(loss).all()
+    assert (loss >= -0.5).all() and (loss <= 1.0).all()  # the energy score of 1 - IoU
+    loss.sum().backward()
+    assert torch.isfinite(mu.grad).all() and torch.isfinite(logvar.grad).all()
+
+
 def test_loss_errors() -> None:
     mu = torch.zeros((2, 4))
     with pytest.raises(ValueError, match="num_samples must be >= 2"):
