@@ -113,7 +113,9 @@ def _take(mask_len: int, idx: IntArray) -> BoolArray:
 
 
 def _left(arr: IntArray, used: IntArray) -> IntArray:
-    """Entries of `arr` whose positions are not in `used` (order kept)."""
+    """Entries of `arr` whose positions are not in `used` (order kept; `arr` itself if none)."""
+    if len(used) == 0:
+        return arr
     keep = np.ones(len(arr), dtype=bool)
     keep[used] = False
     return arr[keep]
