@@ -30,6 +30,8 @@ __all__ = [
 ]
 
 C = TypeVar("C")
+#: The Kalman filter's noise modes plus the trackers' ``"scaled"`` (UncertaintyConfig).
+TrackerMeasurementNoise = Literal[MeasurementNoise, "scaled"]
 
 
 def _check_solver(solver: str) -> None:
@@ -71,9 +73,13 @@ class UncertaintyConfig:
 
     Parameters
     ----------
-    measurement_noise : {"fixed", "jacobian", "released"}
+    measurement_noise : {"fixed", "jacobian", "released", "scaled"}
         Extension 1. ``"fixed"``: the baseline's R. ``"jacobian"``: ``R = J S J^T`` from the
         detection covariance (paper). ``"released"``: the authors' released variant.
+        ``"scaled"``: the base tracker's own R times ``(u / u_ref)^2``, the detection's
+        relative uncertainty against the running reference (see
+        `birth_max_uncertainty`): the motion model stays as its authors tuned it, and only
+        how much one detection counts relative to the others comes from the covariance.
         Detections without covariances always use the fixed R.
     ellipse_filter : bool
         Extension 2: confidence-ellipse filtering with `tau1` and `tau2`.
@@ -100,9 +106,35 @@ class UncertaintyConfig:
         ``H P H^T + R_det`` exceeds this (e.g. ``CHI2_4DOF_95 = 9.4877``); None = off.
     births_from_relaxed_boxes : bool
         Released OC-SORT MOT17 behaviour: new tracks start from enlarged boxes.
+    scale_motion_noise : bool
+        OC-SORT only (ByteTrack's noise already scales with the box height): with a
+        detector R, SORT's process noise ``Q`` and initial covariance ``P0`` are scaled,
+        per track and per ``[cx, cy, s, r]`` coordinate, by ``diag(R_det) / diag(R_SORT)``
+        of the track's latest observation. SORT tuned ``Q`` and ``P0`` for
+        ``R = diag(1, 1, 10, 10)``; a calibrated detector's area variance is ~1e6 times
+        that, and without this the area state becomes sluggish (docs/results_mot17.md).
+    relaxation_detections : {"all", "high"}
+        Which remaining detections enter the relaxation stage: the high- and low-score
+        ones (``"all"``, SPEC 6) or the high-score ones only (``"high"``: BYTE never lets
+        a low-score detection re-find a lost track, and neither does this).
+    relaxation_max_age : int or None
+        Only tracks observed at most this many frames ago take part in relaxation
+        (None: every live track, as the paper). A stale last observation, enlarged, grabs
+        other people in a crowd.
+    relaxation_track_box : {"observation", "prediction"}
+        What a track brings to relaxation: its last observed detection, box and
+        covariance (``"observation"``, SPEC 3), or its Kalman prediction for this frame
+        with the prediction's own covariance (``"prediction"``): the enlarged box then
+        follows the motion model and grows with the time the track has been unobserved.
+    birth_max_uncertainty : float or None
+        A detection whose relative uncertainty (:func:`relative_uncertainty`) exceeds
+        this multiple of the running reference may update a track but does not start
+        one (None: off). Scale-free: the reference is the geometric mean over the
+        sequence's high-score detections so far, so one value transfers between
+        detectors whose covariances are calibrated.
     """
 
-    measurement_noise: MeasurementNoise = "fixed"
+    measurement_noise: TrackerMeasurementNoise = "fixed"
     ellipse_filter: bool = False
     tau1: float = 0.7
     tau2: float = 0.3
@@ -115,13 +147,34 @@ class UncertaintyConfig:
     greedy_order: Literal["entropy", "input"] = "entropy"
     mahalanobis_gate: float | None = None
     births_from_relaxed_boxes: bool = False
+    scale_motion_noise: bool = False
+    relaxation_detections: Literal["all", "high"] = "all"
+    relaxation_max_age: int | None = None
+    relaxation_track_box: Literal["observation", "prediction"] = "observation"
+    birth_max_uncertainty: float | None = None
 
     def __post_init__(self) -> None:
-        if self.measurement_noise not in ("fixed", "jacobian", "released"):
+        if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled"):
             raise UtrackError(
-                "measurement_noise must be 'fixed', 'jacobian' or 'released', "
+                "measurement_noise must be 'fixed', 'jacobian', 'released' or 'scaled', "
                 f"got {self.measurement_noise!r}"
             )
+        if self.relaxation_detections not in ("all", "high"):
+            raise UtrackError(
+                "relaxation_detections must be 'all' or 'high', "
+                f"got {self.relaxation_detections!r}"
+            )
+        if self.relaxation_track_box not in ("observation", "prediction"):
+            raise UtrackError(
+                "relaxation_track_box must be 'observation' or 'prediction', "
+                f"got {self.relaxation_track_box!r}"
+            )
+        age = self.relaxation_max_age
+        if age is not None and not (_is_int(age) and age >= 1):
+            raise UtrackError(f"relaxation_max_age must be an integer >= 1 or None, got {age!r}")
+        bmu = self.birth_max_uncertainty
+        if bmu is not None and not (_is_number(bmu) and math.isfinite(bmu) and bmu > 0):
+            raise UtrackError(f"birth_max_uncertainty must be positive or None, got {bmu!r}")
         if self.ellipse_rule not in ("paper", "released", "axis_aligned"):
             raise UtrackError(
                 "ellipse_rule must be 'paper', 'released' or 'axis_aligned', "
@@ -143,7 +196,7 @@ class UncertaintyConfig:
             raise UtrackError(f"mahalanobis_gate must be positive or None, got {gate!r}")
         for name in (
             "ellipse_filter", "relaxation", "relaxation_score_weighted", "greedy_matching",
-            "births_from_relaxed_boxes",
+            "births_from_relaxed_boxes", "scale_motion_noise",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -157,6 +210,7 @@ class UncertaintyConfig:
             or self.relaxation
             or self.mahalanobis_gate is not None
             or self.births_from_relaxed_boxes
+            or self.birth_max_uncertainty is not None
         )
 
 

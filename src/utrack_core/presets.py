@@ -5,6 +5,15 @@ Sec. V): ``tau1 / tau2`` = 0.7 / 0.3 (ByteTrack) and 0.6 / 0.3 (OC-SORT) on MOT1
 0.65 / 0.3 for both on BDD100K. ``released=True`` switches every behaviour in which the
 authors' released code (TRAILab/UncertaintyTrack) differs from the paper to the released
 one (SPEC sections 2-7).
+
+``variant="calibrated"`` is this project's UncertaintyTrack for *calibrated* covariances
+(learned with ``utrack calibrate``, or a probabilistic detector whose ellipses cover close
+to their nominal rate). With such covariances the paper's ellipse filter drops true
+detections and its relaxation stage re-finds lost tracks on low-score boxes
+(docs/results_mot17.md); the calibrated variant keeps what pays and uses the uncertainty
+where it does not cost detections: an uncertain detection may update a track but does not
+start one. Its settings were chosen on MOT17 half-val with leave-one-sequence-out
+covariances only; MOT15 and PETS09 check that they transfer (docs/results_mot17.md).
 """
 
 from __future__ import annotations
@@ -15,10 +24,25 @@ from typing import Literal, overload
 from .config import ByteTrackConfig, OCSORTConfig, UncertaintyConfig
 from .errors import UtrackError
 
-__all__ = ["PAPER_THRESHOLDS", "baseline", "uncertaintytrack"]
+__all__ = [
+    "CALIBRATED_BIRTH_MAX_UNCERTAINTY",
+    "PAPER_THRESHOLDS",
+    "VARIANTS",
+    "baseline",
+    "uncertaintytrack",
+]
 
 TrackerName = Literal["bytetrack", "ocsort"]
 DatasetName = Literal["mot17", "bdd100k"]
+Variant = Literal["paper", "calibrated"]
+#: The UncertaintyTrack variants :func:`uncertaintytrack` builds.
+VARIANTS: tuple[str, ...] = ("paper", "calibrated")
+
+#: ``birth_max_uncertainty`` of the calibrated variant per tracker, chosen on MOT17 half-val
+#: (leave-one-sequence-out covariances) from {1.25, 1.5, 1.75, 2, 2.5}
+#: (benchmarks/calibrated_variant.py). OC-SORT's births need three hits to be shown and
+#: gain more from the gate; ByteTrack's lose more true tracks to a tight one.
+CALIBRATED_BIRTH_MAX_UNCERTAINTY: dict[str, float] = {"bytetrack": 2.0, "ocsort": 1.5}
 
 #: ``(tau1, tau2)`` per (tracker, dataset), from the paper.
 PAPER_THRESHOLDS: dict[tuple[str, str], tuple[float, float]] = {
@@ -71,28 +95,48 @@ def baseline(
 
 @overload
 def uncertaintytrack(
-    tracker: Literal["bytetrack"] = ..., dataset: DatasetName = ..., *, released: bool = ...
+    tracker: Literal["bytetrack"] = ...,
+    dataset: DatasetName = ...,
+    *,
+    released: bool = ...,
+    variant: Variant = ...,
 ) -> ByteTrackConfig: ...
 @overload
 def uncertaintytrack(
-    tracker: Literal["ocsort"], dataset: DatasetName = ..., *, released: bool = ...
+    tracker: Literal["ocsort"],
+    dataset: DatasetName = ...,
+    *,
+    released: bool = ...,
+    variant: Variant = ...,
 ) -> OCSORTConfig: ...
 def uncertaintytrack(
-    tracker: TrackerName = "bytetrack", dataset: DatasetName = "mot17", *, released: bool = False
+    tracker: TrackerName = "bytetrack",
+    dataset: DatasetName = "mot17",
+    *,
+    released: bool = False,
+    variant: Variant = "paper",
 ) -> ByteTrackConfig | OCSORTConfig:
-    """UncertaintyTrack on top of ByteTrack or OC-SORT, with the paper's thresholds.
+    """UncertaintyTrack on top of ByteTrack or OC-SORT.
 
     Parameters
     ----------
     tracker : {"bytetrack", "ocsort"}
         The base tracker.
     dataset : {"mot17", "bdd100k"}
-        Selects ``tau1 / tau2`` (and class-aware association on BDD100K).
+        Selects the paper's ``tau1 / tau2`` (and class-aware association on BDD100K).
     released : bool, keyword-only
-        Reproduce the authors' released code where it differs from the paper: KF noise
-        ``"released"``, ellipse rule ``"released"``, greedy order ``"input"``, OC-SORT's
-        score-weighted GIoU and, for OC-SORT on MOT17, no relaxation stage but births from
-        enlarged boxes.
+        ``variant="paper"`` only. Reproduce the authors' released code where it differs
+        from the paper: KF noise ``"released"``, ellipse rule ``"released"``, greedy order
+        ``"input"``, OC-SORT's score-weighted GIoU and, for OC-SORT on MOT17, no
+        relaxation stage but births from enlarged boxes.
+    variant : {"paper", "calibrated"}, keyword-only
+        ``"paper"``: the four extensions with the paper's values (SPEC 2-7).
+        ``"calibrated"``: for calibrated covariances. ByteTrack: the covariance Kalman
+        filter (``measurement_noise="jacobian"``), relaxation on high-score detections
+        only with entropy-greedy matching, no ellipse filter, and births gated by
+        relative uncertainty (``birth_max_uncertainty=2.0``). OC-SORT: SORT's own Kalman
+        filter (in ``[cx, cy, s, r]`` the detector covariance costs identities, measured
+        with and without rescaled motion noise) and the birth gate at 1.5.
 
     Returns
     -------
@@ -104,8 +148,16 @@ def uncertaintytrack(
     >>> cfg = uncertaintytrack("ocsort", "mot17")
     >>> cfg.uncertainty.tau1, cfg.uncertainty.relaxation
     (0.6, True)
+    >>> uncertaintytrack("ocsort", variant="calibrated").uncertainty.birth_max_uncertainty
+    1.5
     """
     _check(tracker, dataset)
+    if variant not in VARIANTS:
+        raise UtrackError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
+    if variant == "calibrated":
+        if released:
+            raise UtrackError("released=True reproduces the paper's code: use variant='paper'")
+        return replace(baseline(tracker, dataset), uncertainty=_calibrated(tracker))
     tau1, tau2 = PAPER_THRESHOLDS[(tracker, dataset)]
     unc = UncertaintyConfig(
         measurement_noise="released" if released else "jacobian",
@@ -124,3 +176,19 @@ def uncertaintytrack(
             unc = replace(unc, relaxation=False, births_from_relaxed_boxes=True)
     base = baseline(tracker, dataset)
     return replace(base, uncertainty=unc)
+
+
+def _calibrated(tracker: str) -> UncertaintyConfig:
+    """Return the calibrated variant's extensions (see :func:`uncertaintytrack`)."""
+    gate = CALIBRATED_BIRTH_MAX_UNCERTAINTY[tracker]
+    if tracker == "ocsort":
+        return UncertaintyConfig(birth_max_uncertainty=gate)
+    return UncertaintyConfig(
+        measurement_noise="jacobian",
+        relaxation=True,
+        relaxation_min_giou=0.3,
+        relaxation_detections="high",
+        greedy_matching=True,
+        greedy_order="entropy",
+        birth_max_uncertainty=gate,
+    )

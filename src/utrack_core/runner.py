@@ -51,6 +51,7 @@ def tracker_config(
     *,
     dataset: Literal["mot17", "bdd100k"] = "mot17",
     released: bool = False,
+    variant: Literal["paper", "calibrated"] = "paper",
     overrides: Sequence[str] = (),
 ) -> ByteTrackConfig | OCSORTConfig:
     """Return the configuration of a named tracker with ``key=value`` overrides applied.
@@ -63,6 +64,9 @@ def tracker_config(
         Selects the paper's thresholds for the UncertaintyTrack variants.
     released : bool, keyword-only
         Use the authors' released behaviour where it differs from the paper.
+    variant : {"paper", "calibrated"}, keyword-only
+        UncertaintyTrack variant of the ``ut-`` trackers
+        (:func:`utrack_core.presets.uncertaintytrack`); ignored by the baselines.
     overrides : sequence of str, keyword-only
         ``key=value`` items (dotted keys for the ``uncertainty`` block).
 
@@ -79,7 +83,9 @@ def tracker_config(
         raise UtrackError(f"unknown tracker {name!r}; choose one of {list(TRACKER_NAMES)}")
     base = "bytetrack" if name.endswith("bytetrack") else "ocsort"
     if name.startswith("ut-"):
-        cfg: ByteTrackConfig | OCSORTConfig = uncertaintytrack(base, dataset, released=released)  # type: ignore[call-overload]
+        cfg: ByteTrackConfig | OCSORTConfig = uncertaintytrack(  # type: ignore[call-overload]
+            base, dataset, released=released, variant=variant
+        )
     else:
         cfg = baseline(base, dataset)  # type: ignore[call-overload]
     return apply_overrides(cfg, overrides)

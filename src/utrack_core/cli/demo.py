@@ -12,7 +12,13 @@ from ._common import CommandError, emit_json, say
 
 SAMPLE = "MOT17-09-FRCNN"
 COLUMNS = ("MOTA", "IDF1", "HOTA", "FP", "FN", "IDs")
-PAIRS = (("bytetrack", "ut-bytetrack"), ("ocsort", "ut-ocsort"))
+#: (base tracker, its UncertaintyTrack rows as (label, tracker name, variant)).
+GROUPS = (
+    ("bytetrack", (("ut-bytetrack", "ut-bytetrack", "paper"),
+                   ("ut-bytetrack cal.", "ut-bytetrack", "calibrated"))),
+    ("ocsort", (("ut-ocsort", "ut-ocsort", "paper"),
+                ("ut-ocsort cal.", "ut-ocsort", "calibrated"))),
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -59,13 +65,14 @@ def run(args: argparse.Namespace) -> int:
     )
     out_root = args.output or Path(tempfile.mkdtemp(prefix="utrack-demo-"))
     results: dict[str, Any] = {}
-    for names in PAIRS:
-        for name in names:
-            tracker = build_tracker(tracker_config(name))
-            res_dir = out_root / name
-            res_dir.mkdir(parents=True, exist_ok=True)
-            write_mot_results(res_dir / f"{SAMPLE}.txt", track_frames(tracker, frames))
-            results[name] = {"results": str(res_dir)}
+    runs = [(base, base, "paper") for base, _ in GROUPS]
+    runs += [row for _, rows in GROUPS for row in rows]
+    for label, name, variant in runs:
+        tracker = build_tracker(tracker_config(name, variant=variant))  # type: ignore[arg-type]
+        res_dir = out_root / label.replace(" ", "-").rstrip(".")
+        res_dir.mkdir(parents=True, exist_ok=True)
+        write_mot_results(res_dir / f"{SAMPLE}.txt", track_frames(tracker, frames))
+        results[label] = {"results": str(res_dir)}
     try:
         from ..eval import evaluate_mot_challenge
     except ImportError as exc:  # pragma: no cover - eval is NumPy-only at import
@@ -82,15 +89,15 @@ def run(args: argparse.Namespace) -> int:
             ) from None
         c = ev.combined
         scores[name] = {k: getattr(c, k) for k in COLUMNS}
-    lines = [f"{'tracker':14s}" + "".join(f"{k:>9s}" for k in COLUMNS) + f"{'IDs %':>9s}"]
-    for base, ut in PAIRS:
-        for name in (base, ut):
+    lines = [f"{'tracker':18s}" + "".join(f"{k:>9s}" for k in COLUMNS) + f"{'IDs %':>9s}"]
+    for base, rows in GROUPS:
+        for name in (base, *(label for label, _, _ in rows)):
             s = scores[name]
-            row = f"{name:14s}" + "".join(
+            row = f"{name:18s}" + "".join(
                 f"{s[k]:9.2f}" if k in ("MOTA", "IDF1", "HOTA") else f"{int(s[k]):9d}"
                 for k in COLUMNS
             )
-            if name == ut:
+            if name != base:
                 b = scores[base]["IDs"]
                 rel = 100.0 * (s["IDs"] - b) / b if b else float("nan")
                 row += f"{rel:+8.1f}%"
@@ -100,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
     say(f"results: {out_root}", quiet=args.quiet)
     say(
         "ut-* use the paper's MOT17 settings unchanged; with these calibrated covariances its "
-        "ellipse thresholds drop true detections (see docs/results_mot17.md).",
+        "ellipse thresholds drop true detections. 'cal.' rows: --variant calibrated, "
+        "UncertaintyTrack for calibrated covariances (see docs/results_mot17.md).",
         quiet=args.quiet,
     )
     if args.json:

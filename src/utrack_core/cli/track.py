@@ -70,6 +70,14 @@ def add_parser(sub: Any) -> None:
         help="use the authors' released behaviour where it differs from the paper",
     )
     p.add_argument(
+        "--variant",
+        choices=["paper", "calibrated"],
+        default="paper",
+        help="UncertaintyTrack variant of ut-bytetrack / ut-ocsort: 'paper' (the paper's "
+        "settings, default) or 'calibrated' (for calibrated covariances: learned with "
+        "'utrack calibrate' or a calibrated probabilistic detector; docs/trackers.md)",
+    )
+    p.add_argument(
         "--format",
         choices=["mot", "bdd100k"],
         default="mot",
@@ -186,7 +194,11 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``utrack track``."""
     try:
         config = tracker_config(
-            args.tracker, dataset=args.dataset, released=args.released, overrides=args.set
+            args.tracker,
+            dataset=args.dataset,
+            released=args.released,
+            variant=args.variant,
+            overrides=args.set,
         )
     except UtrackError as exc:
         raise CommandError(str(exc), 2) from None

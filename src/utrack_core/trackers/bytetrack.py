@@ -35,6 +35,7 @@ from . import _assign
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
+from ._relative import UncertaintyReference, noise_factor, relative_uncertainty
 from ._store import TrackStore
 
 __all__ = ["ByteTrack"]
@@ -166,6 +167,8 @@ class ByteTrack:
         self._n_tracked = 0  # rows [0, n_tracked) are the tracked list, the rest the lost list
         self._next_id = 1
         self.frame_id = 0
+        self._reference = UncertaintyReference()
+        self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
 
     @property
     def num_tracks(self) -> int:
@@ -184,7 +187,7 @@ class ByteTrack:
         self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
     ) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
-        if mode != "fixed" and dets.covariances is not None and len(det_idx):
+        if mode in ("jacobian", "released") and dets.covariances is not None and len(det_idx):
             return self._k.det_noise(
                 dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode
             )
@@ -194,8 +197,11 @@ class ByteTrack:
         std = np.empty((k, 4))
         std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
         std[:, 2] = self.motion.measurement_aspect_std
+        var = std**2
+        if self._ratio is not None and mode == "scaled":
+            var *= noise_factor(self._ratio[det_idx])[:, None]
         R = np.zeros((k, 4, 4))
-        R.reshape(k, 16)[:, ::5] = std**2
+        R.reshape(k, 16)[:, ::5] = var
         return R
 
     def _gating_noise(self, dets: Detections, det_idx: IntArray) -> FloatArray:
@@ -204,7 +210,7 @@ class ByteTrack:
         if dets.covariances is not None:
             return self._k.det_noise(
                 dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah",
-                "jacobian" if mode == "fixed" else mode,
+                mode if mode in ("jacobian", "released") else "jacobian",
             )
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
@@ -303,6 +309,13 @@ class ByteTrack:
         high_m = valid & (scores > cfg.high_score_threshold)
         low_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.high_score_threshold)
         k = self._k
+        self._ratio = None
+        if dets.covariances is not None and (
+            unc.measurement_noise == "scaled" or unc.birth_max_uncertainty is not None
+        ):
+            u = np.zeros(n_det)
+            u[valid] = relative_uncertainty(boxes[valid], dets.covariances[valid])
+            self._ratio = self._reference.ratios(u, high_m)
         keep1, keep2 = k.ellipse_masks(dets, unc)
         if keep1 is not None:
             low_m &= keep1
@@ -368,17 +381,30 @@ class ByteTrack:
         upd_rows = [m1_rows, m2_rows, m3_rows]
         upd_dets = [m1_dets, m2_dets, m3_dets]
         refind_relaxed = _EMPTY_INT
-        if keep2 is not None:
+        # tau2 filters what is left *after association*; on an empty tracker nothing was
+        # associated and births pass tau1 alone (SPEC 2, as the released code).
+        if keep2 is not None and n_old:
             rem_high = rem_high[keep2[rem_high]]
         if unc.relaxation:
             if keep2 is not None:
                 rem_low = rem_low[keep2[rem_low]]
             cand_tracks = np.concatenate([newly_lost, still_lost])
-            cand_dets = np.concatenate([rem_high, rem_low])
+            if unc.relaxation_max_age is not None:
+                fresh = frame_id - s.end_frame[cand_tracks] <= unc.relaxation_max_age
+                cand_tracks = cand_tracks[fresh]
+            cand_dets = (
+                rem_high if unc.relaxation_detections == "high"
+                else np.concatenate([rem_high, rem_low])
+            )
             if len(cand_tracks) and len(cand_dets):
+                if unc.relaxation_track_box == "prediction":
+                    t_box = track_boxes[cand_tracks]
+                    t_cov = k.xyah_cov_to_xyxy(s.mean, s.cov, cand_tracks)
+                else:
+                    t_box, t_cov = s.obs_box[cand_tracks], s.obs_cov[cand_tracks]
                 m4 = relaxation_match(
-                    s.obs_box[cand_tracks],
-                    s.obs_cov[cand_tracks],
+                    t_box,
+                    t_cov,
                     dets,
                     cand_dets,
                     unc,
@@ -415,6 +441,8 @@ class ByteTrack:
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
+        if unc.birth_max_uncertainty is not None and self._ratio is not None:
+            births = births[self._ratio[births] <= unc.birth_max_uncertainty]
         nb = len(births)
         born = self._births(dets, births, frame_id) if nb else None
 
@@ -449,9 +477,12 @@ class ByteTrack:
         if unc.births_from_relaxed_boxes and covs is not None:
             birth_boxes = self._k.relaxed(boxes, covs, unc.ellipse_prob)
         R_birth = None
-        if unc.measurement_noise != "fixed" and covs is not None:
+        if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R_birth = self._k.det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
         init = self.motion.initiate(self._k.det_xyah(birth_boxes), R_birth)
+        if unc.measurement_noise == "scaled" and self._ratio is not None:
+            # The baseline's initial position uncertainty, scaled as the detection's R.
+            init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
         new_ids = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         self._next_id += nb
         return TrackStore.from_fields(

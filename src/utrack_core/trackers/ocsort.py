@@ -37,6 +37,7 @@ from . import _assign
 from ._assign import assign_max_weight, best_solver, iou_dense, iou_pairs, solve_full
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
+from ._relative import UncertaintyReference, noise_factor, relative_uncertainty
 from ._store import TrackStore
 
 __all__ = ["OCSORT"]
@@ -70,6 +71,7 @@ def _spec(delta_t: int) -> dict[str, tuple[tuple[int, ...], object]]:
         "saved_cov": ((7, 7), np.float64),
         "saved_offset": ((), np.int64),  # frames from the last observation to the saved prior
         "det_index": ((), np.int64),
+        "noise_scale": ((4,), np.float64),  # scale_motion_noise: diag(R_det) / diag(R_SORT)
     }
 
 
@@ -204,6 +206,8 @@ class OCSORT:
         self._next_id = 1
         self.frame_count = 0
         self._prev_all: tuple[TrackStore, FloatArray] | None = None
+        self._reference = UncertaintyReference()
+        self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
 
     @property
     def num_tracks(self) -> int:
@@ -218,7 +222,11 @@ class OCSORT:
 
     def _det_R(self, dets: Detections, idx: IntArray) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
-        if mode == "fixed" or dets.covariances is None or len(idx) == 0:
+        if mode == "scaled" and self._ratio is not None:
+            R = self._fixed_R(len(idx))
+            R *= noise_factor(self._ratio[idx])[:, None, None]
+            return R
+        if mode in ("fixed", "scaled") or dets.covariances is None or len(idx) == 0:
             return self._fixed_R(len(idx))
         return self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcysr", mode)
 
@@ -254,6 +262,8 @@ class OCSORT:
         s.det_index[rows] = idx
         z = k.xyxy_to_z(boxes5[:, :4])
         R = self._det_R(dets, idx)
+        if self._scaled_motion():
+            s.noise_scale[rows] = np.diagonal(R, axis1=1, axis2=2) / self._r_diag
         # ORU: tracks re-found after a gap replay a linear virtual trajectory first.
         oru = ~s.observed[rows] & s.frozen[rows]
         if oru.any():
@@ -269,13 +279,47 @@ class OCSORT:
         """
         mean = s.saved_mean[rows]
         cov = s.saved_cov[rows]
-        self._k.replay_sort(
-            mean, cov, s.last_z[rows], z2, gaps_int, s.saved_offset[rows],
-            self._r_diag, self._q_diag,
-        )
+        if self._scaled_motion():
+            # Virtual observations in the units of the new one; ORU is rare (tracks
+            # re-found after a gap), so a row at a time is cheap.
+            f = s.noise_scale[rows]
+            q = self._q_scale(f) * self._q_diag
+            for i in range(len(rows)):
+                one = slice(i, i + 1)
+                m_i, c_i = mean[one], cov[one]
+                self._k.replay_sort(
+                    m_i, c_i, s.last_z[rows[one]], z2[one], gaps_int[one],
+                    s.saved_offset[rows[one]], self._r_diag * f[i], q[i],
+                )
+                mean[one], cov[one] = m_i, c_i
+        else:
+            self._k.replay_sort(
+                mean, cov, s.last_z[rows], z2, gaps_int, s.saved_offset[rows],
+                self._r_diag, self._q_diag,
+            )
         s.mean[rows] = mean
         s.cov[rows] = cov
         s.frozen[rows] = False
+
+    def _scaled_motion(self) -> bool:
+        unc = self.config.uncertainty
+        return unc.scale_motion_noise and unc.measurement_noise in ("jacobian", "released")
+
+    def _q_scale(self, noise_scale: FloatArray) -> FloatArray:
+        """Per-row factors (K, 7) of the state's diagonal: (cx, cy, s, r, vcx, vcy, vs)."""
+        return np.concatenate([noise_scale, noise_scale[:, :3]], axis=1)
+
+    def _predict(self, s: TrackStore, gap: int) -> None:
+        """Predict every row `gap` frames; per-row Q under ``scale_motion_noise``."""
+        if not self._scaled_motion():
+            self._k.predict_sort(s.mean, s.cov, self._q_diag, gap)
+            return
+        q = self._q_scale(s.noise_scale) * self._q_diag
+        diag = np.arange(7)
+        zero_q = np.zeros(7)
+        for _ in range(gap):
+            self._k.predict_sort(s.mean, s.cov, zero_q, 1)
+            s.cov[:, diag, diag] += q
 
     def _miss(self, s: TrackStore, rows: IntArray) -> None:
         """``kf.update(None)``: freeze the prior of the first missed frame for ORU."""
@@ -348,7 +392,7 @@ class OCSORT:
             if dets.covariances is not None:
                 mode = cfg.uncertainty.measurement_noise
                 R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcysr",
-                              "jacobian" if mode == "fixed" else mode)
+                              mode if mode in ("jacobian", "released") else "jacobian")
             else:
                 R = self._fixed_R(len(det_idx))
             g = (mahalanobis_sq(proj, z, R) <= gate).T
@@ -425,6 +469,13 @@ class OCSORT:
         high_m = valid & (scores > cfg.det_threshold)
         second_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.det_threshold)
         k = self._k
+        self._ratio = None
+        if dets.covariances is not None and (
+            unc.measurement_noise == "scaled" or unc.birth_max_uncertainty is not None
+        ):
+            u = np.zeros(len(dets))
+            u[valid] = relative_uncertainty(boxes[valid], dets.covariances[valid])
+            self._ratio = self._reference.ratios(u, high_m)
         keep1, keep2 = k.ellipse_masks(dets, unc)
         if keep1 is not None:
             high_m &= keep1
@@ -436,7 +487,7 @@ class OCSORT:
         s["det_index"] = -1
         # Predict every track (with the reference's non-negative area clamp).
         if len(s):
-            k.predict_sort(s.mean, s.cov, self._q_diag, gap)
+            self._predict(s, gap)
             s.age[:] += gap
             s.hit_streak[s.time_since_update > 0] = 0
             s.time_since_update[:] += gap
@@ -476,19 +527,28 @@ class OCSORT:
                 um_d = np.flatnonzero(_mask(len(high), um_d) & ~_mask(len(high), um_d[pairs[:, 0]]))
                 um_t = np.flatnonzero(_mask(len(s), um_t) & ~_mask(len(s), rows))
 
-        # UncertaintyTrack: tau2, then relaxation between what is left.
-        if keep2 is not None:
+        # UncertaintyTrack: tau2, then relaxation between what is left. On an empty
+        # tracker nothing was associated: births pass tau1 alone (SPEC 2).
+        if keep2 is not None and len(s):
             um_d = um_d[keep2[high[um_d]]]
         if unc.relaxation and len(um_t):
-            extra = second[keep2[second]] if (cfg.use_byte and keep2 is not None) else (
-                second if cfg.use_byte else _EMPTY_INT
+            use_low = cfg.use_byte and unc.relaxation_detections == "all"
+            extra = second[keep2[second]] if (use_low and keep2 is not None) else (
+                second if use_low else _EMPTY_INT
             )
             cand_all = np.concatenate([high[um_d], extra])
-            trk = um_t[s.hits[um_t] > 0]
+            trk_m = s.hits[um_t] > 0
+            if unc.relaxation_max_age is not None:
+                trk_m &= s.time_since_update[um_t] <= unc.relaxation_max_age
+            trk = um_t[trk_m]
             if len(cand_all) and len(trk):
+                if unc.relaxation_track_box == "prediction":
+                    t_box, t_cov = pred[trk], k.sort_cov_to_xyxy(s.mean, s.cov, trk)
+                else:
+                    t_box, t_cov = s.last_obs[trk, :4], s.obs_cov[trk]
                 m = relaxation_match(
-                    s.last_obs[trk, :4],
-                    s.obs_cov[trk],
+                    t_box,
+                    t_cov,
                     dets,
                     cand_all,
                     unc,
@@ -509,6 +569,8 @@ class OCSORT:
 
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
+        if unc.birth_max_uncertainty is not None and self._ratio is not None:
+            births = births[self._ratio[births] <= unc.birth_max_uncertainty]
         if len(births):
             s = s.concat(self._births(s, dets, births))
 
@@ -525,10 +587,19 @@ class OCSORT:
         if unc.births_from_relaxed_boxes and covs is not None:
             bboxes = self._k.relaxed(bboxes, covs, unc.ellipse_prob)
         R0 = None
-        if unc.measurement_noise != "fixed" and covs is not None:
+        if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R0 = self._k.det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
         z = self._k.xyxy_to_z(bboxes)
         init = self.motion.initiate(z, R0)
+        if unc.measurement_noise == "scaled" and self._ratio is not None:
+            init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
+        scale = np.ones((nb, 4))
+        if R0 is not None and self._scaled_motion():
+            # SORT's P0 in the units of this detection's R (instead of R itself).
+            scale = np.diagonal(R0, axis1=1, axis2=2) / self._r_diag
+            init = self.motion.initiate(z)
+            d = self._q_scale(scale)
+            init.cov[:] *= np.sqrt(d[:, :, None] * d[:, None, :])
         born = TrackStore.zeros(s._layout, nb)
         born["id"] = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         born["mean"] = init.mean
@@ -541,6 +612,7 @@ class OCSORT:
         born["ring_age"] = -(10**9)
         born["last_z"] = z
         born["det_index"] = births
+        born["noise_scale"] = scale
         self._next_id += nb
         return born
 

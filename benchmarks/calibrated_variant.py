@@ -1,0 +1,220 @@
+"""The calibrated UncertaintyTrack variant: how its settings were chosen, and whether they transfer.
+
+  python benchmarks/calibrated_variant.py [--data ../shared/data] [--output DIR] [--part all]
+
+Parts (``--part``):
+
+``mot17``
+    MOT17 half-val with leave-one-sequence-out covariances (the covariance model of a
+    sequence is fitted on the val halves of the other six, as benchmarks/mot17_table1.py):
+    the baselines, the paper presets (with the tau2-on-births fix), the calibrated
+    presets, the candidate components each on its own, the grid from which
+    ``birth_max_uncertainty`` was chosen, and the OC-SORT Kalman filter options. This is
+    the only data the calibrated defaults were chosen on.
+``mot15``
+    MOT15 train (11 sequences, SORT's Faster R-CNN detections), covariance model fitted on
+    all of MOT17 (both halves, every sequence): a transfer across datasets and detectors.
+    Nothing is chosen here.
+
+Every row is scored with TrackEval (MOT17: ``MotChallenge2DBox`` half-val rules; MOT15: its
+MOT15 rules), minimum box area 100 px on MOT17 (the reference evaluators' value), none on
+MOT15. Results are printed and saved as JSON/CSV under ``--output``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _bench import SHARED, environment, print_environment, save_csv, save_json, table
+
+from utrack_core.config import UncertaintyConfig
+from utrack_core.presets import baseline, uncertaintytrack
+
+COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
+SEED = 0
+
+
+def _rows() -> list[tuple[str, str, Any]]:
+    """(group, label, config) of every MOT17 row."""
+    R = dataclasses.replace
+    U = UncertaintyConfig
+    rows: list[tuple[str, str, Any]] = []
+    for tr in ("bytetrack", "ocsort"):
+        b = baseline(tr)  # type: ignore[call-overload]
+        rows += [
+            (tr, "baseline", b),
+            (tr, "paper preset", uncertaintytrack(tr)),  # type: ignore[call-overload]
+            (tr, "calibrated preset", uncertaintytrack(tr, variant="calibrated")),  # type: ignore[call-overload]
+        ]
+        kf = "jacobian" if tr == "bytetrack" else "fixed"
+        relax: dict[str, Any] = {
+            "relaxation": True, "greedy_matching": True, "relaxation_detections": "high"
+        }
+        rows += [
+            (tr, "KF covariance (jacobian)", R(b, uncertainty=U(measurement_noise="jacobian"))),
+            (tr, "KF scaled fixed R", R(b, uncertainty=U(measurement_noise="scaled"))),
+            (tr, f"KF {kf} + relaxation (high)", R(b, uncertainty=U(measurement_noise=kf, **relax))),
+            (tr, f"KF {kf} + relaxation (high, age <= 10)",
+             R(b, uncertainty=U(measurement_noise=kf, relaxation_max_age=10, **relax))),
+            (tr, f"KF {kf} + relaxation (high, prediction)",
+             R(b, uncertainty=U(measurement_noise=kf, relaxation_track_box="prediction", **relax))),
+        ]
+        for gate in (1.25, 1.5, 1.75, 2.0, 2.5):
+            rows.append((tr, f"KF {kf} + birth gate {gate}",
+                         R(b, uncertainty=U(measurement_noise=kf, birth_max_uncertainty=gate))))
+    o = baseline("ocsort")
+    rows.append(("ocsort", "KF jacobian + scaled Q/P0",
+                 R(o, uncertainty=U(measurement_noise="jacobian", scale_motion_noise=True))))
+    return rows
+
+
+def _track_and_score(job: tuple[str, str, Any, Path, Path, list[str], float, str]) -> dict[str, Any]:
+    from utrack_core.eval import evaluate_mot_challenge
+    from utrack_core.io import read_seqinfo
+    from utrack_core.runner import build_tracker, track_file
+
+    group, label, cfg, dets, gt, names, min_area, bench = job
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        for seq in names:
+            n = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
+            track_file(build_tracker(cfg), dets / f"{seq}.txt", out / f"{seq}.txt",
+                       first_frame=1, last_frame=n, min_box_area=min_area)
+        ev = evaluate_mot_challenge(gt, out, sequences=names, benchmark=bench)  # type: ignore[arg-type]
+    c = ev.combined
+    rec = {"group": group, "label": label, **{k: getattr(c, k) for k in COLUMNS}}
+    print(f"  {group:9s} {label:42s} " + " ".join(
+        f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}" for k in COLUMNS
+    ), flush=True)
+    return rec
+
+
+def _run(jobs: list[Any], workers: int) -> list[dict[str, Any]]:
+    if workers <= 1:
+        return [_track_and_score(j) for j in jobs]
+    with ProcessPoolExecutor(workers) as pool:
+        return list(pool.map(_track_and_score, jobs))
+
+
+def _mot17_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
+    """Val-half ground truth and leave-one-sequence-out covariance detections."""
+    from utrack_core.calibration import (
+        MatchedDetections,
+        apply_model,
+        collect_matches,
+        find_sequences,
+        fit_model,
+        split_frames,
+    )
+    from utrack_core.eval import slice_mot_file, write_half_split_gt
+    from utrack_core.io import read_seqinfo
+
+    sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
+                             data / "MOT17" / "train")
+    names = [s.name for s in sources]
+    second = {s.name: collect_matches(s, split_frames(s.gt_dir, "second_half")) for s in sources}
+    gt = tmp / "gt_val_half"
+    write_half_split_gt(data / "MOT17" / "train", gt, split="second_half", sequences=names)
+    dets = tmp / "dets17"
+    dets.mkdir()
+    for s in sources:
+        fit = MatchedDetections.concatenate([second[n] for n in names if n != s.name])
+        model = fit_model(fit.features, fit.errors, fit.boxes)
+        info = read_seqinfo(s.gt_dir / "seqinfo.ini")
+        raw = tmp / f"{s.name}.raw.txt"
+        slice_mot_file(s.detections, raw, num_frames=info.seq_length, split="second_half")
+        apply_model(model, raw, dets / f"{s.name}.txt",
+                    (float(info.im_width), float(info.im_height)), min_score=0.1)
+    return dets, gt, names
+
+
+def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
+    """MOT15 SORT-FRCNN detections with a covariance model fitted on all of MOT17."""
+    from utrack_core.calibration import (
+        MatchedDetections,
+        apply_model,
+        collect_matches,
+        find_sequences,
+        fit_model,
+        split_frames,
+    )
+    from utrack_core.io import read_seqinfo
+
+    sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
+                             data / "MOT17" / "train")
+    fit = MatchedDetections.concatenate([
+        collect_matches(s, split_frames(s.gt_dir, half))
+        for s in sources for half in ("first_half", "second_half")
+    ])
+    model = fit_model(fit.features, fit.errors, fit.boxes)
+    gt = data / "MOT15" / "train"
+    names = sorted(p.name for p in gt.iterdir() if (p / "seqinfo.ini").is_file())
+    dets = tmp / "dets15"
+    dets.mkdir()
+    for seq in names:
+        info = read_seqinfo(gt / seq / "seqinfo.ini")
+        apply_model(model, data / "MOT15" / "detections" / "sort_frcnn" / seq / "det.txt",
+                    dets / f"{seq}.txt", (float(info.im_width), float(info.im_height)),
+                    min_score=0.1)
+    return dets, gt, names
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, default=SHARED / "data")
+    p.add_argument("--output", type=Path, default=Path("benchmarks/results/calibrated_variant"))
+    p.add_argument("--part", choices=["all", "mot17", "mot15"], default="all")
+    p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
+    args = p.parse_args(argv)
+    for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):
+        if not need.is_dir():
+            print(f"needs {need} (the team's shared data)", file=sys.stderr)
+            return 1
+    start = time.perf_counter()
+    env = environment()
+    print_environment(env)
+    print(f"# command: python benchmarks/calibrated_variant.py --part {args.part}; seed {SEED} "
+          "(nothing random); data " + str(args.data))
+    results: dict[str, list[dict[str, Any]]] = {}
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        if args.part in ("all", "mot17"):
+            dets, gt, names = _mot17_data(args.data, tmp)
+            print(f"\nMOT17 half-val, leave-one-sequence-out covariances ({len(names)} sequences)")
+            jobs = [(g, lab, cfg, dets, gt, names, 100.0, "MOT17") for g, lab, cfg in _rows()]
+            results["mot17"] = _run(jobs, args.workers)
+        if args.part in ("all", "mot15"):
+            dets, gt, names = _mot15_data(args.data, tmp)
+            print(f"\nMOT15 train, covariance model fitted on MOT17 ({len(names)} sequences)")
+            jobs = []
+            for tr in ("bytetrack", "ocsort"):
+                jobs += [
+                    (tr, "baseline", baseline(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
+                    (tr, "paper preset", uncertaintytrack(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
+                    (tr, "calibrated preset", uncertaintytrack(tr, variant="calibrated"),  # type: ignore[call-overload]
+                     dets, gt, names, 0.0, "MOT15"),
+                ]
+            results["mot15"] = _run(jobs, args.workers)
+    for part, recs in results.items():
+        rows = [[r["group"], r["label"], *[r[k] for k in COLUMNS]] for r in recs]
+        print(f"\n{part}")
+        print(table(["tracker", "row", *COLUMNS], rows))
+        save_csv(args.output / f"{part}.csv", ["tracker", "row", *COLUMNS], rows)
+    save_json(args.output / "results.json",
+              {"environment": env, "results": results, "seconds": time.perf_counter() - start})
+    print(f"total {time.perf_counter() - start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

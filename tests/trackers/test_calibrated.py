@@ -1,0 +1,269 @@
+"""The calibrated UncertaintyTrack mechanisms on hand-built scenes, and the tau2 births fix."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from utrack_core import Detections
+from utrack_core.config import UncertaintyConfig
+from utrack_core.ellipse import CHI2_2DOF_95
+from utrack_core.errors import UtrackError
+from utrack_core.presets import CALIBRATED_BIRTH_MAX_UNCERTAINTY, baseline, uncertaintytrack
+from utrack_core.trackers import OCSORT, ByteTrack
+from utrack_core.trackers._relative import (
+    RATIO_RANGE,
+    UncertaintyReference,
+    noise_factor,
+    relative_uncertainty,
+)
+
+BOX = np.array([100.0, 100.0, 150.0, 250.0])  # w = 50, h = 150
+
+
+def cov_rel(u: float, box: np.ndarray = BOX) -> np.ndarray:
+    """Diagonal covariance whose relative uncertainty is exactly `u`."""
+    w, h = box[2] - box[0], box[3] - box[1]
+    return np.diag([(u * w) ** 2, (u * h) ** 2, (u * w) ** 2, (u * h) ** 2])
+
+
+def at(dx: float, dy: float = 0.0) -> np.ndarray:
+    return BOX + np.array([dx, dy, dx, dy])
+
+
+def dets(boxes, scores, covs) -> Detections:
+    return Detections(boxes=np.asarray(boxes, float), scores=scores, covariances=covs)
+
+
+def tracker(kind: str, **unc) -> ByteTrack | OCSORT:
+    base = baseline(kind)  # type: ignore[call-overload]
+    cfg = dataclasses.replace(base, uncertainty=UncertaintyConfig(**unc))
+    if kind == "ocsort":
+        cfg = dataclasses.replace(cfg, min_hits=1)
+        return OCSORT(cfg)
+    return ByteTrack(cfg)
+
+
+# ------------------------------------------------------------ relative uncertainty
+
+
+def test_relative_uncertainty_is_the_rms_corner_std_in_box_units():
+    boxes = np.array([BOX, [0.0, 0.0, 10.0, 40.0]])
+    covs = np.stack([cov_rel(0.05), np.diag([1.0, 16.0, 4.0, 64.0])])
+    u = relative_uncertainty(boxes, covs)
+    expected = np.sqrt(np.mean([1 / 100, 16 / 1600, 4 / 100, 64 / 1600]))
+    np.testing.assert_allclose(u, [0.05, expected], rtol=1e-12)
+    assert relative_uncertainty(np.zeros((0, 4)), np.zeros((0, 4, 4))).shape == (0,)
+
+
+def test_reference_is_a_causal_geometric_mean_of_the_masked_detections():
+    ref = UncertaintyReference()
+    u = np.array([0.02, 0.08, 1.0])
+    r1 = ref.ratios(u, np.array([True, True, False]))
+    np.testing.assert_allclose(r1, u / 0.04)  # geometric mean of 0.02 and 0.08
+    r2 = ref.ratios(np.array([0.04]), np.array([False]))  # nothing new enters
+    np.testing.assert_allclose(r2, [1.0])
+    ref.reset()
+    np.testing.assert_allclose(ref.ratios(u, np.zeros(3, bool)), np.ones(3))  # no reference
+    # zero covariance (u = 0) does not enter the reference
+    np.testing.assert_allclose(ref.ratios(np.array([0.0, 0.1]), np.ones(2, bool)), [0.0, 1.0])
+
+
+def test_noise_factor_is_clipped_squared_ratio():
+    np.testing.assert_allclose(
+        noise_factor(np.array([0.01, 1.0, 2.0, 100.0])),
+        [RATIO_RANGE[0] ** 2, 1.0, 4.0, RATIO_RANGE[1] ** 2],
+    )
+
+
+# ------------------------------------------------------------ birth gate
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_uncertain_detection_updates_a_track_but_does_not_start_one(kind):
+    t = tracker(kind, birth_max_uncertainty=2.0)
+    t.update(dets([BOX], [0.9], [cov_rel(0.03)]))
+    assert t.num_tracks == 1
+    # far away and 3x as uncertain as the reference: no new track
+    far = at(600)
+    out = t.update(dets([at(2), far], [0.9, 0.9], [cov_rel(0.03), cov_rel(0.09, far)]))
+    assert t.num_tracks == 1 and out.detection_index.tolist() == [0]
+    # the same uncertain detection where the track is: it updates the track
+    out = t.update(dets([at(4)], [0.9], [cov_rel(0.09)]))
+    assert out.detection_index.tolist() == [0] and out.ids.tolist() == [1]
+    # without the gate both are born
+    b = tracker(kind)
+    b.update(dets([BOX], [0.9], [cov_rel(0.03)]))
+    b.update(dets([at(2), far], [0.9, 0.9], [cov_rel(0.03), cov_rel(0.09, far)]))
+    assert b.num_tracks == 2
+
+
+# ------------------------------------------------------------ relaxation options
+
+
+def _lose_track(kind: str, **unc):
+    """A track observed at BOX, then missing for `gap` frames."""
+    t = tracker(kind, measurement_noise="fixed", relaxation=True, greedy_matching=True, **unc)
+    for _ in range(3):
+        t.update(dets([BOX], [0.9], [cov_rel(0.05)]))
+    return t
+
+
+def _no_iou_box() -> np.ndarray:
+    # IoU with BOX is 0 (no association); enlarged by a wide covariance, GIoU > 0.
+    return at(52)
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_relaxation_high_only_ignores_low_score_detections(kind):
+    for which, expected in (("all", 1), ("high", 0)):
+        t = _lose_track(kind, relaxation_detections=which)
+        t.update(Detections.empty())  # the track is lost: BYTE's low-score round skips it
+        out = t.update(dets([at(20)], [0.3], [cov_rel(0.05, at(20))]))
+        if kind == "bytetrack":
+            assert len(out) == expected, which
+        else:  # OC-SORT needs use_byte for low-score detections in relaxation
+            assert len(out) == 0
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_relaxation_max_age_skips_stale_tracks(kind):
+    wide = cov_rel(0.25)
+    for max_age, expected_ids in ((None, [1]), (2, None)):
+        t = _lose_track(kind, relaxation_max_age=max_age, relaxation_min_giou=0.0)
+        for _ in range(4):
+            t.update(Detections.empty())
+        out = t.update(dets([_no_iou_box()], [0.9], [wide]))
+        if expected_ids is None:
+            assert 1 not in out.ids.tolist()  # a new track (or nothing) instead
+        else:
+            assert out.ids.tolist() == expected_ids
+
+
+def test_relaxation_from_prediction_follows_the_motion():
+    """A walker lost for three frames reappears where it walked to, far from its last box."""
+    step = 12.0
+    results = {}
+    for box_from in ("observation", "prediction"):
+        t = tracker("bytetrack", measurement_noise="fixed", relaxation=True,
+                    greedy_matching=True, relaxation_track_box=box_from,
+                    relaxation_min_giou=0.0)
+        for i in range(12):
+            t.update(dets([at(step * i)], [0.9], [cov_rel(0.02, at(step * i))]))
+        for _ in range(3):
+            t.update(Detections.empty())
+        # 15 frames after the start: predicted x1 ~ 100 + 15 * 12 = 280; last obs x1 = 232
+        target = at(step * 15 + 40)  # no IoU with the prediction either
+        out = t.update(dets([target], [0.9], [cov_rel(0.01, target)]))
+        results[box_from] = out.ids.tolist()
+    assert results["prediction"] == [1]
+    assert results["observation"] != [1]
+
+
+# ------------------------------------------------------------ noise modes
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_scaled_noise_moves_the_state_less_for_uncertain_detections(kind):
+    moved = {}
+    for u in (0.02, 0.2):
+        t = tracker(kind, measurement_noise="scaled")
+        for _ in range(5):  # the reference settles at 0.02 (the confident detections)
+            t.update(dets([BOX], [0.9], [cov_rel(0.02)]))
+        # the shifted detection is also high-score: it enters the reference, so compare
+        # the two runs rather than an absolute gain
+        t.update(dets([at(10)], [0.95], [cov_rel(u)]))
+        mean = t._store.mean[0]
+        moved[u] = float(mean[0] - (BOX[0] + BOX[2]) / 2)
+    assert 0 < moved[0.2] < moved[0.02]
+
+
+def test_scale_motion_noise_is_invariant_to_a_common_noise_scale():
+    """R = c * R_SORT with Q and P0 scaled by c is the baseline filter, for any c."""
+    from utrack_core.trackers._backend import kernels
+
+    boxes = [at(3 * i, i) for i in range(8)]
+    out = {}
+    for c in (1.0, 1e3):
+        cfg = dataclasses.replace(
+            baseline("ocsort"),
+            uncertainty=UncertaintyConfig(measurement_noise="jacobian", scale_motion_noise=True),
+        )
+        t = OCSORT(cfg)
+        r_sort = np.diag(t.motion.measurement_noise_diag)
+
+        def fake_noise(b, covs, fmt, mode, c=c, r_sort=r_sort):
+            return np.broadcast_to(c * r_sort, (len(b), 4, 4)).copy()
+
+        t._k = dataclasses.replace(kernels("numpy"), det_noise=fake_noise)
+        for i, b in enumerate(boxes):
+            if i == 5:  # a missed frame, then ORU on re-observation
+                t.update(Detections.empty())
+                continue
+            t.update(dets([b], [0.9], [cov_rel(0.05, b)]))
+        out[c] = t._store.mean.copy()
+    base = OCSORT(baseline("ocsort"))
+    for i, b in enumerate(boxes):
+        base.update(Detections.empty() if i == 5 else dets([b], [0.9], [cov_rel(0.05, b)]))
+    np.testing.assert_allclose(out[1.0], base._store.mean, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out[1e3], base._store.mean, rtol=1e-7, atol=1e-6)
+
+
+# ------------------------------------------------------------ tau2 on an empty tracker
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_births_on_an_empty_tracker_pass_tau1_alone(kind):
+    """SPEC 2: tau2 filters what is left after association; an empty tracker associated nothing."""
+    cfg = uncertaintytrack(kind, "mot17")  # type: ignore[call-overload]
+    tau1, tau2 = cfg.uncertainty.tau1, cfg.uncertainty.tau2
+    # x semi-axis halfway between tau2 * w and tau1 * w: passes tau1, fails tau2
+    w = BOX[2] - BOX[0]
+    vx = (0.5 * (tau1 + tau2) * w) ** 2 / CHI2_2DOF_95
+    mid = np.diag([vx, 1.0, vx, 1.0])
+    t = ByteTrack(cfg) if kind == "bytetrack" else OCSORT(cfg)
+    t.update(dets([BOX], [0.9], [mid]))
+    assert t.num_tracks == 1
+    # once tracks exist, the same kind of detection elsewhere fails tau2 and is dropped
+    t.update(dets([BOX, at(600)], [0.9, 0.9], [np.diag([1.0, 1.0, 1.0, 1.0]), mid]))
+    assert t.num_tracks == 1
+
+
+# ------------------------------------------------------------ presets
+
+
+def test_calibrated_presets():
+    b = uncertaintytrack("bytetrack", variant="calibrated")
+    assert b.uncertainty.measurement_noise == "jacobian"
+    assert not b.uncertainty.ellipse_filter
+    assert b.uncertainty.relaxation and b.uncertainty.relaxation_detections == "high"
+    assert b.uncertainty.birth_max_uncertainty == CALIBRATED_BIRTH_MAX_UNCERTAINTY["bytetrack"]
+    o = uncertaintytrack("ocsort", variant="calibrated")
+    assert o.uncertainty.measurement_noise == "fixed"
+    assert o.uncertainty.birth_max_uncertainty == CALIBRATED_BIRTH_MAX_UNCERTAINTY["ocsort"]
+    # everything but the uncertainty block is the baseline's
+    assert dataclasses.replace(o, uncertainty=UncertaintyConfig()) == baseline("ocsort")
+    assert uncertaintytrack("ocsort") == uncertaintytrack("ocsort", variant="paper")
+    with pytest.raises(UtrackError, match="variant must be one of"):
+        uncertaintytrack("ocsort", variant="tuned")  # type: ignore[call-overload]
+    with pytest.raises(UtrackError, match="released=True"):
+        uncertaintytrack("ocsort", variant="calibrated", released=True)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "pattern"),
+    [
+        ({"relaxation_detections": "low"}, "relaxation_detections must be 'all' or 'high'"),
+        ({"relaxation_max_age": 0}, "relaxation_max_age must be an integer >= 1"),
+        ({"relaxation_max_age": 2.5}, "relaxation_max_age must be an integer >= 1"),
+        ({"relaxation_track_box": "kf"}, "relaxation_track_box must be 'observation' or"),
+        ({"birth_max_uncertainty": -1.0}, "birth_max_uncertainty must be positive"),
+        ({"birth_max_uncertainty": float("inf")}, "birth_max_uncertainty must be positive"),
+        ({"scale_motion_noise": 1}, "scale_motion_noise must be a bool"),
+    ],
+)
+def test_new_fields_are_validated(kwargs, pattern):
+    with pytest.raises(UtrackError, match=pattern):
+        UncertaintyConfig(**kwargs)
