@@ -11,6 +11,11 @@ Parts (``--part``):
     presets, the candidate components each on its own, the grid from which
     ``birth_max_uncertainty`` was chosen, and the OC-SORT Kalman filter options. This is
     the only data the calibrated defaults were chosen on.
+``stats``
+    On the same MOT17 covariances: how many high-score detections fail the paper's tau1
+    and tau2 (paper rule), how many of those are true positives (IoU >= 0.5 with a
+    pedestrian of the val-half ground truth), and the detector's area variance ``R_ss`` in
+    OC-SORT's ``[cx, cy, s, r]`` against SORT's fixed ``R_ss = 10`` px^4.
 ``mot15``
     MOT15 train (11 sequences, SORT's Faster R-CNN detections), covariance model fitted on
     all of MOT17 (both halves, every sequence): a transfer across datasets and detectors.
@@ -72,8 +77,11 @@ def _rows() -> list[tuple[str, str, Any]]:
             rows.append((tr, f"KF {kf} + birth gate {gate}",
                          R(b, uncertainty=U(measurement_noise=kf, birth_max_uncertainty=gate))))
     o = baseline("ocsort")
-    rows.append(("ocsort", "KF jacobian + scaled Q/P0",
-                 R(o, uncertainty=U(measurement_noise="jacobian", scale_motion_noise=True))))
+    for motion in ("rescaled", "box_size"):
+        rows.append((
+            "ocsort", f"KF jacobian + {motion} Q/P0",
+            R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise=motion)),
+        ))
     return rows
 
 
@@ -137,6 +145,51 @@ def _mot17_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     return dets, gt, names
 
 
+def _filter_stats(dets: Path, gt: Path, names: list[str]) -> dict[str, float]:
+    """Ellipse-filter failures of high-score detections and the area variance R_ss."""
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+    from utrack_core.ellipse import ellipse_filter
+    from utrack_core.io import read_detections, read_mot_ground_truth
+    from utrack_core.kalman import SORTMotionModel, detection_measurement_noise
+
+    tau1, tau2 = uncertaintytrack("bytetrack").uncertainty.tau1, 0.3
+    n = fail1 = fail2 = tp2 = 0
+    r_ss = []
+    for seq in names:
+        truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+        for frame, d in read_detections(dets / f"{seq}.txt"):
+            high = d.scores > 0.6
+            if not high.any() or d.covariances is None:
+                continue
+            boxes, covs = d.boxes[high], d.covariances[high]
+            n += len(boxes)
+            fail1 += int((~ellipse_filter(boxes, covs, tau1)).sum())
+            f2 = ~ellipse_filter(boxes, covs, tau2)
+            fail2 += int(f2.sum())
+            a = truth.get(frame)
+            if a is not None and f2.any():
+                ped = (a.labels == 1) & (a.scores > 0)
+                if ped.any():
+                    tp2 += int((box_iou(boxes[f2], a.boxes[ped]).max(axis=1) >= 0.5).sum())
+            R = detection_measurement_noise(boxes, covs, fmt="cxcysr")
+            r_ss.append(R[:, 2, 2])
+    rss = np.concatenate(r_ss)
+    sort_rss = SORTMotionModel().measurement_noise_diag[2]
+    out = {
+        "high_score_detections": n,
+        "fail_tau1_pct": 100.0 * fail1 / n,
+        "fail_tau2_pct": 100.0 * fail2 / n,
+        "true_positive_pct_of_tau2_failures": 100.0 * tp2 / max(fail2, 1),
+        "median_R_ss_px4": float(np.median(rss)),
+        "median_R_ss_over_SORT": float(np.median(rss) / sort_rss),
+    }
+    for k, v in out.items():
+        print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+    return out
+
+
 def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     """MOT15 SORT-FRCNN detections with a covariance model fitted on all of MOT17."""
     from utrack_core.calibration import (
@@ -173,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/results/calibrated_variant"))
-    p.add_argument("--part", choices=["all", "mot17", "mot15"], default="all")
+    p.add_argument("--part", choices=["all", "mot17", "stats", "mot15"], default="all")
     p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
     args = p.parse_args(argv)
     for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):
@@ -186,10 +239,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# command: python benchmarks/calibrated_variant.py --part {args.part}; seed {SEED} "
           "(nothing random); data " + str(args.data))
     results: dict[str, list[dict[str, Any]]] = {}
+    stats: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        if args.part in ("all", "mot17"):
+        if args.part in ("all", "mot17", "stats"):
             dets, gt, names = _mot17_data(args.data, tmp)
+        if args.part in ("all", "stats"):
+            print("\nMOT17 val halves, paper ellipse rule, high-score detections (> 0.6)")
+            stats = _filter_stats(dets, gt, names)
+        if args.part in ("all", "mot17"):
             print(f"\nMOT17 half-val, leave-one-sequence-out covariances ({len(names)} sequences)")
             jobs = [(g, lab, cfg, dets, gt, names, 100.0, "MOT17") for g, lab, cfg in _rows()]
             results["mot17"] = _run(jobs, args.workers)
@@ -211,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
         print(table(["tracker", "row", *COLUMNS], rows))
         save_csv(args.output / f"{part}.csv", ["tracker", "row", *COLUMNS], rows)
     save_json(args.output / "results.json",
-              {"environment": env, "results": results, "seconds": time.perf_counter() - start})
+              {"environment": env, "results": results, "filter_stats": stats,
+               "seconds": time.perf_counter() - start})
     print(f"total {time.perf_counter() - start:.0f} s")
     return 0
 

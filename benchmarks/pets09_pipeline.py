@@ -42,18 +42,24 @@ SHARED = Path(os.environ.get("UTRACK_SHARED_DIR", ROOT.parent / "shared"))
 VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
 SEQ_DIR = SHARED / "data" / "MOT15" / "train" / "PETS09-S2L1"
 SEQ = "PETS09-S2L1"
-#: (label, tracker name, overrides, base tracker for dIDs). The "no ellipse filter" rows are
+#: (label, tracker name, overrides, base tracker for dIDs, UncertaintyTrack variant). The
+#: "calibrated" rows are ``--variant calibrated`` (its MOT17-chosen defaults, unchanged).
+#: The "no ellipse filter" rows are
 #: an ablation of one extension (a single documented flag), not tuning: the other three
 #: extensions (detector covariance in the Kalman filter, box relaxation, entropy-greedy
 #: matching) stay on.
 NO_FILTER = ("uncertainty.ellipse_filter=false",)
 TRACKERS = (
-    ("ByteTrack", "bytetrack", (), None),
-    ("UncertaintyTrack (ByteTrack)", "ut-bytetrack", (), "ByteTrack"),
-    ("UncertaintyTrack (ByteTrack), no ellipse filter", "ut-bytetrack", NO_FILTER, "ByteTrack"),
-    ("OC-SORT", "ocsort", (), None),
-    ("UncertaintyTrack (OC-SORT)", "ut-ocsort", (), "OC-SORT"),
-    ("UncertaintyTrack (OC-SORT), no ellipse filter", "ut-ocsort", NO_FILTER, "OC-SORT"),
+    ("ByteTrack", "bytetrack", (), None, "paper"),
+    ("UncertaintyTrack (ByteTrack)", "ut-bytetrack", (), "ByteTrack", "paper"),
+    ("UncertaintyTrack (ByteTrack), no ellipse filter", "ut-bytetrack", NO_FILTER, "ByteTrack",
+     "paper"),
+    ("UncertaintyTrack calibrated (ByteTrack)", "ut-bytetrack", (), "ByteTrack", "calibrated"),
+    ("OC-SORT", "ocsort", (), None, "paper"),
+    ("UncertaintyTrack (OC-SORT)", "ut-ocsort", (), "OC-SORT", "paper"),
+    ("UncertaintyTrack (OC-SORT), no ellipse filter", "ut-ocsort", NO_FILTER, "OC-SORT",
+     "paper"),
+    ("UncertaintyTrack calibrated (OC-SORT)", "ut-ocsort", (), "OC-SORT", "calibrated"),
 )
 COLUMNS = ("HOTA", "MOTA", "IDF1", "FP", "FN", "IDs")
 
@@ -110,10 +116,12 @@ def main(argv: list[str] | None = None) -> int:
         detect_seconds = time.perf_counter() - t0
         results: dict[str, dict] = {}
         scores = {}
-        for k, (label, tracker_name, overrides, _) in enumerate(TRACKERS):
+        for k, (label, tracker_name, overrides, _, variant) in enumerate(TRACKERS):
             res_dir = out / "trackers" / f"{k}_{tracker_name}"
             res_dir.mkdir(parents=True, exist_ok=True)
-            tracker = build_tracker(tracker_config(tracker_name, overrides=overrides))
+            tracker = build_tracker(
+                tracker_config(tracker_name, variant=variant, overrides=overrides)  # type: ignore[arg-type]
+            )
             summary = track_file(tracker, dets, res_dir / f"{SEQ}.txt", first_frame=first,
                                  last_frame=last, renumber=True)  # fmt: skip
             result = evaluate_mot_challenge(gt_dir, res_dir, benchmark="MOT15")
@@ -124,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
                 "frames": summary.frames,
                 "track_seconds": summary.seconds,
             }
-        for label, _, _, base in TRACKERS:
+        for label, _, _, base, _ in TRACKERS:
             results[label]["dIDs_percent"] = (
                 relative_change(scores[label], scores[base]) if base else None
             )

@@ -102,17 +102,24 @@ class UncertaintyConfig:
         Visiting order of the greedy stage: ascending entropy (paper) or the detection
         order (what the released code effectively does).
     mahalanobis_gate : float or None
-        Forbid first-stage pairs whose squared Mahalanobis distance under
-        ``H P H^T + R_det`` exceeds this (e.g. ``CHI2_4DOF_95 = 9.4877``); None = off.
+        Forbid pairs whose squared Mahalanobis distance under ``H P H^T + R_det`` exceeds
+        this (e.g. ``CHI2_4DOF_95 = 9.4877``); None = off. Applies to ByteTrack's first
+        (high-score) and second (low-score) rounds, not to the unconfirmed round, and to
+        every IoU round of OC-SORT (first association, BYTE, OCR).
     births_from_relaxed_boxes : bool
         Released OC-SORT MOT17 behaviour: new tracks start from enlarged boxes.
-    scale_motion_noise : bool
-        OC-SORT only (ByteTrack's noise already scales with the box height): with a
-        detector R, SORT's process noise ``Q`` and initial covariance ``P0`` are scaled,
-        per track and per ``[cx, cy, s, r]`` coordinate, by ``diag(R_det) / diag(R_SORT)``
-        of the track's latest observation. SORT tuned ``Q`` and ``P0`` for
-        ``R = diag(1, 1, 10, 10)``; a calibrated detector's area variance is ~1e6 times
-        that, and without this the area state becomes sluggish (docs/results_mot17.md).
+    ocsort_motion_noise : {"sort", "rescaled", "box_size"}
+        OC-SORT only: its process noise ``Q`` and initial covariance ``P0`` when the
+        measurement noise comes from the detector (``"jacobian"``/``"released"``). SORT
+        tuned ``Q`` and ``P0`` in ``[cx, cy, s, r]`` for ``R = diag(1, 1, 10, 10)``; a
+        calibrated detector's area variance is ~1e6 times that, and with SORT's ``Q``
+        (``"sort"``, the literal reading of SPEC 5) the area state becomes sluggish
+        (docs/results_mot17.md). ``"rescaled"``: ``Q`` and ``P0`` scaled per track and
+        coordinate by ``diag(R_det) / diag(R_SORT)`` of the latest observation (the gain
+        of a constant-noise detector is then SORT's). ``"box_size"``: ByteTrack's
+        size-proportional motion noise (std ``h / 20`` of position, ``h / 160`` of
+        velocity, area terms ``2 s / 20`` and ``2 s / 160`` since ``ds / s = 2 dh / h``)
+        expressed in ``[cx, cy, s, r]``, in the units of ``R = J S J^T``.
     relaxation_detections : {"all", "high"}
         Which remaining detections enter the relaxation stage: the high- and low-score
         ones (``"all"``, SPEC 6) or the high-score ones only (``"high"``: BYTE never lets
@@ -147,7 +154,7 @@ class UncertaintyConfig:
     greedy_order: Literal["entropy", "input"] = "entropy"
     mahalanobis_gate: float | None = None
     births_from_relaxed_boxes: bool = False
-    scale_motion_noise: bool = False
+    ocsort_motion_noise: Literal["sort", "rescaled", "box_size"] = "sort"
     relaxation_detections: Literal["all", "high"] = "all"
     relaxation_max_age: int | None = None
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
@@ -158,6 +165,11 @@ class UncertaintyConfig:
             raise UtrackError(
                 "measurement_noise must be 'fixed', 'jacobian', 'released' or 'scaled', "
                 f"got {self.measurement_noise!r}"
+            )
+        if self.ocsort_motion_noise not in ("sort", "rescaled", "box_size"):
+            raise UtrackError(
+                "ocsort_motion_noise must be 'sort', 'rescaled' or 'box_size', "
+                f"got {self.ocsort_motion_noise!r}"
             )
         if self.relaxation_detections not in ("all", "high"):
             raise UtrackError(
@@ -196,7 +208,7 @@ class UncertaintyConfig:
             raise UtrackError(f"mahalanobis_gate must be positive or None, got {gate!r}")
         for name in (
             "ellipse_filter", "relaxation", "relaxation_score_weighted", "greedy_matching",
-            "births_from_relaxed_boxes", "scale_motion_noise",
+            "births_from_relaxed_boxes",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")

@@ -180,7 +180,7 @@ def test_scaled_noise_moves_the_state_less_for_uncertain_detections(kind):
     assert 0 < moved[0.2] < moved[0.02]
 
 
-def test_scale_motion_noise_is_invariant_to_a_common_noise_scale():
+def test_rescaled_motion_noise_is_invariant_to_a_common_noise_scale():
     """R = c * R_SORT with Q and P0 scaled by c is the baseline filter, for any c."""
     from utrack_core.trackers._backend import kernels
 
@@ -189,7 +189,9 @@ def test_scale_motion_noise_is_invariant_to_a_common_noise_scale():
     for c in (1.0, 1e3):
         cfg = dataclasses.replace(
             baseline("ocsort"),
-            uncertainty=UncertaintyConfig(measurement_noise="jacobian", scale_motion_noise=True),
+            uncertainty=UncertaintyConfig(
+                measurement_noise="jacobian", ocsort_motion_noise="rescaled"
+            ),
         )
         t = OCSORT(cfg)
         r_sort = np.diag(t.motion.measurement_noise_diag)
@@ -261,7 +263,7 @@ def test_calibrated_presets():
         ({"relaxation_track_box": "kf"}, "relaxation_track_box must be 'observation' or"),
         ({"birth_max_uncertainty": -1.0}, "birth_max_uncertainty must be positive"),
         ({"birth_max_uncertainty": float("inf")}, "birth_max_uncertainty must be positive"),
-        ({"scale_motion_noise": 1}, "scale_motion_noise must be a bool"),
+        ({"ocsort_motion_noise": "xyah"}, "ocsort_motion_noise must be 'sort', 'rescaled' or"),
     ],
 )
 def test_new_fields_are_validated(kwargs, pattern):

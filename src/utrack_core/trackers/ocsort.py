@@ -31,7 +31,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import _jac_to_xyxy
 from ..config import OCSORTConfig
 from ..detections import Detections
-from ..kalman import Gaussian, SORTMotionModel, mahalanobis_sq, project
+from ..kalman import Gaussian, SORTMotionModel, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
 from . import _assign
 from ._assign import assign_max_weight, best_solver, iou_dense, iou_pairs, solve_full
@@ -71,7 +71,7 @@ def _spec(delta_t: int) -> dict[str, tuple[tuple[int, ...], object]]:
         "saved_cov": ((7, 7), np.float64),
         "saved_offset": ((), np.int64),  # frames from the last observation to the saved prior
         "det_index": ((), np.int64),
-        "noise_scale": ((4,), np.float64),  # scale_motion_noise: diag(R_det) / diag(R_SORT)
+        "noise_scale": ((4,), np.float64),  # "rescaled" motion noise: diag(R_det) / diag(R_SORT)
     }
 
 
@@ -194,6 +194,7 @@ class OCSORT:
         if not isinstance(self.config, OCSORTConfig):
             raise TypeError(f"config must be an OCSORTConfig, got {type(self.config).__name__}")
         self.motion = SORTMotionModel()
+        self.motion_xyah = XYAHMotionModel()  # noise weights of ocsort_motion_noise="box_size"
         self._q_diag = np.asarray(self.motion.process_noise_diag, dtype=np.float64)
         self._r_diag = np.asarray(self.motion.measurement_noise_diag, dtype=np.float64)
         self._solver = best_solver(self.config.solver)
@@ -262,62 +263,93 @@ class OCSORT:
         s.det_index[rows] = idx
         z = k.xyxy_to_z(boxes5[:, :4])
         R = self._det_R(dets, idx)
-        if self._scaled_motion():
-            s.noise_scale[rows] = np.diagonal(R, axis1=1, axis2=2) / self._r_diag
+        motion = self._motion_noise()
+        r_diag = np.diagonal(R, axis1=1, axis2=2)
+        if motion == "rescaled":
+            s.noise_scale[rows] = r_diag / self._r_diag
         # ORU: tracks re-found after a gap replay a linear virtual trajectory first.
         oru = ~s.observed[rows] & s.frozen[rows]
         if oru.any():
-            self._replay(s, rows[oru], z[oru], gaps[oru])
+            self._replay(s, rows[oru], z[oru], gaps[oru], r_diag[oru])
         k.update_rows(s.mean, s.cov, rows, z, R)
         s.observed[rows] = True
         s.last_z[rows] = z
 
-    def _replay(self, s: TrackStore, rows: IntArray, z2: FloatArray, gaps_int: IntArray) -> None:
+    def _replay(
+        self, s: TrackStore, rows: IntArray, z2: FloatArray, gaps_int: IntArray,
+        r_new: FloatArray,
+    ) -> None:
         """Observation-centric re-update along a constant-velocity virtual path.
 
-        `gaps_int` (K,) are the frames between the last observation and `z2` (K, 4).
+        `gaps_int` (K,) are the frames between the last observation and `z2` (K, 4);
+        `r_new` (K, 4) the diagonal of the new observation's R.
         """
         mean = s.saved_mean[rows]
         cov = s.saved_cov[rows]
-        if self._scaled_motion():
-            # Virtual observations in the units of the new one; ORU is rare (tracks
-            # re-found after a gap), so a row at a time is cheap.
-            f = s.noise_scale[rows]
-            q = self._q_scale(f) * self._q_diag
-            for i in range(len(rows)):
-                one = slice(i, i + 1)
-                m_i, c_i = mean[one], cov[one]
-                self._k.replay_sort(
-                    m_i, c_i, s.last_z[rows[one]], z2[one], gaps_int[one],
-                    s.saved_offset[rows[one]], self._r_diag * f[i], q[i],
-                )
-                mean[one], cov[one] = m_i, c_i
-        else:
+        motion = self._motion_noise()
+        if motion == "sort":
             self._k.replay_sort(
                 mean, cov, s.last_z[rows], z2, gaps_int, s.saved_offset[rows],
                 self._r_diag, self._q_diag,
             )
+        else:
+            # Virtual observations with the new one's noise and the motion noise of the
+            # saved state; ORU is rare (tracks re-found after a gap): a row at a time.
+            q = self._row_q(s.noise_scale[rows], mean)
+            r = s.noise_scale[rows] * self._r_diag if motion == "rescaled" else r_new
+            for i in range(len(rows)):
+                one = slice(i, i + 1)
+                self._k.replay_sort(
+                    mean[one], cov[one], s.last_z[rows[one]], z2[one], gaps_int[one],
+                    s.saved_offset[rows[one]], r[i], q[i],
+                )
         s.mean[rows] = mean
         s.cov[rows] = cov
         s.frozen[rows] = False
 
-    def _scaled_motion(self) -> bool:
+    def _motion_noise(self) -> str:
+        """``ocsort_motion_noise`` in force: anything but "sort" needs a detector R."""
         unc = self.config.uncertainty
-        return unc.scale_motion_noise and unc.measurement_noise in ("jacobian", "released")
+        if unc.measurement_noise in ("jacobian", "released"):
+            return unc.ocsort_motion_noise
+        return "sort"
 
-    def _q_scale(self, noise_scale: FloatArray) -> FloatArray:
-        """Per-row factors (K, 7) of the state's diagonal: (cx, cy, s, r, vcx, vcy, vs)."""
-        return np.concatenate([noise_scale, noise_scale[:, :3]], axis=1)
+    def _row_q(self, noise_scale: FloatArray, mean: FloatArray) -> FloatArray:
+        """Diagonal process noise (K, 7) of rows under the current motion-noise mode."""
+        if self._motion_noise() == "rescaled":
+            f = np.concatenate([noise_scale, noise_scale[:, :3]], axis=1)
+            out: FloatArray = f * self._q_diag
+            return out
+        return self._box_size_diag(mean, 1.0, 1.0)
+
+    def _box_size_diag(self, mean: FloatArray, pos: float, vel: float) -> FloatArray:
+        """ByteTrack's size-proportional stds in ``[cx, cy, s, r, vcx, vcy, vs]``, squared.
+
+        Position stds ``pos * h / 20`` (area ``pos * 2 s / 20``), velocity stds
+        ``vel * h / 160`` (area ``vel * 2 s / 160``), aspect ``1e-2`` (K, 7).
+        """
+        m = self.motion_xyah
+        s_ = np.maximum(mean[:, 2], 1e-12)
+        r_ = np.maximum(mean[:, 3], 1e-12)
+        h = s_ / np.sqrt(s_ * r_)
+        sp, sv = pos * m.std_weight_position, vel * m.std_weight_velocity
+        std = np.stack(
+            [sp * h, sp * h, 2 * sp * s_, np.full(len(mean), m.aspect_std),
+             sv * h, sv * h, 2 * sv * s_],
+            axis=1,
+        )
+        out: FloatArray = std**2
+        return out
 
     def _predict(self, s: TrackStore, gap: int) -> None:
-        """Predict every row `gap` frames; per-row Q under ``scale_motion_noise``."""
-        if not self._scaled_motion():
+        """Predict every row `gap` frames; per-row Q unless the motion noise is SORT's."""
+        if self._motion_noise() == "sort":
             self._k.predict_sort(s.mean, s.cov, self._q_diag, gap)
             return
-        q = self._q_scale(s.noise_scale) * self._q_diag
         diag = np.arange(7)
         zero_q = np.zeros(7)
         for _ in range(gap):
+            q = self._row_q(s.noise_scale, s.mean)
             self._k.predict_sort(s.mean, s.cov, zero_q, 1)
             s.cov[:, diag, diag] += q
 
@@ -594,12 +626,19 @@ class OCSORT:
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
         scale = np.ones((nb, 4))
-        if R0 is not None and self._scaled_motion():
+        motion = self._motion_noise()
+        if R0 is not None and motion == "rescaled":
             # SORT's P0 in the units of this detection's R (instead of R itself).
             scale = np.diagonal(R0, axis1=1, axis2=2) / self._r_diag
             init = self.motion.initiate(z)
-            d = self._q_scale(scale)
+            d = np.concatenate([scale, scale[:, :3]], axis=1)
             init.cov[:] *= np.sqrt(d[:, :, None] * d[:, None, :])
+        elif R0 is not None and motion == "box_size":
+            # Position block R (SPEC 5), velocity prior ByteTrack's (std 10 h / 160).
+            vel = self._box_size_diag(init.mean, 2.0, 10.0)[:, 4:]
+            init.cov[:, 4:, :] = 0.0
+            init.cov[:, :, 4:] = 0.0
+            init.cov[:, [4, 5, 6], [4, 5, 6]] = vel
         born = TrackStore.zeros(s._layout, nb)
         born["id"] = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         born["mean"] = init.mean
