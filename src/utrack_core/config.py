@@ -24,9 +24,13 @@ __all__ = [
     "ByteTrackConfig",
     "OCSORTConfig",
     "UncertaintyConfig",
+    "KEY_ALIASES",
     "apply_overrides",
     "config_from_mapping",
+    "config_keys",
     "config_to_dict",
+    "resolve_key",
+    "unknown_key_message",
 ]
 
 C = TypeVar("C")
@@ -422,6 +426,164 @@ def _field_types(cls: type[Any]) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+#: The official command-line / constructor names of ByteTrack (ifzhang/ByteTrack
+#: ``tools/track.py``) and OC-SORT (noahcao/OC_SORT ``utils/args.py``, ``OCSort(...)``),
+#: accepted as aliases of our field names by :func:`resolve_key`.
+KEY_ALIASES: dict[str, dict[str, str]] = {
+    "ByteTrackConfig": {
+        "track_thresh": "high_score_threshold",
+        "match_thresh": "first_round_max_cost",
+    },
+    "OCSORTConfig": {
+        "track_thresh": "det_threshold",
+        "det_thresh": "det_threshold",
+        "iou_thresh": "iou_threshold",
+        "deltat": "delta_t",
+        "asso_thresh": "iou_threshold",
+    },
+}
+
+#: Official names that have no single field, with what to do instead.
+_KEY_HINTS: dict[str, dict[str, str]] = {
+    "ByteTrackConfig": {
+        "det_thresh": "ByteTrack derives det_thresh = track_thresh + new_track_score_margin; "
+        "set high_score_threshold and/or new_track_score_margin",
+        "mot20": "ByteTrack's --mot20 is fuse_score=false",
+        "min_box_area": "the output filter is the option --min-box-area of utrack track",
+        "aspect_ratio_thresh": "the reference's aspect-ratio output filter is not a tracker "
+        "setting",
+    },
+    "OCSORTConfig": {
+        "min_box_area": "the output filter is the option --min-box-area of utrack track",
+        "asso": "only IoU association (iou_threshold) is implemented",
+    },
+}
+
+
+#: Keys of one tracker and the key of the other tracker that means the same.
+_SAME_MEANING: dict[str, str] = {
+    "max_age": "track_buffer",
+    "track_buffer": "max_age",
+    "det_threshold": "high_score_threshold",
+    "high_score_threshold": "det_threshold",
+    "iou_threshold": "first_round_max_cost (on 1 - IoU)",
+}
+
+
+def config_keys(cls: type[Any], prefix: str = "") -> list[str]:
+    """Every settable key of a config class, nested ones dotted (``uncertainty.tau1``).
+
+    Examples
+    --------
+    >>> [k for k in config_keys(OCSORTConfig) if k.startswith("uncertainty.t")]
+    ['uncertainty.tau1', 'uncertainty.tau2']
+    """
+    hints = _field_types(cls)
+    out: list[str] = []
+    for f in dataclasses.fields(cls):
+        hint = hints[f.name]
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            out.extend(config_keys(hint, f"{prefix}{f.name}."))
+        else:
+            out.append(f"{prefix}{f.name}")
+    return out
+
+
+def unknown_key_message(
+    kind: str, key: str, valid: Sequence[str], aliases: Mapping[str, str] | None = None
+) -> str:
+    """One line for an unknown key: close matches ("did you mean"), then the valid keys.
+
+    Parameters
+    ----------
+    kind : str
+        What the keys belong to (e.g. ``"ByteTrackConfig"``).
+    key : str
+        The key as given.
+    valid : sequence of str
+        The valid keys (dotted for nested ones).
+    aliases : mapping, optional
+        Accepted other names and the key each stands for.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> unknown_key_message("X", "treshold", ["threshold", "buffer"]).split(";")[0]
+    "unknown X key 'treshold'"
+    """
+    import difflib
+
+    aliases = dict(aliases or {})
+    leaf = key.rsplit(".", 1)[-1]
+    nested = [v for v in valid if v.rsplit(".", 1)[-1] == leaf and v != key]
+    pool = list(valid) + list(aliases)
+    close = nested + [
+        c for c in difflib.get_close_matches(key, pool, n=3, cutoff=0.6) if c not in nested
+    ]
+    if not close and "." in key:
+        close = list(difflib.get_close_matches(leaf, pool, n=3, cutoff=0.6))
+    shown = [f"{c!r} (= {aliases[c]})" if c in aliases else repr(c) for c in close[:3]]
+    hint = f"; did you mean {' or '.join(shown)}?" if shown else ""
+    names = f"; valid keys: {', '.join(valid)}"
+    if aliases:
+        names += f"; official names also accepted: {', '.join(sorted(aliases))}"
+    return f"unknown {kind} key {key!r}{hint}{names}"
+
+
+def resolve_key(cls: type[Any], key: str) -> str:
+    """Return the field path a (possibly dotted or official) key of `cls` names.
+
+    The one check behind ``--set`` and config files: accepts the field names, dotted
+    nested names (``uncertainty.tau1``) and the official ByteTrack/OC-SORT names of
+    :data:`KEY_ALIASES` (``track_thresh``, ``match_thresh``, ``det_thresh``, ...).
+
+    Parameters
+    ----------
+    cls : type
+        A config dataclass.
+    key : str
+        The key as given.
+
+    Returns
+    -------
+    str
+        The canonical dotted key.
+
+    Raises
+    ------
+    UtrackError
+        For an unknown key: one line with close matches and every valid key.
+
+    Examples
+    --------
+    >>> resolve_key(ByteTrackConfig, "track_thresh")
+    'high_score_threshold'
+    >>> resolve_key(OCSORTConfig, "uncertainty.tau1")
+    'uncertainty.tau1'
+    """
+    valid = config_keys(cls)
+    aliases = KEY_ALIASES.get(cls.__name__, {})
+    if key in valid or any(v.startswith(key + ".") for v in valid):
+        return key
+    if key in aliases:
+        return aliases[key]
+    hint = _KEY_HINTS.get(cls.__name__, {}).get(key)
+    if hint is not None:
+        raise UtrackError(f"{cls.__name__} key {key!r} has no single field: {hint}")
+    for other in (ByteTrackConfig, OCSORTConfig):
+        if other is not cls and key in config_keys(other):
+            same = _SAME_MEANING.get(key)
+            instead = f"; the {cls.__name__} equivalent is {same!r}" if same else ""
+            raise UtrackError(
+                f"{key!r} is a key of {other.__name__}, not of {cls.__name__}{instead}; "
+                f"valid keys: {', '.join(valid)}"
+            )
+    raise UtrackError(unknown_key_message(cls.__name__, key, valid, aliases))
+
+
 def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
     """Build a config dataclass from a (nested) mapping, rejecting unknown keys.
 
@@ -449,14 +611,21 @@ def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
     if not dataclasses.is_dataclass(cls):
         raise UtrackError(f"{cls!r} is not a config dataclass")
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(data) - names
-    if unknown:
-        raise UtrackError(
-            f"unknown {cls.__name__} keys: {sorted(unknown)}; valid keys: {sorted(names)}"
-        )
+    unknown = sorted(set(data) - names)
+    resolved: dict[str, Any] = {k: v for k, v in data.items() if k in names}
+    for key in unknown:
+        try:
+            target = resolve_key(cls, key)
+        except UtrackError as exc:
+            raise UtrackError(
+                f"unknown {cls.__name__} keys: {unknown}; " + str(exc).split("; ", 1)[-1]
+            ) from None
+        if "." in target or target in resolved:
+            raise UtrackError(f"{cls.__name__} key {key!r} stands for {target!r}, given twice")
+        resolved[target] = data[key]
     hints = _field_types(cls)
     kwargs: dict[str, Any] = {}
-    for key, value in data.items():
+    for key, value in resolved.items():
         hint = hints[key]
         if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
             value = config_from_mapping(hint, value)
@@ -558,7 +727,7 @@ def apply_overrides(config: C, overrides: Sequence[str]) -> C:
         if "=" not in item:
             raise UtrackError(f"override {item!r} must look like KEY=VALUE")
         key, text = item.split("=", 1)
-        path = key.strip().split(".")
+        path = resolve_key(type(config), key.strip()).split(".")
         config = _replace_path(config, path, text.strip(), key.strip())
     return config
 

@@ -11,7 +11,7 @@ import os
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import TYPE_CHECKING, Literal, Protocol
 
 from .config import ByteTrackConfig, OCSORTConfig, apply_overrides
 from .detections import Detections
@@ -19,6 +19,9 @@ from .errors import UtrackError
 from .presets import baseline, uncertaintytrack
 from .trackers import OCSORT, ByteTrack
 from .tracks import Tracks
+
+if TYPE_CHECKING:
+    from .io.mot import ScoreMode
 
 __all__ = [
     "TRACKER_NAMES",
@@ -158,6 +161,9 @@ def track_file(
     last_frame: int | None = None,
     renumber: bool = False,
     min_box_area: float = 0.0,
+    scores: ScoreMode = "strict",
+    decimals: int | None = None,
+    score_decimals: int | None = None,
 ) -> SequenceResult:
     """Track one sequence from a detection file into a MOTChallenge result file.
 
@@ -178,6 +184,12 @@ def track_file(
     min_box_area : float, keyword-only
         Drop output boxes with ``w * h <= min_box_area`` (the reference evaluators use 100;
         0 keeps everything). Reported, explicit output filter.
+    scores : {"strict", "clip", "rescale"}, keyword-only
+        Scores outside [0, 1] in a MOTChallenge detection file (see
+        :func:`~utrack_core.io.read_mot_detections`).
+    decimals, score_decimals : int, optional, keyword-only
+        Rounding of the written boxes and scores (see
+        :func:`~utrack_core.io.write_mot_results`); default: exact.
 
     Returns
     -------
@@ -190,7 +202,7 @@ def track_file(
     start = time.perf_counter()
 
     def rows() -> Iterator[tuple[int, Tracks]]:
-        pairs = read_detections(detections_path, frames=frames)
+        pairs = read_detections(detections_path, frames=frames, scores=scores)
         for frame, dets in iter_frames(pairs, first_frame, last_frame):
             counts["frames"] += 1
             counts["dets"] += len(dets)
@@ -201,7 +213,7 @@ def track_file(
             counts["rows"] += len(out)
             yield (frame - first_frame + 1 if renumber else frame), out
 
-    write_mot_results(output_path, rows())
+    write_mot_results(output_path, rows(), decimals=decimals, score_decimals=score_decimals)
     return SequenceResult(
         counts["frames"], counts["dets"], counts["rows"], time.perf_counter() - start
     )

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from .. import __version__
 from ..errors import UtrackError
 from ._common import CommandError
+from .conventions import describe_os_error
 
 __all__ = ["main"]
 
@@ -56,7 +57,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UtrackError as exc:
         print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except (OSError, ImportError) as exc:
+    except OSError as exc:
+        print(f"utrack {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)
+        return 1
+    except ImportError as exc:
         print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

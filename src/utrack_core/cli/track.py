@@ -14,6 +14,14 @@ from ..config import config_to_dict
 from ..errors import UtrackError
 from ..runner import TRACKER_NAMES, build_tracker, track_file, tracker_config
 from ._common import CommandError, Progress, emit_json, say
+from .conventions import (
+    RunRecord,
+    check_split_frames,
+    file_digest,
+    prepare_output_dir,
+    prepare_output_file,
+    warn,
+)
 
 EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --detections dets/MOT17-09.txt --output out/MOT17-09.txt
@@ -85,14 +93,37 @@ def add_parser(sub: Any) -> None:
         "detections (all videos) -> a Scalabel JSON of tracks",
     )
     p.add_argument(
-        "--gt", type=Path, help="folder of <seq>/seqinfo.ini (frame ranges and rates for --split)"
+        "--gt",
+        type=Path,
+        help="folder of <seq>/seqinfo.ini (frame ranges and rates for --split; result files "
+        "take its sequence names, e.g. MOT17-09-SDP.txt -> MOT17-09-FRCNN.txt)",
+    )
+    p.add_argument(
+        "--seqinfo",
+        type=Path,
+        help="the seqinfo.ini of a single detection file (instead of --gt; the file may "
+        "then have any name)",
     )
     p.add_argument(
         "--split",
         choices=sorted(SPLITS),
         default="all",
-        help="frames to track (MOT17 half-val protocol; needs --gt); output frames "
-        "are renumbered from 1 as the half-val ground truth",
+        help="frames to track (MOT17 half-val protocol; needs --gt or --seqinfo with the "
+        "full sequences); output frames are renumbered from 1 as the half-val ground truth",
+    )
+    p.add_argument(
+        "--scores",
+        choices=["strict", "clip", "rescale"],
+        default="strict",
+        help="scores outside [0, 1] in a MOT det.txt (e.g. MOT15's raw detector scores): "
+        "reject (default), clip to [0, 1], or rescale the file's range to [0, 1]",
+    )
+    p.add_argument(
+        "--decimals",
+        default="1,2",
+        metavar="BOX[,SCORE]",
+        help="digits after the decimal point of the written boxes and scores (default 1,2: "
+        "the official ByteTrack/OC-SORT writers); 'full' writes exact values",
     )
     p.add_argument(
         "--min-box-area",
@@ -103,13 +134,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--overwrite",
         action="store_true",
-        help="re-track sequences whose result file exists (default: skip them, "
-        "so an interrupted folder run resumes)",
+        help="replace existing results (default: refuse an existing result file; a folder "
+        "run resumes, skipping sequences finished with the same settings)",
     )
     p.add_argument(
         "--scale-buffer-with-frame-rate",
         action="store_true",
-        help="set frame_rate from <gt>/<seq>/seqinfo.ini so the lost-track buffer "
+        help="set frame_rate from the sequence's seqinfo.ini so the lost-track buffer "
         "is in seconds (the reference trackers assume 30 fps everywhere)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -117,20 +148,64 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _frame_range(gt: Path | None, name: str, split: str) -> tuple[int, int | None, bool]:
-    if split == "all" and gt is None:
-        return 1, None, False
-    if gt is None:
-        raise CommandError("--split needs --gt (the folder holding <seq>/seqinfo.ini)", 2)
+def parse_decimals(text: str) -> tuple[int | None, int | None]:
+    """Parse ``--decimals``: ``N``, ``BOX,SCORE`` or ``full``.
+
+    Examples
+    --------
+    >>> parse_decimals("1,2"), parse_decimals("3"), parse_decimals("full")
+    ((1, 2), (3, 3), (None, None))
+    """
+    if text.strip().lower() == "full":
+        return None, None
+    parts = [t.strip() for t in text.split(",")]
+    if len(parts) in (1, 2) and all(t.isdigit() and int(t) <= 17 for t in parts):
+        box = int(parts[0])
+        return box, int(parts[-1])
+    raise CommandError(
+        f"--decimals takes N, BOX,SCORE (digits 0-17) or 'full', got {text!r}", 2
+    )
+
+
+def _seqinfo_of(args: argparse.Namespace, name: str, det: Path) -> Path | None:
+    """Return the seqinfo.ini of a sequence: --seqinfo, else <gt>/<name>/seqinfo.ini, or None."""
+    if args.seqinfo is not None:
+        return Path(args.seqinfo)
+    if args.gt is None:
+        return None
+    ini: Path = args.gt / name / "seqinfo.ini"
+    if not ini.is_file():
+        import difflib
+
+        names = sorted(p.name for p in args.gt.iterdir()) if args.gt.is_dir() else []
+        close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]}?" if close else ""
+        raise CommandError(
+            f"{ini}: missing, needed for the frames of {det} (sequence {name}){hint} "
+            "--gt must hold <seq>/seqinfo.ini for each sequence; for a single file with "
+            "another name pass --seqinfo"
+        )
+    return ini
+
+
+def _frame_range(
+    args: argparse.Namespace, name: str, det: Path, span: tuple[int | None, int | None]
+) -> tuple[int, int | None, bool, Path | None]:
+    """First and last frame to track, whether to renumber, and the seqinfo.ini used."""
     from ..eval.half_split import half_split_range
     from ..io import read_seqinfo
 
-    info_path = gt / name / "seqinfo.ini"
-    if not info_path.is_file():
-        raise CommandError(f"{info_path}: missing (needed for the frame range of {name})")
-    info = read_seqinfo(info_path)
-    first, last = half_split_range(info.seq_length, SPLITS[split])  # type: ignore[arg-type]
-    return first, last, split != "all"
+    ini = _seqinfo_of(args, name, det)
+    if ini is None:
+        if args.split != "all":
+            raise CommandError(
+                "--split needs --gt (the folder of <seq>/seqinfo.ini) or --seqinfo", 2
+            )
+        return 1, None, False, None
+    info = read_seqinfo(ini)
+    first, last = half_split_range(info.seq_length, SPLITS[args.split])  # type: ignore[arg-type]
+    check_split_frames(det, span, ini, info.seq_length, args.split, (first, last))
+    return first, last, args.split != "all", ini
 
 
 def _gt_name(gt: Path | None, stem: str) -> str:
@@ -146,12 +221,14 @@ def _gt_name(gt: Path | None, stem: str) -> str:
     return stem
 
 
-def _with_sequence_frame_rate(config: Any, gt: Path | None, name: str) -> Any:
-    if gt is None or not (gt / name / "seqinfo.ini").is_file():
-        raise CommandError(f"--scale-buffer-with-frame-rate needs {name}/seqinfo.ini under --gt")
+def _with_sequence_frame_rate(config: Any, ini: Path | None, name: str) -> Any:
+    if ini is None:
+        raise CommandError(
+            f"--scale-buffer-with-frame-rate needs the seqinfo.ini of {name} (--gt or --seqinfo)"
+        )
     from ..io import read_seqinfo
 
-    rate = float(read_seqinfo(gt / name / "seqinfo.ini").frame_rate)
+    rate = float(read_seqinfo(ini).frame_rate)
     if hasattr(config, "scale_max_age_with_frame_rate"):
         return dataclasses.replace(config, frame_rate=rate, scale_max_age_with_frame_rate=True)
     return dataclasses.replace(config, frame_rate=rate)
@@ -165,6 +242,7 @@ def run_bdd100k(args: argparse.Namespace, config: Any) -> int:
 
     if args.detections.is_dir():
         raise CommandError("--format bdd100k takes one JSON file of detections", 2)
+    prepare_output_file(args.output, overwrite=args.overwrite)
     videos = read_bdd100k(args.detections)
     keep = np.array([BDD100K_CLASS_IDS[c] for c in BDD100K_TRACKING_CLASSES])
     out: dict[str, list[Any]] = {}
@@ -181,8 +259,6 @@ def run_bdd100k(args: argparse.Namespace, config: Any) -> int:
             pairs.append((frame, d))
         out[name] = list(track_frames(tracker, pairs))
         summary["videos"][name] = {"frames": len(pairs), "rows": sum(len(t) for _, t in out[name])}
-    if args.output.parent and not args.output.parent.exists():
-        args.output.parent.mkdir(parents=True)
     write_bdd100k(args.output, out)
     say(f"{len(out)} video(s) tracked -> {args.output}", quiet=args.quiet)
     if args.json:
@@ -190,8 +266,27 @@ def run_bdd100k(args: argparse.Namespace, config: Any) -> int:
     return 0
 
 
+def _settings(args: argparse.Namespace, config: Any, decimals: tuple[Any, Any]) -> dict[str, Any]:
+    """Return what changes the results of a folder run (compared on resume)."""
+    from .. import __version__
+
+    return {
+        "utrack": __version__,
+        "tracker": args.tracker,
+        "config": config_to_dict(config),
+        "split": args.split,
+        "gt": None if args.gt is None else os.fspath(Path(args.gt).resolve()),
+        "scores": args.scores,
+        "decimals": list(decimals),
+        "min_box_area": args.min_box_area,
+        "scale_buffer_with_frame_rate": args.scale_buffer_with_frame_rate,
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack track``."""
+    from ..io import find_detection_files, sequence_name, summarize_detection_file
+
     try:
         config = tracker_config(
             args.tracker,
@@ -202,42 +297,81 @@ def run(args: argparse.Namespace) -> int:
         )
     except UtrackError as exc:
         raise CommandError(str(exc), 2) from None
+    decimals = parse_decimals(args.decimals)
     src: Path = args.detections
     if not src.exists():
-        raise CommandError(f"{src}: no such file or folder")
+        raise CommandError(f"--detections {src}: no such file or folder")
+    if args.seqinfo is not None:
+        if src.is_dir():
+            raise CommandError(
+                "--seqinfo describes one sequence; for a folder of sequences give --gt", 2
+            )
+        if not Path(args.seqinfo).is_file():
+            raise CommandError(f"--seqinfo {args.seqinfo}: no such file")
+        if args.gt is not None:
+            raise CommandError("give --gt or --seqinfo, not both", 2)
+    if args.gt is not None and not Path(args.gt).is_dir():
+        raise CommandError(f"--gt {args.gt}: not a folder (it must hold <seq>/seqinfo.ini)")
     if args.format == "bdd100k":
         return run_bdd100k(args, config)
+    record: RunRecord | None = None
     if src.is_dir():
-        jobs = sorted(src.glob("*.txt"))
-        if not jobs:
-            raise CommandError(f"{src}: no <seq>.txt detection files")
+        try:
+            found = find_detection_files(src)
+        except UtrackError as exc:
+            raise CommandError(str(exc)) from None
         out_dir: Path = args.output
-        if out_dir.exists() and not out_dir.is_dir():
-            raise CommandError(f"{out_dir}: must be a folder when --detections is a folder")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        targets = [(j, out_dir / f"{_gt_name(args.gt, j.stem)}.txt") for j in jobs]
+        prepare_output_dir(out_dir)
+        names = [(_gt_name(args.gt, n), p) for n, p in found]
+        jobs = [(n, p, out_dir / f"{n}.txt") for n, p in names]
+        record = RunRecord(
+            out_dir,
+            command="utrack track",
+            settings=_settings(args, config, decimals),
+            overwrite=args.overwrite,
+            existing_outputs=[o for _, _, o in jobs if o.exists()],
+        )
     else:
-        if args.output.is_dir():
-            raise CommandError(f"{args.output}: is a folder; give a file name for one sequence")
-        if args.output.parent and not args.output.parent.exists():
-            args.output.parent.mkdir(parents=True, exist_ok=True)
-        targets = [(src, args.output)]
+        prepare_output_file(args.output, overwrite=args.overwrite)
+        jobs = [(_gt_name(args.gt, sequence_name(src)), src, args.output)]
+    # every input is checked before any sequence is tracked
+    plans = []
+    for name, det_path, out_path in jobs:
+        info = summarize_detection_file(det_path)
+        span = (info.first_frame, info.last_frame)
+        plans.append((name, det_path, out_path, info, *_frame_range(args, name, det_path, span)))
+    plain = [p[1] for p in plans if p[3].rows and not p[3].covariances]
+    if args.tracker.startswith("ut-") and plain:
+        more = f" (and {len(plain) - 1} more file(s))" if len(plain) > 1 else ""
+        warn(
+            f"{plain[0]}{more}: no box covariances, so {args.tracker} runs as its baseline "
+            f"{args.tracker[3:]} except for relaxation (docs/trackers.md); "
+            "`utrack calibrate apply` adds learned covariances"
+        )
     summary: dict[str, Any] = {
         "tracker": args.tracker,
         "config": config_to_dict(config),
         "sequences": {},
     }
-    bar = Progress(len(targets), "tracking", quiet=args.quiet or len(targets) == 1)
-    for det_path, out_path in targets:
-        name = out_path.stem
-        if out_path.exists() and not args.overwrite and src.is_dir():
-            summary["sequences"][name] = {"skipped": "result exists (use --overwrite)"}
+    skipped = ran = 0
+    bar = Progress(len(plans), "tracking", quiet=args.quiet or len(plans) == 1)
+    for name, det_path, out_path, info, first, last, renumber, ini in plans:
+        facts = {
+            "input": os.fspath(det_path.resolve()),
+            "sha256": file_digest(det_path),
+            "output": out_path.name,
+            "frames": [first, last],
+        }
+        if record is not None and record.is_done(name, facts, out_path):
+            summary["sequences"][name] = {"skipped": "finished with the same settings and input"}
+            skipped += 1
             bar.step()
             continue
-        first, last, renumber = _frame_range(args.gt, _gt_name(args.gt, det_path.stem), args.split)
+        if info.rows == 0:
+            warn(f"{det_path}: no detections; {out_path} will be empty")
         cfg = config
         if args.scale_buffer_with_frame_rate:
-            cfg = _with_sequence_frame_rate(config, args.gt, name)
+            cfg = _with_sequence_frame_rate(config, ini, name)
         result = track_file(
             build_tracker(cfg),
             det_path,
@@ -246,7 +380,13 @@ def run(args: argparse.Namespace) -> int:
             last_frame=last,
             renumber=renumber,
             min_box_area=args.min_box_area,
+            scores=args.scores,
+            decimals=decimals[0],
+            score_decimals=decimals[1],
         )
+        ran += 1
+        if record is not None:
+            record.mark_done(name, facts)
         summary["sequences"][name] = {
             "detections": os.fspath(det_path),
             "output": os.fspath(out_path),
@@ -265,6 +405,12 @@ def run(args: argparse.Namespace) -> int:
             )
         bar.step()
     bar.close()
+    if record is not None and record.resumed:
+        say(
+            f"{args.output}: skipped {skipped} (finished with the same settings and inputs), "
+            f"re-ran {ran}",
+            quiet=args.quiet,
+        )
     if args.json:
         emit_json(summary)
     return 0

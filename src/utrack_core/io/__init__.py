@@ -29,6 +29,12 @@ from .bdd100k import (
     write_bdd100k,
 )
 from .frames import iter_frames
+from .layout import (
+    DetectionFileSummary,
+    find_detection_files,
+    sequence_name,
+    summarize_detection_file,
+)
 from .mot import (
     ScoreMode,
     read_mot_detections,
@@ -46,11 +52,13 @@ __all__ = [
     "FORMAT_VERSION",
     "UNKNOWN",
     "Annotations",
+    "DetectionFileSummary",
     "DetectionWriter",
     "FormatError",
     "ScoreMode",
     "SeqInfo",
     "atomic_write",
+    "find_detection_files",
     "iter_frames",
     "read_bdd100k",
     "read_detections",
@@ -58,6 +66,8 @@ __all__ = [
     "read_mot_ground_truth",
     "read_mot_results",
     "read_seqinfo",
+    "sequence_name",
+    "summarize_detection_file",
     "write_bdd100k",
     "write_detections",
     "write_mot_results",

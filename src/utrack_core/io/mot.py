@@ -211,8 +211,9 @@ def _iter_mot_detections(
             (
                 ~((score >= 0) & (score <= 1)),
                 lambda r: (
-                    f"score must lie in [0, 1], got {fmt(score[r])} (read_mot_detections "
-                    "with scores='clip' or 'rescale' accepts raw detector scores)"
+                    f"score must lie in [0, 1], got {fmt(score[r])} (raw detector scores: "
+                    "--scores clip or --scores rescale on the command line, scores='clip' or "
+                    "'rescale' in read_detections / read_mot_detections)"
                 ),
             )
         )
@@ -428,14 +429,21 @@ def read_mot_results(
 
 
 def _format_lines(
-    frames: IntArray, ids: IntArray, xywh: FloatArray, scores: FloatArray, decimals: int | None
+    frames: IntArray,
+    ids: IntArray,
+    xywh: FloatArray,
+    scores: FloatArray,
+    decimals: int | None,
+    score_decimals: int | None,
 ) -> str:
-    floats = np.column_stack([xywh, scores]).tolist()
-    if decimals is None:
-        body = [",".join(map(repr, row)) for row in floats]
-    else:
-        spec = f".{decimals}f"
-        body = [",".join(format(v, spec) for v in row) for row in floats]
+    def column(values: FloatArray, digits: int | None) -> list[str]:
+        if digits is None:
+            return list(map(repr, values.tolist()))
+        spec = f".{digits}f"
+        return [format(v, spec) for v in values.tolist()]
+
+    cols = [column(xywh[:, k], decimals) for k in range(4)] + [column(scores, score_decimals)]
+    body = [",".join(row) for row in zip(*cols, strict=True)]
     lines = [
         f"{f},{i},{b},-1,-1,-1" for f, i, b in zip(frames.tolist(), ids.tolist(), body, strict=True)
     ]
@@ -463,6 +471,7 @@ def write_mot_results(
     data: FloatArray | Iterable[tuple[int, TrackRows]],
     *,
     decimals: int | None = None,
+    score_decimals: int | None = None,
 ) -> None:
     r"""Write tracker output as a MOTChallenge result file, atomically.
 
@@ -478,7 +487,11 @@ def write_mot_results(
         Pairs may come from a generator and are written as they arrive.
     decimals : int, optional
         Digits after the decimal point for boxes and scores (ByteTrack writes 2).
-        ``None`` (default) writes the shortest exact representation (``repr``).
+        ``None`` (default) writes the shortest exact representation (``repr``). The
+        official ByteTrack and OC-SORT writers round boxes to 1 digit and scores to 2
+        (``decimals=1, score_decimals=2``, the default of ``utrack track``).
+    score_decimals : int, optional
+        Digits after the decimal point for the scores; default: as `decimals`.
 
     Raises
     ------
@@ -505,10 +518,13 @@ def write_mot_results(
     >>> Path(path).read_text()
     '1,7,10.0,20.0,30.0,40.0,0.875,-1,-1,-1\n'
     """
-    if decimals is not None and (
-        isinstance(decimals, bool) or not isinstance(decimals, int) or not 0 <= decimals <= 17
-    ):
-        raise ValueError(f"decimals must be an int in [0, 17] or None, got {decimals!r}")
+    for name, value in (("decimals", decimals), ("score_decimals", score_decimals)):
+        if value is not None and (
+            isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 17
+        ):
+            raise ValueError(f"{name} must be an int in [0, 17] or None, got {value!r}")
+    if score_decimals is None:
+        score_decimals = decimals
     if isinstance(data, np.ndarray):
         rows = np.asarray(data, dtype=np.float64)
         if rows.ndim != 2 or (rows.shape[0] and rows.shape[1] < 7):
@@ -522,6 +538,7 @@ def write_mot_results(
             rows[:, 2:6],
             rows[:, 6],
             decimals,
+            score_decimals,
         )
         with atomic_write(path) as handle:
             handle.write(text)
@@ -549,6 +566,11 @@ def write_mot_results(
             _check_result_rows(frames_col, ids.astype(np.float64), xywh, scores, f"frame {frame}")
             handle.write(
                 _format_lines(
-                    frames_col.astype(np.int64), ids.astype(np.int64), xywh, scores, decimals
+                    frames_col.astype(np.int64),
+                    ids.astype(np.int64),
+                    xywh,
+                    scores,
+                    decimals,
+                    score_decimals,
                 )
             )

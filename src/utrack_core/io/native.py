@@ -28,7 +28,7 @@ from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from types import TracebackType
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
@@ -39,6 +39,9 @@ from ..errors import FormatError, UtrackError
 from . import _lines
 from ._lines import MAX_INTEGER, all_columns, bad_integer, fmt, raise_first
 from .atomic import atomic_write
+
+if TYPE_CHECKING:
+    from .mot import ScoreMode
 
 __all__ = [
     "BASE_COLUMNS",
@@ -372,7 +375,10 @@ def _sniff(path: str) -> str:
 
 
 def read_detections(
-    path: str | os.PathLike[str], *, frames: Collection[int] | None = None
+    path: str | os.PathLike[str],
+    *,
+    frames: Collection[int] | None = None,
+    scores: ScoreMode = "strict",
 ) -> Iterator[tuple[int, Detections]]:
     r"""Read per-frame detections from a ``utrack-detections`` or MOTChallenge ``det.txt`` file.
 
@@ -386,6 +392,10 @@ def read_detections(
         Only yield these frames (e.g. ``range(302, 601)``; a set or range is fastest).
         Reading a ``utrack-detections`` file stops at the first row of a frame after
         the largest requested one; later rows are neither read nor checked.
+    scores : {"strict", "clip", "rescale"}
+        Scores outside [0, 1] in a MOTChallenge file: see
+        :func:`~utrack_core.io.read_mot_detections`. A ``utrack-detections`` file always
+        needs scores in [0, 1].
 
     Returns
     -------
@@ -435,7 +445,7 @@ def read_detections(
         return _iter_native(name, frames)
     from .mot import read_mot_detections
 
-    return read_mot_detections(name, frames=frames)
+    return read_mot_detections(name, frames=frames, scores=scores)
 
 
 # --------------------------------------------------------------------------- writing
