@@ -9,7 +9,7 @@ import numpy as np
 
 from ..detections import Detections
 from ..eval.probabilistic import ProbabilisticQuality, probabilistic_quality
-from ..io import DetectionWriter, read_detections
+from ..io import DetectionWriter, ScoreMode, read_detections
 from .data import MatchedDetections
 from .model import CovarianceModel
 
@@ -54,6 +54,7 @@ def apply_model(
     *,
     frames: range | None = None,
     min_score: float = 0.0,
+    scores: ScoreMode = "strict",
 ) -> int:
     """Write a ``utrack-detections`` file with the model's covariances.
 
@@ -71,6 +72,9 @@ def apply_model(
         Only these frames.
     min_score : float, keyword-only
         Drop detections scoring below this first.
+    scores : {"strict", "clip", "rescale"}, keyword-only
+        Scores outside [0, 1] in a MOTChallenge file (see
+        :func:`~utrack_core.io.read_mot_detections`).
 
     Returns
     -------
@@ -79,7 +83,7 @@ def apply_model(
     """
     count = 0
     with DetectionWriter(output_path, covariances=True) as writer:
-        for frame, dets in read_detections(detections_path, frames=frames):
+        for frame, dets in read_detections(detections_path, frames=frames, scores=scores):
             kept = dets[dets.scores >= min_score] if min_score > 0 else dets
             writer.write(frame, apply_to_detections(model, kept, image_size))
             count += len(kept)

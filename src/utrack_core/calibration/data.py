@@ -147,11 +147,13 @@ def find_sequences(
     Parameters
     ----------
     detections_dir : str or PathLike
-        Folder of ``<seq>.txt`` detection files.
+        Folder of ``<seq>.txt``, ``<seq>/det/det.txt`` or ``<seq>/det.txt`` detection files
+        (:func:`~utrack_core.io.find_detection_files`), or one detection file.
     gt_dir : str or PathLike
         Folder of ``<seq>/gt/gt.txt`` + ``<seq>/seqinfo.ini``.
     exclude : iterable of str
-        Sequence names (either spelling) to leave out.
+        Sequence names (either spelling) to leave out; a name that matches no sequence
+        is an error (a typo would otherwise exclude nothing).
 
     Returns
     -------
@@ -161,12 +163,17 @@ def find_sequences(
     Raises
     ------
     UtrackError
-        When a folder is missing or no pair is found.
+        When a folder is missing, an `exclude` name is unknown, or no pair is found.
     """
+    import difflib
+
+    from ..io import find_detection_files, sequence_name
+
     ddir, gdir = Path(detections_dir), Path(gt_dir)
-    for p, what in ((ddir, "detections"), (gdir, "ground-truth")):
-        if not p.is_dir():
-            raise UtrackError(f"{what} folder {p} does not exist")
+    if not gdir.is_dir():
+        what = "is a file" if gdir.exists() else "does not exist"
+        raise UtrackError(f"ground-truth folder {gdir} {what}; expected <seq>/gt/gt.txt folders")
+    files = [(sequence_name(ddir), ddir)] if ddir.is_file() else find_detection_files(ddir)
     gts = {p.name: p for p in gdir.iterdir() if (p / "gt" / "gt.txt").is_file()}
 
     def stem(name: str) -> str:
@@ -176,16 +183,29 @@ def find_sequences(
         return name
 
     by_stem = {stem(k): v for k, v in gts.items()}
+    exclude = list(exclude)
+    known = {n for name, _ in files for n in (name, stem(name))} | set(gts) | set(by_stem)
+    unknown = [e for e in exclude if e not in known and stem(e) not in known]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(known), n=2, cutoff=0.6)
+        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        raise UtrackError(
+            f"exclude names no sequence: {', '.join(unknown)}{hint} (sequences: "
+            f"{', '.join(sorted({stem(n) for n, _ in files}))})"
+        )
     skip = set(exclude) | {stem(e) for e in exclude}
     out = []
-    for det in sorted(ddir.glob("*.txt")):
-        name = det.stem
+    for name, det in files:
         gt = gts.get(name) or by_stem.get(stem(name))
         if gt is None or name in skip or gt.name in skip or stem(name) in skip:
             continue
         out.append(SequenceSource(gt.name, det, gt))
     if not out:
-        raise UtrackError(f"no detection file in {ddir} pairs with a gt folder in {gdir}")
+        left = " after --exclude" if exclude else ""
+        raise UtrackError(
+            f"no detection file in {ddir} pairs with a gt folder in {gdir}{left} (detections: "
+            f"{', '.join(n for n, _ in files[:8])}; gt: {', '.join(sorted(gts)[:8]) or 'none'})"
+        )
     return out
 
 

@@ -11,17 +11,34 @@ from typing import Any
 import numpy as np
 
 from ._common import CommandError, emit_json, say
+from .conventions import (
+    RunRecord,
+    check_split_frames,
+    file_digest,
+    prepare_output_dir,
+    prepare_output_file,
+    warn,
+)
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
 KINDS = ("heteroscedastic", "constant", "size_proportional")
 
 EXAMPLES = """examples:
+  # fit on the first half of every MOT17 sequence but MOT17-09 (detections: <seq>.txt files)
   utrack calibrate fit --detections MOT17/dets --gt MOT17/train --split first-half \\
-      --output yolox_x.model.json
+      --exclude MOT17-09 --output yolox_x.model.json
+  # give one file covariances (image size from --image-size, --seqinfo or seqinfo.ini beside it)
   utrack calibrate apply --model yolox_x.model.json --detections dets/MOT17-09.txt \\
       --output dets_cov/MOT17-09.txt --image-size 1920 1080
+  # a whole folder (any layout: <seq>.txt, <seq>/det/det.txt, <seq>/det.txt), sizes from --gt
+  utrack calibrate apply --model yolox_x.model.json --detections MOT17/dets \\
+      --gt MOT17/train --output dets_cov/
+  # NLL, Energy Score and 95 % coverage on the held-out half
   utrack calibrate evaluate --model yolox_x.model.json --detections MOT17/dets \\
       --gt MOT17/train --split second-half
+
+Outputs follow the common policy: parent folders are created, an existing file is replaced
+only with --overwrite, a folder output resumes when the settings match (docs/conventions.md).
 """
 
 
@@ -40,91 +57,205 @@ def add_parser(sub: Any) -> None:
 
     def data_args(q: argparse.ArgumentParser) -> None:
         q.add_argument(
-            "--detections", required=True, type=Path, help="folder of <seq>.txt detection files"
+            "--detections",
+            required=True,
+            type=Path,
+            metavar="PATH",
+            help="folder of detection files (<seq>.txt, <seq>/det/det.txt or <seq>/det.txt), "
+            "or one detection file",
         )
         q.add_argument(
-            "--gt", required=True, type=Path, help="folder of <seq>/gt/gt.txt + <seq>/seqinfo.ini"
+            "--gt",
+            required=True,
+            type=Path,
+            metavar="DIR",
+            help="folder of <seq>/gt/gt.txt + <seq>/seqinfo.ini (the full sequences, e.g. "
+            "MOT17/train, when --split is a half)",
         )
         q.add_argument(
             "--split",
             choices=sorted(SPLITS),
             default="all",
-            help="frames of every sequence to use (MOT17 half-val protocol)",
+            help="frames of every sequence to use (MOT17 half-val protocol; default all)",
         )
         q.add_argument(
             "--exclude",
             nargs="+",
             default=[],
             metavar="SEQ",
-            help="sequences to leave out (e.g. the one to evaluate)",
+            help="sequences to leave out, e.g. MOT17-09 (the one to evaluate on); an unknown "
+            "name is an error",
         )
-        q.add_argument("--iou", type=float, default=0.5, help="detection-gt matching IoU")
         q.add_argument(
-            "--min-score", type=float, default=0.1, help="ignore lower-scoring detections"
+            "--iou",
+            type=float,
+            default=0.5,
+            help="a detection matches a gt box at IoU >= this (default 0.5)",
         )
+        q.add_argument(
+            "--min-score",
+            type=float,
+            default=0.1,
+            help="ignore detections scoring below this (default 0.1, the trackers' lowest "
+            "threshold)",
+        )
+        q.add_argument("--quiet", action="store_true", help="no per-sequence lines")
+        q.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
-    fit = acts.add_parser("fit", help="fit a model on labelled sequences")
+    fit = acts.add_parser(
+        "fit",
+        help="fit a model on labelled sequences",
+        description="Match detections to ground truth and fit a covariance model.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     data_args(fit)
-    fit.add_argument("--output", required=True, type=Path, help="model file (JSON)")
+    fit.add_argument(
+        "--output", required=True, type=Path, metavar="FILE", help="model file to write (JSON)"
+    )
     fit.add_argument(
         "--kind",
         choices=KINDS,
         default="heteroscedastic",
-        help="the learned model or one of the two simple baselines",
+        help="the learned model (default) or one of the two simple baselines: one constant "
+        "covariance, or standard deviations proportional to the box size",
     )
-    fit.add_argument("--ridge", type=float, default=1e-3, help="ridge penalty of the regressions")
-    fit.add_argument("--quiet", action="store_true")
-    fit.add_argument("--json", action="store_true", help="print a JSON summary")
+    fit.add_argument(
+        "--ridge",
+        type=float,
+        default=1e-3,
+        help="ridge penalty of the heteroscedastic regressions (default 0.001)",
+    )
+    fit.add_argument("--overwrite", action="store_true", help="replace an existing --output")
     fit.set_defaults(func=run_fit)
 
-    app = acts.add_parser("apply", help="write a detection file with covariances")
-    app.add_argument("--model", required=True, type=Path)
-    app.add_argument("--detections", required=True, type=Path, help="detection file")
-    app.add_argument("--output", required=True, type=Path, help="utrack-detections file")
+    app = acts.add_parser(
+        "apply",
+        help="write detection files with covariances",
+        description="Give every detection a covariance from a fitted model; writes "
+        "utrack-detections files (one per sequence for a folder input).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    app.add_argument(
+        "--model", required=True, type=Path, metavar="FILE", help="model file from `fit`"
+    )
+    app.add_argument(
+        "--detections",
+        required=True,
+        type=Path,
+        metavar="PATH",
+        help="a detection file, or a folder of them (<seq>.txt, <seq>/det/det.txt, "
+        "<seq>/det.txt)",
+    )
+    app.add_argument(
+        "--output",
+        required=True,
+        type=Path,
+        metavar="PATH",
+        help="utrack-detections file, or a folder (one <seq>.txt per sequence) for a folder",
+    )
     app.add_argument(
         "--image-size",
         type=float,
         nargs=2,
         metavar=("W", "H"),
-        help="image size in pixels (default: seqinfo.ini next to the file, "
-        "else the extent of the detections)",
+        help="image size in pixels, for every file (default: --seqinfo, <gt>/<seq>/"
+        "seqinfo.ini, or a seqinfo.ini beside the file; the extent of the boxes, with a "
+        "warning, as a last resort for a single file)",
     )
-    app.add_argument("--seqinfo", type=Path, help="take the image size from this seqinfo.ini")
-    app.add_argument("--min-score", type=float, default=0.0, help="drop lower-scoring detections")
-    app.add_argument("--quiet", action="store_true")
-    app.add_argument("--json", action="store_true", help="print a JSON summary")
+    app.add_argument(
+        "--seqinfo", type=Path, metavar="FILE", help="take the image size from this seqinfo.ini"
+    )
+    app.add_argument(
+        "--gt",
+        type=Path,
+        metavar="DIR",
+        help="folder of <seq>/seqinfo.ini giving each sequence's image size",
+    )
+    app.add_argument(
+        "--min-score",
+        type=float,
+        default=0.0,
+        help="drop detections scoring below this (default 0: keep all)",
+    )
+    app.add_argument(
+        "--scores",
+        choices=["strict", "clip", "rescale"],
+        default="strict",
+        help="scores outside [0, 1] in a MOT det.txt: reject (default), clip, or rescale",
+    )
+    app.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    app.add_argument("--quiet", action="store_true", help="no per-file lines")
+    app.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     app.set_defaults(func=run_apply)
 
-    eva = acts.add_parser("evaluate", help="NLL, Energy Score and 95 %% coverage on labelled data")
+    eva = acts.add_parser(
+        "evaluate",
+        help="NLL, Energy Score and 95 %% coverage on labelled data",
+        description="Score a model's covariances on matched detections, per sequence and "
+        "overall.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     data_args(eva)
-    eva.add_argument("--model", required=True, type=Path)
-    eva.add_argument("--samples", type=int, default=200, help="Energy Score draws per detection")
-    eva.add_argument("--seed", type=int, default=0)
-    eva.add_argument("--quiet", action="store_true")
-    eva.add_argument("--json", action="store_true", help="print a JSON summary")
+    eva.add_argument(
+        "--model", required=True, type=Path, metavar="FILE", help="model file from `fit`"
+    )
+    eva.add_argument(
+        "--samples", type=int, default=200, help="Energy Score draws per detection (default 200)"
+    )
+    eva.add_argument("--seed", type=int, default=0, help="seed of the Energy Score draws")
     eva.set_defaults(func=run_evaluate)
 
 
 def _collect(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     from ..calibration import MatchedDetections, collect_matches, find_sequences, split_frames
+    from ..errors import UtrackError
+    from ..io import read_seqinfo, summarize_detection_file
 
-    sources = find_sequences(args.detections, args.gt, exclude=args.exclude)
-    parts = []
-    for src in sources:
+    if not args.detections.exists():
+        raise CommandError(f"--detections {args.detections}: no such file or folder")
+    try:
+        sources = find_sequences(args.detections, args.gt, exclude=args.exclude)
+    except UtrackError as exc:
+        raise CommandError(str(exc).replace("exclude names", "--exclude names")) from None
+    plans = []
+    for src in sources:  # every sequence is checked before any is read
         frames = split_frames(src.gt_dir, SPLITS[args.split])  # type: ignore[arg-type]
+        info = summarize_detection_file(src.detections)
+        ini = src.gt_dir / "seqinfo.ini"
+        check_split_frames(
+            src.detections,
+            (info.first_frame, info.last_frame),
+            ini,
+            read_seqinfo(ini).seq_length,
+            args.split,
+            (frames.start, frames.stop - 1),
+        )
+        plans.append((src, frames))
+    parts = []
+    for src, frames in plans:
         part = collect_matches(src, frames, iou_threshold=args.iou, min_score=args.min_score)
         say(
             f"{src.name}: frames {frames.start}-{frames.stop - 1}, {len(part)} matched detections",
             quiet=args.quiet,
         )
         parts.append(part)
-    return MatchedDetections.concatenate(parts), parts
+    data = MatchedDetections.concatenate(parts)
+    if len(data) == 0:
+        raise CommandError(
+            f"no detection of {args.detections} matches the ground truth of {args.gt} at IoU "
+            f">= {args.iou} (scores >= {args.min_score}); check that they are the same sequences"
+        )
+    return data, parts
 
 
 def run_fit(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate fit``."""
     from ..calibration import ConstantCovarianceModel, SizeProportionalModel, fit_model
 
+    prepare_output_file(args.output, overwrite=args.overwrite)
     data = _collect(args)[0]
     if args.kind == "heteroscedastic":
         model: Any = fit_model(data.features, data.errors, data.boxes, ridge=args.ridge)
@@ -153,54 +284,118 @@ def run_fit(args: argparse.Namespace) -> int:
     return 0
 
 
-def _image_size(args: argparse.Namespace) -> tuple[tuple[float, float], str]:
+def _image_size(
+    args: argparse.Namespace, det: Path, name: str, single: bool
+) -> tuple[tuple[float, float], str]:
+    """Image size of one detection file and where it came from."""
     from ..io import read_detections, read_seqinfo
 
     if args.image_size:
-        return (float(args.image_size[0]), float(args.image_size[1])), "--image-size"
-    candidates = (
-        [args.seqinfo]
-        if args.seqinfo
-        else [args.detections.parent / "seqinfo.ini", args.detections.parent.parent / "seqinfo.ini"]
-    )
+        w, h = (float(v) for v in args.image_size)
+        if not (w > 0 and h > 0):
+            raise CommandError(f"--image-size must be positive, got {w:g} {h:g}", 2)
+        return (w, h), "--image-size"
+    if args.seqinfo is not None:
+        candidates = [args.seqinfo]
+    elif args.gt is not None:
+        from ..io import gt_sequence_name
+
+        candidates = [args.gt / gt_sequence_name(args.gt, name) / "seqinfo.ini"]
+    else:
+        candidates = [det.parent / "seqinfo.ini", det.parent.parent / "seqinfo.ini"]
     for c in candidates:
-        if c is not None and c.is_file():
+        if c.is_file():
             info = read_seqinfo(c)
             return (float(info.im_width), float(info.im_height)), os.fspath(c)
-    if args.seqinfo:
-        raise CommandError(f"{args.seqinfo}: no such file")
+    if args.seqinfo is not None or args.gt is not None:
+        raise CommandError(f"{candidates[0]}: no such file (needed for the image size of {det})")
+    if not single:
+        raise CommandError(
+            f"{det}: no seqinfo.ini beside it; give the image size with --image-size W H or "
+            "--gt DIR (a folder of <seq>/seqinfo.ini)"
+        )
     w = h = 0.0
-    for _, d in read_detections(args.detections):
+    for _, d in read_detections(det, scores=args.scores):
         if len(d):
             w, h = max(w, float(d.boxes[:, 2].max())), max(h, float(d.boxes[:, 3].max()))
     if w <= 0 or h <= 0:
-        raise CommandError("cannot infer the image size from an empty file; pass --image-size")
-    return (w, h), "extent of the detections (pass --image-size to be exact)"
+        raise CommandError(
+            f"{det}: cannot infer the image size from an empty file; pass --image-size"
+        )
+    warn(
+        f"{det}: no image size given; using the extent of the boxes, {w:.0f}x{h:.0f}, which "
+        "is not the frame size (pass --image-size W H or --seqinfo for exact covariances)"
+    )
+    return (w, h), "extent of the detections"
 
 
 def run_apply(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate apply``."""
+    from .. import __version__
     from ..calibration import apply_model, load_model
+    from ..errors import UtrackError
+    from ..io import find_detection_files, sequence_name
 
+    src: Path = args.detections
+    if not src.exists():
+        raise CommandError(f"--detections {src}: no such file or folder")
+    if not args.model.is_file():
+        raise CommandError(f"--model {args.model}: no such file (write one with `calibrate fit`)")
     model = load_model(args.model)
-    size, origin = _image_size(args)
-    if args.output.parent and not args.output.parent.exists():
-        args.output.parent.mkdir(parents=True)
-    n = apply_model(model, args.detections, args.output, size, min_score=args.min_score)
-    say(
-        f"{n} detections with covariances -> {args.output} (image size {size[0]:g}x{size[1]:g} "
-        f"from {origin})",
-        quiet=args.quiet,
-    )
-    if args.json:
-        emit_json(
-            {
-                "output": os.fspath(args.output),
-                "detections": n,
-                "image_size": size,
-                "image_size_from": origin,
-            }
+    record: RunRecord | None = None
+    if src.is_dir():
+        if args.seqinfo is not None:
+            raise CommandError("--seqinfo describes one sequence; for a folder give --gt", 2)
+        try:
+            found = find_detection_files(src)
+        except UtrackError as exc:
+            raise CommandError(str(exc)) from None
+        jobs = [(n, p, args.output / f"{n}.txt") for n, p in found]
+        sizes = [_image_size(args, det, name, False) for name, det, _ in jobs]
+        prepare_output_dir(args.output)
+        record = RunRecord(
+            args.output,
+            command="utrack calibrate apply",
+            settings={
+                "utrack": __version__,
+                "model_sha256": file_digest(args.model),
+                "image_size": args.image_size,
+                "gt": None if args.gt is None else os.fspath(args.gt.resolve()),
+                "min_score": args.min_score,
+                "scores": args.scores,
+            },
+            overwrite=args.overwrite,
+            existing_outputs=[o for _, _, o in jobs if o.exists()],
         )
+    else:
+        jobs = [(sequence_name(src), src, args.output)]
+        prepare_output_file(args.output, overwrite=args.overwrite)
+        sizes = [_image_size(args, src, jobs[0][0], True)]
+    report: dict[str, Any] = {}
+    skipped = 0
+    for (name, det, out), (size, origin) in zip(jobs, sizes, strict=True):
+        facts = {"sha256": file_digest(det), "image_size": list(size), "output": out.name}
+        if record is not None and record.is_done(name, facts, out):
+            skipped += 1
+            continue
+        n = apply_model(model, det, out, size, min_score=args.min_score, scores=args.scores)
+        if record is not None:
+            record.mark_done(name, facts)
+        say(
+            f"{n} detections with covariances -> {out} (image size {size[0]:g}x{size[1]:g} "
+            f"from {origin})",
+            quiet=args.quiet,
+        )
+        report[name] = {
+            "output": os.fspath(out),
+            "detections": n,
+            "image_size": size,
+            "image_size_from": origin,
+        }
+    if record is not None and record.resumed:
+        say(f"{args.output}: skipped {skipped}, re-ran {len(report)}", quiet=args.quiet)
+    if args.json:
+        emit_json(report[jobs[0][0]] if record is None else report)
     return 0
 
 

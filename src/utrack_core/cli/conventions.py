@@ -224,10 +224,22 @@ def prepare_output_file(path: Path, *, overwrite: bool, option: str = "--output"
         raise CommandError(f"{option} {path}: the folder {path.parent} is not writable")
 
 
+#: Endings that name a file: a folder output with one of them is almost surely a mistake.
+_FILE_ENDINGS = (".txt", ".json", ".csv", ".png", ".mp4", ".avi")
+
+
 def prepare_output_dir(path: Path, *, option: str = "--output") -> None:
-    """Create a folder output (and its parents), refusing an existing file."""
+    """Create a folder output (and its parents), refusing an existing file or a file name."""
     if path.exists() and not path.is_dir():
-        raise CommandError(f"{option} {path}: is a file, but this input needs a folder output")
+        raise CommandError(
+            f"{option} {path}: is a file, but a folder input writes one file per sequence "
+            "into a folder output"
+        )
+    if not path.exists() and path.suffix.lower() in _FILE_ENDINGS:
+        raise CommandError(
+            f"{option} {path}: a folder input writes one file per sequence; give a folder "
+            f"name (without the {path.suffix} ending)"
+        )
     _make_parent(path, option)
     try:
         path.mkdir(exist_ok=True)

@@ -209,16 +209,9 @@ def _frame_range(
 
 
 def _gt_name(gt: Path | None, stem: str) -> str:
-    """Return the gt folder name of a detection file (MOT17 detector suffixes match)."""
-    if gt is None or (gt / stem).is_dir():
-        return stem
-    for suffix in ("-SDP", "-DPM", "-FRCNN"):
-        if stem.endswith(suffix):
-            base = stem[: -len(suffix)]
-            for alt in ("-FRCNN", "-SDP", "-DPM"):
-                if (gt / (base + alt)).is_dir():
-                    return base + alt
-    return stem
+    from ..io import gt_sequence_name
+
+    return gt_sequence_name(gt, stem)
 
 
 def _with_sequence_frame_rate(config: Any, ini: Path | None, name: str) -> Any:

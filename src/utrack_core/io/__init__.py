@@ -32,6 +32,7 @@ from .frames import iter_frames
 from .layout import (
     DetectionFileSummary,
     find_detection_files,
+    gt_sequence_name,
     sequence_name,
     summarize_detection_file,
 )
@@ -59,6 +60,7 @@ __all__ = [
     "SeqInfo",
     "atomic_write",
     "find_detection_files",
+    "gt_sequence_name",
     "iter_frames",
     "read_bdd100k",
     "read_detections",

@@ -21,6 +21,7 @@ from ..errors import UtrackError
 __all__ = [
     "DetectionFileSummary",
     "find_detection_files",
+    "gt_sequence_name",
     "sequence_name",
     "summarize_detection_file",
 ]
@@ -46,6 +47,27 @@ def sequence_name(path: str | os.PathLike[str]) -> str:
     if parent.name == "det":
         parent = parent.parent.resolve() if not parent.parent.name else parent.parent
     return parent.name or p.stem
+
+
+#: MOT17 detector suffixes: the copies of a sequence share one ground truth.
+MOT17_DETECTOR_SUFFIXES = ("-FRCNN", "-SDP", "-DPM")
+
+
+def gt_sequence_name(gt_dir: str | os.PathLike[str] | None, name: str) -> str:
+    """Return the ground-truth folder name of a sequence (MOT17 detector suffixes match).
+
+    ``MOT17-09-SDP`` names ``MOT17-09-FRCNN/`` when only that folder exists in `gt_dir`;
+    a name with a folder of its own (or `gt_dir` None) is returned unchanged.
+    """
+    if gt_dir is None or (Path(gt_dir) / name).is_dir():
+        return name
+    for suffix in MOT17_DETECTOR_SUFFIXES:
+        if name.endswith(suffix):
+            base = name[: -len(suffix)]
+            for alt in MOT17_DETECTOR_SUFFIXES:
+                if (Path(gt_dir) / (base + alt)).is_dir():
+                    return base + alt
+    return name
 
 
 def find_detection_files(folder: str | os.PathLike[str]) -> list[tuple[str, Path]]:
