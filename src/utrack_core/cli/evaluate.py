@@ -11,6 +11,7 @@ from typing import Any
 
 from ..errors import UtrackError
 from ._common import CommandError, emit_json, write_json
+from .conventions import prepare_output_file
 
 EXAMPLES = """examples:
   utrack eval --gt MOT17/val_half --results results/
@@ -43,6 +44,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--json", type=Path, dest="json_path", help="write the scores as JSON")
     p.add_argument("--csv", type=Path, dest="csv_path", help="write one row per sequence as CSV")
     p.add_argument("--print-json", action="store_true", help="print the JSON on stdout")
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help="score results that cover under 60 %% of the ground truth's frames (default: "
+        "refuse them, as they usually mean ground truth of the wrong split)",
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace existing --json/--csv files")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -60,10 +68,53 @@ def result_csv(data: dict[str, Any]) -> str:
     return buf.getvalue()
 
 
+#: Share of the ground truth's annotated frames the results must span (else: refuse).
+MIN_COVERAGE = 0.6
+
+
+def _check_coverage(args: argparse.Namespace) -> None:
+    """Refuse results that span too little of the ground truth (e.g. the other split)."""
+    from ..eval._seqinfo import find_sequences
+    from ..io import summarize_detection_file
+
+    try:
+        names = find_sequences(args.gt.resolve(), args.sequences)
+    except (UtrackError, OSError):
+        return  # the evaluation reports it
+    for name in names:
+        res, gt = args.results / f"{name}.txt", args.gt / name / "gt" / "gt.txt"
+        if not (res.is_file() and gt.is_file()):
+            continue
+        r, g = summarize_detection_file(res), summarize_detection_file(gt)
+        if r.first_frame is None or r.last_frame is None:
+            continue
+        if g.first_frame is None or g.last_frame is None:
+            continue
+        span = g.last_frame - g.first_frame + 1
+        covered = min(r.last_frame, g.last_frame) - max(r.first_frame, g.first_frame) + 1
+        if covered < MIN_COVERAGE * span:
+            raise CommandError(
+                f"{res}: results cover frames {r.first_frame}-{r.last_frame}, "
+                f"{100 * max(covered, 0) / span:.0f} % of the ground truth's frames "
+                f"{g.first_frame}-{g.last_frame} ({gt}); results of a half split need the "
+                "ground truth of that half (frames from 1, e.g. gt_val_half), or pass "
+                "--allow-partial to score them anyway"
+            )
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack eval``."""
     from .. import eval as ev
 
+    for path, option in ((args.json_path, "--json"), (args.csv_path, "--csv")):
+        if path is not None:
+            prepare_output_file(path, overwrite=args.overwrite, option=option)
+    if not args.gt.exists():
+        raise CommandError(f"--gt {args.gt}: no such file or folder")
+    if not args.results.exists():
+        raise CommandError(f"--results {args.results}: no such file or folder")
+    if args.format == "mot" and not args.allow_partial:
+        _check_coverage(args)
     try:
         if args.format == "bdd100k":
             result = ev.evaluate_bdd100k(args.gt, args.results)

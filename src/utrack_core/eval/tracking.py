@@ -40,6 +40,37 @@ BDD100KClass = Literal[
 BDD100K_CLASSES: tuple[str, ...] = get_args(BDD100KClass)
 
 
+def _suffix_hint(res_root: Path, missing: Sequence[str]) -> str:
+    """Point at result files that differ from the missing ones only in the MOT17 detector."""
+    from ..io.layout import MOT17_DETECTOR_SUFFIXES
+
+    for name in missing:
+        for suffix in MOT17_DETECTOR_SUFFIXES:
+            if name.endswith(suffix):
+                base = name[: -len(suffix)]
+                for alt in MOT17_DETECTOR_SUFFIXES:
+                    if (res_root / f"{base}{alt}.txt").is_file():
+                        return (
+                            f"; {res_root / (base + alt)}.txt exists: MOT17 detector copies "
+                            "share one ground truth, so rename the files or track with --gt, "
+                            "which names the results after the ground-truth folders"
+                        )
+    return ""
+
+
+def _check_result_file(path: Path, seq_length: int, ini: Path) -> None:
+    """Validate a result file (path:line errors) and its frames against ``seqLength``."""
+    from ..io import read_mot_results
+
+    frames = [f for f, _ in read_mot_results(path)]
+    if frames and frames[-1] > seq_length:
+        raise UtrackError(
+            f"{path}: has frame {frames[-1]}, beyond seqLength={seq_length} of {ini}; results "
+            "of a half split must be evaluated against that half's ground truth (frames "
+            "renumbered from 1), or tracked with --split so that they are renumbered"
+        )
+
+
 def evaluate_mot_challenge(
     gt_dir: str | os.PathLike[str],
     results_dir: str | os.PathLike[str],
@@ -130,8 +161,12 @@ def evaluate_mot_challenge(
         raise UtrackError(
             f"missing result file(s) for {len(missing)} of {len(names)} sequence(s): "
             f"{', '.join(missing)}; the results folder needs one <seq>.txt per ground-truth "
-            "sequence (write an empty file for a sequence without tracks)"
+            "sequence (write an empty file for a sequence without tracks, or evaluate a "
+            "subset with --sequences)"
+            + _suffix_hint(res_root, [n for n in names if not (res_root / f"{n}.txt").is_file()])
         )
+    for name in names:  # TrackEval fails on these with a traceback that names no file
+        _check_result_file(res_root / f"{name}.txt", lengths[name], gt_root / name / SEQINFO_NAME)
     if res_root.name == "":
         raise UtrackError("results_dir may not be the file-system root")
     trackeval = import_trackeval("evaluate_mot_challenge")
