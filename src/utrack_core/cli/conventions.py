@@ -194,6 +194,11 @@ def _make_parent(path: Path, option: str) -> None:
     parent = path.parent
     if parent.is_dir():
         return
+    for above in (parent, *parent.parents):
+        if above.exists():
+            if not above.is_dir():
+                raise CommandError(f"{option} {path}: {above} is a file, not a folder")
+            break
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -228,19 +233,17 @@ def prepare_output_file(path: Path, *, overwrite: bool, option: str = "--output"
 _FILE_ENDINGS = (".txt", ".json", ".csv", ".png", ".mp4", ".avi")
 
 
-def prepare_output_dir(path: Path, *, option: str = "--output") -> None:
+def prepare_output_dir(
+    path: Path, *, option: str = "--output", why: str = "a folder input writes one file per sequence"
+) -> None:
     """Create a folder output (and its parents), refusing an existing file or a file name."""
     if path.exists() and not path.is_dir():
-        raise CommandError(
-            f"{option} {path}: is a file, but a folder input writes one file per sequence "
-            "into a folder output"
-        )
+        raise CommandError(f"{option} {path}: is a file, but {why} into a folder")
+    _make_parent(path, option)
     if not path.exists() and path.suffix.lower() in _FILE_ENDINGS:
         raise CommandError(
-            f"{option} {path}: a folder input writes one file per sequence; give a folder "
-            f"name (without the {path.suffix} ending)"
+            f"{option} {path}: {why}; give a folder name (without the {path.suffix} ending)"
         )
-    _make_parent(path, option)
     try:
         path.mkdir(exist_ok=True)
     except OSError as exc:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ._common import CommandError, emit_json, say
+from .conventions import prepare_output_dir, prepare_output_file
 
 SAMPLE = "MOT17-09-FRCNN"
 COLUMNS = ("MOTA", "IDF1", "HOTA", "FP", "FN", "IDs")
@@ -30,7 +31,15 @@ def add_parser(sub: Any) -> None:
         "covariances) with ByteTrack, OC-SORT and their UncertaintyTrack variants, score "
         "them with TrackEval and print the comparison. No download, no extra data.",
     )
-    p.add_argument("--output", type=Path, help="keep the result files in this folder")
+    p.add_argument(
+        "--output",
+        type=Path,
+        help="keep the result files in this folder (default: a temporary folder, removed "
+        "at the end)",
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace result files already in --output"
+    )
     p.add_argument("--quiet", action="store_true", help="only the table")
     p.add_argument("--json", action="store_true", help="print the scores as JSON (no table)")
     p.set_defaults(func=run)
@@ -43,6 +52,18 @@ def sample_dir() -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack demo``."""
+    if args.output is not None:
+        prepare_output_dir(args.output, why="the demo writes <tracker>/<seq>.txt files")
+        for name in (n for pair in PAIRS for n in pair):
+            prepare_output_file(
+                args.output / name / f"{SAMPLE}.txt", overwrite=args.overwrite, option="--output"
+            )
+        return _run(args, args.output)
+    with tempfile.TemporaryDirectory(prefix="utrack-demo-") as tmp:
+        return _run(args, Path(tmp))
+
+
+def _run(args: argparse.Namespace, out_root: Path) -> int:
     from ..calibration import apply_to_detections, load_model
     from ..io import iter_frames, read_detections, read_seqinfo, write_mot_results
     from ..runner import build_tracker, track_frames, tracker_config
@@ -63,7 +84,6 @@ def run(args: argparse.Namespace) -> int:
         "covariances (model fitted on the other six MOT17 sequences)",
         quiet=args.quiet,
     )
-    out_root = args.output or Path(tempfile.mkdtemp(prefix="utrack-demo-"))
     results: dict[str, Any] = {}
     runs = [(base, base, "paper") for base, _ in GROUPS]
     runs += [row for _, rows in GROUPS for row in rows]
@@ -83,9 +103,9 @@ def run(args: argparse.Namespace) -> int:
         try:
             ev = evaluate_mot_challenge(gt_root, results[name]["results"], sequences=[SAMPLE])
         except ImportError:
+            kept = f" (results are in {out_root})" if args.output is not None else ""
             raise CommandError(
-                "scoring needs TrackEval: pip install 'utrack-core[eval]' (results are in "
-                f"{out_root})"
+                f"scoring needs TrackEval: pip install 'utrack-core[eval]'{kept}"
             ) from None
         c = ev.combined
         scores[name] = {k: getattr(c, k) for k in COLUMNS}
@@ -104,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
             lines.append(row)
     if not args.json:
         print("\n".join(lines), flush=True)
-    say(f"results: {out_root}", quiet=args.quiet)
+    if args.output is not None:
+        say(f"results: {out_root}", quiet=args.quiet)
     say(
         "ut-* use the paper's MOT17 settings unchanged; with these calibrated covariances its "
         "ellipse thresholds drop true detections. 'cal.' rows: --variant calibrated, "
@@ -112,5 +133,6 @@ def run(args: argparse.Namespace) -> int:
         quiet=args.quiet,
     )
     if args.json:
-        emit_json({"sample": SAMPLE, "scores": scores, "results": str(out_root)})
+        kept = str(out_root) if args.output is not None else None
+        emit_json({"sample": SAMPLE, "scores": scores, "results": kept})
     return 0
