@@ -104,8 +104,9 @@ def _parser() -> argparse.ArgumentParser:
     det.add_argument(
         "--frames",
         default=None,
-        metavar="START:STOP",
-        help="0-based frame positions, STOP exclusive (output frames are numbered from 1)",
+        metavar="A:B",
+        help="frames to detect, numbered from 1 as in the output and in MOT files: A, A:B "
+        "(inclusive), A: or :B (the first video frame is 1)",
     )
     det.add_argument("--input-size", type=int, default=None, help="network input side (px)")
     det.add_argument("--batch-size", type=int, default=1, help="frames per network call")
@@ -119,13 +120,15 @@ def _parser() -> argparse.ArgumentParser:
     det.add_argument("--overwrite", action="store_true", help="replace an existing output")
     det.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    from .train.cli import add_train_arguments
+    from .train.cli import TRAIN_EXAMPLES, add_train_arguments
 
     train = sub.add_parser(
         "train",
         help="train or fine-tune Prob-YOLOX (Energy Score + Sample-IoU; see docs/training.md)",
         description="Train or fine-tune Prob-YOLOX on MOTChallenge or COCO-format data; "
         "under torchrun use `python -m probyolox.train` with the same options.",
+        epilog=TRAIN_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_train_arguments(train, verbose_flag=False)
     return parser
@@ -182,17 +185,20 @@ def _convert(args: argparse.Namespace) -> int:
 def _detect(args: argparse.Namespace) -> int:
     import torch
 
+    from utrack_core.cli.conventions import parse_frames_as_positions
+
     from .detector import Detector, resolve_device
     from .runner import run_detection
-    from .sources import parse_frame_range
 
+    if args.output.is_dir():
+        raise ValueError(f"--output {args.output}: is a folder; give a file name")
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     if device.type == "cuda":
         torch.backends.cudnn.benchmark = False
         torch.backends.cudnn.deterministic = True
-    frames = parse_frame_range(args.frames) if args.frames is not None else None
+    frames = parse_frames_as_positions(args.frames) if args.frames is not None else None
     classes = [c.strip() for item in args.classes for c in item.split(",") if c.strip()]
     detector = Detector.from_checkpoint(
         args.checkpoint,
@@ -240,8 +246,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as exc:
+    except (ValueError, ImportError) as exc:
         print(f"probyolox: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except OSError as exc:
+        from utrack_core.cli.conventions import describe_os_error
+
+        print(f"probyolox: error: {describe_os_error(exc)}", file=sys.stderr)
         return EXIT_ERROR
 
 

@@ -10,7 +10,9 @@ uninterrupted run would, and Monte-Carlo draws are seeded per image. On the same
 torch version, device and thread count the output is byte-identical whether or not the run
 was interrupted. Settings that change the result (checkpoint weights, configs, input size,
 batch size, device, source, frame range, versions) are recorded in the ``.partial`` header;
-resuming with different settings is refused.
+resuming with different settings is refused. The CPU thread count is not among them: it may
+change the last bits of float results, never which boxes are found, so a resume with another
+``--threads`` is allowed (before #19 it was refused).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import torch
 
 from . import __version__
 from .detector import Detector
+from .errors import SourceError
 from .partial import PartialFile
 from .sources import open_source
 
@@ -90,7 +93,6 @@ def _fingerprint(
         "postprocess": detector.postprocess_config.to_dict(),
         "input_size": list(detector.input_size),
         "device": str(detector.device),
-        "threads": torch.get_num_threads(),
         "batch_size": batch_size,
         "source": dict(source_identity),
         "frames": [start, stop],
@@ -152,6 +154,12 @@ def run_detection(
     start, stop = frames if frames is not None else (0, None)
     with open_source(source) as src:
         known = len(src)  # 0 when the container does not say
+        if known and (start >= known or (stop is not None and stop > known)):
+            last = known if stop is None else stop
+            raise SourceError(
+                f"frames {start + 1}-{last} are not all in {source}, which has frames "
+                f"1-{known}; choose frames inside that range"
+            )
         end = (known or None) if stop is None else (min(stop, known) if known else stop)
         total = None if end is None else max(end - start, 0)
         partial = PartialFile(

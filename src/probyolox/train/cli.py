@@ -7,7 +7,7 @@ Thin layer over :class:`~probyolox.train.engine.Trainer` (STYLE rule 23). Settin
 fail. Data come from flags::
 
     probyolox train --init yolox_nano_coco.pth --classes person \\
-        --mot-source vtest.avi --mot-gt PETS09-S2L1/gt/gt.txt --frames 0:398 \\
+        --mot-source vtest.avi --mot-gt PETS09-S2L1/gt/gt.txt --frames 1:398 \\
         --output runs/pets09 --set epochs=10 --set batch_size=8 --set trainable=head
 
     torchrun --nproc_per_node 4 -m probyolox.train --init yolox_s.pth --classes person \\
@@ -26,9 +26,29 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-__all__ = ["add_train_arguments", "build_train_parser", "main", "run_train"]
+__all__ = ["TRAIN_EXAMPLES", "add_train_arguments", "build_train_parser", "main", "run_train"]
 
 _SECTIONS = ("train", "loss", "augment")
+
+
+TRAIN_EXAMPLES = """examples:
+  # fine-tune the variance head of the COCO YOLOX-nano on the first half of PETS09-S2L1
+  probyolox convert-onnx ../shared/models/yolox_nano_coco/yolox_nano.onnx -o yolox_nano_coco.pth
+  probyolox train --init yolox_nano_coco.pth --classes person \\
+      --mot-source ../shared/data/opencv-samples/vtest.avi \\
+      --mot-gt ../shared/data/MOT15/train/PETS09-S2L1/gt/gt.txt --frames 1:398 \\
+      --output runs/pets09 --set epochs=8 --set batch_size=8 --set trainable=head
+  # continue an interrupted run
+  probyolox train ... --output runs/pets09 --resume
+  # COCO-format data on 4 GPUs
+  torchrun --nproc_per_node 4 -m probyolox.train --init yolox_s.pth --classes person \\
+      --coco-annotations mot17/annotations/train_half.json --coco-images mot17/train \\
+      --output runs/mot17 --set epochs=80 --set batch_size=48
+
+settings: --config FILE.toml with [train], [loss] and [augment] tables, and --set
+[SECTION.]KEY=VALUE (no section: [train]); the keys are documented in docs/training.md.
+--frames uses MOT frame numbers (from 1, inclusive), as every probyolox and utrack command.
+"""
 
 
 def add_train_arguments(
@@ -43,27 +63,54 @@ def add_train_arguments(
         "--init",
         default=None,
         metavar="CKPT",
-        help="initial weights: a checkpoint, an official YOLOX .pth or a bundled name",
+        help="initial weights: a probyolox checkpoint, an official YOLOX .pth, or a bundled "
+        "name (pets09-person)",
     )
     model.add_argument(
-        "--model", default=None, help="official size to start from scratch (no --init)"
+        "--model",
+        default=None,
+        help="official YOLOX size (nano, tiny, s, m, l, x) to train from scratch, without "
+        "--init",
     )
     model.add_argument(
         "--classes",
         action="append",
         default=[],
         metavar="NAMES",
-        help="keep these classes of --init (e.g. person), comma-separated or repeated",
+        help="keep only these classes of --init (e.g. person), comma-separated or repeated",
     )
-    model.add_argument("--num-classes", type=int, default=None, help="new class count")
     model.add_argument(
-        "--class-names", default=None, help="comma-separated names of the trained classes"
+        "--num-classes",
+        type=int,
+        default=None,
+        help="number of classes of a new classification head (default: those of --init or "
+        "the data)",
+    )
+    model.add_argument(
+        "--class-names",
+        default=None,
+        help="comma-separated names of the trained classes (default: from the data)",
     )
     data = parser.add_argument_group("data (one of MOTChallenge or COCO)")
-    data.add_argument("--mot-source", type=Path, default=None, metavar="VIDEO_OR_DIR")
-    data.add_argument("--mot-gt", type=Path, default=None, metavar="GT_TXT")
     data.add_argument(
-        "--frames", default=None, metavar="START:STOP", help="0-based source frames (MOT data)"
+        "--mot-source",
+        type=Path,
+        default=None,
+        metavar="VIDEO_OR_DIR",
+        help="MOTChallenge data: a video or a folder of frames (e.g. <seq>/img1)",
+    )
+    data.add_argument(
+        "--mot-gt",
+        type=Path,
+        default=None,
+        metavar="GT_TXT",
+        help="MOTChallenge data: the gt.txt of --mot-source (frame 1 = its first frame)",
+    )
+    data.add_argument(
+        "--frames",
+        default=None,
+        metavar="A:B",
+        help="MOT frames to train on: A, A:B (inclusive), A: or :B, from 1 (default: all)",
     )
     data.add_argument(
         "--mot-classes",
@@ -71,24 +118,67 @@ def add_train_arguments(
         help="MOTChallenge class ids to train on, comma-separated (default 1, pedestrian; "
         "MOT15 rows have no class and count as the first); 'all' for every row",
     )
-    data.add_argument("--min-visibility", type=float, default=0.0)
-    data.add_argument("--coco-annotations", type=Path, default=None, metavar="JSON")
-    data.add_argument("--coco-images", type=Path, default=None, metavar="DIR")
     data.add_argument(
-        "--categories", default=None, help="COCO categories to train on (names or ids)"
+        "--min-visibility",
+        type=float,
+        default=0.0,
+        help="skip gt boxes less visible than this (MOT17 visibility column; default 0)",
+    )
+    data.add_argument(
+        "--coco-annotations",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="COCO data: the instances JSON",
+    )
+    data.add_argument(
+        "--coco-images",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="COCO data: the folder the JSON's file_name entries are relative to",
+    )
+    data.add_argument(
+        "--categories",
+        default=None,
+        help="COCO categories to train on, names or ids, comma-separated (default: all)",
     )
     run = parser.add_argument_group("run")
-    run.add_argument("--output", "-o", type=Path, required=True, metavar="DIR")
-    run.add_argument("--config", type=Path, default=None, help="TOML with [train]/[loss]/[augment]")
     run.add_argument(
-        "--set", action="append", default=[], metavar="[SECTION.]KEY=VALUE", help="a setting"
+        "--output",
+        "-o",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="run folder: model.pth (EMA weights), last.pt (resumable), the log",
     )
-    run.add_argument("--resume", action="store_true", help="continue from OUTPUT/last.pt")
+    run.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="TOML file with [train], [loss] and [augment] tables (docs/training.md)",
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="[SECTION.]KEY=VALUE",
+        help="one setting, e.g. epochs=8 or loss.num_samples=100; repeatable, overrides "
+        "--config",
+    )
+    run.add_argument(
+        "--resume", action="store_true", help="continue from OUTPUT/last.pt (same settings)"
+    )
     run.add_argument(
         "--device", default="auto", help="cpu, cuda or auto (cuda:LOCAL_RANK under torchrun)"
     )
     run.add_argument("--threads", type=int, default=None, help="torch CPU threads per process")
-    run.add_argument("--max-iterations", type=int, default=None, help="stop after N iterations")
+    run.add_argument(
+        "--max-iterations",
+        type=int,
+        default=None,
+        help="stop after N iterations (a quick check of a setup)",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     if verbose_flag:
         run.add_argument("-v", "--verbose", action="store_true", help="log every loss record")
@@ -100,6 +190,8 @@ def build_train_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m probyolox.train",
         description="Train or fine-tune Prob-YOLOX (works under torchrun).",
+        epilog=TRAIN_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     return add_train_arguments(parser)
 
@@ -158,8 +250,9 @@ def _settings(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
 
 
 def _dataset(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
+    from utrack_core.cli.conventions import parse_frames_as_positions
+
     from ..errors import ConfigError
-    from ..sources import parse_frame_range
     from .data import COCODataset, MOTChallengeDataset
 
     mot = args.mot_source is not None or args.mot_gt is not None
@@ -171,7 +264,7 @@ def _dataset(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     if mot:
         if args.mot_source is None or args.mot_gt is None:
             raise ConfigError("MOTChallenge data needs both --mot-source and --mot-gt")
-        frames = parse_frame_range(args.frames) if args.frames else None
+        frames = parse_frames_as_positions(args.frames) if args.frames else None
         classes = (
             None
             if args.mot_classes.strip() == "all"
@@ -286,6 +379,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted; rerun with --resume to continue from the last epoch", file=sys.stderr)
         return 130
-    except (ValueError, FileNotFoundError, ImportError) as exc:
+    except (ValueError, ImportError) as exc:
         print(f"probyolox train: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        from utrack_core.cli.conventions import describe_os_error
+
+        print(f"probyolox train: error: {describe_os_error(exc)}", file=sys.stderr)
         return 1

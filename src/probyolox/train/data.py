@@ -236,7 +236,12 @@ class MOTChallengeDataset:
         start, stop = frames if frames is not None else (0, None)
         self._src: Any = open_source(self.source)
         total = len(self._src)
-        stop = total if stop is None else (min(stop, total) if total else stop)
+        if total and (start >= total or (stop is not None and stop > total)):
+            raise SourceError(
+                f"frames {start + 1}-{total if stop is None else stop} are not all in "
+                f"{self.source}, which has frames 1-{total}; choose frames inside that range"
+            )
+        stop = total if stop is None else stop
         if stop <= start:
             raise SourceError(f"{self.source}: empty frame range [{start}, {stop})")
         self.positions = list(range(start, stop))

@@ -9,10 +9,12 @@ import time
 from collections.abc import Iterable, Iterator
 from typing import Any, TextIO, TypeVar
 
+from ..errors import UtrackError
+
 T = TypeVar("T")
 
 
-class CommandError(Exception):
+class CommandError(UtrackError):
     """A user-facing error: printed as one line, exit status 1 (2 for usage errors)."""
 
     def __init__(self, message: str, status: int = 1) -> None:

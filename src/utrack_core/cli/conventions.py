@@ -31,6 +31,7 @@ __all__ = [
     "describe_os_error",
     "file_digest",
     "parse_frames",
+    "parse_frames_as_positions",
     "prepare_output_dir",
     "prepare_output_file",
     "warn",
@@ -145,6 +146,21 @@ def parse_frames(text: str, option: str = "--frames") -> tuple[int | None, int |
     return first, last
 
 
+def parse_frames_as_positions(text: str, option: str = "--frames") -> tuple[int, int | None]:
+    """Parse a frame argument into 0-based ``(start, stop)`` positions, stop exclusive.
+
+    Frame ``f`` of a video or image folder is position ``f - 1``; the result feeds APIs
+    such as ``probyolox.runner.run_detection(frames=...)``.
+
+    Examples
+    --------
+    >>> parse_frames_as_positions("399:795"), parse_frames_as_positions("10")
+    ((398, 795), (9, 10))
+    """
+    first, last = parse_frames(text, option)
+    return (0 if first is None else first - 1), last
+
+
 def check_frames_available(
     requested: tuple[int | None, int | None],
     available: tuple[int, int] | None,
@@ -234,7 +250,7 @@ _FILE_ENDINGS = (".txt", ".json", ".csv", ".png", ".mp4", ".avi")
 
 
 def prepare_output_dir(
-    path: Path, *, option: str = "--output", why: str = "a folder input writes one file per sequence"
+    path: Path, *, option: str = "--output", why: str = "a folder input writes a file per sequence"
 ) -> None:
     """Create a folder output (and its parents), refusing an existing file or a file name."""
     if path.exists() and not path.is_dir():
