@@ -13,6 +13,7 @@ from utrack_core import Detections
 from utrack_core.cli import main
 from utrack_core.io import Annotations, read_mot_ground_truth, write_detections, write_mot_results
 from utrack_core.viz import colors
+from utrack_core.viz.render import score_shades
 
 pytest.importorskip("PIL", reason="drawing needs Pillow (pip install 'utrack-core[draw]')")
 
@@ -60,7 +61,7 @@ def test_blank_canvas_png(tmp_path: Path, det_file: Path) -> None:
     assert img.shape == (150, 200, 3)
     background = (img == np.array(colors.BACKGROUND, np.uint8)).all(axis=2)
     assert 0.02 < 1 - background.mean() < 0.9  # something drawn, not everything
-    assert has(img, colors.DETECTION) > 100
+    assert has(img, score_shades(np.array([0.9]))[0]) > 100  # the score-0.9 box
     assert has(img, colors.ELLIPSE) > 20 and has(img, colors.RELAXED) > 20
     assert "blank 200x150 canvas" in proc.stderr
 
@@ -73,7 +74,7 @@ def test_blank_canvas_sized_from_the_boxes_and_no_ellipses(
                  "--output", str(out)]) == 0
     img = load(out)
     assert img.shape == (120 + 16, 160 + 16, 3)  # largest x2, y2 plus the margin
-    assert has(img, colors.ELLIPSE) == 0 and has(img, colors.DETECTION) > 100
+    assert has(img, colors.ELLIPSE) == 0 and has(img, score_shades(np.array([0.9]))[0]) > 100
 
 
 def test_folder_and_video_outputs(tmp_path: Path, det_file: Path) -> None:
@@ -172,7 +173,7 @@ def test_bad_input_exits_nonzero_with_one_line(tmp_path: Path) -> None:
         (["--detections", "{good}", "--frames", "3:1", "--output", "{tmp}/o.png"], 2,
          "before the first"),
         (["--detections", "{good}", "--frames", "x", "--output", "{tmp}/o.png"], 2,
-         "frame numbers >= 1"),
+         "--frames takes MOT frame numbers"),
         (["--detections", "{good}", "--output", "{tmp}/o.jpg"], 2, "unsupported ending"),
         (["--detections", "{good}", "--gt", "{good}", "--plot", "{tmp}/p.png"], 1,
          "good.txt:1:"),  # a det.txt is not a gt.txt
@@ -181,7 +182,7 @@ def test_bad_input_exits_nonzero_with_one_line(tmp_path: Path) -> None:
         (["--detections", "{good}", "--video", "{tmp}/none.avi", "--output", "{tmp}/o.png"],
          1, "no such file"),
         (["--detections", "{good}", "--size", "50", "50", "--frames", "0:2", "--output",
-          "{tmp}/d"], 2, "frame numbers >= 1"),
+          "{tmp}/d"], 2, "frames count from 1"),
         (["--detections", "{good}", "--trails", "-1", "--output", "{tmp}/o.png"], 2,
          "--trails must be >= 0"),
     ],

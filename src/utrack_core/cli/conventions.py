@@ -114,7 +114,7 @@ def parse_frames(text: str, option: str = "--frames") -> tuple[int | None, int |
     """
     parts = text.split(":")
     if len(parts) > 2:
-        raise CommandError(f"{option} must be A, A:B, A: or :B ({FRAMES_HELP}), got {text!r}", 2)
+        raise CommandError(f"{option} takes {FRAMES_HELP}; got {text!r}", 2)
     values: list[int | None] = []
     for part in parts:
         s = part.strip()
@@ -124,9 +124,7 @@ def parse_frames(text: str, option: str = "--frames") -> tuple[int | None, int |
         try:
             values.append(int(s))
         except ValueError:
-            raise CommandError(
-                f"{option} takes frame numbers ({FRAMES_HELP}), got {text!r}", 2
-            ) from None
+            raise CommandError(f"{option} takes {FRAMES_HELP}; got {text!r}", 2) from None
     if any(v is not None and v < 1 for v in values):
         hint = ""
         if len(values) == 2 and values[0] == 0 and (values[1] or 1) >= 1:

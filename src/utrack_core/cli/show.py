@@ -10,6 +10,9 @@ from pathlib import Path
 from typing import Any
 
 from ._common import CommandError, Progress, say
+from .conventions import parse_frames, prepare_output_file, warn
+
+__all__ = ["add_parser", "parse_frames", "run"]
 
 EXAMPLES = """examples:
   # one frame of a video, with detections, their 95 % corner ellipses, tracks and errors
@@ -55,6 +58,9 @@ def add_parser(sub: Any) -> None:
     data.add_argument("--scores", choices=["strict", "clip", "rescale"], default="strict",
                       help="scores outside [0, 1] in a MOT det.txt: reject (default), clip, or "
                       "rescale the file's range to [0, 1]")
+    data.add_argument("--min-score", type=float, default=0.0, metavar="S",
+                      help="draw only detections scoring at least S (default 0: all; boxes "
+                      "are drawn brighter the higher their score, dashed below 0.6)")
     data.add_argument("--results", type=Path, metavar="PATH",
                       help="MOTChallenge tracker results (frame,id,x,y,w,h,score,...)")
     data.add_argument("--gt", type=Path, metavar="PATH",
@@ -94,58 +100,16 @@ def add_parser(sub: Any) -> None:
     out.add_argument("--scale", type=float, default=1.0, help="resize the pictures by this factor")
     out.add_argument("--fps", type=float,
                      help=f"video output frame rate (default: the source's, else {DEFAULT_FPS:g})")
+    out.add_argument("--overwrite", action="store_true",
+                     help="replace existing pictures, video or plot (default: refuse)")
     out.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
 
 # ---------------------------------------------------------------------------- helpers
-def parse_frames(text: str) -> tuple[int | None, int | None]:
-    """Parse ``A``, ``A:B``, ``A:`` or ``:B`` (file frames, from 1, inclusive).
-
-    Parameters
-    ----------
-    text : str
-        The ``--frames`` value.
-
-    Returns
-    -------
-    (int or None, int or None)
-        First and last frame; None where open.
-
-    Raises
-    ------
-    CommandError
-        On malformed text (exit status 2).
-
-    Examples
-    --------
-    >>> parse_frames("5"), parse_frames("2:9"), parse_frames(":4"), parse_frames("3:")
-    ((5, 5), (2, 9), (None, 4), (3, None))
-    """
-    parts = text.split(":")
-    if len(parts) > 2:
-        raise CommandError(f"--frames must be A, A:B, A: or :B, got {text!r}", 2)
-
-    def number(s: str) -> int | None:
-        s = s.strip()
-        if not s:
-            return None
-        if not s.isdigit() or int(s) < 1:
-            raise CommandError(f"--frames takes frame numbers >= 1, got {text!r}", 2)
-        return int(s)
-
-    if len(parts) == 1:
-        f = number(parts[0])
-        if f is None:
-            raise CommandError("--frames is empty", 2)
-        return f, f
-    first, last = number(parts[0]), number(parts[1])
-    if first is not None and last is not None and last < first:
-        raise CommandError(f"--frames {text}: the last frame is before the first", 2)
-    return first, last
-
-
 def _need_file(path: Path, option: str) -> None:
+    if path.is_dir():
+        raise CommandError(f"{option} {path}: is a folder; give one file (one sequence)")
     if not path.is_file():
         raise CommandError(f"{option} {path}: no such file")
 
@@ -278,11 +242,28 @@ def run(args: argparse.Namespace) -> int:
 
     from ..io import read_mot_ground_truth, read_mot_results
 
+    if not (math.isfinite(args.min_score) and 0.0 <= args.min_score <= 1.0):
+        raise CommandError(f"--min-score must lie in [0, 1], got {args.min_score}", 2)
+    if args.output is not None and kind != "folder":
+        prepare_output_file(args.output, overwrite=args.overwrite)
+    if args.plot is not None:
+        prepare_output_file(args.plot, overwrite=args.overwrite, option="--plot")
     detections = _read_detections(args.detections, args.scores) if args.detections else {}
+    if args.min_score > 0:
+        detections = {f: d[d.scores >= args.min_score] for f, d in detections.items()}
     results = dict(read_mot_results(args.results)) if args.results else {}
     gt = dict(read_mot_ground_truth(args.gt)) if args.gt else {}
     layers = [layer for layer in (detections, results, gt) if layer]
     frames = _frame_range(args, [detections, results, gt], kind)
+    for layer, option in ((detections, "--detections"), (results, "--results"), (gt, "--gt")):
+        path = getattr(args, option[2:])
+        if path is None:
+            continue
+        if not any(len(layer.get(f, ())) for f in frames):
+            have = sorted(f for f, a in layer.items() if len(a))
+            where = f"it has frames {have[0]}-{have[-1]}" if have else "it is empty"
+            shown = f"{frames[0]}-{frames[-1]}" if len(frames) > 1 else f"{frames[0]}"
+            warn(f"{option} {path}: nothing to draw in frame(s) {shown} ({where})")
 
     if args.plot is not None:
         _write_plot(args, detections, gt, frames, quiet)
@@ -353,11 +334,13 @@ def _write_pictures(
     with contextlib.ExitStack() as stack:
         source = stack.enter_context(_open_source(args, layers, quiet))
         _check_indices(source, frames, args.frame_offset)
+        _check_extent(source, layers, args)
         writer: Any = None
         if kind == "folder":
             if output.exists() and not output.is_dir():
                 raise CommandError(f"--output {output}: exists and is not a folder")
-            output.mkdir(parents=True, exist_ok=True)
+            for f in frames:
+                prepare_output_file(output / f"{f:06d}.png", overwrite=args.overwrite)
         else:
             _parent(output)
         if kind == "video":
@@ -394,6 +377,29 @@ def _write_pictures(
             bar.step()
         bar.close()
     say(f"{len(frames)} frame(s) {frames[0]}-{frames[-1]} -> {output}", quiet=quiet)
+
+
+#: Boxes may reach this far past the picture (a share of its size) before `show` warns that
+#: the detections probably belong to another video (boxes of people at the border do
+#: stick out a little).
+EXTENT_TOLERANCE = 0.1
+
+
+def _check_extent(source: Any, layers: list[dict[int, Any]], args: argparse.Namespace) -> None:
+    """Warn when the boxes reach well beyond the picture they are drawn on."""
+    x = y = 0.0
+    for layer in layers:
+        for item in layer.values():
+            if len(item):
+                x = max(x, float(item.boxes[:, 2].max()))
+                y = max(y, float(item.boxes[:, 3].max()))
+    w, h = source.width, source.height
+    if x > (1 + EXTENT_TOLERANCE) * w or y > (1 + EXTENT_TOLERANCE) * h:
+        warn(
+            f"boxes reach x={x:.0f}, y={y:.0f}, but {source.describe()} is {w}x{h}: the "
+            "boxes probably belong to another video (or image size); check --video / "
+            "--images / --size"
+        )
 
 
 def _seqinfo_rate(args: argparse.Namespace) -> float | None:

@@ -50,6 +50,11 @@ DASH_GAP = 4.0
 FONT_SIZE = 12
 #: Positions tried for a label before it may cover another one.
 LABEL_TRIES = 4
+#: A place where a label would cover another label costs like this many label areas of
+#: covered boxes (labels must stay readable; covering a box edge is the lesser evil).
+LABEL_OVERLAP_PENALTY = 4.0
+#: Clearance between a box outline and a label placed below, inside or beside it, pixels.
+LABEL_GAP = 3
 #: Background of text labels.
 LABEL_BACKGROUND: RGB = (0, 0, 0)
 #: Width of the halo around an id-switch box, outside the box, pixels.
@@ -110,14 +115,53 @@ class _Canvas:
         self.image = Image.fromarray(np.ascontiguousarray(arr), mode="RGB")
         self.draw = ImageDraw.Draw(self.image)
         self._placed: list[tuple[float, float, float, float]] = []  # label rectangles
+        # Labels, the legend and the caption are placed last, once every box is known,
+        # so that they go where they cover the fewest boxes.
+        self._boxes: list[tuple[float, float, float, float]] = []
+        self._pending: list[tuple[float, float, str, RGB, tuple[float, ...] | None]] = []
+        self._legend: list[tuple[str, RGB, str]] = []
+        self._caption: str | None = None
         try:
             self.font = ImageFont.load_default(size=FONT_SIZE)
         except (TypeError, OSError):  # Pillow < 10.1 or without FreeType: bitmap font
             self.font = ImageFont.load_default()
 
     def array(self) -> ImageArray:
+        self._flush()
         out: ImageArray = np.array(self.image, dtype=np.uint8)
         return out
+
+    def _cover(self, rect: tuple[float, float, float, float], own: Any) -> float:
+        """Area of `rect` over the drawn boxes (but `own`) plus a penalty per label hit."""
+        x0, y0, x1, y1 = rect
+        area = 0.0
+        if self._boxes:
+            b = np.asarray(self._boxes)
+            if own is not None:
+                b = b[~np.all(b == np.asarray(own, dtype=np.float64), axis=1)]
+            w = np.clip(np.minimum(x1, b[:, 2]) - np.maximum(x0, b[:, 0]), 0.0, None)
+            h = np.clip(np.minimum(y1, b[:, 3]) - np.maximum(y0, b[:, 1]), 0.0, None)
+            area = float((w * h).sum())
+        hits = sum(x0 < px1 and px0 < x1 and y0 < py1 and py0 < y1
+                   for px0, py0, px1, py1 in self._placed)
+        return area + LABEL_OVERLAP_PENALTY * (x1 - x0) * (y1 - y0) * hits
+
+    def _fit(self, x: float, y: float, w: float, h: float) -> tuple[float, float]:
+        return (min(max(0.0, x), max(0.0, self.image.width - w)),
+                min(max(0.0, y), max(0.0, self.image.height - h)))
+
+    def _flush(self) -> None:
+        if self._legend:
+            self._draw_legend(self._legend)
+            self._legend = []
+        for x, y, text, color, own in self._pending:
+            self._place_label(x, y, text, color, own)
+        self._pending = []
+        if self._caption is not None:
+            left, _, right, _ = self.draw.textbbox((0, 0), self._caption, font=self.font)
+            self._place_label(self.image.width - (right - left) - 8, self.image.height - 2,
+                              self._caption, (255, 255, 255), None, fixed=True)
+            self._caption = None
 
     # -------------------------------------------------------------- primitives
     def line(
@@ -148,6 +192,7 @@ class _Canvas:
 
     def rectangle(self, box: FloatArray, color: RGB, width: int, *, dashed: bool = False) -> None:
         x1, y1, x2, y2 = (float(v) for v in box)
+        self._boxes.append((x1, y1, x2, y2))
         if not dashed:
             self.draw.rectangle([x1, y1, x2, y2], outline=color, width=width)
             return
@@ -168,21 +213,37 @@ class _Canvas:
         pts = np.array([cx, cy]) + a * np.cos(t)[:, None] * u + b * np.sin(t)[:, None] * v
         self.line(pts, color, width)
 
-    def label(self, x: float, y: float, text: str, color: RGB) -> None:
-        """Text with a dark background, its bottom-left at (x, y), kept inside the image.
+    def label(
+        self, x: float, y: float, text: str, color: RGB, own: Any = None
+    ) -> None:
+        """Text on a dark background, preferably with its bottom-left at (x, y).
 
-        A label that would cover an earlier one moves up by its height (a few times at
-        most), so that the labels of nearby boxes stay readable.
+        Drawn when the picture is finished: of the places above, below, inside the top of
+        its box `own` and stacked higher up, it takes the one that covers the fewest
+        other boxes and labels (kept inside the image).
         """
+        self._pending.append((x, y, text, color, None if own is None else tuple(own)))
+
+    def _place_label(
+        self, x: float, y: float, text: str, color: RGB, own: Any, *, fixed: bool = False
+    ) -> None:
         left, top, right, bottom = self.draw.textbbox((0, 0), text, font=self.font)
         w, h = right - left + 4, bottom - top + 2
-        x0 = min(max(0.0, x), max(0.0, self.image.width - w))
-        y0 = 0.0
-        for shift in range(LABEL_TRIES):
-            y0 = min(max(0.0, y - h - shift * h), max(0.0, self.image.height - h))
-            if not any(x0 < px1 and px0 < x0 + w and y0 < py1 and py0 < y0 + h
-                       for px0, py0, px1, py1 in self._placed):
-                break
+        spots = [(x, y - h)]
+        if not fixed:
+            spots += [(x, y - h - k * h) for k in range(1, LABEL_TRIES)]
+            if own is not None:
+                gap = LABEL_GAP
+                spots += [(own[0], own[3] + gap), (own[0] + gap, own[1] + gap),
+                          (own[2] + gap, own[1])]
+        best = self._fit(spots[0][0], spots[0][1], w, h)
+        best_cost = np.inf
+        for sx, sy in spots:
+            x0, y0 = self._fit(sx, sy, w, h)
+            cost = self._cover((x0, y0, x0 + w, y0 + h), own)
+            if cost < best_cost:  # the first of equal places wins: above the box
+                best, best_cost = (x0, y0), cost
+        x0, y0 = best
         self._placed.append((x0, y0, x0 + w, y0 + h))
         self.draw.rectangle([x0, y0, x0 + w - 1, y0 + h - 1], fill=LABEL_BACKGROUND)
         self.draw.text((x0 + 2 - left, y0 + 1 - top), text, fill=color, font=self.font)
@@ -201,7 +262,7 @@ class _Canvas:
         for k, box in enumerate(boxes):
             self.rectangle(box, cols[k], width, dashed=dashed)
             if labels is not None and labels[k]:
-                self.label(float(box[0]), float(box[1]), labels[k], cols[k])
+                self.label(float(box[0]), float(box[1]), labels[k], cols[k], box)
 
     def corner_ellipses(
         self, boxes: FloatArray, covariances: Any, prob: float, color: RGB, width: int
@@ -228,7 +289,7 @@ class _Canvas:
             c = id_color(int(tid))
             self.rectangle(box, c, width)
             if show_ids:
-                self.label(float(box[0]), float(box[1]), str(int(tid)), c)
+                self.label(float(box[0]), float(box[1]), str(int(tid)), c, box)
 
     def errors(self, errors: FrameErrors, width: int, show_ignored: bool) -> None:
         e = errors
@@ -241,12 +302,12 @@ class _Canvas:
             box = e.gt_boxes[k]
             self.rectangle(box, colors.FALSE_NEGATIVE, width, dashed=True)
             self.label(float(box[0]), float(box[3]) + FONT_SIZE + 3,
-                       f"FN {int(e.gt_ids[k])}", colors.FALSE_NEGATIVE)
+                       f"FN {int(e.gt_ids[k])}", colors.FALSE_NEGATIVE, box)
         for k in np.flatnonzero(e.false_positive):
             box = e.track_boxes[k]
             self.rectangle(box, colors.FALSE_POSITIVE, width)
             self.label(float(box[0]), float(box[1]), f"FP {int(e.track_ids[k])}",
-                       colors.FALSE_POSITIVE)
+                       colors.FALSE_POSITIVE, box)
         for (_, t), switch, prev in zip(e.matches, e.id_switch, e.previous_track_id,
                                         strict=True):
             box, tid = e.track_boxes[t], int(e.track_ids[t])
@@ -255,32 +316,40 @@ class _Canvas:
                 self.rectangle(halo, colors.ID_SWITCH, HALO_WIDTH)
                 self.rectangle(box, id_color(tid), width)
                 self.label(float(box[0]), float(box[1]), f"IDSW {int(prev)}->{tid}",
-                           colors.ID_SWITCH)
+                           colors.ID_SWITCH, box)
             else:
                 self.rectangle(box, id_color(tid), width)
-                self.label(float(box[0]), float(box[1]), str(tid), id_color(tid))
+                self.label(float(box[0]), float(box[1]), str(tid), id_color(tid), box)
 
     def legend(self, entries: Sequence[tuple[str, RGB, str]]) -> None:
-        if not entries:
-            return
+        """Draw a legend when the picture is finished, in the corner covering fewest boxes."""
+        self._legend = list(entries)
+
+    def _draw_legend(self, entries: Sequence[tuple[str, RGB, str]]) -> None:
         sizes = [self.draw.textbbox((0, 0), text, font=self.font) for text, _, _ in entries]
         row = max(b[3] - b[1] for b in sizes) + 4
         swatch = 18
         w = swatch + 8 + max(b[2] - b[0] for b in sizes) + 8
         h = row * len(entries) + 6
-        self.draw.rectangle([4, 4, 4 + w, 4 + h], fill=(0, 0, 0))
+        W, H = self.image.width, self.image.height
+        corners = [(4.0, 4.0), (W - 5.0 - w, 4.0), (4.0, H - 5.0 - h), (W - 5.0 - w, H - 5.0 - h)]
+        costs = [self._cover((max(cx, 0.0), max(cy, 0.0), cx + w, cy + h), None)
+                 for cx, cy in corners]
+        ox, oy = corners[int(np.argmin(costs))]  # top left unless it covers more boxes
+        ox, oy = max(ox, 0.0), max(oy, 0.0)
+        self._placed.append((ox, oy, ox + w, oy + h))
+        self.draw.rectangle([ox, oy, ox + w, oy + h], fill=(0, 0, 0))
         for k, (text, color, style) in enumerate(entries):
-            y = 7 + k * row + row / 2
-            self.line(np.array([[10.0, y], [10.0 + swatch, y]]), color, 2,
+            y = oy + 3 + k * row + row / 2
+            self.line(np.array([[ox + 6.0, y], [ox + 6.0 + swatch, y]]), color, 2,
                       dashed=style == "dashed")
             top = sizes[k][1]
-            self.draw.text((10 + swatch + 6, 7 + k * row + 2 - top), text,
+            self.draw.text((ox + 6 + swatch + 6, oy + 3 + k * row + 2 - top), text,
                            fill=(255, 255, 255), font=self.font)
 
     def caption(self, text: str) -> None:
-        left, _, right, _ = self.draw.textbbox((0, 0), text, font=self.font)
-        self.label(self.image.width - (right - left) - 8, self.image.height - 2, text,
-                   (255, 255, 255))
+        """Write `text` in the bottom-right corner when the picture is finished."""
+        self._caption = text
 
 
 def _colors(color: RGB | Sequence[RGB], n: int) -> list[RGB]:

@@ -32,13 +32,52 @@ from .draw import ImageArray, _Canvas, _check_image
 from .errors import FrameErrors
 
 __all__ = [
+    "LOW_SCORE",
+    "MIN_SHADE",
     "VIDEO_CODECS",
     "VideoWriter",
     "encode_png",
     "render_frame",
     "resize_image",
+    "score_shades",
     "write_png",
 ]
+
+#: Detections scoring below this are drawn dashed: ByteTrack's high-score threshold
+#: (``--track_thresh`` 0.6), below which a box only serves its second, low-score round.
+LOW_SCORE = 0.6
+#: Brightness of a score-0 detection relative to a score-1 one (the colour fades linearly
+#: towards the background between them), so that weak boxes do not look like confident ones.
+MIN_SHADE = 0.3
+
+
+def score_shades(
+    scores: FloatArray, color: colors.RGB = colors.DETECTION
+) -> list[colors.RGB]:
+    """Colours of detections by score: `color` at 1, faded towards the background below.
+
+    Parameters
+    ----------
+    scores : ndarray of float64, shape (N,)
+        Scores in [0, 1].
+    color : (r, g, b)
+        Colour of a score-1 detection.
+
+    Returns
+    -------
+    list of (r, g, b)
+        One colour per detection.
+
+    Examples
+    --------
+    >>> score_shades(np.array([1.0, 0.0]))
+    [(255, 255, 255), (99, 99, 99)]
+    """
+    weight = MIN_SHADE + (1.0 - MIN_SHADE) * np.clip(np.asarray(scores, dtype=np.float64), 0, 1)
+    bg = np.asarray(colors.BACKGROUND, dtype=np.float64)
+    rgb = np.rint(bg + weight[:, None] * (np.asarray(color, dtype=np.float64) - bg))
+    return [(int(r), int(g), int(b)) for r, g, b in rgb.astype(np.int64).tolist()]
+
 
 #: FourCC codes OpenCV writes for each video file ending.
 VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
@@ -66,7 +105,9 @@ def render_frame(
     image : ndarray of uint8, shape (H, W, 3)
         Background (a video frame or a blank canvas), RGB.
     detections : Detections, optional, keyword-only
-        Drawn as thin white boxes; with covariances also their ellipses and relaxed boxes.
+        Drawn as thin boxes whose brightness grows with the score (:func:`score_shades`),
+        dashed below :data:`LOW_SCORE`; with covariances also their ellipses and relaxed
+        boxes.
     errors : FrameErrors, optional, keyword-only
         The frame's CLEAR decisions (:func:`~utrack_core.viz.clear_frame_errors`): the
         tracks coloured by error. Takes the place of `tracks` and `gt`.
@@ -83,7 +124,8 @@ def render_frame(
     prob : float, keyword-only
         Probability mass of the ellipses and relaxed boxes.
     legend : bool, keyword-only
-        Draw a legend of what is shown, top left.
+        Draw a legend of what is shown, in the corner where it covers the fewest boxes
+        (top left when free). Labels likewise avoid covering other boxes.
     caption : str, optional, keyword-only
         Text for the bottom-right corner (e.g. ``"frame 12"``).
     line_width : int, keyword-only
@@ -116,8 +158,15 @@ def render_frame(
         canvas.boxes(gt.boxes, colors.GROUND_TRUTH, 1, dashed=True)
         entries.append(("ground truth", colors.GROUND_TRUTH, "dashed"))
     if detections is not None and len(detections):
-        canvas.boxes(detections.boxes, colors.DETECTION, 1)
-        entries.append(("detection", colors.DETECTION, "solid"))
+        shades = score_shades(detections.scores)
+        low = detections.scores < LOW_SCORE
+        for part, dashed in ((~low, False), (low, True)):
+            if part.any():
+                canvas.boxes(detections.boxes[part], [shades[k] for k in np.flatnonzero(part)],
+                             1, dashed=dashed)
+        entries.append(("detection (brighter = higher score)", colors.DETECTION, "solid"))
+        if low.any():
+            entries.append((f"detection, score < {LOW_SCORE:g}", colors.DETECTION, "dashed"))
         if detections.covariances is not None:
             if relaxed:
                 from ..ellipse import relax_boxes
