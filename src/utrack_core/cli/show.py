@@ -334,7 +334,7 @@ def _write_pictures(
     with contextlib.ExitStack() as stack:
         source = stack.enter_context(_open_source(args, layers, quiet))
         _check_indices(source, frames, args.frame_offset)
-        _check_extent(source, layers, args)
+        _check_extent(source, layers, frames)
         writer: Any = None
         if kind == "folder":
             if output.exists() and not output.is_dir():
@@ -379,26 +379,31 @@ def _write_pictures(
     say(f"{len(frames)} frame(s) {frames[0]}-{frames[-1]} -> {output}", quiet=quiet)
 
 
-#: Boxes may reach this far past the picture (a share of its size) before `show` warns that
-#: the detections probably belong to another video (boxes of people at the border do
-#: stick out a little).
-EXTENT_TOLERANCE = 0.1
+#: Share of the drawn boxes whose centre may lie outside the picture before `show` warns
+#: that the boxes probably belong to another video (detectors do return a few boxes that
+#: stick out at the border, hardly ever centred outside it).
+OUTSIDE_TOLERANCE = 0.05
 
 
-def _check_extent(source: Any, layers: list[dict[int, Any]], args: argparse.Namespace) -> None:
-    """Warn when the boxes reach well beyond the picture they are drawn on."""
-    x = y = 0.0
-    for layer in layers:
-        for item in layer.values():
-            if len(item):
-                x = max(x, float(item.boxes[:, 2].max()))
-                y = max(y, float(item.boxes[:, 3].max()))
+def _check_extent(
+    source: Any, layers: list[dict[int, Any]], frames: list[int]
+) -> None:
+    """Warn when many drawn boxes are centred outside the picture they are drawn on."""
+    import numpy as np
+
+    boxes = [item.boxes for layer in layers for f in frames if len(item := layer.get(f, ()))]
+    if not boxes:
+        return
+    b = np.concatenate(boxes)
+    cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
     w, h = source.width, source.height
-    if x > (1 + EXTENT_TOLERANCE) * w or y > (1 + EXTENT_TOLERANCE) * h:
+    outside = (cx < 0) | (cy < 0) | (cx > w) | (cy > h)
+    if outside.mean() > OUTSIDE_TOLERANCE:
         warn(
-            f"boxes reach x={x:.0f}, y={y:.0f}, but {source.describe()} is {w}x{h}: the "
-            "boxes probably belong to another video (or image size); check --video / "
-            "--images / --size"
+            f"{int(outside.sum())} of {len(b)} boxes drawn are centred outside "
+            f"{source.describe()} ({w}x{h}; they reach x={b[:, 2].max():.0f}, "
+            f"y={b[:, 3].max():.0f}): they probably belong to another video or image size; "
+            "check --video / --images / --size"
         )
 
 
