@@ -236,15 +236,20 @@ def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
     >>> config_from_mapping(PostprocessConfig, {"fussion": "bayesian"})
     Traceback (most recent call last):
     ...
-    probyolox.errors.ConfigError: unknown PostprocessConfig keys: ['fussion'] (known: ...)
+    probyolox.errors.ConfigError: unknown PostprocessConfig keys: ['fussion']; did you mean 'fusion'? (known: ...)
     """
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls!r} is not a dataclass")
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names
     if unknown:
+        import difflib
+
+        close = [c for k in sorted(unknown) for c in difflib.get_close_matches(k, names, n=1)]
+        hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
         raise ConfigError(
-            f"unknown {cls.__name__} keys: {sorted(unknown)} (known: {', '.join(sorted(names))})"
+            f"unknown {cls.__name__} keys: {sorted(unknown)}{hint} (known: "
+            f"{', '.join(sorted(names))})"
         )
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     try:

@@ -568,6 +568,8 @@ def resolve_key(cls: type[Any], key: str) -> str:
     aliases = KEY_ALIASES.get(cls.__name__, {})
     if key in valid or any(v.startswith(key + ".") for v in valid):
         return key
+    if key.split(".", 1)[0] in valid:
+        return key  # a sub-key of a plain field: _replace_path says it has none
     if key in aliases:
         return aliases[key]
     hint = _KEY_HINTS.get(cls.__name__, {}).get(key)

@@ -182,7 +182,7 @@ def test_config_from_mapping() -> None:
 
 def test_config_from_mapping_errors() -> None:
     with pytest.raises(
-        UtrackError, match=r"unknown ByteTrackConfig keys: \['track_buffr'\]; valid keys: \["
+        UtrackError, match=r"unknown ByteTrackConfig keys: \['track_buffr'\]; did you mean 'track_buffer'"
     ):
         config_from_mapping(ByteTrackConfig, {"track_buffr": 60})
     with pytest.raises(UtrackError, match=r"unknown UncertaintyConfig keys: \['tau3'\]"):
@@ -238,8 +238,15 @@ def test_apply_overrides() -> None:
     ("item", "pattern"),
     [
         ("track_buffer", r"override 'track_buffer' must look like KEY=VALUE"),
-        ("track_bufer=3", r"unknown ByteTrackConfig key 'track_bufer'; valid keys: \["),
-        ("uncertainty.tau=3", r"unknown UncertaintyConfig key 'uncertainty.tau'"),
+            (
+                "track_bufer=3",
+                r"unknown ByteTrackConfig key 'track_bufer'; did you mean 'track_buffer' or .*\?; "
+                r"valid keys: high_score_threshold, ",
+            ),
+            ("tau1=3", r"unknown ByteTrackConfig key 'tau1'; did you mean 'uncertainty.tau1'\?"),
+            ("max_age=3", r"'max_age' is a key of OCSORTConfig, not of ByteTrackConfig; the "),
+            ("det_thresh=0.5", r"'det_thresh' has no single field: ByteTrack derives det_thresh"),
+            ("uncertainty.tau=3", r"key 'uncertainty.tau'; did you mean 'uncertainty.tau"),
         ("track_buffer.x=3", r"'track_buffer' has no sub-keys \(in 'track_buffer.x'\)"),
         ("track_buffer=3.5", r"track_buffer must be an integer, got '3.5'"),
         ("frame_rate=fast", r"frame_rate must be a number, got 'fast'"),

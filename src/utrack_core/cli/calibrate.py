@@ -373,6 +373,8 @@ def run_apply(args: argparse.Namespace) -> int:
         sizes = [_image_size(args, src, jobs[0][0], True)]
     report: dict[str, Any] = {}
     skipped = 0
+    if record is not None:
+        record.save()  # before any output: an output never exists without its record
     for (name, det, out), (size, origin) in zip(jobs, sizes, strict=True):
         facts = {"sha256": file_digest(det), "image_size": list(size), "output": out.name}
         if record is not None and record.is_done(name, facts, out):

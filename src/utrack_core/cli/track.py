@@ -347,6 +347,8 @@ def run(args: argparse.Namespace) -> int:
         "sequences": {},
     }
     skipped = ran = 0
+    if record is not None:
+        record.save()  # before any result: a result file never exists without its record
     bar = Progress(len(plans), "tracking", quiet=args.quiet or len(plans) == 1)
     for name, det_path, out_path, info, first, last, renumber, ini in plans:
         facts = {
