@@ -51,15 +51,15 @@ def test_cli_writes_a_readable_file(
     nano_checkpoint: Path, vtest_path: Path, tmp_path: Path
 ) -> None:
     output = tmp_path / "dets.txt"
-    assert main(_detect_args(nano_checkpoint, vtest_path, output, "--frames", "10:12")) == 0
+    assert main(_detect_args(nano_checkpoint, vtest_path, output, "--frames", "11:12")) == 0
     pairs = list(read_detections(output))
     assert [f for f, _ in pairs] == [11, 12]
     for _, dets in pairs:
         assert dets.covariances is not None and set(dets.labels.tolist()) == {0}
     assert not output.with_name("dets.txt.partial").exists()
     # an existing output is not replaced silently
-    assert main(_detect_args(nano_checkpoint, vtest_path, output, "--frames", "10:12")) == 1
-    assert main(_detect_args(nano_checkpoint, vtest_path, output, "--frames", "10:12",
+    assert main(_detect_args(nano_checkpoint, vtest_path, output, "--frames", "11:12")) == 1
+    assert main(_detect_args(nano_checkpoint, vtest_path, output, "--frames", "11:12",
                              "--overwrite")) == 0  # fmt: skip
 
 
@@ -67,7 +67,7 @@ def test_interrupted_run_resumes_to_the_same_bytes(
     nano_checkpoint: Path, vtest_path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture,
 ) -> None:  # fmt: skip
-    args = ("--frames", "0:2", "--batch-size", "1")
+    args = ("--frames", "1:2", "--batch-size", "1")
     straight = tmp_path / "straight.txt"
     assert main(_detect_args(nano_checkpoint, vtest_path, straight, *args)) == 0
 
@@ -86,6 +86,8 @@ def test_interrupted_run_resumes_to_the_same_bytes(
     assert "rerun the same command to resume" in capsys.readouterr().err
     partial = resumed.with_name("resumed.txt.partial")
     assert partial.exists() and not resumed.exists()
+    # the thread count is not a setting a resume must match (it changes no detection)
+    assert b'"threads"' not in partial.read_bytes().split(b"\n")[1]
     monkeypatch.setattr(PartialFile, "append", original)
 
     # other settings: refused, naming what differs
@@ -112,7 +114,7 @@ def test_image_folder_gives_the_video_result(
     for i, frame in enumerate(vtest_frames[:2]):
         cv2.imwrite(str(folder / f"{i + 1:06d}.png"), frame)  # lossless
     from_video, from_images = tmp_path / "v.txt", tmp_path / "i.txt"
-    assert main(_detect_args(nano_checkpoint, vtest_path, from_video, "--frames", "0:2")) == 0
+    assert main(_detect_args(nano_checkpoint, vtest_path, from_video, "--frames", "1:2")) == 0
     assert main(_detect_args(nano_checkpoint, folder, from_images)) == 0
     assert from_video.read_bytes() == from_images.read_bytes()
 
@@ -122,7 +124,10 @@ def test_cli_errors(
 ) -> None:
     out = tmp_path / "x.txt"
     cases = [
-        (["--frames", "5:2"], "STOP must be greater than START"),
+        (["--frames", "5:2"], "--frames 5:2: the last frame is before the first"),
+        (["--frames", "0:2"], "the former 0-based START:STOP form '0:2' is now '1:2'"),
+        (["--frames", "900:910"], "frames 900-910 are not all in"),
+        (["--frames", "790:800"], "which has frames 1-795"),
         (["--classes", "persn"], "did you mean 'person'"),
         (["--set", "score_treshold=0.2"], "unknown PostprocessConfig keys: ['score_treshold']"),
         (["--input-size", "400"], "multiple of 32"),
@@ -136,6 +141,9 @@ def test_cli_errors(
     assert "is not a PyTorch checkpoint" in capsys.readouterr().err
     assert main(_detect_args(nano_checkpoint, tmp_path / "nothing", out)) == 1
     assert "does not exist" in capsys.readouterr().err
+    assert main(_detect_args(nano_checkpoint, vtest_path, tmp_path)) == 1
+    assert "is a folder; give a file name" in capsys.readouterr().err
+    assert not out.exists()  # every error came before any work
 
 
 def test_progress_bar_without_a_terminal() -> None:

@@ -144,20 +144,28 @@ def test_bad_seqinfo(tmp_path: Path) -> None:
 
 def test_frame_beyond_seq_length(tmp_path: Path) -> None:
     gt, res = _write_case(tmp_path, PERFECT + "4,7,0,0,10,10,1,-1,-1,-1\n")
-    with pytest.raises(UtrackError, match=r"TrackEval could not evaluate .*invalid timesteps"):
+    with pytest.raises(UtrackError, match=r"SEQ-01\.txt: has frame 4, beyond seqLength=3 of "):
         evaluate_mot_challenge(gt, res)
 
 
 def test_unreadable_result_line(tmp_path: Path) -> None:
     gt, res = _write_case(tmp_path, PERFECT + "oops\n")
-    with pytest.raises(UtrackError, match=r"SEQ-01\.txt .*following line cannot be read.* oops"):
+    # checked before TrackEval, which would name no line
+    with pytest.raises(UtrackError, match=r"SEQ-01\.txt:7: expected 10 comma-separated columns"):
         evaluate_mot_challenge(gt, res)
-    gc.collect()  # TrackEval left the file open; we closed it, so no ResourceWarning here
+    gc.collect()
 
 
 def test_duplicate_id_in_a_frame(tmp_path: Path) -> None:
     gt, res = _write_case(tmp_path, PERFECT + "1,7,50,0,10,10,1,-1,-1,-1\n")
-    with pytest.raises(UtrackError, match="TrackEval could not evaluate"):
+    with pytest.raises(UtrackError, match=r"SEQ-01\.txt:7: track id 7 appears twice in frame 1"):
+        evaluate_mot_challenge(gt, res)
+
+
+def test_nan_in_a_result_file_names_file_and_line(tmp_path: Path) -> None:
+    # TrackEval's own failure is a traceback ("matrix contains invalid numeric entries")
+    gt, res = _write_case(tmp_path, PERFECT + "2,9,nan,0,10,10,1,-1,-1,-1\n")
+    with pytest.raises(UtrackError, match=r"SEQ-01\.txt:7: box x,y,w,h contains NaN or inf"):
         evaluate_mot_challenge(gt, res)
 
 

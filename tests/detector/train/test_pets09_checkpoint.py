@@ -99,7 +99,7 @@ def test_detect_cli_accepts_the_bundled_name(vtest_path, tmp_path, capsys) -> No
     out = tmp_path / "dets.txt"
     argv = [
         "detect", "--checkpoint", "pets09-person", "--source", str(vtest_path),
-        "--frames", "398:399", "--output", str(out), "--no-progress", "--threads", "1",
+        "--frames", "399", "--output", str(out), "--no-progress", "--threads", "1",
     ]  # fmt: skip
     assert main(argv) == 0
     frames = list(read_detections(out))
