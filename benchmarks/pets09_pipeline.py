@@ -87,6 +87,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--output-dir", type=Path, default=None)
     parser.add_argument("--reuse-detections", action="store_true")
+    parser.add_argument(
+        "--detections",
+        type=Path,
+        default=None,
+        help="use this detection file of frames 399-795 (e.g. from the README's `probyolox "
+        "detect ... --frames 399:795 --output pets09.dets`) instead of detecting",
+    )
     args = parser.parse_args(argv)
 
     import torch
@@ -102,14 +109,23 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="pets09_gt_") as tmp:
         gt_dir = Path(tmp)
         first, last, length = build_gt(gt_dir)
-        dets = out / f"{SEQ}_second_half.dets"
+        dets = args.detections or out / f"{SEQ}_second_half.dets"
         command = [
             "detect", "--checkpoint", args.checkpoint, "--source", str(VIDEO),
-            "--frames", f"{first - 1}:{last}", "--output", str(dets), "--overwrite",
+            "--frames", f"{first}:{last}", "--output", str(dets), "--overwrite",
             "--threads", str(args.threads), "--device", "cpu", "--no-progress",
         ]  # fmt: skip
         t0 = time.perf_counter()
-        if not (args.reuse_detections and dets.exists()):
+        if args.detections is not None:
+            from utrack_core.io import summarize_detection_file
+
+            span = summarize_detection_file(args.detections)
+            lo, hi = span.first_frame, span.last_frame
+            if lo is None or hi is None or lo < first or hi > last:
+                print(f"{args.detections}: {span.describe()}, expected frames {first}-{last} "
+                      f"(probyolox detect --frames {first}:{last})", file=sys.stderr)
+                return 1
+        elif not (args.reuse_detections and dets.exists()):
             print("probyolox " + " ".join(command))
             if probyolox_main(command) != 0:
                 return 1

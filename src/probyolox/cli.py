@@ -254,6 +254,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print(f"probyolox: error: {describe_os_error(exc)}", file=sys.stderr)
         return EXIT_ERROR
+    except Exception as exc:  # a bug: still one line, the traceback on request
+        import os
+
+        from utrack_core.cli.conventions import unexpected_error
+
+        if os.environ.get("UTRACK_TRACEBACK"):
+            raise
+        print(f"probyolox: error: {unexpected_error(exc)}", file=sys.stderr)
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -236,7 +236,7 @@ def config_from_mapping(cls: type[C], data: Mapping[str, Any]) -> C:
     >>> config_from_mapping(PostprocessConfig, {"fussion": "bayesian"})
     Traceback (most recent call last):
     ...
-    probyolox.errors.ConfigError: unknown PostprocessConfig keys: ['fussion']; did you mean 'fusion'? (known: ...)
+    probyolox.errors.ConfigError: unknown PostprocessConfig keys: ['fussion']; did you mean ...
     """
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls!r} is not a dataclass")

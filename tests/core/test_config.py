@@ -182,7 +182,8 @@ def test_config_from_mapping() -> None:
 
 def test_config_from_mapping_errors() -> None:
     with pytest.raises(
-        UtrackError, match=r"unknown ByteTrackConfig keys: \['track_buffr'\]; did you mean 'track_buffer'"
+        UtrackError,
+        match=r"unknown ByteTrackConfig keys: \['track_buffr'\]; did you mean 'track_buffer'",
     ):
         config_from_mapping(ByteTrackConfig, {"track_buffr": 60})
     with pytest.raises(UtrackError, match=r"unknown UncertaintyConfig keys: \['tau3'\]"):

@@ -8,13 +8,14 @@ tested in-process; the console script wraps it.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import UtrackError
 from ._common import CommandError
-from .conventions import describe_os_error
+from .conventions import describe_os_error, unexpected_error
 
 __all__ = ["main"]
 
@@ -69,6 +70,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
+    except Exception as exc:  # a bug: still one line, the traceback on request
+        if os.environ.get("UTRACK_TRACEBACK"):
+            raise
+        print(f"utrack {args.command}: error: {unexpected_error(exc)}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

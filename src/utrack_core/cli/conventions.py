@@ -34,6 +34,7 @@ __all__ = [
     "parse_frames_as_positions",
     "prepare_output_dir",
     "prepare_output_file",
+    "unexpected_error",
     "warn",
 ]
 
@@ -78,6 +79,14 @@ def describe_os_error(exc: OSError) -> str:
         text = str(exc)
         return text if not text.startswith("[Errno") else reason
     return f"{os.fspath(where)}: {reason}"
+
+
+def unexpected_error(exc: BaseException) -> str:
+    """One line for an error no check anticipated (a bug), with how to get the traceback."""
+    return (
+        f"unexpected {type(exc).__name__}: {exc} (a bug: please report it with the command "
+        "line; UTRACK_TRACEBACK=1 shows the traceback)"
+    )
 
 
 def warn(message: str) -> None:
