@@ -133,6 +133,6 @@ def _run(args: argparse.Namespace, out_root: Path) -> int:
         quiet=args.quiet,
     )
     if args.json:
-        kept = str(out_root) if args.output is not None else None
-        emit_json({"sample": SAMPLE, "scores": scores, "results": kept})
+        folder = str(out_root) if args.output is not None else None
+        emit_json({"sample": SAMPLE, "scores": scores, "results": folder})
     return 0
