@@ -185,13 +185,17 @@ def _convert(args: argparse.Namespace) -> int:
 def _detect(args: argparse.Namespace) -> int:
     import torch
 
-    from utrack_core.cli.conventions import parse_frames_as_positions
+    from utrack_core.cli.conventions import parse_frames_as_positions, prepare_output_file
 
     from .detector import Detector, resolve_device
     from .runner import run_detection
 
-    if args.output.is_dir():
-        raise ValueError(f"--output {args.output}: is a folder; give a file name")
+    for option, value in (("--threads", args.threads), ("--batch-size", args.batch_size)):
+        if value is not None and value < 1:
+            raise ValueError(f"{option} must be >= 1, got {value}")
+    # a folder or a blocked parent is refused now; an existing output is refused by
+    # run_detection unless --overwrite, or resumed from its .partial file
+    prepare_output_file(args.output, overwrite=True)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     device = resolve_device(args.device)

@@ -311,6 +311,8 @@ def run_train(args: argparse.Namespace) -> int:
     from .engine import Trainer, prepare_model
 
     if args.threads is not None:
+        if args.threads < 1:
+            raise ValueError(f"--threads must be >= 1, got {args.threads}")
         torch.set_num_threads(args.threads)
     use_cuda = args.device != "cpu" and torch.cuda.is_available()
     dist_info = init_distributed("nccl" if use_cuda else "gloo")

@@ -209,11 +209,24 @@ def add_parser(sub: Any) -> None:
     eva.set_defaults(func=run_evaluate)
 
 
+def _check_numbers(args: argparse.Namespace) -> None:
+    """Range checks of the numeric options, before any file is read."""
+    if not 0.0 < args.iou <= 1.0:
+        raise CommandError(f"--iou must lie in (0, 1], got {args.iou}", 2)
+    if not 0.0 <= args.min_score <= 1.0:
+        raise CommandError(f"--min-score must lie in [0, 1], got {args.min_score}", 2)
+    if getattr(args, "samples", 1) < 1:
+        raise CommandError(f"--samples must be >= 1, got {args.samples}", 2)
+    if not getattr(args, "ridge", 1.0) > 0:
+        raise CommandError(f"--ridge must be > 0, got {args.ridge}", 2)
+
+
 def _collect(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     from ..calibration import MatchedDetections, collect_matches, find_sequences, split_frames
     from ..errors import UtrackError
     from ..io import read_seqinfo, summarize_detection_file
 
+    _check_numbers(args)
     if not args.detections.exists():
         raise CommandError(f"--detections {args.detections}: no such file or folder")
     try:
@@ -341,6 +354,8 @@ def run_apply(args: argparse.Namespace) -> int:
         raise CommandError(f"--detections {src}: no such file or folder")
     if not args.model.is_file():
         raise CommandError(f"--model {args.model}: no such file (write one with `calibrate fit`)")
+    if not 0.0 <= args.min_score <= 1.0:
+        raise CommandError(f"--min-score must lie in [0, 1], got {args.min_score}", 2)
     model = load_model(args.model)
     record: RunRecord | None = None
     if src.is_dir():

@@ -305,8 +305,15 @@ def run(args: argparse.Namespace) -> int:
             raise CommandError("give --gt or --seqinfo, not both", 2)
     if args.gt is not None and not Path(args.gt).is_dir():
         raise CommandError(f"--gt {args.gt}: not a folder (it must hold <seq>/seqinfo.ini)")
+    if not (args.min_box_area >= 0):
+        raise CommandError(f"--min-box-area must be >= 0, got {args.min_box_area}", 2)
     if args.format == "bdd100k":
         return run_bdd100k(args, config)
+    if src.is_file() and src.suffix.lower() == ".json":
+        raise CommandError(
+            f"--detections {src}: a JSON file; BDD100K (Scalabel) detections need "
+            "--format bdd100k, MOT detections are text files"
+        )
     record: RunRecord | None = None
     if src.is_dir():
         try:
@@ -362,7 +369,7 @@ def run(args: argparse.Namespace) -> int:
             skipped += 1
             bar.step()
             continue
-        if info.rows == 0:
+        if info.rows == 0 and info.other_lines == 0:
             warn(f"{det_path}: no detections; {out_path} will be empty")
         cfg = config
         if args.scale_buffer_with_frame_rate:

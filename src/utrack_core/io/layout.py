@@ -130,6 +130,9 @@ class DetectionFileSummary:
         Smallest and largest frame number (None for a file without rows).
     rows : int
         Data rows.
+    other_lines : int
+        Non-blank lines that are neither data rows nor a header (malformed; the readers
+        report them).
     covariances : bool
         Whether the file is a ``utrack-detections`` file with covariance columns.
     """
@@ -138,6 +141,7 @@ class DetectionFileSummary:
     last_frame: int | None
     rows: int
     covariances: bool
+    other_lines: int = 0
 
     def describe(self) -> str:
         """``"frames A-B"`` or ``"no detections"``."""
@@ -159,7 +163,7 @@ def summarize_detection_file(path: str | os.PathLike[str]) -> DetectionFileSumma
     """
     first: int | None = None
     last: int | None = None
-    rows = 0
+    rows = other = 0
     covariances = False
     with open(path, encoding="utf-8", errors="replace") as fh:
         for i, line in enumerate(fh):
@@ -170,8 +174,9 @@ def summarize_detection_file(path: str | os.PathLike[str]) -> DetectionFileSumma
             try:
                 frame = int(float(head))
             except ValueError:
+                other += bool(line.strip()) and not line.startswith("#")
                 continue
             rows += 1
             first = frame if first is None or frame < first else first
             last = frame if last is None or frame > last else last
-    return DetectionFileSummary(first, last, rows, covariances)
+    return DetectionFileSummary(first, last, rows, covariances, other)
