@@ -62,6 +62,17 @@ def gt_file(folder: Path, name: str, frames: range) -> Path:
     return path
 
 
+def eval_case(root: Path, name: str, length: int, results: dict[str, str]) -> tuple[Path, Path]:
+    """A gt folder with one labelled sequence of `length` frames and a results folder."""
+    gt, res = root / "gt", root / "res"
+    seqinfo(gt, name, length)
+    gt_file(gt, name, range(1, length + 1))
+    res.mkdir()
+    for file_name, text in results.items():
+        (res / file_name).write_text(text)
+    return gt, res
+
+
 def run(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, str]:
     code = main([str(a) for a in argv])
     out = capsys.readouterr()
@@ -471,13 +482,8 @@ def test_eval_refuses_results_of_another_split(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     pytest.importorskip("trackeval")
-    gt = tmp_path / "gt"
-    seqinfo(gt, "S-01", 40)
-    gt_file(gt, "S-01", range(1, 41))
-    res = tmp_path / "res"
-    res.mkdir()
-    (res / "S-01.txt").write_text("".join(
-        f"{f},1,{100 + 2 * f},50,40,100,1,-1,-1,-1\n" for f in range(1, 21)))
+    rows = "".join(f"{f},1,{100 + 2 * f},50,40,100,1,-1,-1,-1\n" for f in range(1, 21))
+    gt, res = eval_case(tmp_path, "S-01", 40, {"S-01.txt": rows})
     code, _, err = run(capsys, "eval", "--gt", gt, "--results", res)
     line = one_error_line(err, "eval")
     assert code == 1 and "results cover frames 1-20, 50 % of the ground truth's frames 1-40" in line
@@ -488,12 +494,7 @@ def test_eval_refuses_results_of_another_split(
 def test_eval_prepares_json_before_evaluating(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    gt = tmp_path / "gt"
-    seqinfo(gt, "S-01", 4)
-    gt_file(gt, "S-01", range(1, 5))
-    res = tmp_path / "res"
-    res.mkdir()
-    (res / "S-01.txt").write_text("1,1,100,50,40,100,1,-1,-1,-1\n")
+    gt, res = eval_case(tmp_path, "S-01", 4, {"S-01.txt": "1,1,100,50,40,100,1,-1,-1,-1\n"})
     blocker = tmp_path / "missing"
     blocker.write_text("a file where a folder should be")
     code, _, err = run(capsys, "eval", "--gt", gt, "--results", res, "--json",
@@ -505,12 +506,8 @@ def test_eval_hints_at_detector_suffixes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     pytest.importorskip("trackeval")
-    gt = tmp_path / "gt"
-    seqinfo(gt, "MOT17-09-FRCNN", 4)
-    gt_file(gt, "MOT17-09-FRCNN", range(1, 5))
-    res = tmp_path / "res"
-    res.mkdir()
-    (res / "MOT17-09-SDP.txt").write_text("1,1,100,50,40,100,1,-1,-1,-1\n")
+    gt, res = eval_case(tmp_path, "MOT17-09-FRCNN", 4,
+                        {"MOT17-09-SDP.txt": "1,1,100,50,40,100,1,-1,-1,-1\n"})
     code, _, err = run(capsys, "eval", "--gt", gt, "--results", res)
     line = one_error_line(err, "eval")
     assert code == 1 and "MOT17-09-SDP.txt exists: MOT17 detector copies share one" in line
