@@ -50,13 +50,26 @@ def sample_dir() -> Path:
     return Path(str(resources.files("utrack_core") / "data" / "sample" / SAMPLE))
 
 
+def _runs() -> list[tuple[str, str, str]]:
+    """(label, tracker name, variant) of every row, bases first."""
+    runs = [(base, base, "paper") for base, _ in GROUPS]
+    return runs + [row for _, rows in GROUPS for row in rows]
+
+
+def _folder(label: str) -> str:
+    """Return the result folder of a row under --output."""
+    return label.replace(" ", "-").rstrip(".")
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack demo``."""
     if args.output is not None:
         prepare_output_dir(args.output, why="the demo writes <tracker>/<seq>.txt files")
-        for name in (n for pair in PAIRS for n in pair):
+        for label, _, _ in _runs():
             prepare_output_file(
-                args.output / name / f"{SAMPLE}.txt", overwrite=args.overwrite, option="--output"
+                args.output / _folder(label) / f"{SAMPLE}.txt",
+                overwrite=args.overwrite,
+                option="--output",
             )
         return _run(args, args.output)
     with tempfile.TemporaryDirectory(prefix="utrack-demo-") as tmp:
@@ -85,11 +98,9 @@ def _run(args: argparse.Namespace, out_root: Path) -> int:
         quiet=args.quiet,
     )
     results: dict[str, Any] = {}
-    runs = [(base, base, "paper") for base, _ in GROUPS]
-    runs += [row for _, rows in GROUPS for row in rows]
-    for label, name, variant in runs:
+    for label, name, variant in _runs():
         tracker = build_tracker(tracker_config(name, variant=variant))  # type: ignore[arg-type]
-        res_dir = out_root / label.replace(" ", "-").rstrip(".")
+        res_dir = out_root / _folder(label)
         res_dir.mkdir(parents=True, exist_ok=True)
         write_mot_results(res_dir / f"{SAMPLE}.txt", track_frames(tracker, frames))
         results[label] = {"results": str(res_dir)}

@@ -266,6 +266,7 @@ def _settings(args: argparse.Namespace, config: Any, decimals: tuple[Any, Any]) 
     return {
         "utrack": __version__,
         "tracker": args.tracker,
+        "variant": args.variant,
         "config": config_to_dict(config),
         "split": args.split,
         "gt": None if args.gt is None else os.fspath(Path(args.gt).resolve()),
