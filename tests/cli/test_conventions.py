@@ -591,3 +591,12 @@ def test_shared_data_mot15_layout_with_scores(
     assert code == 0, err
     names = {p.stem for p in (tmp_path / "r").glob("*.txt")}
     assert "PETS09-S2L1" in names and len(names) == len(find_detection_files(train))
+
+
+def test_eval_unknown_sequence_gets_a_close_match(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gt, res = eval_case(tmp_path, "MOT17-09-FRCNN", 4, {})
+    code, _, err = run(capsys, "eval", "--gt", gt, "--results", res, "--sequences", "MOT17-9")
+    line = one_error_line(err, "eval")
+    assert code == 1 and "not found in" in line and "did you mean MOT17-09-FRCNN?" in line

@@ -95,5 +95,13 @@ def find_sequences(root: Path, sequences: Sequence[str] | None) -> list[str]:
         raise UtrackError(f"sequences contains duplicates: {names}")
     missing = [name for name in names if not (root / name).is_dir()]
     if missing:
-        raise UtrackError(f"sequence folder(s) not found in {root}: {', '.join(missing)}")
+        import difflib
+
+        known = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+        close = difflib.get_close_matches(missing[0], known, n=2, cutoff=0.6)
+        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        raise UtrackError(
+            f"sequence folder(s) not found in {root}: {', '.join(missing)}{hint} "
+            f"(sequences there: {', '.join(known[:10]) or 'none'})"
+        )
     return names
