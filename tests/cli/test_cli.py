@@ -285,7 +285,8 @@ def test_demo_runs_on_the_bundled_sample():
     pytest.importorskip("trackeval")
     proc = utrack("demo", "--json", "--quiet")
     data = json.loads(proc.stdout)
-    assert set(data["scores"]) == {"bytetrack", "ut-bytetrack", "ocsort", "ut-ocsort"}
+    assert set(data["scores"]) == {"bytetrack", "ut-bytetrack", "ut-bytetrack cal.", "ocsort",
+                                   "ut-ocsort", "ut-ocsort cal."}  # fmt: skip
     # the baseline on this val half is the reference ByteTrack result (IDs 14, HOTA 65.35)
     assert data["scores"]["bytetrack"]["IDs"] == 14
     assert round(data["scores"]["bytetrack"]["HOTA"], 2) == 65.35

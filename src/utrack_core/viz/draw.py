@@ -131,14 +131,12 @@ class _Canvas:
         out: ImageArray = np.array(self.image, dtype=np.uint8)
         return out
 
-    def _cover(self, rect: tuple[float, float, float, float], own: Any) -> float:
-        """Area of `rect` over the drawn boxes (but `own`) plus a penalty per label hit."""
+    def _cover(self, rect: tuple[float, float, float, float]) -> float:
+        """Area of `rect` over the drawn boxes (its own too) plus a penalty per label hit."""
         x0, y0, x1, y1 = rect
         area = 0.0
         if self._boxes:
             b = np.asarray(self._boxes)
-            if own is not None:
-                b = b[~np.all(b == np.asarray(own, dtype=np.float64), axis=1)]
             w = np.clip(np.minimum(x1, b[:, 2]) - np.maximum(x0, b[:, 0]), 0.0, None)
             h = np.clip(np.minimum(y1, b[:, 3]) - np.maximum(y0, b[:, 1]), 0.0, None)
             area = float((w * h).sum())
@@ -218,9 +216,9 @@ class _Canvas:
     ) -> None:
         """Text on a dark background, preferably with its bottom-left at (x, y).
 
-        Drawn when the picture is finished: of the places above, below, inside the top of
-        its box `own` and stacked higher up, it takes the one that covers the fewest
-        other boxes and labels (kept inside the image).
+        Drawn when the picture is finished: of the places above, below, beside or inside
+        the top of its box `own` and stacked higher up, it takes the one that covers the
+        least box area (its own box included) and the fewest labels, kept inside the image.
         """
         self._pending.append((x, y, text, color, None if own is None else tuple(own)))
 
@@ -240,7 +238,7 @@ class _Canvas:
         best_cost = np.inf
         for sx, sy in spots:
             x0, y0 = self._fit(sx, sy, w, h)
-            cost = self._cover((x0, y0, x0 + w, y0 + h), own)
+            cost = self._cover((x0, y0, x0 + w, y0 + h))
             if cost < best_cost:  # the first of equal places wins: above the box
                 best, best_cost = (x0, y0), cost
         x0, y0 = best
@@ -333,7 +331,7 @@ class _Canvas:
         h = row * len(entries) + 6
         W, H = self.image.width, self.image.height
         corners = [(4.0, 4.0), (W - 5.0 - w, 4.0), (4.0, H - 5.0 - h), (W - 5.0 - w, H - 5.0 - h)]
-        costs = [self._cover((max(cx, 0.0), max(cy, 0.0), cx + w, cy + h), None)
+        costs = [self._cover((max(cx, 0.0), max(cy, 0.0), cx + w, cy + h))
                  for cx, cy in corners]
         ox, oy = corners[int(np.argmin(costs))]  # top left unless it covers more boxes
         ox, oy = max(ox, 0.0), max(oy, 0.0)
@@ -623,7 +621,7 @@ def draw_errors(
     >>> from utrack_core.viz import clear_frame_errors
     >>> gt = {1: Annotations(ids=[1], boxes=[[5., 5., 20., 20.]])}
     >>> res = {1: Annotations(ids=[4], boxes=[[22., 22., 35., 35.]])}
-    >>> out = draw_errors(blank_image(40, 40), clear_frame_errors(gt, res)[0])
+    >>> out = draw_errors(blank_image(80, 80), clear_frame_errors(gt, res)[0])
     >>> out[30, 22].tolist(), out[5, 7].tolist()  # an FP side and an FN dash
     ([255, 0, 0], [230, 159, 0])
     """
