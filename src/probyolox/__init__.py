@@ -16,7 +16,8 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
         "probyolox needs PyTorch: pip install 'utrack-core[detector]' (torch==2.13.0)"
     ) from exc
 
-__version__ = "0.1.0"
+# one version for the whole distribution (utrack-core ships both packages)
+from utrack_core._version import __version__
 
 from .adapter import to_detections
 from .boxdist import box_moments_closed_form, box_moments_monte_carlo, decode_boxes

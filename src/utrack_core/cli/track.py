@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 
 from ..config import config_to_dict
-from ..errors import UtrackError
-from ..runner import TRACKER_NAMES, build_tracker, track_file, tracker_config
+from ..runner import TRACKER_NAMES, build_tracker, track_file
 from ._common import CommandError, Progress, emit_json, say
+from ._config import resolve_config
 
 EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --detections dets/MOT17-09.txt --output out/MOT17-09.txt
@@ -21,6 +21,8 @@ EXAMPLES = """examples:
       --gt MOT17/train --split second-half
   utrack track --tracker ut-ocsort --detections dets/ --output results/ \\
       --set uncertainty.tau1=0.5 --set max_age=60
+  utrack config show --tracker ut-ocsort > tracker.toml   # edit, then:
+  utrack track --config tracker.toml --detections dets/ --output results/
   utrack track --format bdd100k --dataset bdd100k --tracker bytetrack \\
       --detections bdd_dets.json --output bdd_tracks.json
 """
@@ -38,7 +40,8 @@ def add_parser(sub: Any) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--tracker", required=True, choices=TRACKER_NAMES)
+    p.add_argument("--tracker", choices=TRACKER_NAMES,
+                   help="required unless --config names it (the command line wins)")
     p.add_argument(
         "--detections",
         required=True,
@@ -50,6 +53,13 @@ def add_parser(sub: Any) -> None:
         required=True,
         type=Path,
         help="result file, or a folder (one <seq>.txt per sequence) for a folder input",
+    )
+    p.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE",
+        help="TOML file: tracker, any config field, an [uncertainty] table "
+        "(`utrack config show` prints one); --set applies after it",
     )
     p.add_argument(
         "--set",
@@ -192,16 +202,7 @@ def run_bdd100k(args: argparse.Namespace, config: Any) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack track``."""
-    try:
-        config = tracker_config(
-            args.tracker,
-            dataset=args.dataset,
-            released=args.released,
-            variant=args.variant,
-            overrides=args.set,
-        )
-    except UtrackError as exc:
-        raise CommandError(str(exc), 2) from None
+    args.tracker, config = resolve_config(args)
     src: Path = args.detections
     if not src.exists():
         raise CommandError(f"{src}: no such file or folder")

@@ -1,0 +1,95 @@
+"""Track people in a video with UncertaintyTrack and draw them with supervision.
+
+video -> probyolox detections (boxes + 4x4 covariances) -> an UncertaintyTrack tracker
+-> ``utrack_core.adapters.to_supervision`` -> supervision's annotators -> annotated video.
+
+Run from the repository root (data in ../shared; needs ``pip install -e
+".[detector,draw]" supervision``)::
+
+    python examples/supervision_video.py --frames 0:200 --output pets09_tracked.mp4
+    python examples/supervision_video.py --tracker ut-ocsort --config tracker.toml
+
+Any other detector plugs in at the marked line: build ``utrack_core.Detections`` from its
+boxes with ``utrack_core.adapters`` (``from_supervision(sv.Detections.from_...)``,
+``from_ultralytics(model(frame)[0])``, ``from_numpy(rows)``); without covariances the
+uncertainty extensions fall back to the base tracker's behaviour.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("UTRACK_SHARED_DIR", ROOT.parent / "shared"))
+VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    from utrack_core.runner import TRACKER_NAMES
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--video", type=Path, default=VIDEO, help="input video (default: vtest.avi)")
+    p.add_argument("--checkpoint", default="pets09-person",
+                   help="probyolox checkpoint file or bundled name (default: pets09-person)")
+    p.add_argument("--tracker", choices=TRACKER_NAMES, default="ut-bytetrack")
+    p.add_argument("--config", type=Path, metavar="FILE",
+                   help="TOML tracker config (as for `utrack track --config`)")
+    p.add_argument("--frames", default="0:100",
+                   help="video frames START:STOP from 0, STOP exclusive (default 0:100)")
+    p.add_argument("--output", type=Path, default=Path("supervision_tracks.mp4"),
+                   help="annotated video, .mp4 or .avi (written atomically)")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    if not args.video.is_file():
+        print(f"{args.video}: no such video (the data lives in ../shared/data)", file=sys.stderr)
+        return 1
+    import supervision as sv
+
+    from probyolox import Detector
+    from probyolox.sources import open_source, parse_frame_range
+    from utrack_core.adapters import to_supervision
+    from utrack_core.config_io import config_from_toml
+    from utrack_core.runner import build_tracker, tracker_config
+    from utrack_core.viz import VideoWriter
+
+    if args.config is not None:
+        config = config_from_toml(args.config, tracker=args.tracker)
+    else:
+        config = tracker_config(args.tracker)
+    tracker = build_tracker(config)
+    detector = Detector.from_checkpoint(args.checkpoint)
+    boxes = sv.BoxAnnotator(thickness=2)
+    labels = sv.LabelAnnotator(text_scale=0.4, text_padding=2)
+    traces = sv.TraceAnnotator(trace_length=30)
+    start, stop = parse_frame_range(args.frames)
+    info = sv.VideoInfo.from_video_path(str(args.video))  # size and frame rate
+    frames = ids = 0
+    with open_source(args.video) as source, VideoWriter(
+        args.output, info.width, info.height, info.fps or 7.0
+    ) as writer:
+        for _, image in source.frames(start, stop):  # BGR uint8 (h, w, 3)
+            # any detector: utrack_core.Detections, (N, 4) xyxy boxes, (N, 4, 4) covariances
+            detections = detector.detect(image)[0]
+            tracks = tracker.update(detections)
+            sv_tracks = to_supervision(tracks)  # tracker_id, confidence, data["covariance"]
+            text = [f"#{t} {s:.2f}" for t, s in zip(sv_tracks.tracker_id,
+                                                     sv_tracks.confidence, strict=True)]
+            frame = boxes.annotate(image.copy(), sv_tracks)
+            frame = labels.annotate(frame, sv_tracks, labels=text)
+            frame = traces.annotate(frame, sv_tracks)
+            writer.write(frame[..., ::-1])  # VideoWriter takes RGB
+            frames += 1
+            ids = max(ids, int(tracks.ids.max(initial=0)))
+    print(f"{frames} frames, {ids} track ids -> {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""``utrack config show``: print a tracker preset as TOML, to edit and pass to ``--config``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..config_io import config_to_toml
+from ..runner import TRACKER_NAMES
+from ._config import resolve_config
+
+EXAMPLES = """examples:
+  utrack config show --tracker ut-bytetrack > tracker.toml
+  utrack config show --tracker ut-ocsort --dataset bdd100k --released
+  utrack track --config tracker.toml --detections dets.txt --output tracks.txt
+
+The output lists every field of the preset; `utrack track --config FILE` reads it back
+(keys as for --set, tables give dotted keys; "none" stands for an unset value).
+"""
+
+
+def add_parser(sub: Any) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(
+        "config",
+        help="print tracker presets as TOML",
+        description="Work with tracker configuration files.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    actions = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    show = actions.add_parser(
+        "show",
+        help="print a preset (with --config/--set applied) as TOML",
+        description="Print the configuration `utrack track` would use, as a TOML file "
+        "that `utrack track --config` reads back.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    show.add_argument("--tracker", choices=TRACKER_NAMES,
+                      help="the preset (or the `tracker` key of --config)")
+    show.add_argument("--config", type=Path, metavar="FILE",
+                      help="a TOML config to start from instead of the bare preset")
+    show.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                      help="override a field (dotted keys for uncertainty.*); repeatable")
+    show.add_argument("--dataset", choices=["mot17", "bdd100k"], default="mot17",
+                      help="selects the paper's thresholds of the UncertaintyTrack variants")
+    show.add_argument("--released", action="store_true",
+                      help="the authors' released behaviour where it differs from the paper")
+    show.set_defaults(func=run_show)
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """Execute ``utrack config show``."""
+    name, config = resolve_config(args)
+    options = f"--dataset {args.dataset}" + (" --released" if args.released else "")
+    comment = [
+        f"utrack config show --tracker {name} {options}",
+        "Pass to `utrack track --config FILE`; --set KEY=VALUE overrides a key.",
+    ]
+    sys.stdout.write(config_to_toml(config, tracker=name, comment=comment))
+    return 0
