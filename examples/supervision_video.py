@@ -65,9 +65,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = tracker_config(args.tracker)
     tracker = build_tracker(config)
     detector = Detector.from_checkpoint(args.checkpoint)
-    boxes = sv.BoxAnnotator(thickness=2)
-    labels = sv.LabelAnnotator(text_scale=0.4, text_padding=2)
-    traces = sv.TraceAnnotator(trace_length=30)
+    by_track = sv.ColorLookup.TRACK  # one colour per track id (the default is per class)
+    boxes = sv.BoxAnnotator(thickness=2, color_lookup=by_track)
+    labels = sv.LabelAnnotator(text_scale=0.4, text_padding=2, color_lookup=by_track)
+    traces = sv.TraceAnnotator(trace_length=30, color_lookup=by_track)
     start, stop = parse_frame_range(args.frames)
     info = sv.VideoInfo.from_video_path(str(args.video))  # size and frame rate
     frames = ids = 0
