@@ -30,7 +30,9 @@ __all__ = [
     "parse_assignment",
 ]
 
+#: How a cluster of boxes is fused: IFCI (paper), Bayesian product, or no fusion.
 FusionMethod = Literal["ifci", "bayesian", "none"]
+#: How delta-space Gaussians become xyxy covariances: closed form or Monte Carlo.
 CovarianceMethod = Literal["closed_form", "monte_carlo"]
 
 #: The official YOLOX sizes (``exps/default/yolox_*.py``): depth and width multipliers,

@@ -38,6 +38,8 @@ __all__ = [
     "conversion_jacobian",
 ]
 
+#: Box parametrisations: corners, corner + size, centre + size, centre + aspect + height
+#: (ByteTrack's Kalman state), centre + scale (area) + aspect ratio (SORT / OC-SORT).
 BoxFormat = Literal["xyxy", "xywh", "cxcywh", "cxcyah", "cxcysr"]
 _FORMATS: tuple[str, ...] = get_args(BoxFormat)
 _ASPECT_FORMATS = ("cxcyah", "cxcysr")

@@ -34,6 +34,7 @@ __all__ = [
     "relax_boxes",
 ]
 
+#: Ellipse-filter rules: the paper's, the released code's, or axis-aligned extents.
 EllipseRule = Literal["paper", "released", "axis_aligned"]
 
 #: ``chi2.ppf(0.95, 2) = -2 ln 0.05``: squared radius of the 95 % ellipse of a 2-D Gaussian.

@@ -36,6 +36,8 @@ __all__ = [
     "update",
 ]
 
+#: Measurement noise R: the baseline's fixed scheme, the detection covariance through the
+#: Jacobian (paper), or the authors' released variant.
 MeasurementNoise = Literal["fixed", "jacobian", "released"]
 
 #: Aspect-ratio measurement variance written by the authors' released code (SPEC section 5).

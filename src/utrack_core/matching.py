@@ -41,7 +41,10 @@ __all__ = [
     "linear_sum_assignment_numpy",
 ]
 
+#: Gating semantics: solve then drop pairs above max_cost (SORT / OC-SORT), or treat
+#: unmatched as costing max_cost (ByteTrack's lap ``cost_limit``).
 Gating = Literal["filter", "augment"]
+#: Assignment back-ends; ``auto`` takes the fastest installed.
 Solver = Literal["auto", "lap", "scipy", "numpy"]
 
 

@@ -31,6 +31,7 @@ __all__ = [
 ]
 
 TrackerName = Literal["bytetrack", "ocsort", "ut-bytetrack", "ut-ocsort"]
+#: Names of the trackers: the baselines and their UncertaintyTrack variants (paper settings).
 TRACKER_NAMES: tuple[str, ...] = ("bytetrack", "ocsort", "ut-bytetrack", "ut-ocsort")
 
 

@@ -30,6 +30,7 @@ __all__ = [
     "make_activation",
 ]
 
+#: Activation functions of the YOLOX blocks.
 Activation = Literal["silu", "relu", "lrelu"]
 
 #: Batch-norm epsilon of the official models (``init_yolo`` in ``yolox/exp/yolox_base.py``).

@@ -24,8 +24,10 @@ __all__ = [
     "Trainable",
 ]
 
+#: Loss on the box deltas: Energy Score (paper), Gaussian NLL (ablation), or YOLOX's L1.
 RegressionLoss = Literal["energy_score", "nll", "l1"]
 BoxLoss = Literal["sample_iou", "iou"]
+#: Fine-tuning mode: only the log-variance branch, the whole head, or everything.
 Trainable = Literal["variance", "head", "all"]
 
 

@@ -44,6 +44,7 @@ __all__ = [
     "write_half_split_gt",
 ]
 
+#: Frames of a sequence: all, or the first / second half (MOT17 half-val protocol).
 FrameSplit = Literal["all", "first_half", "second_half"]
 _SPLITS: tuple[str, ...] = get_args(FrameSplit)
 

@@ -32,7 +32,9 @@ __all__ = [
     "evaluate_mot_challenge",
 ]
 
+#: MOTChallenge benchmarks TrackEval knows (selects its preprocessing rules).
 MOTBenchmark = Literal["MOT15", "MOT16", "MOT17", "MOT20"]
+#: The eight BDD100K tracking classes.
 BDD100KClass = Literal[
     "pedestrian", "rider", "car", "bus", "truck", "train", "motorcycle", "bicycle"
 ]

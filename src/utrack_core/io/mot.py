@@ -45,6 +45,7 @@ __all__ = [
     "write_mot_results",
 ]
 
+#: Scores outside [0, 1] in a MOT file: reject, clip to [0, 1], or rescale the range.
 ScoreMode = Literal["strict", "clip", "rescale"]
 _SCORE_MODES = ("strict", "clip", "rescale")
 _DET_LAYOUT = "MOTChallenge det.txt: frame,id,x,y,w,h,score,..."

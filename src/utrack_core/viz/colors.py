@@ -25,6 +25,7 @@ __all__ = [
     "id_color",
 ]
 
+#: An RGB colour: three ints in [0, 255].
 RGB = tuple[int, int, int]
 
 #: Blank-canvas colour (dark grey, so white detection boxes show).

@@ -39,6 +39,7 @@ __all__ = [
     "track_trails",
 ]
 
+#: An RGB image, shape (h, w, 3), uint8.
 ImageArray = npt.NDArray[np.uint8]
 
 #: Points on the outline of a drawn ellipse.
