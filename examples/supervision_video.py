@@ -29,6 +29,7 @@ VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Parse the command line (see ``--help``)."""
     from utrack_core.runner import TRACKER_NAMES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -46,6 +47,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Detect, track and annotate the frames; print a one-line summary; return 0 on success."""
     args = parse_args(argv)
     if not args.video.is_file():
         print(f"{args.video}: no such video (the data lives in ../shared/data)", file=sys.stderr)

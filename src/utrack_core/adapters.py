@@ -14,11 +14,12 @@ a bad row raises :class:`~utrack_core.UtrackError` naming the field and the row.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
 
+from ._typing import FloatArray, IntArray
 from .detections import Detections
 from .errors import UtrackError
 from .tracks import Tracks
@@ -91,14 +92,15 @@ def from_supervision(detections: Any, covariances: npt.ArrayLike | None = None) 
                 "(set detections.confidence, e.g. np.ones(len(detections)))"
             )
     class_id = getattr(detections, "class_id", None)
+    labels = None if class_id is None else _numpy(class_id, "detections.class_id")
     if covariances is None:
         data = getattr(detections, "data", None) or {}
         covariances = data.get(COVARIANCE_KEY)
     return Detections(
         boxes=xyxy,
         scores=_numpy(confidence, "detections.confidence"),
-        labels=None if class_id is None else _numpy(class_id, "detections.class_id"),
-        covariances=covariances,
+        labels=cast("IntArray", labels),
+        covariances=cast("FloatArray | None", covariances),
     )
 
 
@@ -196,7 +198,7 @@ def from_ultralytics(result: Any, covariances: npt.ArrayLike | None = None) -> D
         boxes=_numpy(boxes.xyxy, "boxes.xyxy"),
         scores=_numpy(boxes.conf, "boxes.conf"),
         labels=_numpy(boxes.cls, "boxes.cls"),
-        covariances=covariances,
+        covariances=cast("FloatArray | None", covariances),
     )
 
 

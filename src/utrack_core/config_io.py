@@ -258,9 +258,14 @@ def read_config_toml(source: str | os.PathLike[str]) -> ConfigFile:
 
     Examples
     --------
-    >>> cf = read_config_toml('tracker = "ocsort"\\nmax_age = 45\\n[uncertainty]\\nrelaxation = true')
+    >>> cf = read_config_toml('''
+    ... tracker = "ocsort"
+    ... max_age = 45
+    ... [uncertainty]
+    ... relaxation = true
+    ... ''')
     >>> cf.tracker, cf.overrides, cf.where("uncertainty.relaxation")
-    ('ocsort', ('max_age=45', 'uncertainty.relaxation=true'), '<text>:4')
+    ('ocsort', ('max_age=45', 'uncertainty.relaxation=true'), '<text>:5')
     """
     if isinstance(source, os.PathLike):
         name = os.fspath(source)
@@ -281,7 +286,7 @@ def read_config_toml(source: str | os.PathLike[str]) -> ConfigFile:
     tracker = data.pop(TRACKER_KEY, None)
     if tracker is not None and not isinstance(tracker, str):
         where = f"{name}:{lines[TRACKER_KEY]}" if TRACKER_KEY in lines else name
-        raise UtrackError(f"{where}: tracker must be a string such as \"ut-bytetrack\"")
+        raise UtrackError(f'{where}: tracker must be a string such as "ut-bytetrack"')
     return ConfigFile(name, tracker, tuple(_flatten(data, "", lines, name)), lines)
 
 
@@ -324,7 +329,7 @@ def apply_config_file(
     name = tracker if tracker is not None else config_file.tracker
     if name is None:
         raise UtrackError(
-            f"{config_file.source}: no tracker: add tracker = \"...\" (one of "
+            f'{config_file.source}: no tracker: add tracker = "..." (one of '
             f"{', '.join(TRACKER_NAMES)}) or name it on the command line"
         )
     if name not in TRACKER_NAMES:
@@ -389,7 +394,12 @@ def config_from_toml(
 
     Examples
     --------
-    >>> cfg = config_from_toml('tracker = "ocsort"\\nmax_age = 45\\n[uncertainty]\\nrelaxation = true')
+    >>> cfg = config_from_toml('''
+    ... tracker = "ocsort"
+    ... max_age = 45
+    ... [uncertainty]
+    ... relaxation = true
+    ... ''')
     >>> cfg.max_age, cfg.uncertainty.relaxation
     (45, True)
     >>> config_from_toml(config_to_toml(cfg, tracker="ocsort")) == cfg

@@ -101,7 +101,7 @@ def test_to_supervision_empty_and_type_check():
     out = to_supervision(Tracks.empty())
     assert isinstance(out, sv.Detections) and len(out) == 0
     assert out.tracker_id.shape == (0,)
-    with pytest.raises(TypeError, match="expects utrack_core.Tracks"):
+    with pytest.raises(TypeError, match=r"expects utrack_core\.Tracks"):
         to_supervision(_sv_frame(0))
 
 

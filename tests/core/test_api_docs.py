@@ -102,8 +102,10 @@ def test_every_public_name_is_in_the_api_reference() -> None:
                     missing.append(target.path)
                 continue
             # a re-exported name may be documented where it is defined
-            if not (_covered(directives, collection, module.path, name)
-                    or _covered(directives, collection, target.parent.path, target.name)):
+            if not (
+                _covered(directives, collection, module.path, name)
+                or _covered(directives, collection, target.parent.path, target.name)
+            ):
                 missing.append(f"{module.path}.{name}")
             if not (target.docstring and target.docstring.value.strip()):
                 undocumented.append(f"{module.path}.{name}")

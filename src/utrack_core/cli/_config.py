@@ -38,9 +38,7 @@ def resolve_config(args: argparse.Namespace) -> tuple[str, Any]:
     try:
         if config_path is None:
             if args.tracker is None:
-                raise CommandError(
-                    "--tracker is required (or --config FILE with a tracker key)", 2
-                )
+                raise CommandError("--tracker is required (or --config FILE with a tracker key)", 2)
             return args.tracker, tracker_config(args.tracker, overrides=args.set, **preset)
         return apply_config_file(
             read_config_toml(config_path), tracker=args.tracker, overrides=args.set, **preset
