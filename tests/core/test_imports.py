@@ -62,6 +62,44 @@ def test_import_utrack_core_is_numpy_only() -> None:
     assert "numpy" in res["loaded"]
 
 
+TOP_LEVEL = ("ByteTrack", "OCSORT", "ByteTrackConfig", "OCSORTConfig", "UncertaintyConfig",
+             "Detections", "Tracks")
+
+_LAZY = """
+import json, sys
+import utrack_core
+before = sorted(m for m in sys.modules if m.startswith("utrack_core."))
+from utrack_core import (ByteTrack, OCSORT, ByteTrackConfig, OCSORTConfig, UncertaintyConfig,
+                         Detections, Tracks)
+import utrack_core.adapters, utrack_core.config_io
+loaded = sorted({m.split(".")[0] for m, mod in sys.modules.items() if mod is not None})
+print(json.dumps({"before": before, "loaded": loaded}))
+"""
+
+
+def test_top_level_names_are_lazy_and_numpy_only() -> None:
+    """`import utrack_core` loads no tracker module; the names then load NumPy-only code."""
+    res = _run(_LAZY)
+    assert not {m for m in res["before"] if m.startswith(("utrack_core.trackers",
+                                                          "utrack_core.config"))}, res["before"]
+    bad = (set(FORBIDDEN) | {"supervision", "ultralytics"}) & set(res["loaded"])
+    assert not bad, f"the top-level names loaded {sorted(bad)}"
+
+
+def test_top_level_names_are_the_defining_objects() -> None:
+    from utrack_core import config, trackers, tracks
+
+    for name in TOP_LEVEL:
+        assert name in utrack_core.__all__ and name in dir(utrack_core)
+    assert utrack_core.ByteTrack is trackers.ByteTrack and utrack_core.OCSORT is trackers.OCSORT
+    assert utrack_core.UncertaintyConfig is config.UncertaintyConfig
+    assert utrack_core.Tracks is tracks.Tracks
+    for name in utrack_core.__all__:
+        getattr(utrack_core, name)  # every exported name resolves
+    with pytest.raises(AttributeError, match="has no attribute 'Bytetrack'"):
+        _ = utrack_core.Bytetrack
+
+
 def test_every_submodule_is_numpy_only() -> None:
     res = _run(_WALK)
     names = set(res["names"])
