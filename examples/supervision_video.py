@@ -36,7 +36,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--video", type=Path, default=VIDEO, help="input video (default: vtest.avi)")
     p.add_argument("--checkpoint", default="pets09-person",
                    help="probyolox checkpoint file or bundled name (default: pets09-person)")
-    p.add_argument("--tracker", choices=TRACKER_NAMES, default="ut-bytetrack")
+    p.add_argument("--tracker", choices=TRACKER_NAMES,
+                   help="default: the --config file's tracker, else ut-bytetrack")
     p.add_argument("--config", type=Path, metavar="FILE",
                    help="TOML tracker config (as for `utrack track --config`)")
     p.add_argument("--frames", default="0:100",
@@ -61,10 +62,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from utrack_core.runner import build_tracker, tracker_config
     from utrack_core.viz import VideoWriter
 
-    if args.config is not None:
+    if args.config is not None:  # --tracker, when given, wins over the file's tracker key
         config = config_from_toml(args.config, tracker=args.tracker)
     else:
-        config = tracker_config(args.tracker)
+        config = tracker_config(args.tracker or "ut-bytetrack")
     tracker = build_tracker(config)
     detector = Detector.from_checkpoint(args.checkpoint)
     by_track = sv.ColorLookup.TRACK  # one colour per track id (the default is per class)

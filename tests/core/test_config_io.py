@@ -105,22 +105,26 @@ def test_set_error_is_not_blamed_on_the_file():
         config_from_toml(ISSUE_FILE, overrides=["nope=1"])
 
 
-def test_file_errors(tmp_path):
-    with pytest.raises(UtrackError, match=r"^<text>: not valid TOML"):
-        config_from_toml("max_age = = 4")
-    with pytest.raises(UtrackError, match=r"<text>: no tracker: add tracker"):
-        config_from_toml("max_age = 4")
-    with pytest.raises(UtrackError, match=r"^<text>:1: unknown tracker 'sort'"):
-        config_from_toml('tracker = "sort"')
-    with pytest.raises(UtrackError, match=r"^<text>:1: tracker must be a string"):
-        config_from_toml("tracker = 3")
-    with pytest.raises(UtrackError, match=r"^<text>:2: max_age = \[1, 2\]: a list is not"):
-        config_from_toml('tracker = "ocsort"\nmax_age = [1, 2]')
-    with pytest.raises(UtrackError, match=r"pass pathlib.Path\('tracker.toml'\)"):
-        config_from_toml("tracker.toml")
-    missing = tmp_path / "missing.toml"
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        ("max_age = = 4", r"^<text>: not valid TOML"),
+        ("max_age = 4", r"^<text>: no tracker: add tracker"),
+        ('tracker = "sort"', r"^<text>:1: unknown tracker 'sort'"),
+        ("tracker = 3", r"^<text>:1: tracker must be a string"),
+        ('tracker = "ocsort"\nmax_age = [1, 2]', r"^<text>:2: max_age = \[1, 2\]: a list is not"),
+        ('tracker = "ocsort"\nwhen = 1979-05-27', r"^<text>:2: when = .*: a date is not"),
+        ("tracker.toml", r"pass pathlib.Path\('tracker.toml'\)"),
+    ],
+)
+def test_file_errors(text, pattern):
+    with pytest.raises(UtrackError, match=pattern):
+        config_from_toml(text)
+
+
+def test_unreadable_file(tmp_path):
     with pytest.raises(UtrackError, match=r"missing.toml: cannot read the config file"):
-        config_from_toml(missing)
+        config_from_toml(tmp_path / "missing.toml")
 
 
 def test_write_config_toml_is_read_back(tmp_path):
