@@ -55,10 +55,15 @@ def add_parser(sub: Any) -> None:
 def run_show(args: argparse.Namespace) -> int:
     """Execute ``utrack config show``."""
     name, config = resolve_config(args)
-    options = f"--dataset {args.dataset}" + (" --released" if args.released else "")
+    command = ["utrack config show --tracker", name, "--dataset", args.dataset]
+    command += ["--released"] * args.released
+    command += [] if args.config is None else ["--config", str(args.config)]
+    command += [f"--set {item}" for item in args.set]
     comment = [
-        f"utrack config show --tracker {name} {options}",
-        "Pass to `utrack track --config FILE`; --set KEY=VALUE overrides a key.",
+        " ".join(command),
+        "Every field is listed, so this file fixes the whole configuration (the preset options",
+        "of `utrack track` change nothing it lists). Use: utrack track --config FILE; --set",
+        "KEY=VALUE overrides a key.",
     ]
     sys.stdout.write(config_to_toml(config, tracker=name, comment=comment))
     return 0
