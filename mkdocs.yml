@@ -26,7 +26,7 @@ plugins:
             docstring_style: numpy
             extensions:
               # `#:` comments above module constants are their documentation
-              - scripts/mkdocs_griffe_comments.py:HashColonComments
+              - scripts/griffe_docstrings.py:DocstringExtras
             show_source: false
             show_root_heading: true
             show_root_full_path: true

@@ -4,7 +4,7 @@ Every name in the ``__all__`` of a public module of utrack_core and probyolox mu
 rendered: its module has a ``::: module`` directive (with no ``members`` list, or one that
 names it), or a package above it re-exports it and has a directive. Every such function,
 class and constant must have documentation (a docstring, or a ``#:`` comment that
-scripts/mkdocs_griffe_comments.py turns into one). Static analysis with griffe, as
+scripts/griffe_docstrings.py turns into one). Static analysis with griffe, as
 mkdocstrings does: nothing is imported, so torch is not needed.
 """
 
@@ -38,7 +38,7 @@ def _directives() -> dict[str, set[str] | None]:
 
 
 def _public_modules():
-    ext = griffe.load_extensions("scripts/mkdocs_griffe_comments.py:HashColonComments")
+    ext = griffe.load_extensions("scripts/griffe_docstrings.py:DocstringExtras")
     loader = griffe.GriffeLoader(search_paths=[str(ROOT / "src")], extensions=ext)
     for package in ("utrack_core", "probyolox"):
         loader.load(package)
@@ -119,3 +119,19 @@ def test_directives_name_real_modules() -> None:
     known = {m.path for m in modules} | {f"{m.path}.{n}" for m in modules for n in m.members}
     unknown = sorted(set(_directives()) - known)
     assert not unknown, f"docs/api directives for unknown modules: {unknown}"
+
+
+def test_sphinx_roles_render_as_code() -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "griffe_docstrings", ROOT / "scripts" / "griffe_docstrings.py"
+    )
+    assert spec is not None and spec.loader is not None
+    ext = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ext)
+    text = "See :func:`~utrack_core.boxes.box_iou`, :class:`utrack_core.Detections` and "
+    text += ":meth:`Detections.from_array <utrack_core.Detections.from_array>`."
+    assert ext.plain_roles(text) == (
+        "See `box_iou`, `utrack_core.Detections` and `Detections.from_array`."
+    )
