@@ -312,7 +312,8 @@ def apply_config_file(
     overrides : sequence of str, keyword-only
         ``--set`` items applied after the file's.
     **preset
-        Passed to :func:`~utrack_core.runner.tracker_config` (``dataset``, ``released``).
+        Passed to :func:`~utrack_core.runner.tracker_config` (``dataset``, ``released``,
+        ``variant``).
 
     Returns
     -------
@@ -379,7 +380,8 @@ def config_from_toml(
     overrides : sequence of str, keyword-only
         ``key=value`` items applied after the file's.
     **preset
-        Passed to :func:`~utrack_core.runner.tracker_config`: ``dataset``, ``released``.
+        Passed to :func:`~utrack_core.runner.tracker_config`: ``dataset``, ``released``,
+        ``variant``.
 
     Returns
     -------

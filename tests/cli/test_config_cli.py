@@ -118,3 +118,30 @@ def test_config_show_options(capsys):
     assert config_from_toml(text) == want  # every field is written, so the file stands alone
     status, err = _fail(capsys, "config", "show")
     assert status == 2 and "--tracker is required" in err
+
+
+@pytest.mark.parametrize("variant", ["paper", "calibrated"])
+@pytest.mark.parametrize("name", ["ut-bytetrack", "ut-ocsort"])
+def test_config_show_variants_round_trip(tmp_path, capsys, dets, name, variant):
+    assert main(["config", "show", "--tracker", name, "--variant", variant]) == 0
+    text = capsys.readouterr().out
+    want = tracker_config(name, variant=variant)
+    assert config_from_toml(text) == want
+    assert config_from_toml(text, variant=variant) == want
+    toml = tmp_path / "t.toml"
+    toml.write_text(text, encoding="utf-8")
+    a = _track(capsys, dets, tmp_path / "a.txt", "--config", str(toml))
+    b = _track(capsys, dets, tmp_path / "b.txt", "--tracker", name, "--variant", variant)
+    assert a["config"] == b["config"] == config_to_dict(want)
+    assert (tmp_path / "a.txt").read_bytes() == (tmp_path / "b.txt").read_bytes()
+
+
+def test_variants_differ_and_released_needs_paper(capsys):
+    main(["config", "show", "--tracker", "ut-ocsort", "--variant", "paper"])
+    paper = capsys.readouterr().out
+    main(["config", "show", "--tracker", "ut-ocsort", "--variant", "calibrated"])
+    calibrated = capsys.readouterr().out
+    assert config_from_toml(paper) != config_from_toml(calibrated)
+    status, err = _fail(capsys, "config", "show", "--tracker", "ut-ocsort", "--variant",
+                        "calibrated", "--released")
+    assert status == 2 and "released=True" in err

@@ -8,12 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from ..config_io import config_to_toml
+from ..presets import VARIANTS
 from ..runner import TRACKER_NAMES
 from ._config import resolve_config
 
 EXAMPLES = """examples:
   utrack config show --tracker ut-bytetrack > tracker.toml
   utrack config show --tracker ut-ocsort --dataset bdd100k --released
+  utrack config show --tracker ut-bytetrack --variant calibrated
   utrack track --config tracker.toml --detections dets.txt --output tracks.txt
 
 The output lists every field of the preset; `utrack track --config FILE` reads it back
@@ -49,6 +51,9 @@ def add_parser(sub: Any) -> None:
                       help="selects the paper's thresholds of the UncertaintyTrack variants")
     show.add_argument("--released", action="store_true",
                       help="the authors' released behaviour where it differs from the paper")
+    show.add_argument("--variant", choices=VARIANTS, default="paper",
+                      help="UncertaintyTrack variant of ut-bytetrack / ut-ocsort (as for "
+                      "`utrack track --variant`)")
     show.set_defaults(func=run_show)
 
 
@@ -56,7 +61,7 @@ def run_show(args: argparse.Namespace) -> int:
     """Execute ``utrack config show``."""
     name, config = resolve_config(args)
     command = ["utrack config show --tracker", name, "--dataset", args.dataset]
-    command += ["--released"] * args.released
+    command += ["--released"] * args.released + ["--variant", args.variant]
     command += [] if args.config is None else ["--config", str(args.config)]
     command += [f"--set {item}" for item in args.set]
     comment = [
