@@ -12,7 +12,7 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip>=25.1"
 # torch is pinned to 2.13.0 (the detector extra): other versions pull a multi-GB CUDA build.
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[fast,eval,draw,detector,onnx]" --group dev
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[fast,eval,draw,detector,onnx,ray]" --group dev
 echo "== ruff"
 "$VENV/bin/ruff" check src tests benchmarks
 echo "== mypy (strict, src/utrack_core)"

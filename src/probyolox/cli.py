@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from utrack_core.cli._parallel import add_parallel_arguments
+
 __all__ = ["main"]
 
 EXIT_OK = 0
@@ -89,10 +91,21 @@ def _parser() -> argparse.ArgumentParser:
         "detect",
         help="detect over a video or an image folder and write a detection file",
         description="Detect over a video or an image folder; writes the project's detection "
-        "file with covariances. Interrupted runs resume when rerun with the same settings.",
+        "file with covariances. Interrupted runs resume when rerun with the same settings. "
+        "A --source folder of videos and/or image folders writes one <name>.txt per source "
+        "into the --output folder (finished ones are skipped), in parallel with --workers "
+        "or --ray.",
     )
     det.add_argument("--checkpoint", "-c", type=Path, required=True, metavar="CKPT")
-    det.add_argument("--source", "-s", type=Path, required=True, metavar="VIDEO_OR_DIR")
+    det.add_argument(
+        "--source",
+        "-s",
+        type=Path,
+        required=True,
+        metavar="VIDEO_OR_DIR",
+        help="a video, a folder of images (one sequence), or a folder of videos and/or "
+        "image folders (one detection file each)",
+    )
     det.add_argument("--output", "-o", type=Path, required=True, metavar="PATH")
     det.add_argument(
         "--classes",
@@ -118,6 +131,8 @@ def _parser() -> argparse.ArgumentParser:
     det.add_argument("--restart", action="store_true", help="discard an interrupted run")
     det.add_argument("--overwrite", action="store_true", help="replace an existing output")
     det.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_parallel_arguments(det, what="source (of a --source folder of videos/image folders)",
+                           gpus=True)  # fmt: skip
 
     from .train.cli import add_train_arguments
 
@@ -182,18 +197,26 @@ def _convert(args: argparse.Namespace) -> int:
 def _detect(args: argparse.Namespace) -> int:
     import torch
 
+    from .batch import holds_images
     from .detector import Detector, resolve_device
     from .runner import run_detection
     from .sources import parse_frame_range
 
+    frames = parse_frame_range(args.frames) if args.frames is not None else None
+    classes = [c.strip() for item in args.classes for c in item.split(",") if c.strip()]
+    if args.source.is_dir() and not holds_images(args.source):
+        return _detect_folder(args, frames, classes)
+    if args.workers not in (None, 1) or args.ray is not None:
+        raise ValueError(
+            f"--workers and --ray run the sources of a folder in parallel; {args.source} is "
+            "one sequence (give the folder that holds the videos or image folders)"
+        )
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     if device.type == "cuda":
         torch.backends.cudnn.benchmark = False
         torch.backends.cudnn.deterministic = True
-    frames = parse_frame_range(args.frames) if args.frames is not None else None
-    classes = [c.strip() for item in args.classes for c in item.split(",") if c.strip()]
     detector = Detector.from_checkpoint(
         args.checkpoint,
         classes=classes or None,
@@ -216,6 +239,80 @@ def _detect(args: argparse.Namespace) -> int:
     print(
         f"wrote {summary.output}: {summary.frames} frames{resumed}, {summary.detections} detections"
     )
+    return EXIT_OK
+
+
+def _detect_folder(
+    args: argparse.Namespace, frames: tuple[int, int | None] | None, classes: list[str]
+) -> int:
+    """``detect`` over a folder of videos and/or image folders (one file per source)."""
+    import dataclasses
+
+    import torch
+
+    from utrack_core.cli._parallel import failure_lines, parallel_config
+    from utrack_core.parallel import TaskResult
+
+    from .batch import DetectorRecipe, detect_folder, find_sources
+
+    parallel = parallel_config(args)
+    if args.output.exists() and not args.output.is_dir():
+        raise ValueError(f"{args.output}: --output must be a folder for a folder of sources")
+    found = find_sources(args.source)
+    for path in found.ignored:
+        print(f"ignored {path}: not a video or a folder of images", file=sys.stderr)
+    recipe = DetectorRecipe(
+        checkpoint=str(args.checkpoint),
+        classes=tuple(classes) or None,
+        input_size=args.input_size,
+        postprocess=_postprocess_config(args),
+        device=args.device,
+        # the driver's count, pinned in every worker: results depend on it (batch.py)
+        threads=args.threads or torch.get_num_threads(),
+    )
+    # Build the detector here first, so a bad checkpoint, class or input size fails once,
+    # before any worker starts (workers build their own; a Ray driver may have no GPU).
+    serial = parallel.backend == "serial"
+    detector = (recipe if serial else dataclasses.replace(recipe, device="cpu")).build()
+    if parallel.backend == "ray" and not parallel.gpus_per_worker:
+        parallel = dataclasses.replace(parallel, cpus_per_worker=float(recipe.threads))
+    total = len(found.sources)
+
+    def finished(result: TaskResult) -> None:
+        if not args.no_progress:
+            if result.ok:
+                summary = result.value
+                resumed = f" ({summary.resumed_frames} resumed)" if summary.resumed_frames else ""
+                line = f"wrote {summary.output}: {summary.frames} frames{resumed}"
+                print(f"{line}, {summary.detections} detections", file=sys.stderr)
+            else:
+                print(f"{result.name}: failed: {result.error}", file=sys.stderr)
+
+    results = detect_folder(
+        recipe,
+        found.sources,
+        args.output,
+        frames=frames,
+        batch_size=args.batch_size,
+        restart=args.restart,
+        overwrite=args.overwrite,
+        parallel=parallel,
+        detector=detector if serial else None,
+        on_result=finished,
+    )
+    failed = failure_lines(results)
+    done = sum(r.ok for r in results)
+    print(
+        f"{args.output}: {done} of {total} source(s) detected, "
+        f"{total - len(results)} already finished, {len(failed)} failed"
+    )
+    if failed:
+        print(
+            "probyolox: error: failed source(s) (rerun the same command to redo only these):\n  "
+            + "\n  ".join(failed),
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
     return EXIT_OK
 
 

@@ -11,7 +11,7 @@ import os
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 from .config import ByteTrackConfig, OCSORTConfig, apply_overrides
 from .detections import Detections
@@ -27,6 +27,7 @@ __all__ = [
     "build_tracker",
     "track_file",
     "track_frames",
+    "track_sequence",
     "tracker_config",
 ]
 
@@ -205,3 +206,31 @@ def track_file(
     return SequenceResult(
         counts["frames"], counts["dets"], counts["rows"], time.perf_counter() - start
     )
+
+
+def track_sequence(
+    config: ByteTrackConfig | OCSORTConfig,
+    detections_path: str | os.PathLike[str],
+    output_path: str | os.PathLike[str],
+    **options: Any,
+) -> SequenceResult:
+    """Track one sequence with a new tracker built from `config` (see :func:`track_file`).
+
+    The task function of parallel runs (:mod:`utrack_core.parallel`): a configuration
+    pickles, a tracker need not, and every sequence gets a fresh tracker either way.
+
+    Parameters
+    ----------
+    config : ByteTrackConfig or OCSORTConfig
+        The tracker's configuration.
+    detections_path, output_path : str or PathLike
+        As for :func:`track_file`.
+    **options
+        Keyword options of :func:`track_file` (``first_frame``, ``last_frame``,
+        ``renumber``, ``min_box_area``).
+
+    Returns
+    -------
+    SequenceResult
+    """
+    return track_file(build_tracker(config), detections_path, output_path, **options)

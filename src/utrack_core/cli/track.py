@@ -12,8 +12,10 @@ import numpy as np
 
 from ..config import config_to_dict
 from ..errors import UtrackError
-from ..runner import TRACKER_NAMES, build_tracker, track_file, tracker_config
+from ..parallel import Task, TaskResult, run_tasks
+from ..runner import TRACKER_NAMES, build_tracker, track_sequence, tracker_config
 from ._common import CommandError, Progress, emit_json, say
+from ._parallel import add_parallel_arguments, failure_lines, parallel_config
 
 EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --detections dets/MOT17-09.txt --output out/MOT17-09.txt
@@ -23,6 +25,8 @@ EXAMPLES = """examples:
       --set uncertainty.tau1=0.5 --set max_age=60
   utrack track --format bdd100k --dataset bdd100k --tracker bytetrack \\
       --detections bdd_dets.json --output bdd_tracks.json
+  utrack track --tracker ut-bytetrack --detections dets/ --output results/ --workers 2
+  utrack track --tracker ut-bytetrack --detections /shared/dets/ --output /shared/res/ --ray auto
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
@@ -114,6 +118,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    add_parallel_arguments(p, what="sequence")
     p.set_defaults(func=run)
 
 
@@ -227,9 +232,15 @@ def run(args: argparse.Namespace) -> int:
         "config": config_to_dict(config),
         "sequences": {},
     }
+    try:
+        parallel = parallel_config(args)
+    except ValueError as exc:
+        raise CommandError(str(exc), 2) from None
     bar = Progress(len(targets), "tracking", quiet=args.quiet or len(targets) == 1)
+    tasks: list[Task] = []
     for det_path, out_path in targets:
         name = out_path.stem
+        summary["sequences"][name] = None  # keeps the order of the folder
         if out_path.exists() and not args.overwrite and src.is_dir():
             summary["sequences"][name] = {"skipped": "result exists (use --overwrite)"}
             bar.step()
@@ -238,33 +249,50 @@ def run(args: argparse.Namespace) -> int:
         cfg = config
         if args.scale_buffer_with_frame_rate:
             cfg = _with_sequence_frame_rate(config, args.gt, name)
-        result = track_file(
-            build_tracker(cfg),
-            det_path,
-            out_path,
-            first_frame=first,
-            last_frame=last,
-            renumber=renumber,
-            min_box_area=args.min_box_area,
-        )
+        options = {
+            "first_frame": first,
+            "last_frame": last,
+            "renumber": renumber,
+            "min_box_area": args.min_box_area,
+        }
+        tasks.append(Task(name, (cfg, det_path, out_path), options))
         summary["sequences"][name] = {
             "detections": os.fspath(det_path),
             "output": os.fspath(out_path),
-            "frames": result.frames,
-            "input_detections": result.detections,
-            "rows": result.rows,
-            "seconds": round(result.seconds, 4),
             "frame_range": [first, last],
             "renumbered": renumber,
         }
-        if not bar.enabled:
-            say(
-                f"{name}: {result.frames} frames, {result.rows} rows -> {out_path} "
-                f"({result.frames / max(result.seconds, 1e-9):.0f} frames/s)",
-                quiet=args.quiet,
+
+    def finished(done: TaskResult) -> None:
+        entry = summary["sequences"][done.name]
+        if done.ok:
+            result = done.value
+            entry.update(
+                frames=result.frames,
+                input_detections=result.detections,
+                rows=result.rows,
+                seconds=round(result.seconds, 4),
             )
+            if not bar.enabled:
+                say(
+                    f"{done.name}: {result.frames} frames, {result.rows} rows -> "
+                    f"{entry['output']} ({result.frames / max(result.seconds, 1e-9):.0f} frames/s)",
+                    quiet=args.quiet,
+                )
+        else:
+            entry.update(failed=done.error, error=done.error_type)
         bar.step()
+
+    results = run_tasks(track_sequence, tasks, config=parallel, on_result=finished)
     bar.close()
     if args.json:
         emit_json(summary)
+    failed = failure_lines(results)
+    if failed and not src.is_dir():
+        raise CommandError(str(results[0].error))
+    if failed:
+        raise CommandError(
+            f"{len(failed)} of {len(tasks)} sequence(s) failed (the others are written; rerun "
+            "the same command to redo only these):\n  " + "\n  ".join(failed)
+        )
     return 0
