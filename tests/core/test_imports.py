@@ -18,6 +18,7 @@ import utrack_core
 
 FORBIDDEN = (
     "torch", "scipy", "cv2", "lap", "trackeval", "matplotlib", "PIL", "probyolox", "numba",
+    "ray",
 )
 PACKAGE_DIR = Path(utrack_core.__file__).resolve().parent
 
@@ -107,6 +108,19 @@ def test_numpy_backend_never_imports_numba() -> None:
     loaded = json.loads(out.stdout.strip().splitlines()[-1])["loaded"]
     assert "numba" not in loaded
     assert not {"torch", "cv2", "trackeval"} & set(loaded)  # SciPy/lap: the solver's choice
+
+
+def test_probyolox_and_its_command_line_never_import_ray() -> None:
+    """Ray is the optional back-end of --ray: importing the detector side never loads it."""
+    pytest.importorskip("torch", reason="probyolox needs torch")
+    res = _run(
+        "import json, sys, probyolox, probyolox.cli, probyolox.batch, utrack_core.parallel; "
+        "import utrack_core.cli.track; "
+        "print(json.dumps({'loaded': sorted({m.split('.')[0] for m, mod in sys.modules.items() "
+        "if mod is not None})}))"
+    )
+    assert "torch" in res["loaded"]  # the import really happened
+    assert "ray" not in res["loaded"]
 
 
 def _imported_roots(path: Path) -> set[str]:
