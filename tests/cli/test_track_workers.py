@@ -52,7 +52,9 @@ def test_workers_write_the_serial_bytes(tmp_path):
             assert entry[key] == other[key]
     # a rerun resumes: every file exists, so nothing is tracked again
     again = json.loads(_track(dets, tmp_path / "w", "--workers", "2", "--json").stdout)
-    assert {e["skipped"] for e in again["sequences"].values()} == {"result exists (use --overwrite)"}
+    assert {e["skipped"] for e in again["sequences"].values()} == {
+        "result exists (use --overwrite)"
+    }
 
 
 def test_a_failing_sequence_is_named_and_the_others_are_written(tmp_path):

@@ -13,7 +13,7 @@ import uuid
 
 import pytest
 
-from utrack_core.parallel import ParallelConfig, Task, TaskResult, run_tasks
+from utrack_core.parallel import ParallelConfig, Task, run_tasks
 
 SERIAL = ParallelConfig()
 TWO = ParallelConfig(workers=2)
@@ -23,7 +23,9 @@ TWO = ParallelConfig(workers=2)
 def test_results_in_task_order_with_failures_by_name(config):
     tasks = [Task(f"t{i}", (divmod, 10 + i, 3 - i)) for i in range(5)]  # t3: divide by 0
     seen: list[str] = []
-    results = run_tasks(operator.call, tasks, config=config, on_result=lambda r: seen.append(r.name))
+    results = run_tasks(
+        operator.call, tasks, config=config, on_result=lambda r: seen.append(r.name)
+    )
     assert [r.name for r in results] == [f"t{i}" for i in range(5)]
     assert [r.value for r in results] == [(3, 1), (5, 1), (12, 0), None, (-14, 0)]
     bad = results[3]
