@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from ..conftest import shared_path
 from .test_cli import ENV, _synthetic, utrack
 
 
@@ -118,3 +119,26 @@ def test_a_killed_worker_then_a_rerun_gives_the_serial_files(tmp_path):
     assert len(done_before) < 6
     _track(dets, out, "--workers", "2")  # resumes: only the missing ones
     _same_files(tmp_path / "s", out)
+
+
+def test_eval_with_workers_gives_the_serial_scores(tmp_path):
+    pytest.importorskip("trackeval")
+    gt = shared_path("reference", "gt_val_half")
+    res = shared_path("reference", "bytetrack_plain")
+    seqs = ["MOT17-05-FRCNN", "MOT17-09-FRCNN"]
+    common = ["eval", "--gt", gt, "--results", res, "--sequences", *seqs, "--quiet"]
+    utrack(*common, "--json", tmp_path / "s.json")
+    utrack(*common, "--json", tmp_path / "w.json", "--workers", "2")
+    serial, parallel = (json.loads((tmp_path / n).read_text()) for n in ("s.json", "w.json"))
+    assert serial == parallel
+    assert sorted(serial["sequences"]) == seqs
+    # a failing sequence names itself (a frame beyond seqLength)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for s in seqs:
+        (bad / f"{s}.txt").write_bytes((res / f"{s}.txt").read_bytes())
+    with (bad / "MOT17-09-FRCNN.txt").open("a") as fh:
+        fh.write("9999,1,10,10,20,20,0.9,-1,-1,-1\n")
+    proc = utrack(*common[:4], bad, *common[5:], "--workers", "2", check=False)
+    assert proc.returncode == 1
+    assert "sequence MOT17-09-FRCNN:" in proc.stderr

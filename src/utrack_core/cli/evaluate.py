@@ -11,11 +11,13 @@ from typing import Any
 
 from ..errors import UtrackError
 from ._common import CommandError, emit_json, write_json
+from ._parallel import add_parallel_arguments, parallel_config
 
 EXAMPLES = """examples:
   utrack eval --gt MOT17/val_half --results results/
   utrack eval --gt MOT17/val_half --results results/ --json scores.json --csv scores.csv
   utrack eval --format bdd100k --gt labels.json --results predictions.json
+  utrack eval --gt MOT17/val_half --results results/ --workers 2
 """
 
 
@@ -44,6 +46,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--csv", type=Path, dest="csv_path", help="write one row per sequence as CSV")
     p.add_argument("--print-json", action="store_true", help="print the JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_parallel_arguments(p, what="sequence")
     p.set_defaults(func=run)
 
 
@@ -65,11 +68,16 @@ def run(args: argparse.Namespace) -> int:
     from .. import eval as ev
 
     try:
+        parallel = parallel_config(args)
         if args.format == "bdd100k":
-            result = ev.evaluate_bdd100k(args.gt, args.results)
+            result = ev.evaluate_bdd100k(args.gt, args.results, parallel=parallel)
         else:
             result = ev.evaluate_mot_challenge(
-                args.gt, args.results, sequences=args.sequences, benchmark=args.benchmark
+                args.gt,
+                args.results,
+                sequences=args.sequences,
+                benchmark=args.benchmark,
+                parallel=parallel,
             )
     except ImportError as exc:
         raise CommandError(str(exc)) from None

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UtrackError
+from ..parallel import ParallelConfig
 from .results import ClassResult, EvaluationResult, TrackingScores
 
 __all__ = ["INSTALL_HINT", "evaluate_dataset", "import_trackeval", "trackeval_errors"]
@@ -164,6 +165,24 @@ def _class_mean(
     }
 
 
+def _eval_sequence(
+    seq: str,
+    dataset: Any,
+    tracker: str,
+    classes: list[str],
+    metrics: list[Any],
+    names: list[str],
+    what: str,
+) -> dict[str, Any]:
+    """TrackEval's ``eval_sequence`` in a worker, its errors turned into UtrackError there."""
+    trackeval = import_trackeval("evaluation")
+    with trackeval_errors(trackeval, what):
+        result: dict[str, Any] = trackeval.eval.eval_sequence(
+            seq, dataset, tracker, classes, metrics, names
+        )
+    return result
+
+
 def evaluate_dataset(
     trackeval: Any,
     dataset: Any,
@@ -172,13 +191,20 @@ def evaluate_dataset(
     benchmark: str,
     display_names: Mapping[str, str] | None = None,
     ignore_empty_classes: bool = True,
+    parallel: ParallelConfig | None = None,
+    what: str | None = None,
 ) -> EvaluationResult:
     """Evaluate one tracker of a constructed TrackEval dataset with HOTA, CLEAR, Identity.
 
     Must run inside :func:`trackeval_errors`. ``display_names`` maps TrackEval's sequence
-    names to the names reported (default: unchanged).
+    names to the names reported (default: unchanged). With a parallel `parallel`, the
+    sequences are evaluated by :func:`utrack_core.parallel.run_tasks` (TrackEval's own
+    per-sequence function on a pickled copy of the dataset, as its ``USE_PARALLEL`` does);
+    ``what`` names the data in error messages.
     """
     quiet = {"PRINT_CONFIG": False}
+    if what is None:
+        what = tracker
     metrics = [
         trackeval.metrics.HOTA(quiet),
         trackeval.metrics.CLEAR({**quiet, "THRESHOLD": 0.5}),
@@ -189,10 +215,20 @@ def evaluate_dataset(
     classes = list(dataset.class_list)
     seqs = sorted(dataset.seq_list)
     # res[seq][cls][metric_name][field], exactly as Evaluator.evaluate builds it
-    res = {
-        seq: trackeval.eval.eval_sequence(seq, dataset, tracker, classes, metrics, names)
-        for seq in seqs
-    }
+    if parallel is None or parallel.backend == "serial":
+        res = {
+            seq: trackeval.eval.eval_sequence(seq, dataset, tracker, classes, metrics, names)
+            for seq in seqs
+        }
+    else:
+        from ..parallel import Task, run_tasks
+
+        tasks = [Task(seq, (seq, dataset, tracker, classes, metrics, names, what)) for seq in seqs]
+        done = run_tasks(_eval_sequence, tasks, config=parallel)
+        failed = [r for r in done if not r.ok]
+        if failed:
+            raise UtrackError("; ".join(f"sequence {r.name}: {r.error}" for r in failed))
+        res = {r.name: r.value for r in done}
     by_class = {
         cls: {
             name: metric.combine_sequences({seq: res[seq][cls][name] for seq in seqs})

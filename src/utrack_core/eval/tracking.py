@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Literal, get_args
 
 from ..errors import UtrackError
+from ..parallel import ParallelConfig
 from ._scalabel import load_videos, write_trackeval_files
 from ._seqinfo import SEQINFO_NAME, find_sequences, read_seqinfo, seqinfo_length
 from ._trackeval import evaluate_dataset, import_trackeval, trackeval_errors
@@ -47,6 +48,7 @@ def evaluate_mot_challenge(
     sequences: Sequence[str] | None = None,
     benchmark: MOTBenchmark = "MOT17",
     preprocess: bool = True,
+    parallel: ParallelConfig | None = None,
 ) -> EvaluationResult:
     """Score MOTChallenge result files with TrackEval's ``MotChallenge2DBox``.
 
@@ -73,6 +75,10 @@ def evaluate_mot_challenge(
         TrackEval's ``DO_PREPROC``: remove tracker boxes matched (IoU >= 0.5) to distractor
         gt, and ignore gt rows with ``conf == 0`` and non-pedestrian classes. The
         MOTChallenge rules; the reference numbers use it.
+    parallel : ParallelConfig, optional
+        Evaluate the sequences on local worker processes or Ray
+        (:mod:`utrack_core.parallel`; the folders must be visible to the workers); default
+        one after the other in this process. Same scores either way.
 
     Returns
     -------
@@ -154,7 +160,10 @@ def evaluate_mot_challenge(
     }
     with trackeval_errors(trackeval, f"{res_root} against {gt_root}"):
         dataset = trackeval.datasets.MotChallenge2DBox(config)
-        return evaluate_dataset(trackeval, dataset, res_root.name, benchmark=benchmark)
+        what = f"{res_root} against {gt_root}"
+        return evaluate_dataset(
+            trackeval, dataset, res_root.name, benchmark=benchmark, parallel=parallel, what=what
+        )
 
 
 def evaluate_bdd100k(
@@ -163,6 +172,7 @@ def evaluate_bdd100k(
     *,
     classes: Sequence[BDD100KClass] | None = None,
     empty_classes: Literal["include", "ignore"] = "include",
+    parallel: ParallelConfig | None = None,
 ) -> EvaluationResult:
     """Score BDD100K box tracking (Scalabel JSON) with TrackEval's ``BDD100K`` dataset.
 
@@ -185,6 +195,10 @@ def evaluate_bdd100k(
         TrackEval's ``Evaluator`` reports as ``cls_comb_cls_av`` and how the official
         BDD100K toolkit averages its ``m`` metrics over the eight classes) or are left
         out (``"ignore"``, TrackEval's ``ignore_empty_classes=True``).
+    parallel : ParallelConfig, optional
+        Evaluate the videos on local worker processes or Ray (:mod:`utrack_core.parallel`);
+        the converted files live in a temporary folder of this machine, so Ray workers
+        must share its file system (``ray_address="local"``). Same scores either way.
 
     Returns
     -------
@@ -265,4 +279,6 @@ def evaluate_bdd100k(
                 benchmark="BDD100K",
                 display_names=names,
                 ignore_empty_classes=empty_classes == "ignore",
+                parallel=parallel,
+                what=f"{predictions} against {gt}",
             )
