@@ -8,6 +8,7 @@ rows for ByteTrack and OC-SORT:
 scores every row with TrackEval and prints/saves the tables with the exact configuration.
 
   python benchmarks/ablation.py --detections DIR --gt DIR [--output DIR] [--released]
+      [--workers N | --ray ADDRESS]
 
 DIR of detections: one ``<seq>.txt`` per sequence (utrack-detections with covariances,
 frames numbered like the gt). DIR of gt: ``<seq>/gt/gt.txt`` + ``<seq>/seqinfo.ini``.
@@ -20,7 +21,6 @@ import argparse
 import dataclasses
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -30,8 +30,9 @@ from _bench import environment, print_environment, save_csv, save_json, table
 
 from utrack_core.config import UncertaintyConfig, config_to_dict
 from utrack_core.costs import CHI2_4DOF_95
+from utrack_core.parallel import ParallelConfig, Task, run_tasks
 from utrack_core.presets import baseline, uncertaintytrack
-from utrack_core.runner import build_tracker, track_file
+from utrack_core.runner import track_sequence
 
 COLUMNS = ["MOTA", "IDF1", "HOTA", "FP", "FN", "IDs"]
 #: The paper's Table I rows (MOT17 val half, no interpolation), for side-by-side printing.
@@ -101,28 +102,39 @@ def ablation_configs(
 
 
 def run_rows(
-    rows: list[tuple[str, Any]], detections: Path, gt: Path, out: Path, sequences: list[str]
+    rows: list[tuple[str, Any]],
+    detections: Path,
+    gt: Path,
+    out: Path,
+    sequences: list[str],
+    parallel: ParallelConfig | None = None,
 ) -> list[dict[str, Any]]:
-    """Track and score every row; return one record per row."""
+    """Track and score every row; return one record per row.
+
+    Every (row, sequence) pair is one task of ``utrack_core.parallel.run_tasks``, so
+    ``parallel`` spreads the whole table over local workers or Ray; the files, and so the
+    scores, are the same as a serial run's. ``tracking_seconds`` sums the per-sequence
+    tracking times (reading and writing included), comparable across the modes.
+    """
     from utrack_core.eval import evaluate_mot_challenge
 
-    records = []
-    for i, (label, cfg) in enumerate(rows):
+    tasks = []
+    for i, (_label, cfg) in enumerate(rows):
         res_dir = out / f"row{i}"
         res_dir.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        frames = 0
         for seq in sequences:
-            r = track_file(
-                build_tracker(cfg),
-                detections / f"{seq}.txt",
-                res_dir / f"{seq}.txt",
-                first_frame=1,
-                last_frame=_length(gt / seq),
-            )
-            frames += r.frames
-        seconds = time.perf_counter() - t0
-        ev = evaluate_mot_challenge(gt, res_dir, sequences=sequences)
+            files = (cfg, detections / f"{seq}.txt", res_dir / f"{seq}.txt")
+            tasks.append(Task(f"row{i}/{seq}", files, {"last_frame": _length(gt / seq)}))
+    done = {r.name: r for r in run_tasks(track_sequence, tasks, config=parallel)}
+    failed = [f"{r.name}: {r.error}" for r in done.values() if not r.ok]
+    if failed:
+        raise SystemExit("tracking failed:\n  " + "\n  ".join(failed))
+    records = []
+    for i, (label, cfg) in enumerate(rows):
+        runs = [done[f"row{i}/{seq}"].value for seq in sequences]
+        frames = sum(r.frames for r in runs)
+        seconds = sum(r.seconds for r in runs)
+        ev = evaluate_mot_challenge(gt, out / f"row{i}", sequences=sequences, parallel=parallel)
         c = ev.combined
         rec = {
             "label": label,
@@ -141,6 +153,16 @@ def run_rows(
             flush=True,
         )
     return records
+
+
+def add_parallel_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="run on Ray (local, auto, host:port)")
+
+
+def parallel_from(args: argparse.Namespace) -> ParallelConfig:
+    workers = None if args.ray and args.workers == 1 else args.workers
+    return ParallelConfig(workers=workers, ray_address=args.ray)
 
 
 def _length(seq_dir: Path) -> int:
@@ -199,7 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dataset", choices=["mot17", "bdd100k"], default="mot17")
     p.add_argument("--released", action="store_true")
     p.add_argument("--no-extra", action="store_true", help="only the cumulative Table V rows")
+    add_parallel_options(p)
     args = p.parse_args(argv)
+    parallel = parallel_from(args)
     env = environment()
     print_environment(env)
     seqs = sorted(d.name for d in args.gt.iterdir() if (d / "seqinfo.ini").is_file())
@@ -210,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
             rows = ablation_configs(
                 tracker, args.dataset, released=args.released, extra=not args.no_extra
             )
-            results[tracker] = run_rows(rows, args.detections, args.gt, Path(tmp) / tracker, seqs)
+            results[tracker] = run_rows(
+                rows, args.detections, args.gt, Path(tmp) / tracker, seqs, parallel
+            )
     report(
         results,
         args.output,
@@ -220,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
             "detections": str(args.detections),
             "gt": str(args.gt),
             "released": args.released,
+            "parallel": {"workers": parallel.workers, "ray": parallel.ray_address},
             "thresholds_tuned": "none: the paper's tau1/tau2 are used as published",
         },
         paper=args.dataset == "mot17",

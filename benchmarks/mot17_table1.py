@@ -11,6 +11,7 @@
    print the paper's Table I columns next to the paper's rows.
 
   python benchmarks/mot17_table1.py [--data ../shared/data/MOT17] [--output DIR] [--quick]
+      [--workers N | --ray ADDRESS]
 
 No threshold is tuned: tau1/tau2 and every tracker setting are the published values, so no
 number here is fitted on the sequence it is reported for (the covariance model of a
@@ -30,7 +31,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _bench import SHARED, environment, print_environment, save_csv, save_json, table
-from ablation import COLUMNS, ablation_configs, report, run_rows
+from ablation import (
+    COLUMNS,
+    ablation_configs,
+    add_parallel_options,
+    parallel_from,
+    report,
+    run_rows,
+)
 
 from utrack_core.calibration import (
     ConstantCovarianceModel,
@@ -45,6 +53,7 @@ from utrack_core.calibration import (
 )
 from utrack_core.eval import write_half_split_gt
 from utrack_core.io import read_seqinfo
+from utrack_core.parallel import ParallelConfig
 
 SEED = 0
 
@@ -61,24 +70,32 @@ def fit_three(data: MatchedDetections) -> dict[str, object]:
 TUNE_GRID = [(rule, tau2) for rule in ("paper", "axis_aligned") for tau2 in (0.3, 0.5, 0.8)]
 
 
-def tune_loo(tracker: str, cov_dir: Path, gt: Path, out: Path, names: list[str]) -> dict:
+def tune_loo(tracker: str, cov_dir: Path, gt: Path, out: Path, names: list[str],
+             parallel: ParallelConfig | None = None) -> dict:
     """Run the grid on every sequence, choose per held-out sequence from the other six."""
     import dataclasses
 
     from utrack_core.eval import evaluate_mot_challenge
+    from utrack_core.parallel import Task, run_tasks
     from utrack_core.presets import uncertaintytrack
-    from utrack_core.runner import build_tracker, track_file
+    from utrack_core.runner import track_sequence
 
     full = uncertaintytrack(tracker, "mot17")
     per_seq: dict[tuple[str, float], dict] = {}
+    tasks = []
     for rule, tau2 in TUNE_GRID:
         cfg = dataclasses.replace(full, uncertainty=dataclasses.replace(full.uncertainty, ellipse_rule=rule, tau2=tau2))
         d = out / f"{rule}_{tau2}"
         d.mkdir(parents=True, exist_ok=True)
         for seq in names:
-            track_file(build_tracker(cfg), cov_dir / f"{seq}.txt", d / f"{seq}.txt", first_frame=1,
-                       last_frame=read_seqinfo(gt / seq / "seqinfo.ini").seq_length)
-        ev = evaluate_mot_challenge(gt, d, sequences=names)
+            last = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
+            tasks.append(Task(f"{rule}_{tau2}/{seq}", (cfg, cov_dir / f"{seq}.txt", d / f"{seq}.txt"),
+                              {"last_frame": last}))
+    failed = [f"{r.name}: {r.error}" for r in run_tasks(track_sequence, tasks, config=parallel) if not r.ok]
+    if failed:
+        raise SystemExit("tracking failed:\n  " + "\n  ".join(failed))
+    for rule, tau2 in TUNE_GRID:
+        ev = evaluate_mot_challenge(gt, out / f"{rule}_{tau2}", sequences=names, parallel=parallel)
         per_seq[(rule, tau2)] = {n: ev.sequences[n] for n in names}
 
     def objective(key: tuple[str, float], held_out: str) -> float:
@@ -114,7 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="3 sequences, cumulative rows only")
     p.add_argument("--samples", type=int, default=100, help="Energy Score draws per detection")
     p.add_argument("--no-tune", action="store_true", help="skip the leave-one-out threshold choice")
+    add_parallel_options(p)
     args = p.parse_args(argv)
+    parallel = parallel_from(args)
     start = time.perf_counter()
     env = environment()
     print_environment(env)
@@ -224,10 +243,10 @@ def main(argv: list[str] | None = None) -> int:
         for tracker in ("bytetrack", "ocsort"):
             print(f"\n{tracker} (protocol (2) covariances):")
             rows = ablation_configs(tracker, "mot17", extra=not args.quick)
-            results[tracker] = run_rows(rows, cov_dir, gt, tmp_path / "res" / tracker, names)
+            results[tracker] = run_rows(rows, cov_dir, gt, tmp_path / "res" / tracker, names, parallel)
             if not args.no_tune:
                 print(f"{tracker}: leave-one-sequence-out choice of the ellipse rule and tau2")
-                tuned[tracker] = tune_loo(tracker, cov_dir, gt, tmp_path / "tune" / tracker, names)
+                tuned[tracker] = tune_loo(tracker, cov_dir, gt, tmp_path / "tune" / tracker, names, parallel)
     meta = {
         "environment": env,
         "sequences": names,

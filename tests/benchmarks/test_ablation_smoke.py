@@ -16,7 +16,8 @@ from utrack_core.cli.demo import sample_dir
 REPO = Path(__file__).resolve().parents[2]
 
 
-def test_ablation_script_on_the_bundled_sample(tmp_path):
+def _ablation(tmp_path, *extra):
+    """Run benchmarks/ablation.py on the bundled sample; return (stdout, output folder)."""
     pytest.importorskip("trackeval")
     src = sample_dir()
     dets = tmp_path / "dets"
@@ -43,6 +44,7 @@ def test_ablation_script_on_the_bundled_sample(tmp_path):
             "--output",
             str(out),
             "--no-extra",
+            *extra,
         ],
         capture_output=True,
         text=True,
@@ -50,7 +52,18 @@ def test_ablation_script_on_the_bundled_sample(tmp_path):
         check=False,
     )
     assert proc.returncode == 0, proc.stderr
-    assert "# command:" in proc.stdout  # reproducibility header
+    return proc.stdout, out
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    pytest.importorskip("trackeval")
+    return _ablation(tmp_path_factory.mktemp("serial"))
+
+
+def test_ablation_script_on_the_bundled_sample(serial_run):
+    stdout, out = serial_run
+    assert "# command:" in stdout  # reproducibility header
     with (out / "table5.csv").open() as fh:
         rows = list(csv.reader(fh))
     labels = [r[1] for r in rows[1:]]
@@ -68,3 +81,10 @@ def test_ablation_script_on_the_bundled_sample(tmp_path):
     full = data["results"]["bytetrack"][4]
     assert full["config"]["uncertainty"]["greedy_matching"] is True
     assert (out / "table1.csv").is_file()
+
+
+def test_ablation_with_workers_gives_the_serial_tables(tmp_path, serial_run):
+    _, serial = serial_run
+    _, out = _ablation(tmp_path, "--workers", "2")
+    for name in ("table1.csv", "table5.csv"):
+        assert (out / name).read_text() == (serial / name).read_text()
