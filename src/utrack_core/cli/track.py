@@ -211,6 +211,12 @@ def run(args: argparse.Namespace) -> int:
     if not src.exists():
         raise CommandError(f"{src}: no such file or folder")
     if args.format == "bdd100k":
+        if args.workers not in (None, 1) or args.ray is not None:
+            raise CommandError(
+                "--workers and --ray run a folder of MOT detection files; "
+                "--format bdd100k tracks its one JSON file in this process",
+                2,
+            )
         return run_bdd100k(args, config)
     if src.is_dir():
         jobs = sorted(src.glob("*.txt"))
