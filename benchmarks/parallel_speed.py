@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import shutil
 import statistics
 import subprocess
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         modes["--ray local"] = ["--ray", "local"]
     times: dict[str, list[float]] = {m: [] for m in modes}
     identical: dict[str, bool] = {}
+    loads: list[float] = []  # other processes compete for the cores: reported, not hidden
     with tempfile.TemporaryDirectory() as tmp:
         dets = Path(tmp) / "dets"
         dets.mkdir()
@@ -81,7 +83,9 @@ def main(argv: list[str] | None = None) -> int:
             for mode, extra in modes.items():
                 out = Path(tmp) / mode.replace(" ", "_").strip("-")
                 times[mode].append(_run(dets, out, extra))
-                print(f"  repeat {r + 1} {mode:14s} {times[mode][-1]:7.2f} s", flush=True)
+                loads.append(os.getloadavg()[0])
+                print(f"  repeat {r + 1} {mode:14s} {times[mode][-1]:7.2f} s"
+                      f"  (1-min load average after it: {loads[-1]:.1f})", flush=True)
                 if mode != "serial":
                     identical[mode] = _same(Path(tmp) / "serial", out) and identical.get(mode, True)
     base = statistics.median(times["serial"])
@@ -100,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             "times_s": times,
             "speedup_vs_serial": {m: base / statistics.median(t) for m, t in times.items()},
             "identical_to_serial": identical,
+            "load_average_after_each_run": loads,
         },
     )
     print(f"saved {args.output}")

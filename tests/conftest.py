@@ -31,3 +31,14 @@ def shared_path(*parts: str) -> Path:
     if not path.exists():
         pytest.skip(f"needs {path} (the team's shared data folder beside the repository)")
     return path
+
+
+def write_video(path: Path, frames: list[np.ndarray]) -> None:
+    """Write BGR frames as a small MJPG ``.avi`` (needs opencv-python-headless)."""
+    import cv2
+
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (w, h))
+    for frame in frames:
+        writer.write(frame)
+    writer.release()

@@ -23,7 +23,7 @@ from utrack_core.parallel import ParallelConfig, Task, TaskResult, run_tasks
 from .config import PostprocessConfig
 from .detector import Detector
 from .errors import SourceError
-from .runner import PARTIAL_SUFFIX, RunSummary, run_detection
+from .runner import PARTIAL_SUFFIX, run_detection
 from .sources import IMAGE_EXTENSIONS
 
 __all__ = [
@@ -148,27 +148,6 @@ class DetectorRecipe:
         )
 
 
-def _detect_source(
-    detector: Detector,
-    source: Path,
-    output: Path,
-    *,
-    frames: tuple[int, int | None] | None,
-    batch_size: int,
-    restart: bool,
-    overwrite: bool,
-) -> RunSummary:
-    return run_detection(
-        detector,
-        source,
-        output,
-        frames=frames,
-        batch_size=batch_size,
-        restart=restart,
-        overwrite=overwrite,
-    )
-
-
 def detect_folder(
     recipe: DetectorRecipe,
     sources: Sequence[tuple[str, Path]],
@@ -222,4 +201,4 @@ def detect_folder(
     if detector is not None and config.backend == "serial":
         prebuilt = detector
         setup = lambda: prebuilt  # noqa: E731 - serial only: never pickled
-    return run_tasks(_detect_source, tasks, config=config, setup=setup, on_result=on_result)
+    return run_tasks(run_detection, tasks, config=config, setup=setup, on_result=on_result)

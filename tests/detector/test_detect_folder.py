@@ -15,6 +15,8 @@ from probyolox.batch import find_sources  # noqa: E402
 from probyolox.cli import main  # noqa: E402
 from probyolox.errors import SourceError  # noqa: E402
 
+from ..conftest import write_video  # noqa: E402
+
 CKPT = "pets09-person"  # bundled with the package
 
 
@@ -27,16 +29,9 @@ def _args(source: Path, output: Path, *extra: str) -> list[str]:
 @pytest.fixture(scope="module")
 def two_videos(vtest_frames: list, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with two short videos (2 and 1 frames of vtest.avi) and a stray file."""
-    import cv2
-
     folder = tmp_path_factory.mktemp("videos")
-    for name, frames in (("a", vtest_frames[:2]), ("b", vtest_frames[2:3])):
-        h, w = frames[0].shape[:2]
-        writer = cv2.VideoWriter(str(folder / f"{name}.avi"), cv2.VideoWriter_fourcc(*"MJPG"),
-                                 10, (w, h))  # fmt: skip
-        for frame in frames:
-            writer.write(frame)
-        writer.release()
+    write_video(folder / "a.avi", vtest_frames[:2])
+    write_video(folder / "b.avi", vtest_frames[2:3])
     (folder / "notes.md").write_text("not a video")
     return folder
 

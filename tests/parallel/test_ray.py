@@ -22,8 +22,8 @@ ray = pytest.importorskip("ray", reason="the Ray back-end needs: pip install 'ut
 from utrack_core.cli import main as utrack  # noqa: E402
 from utrack_core.parallel import ParallelConfig, Task, run_tasks  # noqa: E402
 
-from ..cli.test_cli import _synthetic  # noqa: E402
-from ..conftest import shared_path  # noqa: E402
+from ..cli.test_track_workers import _folder, _same_files  # noqa: E402
+from ..conftest import shared_path, write_video  # noqa: E402
 
 RAY = ParallelConfig(ray_address="local", workers=2)
 
@@ -60,25 +60,10 @@ def test_setup_runs_once_per_actor_and_a_dead_actor_is_replaced():
     assert [r.error_type for r in results] == ["WorkerDied", None, None, None]
 
 
-def _folder(root: Path, n: int, frames: int) -> Path:
-    dets = root / "dets"
-    dets.mkdir()
-    for k in range(n):
-        _synthetic(dets / f"seq{k}.txt", frames=frames + 7 * k)
-    return dets
-
-
 def _track(dets: Path, out: Path, *extra: str) -> int:
     args = ["track", "--tracker", "ut-bytetrack", "--detections", str(dets), "--output",
             str(out), "--quiet", *extra]  # fmt: skip
     return utrack(args)
-
-
-def _same_files(a: Path, b: Path) -> None:
-    names = sorted(p.name for p in a.glob("*.txt"))
-    assert names == sorted(p.name for p in b.glob("*.txt")) and names
-    for name in names:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
 def test_track_serial_workers_and_ray_write_the_same_bytes(tmp_path):
@@ -148,13 +133,8 @@ def test_detect_folder_on_ray_equals_single_runs(tmp_path, capsys):
     capture.release()
     videos = tmp_path / "videos"
     videos.mkdir()
-    for name, chunk in (("a", frames[:2]), ("b", frames[2:])):
-        h, w = chunk[0].shape[:2]
-        writer = cv2.VideoWriter(str(videos / f"{name}.avi"), cv2.VideoWriter_fourcc(*"MJPG"),
-                                 10, (w, h))  # fmt: skip
-        for frame in chunk:
-            writer.write(frame)
-        writer.release()
+    write_video(videos / "a.avi", frames[:2])
+    write_video(videos / "b.avi", frames[2:])
     common = ["--checkpoint", "pets09-person", "--input-size", "320", "--no-progress"]
     for name in ("a", "b"):
         args = ["detect", *common, "--source", str(videos / f"{name}.avi"),

@@ -246,7 +246,6 @@ def run(args: argparse.Namespace) -> int:
     tasks: list[Task] = []
     for det_path, out_path in targets:
         name = out_path.stem
-        summary["sequences"][name] = None  # keeps the order of the folder
         if out_path.exists() and not args.overwrite and src.is_dir():
             summary["sequences"][name] = {"skipped": "result exists (use --overwrite)"}
             bar.step()
