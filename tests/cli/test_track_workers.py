@@ -115,8 +115,8 @@ def test_a_killed_worker_then_a_rerun_gives_the_serial_files(tmp_path):
     assert killed is not None, "no worker to kill: the run ended too early"
     assert proc.returncode == 1, stderr
     assert "worker process died" in stderr and "sequence(s) failed" in stderr
-    done_before = sorted(p.name for p in out.glob("seq*.txt"))
-    assert len(done_before) < 6
+    # every file present is complete (atomic writes); a killed task's file may exist
+    # (killed after its write, before it returned), the rerun then skips it
     _track(dets, out, "--workers", "2")  # resumes: only the missing ones
     _same_files(tmp_path / "s", out)
 

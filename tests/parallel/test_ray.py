@@ -118,7 +118,7 @@ def test_a_killed_ray_worker_then_a_rerun_gives_the_serial_files(tmp_path, capsy
     assert status == 1
     err = capsys.readouterr().err
     assert "worker process died" in err and "sequence(s) failed" in err
-    assert len(list(out.glob("seq*.txt"))) < 6
+    # (the killed task's file may exist: a kill after its atomic write, before it returned)
     assert _track(dets, out, "--ray", "local") == 0  # resumes: only the missing ones
     _same_files(tmp_path / "s", out)
 
