@@ -1,5 +1,4 @@
-"""The ``utrack`` command line: ``track``, ``eval``, ``calibrate``, ``tune``, ``show``, ``demo``,
-``config``.
+"""The ``utrack`` command line: track, eval, calibrate, tune, show, demo and config.
 
 A thin layer over the library: every subcommand parses its arguments, calls library
 functions and prints. ``main(argv) -> int`` never calls ``sys.exit`` itself, so it can be

@@ -12,9 +12,11 @@ import numpy as np
 
 from ..config import config_to_dict
 from ..errors import UtrackError
-from ..runner import TRACKER_NAMES, build_tracker, track_file
+from ..parallel import Task, TaskResult, run_tasks
+from ..runner import TRACKER_NAMES, build_tracker, track_sequence
 from ._common import CommandError, Progress, emit_json, say
 from ._config import resolve_config
+from ._parallel import add_parallel_arguments, failure_lines, parallel_config
 from .conventions import (
     RunRecord,
     check_split_frames,
@@ -34,6 +36,8 @@ EXAMPLES = """examples:
   utrack track --config tracker.toml --detections dets/ --output results/
   utrack track --format bdd100k --dataset bdd100k --tracker bytetrack \\
       --detections bdd_dets.json --output bdd_tracks.json
+  utrack track --tracker ut-bytetrack --detections dets/ --output results/ --workers 2
+  utrack track --tracker ut-bytetrack --detections /shared/dets/ --output /shared/res/ --ray auto
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
@@ -156,6 +160,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    add_parallel_arguments(p, what="sequence")
     p.set_defaults(func=run)
 
 
@@ -311,6 +316,12 @@ def run(args: argparse.Namespace) -> int:
     if not (args.min_box_area >= 0):
         raise CommandError(f"--min-box-area must be >= 0, got {args.min_box_area}", 2)
     if args.format == "bdd100k":
+        if args.workers not in (None, 1) or args.ray is not None:
+            raise CommandError(
+                "--workers and --ray run a folder of MOT detection files; "
+                "--format bdd100k tracks its one JSON file in this process",
+                2,
+            )
         return run_bdd100k(args, config)
     if src.is_file() and src.suffix.lower() == ".json":
         raise CommandError(
@@ -356,10 +367,16 @@ def run(args: argparse.Namespace) -> int:
         "config": config_to_dict(config),
         "sequences": {},
     }
-    skipped = ran = 0
+    try:
+        parallel = parallel_config(args)
+    except ValueError as exc:
+        raise CommandError(str(exc), 2) from None
+    counts = {"skipped": 0, "ran": 0}
     if record is not None:
         record.save()  # before any result: a result file never exists without its record
     bar = Progress(len(plans), "tracking", quiet=args.quiet or len(plans) == 1)
+    tasks: list[Task] = []
+    facts_of: dict[str, dict[str, Any]] = {}
     for name, det_path, out_path, info, first, last, renumber, ini in plans:
         facts = {
             "input": os.fspath(det_path.resolve()),
@@ -369,7 +386,7 @@ def run(args: argparse.Namespace) -> int:
         }
         if record is not None and record.is_done(name, facts, out_path):
             summary["sequences"][name] = {"skipped": "finished with the same settings and input"}
-            skipped += 1
+            counts["skipped"] += 1
             bar.step()
             continue
         if info.rows == 0 and info.other_lines == 0:
@@ -377,45 +394,63 @@ def run(args: argparse.Namespace) -> int:
         cfg = config
         if args.scale_buffer_with_frame_rate:
             cfg = _with_sequence_frame_rate(config, ini, name)
-        result = track_file(
-            build_tracker(cfg),
-            det_path,
-            out_path,
-            first_frame=first,
-            last_frame=last,
-            renumber=renumber,
-            min_box_area=args.min_box_area,
-            scores=args.scores,
-            decimals=decimals[0],
-            score_decimals=decimals[1],
-        )
-        ran += 1
-        if record is not None:
-            record.mark_done(name, facts)
+        options = {
+            "first_frame": first,
+            "last_frame": last,
+            "renumber": renumber,
+            "min_box_area": args.min_box_area,
+            "scores": args.scores,
+            "decimals": decimals[0],
+            "score_decimals": decimals[1],
+        }
+        tasks.append(Task(name, (cfg, det_path, out_path), options))
+        facts_of[name] = facts
         summary["sequences"][name] = {
             "detections": os.fspath(det_path),
             "output": os.fspath(out_path),
-            "frames": result.frames,
-            "input_detections": result.detections,
-            "rows": result.rows,
-            "seconds": round(result.seconds, 4),
             "frame_range": [first, last],
             "renumbered": renumber,
         }
-        if not bar.enabled:
-            say(
-                f"{name}: {result.frames} frames, {result.rows} rows -> {out_path} "
-                f"({result.frames / max(result.seconds, 1e-9):.0f} frames/s)",
-                quiet=args.quiet,
+
+    def finished(done: TaskResult) -> None:
+        entry = summary["sequences"][done.name]
+        if done.ok:
+            counts["ran"] += 1
+            if record is not None:
+                record.mark_done(done.name, facts_of[done.name])
+            result = done.value
+            entry.update(
+                frames=result.frames,
+                input_detections=result.detections,
+                rows=result.rows,
+                seconds=round(result.seconds, 4),
             )
+            if not bar.enabled:
+                say(
+                    f"{done.name}: {result.frames} frames, {result.rows} rows -> "
+                    f"{entry['output']} ({result.frames / max(result.seconds, 1e-9):.0f} frames/s)",
+                    quiet=args.quiet,
+                )
+        else:
+            entry.update(failed=done.error, error=done.error_type)
         bar.step()
+
+    results = run_tasks(track_sequence, tasks, config=parallel, on_result=finished)
     bar.close()
     if record is not None and record.resumed:
         say(
-            f"{args.output}: skipped {skipped} (finished with the same settings and inputs), "
-            f"re-ran {ran}",
+            f"{args.output}: skipped {counts['skipped']} (finished with the same settings and "
+            f"inputs), re-ran {counts['ran']}",
             quiet=args.quiet,
         )
     if args.json:
         emit_json(summary)
+    failed = failure_lines(results)
+    if failed and not src.is_dir():
+        raise CommandError(str(results[0].error))
+    if failed:
+        raise CommandError(
+            f"{len(failed)} of {len(tasks)} sequence(s) failed (the others are written; rerun "
+            "the same command to redo only these):\n  " + "\n  ".join(failed)
+        )
     return 0
