@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import torch
+
 from utrack_core import Detections
 
 from .postprocess import ImageResult
@@ -21,12 +23,27 @@ def to_detections(result: ImageResult) -> Detections:
     Returns
     -------
     Detections
-        float64 / int64 NumPy arrays, validated by ``Detections``; no torch tensor and no
-        network-input scaling crosses this boundary.
+        float64 / int64 NumPy arrays (copies); no torch tensor and no network-input
+        scaling crosses this boundary.
+
+    Notes
+    -----
+    The postprocess guarantees what ``Detections.trusted`` needs (xyxy-ordered boxes,
+    scores in [0, 1], exactly symmetric covariances from closed-form or fused
+    Gaussians), except finiteness: a log-variance large enough to overflow ``exp``
+    gives inf. So the arrays are screened for NaN/inf here, and only a frame with a
+    non-finite value goes through the validating constructor, which names the field
+    and the row. ``tests/detector/test_postprocess.py`` checks real model outputs
+    against the constructor's rules.
     """
-    return Detections(
-        boxes=result.boxes.detach().double().cpu().numpy(),
-        scores=result.scores.detach().double().cpu().numpy(),
-        labels=result.labels.detach().cpu().numpy().astype("int64"),
-        covariances=result.covariances.detach().double().cpu().numpy(),
-    )
+    boxes = result.boxes.detach().double().cpu()
+    covs = result.covariances.detach().double().cpu()
+    arrays = {
+        "boxes": boxes.numpy().copy(),
+        "scores": result.scores.detach().double().cpu().numpy().copy(),
+        "labels": result.labels.detach().cpu().numpy().astype("int64"),
+        "covariances": covs.numpy().copy(),
+    }
+    if bool(torch.isfinite(boxes).all()) and bool(torch.isfinite(covs).all()):
+        return Detections.trusted(**arrays)
+    return Detections(**arrays)

@@ -69,11 +69,13 @@ def _decode(n: int, payload: bytes) -> Detections:
     scores = take("<f8", n)
     labels = take("<i8", n)
     covs = take("<f8", 16 * n).reshape(n, 4, 4)
-    return Detections(
-        boxes=boxes.astype(np.float64),
-        scores=scores.astype(np.float64),
-        labels=labels.astype(np.int64),
-        covariances=covs.astype(np.float64),
+    # The payload passed its CRC-32 and was written from a Detections by _encode, so its
+    # arrays satisfy every rule of the constructor (tests/detector/test_partial.py).
+    return Detections.trusted(
+        boxes.astype(np.float64),
+        scores.astype(np.float64),
+        labels.astype(np.int64),
+        covs.astype(np.float64),
     )
 
 

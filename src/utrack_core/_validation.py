@@ -50,16 +50,17 @@ PSD_RTOL = 1e-8
 SILENT_PSD_RTOL = 1e-12
 
 
+#: dtype kinds accepted as real numbers: floating, signed and unsigned integer, bool.
+_REAL_KINDS = frozenset("fiub")
+
+
 def _as_float(value: npt.ArrayLike, name: str) -> FloatArray:
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested lists
         raise UtrackError(f"{name} must be a rectangular numeric array: {exc}") from None
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating)
-        or np.issubdtype(arr.dtype, np.integer)
-        or arr.dtype == np.bool_
-    ):
+    # dtype.kind instead of np.issubdtype: the same classes, a tenth of the cost per call
+    if arr.dtype.kind not in _REAL_KINDS:
         raise UtrackError(f"{name} must be a real numeric array, got dtype {arr.dtype}")
     return np.asarray(arr, dtype=np.float64)
 
@@ -91,6 +92,12 @@ def as_boxes(value: npt.ArrayLike, name: str = "boxes") -> FloatArray:
     boxes = _as_float(value, name)
     if boxes.ndim != 2 or boxes.shape[1] != 4:
         raise UtrackError(f"{name} must have shape (N, 4), got {boxes.shape}")
+    # One pass that accepts good input: NaN fails the comparison; an inf coordinate either
+    # fails it or gives an inf side (inf - inf is NaN). The detailed checks name the row.
+    with np.errstate(invalid="ignore", over="ignore"):
+        side = boxes[:, 2:] - boxes[:, :2]
+        if side.size == 0 or (side.min() >= 0.0 and side.max() < np.inf):
+            return boxes
     finite = np.isfinite(boxes)
     if not finite.all():
         row = _first_bad_row(~finite)
@@ -129,6 +136,8 @@ def as_scores(value: npt.ArrayLike, n: int, name: str = "scores") -> FloatArray:
     scores = _as_float(value, name)
     if scores.shape != (n,):
         raise UtrackError(f"{name} must have shape ({n},), got {scores.shape}")
+    if n == 0 or (scores.min() >= 0.0 and scores.max() <= 1.0):  # NaN fails both
+        return scores
     bad = ~((scores >= 0.0) & (scores <= 1.0))  # NaN fails both comparisons
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
@@ -225,11 +234,45 @@ def as_covariances(value: npt.ArrayLike, n: int, name: str = "covariances") -> F
         raise UtrackError(f"{name} must have shape ({n}, 4, 4) or ({n}, 4), got {cov.shape}")
     if n == 0:
         return cov.copy()
+    if _plainly_valid(cov):
+        return cov
     finite = np.isfinite(cov)
     if not finite.all():
         row = _first_bad_row(~finite)
         raise UtrackError(f"{name} contain NaN or inf (row {row})")
     return _repair_covariances(cov, name)
+
+
+def _plainly_valid(cov: FloatArray) -> bool:
+    """Whether every covariance passes :func:`_repair_covariances` unchanged (a fast test).
+
+    True only for finite, exactly symmetric matrices with non-negative variances that are
+    diagonal or pass a Cholesky factorisation of ``C + delta I`` with
+    ``delta = 0.5 * SILENT_PSD_RTOL * max_i C_ii``. A successful factorisation (backward
+    error a few ``eps * |C|``) means ``lambda_min(C) > -delta - O(eps) lambda_max``; for
+    a PSD ``C``, ``max_i C_ii <= lambda_max``, so the smallest eigenvalue is above
+    ``-SILENT_PSD_RTOL * lambda_max`` and the eigenvalue test accepts it unchanged too.
+    False sends the batch through the full checks (which give the detailed error, the
+    warning and the repair): the two paths decide identically, this one in a few array
+    calls instead of a batched eigendecomposition.
+    """
+    n = len(cov)
+    flat = cov.reshape(n, 16)
+    diag = flat[:, ::5]
+    with np.errstate(invalid="ignore"):
+        if not (diag.min() >= 0.0 and flat.max() < np.inf and flat.min() > -np.inf):
+            return False  # NaN, inf or a negative variance
+    if not np.array_equal(cov, cov.swapaxes(1, 2)):
+        return False
+    if np.count_nonzero(flat) == np.count_nonzero(diag):
+        return True  # diagonal
+    shifted = cov.copy()
+    shifted.reshape(n, 16)[:, ::5] += (0.5 * SILENT_PSD_RTOL) * diag.max(axis=1)[:, None]
+    try:
+        np.linalg.cholesky(shifted)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _repair_covariances(cov: FloatArray, name: str) -> FloatArray:

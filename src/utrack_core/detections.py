@@ -48,6 +48,17 @@ def _freeze(arr: npt.NDArray[Any]) -> npt.NDArray[Any]:
     return arr
 
 
+def _owned(checked: npt.NDArray[Any], given: object) -> npt.NDArray[Any]:
+    """`checked` itself when it is a new array, else a copy (never the caller's memory).
+
+    The checks return their input when it already had the right dtype: copy it then, or
+    when it views other memory (a slice, a buffer); conversions made a fresh array.
+    """
+    if checked is given or checked.base is not None:
+        return checked.copy()
+    return checked
+
+
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class Detections:
     """Detections of one frame, as arrays over N rows.
@@ -89,13 +100,13 @@ class Detections:
     extras: Mapping[str, npt.NDArray[Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        boxes = as_boxes(self.boxes).copy()
+        boxes = _owned(as_boxes(self.boxes), self.boxes)
         n = boxes.shape[0]
-        scores = as_scores(self.scores, n).copy()
-        labels = as_labels(self.labels, n).copy()
+        scores = _owned(as_scores(self.scores, n), self.scores)
+        labels = _owned(as_labels(self.labels, n), self.labels)
         covs = None
         if self.covariances is not None:
-            covs = np.array(as_covariances(self.covariances, n), copy=True)
+            covs = _owned(as_covariances(self.covariances, n), self.covariances)
         extras = {}
         for key, value in dict(self.extras or {}).items():
             if not isinstance(key, str):
@@ -109,16 +120,50 @@ class Detections:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def _trusted(
+    def trusted(
         cls,
         boxes: FloatArray,
         scores: FloatArray,
-        labels: IntArray,
-        covariances: FloatArray | None,
-        extras: Mapping[str, npt.NDArray[Any]],
+        labels: IntArray | None = None,
+        covariances: FloatArray | None = None,
+        extras: Mapping[str, npt.NDArray[Any]] | None = None,
     ) -> Detections:
-        """Build without validation from arrays that already satisfy the invariants."""
+        """Build without validation or copies, for producers that guarantee their arrays.
+
+        For code that makes detections itself and can promise every invariant the
+        constructor checks (the file readers of :mod:`utrack_core.io`, ``probyolox``):
+        it costs a few microseconds whatever N is. The arrays are taken over, not
+        copied, and made read-only; the caller must not keep writing to them.
+
+        Parameters
+        ----------
+        boxes : ndarray of float64, shape (N, 4)
+            Finite xyxy pixels with ``x1 <= x2`` and ``y1 <= y2``.
+        scores : ndarray of float64, shape (N,)
+            In [0, 1].
+        labels : ndarray of int64, shape (N,), optional
+            Class ids; default all 0.
+        covariances : ndarray of float64, shape (N, 4, 4), optional
+            Finite, exactly symmetric, positive semi-definite (smallest eigenvalue at
+            least ``-SILENT_PSD_RTOL * lambda_max``), pixels squared.
+        extras : mapping of str to ndarray, optional
+            Per-row fields with leading dimension N.
+
+        Returns
+        -------
+        Detections
+
+        Notes
+        -----
+        Nothing is checked: input that breaks these rules gives wrong tracking results,
+        not an error. Anything that comes from a user, a file written by others or a
+        network goes through the constructor, which checks the same rules (about 10 us
+        at N = 50 with covariances, docs/speed.md). The tests check each producer's
+        output against the constructor's rules.
+        """
         obj = object.__new__(cls)
+        if labels is None:
+            labels = np.zeros(len(boxes), dtype=np.int64)
         object.__setattr__(obj, "boxes", _freeze(boxes))
         object.__setattr__(obj, "scores", _freeze(scores))
         object.__setattr__(obj, "labels", _freeze(labels))
@@ -126,7 +171,9 @@ class Detections:
             obj, "covariances", None if covariances is None else _freeze(covariances)
         )
         object.__setattr__(
-            obj, "extras", MappingProxyType({k: _freeze(v) for k, v in extras.items()})
+            obj,
+            "extras",
+            MappingProxyType({k: _freeze(v) for k, v in extras.items()} if extras else {}),
         )
         return obj
 
@@ -149,7 +196,7 @@ class Detections:
         >>> Detections.empty().boxes.shape, Detections.empty(with_covariances=True).has_covariances
         ((0, 4), True)
         """
-        return cls._trusted(
+        return cls.trusted(
             np.zeros((0, 4)),
             np.zeros(0),
             np.zeros(0, dtype=np.int64),
@@ -272,7 +319,7 @@ class Detections:
                 extras[k] = np.concatenate([p.extras[k] for p in items])
             except ValueError as exc:
                 raise UtrackError(f"extra field {k!r} cannot be concatenated: {exc}") from None
-        return cls._trusted(
+        return cls.trusted(
             np.concatenate([p.boxes for p in items]),
             np.concatenate([p.scores for p in items]),
             np.concatenate([p.labels for p in items]),
@@ -320,7 +367,7 @@ class Detections:
             elif idx.ndim != 1:
                 raise IndexError(f"integer index arrays must be 1-D, got shape {idx.shape}")
             index = idx
-        return Detections._trusted(
+        return Detections.trusted(
             self.boxes[index],
             self.scores[index],
             self.labels[index],
@@ -364,8 +411,11 @@ class Detections:
         UtrackError
             If the covariances are invalid (see ``docs/input_policy.md``).
         """
-        covs = None if covariances is None else as_covariances(covariances, len(self)).copy()
-        return Detections._trusted(self.boxes, self.scores, self.labels, covs, dict(self.extras))
+        covs = (
+            None if covariances is None
+            else _owned(as_covariances(covariances, len(self)), covariances)
+        )
+        return Detections.trusted(self.boxes, self.scores, self.labels, covs, dict(self.extras))
 
     def equals(self, other: Detections) -> bool:
         """Exact equality of every array (NaN-free by construction).

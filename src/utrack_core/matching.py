@@ -22,7 +22,8 @@ Jonker-Volgenant/Crouse algorithm SciPy also uses) with the same optimal cost.
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from collections.abc import Callable
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -36,6 +37,7 @@ __all__ = [
     "Solver",
     "available_solvers",
     "greedy",
+    "greedy_edges",
     "greedy_ordered",
     "hungarian",
     "linear_sum_assignment_numpy",
@@ -446,16 +448,80 @@ def greedy_ordered(
         or not np.array_equal(np.sort(order), np.arange(n_cols))
     ):
         raise UtrackError(f"col_order must be a permutation of range({n_cols}), got {order!r}")
-    masked = np.where(np.isfinite(c) & (c <= max_cost), c, np.inf)
-    row_free = np.ones(n_rows, dtype=bool)
-    pairs = []
-    for k in order.tolist():
-        if not row_free.any():
-            break
-        col = np.where(row_free, masked[:, k], np.inf)
-        r = int(np.argmin(col))  # first minimum: ties by track index
-        if np.isfinite(col[r]):
-            row_free[r] = False
-            pairs.append((r, k))
-    return _matches_from_pairs(np.array(pairs, dtype=np.int64).reshape(-1, 2), n_rows, n_cols)
+    rows, cols = np.nonzero(np.isfinite(c) & (c <= max_cost))
+    rank = np.empty(n_cols, dtype=np.int64)
+    rank[order] = np.arange(n_cols)
+    pairs = greedy_edges(rows, cols, c[rows, cols], n_rows, n_cols, rank.__getitem__)
+    return _matches_from_pairs(pairs, n_rows, n_cols)
 
+
+def greedy_edges(
+    rows: IntArray,
+    cols: IntArray,
+    cost: FloatArray,
+    n_rows: int,
+    n_cols: int,
+    key: Callable[[IntArray], npt.NDArray[Any]] | None = None,
+) -> IntArray:
+    """Greedy matching visiting columns in a given order, over allowed edges (trusted).
+
+    The kernel of :func:`greedy_ordered` (which validates a dense cost and calls this),
+    used directly by the trackers' relaxation stage on the pairs it allows. Each visited
+    column takes its cheapest still-free row (ties: lowest row). A column none of whose
+    rows is wanted by another column cannot be disturbed and takes its cheapest row
+    directly; only the columns that share a row are visited one by one, so only they need
+    a sort key.
+
+    Parameters
+    ----------
+    rows, cols : ndarray of int64, shape (E,)
+        Allowed (row, column) pairs, each at most once.
+    cost : ndarray of float64, shape (E,)
+        Their costs.
+    n_rows, n_cols : int
+        Problem size.
+    key : callable, optional
+        Maps sorted column indices (C,) to their sort keys (C,); columns are visited by
+        ascending key, ties by index. None visits them by index.
+
+    Returns
+    -------
+    ndarray of int64, shape (K, 2)
+        (row, col) pairs sorted by row.
+    """
+    if len(rows) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    shared_row = np.bincount(rows, minlength=n_rows) > 1
+    contested_col = np.zeros(n_cols, dtype=bool)
+    contested_col[cols[shared_row[rows]]] = True
+    easy = ~contested_col[cols]
+    chunks = []
+    if easy.any():
+        r, c, w = rows[easy], cols[easy], cost[easy]
+        o = np.lexsort((r, w, c))  # by column, then cost, then row
+        r, c = r[o], c[o]
+        first = np.ones(len(c), dtype=bool)
+        first[1:] = c[1:] != c[:-1]
+        chunks.append(np.column_stack([r[first], c[first]]))
+    hard = ~easy
+    if hard.any():
+        r, c, w = rows[hard], cols[hard], cost[hard]
+        contested = np.flatnonzero(contested_col)
+        rank = np.zeros(n_cols, dtype=np.int64)
+        if key is None:
+            rank[contested] = np.arange(len(contested))
+        else:
+            rank[contested[np.argsort(key(contested), kind="stable")]] = np.arange(len(contested))
+        o = np.lexsort((r, w, rank[c]))  # by visiting order, then cost, then row
+        taken: set[int] = set()
+        done_col = -1
+        picked = []
+        for ri, ci in zip(r[o].tolist(), c[o].tolist(), strict=True):
+            if ci == done_col or ri in taken:
+                continue
+            taken.add(ri)
+            done_col = ci
+            picked.append((ri, ci))
+        chunks.append(np.array(picked, dtype=np.int64).reshape(-1, 2))
+    pairs = np.concatenate(chunks).astype(np.int64, copy=False)
+    return pairs[np.argsort(pairs[:, 0], kind="stable")]

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from probyolox.models.head import HeadOutput  # noqa: E402
 from probyolox.nms import box_iou  # noqa: E402
 from probyolox.postprocess import postprocess  # noqa: E402
 from utrack_core import Detections  # noqa: E402
+from utrack_core.errors import UtrackError  # noqa: E402
 
 F64 = torch.float64
 # network input 64x64 of a 128x128 image: boxes double, covariances x4 on the way back
@@ -129,3 +131,29 @@ def test_adapter_returns_validated_numpy_detections() -> None:
         postprocess(_scene(), [GEOMETRY], PostprocessConfig(score_threshold=1.0))[0]
     )
     assert len(empty) == 0 and empty.covariances.shape == (0, 4, 4)
+
+
+@pytest.mark.parametrize("fusion", ["none", "ifci", "bayesian"])
+@pytest.mark.parametrize("covariance", ["closed_form", "monte_carlo"])
+def test_adapter_trusted_output_passes_the_constructor_unchanged(
+    fusion: str, covariance: str
+) -> None:
+    # to_detections skips validation (Detections.trusted): its arrays must satisfy every
+    # rule the validating constructor checks, without any repair.
+    config = PostprocessConfig(fusion=fusion, covariance=covariance, num_samples=200)
+    dets = to_detections(postprocess(_scene(2), [GEOMETRY, GEOMETRY], config)[1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a symmetrised or clipped covariance warns
+        checked = Detections(boxes=dets.boxes, scores=dets.scores, labels=dets.labels,
+                             covariances=dets.covariances)
+    assert len(dets) > 0 and checked.equals(dets)
+
+
+def test_adapter_non_finite_output_gets_the_constructor_error() -> None:
+    result = postprocess(_scene(), [GEOMETRY], PostprocessConfig())[0]
+    covs = result.covariances.clone()
+    covs[1, 2, 2] = float("inf")
+    bad = type(result)(boxes=result.boxes, covariances=covs, scores=result.scores,
+                       labels=result.labels)
+    with pytest.raises(UtrackError, match=r"covariances contain NaN or inf \(row 1\)"):
+        to_detections(bad)

@@ -13,7 +13,7 @@ import pytest
 
 from utrack_core import Detections
 from utrack_core.config import UncertaintyConfig
-from utrack_core.trackers import _assign, _common
+from utrack_core.trackers import _assign, _np_geom
 
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
 
@@ -131,29 +131,29 @@ def test_iou_dense_accepts_strided_inputs():
 def test_giou_dense_equals_the_twin_on_both_branches():
     rng = np.random.default_rng(23)
     a, b = _boxes(rng, 50), _boxes(rng, 55)
-    want = _common.giou_dense(a, b)  # fast branch: every union and enclosure positive
+    want = _np_geom.giou_dense(a, b)  # fast branch: every union and enclosure positive
     got = _jit_geom.giou_dense(a, b)
     _check_float(got, want, (50, 55))
     np.testing.assert_array_equal(got, want)
     a, b = _edge_pairs(rng)  # masked branch: a zero union and a zero enclosure
-    want = _common.giou_dense(a, b)
+    want = _np_geom.giou_dense(a, b)
     got = _jit_geom.giou_dense(a, b)
     _check_float(got, want, (40, 55))
     np.testing.assert_array_equal(got, want)
     assert got[10, 10] == 0.0 and got[0, 0] == 1.0
     # Both branches of the twin agree with the kernel cell by cell.
     for i, j in itertools.product(range(12), range(12)):
-        one = _common.giou_dense(a[i:i + 1], b[j:j + 1])
+        one = _np_geom.giou_dense(a[i:i + 1], b[j:j + 1])
         np.testing.assert_array_equal(got[i:i + 1, j:j + 1], one)
     a, b = _mixed_boxes(rng, 70), _mixed_boxes(rng, 60)
-    np.testing.assert_array_equal(_jit_geom.giou_dense(a, b), _common.giou_dense(a, b))
+    np.testing.assert_array_equal(_jit_geom.giou_dense(a, b), _np_geom.giou_dense(a, b))
 
 
 @pytest.mark.parametrize(("t", "d"), [(0, 5), (5, 0), (0, 0), (1, 1)])
 def test_giou_dense_of_empty_and_single_inputs(t, d):
     rng = np.random.default_rng(24)
     a, b = _boxes(rng, t), _boxes(rng, d)
-    _check_float(_jit_geom.giou_dense(a, b), _common.giou_dense(a, b), (t, d))
+    _check_float(_jit_geom.giou_dense(a, b), _np_geom.giou_dense(a, b), (t, d))
 
 
 # --------------------------------------------------------------------------- ellipses
@@ -174,7 +174,7 @@ def test_ellipse_masks_equal_the_twin(kind, rule, prob):
                             ellipse_prob=prob)
     for n, scale in ((200, 20.0), (50, 3.0), (1, 20.0), (0, 20.0)):
         dets = _dets(rng, n, kind, scale)
-        want = _common.ellipse_masks(dets, unc)
+        want = _np_geom.ellipse_masks(dets, unc)
         got = _jit_geom.ellipse_masks(dets, unc)
         for g, w in zip(got, want, strict=True):
             assert g is not None and w is not None
@@ -193,7 +193,7 @@ def test_ellipse_masks_on_the_thresholds():
     dets = Detections(boxes=boxes, scores=np.ones(2), covariances=covs)
     for rule in ("paper", "released", "axis_aligned"):
         unc = UncertaintyConfig(ellipse_filter=True, tau1=0.3, tau2=0.25, ellipse_rule=rule)
-        for g, w in zip(_jit_geom.ellipse_masks(dets, unc), _common.ellipse_masks(dets, unc),
+        for g, w in zip(_jit_geom.ellipse_masks(dets, unc), _np_geom.ellipse_masks(dets, unc),
                         strict=True):
             np.testing.assert_array_equal(g, w)
 
@@ -211,7 +211,7 @@ def test_relaxed_equals_the_twin(kind):
     for n in (50, 1, 0):
         boxes, covs = _mixed_boxes(rng, n), _covs(rng, n, kind)
         for prob in (0.95, 0.9, 0.3):
-            want = _common.relaxed(boxes, covs, prob)
+            want = _np_geom.relaxed(boxes, covs, prob)
             got = _jit_geom.relaxed(boxes, covs, prob)
             _check_float(got, want, (n, 4))
             np.testing.assert_array_equal(got, want)
@@ -226,7 +226,7 @@ def test_entropy_equals_the_twin(kind):
     rng = np.random.default_rng(28)
     for n in (200, 50, 1, 0):
         covs = _covs(rng, n, kind)
-        want = _common.entropy(covs, n)
+        want = _np_geom.entropy(covs, n)
         got = _jit_geom.entropy(covs, n)
         _check_float(got, want, (n,))
         if kind in ("zero", "diag", "diag_zeros"):
@@ -246,7 +246,7 @@ def test_entropy_decides_the_jitter_as_the_twin():
     part[:, 0, :] = part[:, :, 0] = 0.0
     mixed = np.concatenate([mixed, part, np.eye(4)[None] * 1e-300, np.eye(4)[None] * 1e300])
     for covs in (mixed, _covs(rng, 400, "rank3")):
-        _check_float(_jit_geom.entropy(covs, len(covs)), _common.entropy(covs, len(covs)),
+        _check_float(_jit_geom.entropy(covs, len(covs)), _np_geom.entropy(covs, len(covs)),
                      (len(covs),))
 
 
@@ -259,7 +259,7 @@ def test_det_noise_equals_the_twin(fmt, mode, kind):
     for n in (50, 1, 0):
         for boxes in (_boxes(rng, n), _mixed_boxes(rng, n)):
             covs = _covs(rng, n, kind)
-            want = _common.det_noise(boxes, covs, fmt, mode)
+            want = _np_geom.det_noise(boxes, covs, fmt, mode)
             got = _jit_geom.det_noise(boxes, covs, fmt, mode)
             assert got.dtype == np.float64 and got.shape == (n, 4, 4)
             np.testing.assert_array_equal(got, got.transpose(0, 2, 1))

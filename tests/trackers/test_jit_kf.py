@@ -20,7 +20,7 @@ XYAH = XYAHMotionModel()
 SORT = SORTMotionModel()
 Q_ARGS = (XYAH.std_weight_position, XYAH.std_weight_velocity, XYAH.aspect_std,
           XYAH.aspect_velocity_std)
-Q_SORT = _fastkf.q_diag_sort(SORT.process_noise_diag)
+Q_SORT = np.asarray(SORT.process_noise_diag, dtype=np.float64)
 R_SORT = np.asarray(SORT.measurement_noise_diag, dtype=np.float64)
 SIZES = [0, 1, 50, 300]
 #: tests/trackers/conftest.py: these tests call both kernel sets directly; run them once.

@@ -150,7 +150,7 @@ def test_direction(oc):
     tr, dets = oc
     s = tr._store
     rng = np.random.default_rng(5)
-    prev = ocsort._previous_obs(s, None, tr.config.delta_t)
+    prev = REF.previous_obs(*_fields(s), None, tr.config.delta_t)
     to = dets.boxes[rng.integers(0, len(dets), len(s))]
     same = np.array([[1.0, 2.0, 3.0, 4.0], [0.0, 0.0, 0.0, 0.0]])
     for a, b in [
@@ -241,7 +241,6 @@ def test_previous_obs(oc):
     for rows in [None, *_rows_cases(len(s), rng)]:
         want = REF.previous_obs(*_fields(s), rows, dt)
         _same(jt.previous_obs(*_fields(s), rows, dt), want, exact=True)
-        _same(want, ocsort._previous_obs(s, rows, dt), exact=True)
         contiguous = [np.ascontiguousarray(f) for f in _fields(s)]
         _same(jt.previous_obs(*contiguous, rows, dt), want, exact=True)
     got = jt.previous_obs(*_fields(s), None, dt)
@@ -289,13 +288,6 @@ def test_first_round_cost(oc):
     fields = (s.hits, s.has_velocity, s.velocity)
     cost, iou = _check_first_round(prev_all, fields, det_boxes, det_scores, trk_boxes, 0.2)
     assert (cost != 0).any() and (iou > 0.3).any()
-    # The tracker's own helper (store in, previous observations computed inside).
-    want_cost, want_iou, want_prev = ocsort._first_round_cost(
-        s, det_boxes, det_scores, trk_boxes, tr.config.delta_t, 0.2
-    )
-    _same(cost, want_cost, exact=False)
-    _same(iou, want_iou, exact=True)
-    _same(prev_all, want_prev, exact=True)
     # Contiguous copies, another inertia, a subset of detections.
     c_fields = tuple(np.ascontiguousarray(f) for f in fields)
     _check_first_round(

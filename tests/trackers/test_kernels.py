@@ -1,6 +1,6 @@
 """The trackers' fast kernels against the public functions they stand in for.
 
-Every trusted twin in ``utrack_core.trackers._common`` / ``_assign`` / ``_fastkf`` must
+Every trusted twin in ``utrack_core.trackers._np_geom`` / ``_assign`` / ``_fastkf`` must
 give the result of its public counterpart (which validates its inputs on every call), so
 a change in one is caught here rather than by a drifting tracker.
 """
@@ -23,8 +23,8 @@ from utrack_core.kalman import (
     detection_measurement_noise,
     update,
 )
-from utrack_core.matching import greedy_ordered, hungarian
-from utrack_core.trackers import _assign, _common, _fastkf
+from utrack_core.matching import greedy_edges, greedy_ordered, hungarian
+from utrack_core.trackers import _assign, _fastkf, _np_geom
 
 
 def _boxes(rng, n, scale=100.0):
@@ -50,11 +50,11 @@ def test_ellipse_masks_equal_ellipse_filter(kind, rule):
     boxes = _boxes(rng, 200, scale=20.0)
     dets = Detections(boxes=boxes, scores=np.full(200, 0.9), covariances=_covs(rng, 200, kind))
     unc = UncertaintyConfig(ellipse_filter=True, tau1=0.6, tau2=0.3, ellipse_rule=rule)
-    k1, k2 = _common.ellipse_masks(dets, unc)
+    k1, k2 = _np_geom.ellipse_masks(dets, unc)
     for got, tau in ((k1, 0.6), (k2, 0.3)):
         want = ellipse_filter(dets.boxes, dets.covariances, tau, rule=rule)
         np.testing.assert_array_equal(got, want)
-    assert _common.ellipse_masks(dets, UncertaintyConfig()) == (None, None)
+    assert _np_geom.ellipse_masks(dets, UncertaintyConfig()) == (None, None)
 
 
 @pytest.mark.parametrize("kind", ["zero", "diag", "full"])
@@ -62,10 +62,10 @@ def test_relaxed_and_entropy_equal_the_public_functions(kind):
     rng = np.random.default_rng(2)
     boxes, covs = _boxes(rng, 50), _covs(rng, 50, kind)
     want = relax_boxes(boxes, covs, prob=0.9)
-    np.testing.assert_array_equal(_common.relaxed(boxes, covs, 0.9), want)
-    np.testing.assert_array_equal(_common.relaxed(boxes, None, 0.9), boxes)
-    np.testing.assert_array_equal(_common.entropy(covs, 50), gaussian_entropy(covs))
-    np.testing.assert_array_equal(_common.entropy(None, 3), np.zeros(3))
+    np.testing.assert_array_equal(_np_geom.relaxed(boxes, covs, 0.9), want)
+    np.testing.assert_array_equal(_np_geom.relaxed(boxes, None, 0.9), boxes)
+    np.testing.assert_array_equal(_np_geom.entropy(covs, 50), gaussian_entropy(covs))
+    np.testing.assert_array_equal(_np_geom.entropy(None, 3), np.zeros(3))
 
 
 @pytest.mark.parametrize(("fmt", "mode", "kind"), list(itertools.product(
@@ -74,7 +74,7 @@ def test_det_noise_equals_detection_measurement_noise(fmt, mode, kind):
     rng = np.random.default_rng(3)
     boxes, covs = _boxes(rng, 40), _covs(rng, 40, kind)
     want = detection_measurement_noise(boxes, covs, fmt=fmt, mode=mode)
-    np.testing.assert_allclose(_common.det_noise(boxes, covs, fmt, mode), want, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(_np_geom.det_noise(boxes, covs, fmt, mode), want, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("offset", [0.0, 1.0])
@@ -98,9 +98,9 @@ def test_giou_kernels_equal_box_giou():
     rng = np.random.default_rng(5)
     a, b = _boxes(rng, 30), _boxes(rng, 40)
     want = box_giou(a, b)
-    np.testing.assert_array_equal(_common.giou_dense(a, b), want)
+    np.testing.assert_array_equal(_np_geom.giou_dense(a, b), want)
     r, c = np.nonzero(np.ones_like(want, dtype=bool))
-    np.testing.assert_array_equal(_common.giou_pairs(a[r], b[c]), want[r, c])
+    np.testing.assert_array_equal(_np_geom.giou_pairs(a[r], b[c]), want[r, c])
 
 
 def _prior(rng, k, d):
@@ -122,7 +122,7 @@ def test_predict_cv_equals_the_motion_models():
     np.testing.assert_allclose(cov, want.cov, rtol=1e-13, atol=1e-12)
     mean, cov = _prior(rng, 30, 7)
     want = sort.predict(Gaussian(mean, cov))
-    _fastkf.predict_cv(mean, cov, 3, _fastkf.q_diag_sort(sort.process_noise_diag))
+    _fastkf.predict_cv(mean, cov, 3, np.asarray(sort.process_noise_diag))
     np.testing.assert_allclose(mean, want.mean, rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(cov, want.cov, rtol=1e-13, atol=1e-12)
 
@@ -186,16 +186,31 @@ def test_assign_max_weight_equals_the_full_assignment():
         assert _assign.solve_full(-w[:0], "numpy").shape == (0, 2)
 
 
-def test_greedy_in_order_equals_greedy_ordered():
+def _greedy_by_column(cost, order):
+    """The definition, column by column: each takes its cheapest free row (ties: lowest)."""
+    free = np.ones(cost.shape[0], dtype=bool)
+    pairs = []
+    for k in order:
+        col = np.where(free, cost[:, k], np.inf)
+        r = int(np.argmin(col))
+        if np.isfinite(col[r]):
+            free[r] = False
+            pairs.append((r, k))
+    pairs.sort()
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def test_greedy_edges_and_greedy_ordered_equal_the_definition():
     rng = np.random.default_rng(10)
     for _ in range(50):
         cost = np.where(rng.random((12, 15)) < 0.2, rng.integers(0, 4, (12, 15)) / 4, np.inf)
         order = rng.permutation(15)
-        want = greedy_ordered(cost, order).pairs
+        want = _greedy_by_column(cost, order.tolist())
+        np.testing.assert_array_equal(greedy_ordered(cost, order).pairs, want)
         r, c = np.nonzero(np.isfinite(cost))
         rank = np.empty(15)
         rank[order] = np.arange(15)
-        got = _common.greedy_in_order(r, c, cost[r, c], 12, 15, rank.__getitem__)
+        got = greedy_edges(r, c, cost[r, c], 12, 15, rank.__getitem__)
         np.testing.assert_array_equal(got, want)
 
 

@@ -236,7 +236,7 @@ def _iter_mot_detections(
             continue
         yield (
             f,
-            Detections._trusted(boxes[start:stop], score[start:stop], labels[start:stop], None, {}),
+            Detections.trusted(boxes[start:stop], score[start:stop], labels[start:stop], None, {}),
         )
 
 

@@ -167,11 +167,11 @@ class _Rows:
 def _join(parts: list[_Rows]) -> Detections:
     if len(parts) == 1:
         p = parts[0]
-        return Detections._trusted(p.boxes, p.scores, p.labels, p.covariances, p.extras)
+        return Detections.trusted(p.boxes, p.scores, p.labels, p.covariances, p.extras)
     covs = None
     if parts[0].covariances is not None:
         covs = np.concatenate([p.covariances for p in parts if p.covariances is not None])
-    return Detections._trusted(
+    return Detections.trusted(
         np.concatenate([p.boxes for p in parts]),
         np.concatenate([p.scores for p in parts]),
         np.concatenate([p.labels for p in parts]),

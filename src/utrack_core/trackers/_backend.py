@@ -3,8 +3,8 @@
 Two interchangeable sets of kernels compute the trackers' hot paths:
 
 ``"numpy"``
-    Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._common` and the box
-    conversions of the two trackers). Always available; the reference implementation.
+    Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._np_geom`,
+    :mod:`._np_track`). Always available; the reference implementation.
 ``"numba"``
     The same computations as compiled loops (:mod:`._jit_kf`, :mod:`._jit_geom`,
     :mod:`._jit_track`, :mod:`._jit_assign`), one call per kernel instead of tens of
@@ -37,6 +37,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
+from . import _assign, _fastkf, _np_geom, _np_track
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -69,7 +70,7 @@ class Kernels:
     round_pairs: Callable[
         [FloatArray, IntArray, IntArray, FloatArray | None, float, str], IntArray
     ]
-    # geometry (_assign, _common)
+    # geometry (_assign, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
     giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
     ellipse_masks: Callable[
@@ -78,7 +79,7 @@ class Kernels:
     relaxed: Callable[[FloatArray, FloatArray | None, float], FloatArray]
     entropy: Callable[[FloatArray | None, int], FloatArray]
     det_noise: Callable[[FloatArray, FloatArray, Any, Any], FloatArray]
-    # box and state conversions of the trackers (bytetrack, ocsort)
+    # box and state conversions of the trackers (_np_track)
     mean_to_xyxy: Callable[[FloatArray], FloatArray]
     det_xyah: Callable[[FloatArray], FloatArray]
     xyxy_to_z: Callable[[FloatArray], FloatArray]
@@ -168,8 +169,6 @@ def _kernels_of(name: str) -> Kernels:
 
 
 def _numpy_kernels() -> Kernels:
-    from . import _assign, _common, _fastkf, bytetrack, ocsort
-
     return Kernels(
         name="numpy",
         predict_xyah=_fastkf.predict_xyah,
@@ -179,20 +178,20 @@ def _numpy_kernels() -> Kernels:
         replay_sort=_fastkf.replay_sort,
         round_pairs=_assign.round_pairs,
         iou_dense=_assign.iou_dense,
-        giou_dense=_common.giou_dense,
-        ellipse_masks=_common.ellipse_masks,
-        relaxed=_common.relaxed,
-        entropy=_common.entropy,
-        det_noise=_common.det_noise,
-        mean_to_xyxy=bytetrack._mean_to_xyxy,
-        det_xyah=bytetrack._det_xyah,
-        xyxy_to_z=ocsort._xyxy_to_z,
-        x_to_xyxy=ocsort._x_to_xyxy,
-        xyah_cov_to_xyxy=bytetrack.xyah_cov_to_xyxy,
-        sort_cov_to_xyxy=ocsort.sort_cov_to_xyxy,
-        previous_obs=ocsort.previous_obs,
-        first_round_cost=ocsort.first_round_cost,
-        direction=ocsort._direction,
+        giou_dense=_np_geom.giou_dense,
+        ellipse_masks=_np_geom.ellipse_masks,
+        relaxed=_np_geom.relaxed,
+        entropy=_np_geom.entropy,
+        det_noise=_np_geom.det_noise,
+        mean_to_xyxy=_np_track.mean_to_xyxy,
+        det_xyah=_np_track.det_xyah,
+        xyxy_to_z=_np_track.xyxy_to_z,
+        x_to_xyxy=_np_track.x_to_xyxy,
+        xyah_cov_to_xyxy=_np_track.xyah_cov_to_xyxy,
+        sort_cov_to_xyxy=_np_track.sort_cov_to_xyxy,
+        previous_obs=_np_track.previous_obs,
+        first_round_cost=_np_track.first_round_cost,
+        direction=_np_track.direction,
     )
 
 

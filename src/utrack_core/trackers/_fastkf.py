@@ -22,7 +22,6 @@ __all__ = [
     "predict_cv",
     "predict_sort",
     "predict_xyah",
-    "q_diag_sort",
     "q_diag_xyah",
     "replay_sort",
     "solve_spd4",
@@ -54,11 +53,6 @@ def q_diag_xyah(
     std += np.array([0.0, 0.0, aspect_std, 0.0, 0.0, 0.0, aspect_velocity_std, 0.0])
     out: FloatArray = std**2
     return out
-
-
-def q_diag_sort(process_noise_diag: tuple[float, ...]) -> FloatArray:
-    """SORT's constant process-noise variances (7,)."""
-    return np.asarray(process_noise_diag, dtype=np.float64)
 
 
 def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray) -> None:

@@ -1,8 +1,8 @@
 """Numba twins of the trackers' geometry kernels (optional accelerator).
 
 Each public function here computes what its namesake computes (:func:`._assign.iou_dense`,
-:func:`._common.giou_dense`, :func:`._common.ellipse_masks`, :func:`._common.relaxed`,
-:func:`._common.entropy`, :func:`._common.det_noise`) in one compiled loop instead of a
+:func:`._np_geom.giou_dense`, :func:`._np_geom.ellipse_masks`, :func:`._np_geom.relaxed`,
+:func:`._np_geom.entropy`, :func:`._np_geom.det_noise`) in one compiled loop instead of a
 sequence of small NumPy calls (at ~50 objects per frame the per-call overhead of NumPy
 dominates). The NumPy functions stay the reference and the default;
 ``tests/trackers/test_jit_geom.py`` compares every function with its twin.
@@ -112,7 +112,7 @@ _iou_dense_nb = _jit(_iou_dense_impl)
 
 
 def _giou_dense_impl(a: FloatArray, b: FloatArray) -> FloatArray:
-    """GIoU (T, D) with the arithmetic of ``_common.giou_dense`` (either branch)."""
+    """GIoU (T, D) with the arithmetic of ``_np_geom.giou_dense`` (either branch)."""
     n_a, n_b = a.shape[0], b.shape[0]
     out = np.empty((n_a, n_b))
     cols = _columns_nb(b, 0.0)
@@ -151,7 +151,7 @@ _max_nan_nb = _jit(_max_nan)
 
 
 def _block_eig(a: float, b: float, d: float) -> tuple[float, float]:
-    """Clipped eigenvalues (max, min) of ``[[a, b], [b, d]]`` as ``_common.ellipse_masks``."""
+    """Clipped eigenvalues (max, min) of ``[[a, b], [b, d]]`` as ``_np_geom.ellipse_masks``."""
     lam_max = 0.5 * (a + d) + math.hypot(0.5 * (a - d), b)
     det = a * d - b * b
     lam_min = det / lam_max if lam_max > 0.0 else 0.0
@@ -442,7 +442,7 @@ def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
     Returns
     -------
     ndarray of float64, shape (T, D)
-        As :func:`._common.giou_dense`, bit identical.
+        As :func:`._np_geom.giou_dense`, bit identical.
     """
     out: FloatArray = _giou_dense_nb(a, b)
     return out
@@ -463,7 +463,7 @@ def ellipse_masks(
     Returns
     -------
     keep1, keep2 : ndarray of bool, shape (K,), or None
-        As :func:`._common.ellipse_masks`; ``(None, None)`` when the filter is off or
+        As :func:`._np_geom.ellipse_masks`; ``(None, None)`` when the filter is off or
         the detections have no covariances.
     """
     covs = dets.covariances
@@ -493,7 +493,7 @@ def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArr
     Returns
     -------
     ndarray of float64, shape (K, 4)
-        A new array, as :func:`._common.relaxed`, bit identical.
+        A new array, as :func:`._np_geom.relaxed`, bit identical.
     """
     if covs is None:
         return boxes.copy()
@@ -514,7 +514,7 @@ def entropy(covs: FloatArray | None, n: int) -> FloatArray:
     Returns
     -------
     ndarray of float64, shape (K,) or (n,)
-        As :func:`._common.entropy`: ``ENTROPY_JITTER`` is added to the diagonal where
+        As :func:`._np_geom.entropy`: ``ENTROPY_JITTER`` is added to the diagonal where
         :func:`numpy.linalg.slogdet` finds the sign not positive.
     """
     if covs is None:
@@ -554,7 +554,7 @@ def det_noise(
     Returns
     -------
     ndarray of float64, shape (K, 4, 4)
-        As :func:`._common.det_noise` (relative floor and symmetrisation included), to
+        As :func:`._np_geom.det_noise` (relative floor and symmetrisation included), to
         rounding.
     """
     out: FloatArray = _det_noise_nb(

@@ -1,7 +1,7 @@
 """Numba twins of the trackers' small per-frame array kernels (optional accelerator).
 
 Each public function here computes exactly what a NumPy helper of
-:mod:`utrack_core.trackers.bytetrack` or :mod:`utrack_core.trackers.ocsort` computes, in one
+:mod:`._np_track` computes, in one
 compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame the
 per-call overhead of NumPy dominates). The NumPy helpers stay the reference and the
 default; ``tests/trackers/test_jit_track.py`` compares every function with its twin.
@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ._np_track import DIRECTION_EPS as _DIRECTION_EPS
 
 __all__ = [
     "det_xyah",
@@ -43,9 +44,6 @@ __all__ = [
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
-#: ``ocsort.DIRECTION_EPS`` (reference literal; repeated here so that this module does not
-#: import the tracker modules).
-_DIRECTION_EPS = 1e-6
 #: Floor of s and r in the Jacobian of OC-SORT's output covariances.
 _SR_FLOOR = 1e-12
 _EMPTY_ROWS = np.zeros(0, dtype=np.int64)
@@ -349,7 +347,7 @@ _first_round_nb = _jit(_first_round_impl)
 def mean_to_xyxy(mean: FloatArray) -> FloatArray:
     """ByteTrack's ``STrack.tlbr``: xyxy boxes of ``[cx, cy, a, h, ...]`` states.
 
-    Twin of ``bytetrack._mean_to_xyxy`` (same rounding: x1 = cx - a h / 2, x2 = x1 + a h).
+    Twin of ``_np_track.mean_to_xyxy`` (same rounding: x1 = cx - a h / 2, x2 = x1 + a h).
 
     Parameters
     ----------
@@ -368,7 +366,7 @@ def mean_to_xyxy(mean: FloatArray) -> FloatArray:
 def det_xyah(boxes: FloatArray) -> FloatArray:
     """``tlwh_to_xyah`` of ByteTrack: ``[cx, cy, a, h]`` of xyxy boxes (a = w / h).
 
-    Twin of ``bytetrack._det_xyah``.
+    Twin of ``_np_track.det_xyah``.
 
     Parameters
     ----------
@@ -387,7 +385,7 @@ def det_xyah(boxes: FloatArray) -> FloatArray:
 def xyxy_to_z(boxes: FloatArray) -> FloatArray:
     """``convert_bbox_to_z`` of OC-SORT: ``[cx, cy, s, r]`` of xyxy boxes.
 
-    Twin of ``ocsort._xyxy_to_z``.
+    Twin of ``_np_track.xyxy_to_z``.
 
     Parameters
     ----------
@@ -406,7 +404,7 @@ def xyxy_to_z(boxes: FloatArray) -> FloatArray:
 def x_to_xyxy(mean: FloatArray) -> FloatArray:
     """``convert_x_to_bbox`` of OC-SORT: xyxy boxes of ``[cx, cy, s, r, ...]`` states.
 
-    Twin of ``ocsort._x_to_xyxy``: w = sqrt(s r), h = s / w.
+    Twin of ``_np_track.x_to_xyxy``: w = sqrt(s r), h = s / w.
 
     Parameters
     ----------
@@ -425,7 +423,7 @@ def x_to_xyxy(mean: FloatArray) -> FloatArray:
 def direction(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
     """``speed_direction`` of OC-SORT: unit (dy, dx) between box centres, row by row.
 
-    Twin of ``ocsort._direction``.
+    Twin of ``_np_track.direction``.
 
     Parameters
     ----------
@@ -500,7 +498,7 @@ def previous_obs(
 ) -> FloatArray:
     """OC-SORT's ``k_previous_obs`` of store rows, from the store fields passed explicitly.
 
-    Twin of ``ocsort._previous_obs(store, rows, delta_t)``: the observation ``delta_t``
+    Twin of ``_np_track.previous_obs``: the observation ``delta_t``
     frames back, else the closest newer one in the ring, else the last one (-1s for
     tracks never observed).
 
@@ -545,8 +543,7 @@ def first_round_cost(
 ) -> tuple[FloatArray, FloatArray]:
     """Direction-consistency cost and IoU of OC-SORT's first association, in one loop.
 
-    The ``cost`` and ``iou`` of ``ocsort._first_round_cost`` (whose third result is
-    ``prev_all`` itself): ``cost[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi *
+    The ``cost`` and ``iou`` of ``_np_track.first_round_cost``: ``cost[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi *
     score_d`` with ``cos`` between track t's velocity and the unit direction from its
     previous observation to detection d (clipped to [-1, 1]), and ``iou = iou_dense(
     det_boxes, trk_boxes, 0.0)``.

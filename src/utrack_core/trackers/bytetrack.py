@@ -54,22 +54,6 @@ _SPEC = {
     "det_index": ((), np.int64),
 }
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
-#: The constant entries of d(x1, y1, x2, y2) / d(cx, cy, a, h).
-_JAC_XYAH_CONST = np.array(
-    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, -0.5], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.5]]
-)
-
-
-def _mean_to_xyxy(mean: FloatArray) -> FloatArray:
-    """``STrack.tlbr`` of the reference: x1 = cx - a h / 2, x2 = x1 + a h (same rounding)."""
-    out = np.empty((len(mean), 4))
-    w = mean[:, 2] * mean[:, 3]
-    h = mean[:, 3]
-    np.subtract(mean[:, 0], w / 2, out=out[:, 0])
-    np.subtract(mean[:, 1], h / 2, out=out[:, 1])
-    np.add(w, out[:, 0], out=out[:, 2])
-    np.add(h, out[:, 1], out=out[:, 3])
-    return out
 
 
 def _det_ref_boxes(boxes: FloatArray) -> FloatArray:
@@ -77,34 +61,6 @@ def _det_ref_boxes(boxes: FloatArray) -> FloatArray:
     out = boxes.copy()
     out[:, 2:] = (boxes[:, 2:] - boxes[:, :2]) + boxes[:, :2]
     return out
-
-
-def _det_xyah(boxes: FloatArray) -> FloatArray:
-    """``tlwh_to_xyah`` of the reference: cx = x1 + w / 2, a = w / h."""
-    out = np.empty((len(boxes), 4))
-    wh = boxes[:, 2:] - boxes[:, :2]
-    out[:, :2] = boxes[:, :2] + wh / 2
-    np.divide(wh[:, 0], wh[:, 1], out=out[:, 2])
-    out[:, 3] = wh[:, 1]
-    return out
-
-
-def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
-    """State covariances of store rows `rows` mapped to xyxy (K, 4, 4), symmetrised.
-
-    ``J P[:4, :4] J^T`` with ``J = d(x1, y1, x2, y2) / d(cx, cy, a, h)`` at each row's
-    state (``x = cx -+ a h / 2``, ``y = cy -+ h / 2``); `mean` (T, 8), `cov` (T, 8, 8).
-    """
-    m = mean[rows]
-    J = np.empty((len(rows), 4, 4))
-    J[:] = _JAC_XYAH_CONST
-    half_h, half_a = 0.5 * m[:, 3], 0.5 * m[:, 2]
-    J[:, 0, 2], J[:, 0, 3] = -half_h, -half_a
-    J[:, 2, 2], J[:, 2, 3] = half_h, half_a
-    covs: FloatArray = J @ cov[rows, :4, :4] @ J.swapaxes(1, 2)
-    covs += covs.swapaxes(1, 2)
-    covs *= 0.5
-    return covs
 
 
 def _take(mask_len: int, idx: IntArray) -> BoolArray:

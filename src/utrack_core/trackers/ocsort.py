@@ -28,13 +28,12 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _jac_to_xyxy
 from ..config import OCSORTConfig
 from ..detections import Detections
 from ..kalman import Gaussian, SORTMotionModel, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
 from . import _assign
-from ._assign import assign_max_weight, best_solver, iou_dense, iou_pairs, solve_full
+from ._assign import assign_max_weight, best_solver, iou_pairs, solve_full
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor, relative_uncertainty
@@ -42,8 +41,6 @@ from ._store import TrackStore
 
 __all__ = ["OCSORT"]
 
-#: Added to the norm of a displacement before normalising it (reference literal).
-DIRECTION_EPS = 1e-6
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
 
@@ -75,98 +72,10 @@ def _spec(delta_t: int) -> dict[str, tuple[tuple[int, ...], object]]:
     }
 
 
-def _xyxy_to_z(b: FloatArray) -> FloatArray:
-    """``convert_bbox_to_z``: [cx, cy, s, r] from xyxy (reference rounding)."""
-    w = b[:, 2] - b[:, 0]
-    h = b[:, 3] - b[:, 1]
-    out = np.empty((len(b), 4))
-    out[:, 0] = b[:, 0] + w / 2.0
-    out[:, 1] = b[:, 1] + h / 2.0
-    out[:, 2] = w * h
-    out[:, 3] = w / h
-    return out
-
-
-def _x_to_xyxy(mean: FloatArray) -> FloatArray:
-    """``convert_x_to_bbox``: w = sqrt(s r), h = s / w; NaN where s r < 0."""
-    out = np.empty((len(mean), 4))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = np.sqrt(mean[:, 2] * mean[:, 3])
-        h = mean[:, 2] / w
-    out[:, 0] = mean[:, 0] - w / 2.0
-    out[:, 1] = mean[:, 1] - h / 2.0
-    out[:, 2] = mean[:, 0] + w / 2.0
-    out[:, 3] = mean[:, 1] + h / 2.0
-    return out
-
-
-def _direction(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
-    """``speed_direction``: unit (dy, dx) between box centres, row by row."""
-    cx1 = (from_boxes[:, 0] + from_boxes[:, 2]) / 2.0
-    cy1 = (from_boxes[:, 1] + from_boxes[:, 3]) / 2.0
-    cx2 = (to_boxes[:, 0] + to_boxes[:, 2]) / 2.0
-    cy2 = (to_boxes[:, 1] + to_boxes[:, 3]) / 2.0
-    dy, dx = cy2 - cy1, cx2 - cx1
-    norm = np.sqrt(dy**2 + dx**2) + DIRECTION_EPS
-    return np.stack([dy, dx], axis=1) / norm[:, None]
-
-
 def _mask(n: int, idx: IntArray) -> BoolArray:
     m = np.zeros(n, dtype=bool)
     m[idx] = True
     return m
-
-
-def _previous_obs(s: TrackStore, rows: IntArray | None, delta_t: int) -> FloatArray:
-    """Return ``k_previous_obs`` (K, 5) of store rows `rows` (None = every row)."""
-    return previous_obs(s.last_obs, s.ring_obs, s.ring_age, s.age, rows, delta_t)
-
-
-def previous_obs(
-    last_obs: FloatArray,
-    ring_obs: FloatArray,
-    ring_age: IntArray,
-    age: IntArray,
-    rows: IntArray | None,
-    delta_t: int,
-) -> FloatArray:
-    """Return ``k_previous_obs`` (K, 5) of `rows` (None = every row) from the store fields.
-
-    The observation ``delta_t`` frames back, else the closest newer one, else the last
-    one (-1s for tracks never observed). `last_obs` (T, 5), `ring_obs` (T, delta_t, 5):
-    observations by ``age % delta_t``, `ring_age` (T, delta_t): their ages, `age` (T,).
-    """
-    last = last_obs if rows is None else last_obs[rows]
-    ring_age = ring_age if rows is None else ring_age[rows]
-    age = age if rows is None else age[rows]
-    # Ages age - delta_t, ..., age - 1 (oldest first, the reference's search order) and
-    # the ring slot each would occupy; a slot holds that observation iff its age matches.
-    back = age[:, None] - np.arange(delta_t, 0, -1)[None, :]
-    slot = back % delta_t
-    at = np.arange(len(age))[:, None]
-    hit = ring_age[at, slot] == back
-    prev = last.copy()
-    found = hit.any(axis=1)
-    if found.any():
-        rows_f = np.flatnonzero(found)
-        first = hit[rows_f].argmax(axis=1)
-        ring_rows = rows_f if rows is None else rows[rows_f]
-        prev[rows_f] = ring_obs[ring_rows, slot[rows_f, first]]
-    return prev
-
-
-def sort_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
-    """State covariances of store rows `rows` mapped to xyxy (K, 4, 4), symmetrised.
-
-    ``J P[:4, :4] J^T`` with ``J = d(x1, y1, x2, y2) / d(cx, cy, s, r)`` at each row's
-    state, ``s`` and ``r`` clamped to at least 1e-12; `mean` (T, 7), `cov` (T, 7, 7).
-    """
-    z = mean[rows, :4]  # a copy (fancy index)
-    z[:, 2:] = np.maximum(z[:, 2:], 1e-12)
-    J = _jac_to_xyxy(z, "cxcysr")
-    covs = J @ cov[rows, :4, :4] @ J.swapaxes(1, 2)
-    out: FloatArray = 0.5 * (covs + covs.swapaxes(1, 2))
-    return out
 
 
 class OCSORT:
@@ -420,7 +329,7 @@ class OCSORT:
             mean = s.mean if trk_rows is None else s.mean[trk_rows]
             cov = s.cov if trk_rows is None else s.cov[trk_rows]
             proj = project(Gaussian(mean, cov), self.motion.H)
-            z = _xyxy_to_z(dets.boxes[det_idx])
+            z = self._k.xyxy_to_z(dets.boxes[det_idx])
             if dets.covariances is not None:
                 mode = cfg.uncertainty.measurement_noise
                 R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcysr",
@@ -675,69 +584,3 @@ class OCSORT:
             detection_index=s.det_index[rows],
         )
 
-
-def _first_round_cost(
-    s: TrackStore,
-    det_boxes: FloatArray,
-    det_scores: FloatArray,
-    trk_boxes: FloatArray,
-    delta_t: int,
-    inertia: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`first_round_cost` of a store; also returns ``k_previous_obs`` (T, 5)."""
-    prev_all = _previous_obs(s, None, delta_t)
-    cost, iou = first_round_cost(
-        prev_all, s.hits, s.has_velocity, s.velocity, det_boxes, det_scores, trk_boxes, inertia
-    )
-    return cost, iou, prev_all
-
-
-def first_round_cost(
-    prev_all: FloatArray,
-    hits: IntArray,
-    has_velocity: BoolArray,
-    velocity: FloatArray,
-    det_boxes: FloatArray,
-    det_scores: FloatArray,
-    trk_boxes: FloatArray,
-    inertia: float,
-) -> tuple[FloatArray, FloatArray]:
-    """Direction-consistency cost and IoU of the first association, both (D, T).
-
-    `prev_all` (T, 5) is ``k_previous_obs`` of every track (:func:`previous_obs`),
-    `hits` (T,), `has_velocity` (T,) and `velocity` (T, 2) (unit ``(dy, dx)``) the store
-    fields, `det_boxes` (D, 4) / `det_scores` (D,) the detections, `trk_boxes` (T, 4) the
-    predicted track boxes, all xyxy pixels.
-
-    ``angle[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi * score_d`` with
-    ``cos`` between track t's velocity and the direction from its previous observation
-    (``delta_t`` back) to detection d, in the reference's order of operations.
-    """
-    prev = prev_all
-    never = hits <= 0
-    if never.any():
-        prev = prev_all.copy()
-        prev[never] = -1.0
-    cx1 = (det_boxes[:, 0] + det_boxes[:, 2]) / 2.0
-    cy1 = (det_boxes[:, 1] + det_boxes[:, 3]) / 2.0
-    cx2 = ((prev[:, 0] + prev[:, 2]) / 2.0)[:, None]
-    cy2 = ((prev[:, 1] + prev[:, 3]) / 2.0)[:, None]
-    dx = cx1[None, :] - cx2  # (T, D)
-    dy = cy1[None, :] - cy2
-    norm = np.sqrt(dx**2 + dy**2)
-    norm += DIRECTION_EPS
-    dx /= norm
-    dy /= norm
-    vel = np.where(has_velocity[:, None], velocity, 0.0)
-    cos = vel[:, 1][:, None] * dx
-    cos += vel[:, 0][:, None] * dy
-    np.clip(cos, -1.0, 1.0, out=cos)
-    angle = np.arccos(cos, out=cos)  # in [0, pi]: the reference's abs() is the identity
-    np.subtract(np.pi / 2.0, angle, out=angle)
-    angle /= np.pi
-    # valid * diff * inertia: valid is 0 or 1, so one product with valid * inertia.
-    weight = (prev[:, 4] >= 0).astype(np.float64) * inertia
-    angle *= weight[:, None]
-    cost = angle.T * det_scores[:, None]  # (D, T)
-    iou = iou_dense(det_boxes, trk_boxes, 0.0)
-    return cost, iou
