@@ -54,7 +54,15 @@ SILENT_PSD_RTOL = 1e-12
 _REAL_KINDS = frozenset("fiub")
 
 
+_F8 = np.dtype(np.float64)
+_count = np.count_nonzero
+_min = np.minimum.reduce
+_max = np.maximum.reduce
+
+
 def _as_float(value: npt.ArrayLike, name: str) -> FloatArray:
+    if type(value) is np.ndarray and value.dtype == _F8:
+        return value  # the common case, without the conversions below
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested lists
@@ -92,12 +100,11 @@ def as_boxes(value: npt.ArrayLike, name: str = "boxes") -> FloatArray:
     boxes = _as_float(value, name)
     if boxes.ndim != 2 or boxes.shape[1] != 4:
         raise UtrackError(f"{name} must have shape (N, 4), got {boxes.shape}")
-    # One pass that accepts good input: NaN fails the comparison; an inf coordinate either
-    # fails it or gives an inf side (inf - inf is NaN). The detailed checks name the row.
-    with np.errstate(invalid="ignore", over="ignore"):
-        side = boxes[:, 2:] - boxes[:, :2]
-        if side.size == 0 or (side.min() >= 0.0 and side.max() < np.inf):
-            return boxes
+    # Good input passes two whole-array tests; the detailed checks below name the row.
+    # (count_nonzero and ufunc reductions: direct C calls, no Python-level wrapper)
+    size = boxes.size
+    if _count(np.isfinite(boxes)) == size and 2 * _count(boxes[:, 2:] >= boxes[:, :2]) == size:
+        return boxes
     finite = np.isfinite(boxes)
     if not finite.all():
         row = _first_bad_row(~finite)
@@ -136,7 +143,7 @@ def as_scores(value: npt.ArrayLike, n: int, name: str = "scores") -> FloatArray:
     scores = _as_float(value, name)
     if scores.shape != (n,):
         raise UtrackError(f"{name} must have shape ({n},), got {scores.shape}")
-    if n == 0 or (scores.min() >= 0.0 and scores.max() <= 1.0):  # NaN fails both
+    if n == 0 or (_min(scores) >= 0.0 and _max(scores) <= 1.0):  # NaN fails both
         return scores
     bad = ~((scores >= 0.0) & (scores <= 1.0))  # NaN fails both comparisons
     if bad.any():
@@ -246,8 +253,8 @@ def as_covariances(value: npt.ArrayLike, n: int, name: str = "covariances") -> F
 def _plainly_valid(cov: FloatArray) -> bool:
     """Whether every covariance passes :func:`_repair_covariances` unchanged (a fast test).
 
-    True only for finite, exactly symmetric matrices with non-negative variances that are
-    diagonal or pass a Cholesky factorisation of ``C + delta I`` with
+    True only for matrices with finite, non-negative variances that are diagonal, or are
+    finite, exactly symmetric and pass a Cholesky factorisation of ``C + delta I`` with
     ``delta = 0.5 * SILENT_PSD_RTOL * max_i C_ii``. A successful factorisation (backward
     error a few ``eps * |C|``) means ``lambda_min(C) > -delta - O(eps) lambda_max``; for
     a PSD ``C``, ``max_i C_ii <= lambda_max``, so the smallest eigenvalue is above
@@ -259,13 +266,12 @@ def _plainly_valid(cov: FloatArray) -> bool:
     n = len(cov)
     flat = cov.reshape(n, 16)
     diag = flat[:, ::5]
-    with np.errstate(invalid="ignore"):
-        if not (diag.min() >= 0.0 and flat.max() < np.inf and flat.min() > -np.inf):
-            return False  # NaN, inf or a negative variance
-    if not np.array_equal(cov, cov.swapaxes(1, 2)):
-        return False
-    if np.count_nonzero(flat) == np.count_nonzero(diag):
-        return True  # diagonal
+    if not (_min(diag, axis=None) >= 0.0 and _max(diag, axis=None) < np.inf):
+        return False  # NaN, inf or a negative variance
+    if _count(flat) == _count(diag):
+        return True  # diagonal (NaN and inf count as nonzero: the off-diagonals are zeros)
+    if _count(np.isfinite(flat)) != flat.size or _count(cov != cov.swapaxes(1, 2)):
+        return False  # not finite, or not exactly symmetric
     shifted = cov.copy()
     shifted.reshape(n, 16)[:, ::5] += (0.5 * SILENT_PSD_RTOL) * diag.max(axis=1)[:, None]
     try:

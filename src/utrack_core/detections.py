@@ -8,7 +8,7 @@ copied on construction and made read-only, so a ``Detections`` can be shared fre
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, NamedTuple, cast
 
@@ -43,6 +43,9 @@ class Detection(NamedTuple):
     covariance: FloatArray | None
 
 
+_EMPTY_EXTRAS: Mapping[str, npt.NDArray[Any]] = MappingProxyType({})
+
+
 def _freeze(arr: npt.NDArray[Any]) -> npt.NDArray[Any]:
     arr.setflags(write=False)
     return arr
@@ -59,7 +62,7 @@ def _owned(checked: npt.NDArray[Any], given: object) -> npt.NDArray[Any]:
     return checked
 
 
-@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False, init=False)
 class Detections:
     """Detections of one frame, as arrays over N rows.
 
@@ -95,28 +98,38 @@ class Detections:
 
     boxes: FloatArray
     scores: FloatArray
-    labels: IntArray = None  # type: ignore[assignment]
-    covariances: FloatArray | None = None
-    extras: Mapping[str, npt.NDArray[Any]] = field(default_factory=dict)
+    labels: IntArray
+    covariances: FloatArray | None
+    extras: Mapping[str, npt.NDArray[Any]]
 
-    def __post_init__(self) -> None:
-        boxes = _owned(as_boxes(self.boxes), self.boxes)
-        n = boxes.shape[0]
-        scores = _owned(as_scores(self.scores, n), self.scores)
-        labels = _owned(as_labels(self.labels, n), self.labels)
+    def __init__(
+        self,
+        *,
+        boxes: npt.ArrayLike,
+        scores: npt.ArrayLike,
+        labels: npt.ArrayLike | None = None,
+        covariances: npt.ArrayLike | None = None,
+        extras: Mapping[str, npt.ArrayLike] | None = None,
+    ) -> None:
+        # Written out rather than generated: the per-frame cost of a frozen dataclass's
+        # __init__ + __post_init__ is a measurable part of building 50 rows (docs/speed.md).
+        box_arr = _owned(as_boxes(boxes), boxes)
+        n = box_arr.shape[0]
         covs = None
-        if self.covariances is not None:
-            covs = _owned(as_covariances(self.covariances, n), self.covariances)
-        extras = {}
-        for key, value in dict(self.extras or {}).items():
-            if not isinstance(key, str):
-                raise UtrackError(f"extras keys must be str, got {key!r}")
-            extras[key] = _freeze(check_array_field(value, n, key).copy())
-        object.__setattr__(self, "boxes", _freeze(boxes))
-        object.__setattr__(self, "scores", _freeze(scores))
-        object.__setattr__(self, "labels", _freeze(labels))
-        object.__setattr__(self, "covariances", None if covs is None else _freeze(covs))
-        object.__setattr__(self, "extras", MappingProxyType(extras))
+        if covariances is not None:
+            covs = _freeze(_owned(as_covariances(covariances, n), covariances))
+        fields = {}
+        if extras:
+            for key, value in dict(extras).items():
+                if not isinstance(key, str):
+                    raise UtrackError(f"extras keys must be str, got {key!r}")
+                fields[key] = _freeze(check_array_field(value, n, key).copy())
+        setattr_ = object.__setattr__
+        setattr_(self, "boxes", _freeze(box_arr))
+        setattr_(self, "scores", _freeze(_owned(as_scores(scores, n), scores)))
+        setattr_(self, "labels", _freeze(_owned(as_labels(labels, n), labels)))
+        setattr_(self, "covariances", covs)
+        setattr_(self, "extras", _EMPTY_EXTRAS if not fields else MappingProxyType(fields))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -173,7 +186,9 @@ class Detections:
         object.__setattr__(
             obj,
             "extras",
-            MappingProxyType({k: _freeze(v) for k, v in extras.items()} if extras else {}),
+            MappingProxyType({k: _freeze(v) for k, v in extras.items()})
+            if extras
+            else _EMPTY_EXTRAS,
         )
         return obj
 

@@ -13,9 +13,13 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
     are compiled on first use and cached on disk (numba's ``cache=True``).
 
-``"auto"`` takes ``"numba"`` when it can be imported, else ``"numpy"``; the environment
+``"auto"`` takes ``"numba"`` when it is installed and its compiled kernels are cached
+(:mod:`._warm`), else ``"numpy"``; when numba is installed but its cache is cold, the
+first ``"auto"`` tracker of a process starts a background process that compiles the
+kernels (``python -m utrack_core.warmup``), and trackers built after it has finished get
+numba. A tracker keeps the kernels it was built with for its whole life. The environment
 variable ``UTRACK_BACKEND`` (``numpy`` or ``numba``), when set, decides ``"auto"`` instead
-(for instance to keep a short-lived process from compiling). Both sets give the same
+(``numba`` then compiles in the foreground, as a named ``"numba"`` does). Both sets give the same
 results to rounding (each numba kernel is tested against its NumPy twin to 1e-10
 relative or better, most bit for bit); the life cycle and bookkeeping are the same Python
 code for both. One difference in kind: ByteTrack's association rounds on the numba
@@ -27,6 +31,7 @@ equal-cost optima may be broken differently, as between solvers), except with
 from __future__ import annotations
 
 import functools
+import importlib.util
 import os
 import warnings
 from collections.abc import Callable
@@ -37,7 +42,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
-from . import _assign, _fastkf, _np_geom, _np_track
+from . import _assign, _fastkf, _np_geom, _np_track, _warm
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -96,6 +101,11 @@ class Kernels:
     direction: Callable[[FloatArray, FloatArray], FloatArray]
 
 
+def _numba_installed() -> bool:
+    """Whether numba is installed (without importing it: that alone takes ~0.5 s)."""
+    return importlib.util.find_spec("numba") is not None
+
+
 @functools.cache
 def _numba_available() -> bool:
     """Whether numba imports (a numba too old for this NumPy raises ImportError there)."""
@@ -145,6 +155,21 @@ def kernels(backend: str) -> Kernels:
         on-disk cache; set ``NUMBA_CACHE_DIR``). ``"auto"`` falls back to NumPy instead,
         with a ``RuntimeWarning`` saying why.
     """
+    if backend == "auto" and not os.environ.get(ENV_VAR, "").strip():
+        # Compiling takes 10-15 s: "auto" takes numba only once its cache is warm, and
+        # until then NumPy while a background process fills the cache (_warm).
+        if not _numba_installed():
+            return _kernels_of("numpy")
+        if not _warm.is_warm():
+            status = _warm.start()
+            if status.startswith("unwritable"):
+                warnings.warn(
+                    f"numba is installed but its kernels cannot be cached ({status}); "
+                    "using the NumPy kernels (set NUMBA_CACHE_DIR to a writable directory)",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            return _kernels_of("numpy")
     name = resolve_backend(backend)
     if name != "numba":
         return _kernels_of(name)
