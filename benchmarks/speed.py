@@ -8,12 +8,14 @@ Run from the repository root::
 
 The script installs nothing. Peers (roboflow ``trackers``, ``boxmot`` Python and C++
 backends, ``norfair``) are timed when they are importable in the running interpreter and
-skipped with a printed reason otherwise; docs/speed.md says how to install them in a
+skipped with a printed ``skipped:`` line naming the reason otherwise; docs/speed.md says how to install them in a
 separate environment. Every tracker sees the identical stream (same boxes and scores per
 frame, same order); only ``update()`` is timed, warm-up frames are excluded, each case is
-repeated and the median is reported. Building each library's input objects (our
-``Detections``, supervision's ``Detections``, norfair's ``Detection`` list) is done before
-timing; the cost of our ``Detections`` construction is reported separately.
+repeated (repeats of all cases interleaved) and the median is reported. The clock covers
+what a user's loop does per frame: building the library's input container from the
+frame's arrays (our ``Detections``, with covariances for the UncertaintyTrack variants;
+supervision's ``Detections``; norfair's ``Detection`` list) and ``update()``. The cost of
+our ``Detections`` alone is reported too, as is a fresh process's cold start.
 
 Stream (seed ``--seed``): N objects with pedestrian-like boxes (w 20-80 px, h 1.5-3 w)
 moving with constant velocity plus a random-walk acceleration in a scene whose area grows
@@ -316,90 +318,164 @@ class Result:
     error: str = ""
 
 
-def time_case(case: Case, stream: list[Frame], warmup: int, repeats: int, budget_s: float) -> Result:
-    """Median over repeats of the mean ``update()`` time per timed frame.
+def run_repeat(
+    case: Case, stream: list[Frame], warmup: int, budget_s: float
+) -> tuple[list[float], list[float], list[int], int]:
+    """One repeat: a fresh tracker runs the stream; per timed frame, wall and CPU seconds.
 
-    Each repeat builds a fresh tracker and fresh inputs (some peers mutate them) and runs
-    the stream; frames before `warmup` are not timed. A case gets `budget_s` seconds: a
-    warm-up still running at half of it is cut short (reported as ``warmup_used``), a
-    repeat stops once the budget is spent and it has timed at least 3 frames, and no
-    further repeat starts.
+    The clock covers what a user's loop does per frame: building the library's input
+    container from the frame's arrays (our ``Detections`` with covariances where the
+    tracker uses them, supervision's ``Detections``, norfair's list) and ``update()``.
+    Frames before `warmup` are not timed; a warm-up still running at half the budget is
+    cut short; the repeat stops once the budget is spent and it timed >= 3 frames.
+    Returns (wall, cpu, output sizes, warm-up frames used).
     """
-    per_repeat: list[float] = []
-    cpu_repeat: list[float] = []
-    frame_ms: list[float] = []
-    timed = 0
-    warm_used = warmup
+    tracker = case.make()
+    wall: list[float] = []
+    cpu: list[float] = []
     n_out: list[int] = []
-    start_case = time.perf_counter()
-    for _ in range(repeats):
-        inputs = [case.prepare(fr) for fr in stream]
-        tracker = case.make()
-        times: list[float] = []
-        cpu = 0.0
-        gc.collect()
-        gc.disable()
-        try:
-            warm = warmup
-            for i, inp in enumerate(inputs):
-                c0 = time.thread_time()
-                t0 = time.perf_counter()
-                out = case.step(tracker, inp)
-                dt = time.perf_counter() - t0
-                dc = time.thread_time() - c0
-                elapsed = time.perf_counter() - start_case
-                if i < warm:
-                    if elapsed > budget_s / 2 and not per_repeat:
-                        warm = warm_used = i + 1
-                    continue
-                times.append(dt)
-                cpu += dc
-                if not per_repeat:
-                    n_out.append(len(out))
-                if len(times) >= 3 and elapsed > budget_s:
-                    break
-        finally:
-            gc.enable()
-        complete = len(times) == len(inputs) - warm
-        if per_repeat and not complete:
-            break  # a repeat cut short by the budget does not replace complete ones
-        per_repeat.append(1e3 * sum(times) / max(len(times), 1))
-        cpu_repeat.append(1e3 * cpu / max(len(times), 1))
-        frame_ms.append(1e3 * statistics.median(times) if times else math.nan)
-        timed = len(times)
-        if time.perf_counter() - start_case > budget_s:
-            break
-    ms = statistics.median(per_repeat)
-    r = Result(
-        case.name, case.family, case.ours, 0, ms, 1e3 / ms if ms > 0 else math.inf,
-        len(per_repeat), timed,
-        median_frame_ms=statistics.median(frame_ms),
-        cpu_ms_per_frame=statistics.median(cpu_repeat),
-        repeat_ms=[round(x, 4) for x in per_repeat],
-        mean_tracks=float(np.mean(n_out)) if n_out else 0.0,
-    )
-    r.__dict__["warmup_used"] = warm_used
-    return r
+    warm = warmup
+    prepare, step = case.prepare, case.step
+    start = time.perf_counter()
+    gc.collect()
+    gc.disable()
+    try:
+        for i, fr in enumerate(stream):
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            out = step(tracker, prepare(fr))
+            dt = time.perf_counter() - t0
+            dc = time.thread_time() - c0
+            elapsed = time.perf_counter() - start
+            if i < warm:
+                if elapsed > budget_s / 2:
+                    warm = i + 1
+                continue
+            wall.append(dt)
+            cpu.append(dc)
+            n_out.append(len(out))
+            if len(wall) >= 3 and elapsed > budget_s:
+                break
+    finally:
+        gc.enable()
+    return wall, cpu, n_out, warm
+
+
+def time_cases(
+    cases: list[Case], stream: list[Frame], warmup: int, repeats: int, budget_s: float,
+    log: Callable[[str], None],
+) -> list[Result]:
+    """Time every case, repeats interleaved round-robin (case 1, case 2, ..., case 1, ...).
+
+    Interleaving spreads a burst of load on a shared machine over all cases instead of
+    one, so the ratios of one run stay comparable; the spread of the per-repeat times and
+    of the per-repeat ratios (see :func:`paired_ratios`) says how noisy the run was.
+    Each case's time is the median over its repeats of the mean per timed frame. A case
+    whose repeat was cut short by the budget gets no further repeats.
+    """
+    per: dict[str, dict[str, Any]] = {c.name: {"ms": [], "cpu": [], "median": [], "done": False}
+                                      for c in cases}
+    for rep in range(repeats):
+        for case in cases:
+            acc = per[case.name]
+            if acc["done"] or "error" in acc:
+                continue
+            try:
+                with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+                    warnings.simplefilter("ignore")
+                    wall, cpu, n_out, warm = run_repeat(case, stream, warmup, budget_s)
+            except Exception as exc:  # a peer failing must not stop the run
+                acc["error"] = f"{type(exc).__name__}: {exc}"
+                continue
+            complete = len(wall) == len(stream) - warm
+            if rep and not complete:
+                acc["done"] = True
+                continue
+            acc["ms"].append(1e3 * sum(wall) / max(len(wall), 1))
+            acc["cpu"].append(1e3 * sum(cpu) / max(len(wall), 1))
+            acc["median"].append(1e3 * statistics.median(wall) if wall else math.nan)
+            acc.update(timed=len(wall), warm=warm)
+            if rep == 0:
+                acc["tracks"] = float(np.mean(n_out)) if n_out else 0.0
+            if not complete:
+                acc["done"] = True
+    results = []
+    for case in cases:
+        acc = per[case.name]
+        if "error" in acc and not acc["ms"]:
+            r = Result(case.name, case.family, case.ours, 0, math.nan, math.nan, 0, 0,
+                       error=acc["error"])
+            log(f"  {case.name:26s} {r.error}")
+        else:
+            ms = statistics.median(acc["ms"])
+            r = Result(
+                case.name, case.family, case.ours, 0, ms, 1e3 / ms if ms > 0 else math.inf,
+                len(acc["ms"]), acc["timed"],
+                median_frame_ms=statistics.median(acc["median"]),
+                cpu_ms_per_frame=statistics.median(acc["cpu"]),
+                repeat_ms=[round(x, 4) for x in acc["ms"]],
+                mean_tracks=acc["tracks"],
+            )
+            r.__dict__["warmup_used"] = acc["warm"]
+            spread = f"{min(acc['ms']):.3f}-{max(acc['ms']):.3f}"
+            log(f"  {case.name:26s} {ms:9.3f} ms/frame  (repeats {spread}, {r.repeats} "
+                f"repeats, {r.timed_frames} frames, warm-up {acc['warm']}, "
+                f"{r.mean_tracks:.0f} tracks out)")
+        results.append(r)
+    return results
+
+
+def paired_ratios(results: list[Result], a: str, b: str) -> dict[str, float] | None:
+    """Time of `b` over time of `a`, per interleaved repeat: median, min and max.
+
+    Repeat k of every case ran back to back (round-robin), so pairing them cancels most
+    of a load change that hits both; the min-max range is the noise of this run.
+    """
+    ra = next((r for r in results if r.tracker == a and not r.error), None)
+    rb = next((r for r in results if r.tracker == b and not r.error), None)
+    if ra is None or rb is None:
+        return None
+    ratios = [y / x for x, y in zip(ra.repeat_ms, rb.repeat_ms, strict=False) if x > 0]
+    if not ratios:
+        return None
+    return {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios),
+            "of_medians": rb.ms_per_frame / ra.ms_per_frame, "pairs": len(ratios)}
 
 
 def time_detections(stream: list[Frame], repeats: int) -> dict[str, float]:
-    """Cost of building our ``Detections`` (validation included), per frame, in ms."""
+    """Cost of building our ``Detections`` per frame (ms): validated, and the trusted path.
+
+    ``with_covariances`` uses the stream's (diagonal) covariances, ``full_covariances``
+    dense ones (``A A^T`` plus a diagonal, as a detector that predicts correlations gives)
+    whose positive-semi-definiteness check needs a factorisation; ``trusted`` is
+    :meth:`Detections.trusted` with covariances (copies of the arrays included).
+    Repeats interleaved, best repeat.
+    """
     from utrack_core import Detections
 
-    out = {}
-    for label, with_cov in (("without_covariances", False), ("with_covariances", True)):
-        best = []
-        for _ in range(repeats):
+    rng = np.random.default_rng(1)
+    full = []
+    for fr in stream:
+        a = rng.normal(0.0, 1.0, (len(fr.boxes), 4, 4))
+        c = a @ a.swapaxes(1, 2) + fr.covariances
+        full.append(0.5 * (c + c.swapaxes(1, 2)))
+    builders: dict[str, Callable[[Frame, np.ndarray], Any]] = {
+        "without_covariances": lambda fr, _: Detections(boxes=fr.boxes, scores=fr.scores),
+        "with_covariances": lambda fr, _: Detections(
+            boxes=fr.boxes, scores=fr.scores, covariances=fr.covariances),
+        "full_covariances": lambda fr, c: Detections(
+            boxes=fr.boxes, scores=fr.scores, covariances=c),
+        "trusted": lambda fr, _: Detections.trusted(
+            fr.boxes.copy(), fr.scores.copy(), None, fr.covariances.copy()),
+    }
+    best = dict.fromkeys(builders, math.inf)
+    for _ in range(repeats):
+        for label, build in builders.items():
             t0 = time.perf_counter()
-            for fr in stream:
-                Detections(
-                    boxes=fr.boxes,
-                    scores=fr.scores,
-                    covariances=fr.covariances if with_cov else None,
-                )
-            best.append(1e3 * (time.perf_counter() - t0) / len(stream))
-        out[label] = statistics.median(best)
-    return out
+            for fr, c in zip(stream, full, strict=True):
+                build(fr, c)
+            best[label] = min(best[label], 1e3 * (time.perf_counter() - t0) / len(stream))
+    return best
 
 
 #: Our trackers' stage functions, by stage: (module, attribute) pairs the profile wraps,
@@ -412,14 +488,14 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("kernels", "first_round_cost"),
         ("kernels", "previous_obs"),
         ("utrack_core.trackers._assign", "iou_pairs"),
-        ("utrack_core.trackers._common", "giou_pairs"),
+        ("utrack_core.trackers._np_geom", "giou_pairs"),
     ),
     "matching": (
         ("utrack_core.trackers._assign", "solve_augment"),
         ("utrack_core.trackers._assign", "assign_augment"),
         ("utrack_core.trackers._assign", "solve_full"),
         ("utrack_core.trackers._assign", "assign_max_weight"),
-        ("utrack_core.trackers._common", "greedy_in_order"),
+        ("kernels", "greedy_edges"),
     ),
     "update": (
         ("kernels", "update_rows"),
@@ -719,85 +795,135 @@ def speedups(results: list[Result]) -> None:
             )
 
 
-def check_targets(results: list[Result], imp: dict[str, Any]) -> list[dict[str, Any]]:
-    """The issue's targets, evaluated on this run (reported, never asserted)."""
-    by = {(r.tracker, r.n): r for r in results if not r.error}
+def check_targets(
+    results: list[Result], imp: dict[str, Any], per_n: dict[str, dict[str, Any]],
+    cold: dict[str, Any] | None,
+) -> list[dict[str, Any]]:
+    """The targets of issue #16 (and the earlier large-N and import ones) on this run.
 
-    def ms(name: str, n: int) -> float | None:
-        r = by.get((name, n))
-        return None if r is None else r.ms_per_frame
+    Reported, never asserted. Ratios between trackers are paired per interleaved repeat
+    (:func:`paired_ratios`): the median decides, the min-max range is printed with it.
+    """
+    out: list[dict[str, Any]] = []
 
-    def fastest_peer(n: int, family: str) -> tuple[str, float] | None:
-        peers = [
-            (r.tracker, r.ms_per_frame)
-            for r in results
-            if r.n == n and not r.ours and r.family == family and not r.error
-        ]
-        return min(peers, key=lambda p: p[1]) if peers else None
+    def add(target: str, ok: bool | None, detail: str) -> None:
+        status = "not measured" if ok is None else ("met" if ok else "missed")
+        out.append({"target": target, "status": status, "detail": detail})
 
-    out = []
-
-    def add(
-        target: str, ours: float | None, ref: float | None, factor: float, ref_name: str
-    ) -> None:
-        if ours is None or ref is None:
-            out.append({"target": target, "status": "not measured", "detail": f"needs {ref_name}"})
+    def ratio_target(n: int, fast: str, slow: str, factor: float, label: str) -> None:
+        rows = [r for r in results if r.n == n]
+        pr = paired_ratios(rows, fast, slow)
+        if pr is None:
+            add(label, None, f"needs {fast} and {slow} at N={n}")
             return
-        ratio = ref / ours
-        out.append(
-            {
-                "target": target,
-                "status": "met" if ratio >= factor else "missed",
-                "detail": f"{ratio:.2f}x vs {ref_name} ({ours:.3f} vs {ref:.3f} ms)",
-            }
-        )
+        add(label, pr["median"] >= factor,
+            f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x, "
+            f"{pr['pairs']} pairs) = {slow} / {fast}")
 
-    ours_names = {r.tracker for r in results if r.ours}
-    backends = [b for b in ("numba", "numpy") if any(n.endswith(f"[{b}]") for n in ours_names)]
-    bt_names = [f"{t} [{b}]" for b in backends for t in ("utrack ByteTrack", "utrack UT-ByteTrack")]
-    oc_names = [f"{t} [{b}]" for b in backends for t in ("utrack OC-SORT", "utrack UT-OC-SORT")]
-    for ours in bt_names:
-        add(
-            f"{ours} N=50 >= 4x faster than trackers ByteTrack",
-            ms(ours, 50),
-            ms("trackers ByteTrack", 50),
-            4.0,
-            "trackers ByteTrack",
-        )
-        add(
-            f"{ours} N=50 faster than boxmot C++ ByteTrack",
-            ms(ours, 50),
-            ms("boxmot-cpp ByteTrack", 50),
-            1.0,
-            "boxmot-cpp ByteTrack",
-        )
+    for b in ("numba", "numpy"):
+        ratio_target(50, f"utrack ByteTrack [{b}]", "trackers ByteTrack", 4.0,
+                     f"ByteTrack [{b}] N=50 >= 4x trackers ByteTrack")
+        ratio_target(50, f"utrack UT-ByteTrack [{b}]", "trackers ByteTrack", 5.0,
+                     f"UT-ByteTrack [{b}] N=50 >= 5x trackers ByteTrack")
+        ratio_target(50, f"utrack UT-OC-SORT [{b}]", "trackers OC-SORT", 5.0,
+                     f"UT-OC-SORT [{b}] N=50 >= 5x trackers OC-SORT")
+        rows = [r for r in results if r.n == 50]
+        pr = paired_ratios(rows, f"utrack ByteTrack [{b}]", f"utrack UT-ByteTrack [{b}]")
+        add(f"UT-ByteTrack [{b}] N=50 <= 1.15x our ByteTrack [{b}]",
+            None if pr is None else pr["median"] <= 1.15,
+            "not timed" if pr is None else
+            f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x)")
         for n in (500, 1000):
-            fp = fastest_peer(n, "bytetrack")
-            add(
-                f"{ours} N={n} >= 5x faster than the fastest ByteTrack peer",
-                ms(ours, n),
-                None if fp is None else fp[1],
-                5.0,
-                "a ByteTrack peer" if fp is None else fp[0],
-            )
-    for ours in oc_names:
-        add(
-            f"{ours} N=50 >= 4x faster than trackers OC-SORT",
-            ms(ours, 50),
-            ms("trackers OC-SORT", 50),
-            4.0,
-            "trackers OC-SORT",
-        )
+            peers = [r for r in results if r.n == n and not r.ours and r.family == "bytetrack"
+                     and not r.error]
+            if peers:
+                best = min(peers, key=lambda r: r.ms_per_frame)
+                ratio_target(n, f"utrack ByteTrack [{b}]", best.tracker, 5.0,
+                             f"ByteTrack [{b}] N={n} >= 5x the fastest ByteTrack peer")
+    det = per_n.get("50", {}).get("detections_construction_ms")
+    if det:
+        us = 1e3 * det["with_covariances"]
+        add("Detections with covariances, N=50, built and validated in <= 15 us", us <= 15.0,
+            f"{us:.1f} us (full covariances {1e3 * det['full_covariances']:.1f} us, "
+            f"trusted {1e3 * det['trusted']:.1f} us)")
+    if cold and "auto_cold_s" in cold:
+        extra = cold["auto_cold_s"] - cold["numpy_s"]
+        add("fresh process, empty NUMBA_CACHE_DIR, 30 frames UT-ByteTrack: <= 2 s slower "
+            "than UTRACK_BACKEND=numpy", extra <= 2.0,
+            f"+{extra:.2f} s ({cold['auto_cold_s']:.2f} vs {cold['numpy_s']:.2f} s; kernels "
+            f"{cold['auto_cold_backend']}; background warm-up {cold['warmup_s']:.1f} s, then a "
+            f"fresh process {cold['auto_warm_s']:.2f} s on {cold['auto_warm_backend']})")
     imp_ms = imp.get("median_ms")
     if imp_ms is not None:
-        out.append(
-            {
-                "target": "import utrack_core < 100 ms",
-                "status": "met" if imp_ms < 100 else "missed",
-                "detail": f"{imp_ms:.1f} ms with NumPy already imported; "
-                f"{imp['total_with_numpy_ms']:.1f} ms including NumPy's own import",
-            }
-        )
+        add("import utrack_core < 100 ms", imp_ms < 100,
+            f"{imp_ms:.1f} ms with NumPy already imported; "
+            f"{imp['total_with_numpy_ms']:.1f} ms including NumPy's own import")
+    return out
+
+
+_COLD = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from utrack_core import Detections
+from utrack_core.presets import uncertaintytrack
+from utrack_core.trackers import ByteTrack
+import sys
+sys.path.insert(0, "benchmarks")
+from speed import make_stream
+stream = make_stream(50, 30, 0)
+tracker = ByteTrack(uncertaintytrack("bytetrack"))
+for fr in stream:
+    tracker.update(Detections(boxes=fr.boxes, scores=fr.scores, covariances=fr.covariances))
+print(tracker._k.name, time.perf_counter() - t0)
+"""
+
+
+def cold_start(repeats: int, wait_s: float = 900.0) -> dict[str, Any]:
+    """A fresh process running 30 frames of UT-ByteTrack (N = 50), whole process timed.
+
+    ``numpy_s``: with ``UTRACK_BACKEND=numpy``. ``auto_cold_s``: the default
+    ``backend="auto"`` with numba installed and an empty ``NUMBA_CACHE_DIR`` (a fresh
+    installation): it runs the NumPy kernels and starts the background warm-up, which is
+    waited for (``warmup_s``, so that it does not load the rest of the benchmark);
+    ``auto_warm_s``: then one more fresh process, which finds the cache warm. Medians over
+    `repeats` (each with its own empty cache directory), numpy and cold runs interleaved.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("numba") is None:
+        return {"skipped": "numba is not installed"}
+    base = {k: v for k, v in os.environ.items() if k != "UTRACK_BACKEND"}
+
+    def run(env: dict[str, str]) -> tuple[str, float]:
+        t0 = time.perf_counter()
+        res = subprocess.run([sys.executable, "-c", _COLD], capture_output=True, text=True,
+                             check=True, cwd=REPO, env=env)
+        wall = time.perf_counter() - t0
+        return res.stdout.split()[0], wall
+
+    samples: dict[str, list[float]] = {"numpy_s": [], "auto_cold_s": [], "warmup_s": [],
+                                       "auto_warm_s": []}
+    names: dict[str, str] = {}
+    for _ in range(repeats):
+        name, wall = run(dict(base, UTRACK_BACKEND="numpy"))
+        samples["numpy_s"].append(wall)
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(base, NUMBA_CACHE_DIR=cache)
+            names["auto_cold_backend"], wall = run(env)
+            samples["auto_cold_s"].append(wall)
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < wait_s:
+                if list(Path(cache).glob("utrack-numba-warm-*.ok")) and not list(
+                        Path(cache).glob("utrack-numba-warm-*.lock")):
+                    break
+                time.sleep(0.2)
+            samples["warmup_s"].append(time.perf_counter() - t0 + wall)
+            names["auto_warm_backend"], wall = run(env)
+            samples["auto_warm_s"].append(wall)
+    out: dict[str, Any] = {k: statistics.median(v) for k, v in samples.items()}
+    out.update(names)
+    out["samples"] = samples
     return out
 
 
@@ -876,6 +1002,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--ours-only", action="store_true", help="skip every peer")
     parser.add_argument("--no-profile", action="store_true", help="skip the per-stage profile")
+    parser.add_argument("--no-cold-start", action="store_true",
+                        help="skip the fresh-process cold-start runs (always skipped by --quick)")
+    parser.add_argument("--cold-repeats", type=int, default=2,
+                        help="repeats of the cold-start measurement (default 2)")
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
     args = parser.parse_args(argv)
 
@@ -923,6 +1053,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{st['construct_ms']:.0f} ms, their first 6 frames {st['first_frames_ms']:.0f} ms"
         )
 
+    cold: dict[str, Any] | None = None
+    if not (args.quick or args.no_cold_start):
+        cold = cold_start(args.cold_repeats)
+        if "skipped" in cold:
+            print(f"cold start: skipped ({cold['skipped']})")
+        else:
+            print(
+                f"cold start (fresh process, 30 frames UT-ByteTrack N=50, median of "
+                f"{args.cold_repeats}): UTRACK_BACKEND=numpy {cold['numpy_s']:.2f} s; "
+                f"auto with an empty NUMBA_CACHE_DIR {cold['auto_cold_s']:.2f} s (ran "
+                f"{cold['auto_cold_backend']}; its background warm-up finished "
+                f"{cold['warmup_s']:.1f} s after the start); the next fresh process "
+                f"{cold['auto_warm_s']:.2f} s (ran {cold['auto_warm_backend']})"
+            )
+
     results: list[Result] = []
     profiles: dict[str, dict[str, dict[str, float]]] = {}
     extras: dict[str, dict[str, Any]] = {}
@@ -933,36 +1078,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"\n== N = {n}: {n_frames} frames, {n_dets:.0f} detections/frame on average", flush=True
         )
-        for case in cases:
-            try:
-                with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-                    warnings.simplefilter("ignore")
-                    r = time_case(case, stream, warmup, repeats, args.budget)
-                r.n = n
-            except Exception as exc:  # a peer failing must not stop the run
-                r = Result(
-                    case.name,
-                    case.family,
-                    case.ours,
-                    n,
-                    math.nan,
-                    math.nan,
-                    0,
-                    0,
-                    error=f"{type(exc).__name__}: {exc}",
-                )
+        for r in time_cases(cases, stream, warmup, repeats, args.budget,
+                            lambda line: print(line, flush=True)):
+            r.n = n
             results.append(r)
-            msg = (
-                r.error
-                or f"{r.ms_per_frame:9.3f} ms/frame  ({r.repeats} repeats, "
-                f"{r.timed_frames} frames, warm-up {r.__dict__.get('warmup_used')}, "
-                f"{r.mean_tracks:.0f} tracks out)"
-            )
-            print(f"  {case.name:26s} {msg}", flush=True)
         ours = [c for c in cases if c.ours]
         extras[str(n)] = {
             "detections_per_frame": n_dets,
-            "detections_construction_ms": time_detections(stream, 3),
+            "detections_construction_ms": time_detections(stream, 5),
         }
         extras[str(n)]["empty_frame_ms"] = {
             c.name: time_empty_frames(c, stream, warmup) for c in ours
@@ -988,12 +1111,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             if b and u and not (b.error or u.error):
                 extra = u.ms_per_frame - b.ms_per_frame
                 ut_cost.setdefault(ut, {})[str(n)] = extra
+                pr = paired_ratios([r for r in results if r.n == n], base, ut)
+                spread = "" if pr is None else (
+                    f", per repeat x{pr['median']:.2f} ({pr['min']:.2f}-{pr['max']:.2f})")
                 print(
                     f"  {ut:22s} N={n:5d}: {u.ms_per_frame:8.3f} vs {b.ms_per_frame:8.3f} "
-                    f"(+{extra:.3f} ms, x{u.ms_per_frame / b.ms_per_frame:.2f})"
+                    f"(+{extra:.3f} ms, x{u.ms_per_frame / b.ms_per_frame:.2f}{spread})"
                 )
 
-    print("\nDetections construction (caller's cost, ms/frame) and an empty frame (ms):")
+    print("\nDetections construction (inside every timed frame above; us/frame) and an empty "
+          "frame (ms):")
     for n in ns:
         e = extras[str(n)]
         dc = e["detections_construction_ms"]
@@ -1001,8 +1128,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{k.removeprefix('utrack ')} {v:.3f}" for k, v in e["empty_frame_ms"].items()
         )
         print(
-            f"  N={n:5d}: Detections {dc['without_covariances']:.3f} / with covariances "
-            f"{dc['with_covariances']:.3f}; empty frame: {empty}"
+            f"  N={n:5d}: Detections {1e3 * dc['without_covariances']:.1f} us / with "
+            f"covariances {1e3 * dc['with_covariances']:.1f} us / full covariances "
+            f"{1e3 * dc['full_covariances']:.1f} us / trusted {1e3 * dc['trusted']:.1f} us; "
+            f"empty frame: {empty}"
         )
         if "dense_solver_ms" in e:
             ds = e["dense_solver_ms"]
@@ -1020,7 +1149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     + "  ".join(f"{k} {v:.3f}" for k, v in prof.items())
                 )
 
-    targets = check_targets(results, imp)
+    targets = check_targets(results, imp, extras, cold)
     print("\nTargets:")
     for t in targets:
         print(f"  [{t['status']}] {t['target']}: {t['detail']}")
@@ -1040,6 +1169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "skipped": skipped,
         "import_time": imp,
         "startup": startup,
+        "cold_start": cold,
         "results": [r.__dict__ for r in results],
         "uncertainty_extra_ms": ut_cost,
         "per_n": extras,

@@ -81,3 +81,20 @@ def test_round_pairs_empty_and_isolated():
     none = _jit_assign.round_pairs(np.zeros((3, 3)), np.arange(3), np.arange(3), None, 0.9,
                                    "numpy")
     assert none.shape == (0, 2)
+
+
+def test_greedy_edges_equals_the_twin():
+    from utrack_core.matching import greedy_edges
+
+    rng = np.random.default_rng(41)
+    for trial in range(300):
+        n_r, n_c = int(rng.integers(0, 9)), int(rng.integers(0, 9))
+        allowed = rng.random((n_r, n_c)) < rng.uniform(0.1, 0.9)
+        cost = rng.integers(0, 4, (n_r, n_c)) / 4.0  # many equal costs: ties by row
+        r, c = np.nonzero(allowed)
+        keys = rng.integers(0, 3, n_c).astype(float)  # equal keys: ties by column index
+        for key in (None, keys.__getitem__):
+            want = greedy_edges(r, c, cost[r, c], n_r, n_c, key)
+            got = _jit_assign.greedy_edges(r, c, cost[r, c], n_r, n_c, key)
+            np.testing.assert_array_equal(got, want, err_msg=f"trial {trial}")
+            assert got.dtype == np.int64 and got.shape[1:] == (2,)

@@ -13,6 +13,7 @@ import pytest
 
 from utrack_core import Detections
 from utrack_core.config import UncertaintyConfig
+from utrack_core.ellipse import ENTROPY_JITTER, gaussian_entropy
 from utrack_core.trackers import _assign, _np_geom
 
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
@@ -228,26 +229,46 @@ def test_entropy_equals_the_twin(kind):
         covs = _covs(rng, n, kind)
         want = _np_geom.entropy(covs, n)
         got = _jit_geom.entropy(covs, n)
+        if kind in ("rank3", "rank2") and n:
+            # Singular only to rounding: the Cholesky kernel and LAPACK's LU may take
+            # different jitter decisions (documented). Each value is then the jittered
+            # entropy, or far below it (a pivot of rounding size, not jittered).
+            jittered = gaussian_entropy(covs + ENTROPY_JITTER * np.eye(4))
+            close = np.abs(got - jittered) <= 1e-9 * np.abs(jittered) + 1e-9
+            assert (close | (got < jittered - 5.0)).all()
+            assert close.any()
+            continue
         _check_float(got, want, (n,))
-        if kind in ("zero", "diag", "diag_zeros"):
-            np.testing.assert_array_equal(got, want)  # exact LU: bit identical
     np.testing.assert_array_equal(_jit_geom.entropy(None, 3), np.zeros(3))
     assert _jit_geom.entropy(None, 0).shape == (0,)
 
 
-def test_entropy_decides_the_jitter_as_the_twin():
+def _visiting_order(entropies):
+    return np.argsort(entropies, kind="stable")  # the greedy stage's order (ties: index)
+
+
+@pytest.mark.parametrize("kind", ["zero", "diag", "diag_zeros", "blocks", "full", "scaled"])
+def test_entropy_orders_detections_as_the_reference(kind):
+    """What the trackers use the entropies for: the greedy stage's visiting order."""
     rng = np.random.default_rng(29)
-    sign, _ = np.linalg.slogdet(_covs(rng, 400, "rank3"))
-    assert (sign <= 0).any() and (sign > 0).any()  # both decisions occur in LAPACK
-    mixed = np.concatenate([_covs(rng, 30, k) for k in COV_KINDS])
-    mixed = mixed[rng.permutation(len(mixed))]
-    # A singular corner block (one exact corner), the rest full; a zero row and column.
+    for n in (2, 7, 40, 300):
+        covs = _covs(rng, n, kind)
+        want = _visiting_order(gaussian_entropy(covs))  # the public reference
+        np.testing.assert_array_equal(_visiting_order(_jit_geom.entropy(covs, n)), want)
+        np.testing.assert_array_equal(_visiting_order(_np_geom.entropy(covs, n)), want)
+
+
+def test_entropy_jitters_exactly_singular_covariances_as_the_reference():
+    rng = np.random.default_rng(30)
+    mixed = np.concatenate([_covs(rng, 30, k) for k in ("diag", "diag_zeros", "full", "zero")])
     part = _covs(rng, 20, "full")
-    part[:, 0, :] = part[:, :, 0] = 0.0
+    part[:, 0, :] = part[:, :, 0] = 0.0  # a zero row and column: singular in any arithmetic
     mixed = np.concatenate([mixed, part, np.eye(4)[None] * 1e-300, np.eye(4)[None] * 1e300])
-    for covs in (mixed, _covs(rng, 400, "rank3")):
-        _check_float(_jit_geom.entropy(covs, len(covs)), _np_geom.entropy(covs, len(covs)),
-                     (len(covs),))
+    mixed = mixed[rng.permutation(len(mixed))]
+    got = _jit_geom.entropy(mixed, len(mixed))
+    want = gaussian_entropy(mixed)
+    _check_float(got, want, (len(mixed),))
+    np.testing.assert_array_equal(_visiting_order(got), _visiting_order(want))
 
 
 # --------------------------------------------------------------------------- noise

@@ -42,6 +42,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
+from ..matching import greedy_edges
 from . import _assign, _fastkf, _np_geom, _np_track, _warm
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
@@ -75,6 +76,7 @@ class Kernels:
     round_pairs: Callable[
         [FloatArray, IntArray, IntArray, FloatArray | None, float, str], IntArray
     ]
+    greedy_edges: Callable[..., IntArray]
     # geometry (_assign, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
     giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
@@ -202,6 +204,7 @@ def _numpy_kernels() -> Kernels:
         update_rows=_fastkf.update_rows,
         replay_sort=_fastkf.replay_sort,
         round_pairs=_assign.round_pairs,
+        greedy_edges=greedy_edges,
         iou_dense=_assign.iou_dense,
         giou_dense=_np_geom.giou_dense,
         ellipse_masks=_np_geom.ellipse_masks,
@@ -231,6 +234,7 @@ def _numba_kernels() -> Kernels:
         update_rows=_jit_kf.update_rows,
         replay_sort=_jit_kf.replay_sort,
         round_pairs=_jit_assign.round_pairs,
+        greedy_edges=_jit_assign.greedy_edges,
         iou_dense=_jit_geom.iou_dense,
         giou_dense=_jit_geom.giou_dense,
         ellipse_masks=_jit_geom.ellipse_masks,

@@ -61,8 +61,9 @@ def relaxation_match(
     `solver` is a resolved solver name (:func:`._assign.best_solver`); `kern` the
     kernels to use (None: the NumPy ones of this module).
     """
-    relax, giou_d, ent = (relaxed, giou_dense, entropy) if kern is None else (
-        kern.relaxed, kern.giou_dense, kern.entropy
+    relax, giou_d, ent, greedy = (
+        (relaxed, giou_dense, entropy, greedy_edges) if kern is None
+        else (kern.relaxed, kern.giou_dense, kern.entropy, kern.greedy_edges)
     )
     covs = None if dets.covariances is None else dets.covariances[det_idx]
     t_boxes = relax(track_obs_boxes, track_obs_covs, unc.ellipse_prob)
@@ -91,7 +92,7 @@ def relaxation_match(
             return ent(None if covs is None else covs[c], len(c))
 
         key = entropy_of if unc.greedy_order == "entropy" else None
-        return greedy_edges(rows, cols, cost, n_t, n_d, key)
+        return greedy(rows, cols, cost, n_t, n_d, key)
     if len(rows) == 0:
         return _EMPTY_PAIRS
     # "filter" gating with forbidden pairs (as hungarian): forbidden pairs get a cost no

@@ -36,8 +36,12 @@ _OFF_DIAGONAL_4 = np.flatnonzero(~np.eye(4, dtype=bool))
 
 
 def _symmetrise_(cov: FloatArray) -> None:
-    """``cov <- (cov + cov^T) / 2`` in place (NumPy buffers the overlapping operand)."""
-    np.add(cov, cov.swapaxes(-1, -2), out=cov)
+    """``cov <- (cov + cov^T) / 2`` in place.
+
+    The sum goes to a new array and is copied back: an in-place add of an overlapping
+    transposed operand costs NumPy about 1.6x as much on (60, 8, 8) (same values).
+    """
+    cov[...] = cov + cov.swapaxes(-1, -2)
     cov *= 0.5
 
 
@@ -182,7 +186,8 @@ def update_h(
     left = cov - gain @ cov[:, :4, :]
     joseph = left - left[:, :, :4] @ gain_t
     new_cov = joseph + gain @ R @ gain_t
-    _symmetrise_(new_cov)
+    new_cov = new_cov + new_cov.swapaxes(1, 2)  # symmetrised (a fresh array: no copy back)
+    new_cov *= 0.5
     return new_mean, new_cov
 
 

@@ -10,6 +10,9 @@ the optima of its components, so the pairs are the same optimal assignment; amon
 equal-cost optima the choice may differ from the dense solver's (as between solvers).
 Most rounds of a frame have no residual at all, and then no solver is called.
 
+:func:`greedy_edges` is the twin of :func:`utrack_core.matching.greedy_edges` (the
+relaxation stage's greedy matching), in one compiled pass over the sorted pairs.
+
 The module imports :mod:`numba`; import it only when numba is installed.
 """
 
@@ -18,10 +21,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from collections.abc import Callable
+from typing import Any
+
+import numpy.typing as npt
+
 from .._typing import FloatArray, IntArray
 from ._assign import solve_augment
 
-__all__ = ["round_pairs"]
+__all__ = ["greedy_edges", "round_pairs"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -166,3 +174,67 @@ def round_pairs(
     if len(pairs) > 1:
         pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
     return pairs
+
+
+def _greedy_impl(
+    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, rank: IntArray
+) -> IntArray:
+    """Pairs (K, 2) by row: columns by `rank`, each its cheapest free row (ties: lowest)."""
+    e = len(rows)
+    # Edges by (column rank, cost, row): three stable sorts, least significant key first.
+    order = np.argsort(rows, kind="mergesort")
+    order = order[np.argsort(cost[order], kind="mergesort")]
+    crank = np.empty(e, dtype=np.int64)
+    for i in range(e):
+        crank[i] = rank[cols[order[i]]]
+    order = order[np.argsort(crank, kind="mergesort")]
+    taken = np.zeros(n_rows, dtype=np.bool_)
+    done = np.zeros(len(rank), dtype=np.bool_)
+    row_of = np.full(n_rows, -1, dtype=np.int64)
+    k = 0
+    for i in range(e):
+        r, c = rows[order[i]], cols[order[i]]
+        if done[c] or taken[r]:
+            continue
+        taken[r] = True
+        done[c] = True
+        row_of[r] = c
+        k += 1
+    out = np.empty((k, 2), dtype=np.int64)
+    j = 0
+    for r in range(n_rows):  # by row
+        if row_of[r] >= 0:
+            out[j, 0] = r
+            out[j, 1] = row_of[r]
+            j += 1
+    return out
+
+
+_greedy_nb = _jit(_greedy_impl)
+
+
+def greedy_edges(
+    rows: IntArray,
+    cols: IntArray,
+    cost: FloatArray,
+    n_rows: int,
+    n_cols: int,
+    key: Callable[[IntArray], npt.NDArray[Any]] | None = None,
+) -> IntArray:
+    """Twin of :func:`utrack_core.matching.greedy_edges` (same arguments, same pairs).
+
+    Each column visited in ascending `key` order (ties by index; None: by index) takes
+    its cheapest still-free row (ties: lowest row). The key is asked for every column at
+    once: visiting the columns that share no row in any order gives the same pairs, so
+    this equals the twin, which asks only for the contested ones.
+    """
+    if len(rows) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if key is None:
+        rank = np.arange(n_cols, dtype=np.int64)
+    else:
+        rank = np.empty(n_cols, dtype=np.int64)
+        rank[np.argsort(key(np.arange(n_cols)), kind="stable")] = np.arange(n_cols)
+    out: IntArray = _greedy_nb(rows.astype(np.int64, copy=False), cols.astype(np.int64, copy=False),
+                               cost, int(n_rows), rank)
+    return out

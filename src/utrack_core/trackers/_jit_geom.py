@@ -8,15 +8,10 @@ dominates). The NumPy functions stay the reference and the default;
 ``tests/trackers/test_jit_geom.py`` compares every function with its twin.
 
 The overlaps, the ellipse masks and the relaxed boxes do the twin's operations in the
-twin's order and are bit identical. :func:`entropy` is bit identical for diagonal (and
-zero) covariances, whose LU factors are exact in LAPACK as here. A full covariance is
-factorised by LU with partial pivoting, which agrees with LAPACK's log-determinant to
-about ``3e-18 kappa`` (measured; at most 4e-13 over 1e5 random matrices) where ``kappa =
-sum_ij |(LU)^-1_ji| (|L| |U|)_ij``, the first-order sensitivity of ``log|det|`` to the
-rounding of the factorisation, is at most ``_ENTROPY_MAX_KAPPA``; a matrix that is worse
-conditioned, has a zero pivot or a determinant sign not positive
-(its sign, which decides the jitter, could differ from LAPACK's) is handed to the twin's
-:func:`numpy.linalg.slogdet` instead, so the decision is LAPACK's. :func:`det_noise`
+twin's order and are bit identical. :func:`entropy` uses a Cholesky factorisation where
+the twin uses LAPACK's LU (``slogdet``): the same values to rounding, the same order of
+detections (all that the trackers use them for; tested), and the same jitter decision
+except on matrices that are singular only to rounding (see its notes). :func:`det_noise`
 forms the products of ``J C J^T`` in index order with separate multiplications and
 additions, where NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds):
 agreement to rounding, about 1e-13 relative to ``|J| |C| |J|^T``.
@@ -52,9 +47,6 @@ _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 _TINY = float(np.finfo(np.float64).tiny)
 #: The constant of the entropy, evaluated as the twin evaluates it.
 _ENTROPY_CONST = float(2.0 * (1.0 + np.log(2.0 * np.pi)))
-#: A full covariance whose log-determinant sensitivity ``kappa`` exceeds this goes to
-#: LAPACK (the two factorisations' log-determinants differ by ~3e-18 kappa, measured).
-_ENTROPY_MAX_KAPPA = 1e4
 _RULE_CODES = {"paper": 0, "released": 1, "axis_aligned": 2}
 _FMT_CODES = {"cxcyah": 0, "cxcysr": 1}
 _MODE_CODES = {"jacobian": 0, "released": 1}
@@ -209,100 +201,37 @@ _relaxed_nb = _jit(_relaxed_impl)
 
 
 # --------------------------------------------------------------------------- entropy
-def _entropy_impl(
-    covs: FloatArray, jitter: float, const: float, max_kappa: float
-) -> tuple[FloatArray, BoolArray]:
-    """Entropies (K,) and the rows (K,) left to LAPACK (their entropy is not set)."""
+def _entropy_impl(covs: FloatArray, jitter: float, const: float) -> FloatArray:
+    """Entropies (K,) from a Cholesky factorisation, retried with the jitter if it fails."""
     k = covs.shape[0]
     out = np.empty(k)
-    defer = np.zeros(k, dtype=np.bool_)
-    lu = np.empty((4, 4))  # scratch for the whole call
-    x = np.empty(4)
+    L = np.empty((4, 4))  # scratch for the whole call
     for n in range(k):
-        diagonal = True
-        for i in range(4):
-            for j in range(4):
-                if i != j and covs[n, i, j] != 0.0:
-                    diagonal = False
-        if diagonal:
-            # LU is exact (U = the diagonal, no pivoting), in LAPACK as here; slogdet's
-            # sign is 0 at a zero pivot, else the product of the signs.
-            for attempt in range(2):
-                add = jitter if attempt == 1 else 0.0
-                sign = 1.0
-                logdet = 0.0
-                for i in range(4):
-                    d = covs[n, i, i] + add
-                    if d == 0.0:
-                        sign = 0.0
-                        break
-                    if d < 0.0:
-                        sign = -sign
-                    logdet += math.log(abs(d))
-                if sign > 0.0 or attempt == 1:
-                    break
-            out[n] = 0.5 * (logdet if sign != 0.0 else -math.inf) + const
-            continue
-        for i in range(4):
-            for j in range(4):
-                lu[i, j] = covs[n, i, j]
-        sign = 1.0
-        for j in range(4):  # right-looking LU with partial pivoting (dgetf2's order)
-            p = j
-            best = abs(lu[j, j])
-            for i in range(j + 1, 4):
-                if abs(lu[i, j]) > best:
-                    best = abs(lu[i, j])
-                    p = i
-            if p != j:
-                sign = -sign
-                for c in range(4):
-                    tmp = lu[j, c]
-                    lu[j, c] = lu[p, c]
-                    lu[p, c] = tmp
-            piv = lu[j, j]
-            if piv == 0.0:
-                sign = 0.0
-                break
-            for i in range(j + 1, 4):
-                lu[i, j] /= piv
-                for c in range(j + 1, 4):
-                    lu[i, c] -= lu[i, j] * lu[j, c]
-        if sign == 0.0:
-            defer[n] = True
-            continue
-        # First-order bound of the change of log|det| under LAPACK's backward error
-        # (|E| <= 4 eps |L| |U|): 4 eps sum_ij |(LU)^-1_ji| (|L| |U|)_ij.
-        kappa = 0.0
-        for c in range(4):
-            for r in range(4):  # x = (LU)^-1 e_c: L y = e_c, then U x = y
-                s = 1.0 if r == c else 0.0
-                for m in range(r):
-                    s -= lu[r, m] * x[m]
-                x[r] = s
-            for r in range(3, -1, -1):
-                s = x[r]
-                for m in range(r + 1, 4):
-                    s -= lu[r, m] * x[m]
-                x[r] = s / lu[r, r]
-            for r in range(4):
-                b = 0.0
-                for m in range(min(c, r) + 1):
-                    b += (1.0 if m == c else abs(lu[c, m])) * abs(lu[m, r])
-                kappa += abs(x[r]) * b
-        if kappa > max_kappa:
-            defer[n] = True
+        ok = False
         logdet = 0.0
-        for j in range(4):
-            u = lu[j, j]
-            if u < 0.0:
-                sign = -sign
-            logdet += math.log(abs(u))
-        if sign <= 0.0:
-            defer[n] = True  # singular to LAPACK's rounding: the twin adds the jitter
-        if not defer[n]:
-            out[n] = 0.5 * logdet + const
-    return out, defer
+        for attempt in range(2):
+            add = jitter if attempt == 1 else 0.0
+            ok = True
+            logdet = 0.0
+            for j in range(4):
+                d = covs[n, j, j] + add
+                for m in range(j):
+                    d -= L[j, m] * L[j, m]
+                if not d > 0.0:  # not positive definite (NaN included)
+                    ok = False
+                    break
+                logdet += math.log(d)  # log of the pivot L_jj^2
+                root = math.sqrt(d)
+                L[j, j] = root
+                for i in range(j + 1, 4):
+                    t = covs[n, i, j]
+                    for m in range(j):
+                        t -= L[i, m] * L[j, m]
+                    L[i, j] = t / root
+            if ok:
+                break
+        out[n] = 0.5 * logdet + const if ok else -math.inf
+    return out
 
 
 _entropy_nb = _jit(_entropy_impl)
@@ -514,21 +443,23 @@ def entropy(covs: FloatArray | None, n: int) -> FloatArray:
     Returns
     -------
     ndarray of float64, shape (K,) or (n,)
-        As :func:`._np_geom.entropy`: ``ENTROPY_JITTER`` is added to the diagonal where
-        :func:`numpy.linalg.slogdet` finds the sign not positive.
+        ``0.5 log det C + 2 (1 + log 2 pi)``, with ``log det`` the sum of the logs of the
+        Cholesky pivots; where the factorisation fails (a pivot not positive: a singular
+        or, to rounding, near-singular matrix) ``ENTROPY_JITTER`` is added to the diagonal
+        and it is factorised again (-inf if that fails too, which a PSD matrix cannot).
+
+    Notes
+    -----
+    The trackers only use these entropies to order the detections of the greedy stage.
+    :func:`._np_geom.entropy` (LAPACK's LU through ``slogdet``) agrees to rounding on
+    positive-definite matrices and takes the same jitter decision on exactly singular
+    ones (a zero pivot in both factorisations); on matrices singular only to rounding
+    the two may decide differently. ``tests/trackers/test_jit_geom.py`` checks the
+    values and that the order of detections is the reference's.
     """
     if covs is None:
         return np.zeros(n)
-    out: FloatArray
-    defer: BoolArray
-    out, defer = _entropy_nb(covs, ENTROPY_JITTER, _ENTROPY_CONST, _ENTROPY_MAX_KAPPA)
-    if defer.any():  # ill-conditioned or singular: the twin's LAPACK route
-        sub = covs[defer]
-        sign, logdet = np.linalg.slogdet(sub)
-        singular = sign <= 0
-        if singular.any():
-            logdet[singular] = np.linalg.slogdet(sub[singular] + ENTROPY_JITTER * np.eye(4))[1]
-        out[defer] = 0.5 * logdet + _ENTROPY_CONST
+    out: FloatArray = _entropy_nb(covs, ENTROPY_JITTER, _ENTROPY_CONST)
     return out
 
 

@@ -72,7 +72,7 @@ def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> Float
     J[:, 0, 2], J[:, 0, 3] = -half_h, -half_a
     J[:, 2, 2], J[:, 2, 3] = half_h, half_a
     covs: FloatArray = J @ cov[rows, :4, :4] @ J.swapaxes(1, 2)
-    covs += covs.swapaxes(1, 2)
+    covs = covs + covs.swapaxes(1, 2)  # not in place: cheaper with a transposed operand
     covs *= 0.5
     return covs
 
