@@ -375,6 +375,13 @@ def time_cases(
     """
     per: dict[str, dict[str, Any]] = {c.name: {"ms": [], "cpu": [], "median": [], "done": False}
                                       for c in cases}
+    # Prime every case once, untimed: numba compiles (or loads) its kernels and peers
+    # import what they import lazily, outside any repeat and its budget.
+    for case in cases:
+        with contextlib.suppress(Exception), warnings.catch_warnings(), \
+                contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            run_repeat(case, stream[:warmup + 5], warmup + 5, math.inf)
     for rep in range(repeats):
         for case in cases:
             acc = per[case.name]
@@ -706,24 +713,23 @@ print(json.dumps({"import_ms": (t1 - t0) * 1e3, "construct_ms": (t2 - t1) * 1e3,
 def startup_time() -> dict[str, Any]:
     """One-off cost of a fresh process: import, build the four trackers, run 6 frames each.
 
-    Per backend; for numba with an empty compilation cache (``NUMBA_CACHE_DIR`` pointing
-    to a new directory: every kernel compiles) and again with that cache filled (what
-    every later process of an installation pays).
+    With the NumPy kernels and with the numba kernels named explicitly
+    (``UTRACK_BACKEND=numba``) on numba's usual cache (warm after the first run of an
+    installation). What a fresh installation pays is :func:`cold_start`'s subject.
     """
     from utrack_core.trackers._backend import _numba_available
 
     out: dict[str, Any] = {}
-    runs = [("numpy", None)]
-    if _numba_available():
-        runs += [("numba (cold cache)", "cold"), ("numba (warm cache)", "warm")]
-    with tempfile.TemporaryDirectory() as cache:
-        for label, mode in runs:
-            env = dict(os.environ, UTRACK_BACKEND="numpy" if mode is None else "numba")
-            if mode is not None:
-                env["NUMBA_CACHE_DIR"] = cache
+    runs = ["numpy"] + (["numba"] if _numba_available() else [])
+    for name in runs:
+        env = dict(os.environ, UTRACK_BACKEND=name)
+        for attempt in range(2):  # the first numba run of an installation fills its cache
             res = subprocess.run([sys.executable, "-c", _STARTUP], capture_output=True,
                                  text=True, check=True, cwd=REPO, env=env)
-            out[label] = json.loads(res.stdout.strip().splitlines()[-1])
+            if name == "numpy" or attempt:
+                out[f"{name} (warm cache)" if name == "numba" else name] = json.loads(
+                    res.stdout.strip().splitlines()[-1])
+                break
     return out
 
 

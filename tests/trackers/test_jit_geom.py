@@ -238,7 +238,10 @@ def test_entropy_equals_the_twin(kind):
             assert (close | (got < jittered - 5.0)).all()
             assert close.any()
             continue
-        _check_float(got, want, (n,))
+        # Cholesky vs LU: equal to rounding, which grows with the condition number (the
+        # "blocks" kind has ill-conditioned corner blocks).
+        assert got.dtype == np.float64 and got.shape == (n,)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(_jit_geom.entropy(None, 3), np.zeros(3))
     assert _jit_geom.entropy(None, 0).shape == (0,)
 
@@ -267,7 +270,7 @@ def test_entropy_jitters_exactly_singular_covariances_as_the_reference():
     mixed = mixed[rng.permutation(len(mixed))]
     got = _jit_geom.entropy(mixed, len(mixed))
     want = gaussian_entropy(mixed)
-    _check_float(got, want, (len(mixed),))
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(_visiting_order(got), _visiting_order(want))
 
 

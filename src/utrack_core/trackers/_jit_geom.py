@@ -9,9 +9,10 @@ dominates). The NumPy functions stay the reference and the default;
 
 The overlaps, the ellipse masks and the relaxed boxes do the twin's operations in the
 twin's order and are bit identical. :func:`entropy` uses a Cholesky factorisation where
-the twin uses LAPACK's LU (``slogdet``): the same values to rounding, the same order of
-detections (all that the trackers use them for; tested), and the same jitter decision
-except on matrices that are singular only to rounding (see its notes). :func:`det_noise`
+the twin uses LAPACK's LU (``slogdet``): the same values to rounding (an error that grows
+with the condition number), the same order of detections (all that the trackers use them
+for; tested), and the same jitter decision except on matrices that are singular only to
+rounding (see its notes). :func:`det_noise`
 forms the products of ``J C J^T`` in index order with separate multiplications and
 additions, where NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds):
 agreement to rounding, about 1e-13 relative to ``|J| |C| |J|^T``.
