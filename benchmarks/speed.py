@@ -912,7 +912,7 @@ def cold_start(repeats: int, wait_s: float = 900.0) -> dict[str, Any]:
                                        "auto_warm_s": []}
     names: dict[str, str] = {}
     for _ in range(repeats):
-        name, wall = run(dict(base, UTRACK_BACKEND="numpy"))
+        names["numpy_backend"], wall = run(dict(base, UTRACK_BACKEND="numpy"))
         samples["numpy_s"].append(wall)
         with tempfile.TemporaryDirectory() as cache:
             env = dict(base, NUMBA_CACHE_DIR=cache)

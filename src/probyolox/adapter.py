@@ -38,12 +38,10 @@ def to_detections(result: ImageResult) -> Detections:
     """
     boxes = result.boxes.detach().double().cpu()
     covs = result.covariances.detach().double().cpu()
-    arrays = {
-        "boxes": boxes.numpy().copy(),
-        "scores": result.scores.detach().double().cpu().numpy().copy(),
-        "labels": result.labels.detach().cpu().numpy().astype("int64"),
-        "covariances": covs.numpy().copy(),
-    }
+    box_arr = boxes.numpy().copy()
+    scores = result.scores.detach().double().cpu().numpy().copy()
+    labels = result.labels.detach().cpu().numpy().astype("int64")
+    cov_arr = covs.numpy().copy()
     if bool(torch.isfinite(boxes).all()) and bool(torch.isfinite(covs).all()):
-        return Detections.trusted(**arrays)
-    return Detections(**arrays)
+        return Detections.trusted(box_arr, scores, labels, cov_arr)
+    return Detections(boxes=box_arr, scores=scores, labels=labels, covariances=cov_arr)

@@ -52,7 +52,7 @@ def _freeze(arr: npt.NDArray[Any]) -> npt.NDArray[Any]:
 
 
 def _owned(checked: npt.NDArray[Any], given: object) -> npt.NDArray[Any]:
-    """`checked` itself when it is a new array, else a copy (never the caller's memory).
+    """Return `checked` if it is a new array, else a copy (never the caller's memory).
 
     The checks return their input when it already had the right dtype: copy it then, or
     when it views other memory (a slice, a buffer); conversions made a fresh array.

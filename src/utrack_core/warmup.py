@@ -75,9 +75,9 @@ def warm_up(frames: int = 30) -> float:
     ImportError
         When numba is not installed.
     """
+    from .config import ByteTrackConfig
     from .detections import Detections
     from .trackers import OCSORT, ByteTrack
-    from .config import ByteTrackConfig
 
     t0 = time.perf_counter()
     data = list(_stream(frames, 0))

@@ -18,12 +18,11 @@ The module imports :mod:`numba`; import it only when numba is installed.
 
 from __future__ import annotations
 
-import numba
-import numpy as np
-
 from collections.abc import Callable
 from typing import Any
 
+import numba
+import numpy as np
 import numpy.typing as npt
 
 from .._typing import FloatArray, IntArray
@@ -177,20 +176,33 @@ def round_pairs(
 
 
 def _greedy_impl(
-    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, rank: IntArray
-) -> IntArray:
-    """Pairs (K, 2) by row: columns by `rank`, each its cheapest free row (ties: lowest)."""
+    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, n_cols: int,
+    rank: IntArray,
+) -> tuple[IntArray, bool]:
+    """Pairs (K, 2) by row: columns by `rank`, each its cheapest free row (ties: lowest).
+
+    An empty `rank` visits the columns by index. Also returns whether some row is allowed
+    for two columns or more: only then can the visiting order change the pairs.
+    """
     e = len(rows)
+    count = np.zeros(n_rows, dtype=np.int64)
+    for i in range(e):
+        count[rows[i]] += 1
+    contested = False
+    for r in range(n_rows):
+        if count[r] > 1:
+            contested = True
     # Edges by (column rank, cost, row): three stable sorts, least significant key first.
     order = np.argsort(rows, kind="mergesort")
     order = order[np.argsort(cost[order], kind="mergesort")]
     crank = np.empty(e, dtype=np.int64)
     for i in range(e):
-        crank[i] = rank[cols[order[i]]]
+        c = cols[order[i]]
+        crank[i] = rank[c] if len(rank) else c
     order = order[np.argsort(crank, kind="mergesort")]
     taken = np.zeros(n_rows, dtype=np.bool_)
-    done = np.zeros(len(rank), dtype=np.bool_)
-    row_of = np.full(n_rows, -1, dtype=np.int64)
+    done = np.zeros(n_cols, dtype=np.bool_)
+    col_of = np.full(n_rows, -1, dtype=np.int64)
     k = 0
     for i in range(e):
         r, c = rows[order[i]], cols[order[i]]
@@ -198,19 +210,20 @@ def _greedy_impl(
             continue
         taken[r] = True
         done[c] = True
-        row_of[r] = c
+        col_of[r] = c
         k += 1
     out = np.empty((k, 2), dtype=np.int64)
     j = 0
     for r in range(n_rows):  # by row
-        if row_of[r] >= 0:
+        if col_of[r] >= 0:
             out[j, 0] = r
-            out[j, 1] = row_of[r]
+            out[j, 1] = col_of[r]
             j += 1
-    return out
+    return out, contested
 
 
 _greedy_nb = _jit(_greedy_impl)
+_BY_INDEX = np.zeros(0, dtype=np.int64)
 
 
 def greedy_edges(
@@ -224,17 +237,20 @@ def greedy_edges(
     """Twin of :func:`utrack_core.matching.greedy_edges` (same arguments, same pairs).
 
     Each column visited in ascending `key` order (ties by index; None: by index) takes
-    its cheapest still-free row (ties: lowest row). The key is asked for every column at
-    once: visiting the columns that share no row in any order gives the same pairs, so
-    this equals the twin, which asks only for the contested ones.
+    its cheapest still-free row (ties: lowest row). The columns are first visited by
+    index; only if some row is allowed for two columns (so that the order matters) is the
+    key asked for, for every column at once, and the matching redone in its order (the
+    twin asks for the contested columns only; visiting the others in any order gives the
+    same pairs).
     """
     if len(rows) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    if key is None:
-        rank = np.arange(n_cols, dtype=np.int64)
-    else:
+    r64 = rows.astype(np.int64, copy=False)
+    c64 = cols.astype(np.int64, copy=False)
+    out: IntArray
+    out, contested = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), _BY_INDEX)
+    if contested and key is not None:
         rank = np.empty(n_cols, dtype=np.int64)
         rank[np.argsort(key(np.arange(n_cols)), kind="stable")] = np.arange(n_cols)
-    out: IntArray = _greedy_nb(rows.astype(np.int64, copy=False), cols.astype(np.int64, copy=False),
-                               cost, int(n_rows), rank)
+        out, _ = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), rank)
     return out

@@ -543,10 +543,10 @@ def first_round_cost(
 ) -> tuple[FloatArray, FloatArray]:
     """Direction-consistency cost and IoU of OC-SORT's first association, in one loop.
 
-    The ``cost`` and ``iou`` of ``_np_track.first_round_cost``: ``cost[d, t] = inertia * valid_t * (pi / 2 - arccos(cos)) / pi *
-    score_d`` with ``cos`` between track t's velocity and the unit direction from its
-    previous observation to detection d (clipped to [-1, 1]), and ``iou = iou_dense(
-    det_boxes, trk_boxes, 0.0)``.
+    The ``cost`` and ``iou`` of ``_np_track.first_round_cost``: ``cost[d, t] = inertia *
+    valid_t * (pi / 2 - arccos(cos)) / pi * score_d`` with ``cos`` between track t's
+    velocity and the unit direction from its previous observation to detection d
+    (clipped to [-1, 1]), and ``iou = iou_dense(det_boxes, trk_boxes, 0.0)``.
 
     Parameters
     ----------

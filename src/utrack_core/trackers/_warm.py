@@ -73,12 +73,12 @@ def _paths(cache_dir: str, key: str) -> tuple[Path, Path]:
 
 
 def stamp_path() -> Path:
-    """The file whose presence says that a warm-up completed for this environment."""
+    """Return the file whose presence says that a warm-up completed for this environment."""
     return _paths(str(_cache_dir()), _key())[0]
 
 
 def lock_path() -> Path:
-    """The file a running warm-up holds (its pid and start time)."""
+    """Return the file a running warm-up holds (its pid and start time)."""
     return _paths(str(_cache_dir()), _key())[1]
 
 
