@@ -363,18 +363,37 @@ def _iou_trusted(a: FloatArray, b: FloatArray, pixel_offset: float = 0.0) -> Flo
 
 
 def _giou_trusted(a: FloatArray, b: FloatArray) -> FloatArray:
-    inter, union, _, _ = _iou_parts(a, b, 0.0)
-    ew = np.maximum(a[:, None, 2], b[None, :, 2]) - np.minimum(a[:, None, 0], b[None, :, 0])
-    eh = np.maximum(a[:, None, 3], b[None, :, 3]) - np.minimum(a[:, None, 1], b[None, :, 1])
-    enclose = ew * eh
-    safe_union = np.where(union > 0, union, 1.0)
-    safe_enclose = np.where(enclose > 0, enclose, 1.0)
-    iou = np.where(union > 0, inter / safe_union, 0.0)
+    """GIoU (N, M) of trusted xyxy boxes: the one implementation (box_giou, costs, trackers).
+
+    The trackers' NumPy kernel set uses it as is (``trackers._np_geom.giou_dense``), and
+    their numba twin is tested against :func:`box_giou`.
+    """
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    bt = b.T
+    iw = np.minimum(a[:, 2:3], bt[2]) - np.maximum(a[:, 0:1], bt[0])
+    ih = np.minimum(a[:, 3:4], bt[3]) - np.maximum(a[:, 1:2], bt[1])
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    # Order of operations as cython_bbox: (area_a + area_b) - inter.
+    union = (area_a[:, None] + area_b[None, :]) - inter
+    enclose = (np.maximum(a[:, 2:3], bt[2]) - np.minimum(a[:, 0:1], bt[0])) * (
+        np.maximum(a[:, 3:4], bt[3]) - np.minimum(a[:, 1:2], bt[1])
+    )
     # enclose >= union holds exactly; in floating point union = (A + B) - inter can exceed
     # enclose by an ulp (nested boxes), which would make GIoU > IoU. Clamp the penalty at 0.
     penalty = np.maximum(enclose - union, 0.0)
-    giou = iou - np.where(enclose > 0, penalty / safe_enclose, 0.0)
-    return giou
+    if union.size and union.min() > 0 and enclose.min() > 0:
+        # The usual case, with the same values as the masked expressions below.
+        penalty /= enclose
+        fast: FloatArray = inter / union
+        fast -= penalty
+        return fast
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+        out: FloatArray = iou - np.where(
+            enclose > 0, penalty / np.where(enclose > 0, enclose, 1.0), 0.0
+        )
+    return out
 
 
 def box_iou(

@@ -1,7 +1,8 @@
 """The trackers' fast kernels against the public functions they stand in for.
 
-Every trusted twin in ``utrack_core.trackers._np_geom`` / ``_assign`` / ``_fastkf`` must
-give the result of its public counterpart (which validates its inputs on every call), so
+Every trusted twin in ``utrack_core.trackers._np_geom`` / ``_assign`` / ``_fastkf``, and
+the numba twins of the uncertainty kernels and GIoU (the ``numba`` runs), must give the
+result of its public counterpart (which validates its inputs on every call), so
 a change in one is caught here rather than by a drifting tracker.
 """
 
@@ -25,6 +26,7 @@ from utrack_core.kalman import (
 )
 from utrack_core.matching import greedy_edges, greedy_ordered, hungarian
 from utrack_core.trackers import _assign, _fastkf, _np_geom
+from utrack_core.trackers._backend import kernels
 
 
 def _boxes(rng, n, scale=100.0):
@@ -45,36 +47,45 @@ def _covs(rng, n, kind):
 
 @pytest.mark.parametrize("kind", ["zero", "diag", "full"])
 @pytest.mark.parametrize("rule", ["paper", "released", "axis_aligned"])
-def test_ellipse_masks_equal_ellipse_filter(kind, rule):
+def test_ellipse_masks_equal_ellipse_filter(kind, rule, kernel_backend):
+    K = kernels(kernel_backend)  # each back-end's twin against the public reference
     rng = np.random.default_rng(1)
     boxes = _boxes(rng, 200, scale=20.0)
     dets = Detections(boxes=boxes, scores=np.full(200, 0.9), covariances=_covs(rng, 200, kind))
     unc = UncertaintyConfig(ellipse_filter=True, tau1=0.6, tau2=0.3, ellipse_rule=rule)
-    k1, k2 = _np_geom.ellipse_masks(dets, unc)
+    k1, k2 = K.ellipse_masks(dets, unc)
     for got, tau in ((k1, 0.6), (k2, 0.3)):
         want = ellipse_filter(dets.boxes, dets.covariances, tau, rule=rule)
         np.testing.assert_array_equal(got, want)
-    assert _np_geom.ellipse_masks(dets, UncertaintyConfig()) == (None, None)
+    assert K.ellipse_masks(dets, UncertaintyConfig()) == (None, None)
 
 
 @pytest.mark.parametrize("kind", ["zero", "diag", "full"])
-def test_relaxed_and_entropy_equal_the_public_functions(kind):
+def test_relaxed_and_entropy_equal_the_public_functions(kind, kernel_backend):
+    K = kernels(kernel_backend)
     rng = np.random.default_rng(2)
     boxes, covs = _boxes(rng, 50), _covs(rng, 50, kind)
     want = relax_boxes(boxes, covs, prob=0.9)
-    np.testing.assert_array_equal(_np_geom.relaxed(boxes, covs, 0.9), want)
-    np.testing.assert_array_equal(_np_geom.relaxed(boxes, None, 0.9), boxes)
-    np.testing.assert_array_equal(_np_geom.entropy(covs, 50), gaussian_entropy(covs))
-    np.testing.assert_array_equal(_np_geom.entropy(None, 3), np.zeros(3))
+    np.testing.assert_array_equal(K.relaxed(boxes, covs, 0.9), want)
+    np.testing.assert_array_equal(K.relaxed(boxes, None, 0.9), boxes)
+    want_h = gaussian_entropy(covs)
+    if kernel_backend == "numpy":
+        np.testing.assert_array_equal(K.entropy(covs, 50), want_h)
+    else:  # Cholesky instead of LU: equal to rounding, the same order (what is used)
+        np.testing.assert_allclose(K.entropy(covs, 50), want_h, rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(np.argsort(K.entropy(covs, 50), kind="stable"),
+                                      np.argsort(want_h, kind="stable"))
+    np.testing.assert_array_equal(K.entropy(None, 3), np.zeros(3))
 
 
 @pytest.mark.parametrize(("fmt", "mode", "kind"), list(itertools.product(
     ["cxcyah", "cxcysr"], ["jacobian", "released"], ["zero", "diag", "full"])))
-def test_det_noise_equals_detection_measurement_noise(fmt, mode, kind):
+def test_det_noise_equals_detection_measurement_noise(fmt, mode, kind, kernel_backend):
+    K = kernels(kernel_backend)
     rng = np.random.default_rng(3)
     boxes, covs = _boxes(rng, 40), _covs(rng, 40, kind)
     want = detection_measurement_noise(boxes, covs, fmt=fmt, mode=mode)
-    np.testing.assert_allclose(_np_geom.det_noise(boxes, covs, fmt, mode), want, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(K.det_noise(boxes, covs, fmt, mode), want, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("offset", [0.0, 1.0])
@@ -94,11 +105,12 @@ def test_iou_dense_and_pairs_equal_box_iou(offset):
     assert _assign.iou_pairs(a[:0], b, offset).rows.shape == (0,)
 
 
-def test_giou_kernels_equal_box_giou():
+def test_giou_kernels_equal_box_giou(kernel_backend):
+    K = kernels(kernel_backend)
     rng = np.random.default_rng(5)
     a, b = _boxes(rng, 30), _boxes(rng, 40)
     want = box_giou(a, b)
-    np.testing.assert_array_equal(_np_geom.giou_dense(a, b), want)
+    np.testing.assert_array_equal(K.giou_dense(a, b), want)
     r, c = np.nonzero(np.ones_like(want, dtype=bool))
     np.testing.assert_array_equal(_np_geom.giou_pairs(a[r], b[c]), want[r, c])
 

@@ -5,8 +5,9 @@ Each kernel computes what a public, validating function computes, on inputs that
 covariances): :func:`ellipse_masks` of :func:`utrack_core.ellipse.ellipse_filter` (both
 thresholds in one pass), :func:`relaxed` of :func:`utrack_core.ellipse.relax_boxes`,
 :func:`entropy` of :func:`utrack_core.ellipse.gaussian_entropy`, :func:`det_noise` of
-:func:`utrack_core.kalman.detection_measurement_noise` and :func:`giou_dense` /
-:func:`giou_pairs` of :func:`utrack_core.boxes.box_giou`. The public functions are the
+:func:`utrack_core.kalman.detection_measurement_noise` and :func:`giou_pairs` of
+:func:`utrack_core.boxes.box_giou` (``giou_dense`` *is* the function behind
+``box_giou``, re-exported for the kernel set). The public functions are the
 reference: ``tests/trackers/test_kernels.py`` checks each kernel here against its public
 function, and ``tests/trackers/test_jit_geom.py`` each numba twin (:mod:`._jit_geom`)
 against the same public function. The trackers call them through :mod:`._backend`;
@@ -20,6 +21,7 @@ from typing import Literal
 import numpy as np
 
 from .._typing import BoolArray, FloatArray
+from ..boxes import _giou_trusted as giou_dense  # GIoU's one home
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
@@ -151,33 +153,6 @@ def det_noise(
         scale[:, 2], scale[:, 3] = np.abs(w * h), np.abs(w / h)
     R.reshape(k, 16)[:, ::5] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + _TINY
     out: FloatArray = 0.5 * (R + R.swapaxes(-1, -2))
-    return out
-
-
-def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
-    """GIoU (T, D) of xyxy boxes with the arithmetic of ``box_giou``."""
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    bt = b.T
-    iw = np.minimum(a[:, 2:3], bt[2]) - np.maximum(a[:, 0:1], bt[0])
-    ih = np.minimum(a[:, 3:4], bt[3]) - np.maximum(a[:, 1:2], bt[1])
-    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
-    union = (area_a[:, None] + area_b[None, :]) - inter
-    enclose = (np.maximum(a[:, 2:3], bt[2]) - np.minimum(a[:, 0:1], bt[0])) * (
-        np.maximum(a[:, 3:4], bt[3]) - np.minimum(a[:, 1:2], bt[1])
-    )
-    if union.size and union.min() > 0 and enclose.min() > 0:
-        # The usual case, with the same values as the masked expressions below.
-        penalty = np.maximum(enclose - union, 0.0)
-        penalty /= enclose
-        fast: FloatArray = inter / union
-        fast -= penalty
-        return fast
-    iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
-    penalty = np.maximum(enclose - union, 0.0)
-    out: FloatArray = iou - np.where(
-        enclose > 0, penalty / np.where(enclose > 0, enclose, 1.0), 0.0
-    )
     return out
 
 
