@@ -456,7 +456,8 @@ def time_detections(stream: list[Frame], repeats: int) -> dict[str, float]:
     dense ones (``A A^T`` plus a diagonal, as a detector that predicts correlations gives)
     whose positive-semi-definiteness check needs a factorisation; ``trusted`` is
     :meth:`Detections.trusted` with covariances (copies of the arrays included).
-    Repeats interleaved, best repeat.
+    Per frame, in ms: the best of `repeats` passes over chunks of 25 frames (all builders
+    interleaved per chunk).
     """
     from utrack_core import Detections
 
@@ -475,13 +476,21 @@ def time_detections(stream: list[Frame], repeats: int) -> dict[str, float]:
         "trusted": lambda fr, _: Detections.trusted(
             fr.boxes.copy(), fr.scores.copy(), None, fr.covariances.copy()),
     }
+    # Short chunks, interleaved, best chunk: a per-call cost of microseconds is otherwise
+    # dominated by whatever else the machine runs. "np.add(50)" is a reference call (one
+    # ufunc on 50 floats) that shows how fast this machine ran NumPy calls meanwhile.
+    a = np.zeros(50)
+    builders["np.add(50)"] = lambda fr, _: np.add(a, a)
+    chunks = [list(zip(stream[i:i + 25], full[i:i + 25], strict=True))
+              for i in range(0, len(stream), 25)]
     best = dict.fromkeys(builders, math.inf)
     for _ in range(repeats):
-        for label, build in builders.items():
-            t0 = time.perf_counter()
-            for fr, c in zip(stream, full, strict=True):
-                build(fr, c)
-            best[label] = min(best[label], 1e3 * (time.perf_counter() - t0) / len(stream))
+        for chunk in chunks:
+            for label, build in builders.items():
+                t0 = time.perf_counter()
+                for fr, c in chunk:
+                    build(fr, c)
+                best[label] = min(best[label], 1e3 * (time.perf_counter() - t0) / len(chunk))
     return best
 
 
@@ -851,7 +860,8 @@ def check_targets(
         us = 1e3 * det["with_covariances"]
         add("Detections with covariances, N=50, built and validated in <= 15 us", us <= 15.0,
             f"{us:.1f} us (full covariances {1e3 * det['full_covariances']:.1f} us, "
-            f"trusted {1e3 * det['trusted']:.1f} us)")
+            f"trusted {1e3 * det['trusted']:.1f} us; a reference np.add on 50 floats took "
+            f"{1e3 * det['np.add(50)']:.2f} us in this run)")
     if cold and "auto_cold_s" in cold:
         extra = cold["auto_cold_s"] - cold["numpy_s"]
         add("fresh process, empty NUMBA_CACHE_DIR, 30 frames UT-ByteTrack: <= 2 s slower "
@@ -1136,7 +1146,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"  N={n:5d}: Detections {1e3 * dc['without_covariances']:.1f} us / with "
             f"covariances {1e3 * dc['with_covariances']:.1f} us / full covariances "
-            f"{1e3 * dc['full_covariances']:.1f} us / trusted {1e3 * dc['trusted']:.1f} us; "
+            f"{1e3 * dc['full_covariances']:.1f} us / trusted {1e3 * dc['trusted']:.1f} us "
+            f"(reference call np.add(50) {1e3 * dc['np.add(50)']:.2f} us); "
             f"empty frame: {empty}"
         )
         if "dense_solver_ms" in e:
