@@ -41,8 +41,9 @@ LOCK_STALE_S = 900.0
 _started = False
 
 
+@functools.cache
 def _key() -> str:
-    """Hash of everything numba's cache of these kernels depends on."""
+    """Hash of everything numba's cache of these kernels depends on (once per process)."""
     try:
         numba_version = importlib.metadata.version("numba")
     except importlib.metadata.PackageNotFoundError:
