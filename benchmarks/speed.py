@@ -629,9 +629,10 @@ def time_empty_frames(case: Case, stream: list[Frame], warmup: int, repeats: int
 def solver_floor(stream: list[Frame], warmup: int) -> dict[str, float]:
     """Time one dense assignment of the first-round ByteTrack cost, per solver (ms)."""
     from utrack_core.boxes import box_iou
+    from utrack_core.config import ByteTrackConfig
     from utrack_core.trackers import ByteTrack
 
-    t = ByteTrack()
+    t = ByteTrack(ByteTrackConfig(backend="numpy"))  # "auto" could start the warm-up
     for fr in stream[:warmup]:
         from utrack_core import Detections
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -184,13 +185,13 @@ def test_warm_start_takes_a_lock_and_starts_one_process(monkeypatch, tmp_path):
     started = []
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(_warm, "_started", False)
-    monkeypatch.setattr(_warm.subprocess, "Popen", lambda cmd, **kw: started.append((cmd, kw)))
+    monkeypatch.setattr(_warm, "_spawn_detached", lambda cmd, env: started.append((cmd, env)))
     assert not _warm.is_warm()
     assert _warm.stamp_path().parent == tmp_path / "cache"
     assert _warm.start() == "started"
-    cmd, kw = started[0]
+    cmd, env = started[0]
     assert cmd[1:4] == ["-m", "utrack_core.warmup", "--background"]
-    assert kw["start_new_session"] and kw["stdout"] is _warm.subprocess.DEVNULL
+    assert env["PYTHONPATH"].split(os.pathsep)[0] == str(Path(_warm.__file__).parents[2])
     assert _warm.lock_path().exists()
     assert _warm.start() == "once" and len(started) == 1
     monkeypatch.setattr(_warm, "_started", False)

@@ -137,11 +137,34 @@ def start() -> str:
     cmd = [sys.executable, "-m", "utrack_core.warmup", "--background",
            "--stamp", str(stamp_path()), "--lock", str(lock)]
     try:
-        subprocess.Popen(
-            cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL, close_fds=True, start_new_session=True,
-        )
-    except OSError as exc:
+        _spawn_detached(cmd, env)
+    except (OSError, subprocess.SubprocessError) as exc:
         lock.unlink(missing_ok=True)
         return f"unwritable: {exc}"
     return "started"
+
+
+_children: list[subprocess.Popen[bytes]] = []
+
+
+def _spawn_detached(cmd: list[str], env: dict[str, str]) -> None:
+    """Start `cmd` detached from this process (it may outlive it; no zombie is left).
+
+    On POSIX a shell starts it in the background and exits at once, and is waited for
+    here, so the warm-up becomes a child of init: no ``Popen`` object is left running
+    (whose garbage collection warns) and nothing needs reaping. Elsewhere the ``Popen``
+    is kept for the life of the process.
+    """
+    devnull = subprocess.DEVNULL
+    if os.name == "posix":
+        shell = subprocess.Popen(
+            ["/bin/sh", "-c", '"$@" </dev/null >/dev/null 2>&1 &', "sh", *cmd],
+            env=env, stdin=devnull, stdout=devnull, stderr=devnull, close_fds=True,
+            start_new_session=True,
+        )
+        shell.wait(timeout=30)
+        return
+    flags = getattr(subprocess, "DETACHED_PROCESS", 0) | getattr(
+        subprocess, "CREATE_NEW_PROCESS_GROUP", 0)
+    _children.append(subprocess.Popen(cmd, env=env, stdin=devnull, stdout=devnull,
+                                      stderr=devnull, close_fds=True, creationflags=flags))
