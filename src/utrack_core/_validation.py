@@ -50,16 +50,25 @@ PSD_RTOL = 1e-8
 SILENT_PSD_RTOL = 1e-12
 
 
+#: dtype kinds accepted as real numbers: floating, signed and unsigned integer, bool.
+_REAL_KINDS = frozenset("fiub")
+
+
+_F8 = np.dtype(np.float64)
+_count = np.count_nonzero
+_min = np.minimum.reduce
+_max = np.maximum.reduce
+
+
 def _as_float(value: npt.ArrayLike, name: str) -> FloatArray:
+    if type(value) is np.ndarray and value.dtype == _F8:
+        return value  # the common case, without the conversions below
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested lists
         raise UtrackError(f"{name} must be a rectangular numeric array: {exc}") from None
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating)
-        or np.issubdtype(arr.dtype, np.integer)
-        or arr.dtype == np.bool_
-    ):
+    # dtype.kind instead of np.issubdtype: the same classes, a tenth of the cost per call
+    if arr.dtype.kind not in _REAL_KINDS:
         raise UtrackError(f"{name} must be a real numeric array, got dtype {arr.dtype}")
     return np.asarray(arr, dtype=np.float64)
 
@@ -91,6 +100,11 @@ def as_boxes(value: npt.ArrayLike, name: str = "boxes") -> FloatArray:
     boxes = _as_float(value, name)
     if boxes.ndim != 2 or boxes.shape[1] != 4:
         raise UtrackError(f"{name} must have shape (N, 4), got {boxes.shape}")
+    # Good input passes two whole-array tests; the detailed checks below name the row.
+    # (count_nonzero and ufunc reductions: direct C calls, no Python-level wrapper)
+    size = boxes.size
+    if _count(np.isfinite(boxes)) == size and 2 * _count(boxes[:, 2:] >= boxes[:, :2]) == size:
+        return boxes
     finite = np.isfinite(boxes)
     if not finite.all():
         row = _first_bad_row(~finite)
@@ -129,6 +143,8 @@ def as_scores(value: npt.ArrayLike, n: int, name: str = "scores") -> FloatArray:
     scores = _as_float(value, name)
     if scores.shape != (n,):
         raise UtrackError(f"{name} must have shape ({n},), got {scores.shape}")
+    if n == 0 or (_min(scores) >= 0.0 and _max(scores) <= 1.0):  # NaN fails both
+        return scores
     bad = ~((scores >= 0.0) & (scores <= 1.0))  # NaN fails both comparisons
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
@@ -225,11 +241,44 @@ def as_covariances(value: npt.ArrayLike, n: int, name: str = "covariances") -> F
         raise UtrackError(f"{name} must have shape ({n}, 4, 4) or ({n}, 4), got {cov.shape}")
     if n == 0:
         return cov.copy()
+    if _plainly_valid(cov):
+        return cov
     finite = np.isfinite(cov)
     if not finite.all():
         row = _first_bad_row(~finite)
         raise UtrackError(f"{name} contain NaN or inf (row {row})")
     return _repair_covariances(cov, name)
+
+
+def _plainly_valid(cov: FloatArray) -> bool:
+    """Whether every covariance passes :func:`_repair_covariances` unchanged (a fast test).
+
+    True only for matrices with finite, non-negative variances that are diagonal, or are
+    finite, exactly symmetric and pass a Cholesky factorisation of ``C + delta I`` with
+    ``delta = 0.5 * SILENT_PSD_RTOL * max_i C_ii``. A successful factorisation (backward
+    error a few ``eps * |C|``) means ``lambda_min(C) > -delta - O(eps) lambda_max``; for
+    a PSD ``C``, ``max_i C_ii <= lambda_max``, so the smallest eigenvalue is above
+    ``-SILENT_PSD_RTOL * lambda_max`` and the eigenvalue test accepts it unchanged too.
+    False sends the batch through the full checks (which give the detailed error, the
+    warning and the repair): the two paths decide identically, this one in a few array
+    calls instead of a batched eigendecomposition.
+    """
+    n = len(cov)
+    flat = cov.reshape(n, 16)
+    diag = flat[:, ::5]
+    if not (_min(diag, axis=None) >= 0.0 and _max(diag, axis=None) < np.inf):
+        return False  # NaN, inf or a negative variance
+    if _count(flat) == _count(diag):
+        return True  # diagonal (NaN and inf count as nonzero: the off-diagonals are zeros)
+    if _count(np.isfinite(flat)) != flat.size or _count(cov != cov.swapaxes(1, 2)):
+        return False  # not finite, or not exactly symmetric
+    shifted = cov.copy()
+    shifted.reshape(n, 16)[:, ::5] += (0.5 * SILENT_PSD_RTOL) * diag.max(axis=1)[:, None]
+    try:
+        np.linalg.cholesky(shifted)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _repair_covariances(cov: FloatArray, name: str) -> FloatArray:

@@ -3,8 +3,8 @@
 Two interchangeable sets of kernels compute the trackers' hot paths:
 
 ``"numpy"``
-    Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._common` and the box
-    conversions of the two trackers). Always available; the reference implementation.
+    Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._np_geom`,
+    :mod:`._np_track`). Always available; the reference implementation.
 ``"numba"``
     The same computations as compiled loops (:mod:`._jit_kf`, :mod:`._jit_geom`,
     :mod:`._jit_track`, :mod:`._jit_assign`), one call per kernel instead of tens of
@@ -13,9 +13,13 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
     are compiled on first use and cached on disk (numba's ``cache=True``).
 
-``"auto"`` takes ``"numba"`` when it can be imported, else ``"numpy"``; the environment
+``"auto"`` takes ``"numba"`` when it is installed and its compiled kernels are cached
+(:mod:`._warm`), else ``"numpy"``; when numba is installed but its cache is cold, the
+first ``"auto"`` tracker of a process starts a background process that compiles the
+kernels (``python -m utrack_core.warmup``), and trackers built after it has finished get
+numba. A tracker keeps the kernels it was built with for its whole life. The environment
 variable ``UTRACK_BACKEND`` (``numpy`` or ``numba``), when set, decides ``"auto"`` instead
-(for instance to keep a short-lived process from compiling). Both sets give the same
+(``numba`` then compiles in the foreground, as a named ``"numba"`` does). Both sets give the same
 results to rounding (each numba kernel is tested against its NumPy twin to 1e-10
 relative or better, most bit for bit); the life cycle and bookkeeping are the same Python
 code for both. One difference in kind: ByteTrack's association rounds on the numba
@@ -27,6 +31,7 @@ equal-cost optima may be broken differently, as between solvers), except with
 from __future__ import annotations
 
 import functools
+import importlib.util
 import os
 import warnings
 from collections.abc import Callable
@@ -37,6 +42,8 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
+from ..matching import greedy_edges
+from . import _assign, _fastkf, _np_geom, _np_track, _warm
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -69,7 +76,8 @@ class Kernels:
     round_pairs: Callable[
         [FloatArray, IntArray, IntArray, FloatArray | None, float, str], IntArray
     ]
-    # geometry (_assign, _common)
+    greedy_edges: Callable[..., IntArray]
+    # geometry (_assign, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
     giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
     ellipse_masks: Callable[
@@ -78,7 +86,7 @@ class Kernels:
     relaxed: Callable[[FloatArray, FloatArray | None, float], FloatArray]
     entropy: Callable[[FloatArray | None, int], FloatArray]
     det_noise: Callable[[FloatArray, FloatArray, Any, Any], FloatArray]
-    # box and state conversions of the trackers (bytetrack, ocsort)
+    # box and state conversions of the trackers (_np_track)
     mean_to_xyxy: Callable[[FloatArray], FloatArray]
     det_xyah: Callable[[FloatArray], FloatArray]
     xyxy_to_z: Callable[[FloatArray], FloatArray]
@@ -93,6 +101,11 @@ class Kernels:
         tuple[FloatArray, FloatArray],
     ]
     direction: Callable[[FloatArray, FloatArray], FloatArray]
+
+
+def _numba_installed() -> bool:
+    """Whether numba is installed (without importing it: that alone takes ~0.5 s)."""
+    return importlib.util.find_spec("numba") is not None
 
 
 @functools.cache
@@ -144,6 +157,21 @@ def kernels(backend: str) -> Kernels:
         on-disk cache; set ``NUMBA_CACHE_DIR``). ``"auto"`` falls back to NumPy instead,
         with a ``RuntimeWarning`` saying why.
     """
+    if backend == "auto" and not os.environ.get(ENV_VAR, "").strip():
+        # Compiling takes 10-15 s: "auto" takes numba only once its cache is warm, and
+        # until then NumPy while a background process fills the cache (_warm).
+        if not _numba_installed():
+            return _kernels_of("numpy")
+        if not _warm.is_warm():
+            status = _warm.start()
+            if status.startswith("unwritable"):
+                warnings.warn(
+                    f"numba is installed but its kernels cannot be cached ({status}); "
+                    "using the NumPy kernels (set NUMBA_CACHE_DIR to a writable directory)",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            return _kernels_of("numpy")
     name = resolve_backend(backend)
     if name != "numba":
         return _kernels_of(name)
@@ -168,8 +196,6 @@ def _kernels_of(name: str) -> Kernels:
 
 
 def _numpy_kernels() -> Kernels:
-    from . import _assign, _common, _fastkf, bytetrack, ocsort
-
     return Kernels(
         name="numpy",
         predict_xyah=_fastkf.predict_xyah,
@@ -178,21 +204,22 @@ def _numpy_kernels() -> Kernels:
         update_rows=_fastkf.update_rows,
         replay_sort=_fastkf.replay_sort,
         round_pairs=_assign.round_pairs,
+        greedy_edges=greedy_edges,
         iou_dense=_assign.iou_dense,
-        giou_dense=_common.giou_dense,
-        ellipse_masks=_common.ellipse_masks,
-        relaxed=_common.relaxed,
-        entropy=_common.entropy,
-        det_noise=_common.det_noise,
-        mean_to_xyxy=bytetrack._mean_to_xyxy,
-        det_xyah=bytetrack._det_xyah,
-        xyxy_to_z=ocsort._xyxy_to_z,
-        x_to_xyxy=ocsort._x_to_xyxy,
-        xyah_cov_to_xyxy=bytetrack.xyah_cov_to_xyxy,
-        sort_cov_to_xyxy=ocsort.sort_cov_to_xyxy,
-        previous_obs=ocsort.previous_obs,
-        first_round_cost=ocsort.first_round_cost,
-        direction=ocsort._direction,
+        giou_dense=_np_geom.giou_dense,
+        ellipse_masks=_np_geom.ellipse_masks,
+        relaxed=_np_geom.relaxed,
+        entropy=_np_geom.entropy,
+        det_noise=_np_geom.det_noise,
+        mean_to_xyxy=_np_track.mean_to_xyxy,
+        det_xyah=_np_track.det_xyah,
+        xyxy_to_z=_np_track.xyxy_to_z,
+        x_to_xyxy=_np_track.x_to_xyxy,
+        xyah_cov_to_xyxy=_np_track.xyah_cov_to_xyxy,
+        sort_cov_to_xyxy=_np_track.sort_cov_to_xyxy,
+        previous_obs=_np_track.previous_obs,
+        first_round_cost=_np_track.first_round_cost,
+        direction=_np_track.direction,
     )
 
 
@@ -207,6 +234,7 @@ def _numba_kernels() -> Kernels:
         update_rows=_jit_kf.update_rows,
         replay_sort=_jit_kf.replay_sort,
         round_pairs=_jit_assign.round_pairs,
+        greedy_edges=_jit_assign.greedy_edges,
         iou_dense=_jit_geom.iou_dense,
         giou_dense=_jit_geom.giou_dense,
         ellipse_masks=_jit_geom.ellipse_masks,

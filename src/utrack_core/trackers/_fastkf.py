@@ -22,7 +22,6 @@ __all__ = [
     "predict_cv",
     "predict_sort",
     "predict_xyah",
-    "q_diag_sort",
     "q_diag_xyah",
     "replay_sort",
     "solve_spd4",
@@ -37,8 +36,12 @@ _OFF_DIAGONAL_4 = np.flatnonzero(~np.eye(4, dtype=bool))
 
 
 def _symmetrise_(cov: FloatArray) -> None:
-    """``cov <- (cov + cov^T) / 2`` in place (NumPy buffers the overlapping operand)."""
-    np.add(cov, cov.swapaxes(-1, -2), out=cov)
+    """``cov <- (cov + cov^T) / 2`` in place.
+
+    The sum goes to a new array and is copied back: an in-place add of an overlapping
+    transposed operand costs NumPy about 1.6x as much on (60, 8, 8) (same values).
+    """
+    cov[...] = cov + cov.swapaxes(-1, -2)
     cov *= 0.5
 
 
@@ -54,11 +57,6 @@ def q_diag_xyah(
     std += np.array([0.0, 0.0, aspect_std, 0.0, 0.0, 0.0, aspect_velocity_std, 0.0])
     out: FloatArray = std**2
     return out
-
-
-def q_diag_sort(process_noise_diag: tuple[float, ...]) -> FloatArray:
-    """SORT's constant process-noise variances (7,)."""
-    return np.asarray(process_noise_diag, dtype=np.float64)
 
 
 def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray) -> None:
@@ -188,7 +186,8 @@ def update_h(
     left = cov - gain @ cov[:, :4, :]
     joseph = left - left[:, :, :4] @ gain_t
     new_cov = joseph + gain @ R @ gain_t
-    _symmetrise_(new_cov)
+    new_cov = new_cov + new_cov.swapaxes(1, 2)  # symmetrised (a fresh array: no copy back)
+    new_cov *= 0.5
     return new_mean, new_cov
 
 

@@ -10,18 +10,25 @@ the optima of its components, so the pairs are the same optimal assignment; amon
 equal-cost optima the choice may differ from the dense solver's (as between solvers).
 Most rounds of a frame have no residual at all, and then no solver is called.
 
+:func:`greedy_edges` is the twin of :func:`utrack_core.matching.greedy_edges` (the
+relaxation stage's greedy matching), in one compiled pass over the sorted pairs.
+
 The module imports :mod:`numba`; import it only when numba is installed.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from .._typing import FloatArray, IntArray
 from ._assign import solve_augment
 
-__all__ = ["round_pairs"]
+__all__ = ["greedy_edges", "round_pairs"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -166,3 +173,84 @@ def round_pairs(
     if len(pairs) > 1:
         pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
     return pairs
+
+
+def _greedy_impl(
+    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, n_cols: int,
+    rank: IntArray,
+) -> tuple[IntArray, bool]:
+    """Pairs (K, 2) by row: columns by `rank`, each its cheapest free row (ties: lowest).
+
+    An empty `rank` visits the columns by index. Also returns whether some row is allowed
+    for two columns or more: only then can the visiting order change the pairs.
+    """
+    e = len(rows)
+    count = np.zeros(n_rows, dtype=np.int64)
+    for i in range(e):
+        count[rows[i]] += 1
+    contested = False
+    for r in range(n_rows):
+        if count[r] > 1:
+            contested = True
+    # Edges by (column rank, cost, row): three stable sorts, least significant key first.
+    order = np.argsort(rows, kind="mergesort")
+    order = order[np.argsort(cost[order], kind="mergesort")]
+    crank = np.empty(e, dtype=np.int64)
+    for i in range(e):
+        c = cols[order[i]]
+        crank[i] = rank[c] if len(rank) else c
+    order = order[np.argsort(crank, kind="mergesort")]
+    taken = np.zeros(n_rows, dtype=np.bool_)
+    done = np.zeros(n_cols, dtype=np.bool_)
+    col_of = np.full(n_rows, -1, dtype=np.int64)
+    k = 0
+    for i in range(e):
+        r, c = rows[order[i]], cols[order[i]]
+        if done[c] or taken[r]:
+            continue
+        taken[r] = True
+        done[c] = True
+        col_of[r] = c
+        k += 1
+    out = np.empty((k, 2), dtype=np.int64)
+    j = 0
+    for r in range(n_rows):  # by row
+        if col_of[r] >= 0:
+            out[j, 0] = r
+            out[j, 1] = col_of[r]
+            j += 1
+    return out, contested
+
+
+_greedy_nb = _jit(_greedy_impl)
+_BY_INDEX = np.zeros(0, dtype=np.int64)
+
+
+def greedy_edges(
+    rows: IntArray,
+    cols: IntArray,
+    cost: FloatArray,
+    n_rows: int,
+    n_cols: int,
+    key: Callable[[IntArray], npt.NDArray[Any]] | None = None,
+) -> IntArray:
+    """Twin of :func:`utrack_core.matching.greedy_edges` (same arguments, same pairs).
+
+    Each column visited in ascending `key` order (ties by index; None: by index) takes
+    its cheapest still-free row (ties: lowest row). The columns are first visited by
+    index; only if some row is allowed for two columns (so that the order matters) is the
+    key asked for, for every column at once, and the matching redone in its order (the
+    twin asks for the contested columns only; visiting the others in any order gives the
+    same pairs).
+    """
+    if len(rows) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    r64 = rows.astype(np.int64, copy=False)
+    c64 = cols.astype(np.int64, copy=False)
+    out: IntArray
+    out, contested = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), _BY_INDEX)
+    if contested and key is not None:
+        rank = np.empty(n_cols, dtype=np.int64)
+        rank[np.argsort(key(np.arange(n_cols)), kind="stable")] = np.arange(n_cols)
+        out, _ = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), rank)
+    return out
