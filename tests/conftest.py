@@ -2,16 +2,10 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-# backend="auto" picks numba only once its compilation cache is warm (trackers/_warm.py),
-# which differs between runs; tests pick their kernels explicitly instead: NumPy unless
-# UTRACK_BACKEND says otherwise (tests/trackers runs both, fixture kernel_backend).
-os.environ.setdefault("UTRACK_BACKEND", "numpy")
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
