@@ -15,12 +15,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
+from .calibration import check_covariance_scale
 from .errors import ConfigError
 from .models.blocks import BN_EPS, BN_MOMENTUM, Activation
 from .models.head import DEFAULT_LOGVAR_INIT, LOGVAR_CLAMP
 
 __all__ = [
     "MODEL_PRESETS",
+    "CalibrationSource",
     "CovarianceMethod",
     "FusionMethod",
     "ModelConfig",
@@ -34,6 +36,7 @@ __all__ = [
 FusionMethod = Literal["ifci", "bayesian", "none"]
 #: How delta-space Gaussians become xyxy covariances: closed form or Monte Carlo.
 CovarianceMethod = Literal["closed_form", "monte_carlo"]
+CalibrationSource = Literal["checkpoint", "none"]
 
 #: The official YOLOX sizes (``exps/default/yolox_*.py``): depth and width multipliers,
 #: depthwise convolutions, and the test size (height, width).
@@ -176,6 +179,14 @@ class PostprocessConfig:
     classes : tuple of int or None
         Restrict detection to these class ids: the class of an anchor is the arg-max over
         these classes only (a detector for that subset). ``None``: all classes.
+    covariance_scale : (float, float, float, float) or None
+        Variance multipliers of ``(x1, y1, x2, y2)`` applied to every output covariance,
+        ``C_ij sqrt(s_i s_j)`` (post-hoc calibration, :mod:`probyolox.calibration`);
+        ``None``: none, unless `calibration` takes the checkpoint's.
+    calibration : {"checkpoint", "none"}
+        ``"checkpoint"`` (default): :meth:`Detector.from_checkpoint` fills an unset
+        `covariance_scale` from the checkpoint's stored calibration, if it has one;
+        ``"none"``: the raw covariances.
     """
 
     score_threshold: float = 0.01
@@ -186,8 +197,20 @@ class PostprocessConfig:
     num_samples: int = 1000
     seed: int = 0
     classes: tuple[int, ...] | None = None
+    covariance_scale: tuple[float, float, float, float] | None = None
+    calibration: CalibrationSource = "checkpoint"
 
     def __post_init__(self) -> None:
+        if self.covariance_scale is not None:
+            object.__setattr__(
+                self,
+                "covariance_scale",
+                check_covariance_scale(self.covariance_scale, "covariance_scale"),
+            )
+        if self.calibration not in ("checkpoint", "none"):
+            raise ConfigError(
+                f"calibration must be 'checkpoint' or 'none', got {self.calibration!r}"
+            )
         for name in ("score_threshold", "nms_iou_threshold", "cluster_iou_threshold"):
             value = getattr(self, name)
             if (
@@ -221,10 +244,12 @@ class PostprocessConfig:
             object.__setattr__(self, "classes", tuple(sorted(set(classes))))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain mapping (a list for `classes`)."""
+        """Plain mapping (lists for `classes` and `covariance_scale`)."""
         out = dataclasses.asdict(self)
         if self.classes is not None:
             out["classes"] = list(self.classes)
+        if self.covariance_scale is not None:
+            out["covariance_scale"] = list(self.covariance_scale)
         return out
 
 

@@ -18,6 +18,7 @@ import numpy.typing as npt
 import torch
 
 from .adapter import to_detections
+from .calibration import CALIBRATION_KEY, CovarianceCalibration
 from .checkpoint import Checkpoint, build_from_checkpoint, load_checkpoint
 from .classes import resolve_classes
 from .config import ModelConfig, PostprocessConfig, config_from_mapping
@@ -125,12 +126,26 @@ class Detector:
             As for :class:`Detector`.
         fuse : bool
             Fold batch norms into convolutions (faster; same outputs up to float rounding).
+
+        Notes
+        -----
+        A checkpoint with a stored covariance calibration
+        (``metadata["covariance_calibration"]``, :mod:`probyolox.calibration`) has it
+        applied to every output covariance unless ``postprocess.calibration == "none"`` or
+        ``postprocess.covariance_scale`` is set explicitly.
         """
         ckpt = checkpoint if isinstance(checkpoint, Checkpoint) else load_checkpoint(checkpoint)
         model = build_from_checkpoint(ckpt)
         if fuse:
             model.fuse()
         config = PostprocessConfig() if postprocess is None else postprocess
+        stored = ckpt.metadata.get(CALIBRATION_KEY)
+        if config.calibration == "checkpoint" and config.covariance_scale is None and stored:
+            where = str(ckpt.path) if ckpt.path is not None else "checkpoint"
+            scale = CovarianceCalibration.from_mapping(stored, where).scale
+            config = config_from_mapping(
+                PostprocessConfig, {**config.to_dict(), "covariance_scale": list(scale)}
+            )
         if classes is not None:
             ids = resolve_classes(classes, ckpt.class_names, ckpt.model_config.num_classes)
             config = config_from_mapping(PostprocessConfig, {**config.to_dict(), "classes": ids})

@@ -159,10 +159,15 @@ def postprocess(
             )
         fused = _fuse_image(means, covs, scores[b, idx].double(), labels[b, idx], config)
         geometry = geometries[b]
+        covariances = geometry.covariances_to_original(fused[1])
+        if config.covariance_scale is not None:
+            # post-hoc calibration on the outputs: a diagonal D commutes with the rescale
+            d = torch.tensor(config.covariance_scale, dtype=covariances.dtype, device=device)
+            covariances = covariances * (d[:, None] * d[None, :]).sqrt()
         results.append(
             ImageResult(
                 boxes=geometry.boxes_to_original(fused[0]),
-                covariances=geometry.covariances_to_original(fused[1]),
+                covariances=covariances,
                 scores=fused[2],
                 labels=fused[3],
             )

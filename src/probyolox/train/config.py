@@ -24,6 +24,9 @@ __all__ = [
     "Trainable",
 ]
 
+#: YOLOX's EMA ramp over its horizon: 2000 updates against ``1 / (1 - 0.9998) = 5000``.
+_EMA_RAMP_PER_HORIZON = 0.4
+
 #: Loss on the box deltas: Energy Score (paper), Gaussian NLL (ablation), or YOLOX's L1.
 RegressionLoss = Literal["energy_score", "nll", "l1"]
 BoxLoss = Literal["sample_iou", "iou"]
@@ -232,7 +235,15 @@ class TrainConfig:
         the checkpoints' ``model`` entry holds.
     ema_decay, ema_ramp : float
         EMA decay ``ema_decay * (1 - exp(-updates / ema_ramp))`` (YOLOX ``ModelEMA``:
-        0.9998 and 2000).
+        0.9998 and 2000). Used as given when `ema_horizon` is None.
+    ema_horizon : float, optional
+        Scale the EMA to the run instead: its averaging horizon ``1 / (1 - decay)`` becomes
+        this fraction of the planned iterations, ``decay = 1 - 1 / (ema_horizon * T)``, and
+        the ramp keeps YOLOX's ramp-to-horizon ratio, ``ramp = 0.4 * ema_horizon * T``
+        (2000 / 5000). YOLOX's constants are sized for ~500k iterations; on a fine-tune of a
+        few hundred the ramp alone keeps the decay near 0.2, so the "EMA" is the last
+        weights, and a 0.9998 decay with a short ramp would freeze the average early. None
+        (default) keeps `ema_decay` and `ema_ramp`.
     variance_lr_scale : float
         Learning-rate multiplier of the log-variance branch (``head.logvar_preds``), which
         starts from zero weights while everything else is pretrained (1: no difference).
@@ -272,6 +283,7 @@ class TrainConfig:
     ema: bool = True
     ema_decay: float = 0.9998
     ema_ramp: float = 2000.0
+    ema_horizon: float | None = None
     variance_lr_scale: float = 1.0
     trainable: Trainable = "all"
     freeze_bn: bool = True
@@ -301,6 +313,15 @@ class TrainConfig:
             "weight_decay",
             allow_zero=True,
         )
+        if self.ema_horizon is not None and not (
+            isinstance(self.ema_horizon, (int, float))
+            and not isinstance(self.ema_horizon, bool)
+            and 0 < self.ema_horizon <= 1
+        ):
+            raise ConfigError(
+                f"ema_horizon must be a fraction of the run in (0, 1] or None, got "
+                f"{self.ema_horizon!r}"
+            )
         if not 0 <= self.ema_decay < 1:
             raise ConfigError(f"ema_decay must lie in [0, 1), got {self.ema_decay!r}")
         if self.min_lr_ratio > 1:
@@ -316,6 +337,25 @@ class TrainConfig:
                 f"input_size must be (height, width), positive multiples of 32, got "
                 f"{self.input_size}"
             )
+
+    def ema_schedule(self, total_iters: int) -> tuple[float, float]:
+        """``(decay, ramp)`` of the EMA for a run of `total_iters` iterations.
+
+        With `ema_horizon` set: ``decay = 1 - 1 / max(H, 1)`` and ``ramp = 0.4 H`` for
+        ``H = ema_horizon * total_iters`` (at least 1 update); otherwise ``(ema_decay,
+        ema_ramp)``.
+
+        Examples
+        --------
+        >>> TrainConfig(ema_horizon=0.1).ema_schedule(400)
+        (0.975, 16.0)
+        >>> TrainConfig().ema_schedule(400)
+        (0.9998, 2000.0)
+        """
+        if self.ema_horizon is None:
+            return self.ema_decay, self.ema_ramp
+        horizon = max(float(self.ema_horizon) * total_iters, 1.0)
+        return 1.0 - 1.0 / horizon, _EMA_RAMP_PER_HORIZON * horizon
 
     @property
     def learning_rate(self) -> float:

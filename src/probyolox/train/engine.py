@@ -364,10 +364,9 @@ class Trainer:
             nesterov=self.config.nesterov,
             variance_lr_scale=self.config.variance_lr_scale,
         )
+        ema_decay, ema_ramp = self.config.ema_schedule(self.total_iters)
         self.ema = (
-            ModelEMA(self.model, decay=self.config.ema_decay, ramp=self.config.ema_ramp)
-            if self.config.ema
-            else None
+            ModelEMA(self.model, decay=ema_decay, ramp=ema_ramp) if self.config.ema else None
         )
         self.network: nn.Module = self.model
         if self.dist.distributed:

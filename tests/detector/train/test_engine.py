@@ -194,6 +194,28 @@ def test_ema_follows_the_yolox_ramp() -> None:
     assert ema.updates == 1
 
 
+def test_ema_scaled_to_the_run_averages_its_last_fraction(tiny, tmp_path) -> None:
+    # YOLOX's constants on a 392-iteration run end at decay ~0.18 (the review's finding);
+    # ema_horizon=0.1 gives a horizon of 10 % of the run whatever its length.
+    cfg = TrainConfig(epochs=8, batch_size=8, warmup_epochs=1, no_aug_epochs=1)
+    d_yolox, ramp_yolox = cfg.ema_schedule(392)
+    assert d_yolox * (1 - math.exp(-392 / ramp_yolox)) < 0.2
+    scaled = TrainConfig(epochs=8, batch_size=8, warmup_epochs=1, no_aug_epochs=1, ema_horizon=0.1)
+    decay, ramp = scaled.ema_schedule(392)
+    assert decay == pytest.approx(1 - 1 / 39.2)
+    assert ramp == pytest.approx(0.4 * 39.2)
+    final = decay * (1 - math.exp(-392 / ramp))
+    assert final > 0.97
+    trainer = make_trainer(tiny, tmp_path, config=small_config(ema_horizon=0.5), n=8)
+    assert trainer.total_iters == 4
+    assert trainer.ema.decay == pytest.approx(0.5)
+    assert trainer.ema.ramp == pytest.approx(0.8)
+    with pytest.raises(ConfigError, match="ema_horizon"):
+        TrainConfig(ema_horizon=0.0)
+    with pytest.raises(ConfigError, match="ema_horizon"):
+        TrainConfig(ema_horizon=2.0)
+
+
 def test_select_class_weights_keeps_the_class_scores(tiny) -> None:
     full = tiny.model(num_classes=3).eval()
     sub_state = select_class_weights(full.state_dict(), [1])
