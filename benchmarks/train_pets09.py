@@ -65,11 +65,16 @@ VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
 GT = SHARED / "data" / "MOT15" / "train" / "PETS09-S2L1" / "gt" / "gt.txt"
 SEQ_LENGTH = 795  # MOT15 PETS09-S2L1 seqinfo.ini
 WEIGHTS_DIR = ROOT / "src" / "probyolox" / "weights"
+# the bundled model before this run (evaluated next to the new one; installing replaces it)
+PREVIOUS = WEIGHTS_DIR / "pets09-person.pt"
 FIXTURE = ROOT / "tests" / "data" / "pets09_person" / "detections_398_400.json"
 FIXTURE_POSITIONS = (398, 401)  # the first three frames of the second half
 QUALITY_SCORE_THRESHOLD = 0.1
 MATCH_IOU = 0.5
 ENERGY_SAMPLES = 1000
+#: What a run's results.json hands to the model card.
+CARD_FIELDS = ("data", "command", "train_seconds", "train_config", "loss_config",
+               "augment_config", "calibration", "environment", "evaluation")  # fmt: skip
 
 
 class Tee:
@@ -174,15 +179,15 @@ def ground_truth(frames: range) -> tuple[dict, dict]:
     return gt, ignore
 
 
-def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
-    """AP50 over all detections; NLL/ES/coverage of matched detections with score >= 0.1."""
-    from probyolox.metrics import average_precision
-    from utrack_core.eval import match_boxes_by_iou, probabilistic_quality
+def matched_pairs(pairs: list, gt: dict, ignore: dict) -> tuple[np.ndarray, ...]:
+    """Means (N, 4), covariances (N, 4, 4), gt boxes (N, 4) of the matched detections.
 
-    ap = average_precision(
-        ((f, d.boxes, d.scores) for f, d in pairs), gt, iou_threshold=MATCH_IOU, ignore=ignore
-    )
-    means, covs, targets = [], [], []
+    Detections with score >= 0.1, matched one-to-one to the non-ignored gt at IoU >= 0.5
+    (``utrack_core.eval.match_boxes_by_iou``), all frames concatenated.
+    """
+    from utrack_core.eval import match_boxes_by_iou
+
+    means, covs, targets = [np.zeros((0, 4))], [np.zeros((0, 4, 4))], [np.zeros((0, 4))]
     for frame, dets in pairs:
         keep = dets.scores >= QUALITY_SCORE_THRESHOLD
         g = gt[frame][~ignore[frame]]
@@ -193,14 +198,28 @@ def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
         means.append(boxes[match[:, 0]])
         covs.append(cov[match[:, 0]])
         targets.append(g[match[:, 1]])
-    q = probabilistic_quality(
-        np.concatenate(means),
-        np.concatenate(covs),
-        np.concatenate(targets),
-        rng=np.random.default_rng(0),
-        num_samples=ENERGY_SAMPLES,
+    return np.concatenate(means), np.concatenate(covs), np.concatenate(targets)
+
+
+def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
+    """AP50 over all detections; NLL/ES/coverage of matched detections with score >= 0.1."""
+    from probyolox.metrics import average_precision
+    from utrack_core.eval import probabilistic_quality
+
+    ap = average_precision(
+        ((f, d.boxes, d.scores) for f, d in pairs), gt, iou_threshold=MATCH_IOU, ignore=ignore
     )
-    sd = np.sqrt(np.diagonal(np.concatenate(covs), axis1=1, axis2=2))
+    means, covs, targets = matched_pairs(pairs, gt, ignore)
+    q = probabilistic_quality(
+        means, covs, targets, rng=np.random.default_rng(0), num_samples=ENERGY_SAMPLES
+    )
+    invalid = sum(
+        int((~np.isfinite(d.covariances).all(axis=(1, 2))).sum())
+        + int((np.linalg.eigvalsh(d.covariances) <= 0).any(axis=1).sum())
+        for _, d in pairs
+        if len(d)
+    )
+    sd = np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
     return {
         "ap50": ap.ap,
         "num_gt": ap.num_gt,
@@ -211,6 +230,7 @@ def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
         "coverage95_corner": q.coverage.corner_rate,
         "coverage95_both": q.coverage.both_rate,
         "mean_sd_px": float(sd.mean()),
+        "invalid_covariances": invalid,
     }
 
 
@@ -233,14 +253,20 @@ def reset_variance(state: dict) -> dict:
     return out
 
 
-def evaluate(label: str, checkpoint, log: Tee, frames: tuple[int, int], gt, ignore) -> dict:
-    from probyolox import Detector
+def evaluate(
+    label: str, checkpoint, log: Tee, frames: tuple[int, int], gt, ignore, **postprocess
+) -> dict:
+    """Detect over video `frames` and score; `postprocess` overrides PostprocessConfig keys."""
+    from probyolox import Detector, PostprocessConfig
 
-    detector = Detector.from_checkpoint(checkpoint, device="cpu")
+    detector = Detector.from_checkpoint(
+        checkpoint, device="cpu", postprocess=PostprocessConfig(**postprocess)
+    )
     t0 = time.perf_counter()
     pairs = detect(detector, frames)
     seconds = time.perf_counter() - t0
     metrics = detection_metrics(pairs, gt, ignore)
+    metrics["covariance_scale"] = detector.postprocess_config.covariance_scale
     metrics["detect_seconds"] = seconds
     log(
         f"  {label:<36} AP50 {metrics['ap50']:.4f}  NLL {metrics['nll']:8.3f}  "
@@ -275,6 +301,130 @@ def write_fixture(checkpoint: Path, path: Path) -> None:
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+
+
+LICENCE = (
+    "Weights derived from YOLOX-nano (Apache-2.0, (c) Megvii Inc.) and trained on "
+    "PETS 2009 S2.L1 footage (University of Reading; research use) with MOT15 ground truth "
+    "(CC BY-NC-SA 3.0: attribution, non-commercial, share alike). Use for research and "
+    "non-commercial purposes only, and credit PETS 2009 and MOTChallenge."
+)
+
+
+def evaluation_runs(shipped: Path, baseline: Path, prior: Path, *, final: bool, calibrated: bool):
+    """(key -> (label, checkpoint, PostprocessConfig overrides)) of one evaluation table."""
+    runs: dict[str, tuple[str, Path, dict]] = {
+        "baseline (COCO person, untrained variance)": (
+            "baseline: COCO person, prior variance", baseline, {}
+        ),
+        "fine-tuned, variance reset to the prior": ("fine-tuned means, prior variance", prior, {}),
+    }
+    if final and PREVIOUS.is_file():
+        runs["previous pets09-person"] = ("previous pets09-person", PREVIOUS, {})
+    runs["fine-tuned, uncalibrated"] = ("fine-tuned, uncalibrated", shipped, {"calibration": "none"})
+    if calibrated:
+        runs["fine-tuned + calibration (pets09-person)"] = ("fine-tuned + calibration", shipped, {})
+    if final:
+        runs["fine-tuned, fusion=bayesian, uncalibrated"] = (
+            "fusion=bayesian, uncalibrated", shipped, {"fusion": "bayesian", "calibration": "none"}
+        )
+        if calibrated:
+            runs["fine-tuned + calibration, fusion=bayesian"] = (
+                "fusion=bayesian + calibration", shipped, {"fusion": "bayesian"}
+            )
+    return runs
+
+
+def evaluation_block(frames: range, positions: tuple[int, int], metrics: dict) -> dict:
+    return {
+        "frames": f"gt {frames[0]}..{frames[-1]} (video positions {positions[0]}..{positions[1] - 1})",
+        "ap": "AP50 over all detections (score >= 0.01), VOC all-point, probyolox.metrics",
+        "quality": f"detections with score >= {QUALITY_SCORE_THRESHOLD} matched greedily at IoU >= "
+        f"{MATCH_IOU}; NLL nats, Energy Score px ({ENERGY_SAMPLES} samples, rng 0), 95 % corner "
+        "ellipses",
+        "metrics": metrics,
+    }
+
+
+def install(shipped: Path, card_fields: dict, log: Tee) -> None:
+    """Copy `shipped` into the package; write its cards (keeping the previous model's) and fixture."""
+    previous = None
+    card_path = WEIGHTS_DIR / "pets09-person.json"
+    if card_path.is_file():
+        old = json.loads(card_path.read_text(encoding="utf-8"))
+        keys = ("sha256", "bytes", "command", "train_seconds", "train_config", "evaluation")
+        # reinstalling the same file keeps the record of the model before it
+        same = old.get("sha256") == sha256(shipped)
+        previous = old.get("previous") if same else {k: old.get(k) for k in keys}
+    WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
+    dst = WEIGHTS_DIR / "pets09-person.pt"
+    shutil.copyfile(shipped, dst)
+    card = {
+        "name": "pets09-person",
+        "file": dst.name,
+        "sha256": sha256(dst),
+        "bytes": dst.stat().st_size,
+        "architecture": "YOLOX-nano + Prob-YOLOX log-variance head, 1 class (person), test size 416",
+        "init": "COCO YOLOX-nano (Megvii-BaseDetection/YOLOX, Apache-2.0), converted from "
+        "../shared/models/yolox_nano_coco/yolox_nano.onnx; person row of the class head kept",
+        **card_fields,
+        "licence": LICENCE,
+        "previous": previous,
+    }
+    tmp = card_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(card, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, card_path)
+    write_markdown_card(card, WEIGHTS_DIR / "pets09-person.md")
+    write_fixture(dst, FIXTURE)
+    log(f"installed {dst}, its card and the fixture {FIXTURE.relative_to(ROOT)}")
+
+
+def install_run(run_dir: Path, log: Tee, command: str, threads: int) -> int:
+    """Evaluate a selection run's model on the second half and ship it (``--install-run``)."""
+    from probyolox.checkpoint import load_checkpoint, save_checkpoint
+
+    torch.set_num_threads(threads)
+    summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
+    shipped, baseline = run_dir / "pets09-person.pt", run_dir / "baseline_person.pt"
+    if sha256(shipped) != summary["checkpoint_sha256"]:
+        raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
+    halves = split_positions()
+    frames = range(halves["val"][0] + 1, halves["val"][1] + 1)
+    gt, ignore = ground_truth(frames)
+    log(f"selected run {run_dir}: {summary['command']}")
+    log(f"evaluation on the second half ({len(frames)} frames, gt {frames[0]}..{frames[-1]}):")
+    ckpt = load_checkpoint(shipped)
+    prior = save_checkpoint(
+        run_dir / "finetuned_prior_variance.pt",
+        reset_variance(ckpt.state_dict),
+        model_config=ckpt.model_config,
+        class_names=ckpt.class_names,
+    )
+    runs = evaluation_runs(
+        shipped, baseline, prior, final=True, calibrated=summary.get("calibration") is not None
+    )
+    metrics = {
+        key: evaluate(label, path, log, halves["val"], gt, ignore, **pp)
+        for key, (label, path, pp) in runs.items()
+    }
+    evaluation = evaluation_block(frames, halves["val"], metrics)
+    (run_dir / "results_second_half.json").write_text(
+        json.dumps(evaluation, indent=1) + "\n", encoding="utf-8"
+    )
+    fields = {k: summary.get(k) for k in CARD_FIELDS if k != "evaluation"}
+    if fields["data"] is None:  # results.json of a run before the "data" entry existed
+        data = ckpt.metadata.get("data", {})
+        fields["data"] = (
+            f"{data.get('sequence')}: trained on {data.get('video')} = gt frames "
+            f"{data.get('gt_frames')}; model selection on the rest of the first half"
+        )
+    install(
+        shipped,
+        {**fields, "install_command": command, "selection": summary["evaluation"],
+         "evaluation": evaluation},
+        log,
+    )  # fmt: skip
+    return 0
 
 
 def write_markdown_card(card: dict, path: Path) -> None:
@@ -332,6 +482,32 @@ def main(argv: list[str] | None = None) -> int:
         "--val-limit", type=int, default=None, help="smoke test: first N val frames"
     )
     parser.add_argument("--set", action="append", default=[], metavar="[SECTION.]KEY=VALUE")
+    parser.add_argument(
+        "--holdout",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="model selection: train on the first (1 - FRACTION) of the first half and "
+        "evaluate on its last FRACTION only (the second half is never read)",
+    )
+    parser.add_argument(
+        "--calibrate",
+        default="nll",
+        choices=["none", "nll", "coverage"],
+        help="post-hoc covariance calibration fitted on the training frames (stored in the "
+        "checkpoint)",
+    )
+    parser.add_argument(
+        "--per-coordinate", action="store_true", help="four calibration scales instead of one"
+    )
+    parser.add_argument(
+        "--install-run",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="evaluate the model of a finished --holdout run (its --output-dir) on the second "
+        "half and install it",
+    )
     parser.add_argument("--install", action="store_true", help="ship the result in the package")
     parser.add_argument("--evaluate-only", default=None, metavar="CKPT")
     parser.add_argument(
@@ -371,7 +547,16 @@ def main(argv: list[str] | None = None) -> int:
     log(f"command: {command}")
     log(f"started: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     log("environment: " + json.dumps(env))
+    if args.install_run is not None:
+        return install_run(args.install_run, log, command, args.eval_threads)
     halves = split_positions()
+    if args.holdout is not None:
+        if not 0 < args.holdout < 1 or args.evaluate_only or args.install:
+            parser.error("--holdout takes a fraction in (0, 1), without --install/--evaluate-only")
+        start, stop = halves["train"]
+        cut = start + round((stop - start) * (1 - args.holdout))
+        halves = {"train": (start, cut), "val": (cut, stop)}
+        log(f"model selection: holdout = last {stop - cut} frames of the first half")
     if args.val_limit is not None:
         halves["val"] = (halves["val"][0], halves["val"][0] + args.val_limit)
     log(f"video positions: train {halves['train']}, val {halves['val']} (gt frame = position + 1)")
@@ -419,6 +604,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         checkpoint_interval=max(args.epochs, 1),
         variance_lr_scale=10.0,
+        ema_horizon=0.1,
     )
     settings["loss"].update(num_samples=args.num_samples)
     for item in args.set:
@@ -432,6 +618,16 @@ def main(argv: list[str] | None = None) -> int:
     log("loss config: " + json.dumps(loss_cfg.to_dict()))
     log("augment config: " + json.dumps(aug_cfg.to_dict()))
     t0 = time.perf_counter()
+    data = (
+        f"PETS09-S2L1 (MOT15): trained on vtest.avi positions {halves['train'][0]}.."
+        f"{halves['train'][1] - 1} = gt frames {halves['train'][0] + 1}..{halves['train'][1]}"
+        + (
+            f"; model selection on the rest of the first half, gt frames "
+            f"{halves['val'][0] + 1}..{halves['val'][1]}"
+            if args.holdout is not None
+            else ""
+        )
+    )
     dataset = MOTChallengeDataset(VIDEO, GT, frames=halves["train"], classes=(1,))
     log(
         f"training set: {len(dataset)} frames, {sum(len(dataset.load(i).boxes) for i in range(len(dataset)))} boxes "
@@ -501,10 +697,61 @@ def main(argv: list[str] | None = None) -> int:
     digest = sha256(shipped)
     log(f"checkpoint: {shipped} ({shipped.stat().st_size / 1e6:.2f} MB, sha256 {digest})")
 
-    # 4. evaluation on the second half
+    # 4. post-hoc covariance calibration, fitted on the training frames
     torch.set_num_threads(args.eval_threads)
+    calibration = None
+    if args.calibrate != "none":
+        from probyolox import Detector, PostprocessConfig
+        from probyolox.calibration import CALIBRATION_KEY, fit_covariance_calibration
+
+        t0 = time.perf_counter()
+        train_frames = range(halves["train"][0] + 1, halves["train"][1] + 1)
+        train_gt, train_ignore = ground_truth(train_frames)
+        raw = Detector.from_checkpoint(
+            shipped, device="cpu", postprocess=PostprocessConfig(calibration="none")
+        )
+        train_pairs = matched_pairs(detect(raw, halves["train"]), train_gt, train_ignore)
+        fitted_on = (
+            f"PETS09-S2L1 gt frames {train_frames[0]}..{train_frames[-1]} (the training "
+            f"frames), {len(train_pairs[0])} detections with score >= {QUALITY_SCORE_THRESHOLD} "
+            f"matched at IoU >= {MATCH_IOU}"
+        )
+        calibration = fit_covariance_calibration(
+            *train_pairs,
+            method=args.calibrate,
+            per_coordinate=args.per_coordinate,
+            fitted_on=fitted_on,
+        )
+        log(
+            f"calibration ({args.calibrate}, {'per coordinate' if args.per_coordinate else 'one scale'}): "
+            f"variance scale {[round(v, 4) for v in calibration.scale]} on {fitted_on} "
+            f"({time.perf_counter() - t0:.0f} s)"
+        )
+        if args.holdout is not None:
+            # how far a fit on the frames the weights saw is from one on unseen frames
+            held = matched_pairs(detect(raw, halves["val"]), gt, ignore)
+            unseen = fit_covariance_calibration(
+                *held, method=args.calibrate, per_coordinate=args.per_coordinate
+            )
+            log(
+                "  the same fit on the holdout frames (diagnostic only, not used): "
+                f"{[round(v, 4) for v in unseen.scale]}"
+            )
+        shipped_meta[CALIBRATION_KEY] = calibration.to_dict()
+        shipped = save_checkpoint(
+            out / "pets09-person.pt",
+            compact_state(final.state_dict),
+            model_config=final.model_config,
+            class_names=final.class_names,
+            metadata=shipped_meta,
+        )
+        digest = sha256(shipped)
+        log(f"checkpoint with calibration: {shipped} (sha256 {digest})")
+
+    # 5. evaluation on the second half (the holdout in selection runs)
+    where = "the holdout" if args.holdout is not None else "the second half"
     log(
-        f"evaluation on the second half ({len(val_frames)} frames, gt frames {val_frames[0]}..{val_frames[-1]}):"
+        f"evaluation on {where} ({len(val_frames)} frames, gt frames {val_frames[0]}..{val_frames[-1]}):"
     )
     ckpt = load_checkpoint(shipped)
     prior = save_checkpoint(
@@ -513,16 +760,12 @@ def main(argv: list[str] | None = None) -> int:
         model_config=ckpt.model_config,
         class_names=ckpt.class_names,
     )
+    runs = evaluation_runs(
+        shipped, baseline, prior, final=args.holdout is None, calibrated=calibration is not None
+    )
     metrics = {
-        "baseline (COCO person, untrained variance)": evaluate(
-            "baseline: COCO person, prior variance", baseline, log, halves["val"], gt, ignore
-        ),
-        "fine-tuned, variance reset to the prior": evaluate(
-            "fine-tuned means, prior variance", prior, log, halves["val"], gt, ignore
-        ),
-        "fine-tuned (pets09-person)": evaluate(
-            "fine-tuned (pets09-person)", shipped, log, halves["val"], gt, ignore
-        ),
+        key: evaluate(label, path, log, halves["val"], gt, ignore, **pp)
+        for key, (label, path, pp) in runs.items()
     }
     summary = {
         "command": command,
@@ -534,47 +777,13 @@ def main(argv: list[str] | None = None) -> int:
         "augment_config": aug_cfg.to_dict(),
         "checkpoint_sha256": digest,
         "checkpoint_bytes": shipped.stat().st_size,
-        "evaluation": {
-            "frames": f"gt {val_frames[0]}..{val_frames[-1]} (video positions {halves['val'][0]}..{halves['val'][1] - 1})",
-            "ap": "AP50 over all detections (score >= 0.01), VOC all-point, probyolox.metrics",
-            "quality": f"detections with score >= {QUALITY_SCORE_THRESHOLD} matched greedily at IoU >= {MATCH_IOU}; "
-            f"NLL nats, Energy Score px ({ENERGY_SAMPLES} samples, rng 0), 95 % corner ellipses",
-            "metrics": metrics,
-        },
+        "data": data,
+        "evaluation": evaluation_block(val_frames, halves["val"], metrics),
     }
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
 
     if args.install:
-        WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
-        dst = WEIGHTS_DIR / "pets09-person.pt"
-        shutil.copyfile(shipped, dst)
-        card = {
-            "name": "pets09-person",
-            "file": dst.name,
-            "sha256": digest,
-            "bytes": dst.stat().st_size,
-            "architecture": "YOLOX-nano + Prob-YOLOX log-variance head, 1 class (person), test size 416",
-            "init": "COCO YOLOX-nano (Megvii-BaseDetection/YOLOX, Apache-2.0), converted from "
-            "../shared/models/yolox_nano_coco/yolox_nano.onnx; person row of the class head kept",
-            "data": "PETS09-S2L1 first half: vtest.avi positions 0..397 with MOT15 gt frames 1..398",
-            "command": command,
-            "train_seconds": train_seconds,
-            "train_config": train_cfg.to_dict(),
-            "loss_config": loss_cfg.to_dict(),
-            "augment_config": aug_cfg.to_dict(),
-            "environment": env,
-            "evaluation": summary["evaluation"],
-            "licence": "Weights derived from YOLOX-nano (Apache-2.0, (c) Megvii Inc.) and trained on "
-            "PETS 2009 S2.L1 footage (University of Reading; research use) with MOT15 ground truth "
-            "(CC BY-NC-SA 3.0: attribution, non-commercial, share alike). Use for research and "
-            "non-commercial purposes only, and credit PETS 2009 and MOTChallenge.",
-        }
-        (WEIGHTS_DIR / "pets09-person.json").write_text(
-            json.dumps(card, indent=1) + "\n", encoding="utf-8"
-        )
-        write_markdown_card(card, WEIGHTS_DIR / "pets09-person.md")
-        write_fixture(dst, FIXTURE)
-        log(f"installed {dst}, its card and the fixture {FIXTURE.relative_to(ROOT)}")
+        install(shipped, {k: summary[k] for k in CARD_FIELDS}, log)
     log(f"finished: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     return 0
 

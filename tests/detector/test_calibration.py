@@ -118,7 +118,7 @@ def test_bad_inputs_are_named() -> None:
         PostprocessConfig(calibration="auto")  # type: ignore[arg-type]
     with pytest.raises(CheckpointError, match="covariance_calibration lacks"):
         CovarianceCalibration.from_mapping({"scale": [1, 1, 1, 1]}, "x.pt")
-    with pytest.raises(CheckpointError, match="x.pt: covariance_calibration"):
+    with pytest.raises(CheckpointError, match=r"x\.pt: covariance_calibration"):
         CovarianceCalibration.from_mapping(
             {"scale": [1, -1, 1, 1], "method": "nll", "per_coordinate": True, "num_pairs": 3},
             "x.pt",
@@ -161,5 +161,5 @@ def test_detector_applies_the_stored_calibration(tmp_path) -> None:
         model_config=config,
         metadata={CALIBRATION_KEY: {"scale": "wide"}},
     )
-    with pytest.raises(CheckpointError, match="broken.pt"):
+    with pytest.raises(CheckpointError, match=r"broken\.pt"):
         Detector.from_checkpoint(broken, device="cpu")
