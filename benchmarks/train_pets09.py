@@ -501,6 +501,14 @@ def main(argv: list[str] | None = None) -> int:
         "--per-coordinate", action="store_true", help="four calibration scales instead of one"
     )
     parser.add_argument(
+        "--score-detections",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="score a `probyolox detect` output file against the MOT15 gt of its frames "
+        "(AP50, NLL, ES, coverage, invalid covariances) and exit",
+    )
+    parser.add_argument(
         "--install-run",
         type=Path,
         default=None,
@@ -549,6 +557,16 @@ def main(argv: list[str] | None = None) -> int:
     log("environment: " + json.dumps(env))
     if args.install_run is not None:
         return install_run(args.install_run, log, command, args.eval_threads)
+    if args.score_detections is not None:
+        from utrack_core.io import read_detections
+
+        pairs = list(read_detections(args.score_detections))
+        frames = [f for f, _ in pairs]
+        gt, ignore = ground_truth(range(frames[0], frames[-1] + 1))
+        metrics = detection_metrics(pairs, gt, ignore)
+        log(f"{args.score_detections}: gt frames {frames[0]}..{frames[-1]} ({len(frames)} frames)")
+        log(json.dumps(metrics))
+        return 0
     halves = split_positions()
     if args.holdout is not None:
         if not 0 < args.holdout < 1 or args.evaluate_only or args.install:

@@ -35,10 +35,13 @@ def test_card_and_file_agree() -> None:
     assert path.stat().st_size == card["bytes"] < 5_000_000
     assert "CC BY-NC-SA 3.0" in card["licence"] and card["command"]
     metrics = card["evaluation"]["metrics"]
-    assert (
-        metrics["fine-tuned (pets09-person)"]["nll"]
-        < metrics["baseline (COCO person, untrained variance)"]["nll"]
-    )
+    shipped = metrics["fine-tuned + calibration (pets09-person)"]
+    assert shipped["nll"] < metrics["baseline (COCO person, untrained variance)"]["nll"]
+    assert shipped["invalid_covariances"] == 0
+    # the model it replaced stays on record, with its own second-half numbers
+    previous = card["previous"]
+    assert previous["sha256"] != card["sha256"]
+    assert previous["evaluation"]["metrics"]["fine-tuned (pets09-person)"]["ap50"] > 0.9
     assert bundled_checkpoint_path("no-such-name") is None
     assert list(BUNDLED_CHECKPOINTS) == ["pets09-person"]
 
@@ -52,6 +55,21 @@ def test_loads_by_name_and_upcasts() -> None:
     model = build_from_checkpoint(ckpt)
     assert {p.dtype for p in model.parameters()} == {torch.float32}
     assert model.head.logvar_preds[0].weight.abs().sum() > 0  # a trained variance branch
+
+
+def test_the_stored_calibration_is_applied() -> None:
+    from probyolox import Detector, PostprocessConfig
+    from probyolox.calibration import CALIBRATION_KEY, CovarianceCalibration
+
+    ckpt = load_checkpoint("pets09-person")
+    cal = CovarianceCalibration.from_mapping(ckpt.metadata[CALIBRATION_KEY])
+    assert cal.scale == tuple(bundled_card("pets09-person")["calibration"]["scale"])
+    assert all(s > 1 for s in cal.scale)  # the trained variances are too narrow
+    assert Detector.from_checkpoint(ckpt, device="cpu").postprocess_config.covariance_scale == (
+        cal.scale
+    )
+    raw = Detector.from_checkpoint(ckpt, postprocess=PostprocessConfig(calibration="none"))
+    assert raw.postprocess_config.covariance_scale is None
 
 
 def test_a_corrupt_bundled_file_is_refused(monkeypatch) -> None:
