@@ -379,37 +379,98 @@ def install(shipped: Path, card_fields: dict, log: Tee) -> None:
     log(f"installed {dst}, its card and the fixture {FIXTURE.relative_to(ROOT)}")
 
 
-def install_run(run_dir: Path, log: Tee, command: str, threads: int) -> int:
-    """Evaluate a selection run's model on the second half and ship it (``--install-run``)."""
-    from probyolox.checkpoint import load_checkpoint, save_checkpoint
+#: Post-processing variants of the shipped model scored in one network pass (--install-run).
+FINAL_VARIANTS = {
+    "fine-tuned + calibration (pets09-person)": {},
+    "fine-tuned, uncalibrated": {"calibration": "none"},
+    "fine-tuned + calibration, fusion=bayesian": {"fusion": "bayesian"},
+    "fine-tuned, fusion=bayesian, uncalibrated": {"fusion": "bayesian", "calibration": "none"},
+}
 
+
+def detect_variants(checkpoint: Path, positions: tuple[int, int], variants: dict) -> dict:
+    """One network pass over `positions`, post-processed once per variant (overrides)."""
+    from probyolox import Detector, PostprocessConfig
+    from probyolox.adapter import to_detections
+    from probyolox.letterbox import letterbox_batch
+    from probyolox.postprocess import postprocess
+    from probyolox.sources import open_source
+
+    detector = Detector.from_checkpoint(checkpoint, device="cpu")
+    configs = {  # resolved as `probyolox detect` would (stored calibration included)
+        name: Detector.from_checkpoint(
+            checkpoint, device="cpu", postprocess=PostprocessConfig(**pp)
+        ).postprocess_config
+        for name, pp in variants.items()
+    }
+    out: dict[str, list] = {name: [] for name in variants}
+    with open_source(VIDEO) as src, torch.inference_mode():
+        for position, image in src.frames(*positions):
+            batch, geometries = letterbox_batch([image], detector.input_size)
+            output = detector.model(batch)
+            for name, config in configs.items():
+                out[name].append((position + 1, to_detections(postprocess(output, geometries, config)[0])))
+    return {"configs": configs, "pairs": out}
+
+
+def install_run(
+    run_dir: Path, log: Tee, command: str, threads: int, limit: int | None = None
+) -> int:
+    """Evaluate a selection run's model on the second half and ship it (``--install-run``).
+
+    One network pass over video positions 397..794 scores the shipped model and its
+    post-processing variants on the second half (gt 399..795, the range of the earlier
+    cards) and on gt 398..795 (the range of issue #18's check, ``--frames 397:795``; gt
+    frame 398 is the last frame of the first half). The baseline and the previous model
+    are deterministic and were scored on gt 399..795 by the same code: their rows come from
+    the previous card.
+    """
     torch.set_num_threads(threads)
     summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
-    shipped, baseline = run_dir / "pets09-person.pt", run_dir / "baseline_person.pt"
+    shipped = run_dir / "pets09-person.pt"
     if sha256(shipped) != summary["checkpoint_sha256"]:
         raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
-    halves = split_positions()
-    frames = range(halves["val"][0] + 1, halves["val"][1] + 1)
-    gt, ignore = ground_truth(frames)
-    log(f"selected run {run_dir}: {summary['command']}")
-    log(f"evaluation on the second half ({len(frames)} frames, gt {frames[0]}..{frames[-1]}):")
+    from probyolox.checkpoint import load_checkpoint
+
     ckpt = load_checkpoint(shipped)
-    prior = save_checkpoint(
-        run_dir / "finetuned_prior_variance.pt",
-        reset_variance(ckpt.state_dict),
-        model_config=ckpt.model_config,
-        class_names=ckpt.class_names,
-    )
-    runs = evaluation_runs(
-        shipped, baseline, prior, final=True, calibrated=summary.get("calibration") is not None
-    )
-    metrics = {
-        key: evaluate(label, path, log, halves["val"], gt, ignore, **pp)
-        for key, (label, path, pp) in runs.items()
+    halves = split_positions()
+    if limit is not None:  # smoke test
+        halves["val"] = (halves["val"][0], halves["val"][0] + limit)
+    log(f"selected run {run_dir}: {summary['command']}")
+    t0 = time.perf_counter()
+    found = detect_variants(shipped, (halves["val"][0] - 1, halves["val"][1]), FINAL_VARIANTS)
+    log(f"detected video positions {halves['val'][0] - 1}..{halves['val'][1] - 1} "
+        f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
+    ranges = {
+        "second half": range(halves["val"][0] + 1, halves["val"][1] + 1),
+        "issue check": range(halves["val"][0], halves["val"][1] + 1),
     }
-    evaluation = evaluation_block(frames, halves["val"], metrics)
+    blocks = {}
+    old_card = json.loads((WEIGHTS_DIR / "pets09-person.json").read_text(encoding="utf-8"))
+    for label, frames in ranges.items():
+        gt, ignore = ground_truth(frames)
+        log(f"{label}: gt frames {frames[0]}..{frames[-1]} ({len(frames)} frames)")
+        metrics = {}
+        if label == "second half" and old_card.get("sha256") != sha256(shipped):
+            old = old_card["evaluation"]["metrics"]
+            metrics["baseline (COCO person, untrained variance)"] = old[
+                "baseline (COCO person, untrained variance)"
+            ]
+            metrics["previous pets09-person (from its card)"] = old["fine-tuned (pets09-person)"]
+        for name, pairs in found["pairs"].items():
+            m = detection_metrics([p for p in pairs if p[0] in frames], gt, ignore)
+            m["covariance_scale"] = found["configs"][name].covariance_scale
+            metrics[name] = m
+        for name, m in metrics.items():
+            log(
+                f"  {name:<44} AP50 {m['ap50']:.4f}  NLL {m['nll']:8.3f}  ES "
+                f"{m['energy_score']:7.3f} px  cov95 corners {m['coverage95_corner']:.3f} both "
+                f"{m['coverage95_both']:.3f}  matched {m['matched']}  invalid "
+                f"{m.get('invalid_covariances', 'n/a')}"
+            )
+        blocks[label] = evaluation_block(frames, (frames[0] - 1, frames[-1]), metrics)
     (run_dir / "results_second_half.json").write_text(
-        json.dumps(evaluation, indent=1) + "\n", encoding="utf-8"
+        json.dumps(blocks, indent=1) + "\n", encoding="utf-8"
     )
     fields = {k: summary.get(k) for k in CARD_FIELDS if k != "evaluation"}
     if fields["data"] is None:  # results.json of a run before the "data" entry existed
@@ -421,23 +482,52 @@ def install_run(run_dir: Path, log: Tee, command: str, threads: int) -> int:
     install(
         shipped,
         {**fields, "install_command": command, "selection": summary["evaluation"],
-         "evaluation": evaluation},
+         "evaluation": blocks["second half"], "evaluation_issue_check": blocks["issue check"]},
         log,
     )  # fmt: skip
     return 0
 
 
-def write_markdown_card(card: dict, path: Path) -> None:
-    """A human-readable twin of the JSON card."""
+def _metric_rows(metrics: dict) -> str:
     rows = [
-        "| model | AP50 | NLL | ES (px) | 95 % coverage, corners (both) |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        "| model | AP50 | NLL | ES (px) | 95 % coverage, corners (both) | invalid cov. |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
     ]
-    for label, m in card["evaluation"]["metrics"].items():
+    for label, m in metrics.items():
         rows.append(
             f"| {label} | {m['ap50']:.4f} | {m['nll']:.2f} | {m['energy_score']:.3f} | "
-            f"{m['coverage95_corner']:.3f} ({m['coverage95_both']:.3f}) |"
+            f"{m['coverage95_corner']:.3f} ({m['coverage95_both']:.3f}) | "
+            f"{m.get('invalid_covariances', 'n/a')} |"
         )
+    return "\n".join(rows)
+
+
+def write_markdown_card(card: dict, path: Path) -> None:
+    """A human-readable twin of the JSON card."""
+    ev = card["evaluation"]
+    sections = [f"""Second half of PETS09-S2L1 ({ev["frames"]}). {ev["ap"]};
+{ev["quality"]}.
+
+{_metric_rows(ev["metrics"])}"""]
+    if card.get("evaluation_issue_check"):
+        check = card["evaluation_issue_check"]
+        sections.append(
+            f"The range of issue #18's check ({check['frames']}):\n\n{_metric_rows(check['metrics'])}"
+        )
+    if card.get("selection"):
+        sel = card["selection"]
+        sections.append(
+            f"Model selection split inside the first half ({sel['frames']}):\n\n"
+            f"{_metric_rows(sel['metrics'])}"
+        )
+    cal = card.get("calibration")
+    calibration = (
+        "none"
+        if not cal
+        else f"variance scale {[round(v, 4) for v in cal['scale']]} ({cal['method']}), fitted on "
+        f"{cal['fitted_on']}"
+    )
+    previous = card.get("previous") or {}
     text = f"""# `{card["name"]}`
 
 {card["architecture"]}.
@@ -446,18 +536,19 @@ def write_markdown_card(card: dict, path: Path) -> None:
 - initial weights: {card["init"]}
 - data: {card["data"]}
 - command: `{card["command"]}` ({card["train_seconds"] / 60:.1f} min of training)
+- installed with: `{card.get("install_command", card["command"])}`
+- covariance calibration (stored in the checkpoint, applied by `Detector`): {calibration}
 - environment: torch {card["environment"]["torch"]}, {card["environment"]["cpu"]},
   {card["environment"]["torch_threads"]} thread(s)
+- previous model: sha256 `{previous.get("sha256")}`, `{previous.get("command")}` (its
+  numbers: the "previous" row; its full card is under `previous` in the JSON card)
 
-Second half of PETS09-S2L1 ({card["evaluation"]["frames"]}). {card["evaluation"]["ap"]};
-{card["evaluation"]["quality"]}.
-
-{chr(10).join(rows)}
+{(chr(10) * 2).join(sections)}
 
 **Licence.** {card["licence"]}
 
-Written by `benchmarks/train_pets09.py --install`; the JSON card next to this file is what
-`probyolox.weights` reads.
+Written by `benchmarks/train_pets09.py` (`--install` or `--install-run`); the JSON card next
+to this file is what `probyolox.weights` reads.
 """
     path.write_text(text, encoding="utf-8")
 
@@ -556,7 +647,7 @@ def main(argv: list[str] | None = None) -> int:
     log(f"started: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     log("environment: " + json.dumps(env))
     if args.install_run is not None:
-        return install_run(args.install_run, log, command, args.eval_threads)
+        return install_run(args.install_run, log, command, args.eval_threads, args.val_limit)
     if args.score_detections is not None:
         from utrack_core.io import read_detections
 
