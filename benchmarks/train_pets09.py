@@ -1,44 +1,56 @@
 """Fine-tune the COCO YOLOX-nano into a one-class (person) Prob-YOLOX on PETS09-S2L1.
 
-Reproduce (from the repository root, data in ../shared; about 2-3 minutes of training and
-1 minute of evaluation on one CPU thread):
+How the shipped ``pets09-person`` was made (issue #18; ``docs/training.md`` has the numbers
+and wall times). Model selection runs train on the first 80 % of the first half and are
+scored on its last 20 % only; the second half is never read:
 
-    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --trainable head \
+        --set checkpoint_interval=4 --output-dir runs/sel_head
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --trainable head \
+        --set checkpoint_interval=4 --set basic_lr_per_img=0.0003125 --output-dir runs/sel_lr2
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install-run runs/sel_head
 
-The shipped ``pets09-person`` used exactly the defaults (the recorded command adds them
-explicitly): 8 epochs of 49 iterations, batch 8, input 320x416 (the 416 letterbox scale of
-768x576 frames, less padding), ``trainable="variance"`` (only the log-variance branch
-learns: scores and box means stay the COCO model's), ``variance_lr_scale=10``, Energy Score
-(Euclidean) + Sample-IoU with M = 100 samples, YOLOX warm-up (1 epoch) + cosine, EMA,
-frozen batch norms, seed 0. ``--trainable head`` fine-tunes the whole head instead
-(``benchmarks/logs/train_pets09_head.log``).
+The selected run's model itself is shipped (``--install-run``: scored once on the second
+half, then installed); it was not retrained on the whole first half (CPU budget).
+
+Defaults: 8 epochs, batch 8, input 320x416 (the 416 letterbox scale of 768x576 frames, less
+padding), ``trainable="variance"`` (``--trainable head`` / ``all`` to fine-tune the means
+and scores too), ``variance_lr_scale=10``, Energy Score (Euclidean) + Sample-IoU with
+M = 100 samples, YOLOX warm-up (1 epoch) + cosine with the last epoch un-augmented, EMA
+scaled to the run (``ema_horizon=0.1``), frozen batch norms, seed 0, and a one-scale NLL
+covariance calibration fitted on the training frames (``--calibrate``, ``--per-coordinate``).
 
 Use ``--threads 1`` on a shared machine: with 2 threads a niced process can stall in
 OpenMP barriers whenever another job holds one core (6 s instead of 0.3 s an iteration).
 
-What it does:
+What a training run does:
 
 1. converts ``../shared/models/yolox_nano_coco/yolox_nano.onnx`` and keeps the ``person``
    row of the class head: a one-class model that scores persons exactly as the COCO model
    does, with the untrained (constant) log-variance branch -- the **baseline**;
-2. fine-tunes it (``probyolox.train.Trainer``, settings below, seeded) on the **first half**
-   of PETS09-S2L1: ``vtest.avi`` positions 0..397 = MOT15 gt frames 1..398
-   (``utrack_core.eval.half_split_range(795, "first_half")``; video frame i = gt frame i+1);
+2. fine-tunes it (``probyolox.train.Trainer``, seeded) on the **first half** of
+   PETS09-S2L1, ``vtest.avi`` positions 0..397 = MOT15 gt frames 1..398
+   (``utrack_core.eval.half_split_range(795, "first_half")``; video frame i = gt frame
+   i+1), or on its first 80 % with ``--holdout 0.2``;
 3. stores the EMA weights in float16 (float32 for 1-D tensors), which loading upcasts;
-4. evaluates on the **second half** (positions 398..794 = gt frames 399..795): AP50 over
-   all detections, and NLL / Energy Score / 95 %-ellipse coverage of the detections with
-   score >= 0.1 matched one-to-one to gt at IoU >= 0.5 (``utrack_core.eval``), for the
-   baseline, the fine-tuned model, and the fine-tuned model with its variance branch reset
-   to the prior (separates the effect of the learned variances from the better means);
-5. with ``--install``: copies the checkpoint to ``src/probyolox/weights/pets09-person.pt``,
-   writes its card ``pets09-person.json`` (sha256, command, metrics, licence) and the
-   detection fixture of ``tests/detector/train/test_pets09_checkpoint.py``.
+4. fits the covariance calibration on the training frames (detections with score >= 0.1
+   matched to gt at IoU >= 0.5) and stores it in the checkpoint
+   (``probyolox.calibration``); with ``--holdout`` it also logs the same fit on the holdout
+   (a diagnostic, not used);
+5. evaluates on the **second half** (positions 398..794 = gt frames 399..795), or on the
+   holdout with ``--holdout``: AP50 over all detections, and NLL / Energy Score /
+   95 %-ellipse coverage of the detections with score >= 0.1 matched one-to-one to gt at
+   IoU >= 0.5 (``utrack_core.eval``);
+6. with ``--install`` (or ``--install-run DIR`` for a finished ``--holdout`` run): copies
+   the checkpoint to ``src/probyolox/weights/pets09-person.pt``, writes its cards
+   ``pets09-person.json`` / ``.md`` (sha256, commands, settings, calibration, metrics, the
+   previous model's record, licence) and the detection fixture of
+   ``tests/detector/train/test_pets09_checkpoint.py``.
 
-``--evaluate-only CKPT`` skips training (the "full evaluation" benchmark of a shipped or
-other checkpoint: ``--evaluate-only pets09-person``). Everything printed also goes to
-``benchmarks/logs/train_pets09.log`` (``evaluate_pets09.log`` with ``--evaluate-only``;
-``--log``); results to
-``benchmarks/results/train_pets09/`` (git-ignored).
+``--evaluate-only CKPT`` skips training (on the holdout with ``--holdout``);
+``--score-detections FILE`` scores a ``probyolox detect`` output against the gt of its
+frames. Everything printed also goes to ``benchmarks/logs/train_pets09.log`` (or
+``--log``); results to ``benchmarks/results/train_pets09/`` (``--output-dir``).
 """
 
 from __future__ import annotations
@@ -414,7 +426,12 @@ def detect_variants(checkpoint: Path, positions: tuple[int, int], variants: dict
 
 
 def install_run(
-    run_dir: Path, log: Tee, command: str, threads: int, limit: int | None = None
+    run_dir: Path,
+    log: Tee,
+    command: str,
+    threads: int,
+    limit: int | None = None,
+    selection: list[Path] | None = None,
 ) -> int:
     """Evaluate a selection run's model on the second half and ship it (``--install-run``).
 
@@ -479,9 +496,15 @@ def install_run(
             f"{data.get('sequence')}: trained on {data.get('video')} = gt frames "
             f"{data.get('gt_frames')}; model selection on the rest of the first half"
         )
+    chosen = {}
+    for d in selection or []:
+        sel = json.loads((d / "results.json").read_text(encoding="utf-8"))
+        chosen[sel["command"]] = sel["evaluation"]
+    if not chosen and summary["evaluation"]["metrics"]:
+        chosen[summary["command"]] = summary["evaluation"]
     install(
         shipped,
-        {**fields, "install_command": command, "selection": summary["evaluation"],
+        {**fields, "install_command": command, "selection": chosen,
          "evaluation": blocks["second half"], "evaluation_issue_check": blocks["issue check"]},
         log,
     )  # fmt: skip
@@ -514,10 +537,9 @@ def write_markdown_card(card: dict, path: Path) -> None:
         sections.append(
             f"The range of issue #18's check ({check['frames']}):\n\n{_metric_rows(check['metrics'])}"
         )
-    if card.get("selection"):
-        sel = card["selection"]
+    for run, sel in (card.get("selection") or {}).items():
         sections.append(
-            f"Model selection split inside the first half ({sel['frames']}):\n\n"
+            f"Model selection inside the first half ({sel['frames']}), run `{run}`:\n\n"
             f"{_metric_rows(sel['metrics'])}"
         )
     cal = card.get("calibration")
@@ -592,6 +614,19 @@ def main(argv: list[str] | None = None) -> int:
         "--per-coordinate", action="store_true", help="four calibration scales instead of one"
     )
     parser.add_argument(
+        "--skip-evaluation",
+        action="store_true",
+        help="train (and calibrate) only; score and ship later with --install-run",
+    )
+    parser.add_argument(
+        "--selection",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="with --install-run: --holdout runs whose holdout results go into the card",
+    )
+    parser.add_argument(
         "--score-detections",
         type=Path,
         default=None,
@@ -647,7 +682,9 @@ def main(argv: list[str] | None = None) -> int:
     log(f"started: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     log("environment: " + json.dumps(env))
     if args.install_run is not None:
-        return install_run(args.install_run, log, command, args.eval_threads, args.val_limit)
+        return install_run(
+            args.install_run, log, command, args.eval_threads, args.val_limit, args.selection
+        )
     if args.score_detections is not None:
         from utrack_core.io import read_detections
 
@@ -660,8 +697,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     halves = split_positions()
     if args.holdout is not None:
-        if not 0 < args.holdout < 1 or args.evaluate_only or args.install:
-            parser.error("--holdout takes a fraction in (0, 1), without --install/--evaluate-only")
+        if not 0 < args.holdout < 1 or args.install:
+            parser.error("--holdout takes a fraction in (0, 1), without --install")
         start, stop = halves["train"]
         cut = start + round((stop - start) * (1 - args.holdout))
         halves = {"train": (start, cut), "val": (cut, stop)}
@@ -674,7 +711,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.evaluate_only is not None:
         torch.set_num_threads(args.eval_threads)
-        log(f"evaluating {args.evaluate_only} on the second half ({len(val_frames)} frames):")
+        where = "the holdout" if args.holdout is not None else "the second half"
+        log(f"evaluating {args.evaluate_only} on {where} ({len(val_frames)} frames):")
         metrics = evaluate(args.evaluate_only, args.evaluate_only, log, halves["val"], gt, ignore)
         (out / "evaluate_only.json").write_text(json.dumps(metrics, indent=1) + "\n")
         return 0
@@ -875,6 +913,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics = {
         key: evaluate(label, path, log, halves["val"], gt, ignore, **pp)
         for key, (label, path, pp) in runs.items()
+        if not args.skip_evaluation
     }
     summary = {
         "command": command,
