@@ -834,13 +834,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     shipped_meta["train"]["seconds"] = train_seconds
     shipped_meta["environment"] = env
-    shipped = save_checkpoint(
-        out / "pets09-person.pt",
-        compact_state(final.state_dict),
-        model_config=final.model_config,
-        class_names=final.class_names,
-        metadata=shipped_meta,
-    )
+    def write_shipped() -> Path:
+        return save_checkpoint(
+            out / "pets09-person.pt",
+            compact_state(final.state_dict),
+            model_config=final.model_config,
+            class_names=final.class_names,
+            metadata=shipped_meta,
+        )
+
+    shipped = write_shipped()
     digest = sha256(shipped)
     log(f"checkpoint: {shipped} ({shipped.stat().st_size / 1e6:.2f} MB, sha256 {digest})")
 
@@ -885,13 +888,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{[round(v, 4) for v in unseen.scale]}"
             )
         shipped_meta[CALIBRATION_KEY] = calibration.to_dict()
-        shipped = save_checkpoint(
-            out / "pets09-person.pt",
-            compact_state(final.state_dict),
-            model_config=final.model_config,
-            class_names=final.class_names,
-            metadata=shipped_meta,
-        )
+        shipped = write_shipped()
         digest = sha256(shipped)
         log(f"checkpoint with calibration: {shipped} (sha256 {digest})")
 
