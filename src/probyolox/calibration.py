@@ -61,7 +61,7 @@ def check_covariance_scale(value: Any, where: str) -> tuple[float, float, float,
         raise ConfigError(f"{where} must be 4 positive numbers, got {value!r}") from None
     if len(scale) != 4 or not all(math.isfinite(v) and v > 0 for v in scale):
         raise ConfigError(f"{where} must be 4 finite numbers > 0, got {value!r}")
-    return scale  # type: ignore[return-value]
+    return scale
 
 
 @dataclass(frozen=True)
@@ -102,8 +102,9 @@ class CovarianceCalibration:
         cov = np.asarray(covariances, dtype=np.float64)
         if cov.ndim != 3 or cov.shape[1:] != (4, 4):
             raise ValueError(f"covariances must have shape (N, 4, 4), got {cov.shape}")
-        d = np.sqrt(np.asarray(self.scale))
-        return cov * (d[:, None] * d[None, :])
+        d = np.sqrt(np.asarray(self.scale, dtype=np.float64))
+        out: npt.NDArray[np.float64] = cov * (d[:, None] * d[None, :])
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-like mapping (what the checkpoint stores)."""
