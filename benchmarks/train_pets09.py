@@ -490,6 +490,9 @@ def install_run(
         json.dumps(blocks, indent=1) + "\n", encoding="utf-8"
     )
     fields = {k: summary.get(k) for k in CARD_FIELDS if k != "evaluation"}
+    from probyolox.calibration import CALIBRATION_KEY
+
+    fields["calibration"] = ckpt.metadata.get(CALIBRATION_KEY)  # what the file really holds
     if fields["data"] is None:  # results.json of a run before the "data" entry existed
         data = ckpt.metadata.get("data", {})
         fields["data"] = (
@@ -922,6 +925,7 @@ def main(argv: list[str] | None = None) -> int:
         "augment_config": aug_cfg.to_dict(),
         "checkpoint_sha256": digest,
         "checkpoint_bytes": shipped.stat().st_size,
+        "calibration": None if calibration is None else calibration.to_dict(),
         "data": data,
         "evaluation": evaluation_block(val_frames, halves["val"], metrics),
     }
