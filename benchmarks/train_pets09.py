@@ -437,7 +437,7 @@ def install_run(
 
     One network pass over video positions 397..794 scores the shipped model and its
     post-processing variants on the second half (gt 399..795, the range of the earlier
-    cards) and on gt 398..795 (the range of issue #18's check, ``--frames 397:795``; gt
+    cards) and on gt 398..795 (issue #18's check, ``probyolox detect --frames 398:795``; gt
     frame 398 is the last frame of the first half). The baseline and the previous model
     are deterministic and were scored on gt 399..795 by the same code: their rows come from
     the previous card.
