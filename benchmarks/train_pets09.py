@@ -1,44 +1,56 @@
 """Fine-tune the COCO YOLOX-nano into a one-class (person) Prob-YOLOX on PETS09-S2L1.
 
-Reproduce (from the repository root, data in ../shared; about 2-3 minutes of training and
-1 minute of evaluation on one CPU thread):
+How the shipped ``pets09-person`` was made (issue #18; ``docs/training.md`` has the numbers
+and wall times). Model selection runs train on the first 80 % of the first half and are
+scored on its last 20 % only; the second half is never read:
 
-    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --trainable head \
+        --set checkpoint_interval=4 --output-dir runs/sel_head
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --trainable head \
+        --set checkpoint_interval=4 --set basic_lr_per_img=0.0003125 --output-dir runs/sel_lr2
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install-run runs/sel_head
 
-The shipped ``pets09-person`` used exactly the defaults (the recorded command adds them
-explicitly): 8 epochs of 49 iterations, batch 8, input 320x416 (the 416 letterbox scale of
-768x576 frames, less padding), ``trainable="variance"`` (only the log-variance branch
-learns: scores and box means stay the COCO model's), ``variance_lr_scale=10``, Energy Score
-(Euclidean) + Sample-IoU with M = 100 samples, YOLOX warm-up (1 epoch) + cosine, EMA,
-frozen batch norms, seed 0. ``--trainable head`` fine-tunes the whole head instead
-(``benchmarks/logs/train_pets09_head.log``).
+The selected run's model itself is shipped (``--install-run``: scored once on the second
+half, then installed); it was not retrained on the whole first half (CPU budget).
+
+Defaults: 8 epochs, batch 8, input 320x416 (the 416 letterbox scale of 768x576 frames, less
+padding), ``trainable="variance"`` (``--trainable head`` / ``all`` to fine-tune the means
+and scores too), ``variance_lr_scale=10``, Energy Score (Euclidean) + Sample-IoU with
+M = 100 samples, YOLOX warm-up (1 epoch) + cosine with the last epoch un-augmented, EMA
+scaled to the run (``ema_horizon=0.1``), frozen batch norms, seed 0, and a one-scale NLL
+covariance calibration fitted on the training frames (``--calibrate``, ``--per-coordinate``).
 
 Use ``--threads 1`` on a shared machine: with 2 threads a niced process can stall in
 OpenMP barriers whenever another job holds one core (6 s instead of 0.3 s an iteration).
 
-What it does:
+What a training run does:
 
 1. converts ``../shared/models/yolox_nano_coco/yolox_nano.onnx`` and keeps the ``person``
    row of the class head: a one-class model that scores persons exactly as the COCO model
    does, with the untrained (constant) log-variance branch -- the **baseline**;
-2. fine-tunes it (``probyolox.train.Trainer``, settings below, seeded) on the **first half**
-   of PETS09-S2L1: ``vtest.avi`` positions 0..397 = MOT15 gt frames 1..398
-   (``utrack_core.eval.half_split_range(795, "first_half")``; video frame i = gt frame i+1);
+2. fine-tunes it (``probyolox.train.Trainer``, seeded) on the **first half** of
+   PETS09-S2L1, ``vtest.avi`` positions 0..397 = MOT15 gt frames 1..398
+   (``utrack_core.eval.half_split_range(795, "first_half")``; video frame i = gt frame
+   i+1), or on its first 80 % with ``--holdout 0.2``;
 3. stores the EMA weights in float16 (float32 for 1-D tensors), which loading upcasts;
-4. evaluates on the **second half** (positions 398..794 = gt frames 399..795): AP50 over
-   all detections, and NLL / Energy Score / 95 %-ellipse coverage of the detections with
-   score >= 0.1 matched one-to-one to gt at IoU >= 0.5 (``utrack_core.eval``), for the
-   baseline, the fine-tuned model, and the fine-tuned model with its variance branch reset
-   to the prior (separates the effect of the learned variances from the better means);
-5. with ``--install``: copies the checkpoint to ``src/probyolox/weights/pets09-person.pt``,
-   writes its card ``pets09-person.json`` (sha256, command, metrics, licence) and the
-   detection fixture of ``tests/detector/train/test_pets09_checkpoint.py``.
+4. fits the covariance calibration on the training frames (detections with score >= 0.1
+   matched to gt at IoU >= 0.5) and stores it in the checkpoint
+   (``probyolox.calibration``); with ``--holdout`` it also logs the same fit on the holdout
+   (a diagnostic, not used);
+5. evaluates on the **second half** (positions 398..794 = gt frames 399..795), or on the
+   holdout with ``--holdout``: AP50 over all detections, and NLL / Energy Score /
+   95 %-ellipse coverage of the detections with score >= 0.1 matched one-to-one to gt at
+   IoU >= 0.5 (``utrack_core.eval``);
+6. with ``--install`` (or ``--install-run DIR`` for a finished ``--holdout`` run): copies
+   the checkpoint to ``src/probyolox/weights/pets09-person.pt``, writes its cards
+   ``pets09-person.json`` / ``.md`` (sha256, commands, settings, calibration, metrics, the
+   previous model's record, licence) and the detection fixture of
+   ``tests/detector/train/test_pets09_checkpoint.py``.
 
-``--evaluate-only CKPT`` skips training (the "full evaluation" benchmark of a shipped or
-other checkpoint: ``--evaluate-only pets09-person``). Everything printed also goes to
-``benchmarks/logs/train_pets09.log`` (``evaluate_pets09.log`` with ``--evaluate-only``;
-``--log``); results to
-``benchmarks/results/train_pets09/`` (git-ignored).
+``--evaluate-only CKPT`` skips training (on the holdout with ``--holdout``);
+``--score-detections FILE`` scores a ``probyolox detect`` output against the gt of its
+frames. Everything printed also goes to ``benchmarks/logs/train_pets09.log`` (or
+``--log``); results to ``benchmarks/results/train_pets09/`` (``--output-dir``).
 """
 
 from __future__ import annotations
@@ -65,11 +77,16 @@ VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
 GT = SHARED / "data" / "MOT15" / "train" / "PETS09-S2L1" / "gt" / "gt.txt"
 SEQ_LENGTH = 795  # MOT15 PETS09-S2L1 seqinfo.ini
 WEIGHTS_DIR = ROOT / "src" / "probyolox" / "weights"
+# the bundled model before this run (evaluated next to the new one; installing replaces it)
+PREVIOUS = WEIGHTS_DIR / "pets09-person.pt"
 FIXTURE = ROOT / "tests" / "data" / "pets09_person" / "detections_398_400.json"
 FIXTURE_POSITIONS = (398, 401)  # the first three frames of the second half
 QUALITY_SCORE_THRESHOLD = 0.1
 MATCH_IOU = 0.5
 ENERGY_SAMPLES = 1000
+#: What a run's results.json hands to the model card.
+CARD_FIELDS = ("data", "command", "train_seconds", "train_config", "loss_config",
+               "augment_config", "calibration", "environment", "evaluation")  # fmt: skip
 
 
 class Tee:
@@ -174,15 +191,15 @@ def ground_truth(frames: range) -> tuple[dict, dict]:
     return gt, ignore
 
 
-def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
-    """AP50 over all detections; NLL/ES/coverage of matched detections with score >= 0.1."""
-    from probyolox.metrics import average_precision
-    from utrack_core.eval import match_boxes_by_iou, probabilistic_quality
+def matched_pairs(pairs: list, gt: dict, ignore: dict) -> tuple[np.ndarray, ...]:
+    """Means (N, 4), covariances (N, 4, 4), gt boxes (N, 4) of the matched detections.
 
-    ap = average_precision(
-        ((f, d.boxes, d.scores) for f, d in pairs), gt, iou_threshold=MATCH_IOU, ignore=ignore
-    )
-    means, covs, targets = [], [], []
+    Detections with score >= 0.1, matched one-to-one to the non-ignored gt at IoU >= 0.5
+    (``utrack_core.eval.match_boxes_by_iou``), all frames concatenated.
+    """
+    from utrack_core.eval import match_boxes_by_iou
+
+    means, covs, targets = [np.zeros((0, 4))], [np.zeros((0, 4, 4))], [np.zeros((0, 4))]
     for frame, dets in pairs:
         keep = dets.scores >= QUALITY_SCORE_THRESHOLD
         g = gt[frame][~ignore[frame]]
@@ -193,14 +210,28 @@ def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
         means.append(boxes[match[:, 0]])
         covs.append(cov[match[:, 0]])
         targets.append(g[match[:, 1]])
-    q = probabilistic_quality(
-        np.concatenate(means),
-        np.concatenate(covs),
-        np.concatenate(targets),
-        rng=np.random.default_rng(0),
-        num_samples=ENERGY_SAMPLES,
+    return np.concatenate(means), np.concatenate(covs), np.concatenate(targets)
+
+
+def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
+    """AP50 over all detections; NLL/ES/coverage of matched detections with score >= 0.1."""
+    from probyolox.metrics import average_precision
+    from utrack_core.eval import probabilistic_quality
+
+    ap = average_precision(
+        ((f, d.boxes, d.scores) for f, d in pairs), gt, iou_threshold=MATCH_IOU, ignore=ignore
     )
-    sd = np.sqrt(np.diagonal(np.concatenate(covs), axis1=1, axis2=2))
+    means, covs, targets = matched_pairs(pairs, gt, ignore)
+    q = probabilistic_quality(
+        means, covs, targets, rng=np.random.default_rng(0), num_samples=ENERGY_SAMPLES
+    )
+    invalid = sum(
+        int((~np.isfinite(d.covariances).all(axis=(1, 2))).sum())
+        + int((np.linalg.eigvalsh(d.covariances) <= 0).any(axis=1).sum())
+        for _, d in pairs
+        if len(d)
+    )
+    sd = np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
     return {
         "ap50": ap.ap,
         "num_gt": ap.num_gt,
@@ -211,6 +242,7 @@ def detection_metrics(pairs: list, gt: dict, ignore: dict) -> dict:
         "coverage95_corner": q.coverage.corner_rate,
         "coverage95_both": q.coverage.both_rate,
         "mean_sd_px": float(sd.mean()),
+        "invalid_covariances": invalid,
     }
 
 
@@ -233,14 +265,20 @@ def reset_variance(state: dict) -> dict:
     return out
 
 
-def evaluate(label: str, checkpoint, log: Tee, frames: tuple[int, int], gt, ignore) -> dict:
-    from probyolox import Detector
+def evaluate(
+    label: str, checkpoint, log: Tee, frames: tuple[int, int], gt, ignore, **postprocess
+) -> dict:
+    """Detect over video `frames` and score; `postprocess` overrides PostprocessConfig keys."""
+    from probyolox import Detector, PostprocessConfig
 
-    detector = Detector.from_checkpoint(checkpoint, device="cpu")
+    detector = Detector.from_checkpoint(
+        checkpoint, device="cpu", postprocess=PostprocessConfig(**postprocess)
+    )
     t0 = time.perf_counter()
     pairs = detect(detector, frames)
     seconds = time.perf_counter() - t0
     metrics = detection_metrics(pairs, gt, ignore)
+    metrics["covariance_scale"] = detector.postprocess_config.covariance_scale
     metrics["detect_seconds"] = seconds
     log(
         f"  {label:<36} AP50 {metrics['ap50']:.4f}  NLL {metrics['nll']:8.3f}  "
@@ -277,17 +315,244 @@ def write_fixture(checkpoint: Path, path: Path) -> None:
     path.write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
 
 
-def write_markdown_card(card: dict, path: Path) -> None:
-    """A human-readable twin of the JSON card."""
+LICENCE = (
+    "Weights derived from YOLOX-nano (Apache-2.0, (c) Megvii Inc.) and trained on "
+    "PETS 2009 S2.L1 footage (University of Reading; research use) with MOT15 ground truth "
+    "(CC BY-NC-SA 3.0: attribution, non-commercial, share alike). Use for research and "
+    "non-commercial purposes only, and credit PETS 2009 and MOTChallenge."
+)
+
+
+def evaluation_runs(shipped: Path, baseline: Path, prior: Path, *, final: bool, calibrated: bool):
+    """(key -> (label, checkpoint, PostprocessConfig overrides)) of one evaluation table."""
+    runs: dict[str, tuple[str, Path, dict]] = {
+        "baseline (COCO person, untrained variance)": (
+            "baseline: COCO person, prior variance", baseline, {}
+        ),
+        "fine-tuned, variance reset to the prior": ("fine-tuned means, prior variance", prior, {}),
+    }
+    if final and PREVIOUS.is_file():
+        runs["previous pets09-person"] = ("previous pets09-person", PREVIOUS, {})
+    runs["fine-tuned, uncalibrated"] = ("fine-tuned, uncalibrated", shipped, {"calibration": "none"})
+    if calibrated:
+        runs["fine-tuned + calibration (pets09-person)"] = ("fine-tuned + calibration", shipped, {})
+    if final:
+        runs["fine-tuned, fusion=bayesian, uncalibrated"] = (
+            "fusion=bayesian, uncalibrated", shipped, {"fusion": "bayesian", "calibration": "none"}
+        )
+        if calibrated:
+            runs["fine-tuned + calibration, fusion=bayesian"] = (
+                "fusion=bayesian + calibration", shipped, {"fusion": "bayesian"}
+            )
+    return runs
+
+
+def evaluation_block(frames: range, positions: tuple[int, int], metrics: dict) -> dict:
+    return {
+        "frames": f"gt {frames[0]}..{frames[-1]} (video positions {positions[0]}..{positions[1] - 1})",
+        "ap": "AP50 over all detections (score >= 0.01), VOC all-point, probyolox.metrics",
+        "quality": f"detections with score >= {QUALITY_SCORE_THRESHOLD} matched greedily at IoU >= "
+        f"{MATCH_IOU}; NLL nats, Energy Score px ({ENERGY_SAMPLES} samples, rng 0), 95 % corner "
+        "ellipses",
+        "metrics": metrics,
+    }
+
+
+def install(shipped: Path, card_fields: dict, log: Tee) -> None:
+    """Copy `shipped` into the package; write its cards (keeping the previous model's) and fixture."""
+    previous = None
+    card_path = WEIGHTS_DIR / "pets09-person.json"
+    if card_path.is_file():
+        old = json.loads(card_path.read_text(encoding="utf-8"))
+        keys = ("sha256", "bytes", "command", "train_seconds", "train_config", "evaluation")
+        # reinstalling the same file keeps the record of the model before it
+        same = old.get("sha256") == sha256(shipped)
+        previous = old.get("previous") if same else {k: old.get(k) for k in keys}
+    WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
+    dst = WEIGHTS_DIR / "pets09-person.pt"
+    shutil.copyfile(shipped, dst)
+    card = {
+        "name": "pets09-person",
+        "file": dst.name,
+        "sha256": sha256(dst),
+        "bytes": dst.stat().st_size,
+        "architecture": "YOLOX-nano + Prob-YOLOX log-variance head, 1 class (person), test size 416",
+        "init": "COCO YOLOX-nano (Megvii-BaseDetection/YOLOX, Apache-2.0), converted from "
+        "../shared/models/yolox_nano_coco/yolox_nano.onnx; person row of the class head kept",
+        **card_fields,
+        "licence": LICENCE,
+        "previous": previous,
+    }
+    tmp = card_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(card, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, card_path)
+    write_markdown_card(card, WEIGHTS_DIR / "pets09-person.md")
+    write_fixture(dst, FIXTURE)
+    log(f"installed {dst}, its card and the fixture {FIXTURE.relative_to(ROOT)}")
+
+
+#: Post-processing variants of the shipped model scored in one network pass (--install-run).
+FINAL_VARIANTS = {
+    "fine-tuned + calibration (pets09-person)": {},
+    "fine-tuned, uncalibrated": {"calibration": "none"},
+    "fine-tuned + calibration, fusion=bayesian": {"fusion": "bayesian"},
+    "fine-tuned, fusion=bayesian, uncalibrated": {"fusion": "bayesian", "calibration": "none"},
+}
+
+
+def detect_variants(checkpoint: Path, positions: tuple[int, int], variants: dict) -> dict:
+    """One network pass over `positions`, post-processed once per variant (overrides)."""
+    from probyolox import Detector, PostprocessConfig
+    from probyolox.adapter import to_detections
+    from probyolox.letterbox import letterbox_batch
+    from probyolox.postprocess import postprocess
+    from probyolox.sources import open_source
+
+    detector = Detector.from_checkpoint(checkpoint, device="cpu")
+    configs = {  # resolved as `probyolox detect` would (stored calibration included)
+        name: Detector.from_checkpoint(
+            checkpoint, device="cpu", postprocess=PostprocessConfig(**pp)
+        ).postprocess_config
+        for name, pp in variants.items()
+    }
+    out: dict[str, list] = {name: [] for name in variants}
+    with open_source(VIDEO) as src, torch.inference_mode():
+        for position, image in src.frames(*positions):
+            batch, geometries = letterbox_batch([image], detector.input_size)
+            output = detector.model(batch)
+            for name, config in configs.items():
+                out[name].append((position + 1, to_detections(postprocess(output, geometries, config)[0])))
+    return {"configs": configs, "pairs": out}
+
+
+def install_run(
+    run_dir: Path,
+    log: Tee,
+    command: str,
+    threads: int,
+    limit: int | None = None,
+    selection: list[Path] | None = None,
+) -> int:
+    """Evaluate a selection run's model on the second half and ship it (``--install-run``).
+
+    One network pass over video positions 397..794 scores the shipped model and its
+    post-processing variants on the second half (gt 399..795, the range of the earlier
+    cards) and on gt 398..795 (issue #18's check, ``probyolox detect --frames 398:795``; gt
+    frame 398 is the last frame of the first half). The baseline and the previous model
+    are deterministic and were scored on gt 399..795 by the same code: their rows come from
+    the previous card.
+    """
+    torch.set_num_threads(threads)
+    summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
+    shipped = run_dir / "pets09-person.pt"
+    if sha256(shipped) != summary["checkpoint_sha256"]:
+        raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
+    from probyolox.checkpoint import load_checkpoint
+
+    ckpt = load_checkpoint(shipped)
+    halves = split_positions()
+    if limit is not None:  # smoke test
+        halves["val"] = (halves["val"][0], halves["val"][0] + limit)
+    log(f"selected run {run_dir}: {summary['command']}")
+    t0 = time.perf_counter()
+    found = detect_variants(shipped, (halves["val"][0] - 1, halves["val"][1]), FINAL_VARIANTS)
+    log(f"detected video positions {halves['val'][0] - 1}..{halves['val'][1] - 1} "
+        f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
+    ranges = {
+        "second half": range(halves["val"][0] + 1, halves["val"][1] + 1),
+        "issue check": range(halves["val"][0], halves["val"][1] + 1),
+    }
+    blocks = {}
+    old_card = json.loads((WEIGHTS_DIR / "pets09-person.json").read_text(encoding="utf-8"))
+    for label, frames in ranges.items():
+        gt, ignore = ground_truth(frames)
+        log(f"{label}: gt frames {frames[0]}..{frames[-1]} ({len(frames)} frames)")
+        metrics = {}
+        if label == "second half" and old_card.get("sha256") != sha256(shipped):
+            old = old_card["evaluation"]["metrics"]
+            metrics["baseline (COCO person, untrained variance)"] = old[
+                "baseline (COCO person, untrained variance)"
+            ]
+            metrics["previous pets09-person (from its card)"] = old["fine-tuned (pets09-person)"]
+        for name, pairs in found["pairs"].items():
+            m = detection_metrics([p for p in pairs if p[0] in frames], gt, ignore)
+            m["covariance_scale"] = found["configs"][name].covariance_scale
+            metrics[name] = m
+        for name, m in metrics.items():
+            log(
+                f"  {name:<44} AP50 {m['ap50']:.4f}  NLL {m['nll']:8.3f}  ES "
+                f"{m['energy_score']:7.3f} px  cov95 corners {m['coverage95_corner']:.3f} both "
+                f"{m['coverage95_both']:.3f}  matched {m['matched']}  invalid "
+                f"{m.get('invalid_covariances', 'n/a')}"
+            )
+        blocks[label] = evaluation_block(frames, (frames[0] - 1, frames[-1]), metrics)
+    (run_dir / "results_second_half.json").write_text(
+        json.dumps(blocks, indent=1) + "\n", encoding="utf-8"
+    )
+    fields = {k: summary.get(k) for k in CARD_FIELDS if k != "evaluation"}
+    from probyolox.calibration import CALIBRATION_KEY
+
+    fields["calibration"] = ckpt.metadata.get(CALIBRATION_KEY)  # what the file really holds
+    if fields["data"] is None:  # results.json of a run before the "data" entry existed
+        data = ckpt.metadata.get("data", {})
+        fields["data"] = (
+            f"{data.get('sequence')}: trained on {data.get('video')} = gt frames "
+            f"{data.get('gt_frames')}; model selection on the rest of the first half"
+        )
+    chosen = {}
+    for d in selection or []:
+        sel = json.loads((d / "results.json").read_text(encoding="utf-8"))
+        chosen[sel["command"]] = sel["evaluation"]
+    if not chosen and summary["evaluation"]["metrics"]:
+        chosen[summary["command"]] = summary["evaluation"]
+    install(
+        shipped,
+        {**fields, "install_command": command, "selection": chosen,
+         "evaluation": blocks["second half"], "evaluation_issue_check": blocks["issue check"]},
+        log,
+    )  # fmt: skip
+    return 0
+
+
+def _metric_rows(metrics: dict) -> str:
     rows = [
-        "| model | AP50 | NLL | ES (px) | 95 % coverage, corners (both) |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        "| model | AP50 | NLL | ES (px) | 95 % coverage, corners (both) | invalid cov. |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
     ]
-    for label, m in card["evaluation"]["metrics"].items():
+    for label, m in metrics.items():
         rows.append(
             f"| {label} | {m['ap50']:.4f} | {m['nll']:.2f} | {m['energy_score']:.3f} | "
-            f"{m['coverage95_corner']:.3f} ({m['coverage95_both']:.3f}) |"
+            f"{m['coverage95_corner']:.3f} ({m['coverage95_both']:.3f}) | "
+            f"{m.get('invalid_covariances', 'n/a')} |"
         )
+    return "\n".join(rows)
+
+
+def write_markdown_card(card: dict, path: Path) -> None:
+    """A human-readable twin of the JSON card."""
+    ev = card["evaluation"]
+    sections = [f"""Second half of PETS09-S2L1 ({ev["frames"]}). {ev["ap"]};
+{ev["quality"]}.
+
+{_metric_rows(ev["metrics"])}"""]
+    if card.get("evaluation_issue_check"):
+        check = card["evaluation_issue_check"]
+        sections.append(
+            f"The range of issue #18's check ({check['frames']}):\n\n{_metric_rows(check['metrics'])}"
+        )
+    for run, sel in (card.get("selection") or {}).items():
+        sections.append(
+            f"Model selection inside the first half ({sel['frames']}), run `{run}`:\n\n"
+            f"{_metric_rows(sel['metrics'])}"
+        )
+    cal = card.get("calibration")
+    calibration = (
+        "none"
+        if not cal
+        else f"variance scale {[round(v, 4) for v in cal['scale']]} ({cal['method']}), fitted on "
+        f"{cal['fitted_on']}"
+    )
+    previous = card.get("previous") or {}
     text = f"""# `{card["name"]}`
 
 {card["architecture"]}.
@@ -296,18 +561,19 @@ def write_markdown_card(card: dict, path: Path) -> None:
 - initial weights: {card["init"]}
 - data: {card["data"]}
 - command: `{card["command"]}` ({card["train_seconds"] / 60:.1f} min of training)
+- installed with: `{card.get("install_command", card["command"])}`
+- covariance calibration (stored in the checkpoint, applied by `Detector`): {calibration}
 - environment: torch {card["environment"]["torch"]}, {card["environment"]["cpu"]},
   {card["environment"]["torch_threads"]} thread(s)
+- previous model: sha256 `{previous.get("sha256")}`, `{previous.get("command")}` (its
+  numbers: the "previous" row; its full card is under `previous` in the JSON card)
 
-Second half of PETS09-S2L1 ({card["evaluation"]["frames"]}). {card["evaluation"]["ap"]};
-{card["evaluation"]["quality"]}.
-
-{chr(10).join(rows)}
+{(chr(10) * 2).join(sections)}
 
 **Licence.** {card["licence"]}
 
-Written by `benchmarks/train_pets09.py --install`; the JSON card next to this file is what
-`probyolox.weights` reads.
+Written by `benchmarks/train_pets09.py` (`--install` or `--install-run`); the JSON card next
+to this file is what `probyolox.weights` reads.
 """
     path.write_text(text, encoding="utf-8")
 
@@ -332,6 +598,53 @@ def main(argv: list[str] | None = None) -> int:
         "--val-limit", type=int, default=None, help="smoke test: first N val frames"
     )
     parser.add_argument("--set", action="append", default=[], metavar="[SECTION.]KEY=VALUE")
+    parser.add_argument(
+        "--holdout",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="model selection: train on the first (1 - FRACTION) of the first half and "
+        "evaluate on its last FRACTION only (the second half is never read)",
+    )
+    parser.add_argument(
+        "--calibrate",
+        default="nll",
+        choices=["none", "nll", "coverage"],
+        help="post-hoc covariance calibration fitted on the training frames (stored in the "
+        "checkpoint)",
+    )
+    parser.add_argument(
+        "--per-coordinate", action="store_true", help="four calibration scales instead of one"
+    )
+    parser.add_argument(
+        "--skip-evaluation",
+        action="store_true",
+        help="train (and calibrate) only; score and ship later with --install-run",
+    )
+    parser.add_argument(
+        "--selection",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="with --install-run: --holdout runs whose holdout results go into the card",
+    )
+    parser.add_argument(
+        "--score-detections",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="score a `probyolox detect` output file against the MOT15 gt of its frames "
+        "(AP50, NLL, ES, coverage, invalid covariances) and exit",
+    )
+    parser.add_argument(
+        "--install-run",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="evaluate the model of a finished --holdout run (its --output-dir) on the second "
+        "half and install it",
+    )
     parser.add_argument("--install", action="store_true", help="ship the result in the package")
     parser.add_argument("--evaluate-only", default=None, metavar="CKPT")
     parser.add_argument(
@@ -371,7 +684,28 @@ def main(argv: list[str] | None = None) -> int:
     log(f"command: {command}")
     log(f"started: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     log("environment: " + json.dumps(env))
+    if args.install_run is not None:
+        return install_run(
+            args.install_run, log, command, args.eval_threads, args.val_limit, args.selection
+        )
+    if args.score_detections is not None:
+        from utrack_core.io import read_detections
+
+        pairs = list(read_detections(args.score_detections))
+        frames = [f for f, _ in pairs]
+        gt, ignore = ground_truth(range(frames[0], frames[-1] + 1))
+        metrics = detection_metrics(pairs, gt, ignore)
+        log(f"{args.score_detections}: gt frames {frames[0]}..{frames[-1]} ({len(frames)} frames)")
+        log(json.dumps(metrics))
+        return 0
     halves = split_positions()
+    if args.holdout is not None:
+        if not 0 < args.holdout < 1 or args.install:
+            parser.error("--holdout takes a fraction in (0, 1), without --install")
+        start, stop = halves["train"]
+        cut = start + round((stop - start) * (1 - args.holdout))
+        halves = {"train": (start, cut), "val": (cut, stop)}
+        log(f"model selection: holdout = last {stop - cut} frames of the first half")
     if args.val_limit is not None:
         halves["val"] = (halves["val"][0], halves["val"][0] + args.val_limit)
     log(f"video positions: train {halves['train']}, val {halves['val']} (gt frame = position + 1)")
@@ -380,7 +714,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.evaluate_only is not None:
         torch.set_num_threads(args.eval_threads)
-        log(f"evaluating {args.evaluate_only} on the second half ({len(val_frames)} frames):")
+        where = "the holdout" if args.holdout is not None else "the second half"
+        log(f"evaluating {args.evaluate_only} on {where} ({len(val_frames)} frames):")
         metrics = evaluate(args.evaluate_only, args.evaluate_only, log, halves["val"], gt, ignore)
         (out / "evaluate_only.json").write_text(json.dumps(metrics, indent=1) + "\n")
         return 0
@@ -419,6 +754,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         checkpoint_interval=max(args.epochs, 1),
         variance_lr_scale=10.0,
+        ema_horizon=0.1,
     )
     settings["loss"].update(num_samples=args.num_samples)
     for item in args.set:
@@ -432,6 +768,16 @@ def main(argv: list[str] | None = None) -> int:
     log("loss config: " + json.dumps(loss_cfg.to_dict()))
     log("augment config: " + json.dumps(aug_cfg.to_dict()))
     t0 = time.perf_counter()
+    data = (
+        f"PETS09-S2L1 (MOT15): trained on vtest.avi positions {halves['train'][0]}.."
+        f"{halves['train'][1] - 1} = gt frames {halves['train'][0] + 1}..{halves['train'][1]}"
+        + (
+            f"; model selection on the rest of the first half, gt frames "
+            f"{halves['val'][0] + 1}..{halves['val'][1]}"
+            if args.holdout is not None
+            else ""
+        )
+    )
     dataset = MOTChallengeDataset(VIDEO, GT, frames=halves["train"], classes=(1,))
     log(
         f"training set: {len(dataset)} frames, {sum(len(dataset.load(i).boxes) for i in range(len(dataset)))} boxes "
@@ -491,20 +837,68 @@ def main(argv: list[str] | None = None) -> int:
     )
     shipped_meta["train"]["seconds"] = train_seconds
     shipped_meta["environment"] = env
-    shipped = save_checkpoint(
-        out / "pets09-person.pt",
-        compact_state(final.state_dict),
-        model_config=final.model_config,
-        class_names=final.class_names,
-        metadata=shipped_meta,
-    )
+    def write_shipped() -> Path:
+        return save_checkpoint(
+            out / "pets09-person.pt",
+            compact_state(final.state_dict),
+            model_config=final.model_config,
+            class_names=final.class_names,
+            metadata=shipped_meta,
+        )
+
+    shipped = write_shipped()
     digest = sha256(shipped)
     log(f"checkpoint: {shipped} ({shipped.stat().st_size / 1e6:.2f} MB, sha256 {digest})")
 
-    # 4. evaluation on the second half
+    # 4. post-hoc covariance calibration, fitted on the training frames
     torch.set_num_threads(args.eval_threads)
+    calibration = None
+    if args.calibrate != "none":
+        from probyolox import Detector, PostprocessConfig
+        from probyolox.calibration import CALIBRATION_KEY, fit_covariance_calibration
+
+        t0 = time.perf_counter()
+        train_frames = range(halves["train"][0] + 1, halves["train"][1] + 1)
+        train_gt, train_ignore = ground_truth(train_frames)
+        raw = Detector.from_checkpoint(
+            shipped, device="cpu", postprocess=PostprocessConfig(calibration="none")
+        )
+        train_pairs = matched_pairs(detect(raw, halves["train"]), train_gt, train_ignore)
+        fitted_on = (
+            f"PETS09-S2L1 gt frames {train_frames[0]}..{train_frames[-1]} (the training "
+            f"frames), {len(train_pairs[0])} detections with score >= {QUALITY_SCORE_THRESHOLD} "
+            f"matched at IoU >= {MATCH_IOU}"
+        )
+        calibration = fit_covariance_calibration(
+            *train_pairs,
+            method=args.calibrate,
+            per_coordinate=args.per_coordinate,
+            fitted_on=fitted_on,
+        )
+        log(
+            f"calibration ({args.calibrate}, {'per coordinate' if args.per_coordinate else 'one scale'}): "
+            f"variance scale {[round(v, 4) for v in calibration.scale]} on {fitted_on} "
+            f"({time.perf_counter() - t0:.0f} s)"
+        )
+        if args.holdout is not None:
+            # how far a fit on the frames the weights saw is from one on unseen frames
+            held = matched_pairs(detect(raw, halves["val"]), gt, ignore)
+            unseen = fit_covariance_calibration(
+                *held, method=args.calibrate, per_coordinate=args.per_coordinate
+            )
+            log(
+                "  the same fit on the holdout frames (diagnostic only, not used): "
+                f"{[round(v, 4) for v in unseen.scale]}"
+            )
+        shipped_meta[CALIBRATION_KEY] = calibration.to_dict()
+        shipped = write_shipped()
+        digest = sha256(shipped)
+        log(f"checkpoint with calibration: {shipped} (sha256 {digest})")
+
+    # 5. evaluation on the second half (the holdout in selection runs)
+    where = "the holdout" if args.holdout is not None else "the second half"
     log(
-        f"evaluation on the second half ({len(val_frames)} frames, gt frames {val_frames[0]}..{val_frames[-1]}):"
+        f"evaluation on {where} ({len(val_frames)} frames, gt frames {val_frames[0]}..{val_frames[-1]}):"
     )
     ckpt = load_checkpoint(shipped)
     prior = save_checkpoint(
@@ -513,16 +907,13 @@ def main(argv: list[str] | None = None) -> int:
         model_config=ckpt.model_config,
         class_names=ckpt.class_names,
     )
+    runs = evaluation_runs(
+        shipped, baseline, prior, final=args.holdout is None, calibrated=calibration is not None
+    )
     metrics = {
-        "baseline (COCO person, untrained variance)": evaluate(
-            "baseline: COCO person, prior variance", baseline, log, halves["val"], gt, ignore
-        ),
-        "fine-tuned, variance reset to the prior": evaluate(
-            "fine-tuned means, prior variance", prior, log, halves["val"], gt, ignore
-        ),
-        "fine-tuned (pets09-person)": evaluate(
-            "fine-tuned (pets09-person)", shipped, log, halves["val"], gt, ignore
-        ),
+        key: evaluate(label, path, log, halves["val"], gt, ignore, **pp)
+        for key, (label, path, pp) in runs.items()
+        if not args.skip_evaluation
     }
     summary = {
         "command": command,
@@ -534,47 +925,14 @@ def main(argv: list[str] | None = None) -> int:
         "augment_config": aug_cfg.to_dict(),
         "checkpoint_sha256": digest,
         "checkpoint_bytes": shipped.stat().st_size,
-        "evaluation": {
-            "frames": f"gt {val_frames[0]}..{val_frames[-1]} (video positions {halves['val'][0]}..{halves['val'][1] - 1})",
-            "ap": "AP50 over all detections (score >= 0.01), VOC all-point, probyolox.metrics",
-            "quality": f"detections with score >= {QUALITY_SCORE_THRESHOLD} matched greedily at IoU >= {MATCH_IOU}; "
-            f"NLL nats, Energy Score px ({ENERGY_SAMPLES} samples, rng 0), 95 % corner ellipses",
-            "metrics": metrics,
-        },
+        "calibration": None if calibration is None else calibration.to_dict(),
+        "data": data,
+        "evaluation": evaluation_block(val_frames, halves["val"], metrics),
     }
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
 
     if args.install:
-        WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
-        dst = WEIGHTS_DIR / "pets09-person.pt"
-        shutil.copyfile(shipped, dst)
-        card = {
-            "name": "pets09-person",
-            "file": dst.name,
-            "sha256": digest,
-            "bytes": dst.stat().st_size,
-            "architecture": "YOLOX-nano + Prob-YOLOX log-variance head, 1 class (person), test size 416",
-            "init": "COCO YOLOX-nano (Megvii-BaseDetection/YOLOX, Apache-2.0), converted from "
-            "../shared/models/yolox_nano_coco/yolox_nano.onnx; person row of the class head kept",
-            "data": "PETS09-S2L1 first half: vtest.avi positions 0..397 with MOT15 gt frames 1..398",
-            "command": command,
-            "train_seconds": train_seconds,
-            "train_config": train_cfg.to_dict(),
-            "loss_config": loss_cfg.to_dict(),
-            "augment_config": aug_cfg.to_dict(),
-            "environment": env,
-            "evaluation": summary["evaluation"],
-            "licence": "Weights derived from YOLOX-nano (Apache-2.0, (c) Megvii Inc.) and trained on "
-            "PETS 2009 S2.L1 footage (University of Reading; research use) with MOT15 ground truth "
-            "(CC BY-NC-SA 3.0: attribution, non-commercial, share alike). Use for research and "
-            "non-commercial purposes only, and credit PETS 2009 and MOTChallenge.",
-        }
-        (WEIGHTS_DIR / "pets09-person.json").write_text(
-            json.dumps(card, indent=1) + "\n", encoding="utf-8"
-        )
-        write_markdown_card(card, WEIGHTS_DIR / "pets09-person.md")
-        write_fixture(dst, FIXTURE)
-        log(f"installed {dst}, its card and the fixture {FIXTURE.relative_to(ROOT)}")
+        install(shipped, {k: summary[k] for k in CARD_FIELDS}, log)
     log(f"finished: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     return 0
 
