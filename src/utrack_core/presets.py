@@ -132,11 +132,11 @@ def uncertaintytrack(
     variant : {"paper", "calibrated"}, keyword-only
         ``"paper"``: the four extensions with the paper's values (SPEC 2-7).
         ``"calibrated"``: for calibrated covariances. ByteTrack: the covariance Kalman
-        filter (``measurement_noise="jacobian"``), relaxation on high-score detections
-        only with entropy-greedy matching, no ellipse filter, and births gated by
-        relative uncertainty (``birth_max_uncertainty=2.0``). OC-SORT: SORT's own Kalman
-        filter (in ``[cx, cy, s, r]`` the detector covariance costs identities, measured
-        with and without rescaled motion noise) and the birth gate at 1.5.
+        filter (``measurement_noise="jacobian"``) and births gated by relative
+        uncertainty (``birth_max_uncertainty=2.0``); no ellipse filter, no relaxation.
+        OC-SORT: SORT's own Kalman filter (in ``[cx, cy, s, r]`` the detector covariance
+        costs identities, measured with and without rescaled motion noise) and the birth
+        gate at 1.5.
 
     Returns
     -------
@@ -183,12 +183,4 @@ def _calibrated(tracker: str) -> UncertaintyConfig:
     gate = CALIBRATED_BIRTH_MAX_UNCERTAINTY[tracker]
     if tracker == "ocsort":
         return UncertaintyConfig(birth_max_uncertainty=gate)
-    return UncertaintyConfig(
-        measurement_noise="jacobian",
-        relaxation=True,
-        relaxation_min_giou=0.3,
-        relaxation_detections="high",
-        greedy_matching=True,
-        greedy_order="entropy",
-        birth_max_uncertainty=gate,
-    )
+    return UncertaintyConfig(measurement_noise="jacobian", birth_max_uncertainty=gate)

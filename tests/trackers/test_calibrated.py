@@ -240,7 +240,7 @@ def test_calibrated_presets():
     b = uncertaintytrack("bytetrack", variant="calibrated")
     assert b.uncertainty.measurement_noise == "jacobian"
     assert not b.uncertainty.ellipse_filter
-    assert b.uncertainty.relaxation and b.uncertainty.relaxation_detections == "high"
+    assert not b.uncertainty.relaxation
     assert b.uncertainty.birth_max_uncertainty == CALIBRATED_BIRTH_MAX_UNCERTAINTY["bytetrack"]
     o = uncertaintytrack("ocsort", variant="calibrated")
     assert o.uncertainty.measurement_noise == "fixed"

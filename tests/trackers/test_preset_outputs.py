@@ -26,7 +26,7 @@ EXPECTED = {
     ("ut-ocsort", "paper"):
         "6650770578cb2286527a1d7b8a085e42a59f48bf192e90aca19248cf2ce489dc",
     ("ut-bytetrack", "calibrated"):
-        "f0bd27e4f146c38cf350393ead076e3eb9631279cabf41448b9bc034d6bef0bc",
+        "8c05a2d03cd5f06a9ac59a69979e10097e9a03a9ecb50d3285c0fd21d1914a86",
     ("ut-ocsort", "calibrated"):
         "97486d2ac586a70f380eb6862a59138d6904ff950295a938e68c0422cf8f1eff",
 }
