@@ -9,8 +9,9 @@ configuration written out is the one best on all sequences.
 
 Pooling: counts (FP, FN, IDs, IDTP, IDFP, IDFN, GT_Dets) are summed, so MOTA and IDF1
 are exact; HOTA is the mean of the sequences' HOTA weighted by their ground-truth
-detections (TrackEval's own combination needs its per-threshold counts; the weighted
-mean is within a few hundredths of it on MOT17 and serves to rank candidates).
+detections. That is *not* TrackEval's combined HOTA (which needs its per-threshold counts;
+on MOT17 half-val the calibrated OC-SORT scores 64.93 this way, 66.48 combined): use it
+to rank candidates, and TrackEval for the number to report.
 """
 
 from __future__ import annotations

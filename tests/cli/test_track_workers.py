@@ -54,7 +54,7 @@ def test_workers_write_the_serial_bytes(tmp_path):
     # a rerun resumes: every file exists, so nothing is tracked again
     again = json.loads(_track(dets, tmp_path / "w", "--workers", "2", "--json").stdout)
     assert {e["skipped"] for e in again["sequences"].values()} == {
-        "result exists (use --overwrite)"
+        "finished with the same settings and input"
     }
 
 
@@ -132,7 +132,7 @@ def test_eval_with_workers_gives_the_serial_scores(tmp_path):
     serial, parallel = (json.loads((tmp_path / n).read_text()) for n in ("s.json", "w.json"))
     assert serial == parallel
     assert sorted(serial["sequences"]) == seqs
-    # a failing sequence names itself (a frame beyond seqLength)
+    # a bad sequence is named (a frame beyond seqLength; found before any worker starts)
     bad = tmp_path / "bad"
     bad.mkdir()
     for s in seqs:
@@ -141,4 +141,4 @@ def test_eval_with_workers_gives_the_serial_scores(tmp_path):
         fh.write("9999,1,10,10,20,20,0.9,-1,-1,-1\n")
     proc = utrack(*common[:4], bad, *common[5:], "--workers", "2", check=False)
     assert proc.returncode == 1
-    assert "sequence MOT17-09-FRCNN:" in proc.stderr
+    assert "MOT17-09-FRCNN.txt: has frame 9999" in proc.stderr
