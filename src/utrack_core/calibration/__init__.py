@@ -8,8 +8,16 @@ See ``docs/calibration.md``.
 
 from __future__ import annotations
 
-from .apply import apply_model, apply_to_detections, evaluate_model
+from .apply import apply_model, apply_to_detections, evaluate_model, file_domain_report
 from .data import MatchedDetections, SequenceSource, collect_matches, find_sequences, split_frames
+from .domain import (
+    DEFAULT_THRESHOLD,
+    DomainCheck,
+    DomainReport,
+    DomainShiftWarning,
+    FitRange,
+    domain_report,
+)
 from .features import FEATURE_NAMES, detection_features
 from .model import (
     ConstantCovarianceModel,
@@ -21,9 +29,14 @@ from .model import (
 )
 
 __all__ = [
+    "DEFAULT_THRESHOLD",
     "FEATURE_NAMES",
     "ConstantCovarianceModel",
     "CovarianceModel",
+    "DomainCheck",
+    "DomainReport",
+    "DomainShiftWarning",
+    "FitRange",
     "HeteroscedasticModel",
     "MatchedDetections",
     "SequenceSource",
@@ -32,7 +45,9 @@ __all__ = [
     "apply_to_detections",
     "collect_matches",
     "detection_features",
+    "domain_report",
     "evaluate_model",
+    "file_domain_report",
     "find_sequences",
     "fit_model",
     "load_model",

@@ -32,6 +32,7 @@ import numpy as np
 
 from .._typing import FloatArray
 from ..errors import UtrackError
+from .domain import FitRange
 from .features import FEATURE_NAMES, detection_features
 
 __all__ = [
@@ -194,6 +195,10 @@ class HeteroscedasticModel(CovarianceModel):
         Log-standard-deviation regression (intercept first).
     correlation : ndarray of float64, shape (4, 4)
         Correlation of the standardised residuals.
+    fit_range : FitRange or None
+        Central range of each feature over the fit data, for the domain check of
+        :func:`~.apply.apply_model` (:mod:`.domain`); None for a model file written before
+        fit ranges were stored (no check). Never used by the covariances.
     """
 
     feature_names: tuple[str, ...]
@@ -202,6 +207,7 @@ class HeteroscedasticModel(CovarianceModel):
     alpha: FloatArray
     beta: FloatArray
     correlation: FloatArray
+    fit_range: FitRange | None = None
     kind: ClassVar[str] = "heteroscedastic"
 
     def design(self, features: FloatArray) -> FloatArray:
@@ -234,6 +240,7 @@ class HeteroscedasticModel(CovarianceModel):
             "alpha": self.alpha.tolist(),
             "beta": self.beta.tolist(),
             "correlation": self.correlation.tolist(),
+            **({"fit_range": self.fit_range.to_dict()} if self.fit_range is not None else {}),
         }
 
 
@@ -295,6 +302,7 @@ def fit_model(
     Returns
     -------
     HeteroscedasticModel
+        With its :class:`~.domain.FitRange` computed from `features`.
 
     Raises
     ------
@@ -335,6 +343,7 @@ def fit_model(
         alpha=alpha,
         beta=beta,
         correlation=corr,
+        fit_range=FitRange.from_features(features),
     )
 
 
@@ -402,5 +411,6 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
             alpha=_array(doc, "alpha", (f + 1, 4), p),
             beta=_array(doc, "beta", (f + 1, 4), p),
             correlation=_array(doc, "correlation", (4, 4), p),
+            fit_range=FitRange.from_dict(doc["fit_range"], p) if "fit_range" in doc else None,
         )
     raise UtrackError(f"{p}: unknown model kind {kind!r}")

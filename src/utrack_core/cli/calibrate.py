@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -345,7 +346,7 @@ def _image_size(
 def run_apply(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate apply``."""
     from .. import __version__
-    from ..calibration import apply_model, load_model
+    from ..calibration import DomainCheck, DomainShiftWarning, apply_model, load_model
     from ..errors import UtrackError
     from ..io import find_detection_files, sequence_name
 
@@ -390,12 +391,22 @@ def run_apply(args: argparse.Namespace) -> int:
     skipped = 0
     if record is not None:
         record.save()  # before any output: an output never exists without its record
+    if getattr(model, "fit_range", None) is None:
+        say(
+            f"note: {args.model} stores no fit range (a baseline kind or an older file): the "
+            "detections are not checked against the model's fit data",
+            quiet=args.quiet,
+        )
     for (name, det, out), (size, origin) in zip(jobs, sizes, strict=True):
         facts = {"sha256": file_digest(det), "image_size": list(size), "output": out.name}
         if record is not None and record.is_done(name, facts, out):
             skipped += 1
             continue
-        n = apply_model(model, det, out, size, min_score=args.min_score, scores=args.scores)
+        check = DomainCheck(getattr(model, "fit_range", None))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DomainShiftWarning)  # printed below as one line
+            n = apply_model(model, det, out, size, min_score=args.min_score,
+                            scores=args.scores, domain_check=check)  # fmt: skip
         if record is not None:
             record.mark_done(name, facts)
         say(
@@ -403,11 +414,15 @@ def run_apply(args: argparse.Namespace) -> int:
             f"from {origin})",
             quiet=args.quiet,
         )
+        domain = check.report()
+        if domain is not None and domain.flagged:
+            print(f"warning: {det}: {domain.message()}", file=sys.stderr)  # even with --quiet
         report[name] = {
             "output": os.fspath(out),
             "detections": n,
             "image_size": size,
             "image_size_from": origin,
+            "domain_check": domain.to_dict() if domain is not None else None,
         }
     if record is not None and record.resumed:
         say(f"{args.output}: skipped {skipped}, re-ran {len(report)}", quiet=args.quiet)
