@@ -8,17 +8,32 @@ Contents, all derived from ../shared/data (MOT17, CC BY-NC-SA 3.0):
   MOT17 train sequences (leave-one-out: nothing of MOT17-09 is seen by the fit).
 
 Run from the repository root:  python scripts/make_demo_sample.py
+
+``--fit-range-only`` leaves every file as it is and only (re)writes the model's ``fit_range``
+(the domain check of ``utrack calibrate apply``) from the same fit data: a refit on another
+NumPy/BLAS build can differ in the last bits of the coefficients, and the demo's numbers must
+not change.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from utrack_core.calibration import MatchedDetections, collect_matches, find_sequences, fit_model
+from utrack_core.calibration import (
+    FitRange,
+    HeteroscedasticModel,
+    MatchedDetections,
+    collect_matches,
+    find_sequences,
+    fit_model,
+    load_model,
+)
 from utrack_core.calibration.data import split_frames
 from utrack_core.eval import sequence_length, slice_mot_file, write_half_split_gt
 
@@ -28,12 +43,38 @@ OUT = REPO / "src" / "utrack_core" / "data" / "sample"
 SEQ = "MOT17-09-FRCNN"
 
 
+def _fit_data(dets_dir: Path, gt_dir: Path) -> tuple[list[str], MatchedDetections]:
+    """Leave-one-out fit data: val halves of the six sequences other than SEQ."""
+    sources = [s for s in find_sequences(dets_dir, gt_dir) if s.name != SEQ]
+    parts = [collect_matches(s, split_frames(s.gt_dir, "second_half")) for s in sources]
+    return [s.name for s in sources], MatchedDetections.concatenate(parts)
+
+
+def add_fit_range(dets_dir: Path, gt_dir: Path) -> int:
+    """Write the fit range into the bundled model, its coefficients unchanged."""
+    path = OUT / SEQ / "covariance_model.json"
+    model = load_model(path)
+    assert isinstance(model, HeteroscedasticModel)
+    metadata = json.loads(path.read_text(encoding="utf-8"))["metadata"]
+    names, data = _fit_data(dets_dir, gt_dir)
+    if names != metadata["fitted_on"] or len(data) != metadata["matched_detections"]:
+        print(f"{path}: fit data differ from the model's metadata", file=sys.stderr)
+        return 1
+    metadata["fit_range"] = "scripts/make_demo_sample.py --fit-range-only"
+    model = dataclasses.replace(model, fit_range=FitRange.from_features(data.features))
+    model.save(path, metadata=metadata)
+    print(f"fit range of {len(data)} detections written to {path}")
+    return 0
+
+
 def main() -> int:
     if not SHARED.is_dir():
         print(f"needs {SHARED}", file=sys.stderr)
         return 1
     dets_dir = SHARED / "detections" / "yolox_x_ablation"
     gt_dir = SHARED / "train"
+    if "--fit-range-only" in sys.argv[1:]:
+        return add_fit_range(dets_dir, gt_dir)
     if OUT.exists():
         shutil.rmtree(OUT)
     (OUT / SEQ).mkdir(parents=True)
@@ -55,14 +96,12 @@ def main() -> int:
             )
     det_tmp.unlink()
     # leave-one-out covariance model: val halves of the other six sequences
-    sources = [s for s in find_sequences(dets_dir, gt_dir) if s.name != SEQ]
-    parts = [collect_matches(s, split_frames(s.gt_dir, "second_half")) for s in sources]
-    data = MatchedDetections.concatenate(parts)
+    names, data = _fit_data(dets_dir, gt_dir)
     model = fit_model(data.features, data.errors, data.boxes)
     model.save(
         OUT / SEQ / "covariance_model.json",
         metadata={
-            "fitted_on": [s.name for s in sources],
+            "fitted_on": names,
             "split": "second-half",
             "matched_detections": len(data),
             "detector": "YOLOX-X ablation (ByteTrack), detections from corfyi/UCMCTrack",

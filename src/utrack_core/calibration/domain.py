@@ -186,8 +186,9 @@ class DomainReport:
                 side = f"< {fr.minimum[i]:.3g}" if lo >= hi else f"> {fr.maximum[i]:.3g}"
                 parts.append(f"{name} {100 * (lo + hi):.1f} % ({side})")
         return (
-            f"{self.num_detections} detections lie outside the covariance model's fit range: "
-            f"{', '.join(parts)} (warning above {100 * self.threshold:g} %); their covariances "
+            f"of {self.num_detections} detections, these fractions lie beyond the covariance "
+            f"model's fit range: {', '.join(parts)} (warning above "
+            f"{100 * self.threshold:g} %); their covariances "
             "are extrapolated. The model is fitted per detector and domain: utrack calibrate "
             "fit on labelled sequences of this detector (docs/calibration.md)"
         )
