@@ -25,6 +25,7 @@ from .probabilistic import (
     match_boxes_by_iou,
     probabilistic_quality,
 )
+from .ranking import auroc, midranks, partial_spearman, stratified_auroc
 from .results import (
     DEFAULT_COLUMNS,
     ClassResult,
@@ -52,6 +53,7 @@ __all__ = [
     "MOTBenchmark",
     "ProbabilisticQuality",
     "TrackingScores",
+    "auroc",
     "corner_coverage",
     "energy_score",
     "evaluate_bdd100k",
@@ -60,10 +62,13 @@ __all__ = [
     "gaussian_nll",
     "half_split_range",
     "match_boxes_by_iou",
+    "midranks",
+    "partial_spearman",
     "probabilistic_quality",
     "relative_change",
     "sequence_length",
     "slice_frames",
     "slice_mot_file",
+    "stratified_auroc",
     "write_half_split_gt",
 ]
