@@ -97,6 +97,11 @@ def _run(args: argparse.Namespace, out_root: Path) -> int:
         "covariances (model fitted on the other six MOT17 sequences)",
         quiet=args.quiet,
     )
+    say(
+        "the covariance model is fitted per detector and per domain; for yours: utrack calibrate "
+        "fit --detections DIR --gt DIR --output model.json (docs/calibration.md)",
+        quiet=args.quiet,
+    )
     results: dict[str, Any] = {}
     for label, name, variant in _runs():
         tracker = build_tracker(tracker_config(name, variant=variant))  # type: ignore[arg-type]
