@@ -10,7 +10,7 @@ outside the quantiles), and at apply time counts the detections beyond it per fe
 features). A feature is *flagged* when more than :data:`DEFAULT_THRESHOLD` of the detections
 lie beyond the fit data's minimum or maximum, where the model extrapolates; the fraction
 beyond the quantiles is reported as well (a softer sign of a shift; on MOT17 it reaches
-10-23 % for some features when the fit leaves the sequence out, so it is not used to warn).
+13-23 % for one feature on four of seven left-out sequences, so it does not warn).
 """
 
 from __future__ import annotations
