@@ -42,6 +42,26 @@ FIT_QUANTILES = (0.005, 0.995)
 DEFAULT_THRESHOLD = 0.05
 
 
+def read_array(
+    doc: dict[str, Any], key: str, shape: tuple[int, ...], path: str, *, within: str = ""
+) -> FloatArray:
+    """``doc[key]`` of a model file as a finite float64 array of `shape`.
+
+    Raises :class:`UtrackError` naming `path`, `within` (e.g. ``"fit_range "``) and `key`.
+    """
+    try:
+        arr = np.asarray(doc[key], dtype=np.float64)
+    except KeyError:
+        raise UtrackError(f"{path}: {within or 'model file '}lacks {key!r}") from None
+    except (TypeError, ValueError):
+        raise UtrackError(f"{path}: {within}{key!r} is not a numeric array") from None
+    if arr.shape != shape or not np.isfinite(arr).all():
+        raise UtrackError(
+            f"{path}: {within}{key!r} must be a finite array of shape {shape}, got {arr.shape}"
+        )
+    return arr
+
+
 @dataclass(frozen=True)
 class FitRange:
     """Range of each feature over the data a model was fitted on.
@@ -107,20 +127,10 @@ class FitRange:
                 f"{path}: fit_range quantiles {doc.get('quantiles')!r} differ from this "
                 f"version's {list(FIT_QUANTILES)}"
             )
-        arrays = {}
-        for key in ("low", "high", "min", "max", "outside_fraction"):
-            try:
-                arr = np.asarray(doc[key], dtype=np.float64)
-            except KeyError:
-                raise UtrackError(f"{path}: fit_range lacks {key!r}") from None
-            except (TypeError, ValueError):
-                raise UtrackError(f"{path}: fit_range {key!r} is not a numeric array") from None
-            if arr.shape != (f,) or not np.isfinite(arr).all():
-                raise UtrackError(
-                    f"{path}: fit_range {key!r} must be a finite array of shape ({f},), "
-                    f"got {arr.shape}"
-                )
-            arrays[key] = arr
+        arrays = {
+            key: read_array(doc, key, (f,), path, within="fit_range ")
+            for key in ("low", "high", "min", "max", "outside_fraction")
+        }
         n = doc.get("num_detections")
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise UtrackError(f"{path}: fit_range 'num_detections' must be a positive integer")

@@ -32,7 +32,7 @@ import numpy as np
 
 from .._typing import FloatArray
 from ..errors import UtrackError
-from .domain import FitRange
+from .domain import FitRange, read_array
 from .features import FEATURE_NAMES, detection_features
 
 __all__ = [
@@ -347,20 +347,6 @@ def fit_model(
     )
 
 
-def _array(doc: dict[str, Any], key: str, shape: tuple[int, ...], path: str) -> FloatArray:
-    try:
-        arr = np.asarray(doc[key], dtype=np.float64)
-    except KeyError:
-        raise UtrackError(f"{path}: model file lacks {key!r}") from None
-    except (TypeError, ValueError):
-        raise UtrackError(f"{path}: {key!r} is not a numeric array") from None
-    if arr.shape != shape or not np.isfinite(arr).all():
-        raise UtrackError(
-            f"{path}: {key!r} must be a finite array of shape {shape}, got {arr.shape}"
-        )
-    return arr
-
-
 def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
     """Read a model written by :meth:`CovarianceModel.save`.
 
@@ -394,9 +380,9 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
         )
     kind = doc.get("kind")
     if kind == ConstantCovarianceModel.kind:
-        return ConstantCovarianceModel(_array(doc, "covariance", (4, 4), p))
+        return ConstantCovarianceModel(read_array(doc, "covariance", (4, 4), p))
     if kind == SizeProportionalModel.kind:
-        return SizeProportionalModel(_array(doc, "normalised_covariance", (4, 4), p))
+        return SizeProportionalModel(read_array(doc, "normalised_covariance", (4, 4), p))
     if kind == HeteroscedasticModel.kind:
         names = doc.get("feature_names")
         if names != list(FEATURE_NAMES):
@@ -406,11 +392,11 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
         f = len(FEATURE_NAMES)
         return HeteroscedasticModel(
             feature_names=FEATURE_NAMES,
-            feature_mean=_array(doc, "feature_mean", (f,), p),
-            feature_std=_array(doc, "feature_std", (f,), p),
-            alpha=_array(doc, "alpha", (f + 1, 4), p),
-            beta=_array(doc, "beta", (f + 1, 4), p),
-            correlation=_array(doc, "correlation", (4, 4), p),
+            feature_mean=read_array(doc, "feature_mean", (f,), p),
+            feature_std=read_array(doc, "feature_std", (f,), p),
+            alpha=read_array(doc, "alpha", (f + 1, 4), p),
+            beta=read_array(doc, "beta", (f + 1, 4), p),
+            correlation=read_array(doc, "correlation", (4, 4), p),
             fit_range=FitRange.from_dict(doc["fit_range"], p) if "fit_range" in doc else None,
         )
     raise UtrackError(f"{p}: unknown model kind {kind!r}")
