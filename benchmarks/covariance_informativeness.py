@@ -168,26 +168,26 @@ def pets09(args: argparse.Namespace, out_dir: Path) -> tuple[list, dict, dict]:
     n = sequence_length(seq_dir)
     first, last = half_split_range(n, "second_half")
     info: dict = {"gt": str(seq_dir / "gt" / "gt.txt"), "gt_frames": [first, last]}
-    dets = args.pets_detections
-    if dets is None:
-        from probyolox.cli import main as probyolox_main
-        from probyolox.weights import bundled_checkpoint_path
+    from probyolox.weights import bundled_checkpoint_path
 
-        ckpt = bundled_checkpoint_path(args.checkpoint) or Path(args.checkpoint)
-        info["checkpoint"] = args.checkpoint
-        info["checkpoint_sha256"] = sha256(ckpt)
-        dets = out_dir / "PETS09-S2L1_second_half.dets"
-        command = ["detect", "--checkpoint", args.checkpoint, "--source", str(args.video),
-                   "--frames", f"{first - 1}:{last}", "--output", str(dets), "--overwrite",
-                   "--threads", str(args.threads), "--device", "cpu", "--no-progress"]  # fmt: skip
-        info["detect_command"] = "probyolox " + " ".join(command)
-        print(f"# checkpoint {args.checkpoint}: {ckpt} sha256 {info['checkpoint_sha256']}")
-        if not (args.reuse_detections and dets.exists()):
-            print("# " + info["detect_command"])
-            if probyolox_main(command) != 0:
-                raise SystemExit("probyolox detect failed")
-        else:
-            print(f"# reusing {dets} (made by: {info['detect_command']})")
+    ckpt = bundled_checkpoint_path(args.checkpoint) or Path(args.checkpoint)
+    info["checkpoint"] = args.checkpoint
+    info["checkpoint_sha256"] = sha256(ckpt)
+    print(f"# checkpoint {args.checkpoint}: {ckpt} sha256 {info['checkpoint_sha256']}")
+    dets = args.pets_detections or out_dir / "PETS09-S2L1_second_half.dets"
+    command = ["detect", "--checkpoint", args.checkpoint, "--source", str(args.video),
+               "--frames", f"{first - 1}:{last}", "--output", str(dets), "--overwrite",
+               "--threads", str(args.threads), "--device", "cpu", "--no-progress"]  # fmt: skip
+    info["detect_command"] = "probyolox " + " ".join(command)
+    if args.pets_detections is None and not (args.reuse_detections and dets.exists()):
+        from probyolox.cli import main as probyolox_main
+
+        print("# " + info["detect_command"])
+        if probyolox_main(command) != 0:
+            raise SystemExit("probyolox detect failed")
+    else:
+        print(f"# detections given, not made here; the command that makes them: "
+              f"{info['detect_command']}")  # fmt: skip
     info["detections"] = str(dets)
     info["detections_sha256"] = sha256(dets)
     print(f"# PETS09 detections {dets} sha256 {info['detections_sha256']}, gt {info['gt']} "

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from utrack_core import Detections
 from utrack_core.eval import half_split_range
@@ -19,6 +20,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def test_informativeness_script_on_tiny_data(tmp_path):
+    pytest.importorskip("probyolox")  # the script records the checkpoint's sha256
     rng = np.random.default_rng(0)
     for name in ("SEQ-A", "SEQ-B", "SEQ-C"):
         dets, gt = _write_sequence(tmp_path, name, 40, rng=rng)
@@ -61,6 +63,7 @@ def test_informativeness_script_on_tiny_data(tmp_path):
     assert loo["pooled learned"]["n"] == 3 * 4 * (last - first + 1)  # 4 people per frame
     pets = doc["results"]["pets09"]
     assert doc["meta"]["pets09"]["gt_frames"] == [first, last]
+    assert len(doc["meta"]["pets09"]["checkpoint_sha256"]) == 64
     # the poorer person's boxes (std 8 px) match less often at IoU 0.5 than the other's
     assert last - first + 1 < pets["n"] <= 2 * (last - first + 1)
     # one score for all: it ranks nothing, the covariances (looked up per box) do
