@@ -190,8 +190,11 @@ def pets09(args: argparse.Namespace, out_dir: Path) -> tuple[list, dict, dict]:
               f"{info['detect_command']}")  # fmt: skip
     info["detections"] = str(dets)
     info["detections_sha256"] = sha256(dets)
-    print(f"# PETS09 detections {dets} sha256 {info['detections_sha256']}, gt {info['gt']} "
-          f"frames {first}..{last}")  # fmt: skip
+    covered = [f for f, _ in read_detections(dets) if first <= f <= last]
+    info["detection_frames"] = [min(covered), max(covered), len(covered)] if covered else []
+    print(f"# PETS09 detections {dets} sha256 {info['detections_sha256']}: "
+          f"{len(covered)} frames with detections in {first}..{last} "
+          f"({min(covered, default=0)}..{max(covered, default=0)}), gt {info['gt']}")  # fmt: skip
     src = SequenceSource(seq_dir.name, Path(dets), seq_dir)
     m = collect_matches(src, range(first, last + 1), iou_threshold=MATCH_IOU, min_score=MIN_SCORE)
     r = measures(m, with_detector_covariances(m, Path(dets)), bins=args.bins,
