@@ -23,8 +23,8 @@ Sets:
    A size-proportional baseline would give every box the same sigma (AUROC 0.5 by
    construction), so it is not run.
 2. PETS09-S2L1 second half (gt frames 399..795), Prob-YOLOX ``pets09-person``'s own
-   covariances: ``probyolox detect`` (the real command line, in-process) over ``vtest.avi``
-   positions 398..794, unless ``--pets-detections`` gives a detection file already made.
+   covariances: ``probyolox detect --frames 399:795`` (the real command line, in-process) over
+   ``vtest.avi``, unless ``--pets-detections`` gives a detection file already made.
 
   nice -n 10 python benchmarks/covariance_informativeness.py [--output DIR]
 """
@@ -176,7 +176,7 @@ def pets09(args: argparse.Namespace, out_dir: Path) -> tuple[list, dict, dict]:
     print(f"# checkpoint {args.checkpoint}: {ckpt} sha256 {info['checkpoint_sha256']}")
     dets = args.pets_detections or out_dir / "PETS09-S2L1_second_half.dets"
     command = ["detect", "--checkpoint", args.checkpoint, "--source", str(args.video),
-               "--frames", f"{first - 1}:{last}", "--output", str(dets), "--overwrite",
+               "--frames", f"{first}:{last}", "--output", str(dets), "--overwrite",
                "--threads", str(args.threads), "--device", "cpu", "--no-progress"]  # fmt: skip
     info["detect_command"] = "probyolox " + " ".join(command)
     if args.pets_detections is None and not (args.reuse_detections and dets.exists()):
