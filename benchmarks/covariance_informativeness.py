@@ -32,7 +32,6 @@ Sets:
 from __future__ import annotations
 
 import argparse
-import hashlib
 import sys
 import time
 from pathlib import Path
@@ -52,6 +51,7 @@ from utrack_core.calibration import (
     fit_model,
     split_frames,
 )
+from utrack_core.cli.conventions import file_digest as sha256
 from utrack_core.eval import auroc, partial_spearman, stratified_auroc
 from utrack_core.eval.ranking import midranks
 from utrack_core.io import read_detections
@@ -151,14 +151,6 @@ def with_detector_covariances(m: MatchedDetections, path: Path) -> np.ndarray:
         eq = (m.boxes[rows, None, :] == d.boxes[None, :, :]).all(axis=2)
         covs[rows] = d.covariances[eq.argmax(axis=1)]
     return covs
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def pets09(args: argparse.Namespace, out_dir: Path) -> tuple[list, dict, dict]:
