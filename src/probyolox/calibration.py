@@ -49,6 +49,7 @@ __all__ = [
 #: Checkpoint metadata entry holding a :class:`CovarianceCalibration`.
 CALIBRATION_KEY = "covariance_calibration"
 
+#: How a covariance scale is fitted: maximum likelihood (NLL) or matching the 95 % coverage.
 CalibrationMethod = Literal["nll", "coverage"]
 _NEWTON_STEPS = 50
 

@@ -36,6 +36,7 @@ __all__ = [
 FusionMethod = Literal["ifci", "bayesian", "none"]
 #: How delta-space Gaussians become xyxy covariances: closed form or Monte Carlo.
 CovarianceMethod = Literal["closed_form", "monte_carlo"]
+#: Where the detector takes its covariance calibration from: the checkpoint, or none.
 CalibrationSource = Literal["checkpoint", "none"]
 
 #: The official YOLOX sizes (``exps/default/yolox_*.py``): depth and width multipliers,
