@@ -76,7 +76,8 @@ def calibrated_candidates(
     list of Candidate
         The calibrated preset first (labelled ``"default"``), then every combination of
         ``birth_max_uncertainty`` in :data:`BIRTH_GATES`, ``measurement_noise`` in
-        {"jacobian", "fixed"} and, for ByteTrack, the relaxation stage on or off.
+        {"jacobian", "fixed"} and, for ByteTrack, the relaxation stage (high-score
+        detections only, entropy-greedy) on or off.
     """
     preset = uncertaintytrack(tracker, dataset, variant="calibrated")
     unc = preset.uncertainty
@@ -87,6 +88,7 @@ def calibrated_candidates(
             for gate in BIRTH_GATES:
                 u = dataclasses.replace(
                     unc, measurement_noise=kf, relaxation=relax, greedy_matching=relax,
+                    relaxation_detections="high" if relax else unc.relaxation_detections,
                     birth_max_uncertainty=gate,
                 )
                 cfg = dataclasses.replace(preset, uncertainty=u)
