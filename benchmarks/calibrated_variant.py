@@ -41,7 +41,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _bench import SHARED, environment, print_environment, save_csv, save_json, table
 
+from utrack_core.calibration import (
+    MatchedDetections,
+    apply_model,
+    collect_matches,
+    find_sequences,
+    fit_model,
+    split_frames,
+)
 from utrack_core.config import UncertaintyConfig
+from utrack_core.eval import slice_mot_file, write_half_split_gt
+from utrack_core.io import read_seqinfo
 from utrack_core.presets import baseline, uncertaintytrack
 
 COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
@@ -87,7 +97,6 @@ def _rows() -> list[tuple[str, str, Any]]:
 
 def _track_and_score(job: tuple[str, str, Any, Path, Path, list[str], float, str]) -> dict[str, Any]:
     from utrack_core.eval import evaluate_mot_challenge
-    from utrack_core.io import read_seqinfo
     from utrack_core.runner import build_tracker, track_file
 
     group, label, cfg, dets, gt, names, min_area, bench = job
@@ -115,17 +124,6 @@ def _run(jobs: list[Any], workers: int) -> list[dict[str, Any]]:
 
 def _mot17_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     """Val-half ground truth and leave-one-sequence-out covariance detections."""
-    from utrack_core.calibration import (
-        MatchedDetections,
-        apply_model,
-        collect_matches,
-        find_sequences,
-        fit_model,
-        split_frames,
-    )
-    from utrack_core.eval import slice_mot_file, write_half_split_gt
-    from utrack_core.io import read_seqinfo
-
     sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
                              data / "MOT17" / "train")
     names = [s.name for s in sources]
@@ -192,16 +190,6 @@ def _filter_stats(dets: Path, gt: Path, names: list[str]) -> dict[str, float]:
 
 def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     """MOT15 SORT-FRCNN detections with a covariance model fitted on all of MOT17."""
-    from utrack_core.calibration import (
-        MatchedDetections,
-        apply_model,
-        collect_matches,
-        find_sequences,
-        fit_model,
-        split_frames,
-    )
-    from utrack_core.io import read_seqinfo
-
     sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
                              data / "MOT17" / "train")
     fit = MatchedDetections.concatenate([
