@@ -16,10 +16,22 @@ Parts (``--part``):
     and tau2 (paper rule), how many of those are true positives (IoU >= 0.5 with a
     pedestrian of the val-half ground truth), and the detector's area variance ``R_ss`` in
     OC-SORT's ``[cx, cy, s, r]`` against SORT's fixed ``R_ss = 10`` px^4.
+``switches``
+    On the same MOT17 covariances: the anatomy of the identity switches of ByteTrack and
+    OC-SORT, baseline and calibrated. Per frame, ground-truth pedestrians (class 1,
+    conf 1) are matched to the output boxes at IoU >= 0.5, keeping last frame's pairs
+    where they still overlap (CLEAR MOT's rule, without TrackEval's distractor
+    preprocessing, so the totals differ from TrackEval's by a few); a switch is sorted by
+    whether the person went unmatched before it (an occlusion or a miss), whether the
+    new id was born within the last 5 frames, and whether the old id is still output.
 ``mot15``
     MOT15 train (11 sequences, SORT's Faster R-CNN detections), covariance model fitted on
     all of MOT17 (both halves, every sequence): a transfer across datasets and detectors.
     Nothing is chosen here.
+
+For the calibrated presets against their baselines (MOT17 and MOT15), a paired bootstrap
+over sequences (:func:`utrack_core.eval.paired_bootstrap`, 10000 resamples, seed 0) gives
+95 % intervals of the differences and the share of resamples in which the preset wins.
 
 Every row is scored with TrackEval (MOT17: ``MotChallenge2DBox`` half-val rules; MOT15: its
 MOT15 rules), minimum box area 100 px on MOT17 (the reference evaluators' value), none on
@@ -86,13 +98,65 @@ def _rows() -> list[tuple[str, str, Any]]:
         for gate in (1.25, 1.5, 1.75, 2.0, 2.5):
             rows.append((tr, f"KF {kf} + birth gate {gate}",
                          R(b, uncertainty=U(measurement_noise=kf, birth_max_uncertainty=gate))))
+    b = baseline("bytetrack")
+    for hits in (2, 3):
+        rows.append((
+            "bytetrack", f"KF jacobian + birth gate 1.5, uncertain births tentative ({hits} hits)",
+            R(b, uncertainty=U(measurement_noise="jacobian", birth_max_uncertainty=1.5,
+                               uncertain_birth_hits=hits)),
+        ))
     o = baseline("ocsort")
     for motion in ("rescaled", "box_size"):
         rows.append((
             "ocsort", f"KF jacobian + {motion} Q/P0",
             R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise=motion)),
         ))
+    rows += [
+        ("ocsort", "KF in [cx, cy, a, h] (xyah), ByteTrack's fixed R",
+         R(o, uncertainty=U(ocsort_motion_noise="xyah"))),
+        ("ocsort", "KF xyah + jacobian",
+         R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise="xyah"))),
+        ("ocsort", "KF xyah + jacobian + birth gate 1.5",
+         R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise="xyah",
+                            birth_max_uncertainty=1.5))),
+    ]
     return rows
+
+
+def _significance(recs: list[dict[str, Any]], part: str) -> list[dict[str, Any]]:
+    """Paired sequence bootstrap of each calibrated preset against its baseline."""
+    from utrack_core.eval import (
+        ClassResult,
+        EvaluationResult,
+        TrackingScores,
+        paired_bootstrap,
+    )
+
+    def result(rec: dict[str, Any]) -> EvaluationResult:
+        seqs = {n: TrackingScores(**s) for n, s in rec["sequences"].items()}
+        comb = TrackingScores(**rec["combined"])
+        return EvaluationResult(
+            benchmark="MOT15" if part == "mot15" else "MOT17", classes=("pedestrian",),
+            combined=comb, sequences=seqs,
+            per_class={"pedestrian": ClassResult(combined=comb, sequences=seqs)},
+            averaged_classes=("pedestrian",),
+        )
+
+    out = []
+    print(f"\n{part}: calibrated preset vs baseline, paired bootstrap over sequences "
+          f"(10000 resamples, seed {SEED}, 95 % intervals)")
+    for tr in ("bytetrack", "ocsort"):
+        by = {r["label"]: r for r in recs if r["group"] == tr}
+        diff = paired_bootstrap(result(by["calibrated preset"]), result(by["baseline"]),
+                                metrics=("HOTA", "IDF1", "MOTA", "IDs"), seed=SEED)
+        for name, d in diff.items():
+            print(f"  {tr:9s} {d.describe()}")
+            out.append({"tracker": tr, "metric": name, "difference": d.difference,
+                        "ci_low": d.ci_low, "ci_high": d.ci_high,
+                        "prob_better": d.prob_better, "sequences_better": d.sequences_better,
+                        "sequences_worse": d.sequences_worse,
+                        "per_sequence": dict(d.per_sequence)})
+    return out
 
 
 def _track_and_score(job: tuple[str, str, Any, Path, Path, list[str], float, str]) -> dict[str, Any]:
@@ -108,7 +172,9 @@ def _track_and_score(job: tuple[str, str, Any, Path, Path, list[str], float, str
                        first_frame=1, last_frame=n, min_box_area=min_area)
         ev = evaluate_mot_challenge(gt, out, sequences=names, benchmark=bench)  # type: ignore[arg-type]
     c = ev.combined
-    rec = {"group": group, "label": label, **{k: getattr(c, k) for k in COLUMNS}}
+    rec = {"group": group, "label": label, **{k: getattr(c, k) for k in COLUMNS},
+           "combined": c.to_dict(),
+           "sequences": {n: s.to_dict() for n, s in ev.sequences.items()}}
     print(f"  {group:9s} {label:42s} " + " ".join(
         f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}" for k in COLUMNS
     ), flush=True)
@@ -188,6 +254,69 @@ def _filter_stats(dets: Path, gt: Path, names: list[str]) -> dict[str, float]:
     return out
 
 
+def _switch_anatomy(cfg: Any, dets: Path, gt: Path, names: list[str]) -> dict[str, int]:
+    """Identity switches by kind (see the module notes), summed over `names`."""
+    from collections import Counter
+
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+    from utrack_core.io import read_mot_ground_truth
+    from utrack_core.matching import linear_sum_assignment_numpy
+    from utrack_core.runner import build_tracker, track_file
+
+    kinds: Counter[str] = Counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        for seq in names:
+            n = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
+            out = Path(tmp) / f"{seq}.txt"
+            track_file(build_tracker(cfg), dets / f"{seq}.txt", out, first_frame=1,
+                       last_frame=n, min_box_area=100.0)
+            rows = np.loadtxt(out, delimiter=",", ndmin=2)
+            frames = rows[:, 0].astype(int)
+            first_seen: dict[int, int] = {}
+            for f, i in zip(frames, rows[:, 1].astype(int), strict=True):
+                first_seen.setdefault(i, f)
+            truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+            last_id: dict[int, int] = {}
+            last_frame: dict[int, int] = {}
+            prev: dict[int, int] = {}
+            for f in range(1, n + 1):
+                a, sel = truth.get(f), frames == f
+                if a is None or not sel.any():
+                    prev = {}
+                    continue
+                ped = (a.labels == 1) & (a.scores > 0)
+                gids, gboxes = a.ids[ped], a.boxes[ped]
+                tids = rows[sel, 1].astype(int)
+                tb = rows[sel, 2:6].copy()
+                tb[:, 2:] += tb[:, :2]
+                if not len(gids):
+                    prev = {}
+                    continue
+                iou = box_iou(gboxes, tb)
+                cost = 1.0 - iou
+                for g_i, gid in enumerate(gids):  # CLEAR: keep last frame's pair if valid
+                    j = np.flatnonzero(tids == prev.get(int(gid), -1))
+                    if len(j) and iou[g_i, j[0]] >= 0.5:
+                        cost[g_i, j[0]] = -1.0
+                r, c = linear_sum_assignment_numpy(cost)
+                cur = {int(gids[i]): int(tids[j]) for i, j in zip(r, c, strict=True)
+                       if iou[i, j] >= 0.5}
+                for gid, tid in cur.items():
+                    if gid in last_id and last_id[gid] != tid:
+                        kind = ("after the person went unmatched" if f - last_frame[gid] > 1
+                                else "while continuously matched")
+                        kind += (", to an id born <= 5 frames ago" if f - first_seen[tid] <= 5
+                                 else ", to an older id")
+                        kind += (", old id still output" if last_id[gid] in tids
+                                 else ", old id not output")
+                        kinds[kind] += 1
+                    last_id[gid], last_frame[gid] = tid, f
+                prev = cur
+    return dict(kinds)
+
+
 def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     """MOT15 SORT-FRCNN detections with a covariance model fitted on all of MOT17."""
     sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
@@ -214,7 +343,8 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/results/calibrated_variant"))
-    p.add_argument("--part", choices=["all", "mot17", "stats", "mot15"], default="all")
+    p.add_argument("--part", choices=["all", "mot17", "stats", "switches", "mot15"],
+                   default="all")
     p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
     args = p.parse_args(argv)
     for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):
@@ -225,16 +355,29 @@ def main(argv: list[str] | None = None) -> int:
     env = environment()
     print_environment(env)
     print(f"# command: python benchmarks/calibrated_variant.py --part {args.part}; seed {SEED} "
-          "(nothing random); data " + str(args.data))
+          "(the bootstrap's generator; nothing else is random); data " + str(args.data))
     results: dict[str, list[dict[str, Any]]] = {}
+    significance: dict[str, list[dict[str, Any]]] = {}
+    switches: dict[str, dict[str, int]] = {}
     stats: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        if args.part in ("all", "mot17", "stats"):
+        if args.part in ("all", "mot17", "stats", "switches"):
             dets, gt, names = _mot17_data(args.data, tmp)
         if args.part in ("all", "stats"):
             print("\nMOT17 val halves, paper ellipse rule, high-score detections (> 0.6)")
             stats = _filter_stats(dets, gt, names)
+        if args.part in ("all", "switches"):
+            print("\nMOT17 half-val identity switches by kind (CLEAR matching, no distractor "
+                  "preprocessing)")
+            for tr in ("bytetrack", "ocsort"):
+                for lab, cfg in (("baseline", baseline(tr)),  # type: ignore[call-overload]
+                                 ("calibrated", uncertaintytrack(tr, variant="calibrated"))):  # type: ignore[call-overload]
+                    kinds = _switch_anatomy(cfg, dets, gt, names)
+                    switches[f"{tr} {lab}"] = kinds
+                    print(f"  {tr} {lab}: {sum(kinds.values())} switches")
+                    for kind, count in sorted(kinds.items(), key=lambda kv: -kv[1]):
+                        print(f"    {count:4d}  {kind}")
         if args.part in ("all", "mot17"):
             print(f"\nMOT17 half-val, leave-one-sequence-out covariances ({len(names)} sequences)")
             jobs = [(g, lab, cfg, dets, gt, names, 100.0, "MOT17") for g, lab, cfg in _rows()]
@@ -252,12 +395,15 @@ def main(argv: list[str] | None = None) -> int:
                 ]
             results["mot15"] = _run(jobs, args.workers)
     for part, recs in results.items():
+        significance[part] = _significance(recs, part)
+    for part, recs in results.items():
         rows = [[r["group"], r["label"], *[r[k] for k in COLUMNS]] for r in recs]
         print(f"\n{part}")
         print(table(["tracker", "row", *COLUMNS], rows))
         save_csv(args.output / f"{part}.csv", ["tracker", "row", *COLUMNS], rows)
     save_json(args.output / "results.json",
               {"environment": env, "results": results, "filter_stats": stats,
+               "significance": significance, "switches": switches,
                "seconds": time.perf_counter() - start})
     print(f"total {time.perf_counter() - start:.0f} s")
     return 0

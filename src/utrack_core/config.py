@@ -112,7 +112,7 @@ class UncertaintyConfig:
         every IoU round of OC-SORT (first association, BYTE, OCR).
     births_from_relaxed_boxes : bool
         Released OC-SORT MOT17 behaviour: new tracks start from enlarged boxes.
-    ocsort_motion_noise : {"sort", "rescaled", "box_size"}
+    ocsort_motion_noise : {"sort", "rescaled", "box_size", "xyah"}
         OC-SORT only: its process noise ``Q`` and initial covariance ``P0`` when the
         measurement noise comes from the detector (``"jacobian"``/``"released"``). SORT
         tuned ``Q`` and ``P0`` in ``[cx, cy, s, r]`` for ``R = diag(1, 1, 10, 10)``; a
@@ -123,7 +123,11 @@ class UncertaintyConfig:
         of a constant-noise detector is then SORT's). ``"box_size"``: ByteTrack's
         size-proportional motion noise (std ``h / 20`` of position, ``h / 160`` of
         velocity, area terms ``2 s / 20`` and ``2 s / 160`` since ``ds / s = 2 dh / h``)
-        expressed in ``[cx, cy, s, r]``, in the units of ``R = J S J^T``.
+        expressed in ``[cx, cy, s, r]``, in the units of ``R = J S J^T``. ``"xyah"``:
+        OC-SORT's filter runs in ByteTrack's ``[cx, cy, a, h]`` state with ByteTrack's
+        motion model and its fixed ``R`` unless the detector's is used (as the released
+        UT-OC-SORT, built on mmtracking's filter); ORU replays its virtual path in that
+        state. Unlike the other values this one applies with any `measurement_noise`.
     relaxation_detections : {"all", "high"}
         Which remaining detections enter the relaxation stage: the high- and low-score
         ones (``"all"``, SPEC 6) or the high-score ones only (``"high"``: BYTE never lets
@@ -143,6 +147,11 @@ class UncertaintyConfig:
         one (None: off). Scale-free: the reference is the geometric mean over the
         sequence's high-score detections so far, so one value transfers between
         detectors whose covariances are calibrated.
+    uncertain_birth_hits : int or None
+        With `birth_max_uncertainty`: a detection above the limit is not refused a track
+        but starts a *tentative* one that must be matched on this many further frames in
+        a row before it is reported (None: refused, as the plain gate). Confident births
+        keep the base tracker's rule (one further match). ByteTrack only: OC-SORT raises.
     """
 
     measurement_noise: TrackerMeasurementNoise = "fixed"
@@ -158,11 +167,12 @@ class UncertaintyConfig:
     greedy_order: Literal["entropy", "input"] = "entropy"
     mahalanobis_gate: float | None = None
     births_from_relaxed_boxes: bool = False
-    ocsort_motion_noise: Literal["sort", "rescaled", "box_size"] = "sort"
+    ocsort_motion_noise: Literal["sort", "rescaled", "box_size", "xyah"] = "sort"
     relaxation_detections: Literal["all", "high"] = "all"
     relaxation_max_age: int | None = None
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
     birth_max_uncertainty: float | None = None
+    uncertain_birth_hits: int | None = None
 
     def __post_init__(self) -> None:
         if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled"):
@@ -170,9 +180,9 @@ class UncertaintyConfig:
                 "measurement_noise must be 'fixed', 'jacobian', 'released' or 'scaled', "
                 f"got {self.measurement_noise!r}"
             )
-        if self.ocsort_motion_noise not in ("sort", "rescaled", "box_size"):
+        if self.ocsort_motion_noise not in ("sort", "rescaled", "box_size", "xyah"):
             raise UtrackError(
-                "ocsort_motion_noise must be 'sort', 'rescaled' or 'box_size', "
+                "ocsort_motion_noise must be 'sort', 'rescaled', 'box_size' or 'xyah', "
                 f"got {self.ocsort_motion_noise!r}"
             )
         if self.relaxation_detections not in ("all", "high"):
@@ -191,6 +201,9 @@ class UncertaintyConfig:
         bmu = self.birth_max_uncertainty
         if bmu is not None and not (_is_number(bmu) and math.isfinite(bmu) and bmu > 0):
             raise UtrackError(f"birth_max_uncertainty must be positive or None, got {bmu!r}")
+        ubh = self.uncertain_birth_hits
+        if ubh is not None and not (_is_int(ubh) and ubh >= 1):
+            raise UtrackError(f"uncertain_birth_hits must be an integer >= 1 or None, got {ubh!r}")
         if self.ellipse_rule not in ("paper", "released", "axis_aligned"):
             raise UtrackError(
                 "ellipse_rule must be 'paper', 'released' or 'axis_aligned', "
@@ -227,6 +240,7 @@ class UncertaintyConfig:
             or self.mahalanobis_gate is not None
             or self.births_from_relaxed_boxes
             or self.birth_max_uncertainty is not None
+            or self.ocsort_motion_noise == "xyah"
         )
 
 

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from utrack_core import Detections
+from utrack_core.boxes import convert_boxes
 from utrack_core.config import UncertaintyConfig
 from utrack_core.ellipse import CHI2_2DOF_95
 from utrack_core.errors import UtrackError
+from utrack_core.kalman import Gaussian, XYAHMotionModel, detection_measurement_noise
 from utrack_core.presets import CALIBRATED_BIRTH_MAX_UNCERTAINTY, baseline, uncertaintytrack
 from utrack_core.trackers import OCSORT, ByteTrack
 from utrack_core.trackers._relative import (
@@ -263,9 +265,129 @@ def test_calibrated_presets():
         ({"relaxation_track_box": "kf"}, "relaxation_track_box must be 'observation' or"),
         ({"birth_max_uncertainty": -1.0}, "birth_max_uncertainty must be positive"),
         ({"birth_max_uncertainty": float("inf")}, "birth_max_uncertainty must be positive"),
-        ({"ocsort_motion_noise": "xyah"}, "ocsort_motion_noise must be 'sort', 'rescaled' or"),
+        ({"ocsort_motion_noise": "cxcyah"}, "ocsort_motion_noise must be 'sort', 'rescaled',"),
+        ({"uncertain_birth_hits": 0}, "uncertain_birth_hits must be an integer >= 1"),
+        ({"uncertain_birth_hits": 1.5}, "uncertain_birth_hits must be an integer >= 1"),
     ],
 )
 def test_new_fields_are_validated(kwargs, pattern):
     with pytest.raises(UtrackError, match=pattern):
         UncertaintyConfig(**kwargs)
+
+
+# ------------------------------------------------------------ tentative uncertain births
+
+
+def _scene(i: int, uncertain: bool = True, step: float = 1.0) -> Detections:
+    """Frame `i`: four confident people (they hold the reference), and from frame 1 on
+    one 3x as uncertain far away (its ratio to the reference stays above 2)."""
+    boxes = [at(200 * k + 2 * i) for k in range(4)]
+    covs = [cov_rel(0.03)] * 4
+    if uncertain and i >= 1:
+        boxes.append(at(1000 + step * i))
+        covs.append(cov_rel(0.09))
+    return dets(boxes, [0.9] * len(boxes), np.stack(covs))
+
+
+def _reported(t: ByteTrack, n: int = 6, **kw) -> list[int]:
+    """How many tracks are reported on each of frames 0..n-1."""
+    return [len(t.update(_scene(i, **kw))) for i in range(n)]
+
+
+def test_uncertain_birth_starts_a_tentative_track_that_needs_more_hits():
+    # plain gate: the uncertain person never gets a track
+    assert _reported(tracker("bytetrack", birth_max_uncertainty=2.0)) == [4] * 6
+    # without the gate: born on frame 1, reported from frame 2 (one further match)
+    assert _reported(tracker("bytetrack")) == [4, 4, 5, 5, 5, 5]
+    # one hit is the reference's rule
+    one = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=1)
+    assert _reported(one) == [4, 4, 5, 5, 5, 5]
+    # three hits: matched on frames 2, 3, 4, reported from frame 4
+    t = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=3)
+    assert _reported(t) == [4, 4, 4, 4, 5, 5]
+
+
+def test_tentative_track_missed_once_is_dropped():
+    t = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=3)
+    for i in range(3):
+        t.update(_scene(i))
+    assert t.num_tracks == 5
+    t.update(_scene(3, uncertain=False))  # the tentative one is not seen
+    assert t.num_tracks == 4
+
+
+def test_tentative_track_moves_with_the_motion_model():
+    # A tentative track matched after its birth is predicted like a confirmed one: a
+    # person moving 20 px per frame stays matched (the IoU with a frozen box would
+    # fall below the unconfirmed round's 0.3 within a few frames).
+    t = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=8)
+    assert _reported(t, n=11, step=20.0)[-2:] == [5, 5]
+
+
+def test_ocsort_refuses_uncertain_birth_hits():
+    with pytest.raises(UtrackError, match="uncertain_birth_hits applies to ByteTrack only"):
+        tracker("ocsort", birth_max_uncertainty=2.0, uncertain_birth_hits=2)
+
+
+# ------------------------------------------------------------ OC-SORT in [cx, cy, a, h]
+
+
+def _oc_xyah(**unc) -> OCSORT:
+    t = tracker("ocsort", ocsort_motion_noise="xyah", **unc)
+    assert isinstance(t, OCSORT)
+    return t
+
+
+@pytest.mark.parametrize("noise", ["fixed", "jacobian"])
+def test_ocsort_xyah_filter_tracks_through_a_gap_with_oru(noise):
+    t = _oc_xyah(measurement_noise=noise)
+    for i in range(12):
+        out = t.update(dets([at(5 * i)], [0.9], [cov_rel(0.03)]))
+    assert out.ids.tolist() == [1]
+    assert t._store.mean.shape == (1, 8)  # [cx, cy, a, h, vcx, vcy, va, vh]
+    np.testing.assert_allclose(t._store.mean[0, 4], 5.0, atol=0.75)  # learned velocity
+    for _ in range(3):
+        assert len(t.update(Detections.empty())) == 0
+    # re-found 4 frames later where constant velocity puts it: same id, ORU replayed
+    out = t.update(dets([at(75)], [0.9], [cov_rel(0.03)]))
+    assert out.ids.tolist() == [1]
+    assert not t._store.frozen[0]
+    assert out.covariances.shape == (1, 4, 4)
+    np.testing.assert_allclose(t._store.mean[0, 4], 5.0, atol=0.75)
+
+
+def test_ocsort_xyah_replay_equals_step_by_step_filtering():
+    t = _oc_xyah(measurement_noise="jacobian")
+    boxes = [at(5 * i) for i in range(4)]
+    for b in boxes:
+        t.update(dets([b], [0.9], [cov_rel(0.03)]))
+    saved_mean, saved_cov = t._store.mean.copy(), t._store.cov.copy()  # posterior, frame 4
+    t.update(Detections.empty())
+    t.update(Detections.empty())
+    new = at(30)
+    t.update(dets([new], [0.9], [cov_rel(0.03)]))
+    # by hand: predict into frame 5 (the saved prior), then virtual boxes of frames 5, 6
+    # (linear in centre, width and height from frame 4's box to frame 7's), each followed
+    # by a prediction, the last virtual box (frame 7 = the new one), then the real update.
+    m = XYAHMotionModel()
+    g = m.predict(Gaussian(saved_mean, saved_cov))
+    R = detection_measurement_noise(new[None], cov_rel(0.03)[None], fmt="cxcyah")
+    z1 = convert_boxes(boxes[-1][None], "xyxy", "cxcyah")[0]
+    z2 = convert_boxes(new[None], "xyxy", "cxcyah")[0]
+    w1, w2 = z1[2] * z1[3], z2[2] * z2[3]
+    for step in (1, 2, 3):
+        f = step / 3
+        h = z1[3] + f * (z2[3] - z1[3])
+        z = np.array([z1[0] + f * (z2[0] - z1[0]), z1[1] + f * (z2[1] - z1[1]),
+                      (w1 + f * (w2 - w1)) / h, h])
+        g = m.update(g, z[None], R)
+        if step < 3:
+            g = m.predict(g)
+    g = m.update(g, z2[None], R)
+    np.testing.assert_allclose(t._store.mean, g.mean, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(t._store.cov, g.cov, rtol=1e-9, atol=1e-9)
+
+
+def test_ocsort_default_filter_is_unchanged_by_the_xyah_option():
+    assert OCSORT(baseline("ocsort"))._store.mean.shape == (0, 7)
+    assert UncertaintyConfig(ocsort_motion_noise="xyah").any_enabled

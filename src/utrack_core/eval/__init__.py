@@ -1,7 +1,9 @@
 """Evaluation: TrackEval scores, the MOT17 half-val split, probabilistic detection quality.
 
 Not imported by ``utrack_core`` itself; ``import utrack_core.eval`` needs only NumPy.
-The tracking scores (:func:`evaluate_mot_challenge`, :func:`evaluate_bdd100k`) need the
+Whether one tracker beats another beyond what the choice of sequences explains:
+:func:`paired_bootstrap`. The tracking scores (:func:`evaluate_mot_challenge`,
+:func:`evaluate_bdd100k`) need the
 optional extra ``pip install 'utrack-core[eval]'`` (TrackEval and SciPy), imported when
 they are called. See ``docs/evaluation.md``.
 """
@@ -34,6 +36,7 @@ from .results import (
     format_table,
     relative_change,
 )
+from .significance import BOOTSTRAP_METRICS, PairedDifference, paired_bootstrap, recombine
 from .tracking import (
     BDD100K_CLASSES,
     BDD100KClass,
@@ -44,6 +47,7 @@ from .tracking import (
 
 __all__ = [
     "BDD100K_CLASSES",
+    "BOOTSTRAP_METRICS",
     "DEFAULT_COLUMNS",
     "BDD100KClass",
     "ClassResult",
@@ -51,6 +55,7 @@ __all__ = [
     "EvaluationResult",
     "FrameSplit",
     "MOTBenchmark",
+    "PairedDifference",
     "ProbabilisticQuality",
     "TrackingScores",
     "auroc",
@@ -63,8 +68,10 @@ __all__ = [
     "half_split_range",
     "match_boxes_by_iou",
     "midranks",
+    "paired_bootstrap",
     "partial_spearman",
     "probabilistic_quality",
+    "recombine",
     "relative_change",
     "sequence_length",
     "slice_frames",

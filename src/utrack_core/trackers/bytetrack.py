@@ -52,6 +52,7 @@ _SPEC = {
     "obs_box": ((4,), np.float64),
     "obs_cov": ((4, 4), np.float64),
     "det_index": ((), np.int64),
+    "pending": ((), np.int64),  # matches a tentative track still needs before reporting
 }
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
 
@@ -292,7 +293,15 @@ class ByteTrack:
             pool_m[:T_tr] = confirmed_m
             pool = np.flatnonzero(pool_m)
             unconfirmed = np.flatnonzero(~confirmed_m)
-            self._predict_pool(s, T_tr, pool_m, gap)
+            # A tentative track already matched after its birth moves with the model (the
+            # reference's unconfirmed tracks live one frame and are never predicted).
+            moving = unconfirmed[s.end_frame[unconfirmed] > s.start_frame[unconfirmed]]
+            if len(moving):
+                pred_m = pool_m.copy()
+                pred_m[moving] = True
+                self._predict_pool(s, T_tr, pred_m, gap)
+            else:
+                self._predict_pool(s, T_tr, pool_m, gap)
         track_boxes = k.mean_to_xyxy(s.mean)
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
@@ -392,15 +401,25 @@ class ByteTrack:
             else:
                 s.obs_cov[rows_all] = 0.0
             det_index[rows_all] = dets_all
-            s.activated[rows_all] = True
+            waiting = s.pending[rows_all] > 0
+            if waiting.any():
+                s.pending[rows_all[waiting]] -= 1
+                s.activated[rows_all[~waiting]] = True
+            else:
+                s.activated[rows_all] = True
         s["det_index"] = det_index
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
+        tentative = None
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            births = births[self._ratio[births] <= unc.birth_max_uncertainty]
+            sure = self._ratio[births] <= unc.birth_max_uncertainty
+            if unc.uncertain_birth_hits is None:
+                births = births[sure]
+            else:
+                tentative = ~sure
         nb = len(births)
-        born = self._births(dets, births, frame_id) if nb else None
+        born = self._births(dets, births, frame_id, tentative) if nb else None
 
         # Step 5: list bookkeeping in the reference's order.
         drop = np.zeros(T_tr, dtype=bool)
@@ -423,8 +442,14 @@ class ByteTrack:
         self._n_tracked = len(tracked_list)
         return self._output(post[tracked_list])
 
-    def _births(self, dets: Detections, births: IntArray, frame_id: int) -> TrackStore:
-        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`."""
+    def _births(
+        self, dets: Detections, births: IntArray, frame_id: int,
+        tentative: BoolArray | None = None,
+    ) -> TrackStore:
+        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`.
+
+        `tentative` marks births that need ``uncertain_birth_hits`` further matches.
+        """
         unc = self.config.uncertainty
         nb = len(births)
         boxes = dets.boxes[births]
@@ -447,7 +472,10 @@ class ByteTrack:
                 "id": new_ids,
                 "mean": init.mean,
                 "cov": init.cov,
-                "activated": np.full(nb, frame_id == 1, dtype=bool),
+                "activated": (
+                    np.full(nb, frame_id == 1, dtype=bool) if tentative is None
+                    else (frame_id == 1) & ~tentative
+                ),
                 "score": dets.scores[births],
                 "label": dets.labels[births],
                 "start_frame": np.full(nb, frame_id, dtype=np.int64),
@@ -455,6 +483,10 @@ class ByteTrack:
                 "obs_box": boxes,
                 "obs_cov": np.zeros((nb, 4, 4)) if covs is None else covs,
                 "det_index": births,
+                "pending": (
+                    0 if tentative is None
+                    else np.where(tentative, int(unc.uncertain_birth_hits or 1) - 1, 0)
+                ),
             },
         )
 

@@ -30,6 +30,7 @@ import numpy as np
 from .._typing import BoolArray, FloatArray, IntArray
 from ..config import OCSORTConfig
 from ..detections import Detections
+from ..errors import UtrackError
 from ..kalman import Gaussian, SORTMotionModel, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
 from . import _assign
@@ -45,11 +46,12 @@ _EMPTY_INT = np.zeros(0, dtype=np.int64)
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
 
 
-def _spec(delta_t: int) -> dict[str, tuple[tuple[int, ...], object]]:
+def _spec(delta_t: int, dim: int = 7) -> dict[str, tuple[tuple[int, ...], object]]:
+    """Track fields; `dim` is the filter state: 7 (SORT's) or 8 (``[cx, cy, a, h]`` + v)."""
     return {
         "id": ((), np.int64),
-        "mean": ((7,), np.float64),
-        "cov": ((7, 7), np.float64),
+        "mean": ((dim,), np.float64),
+        "cov": ((dim, dim), np.float64),
         "age": ((), np.int64),
         "hits": ((), np.int64),
         "hit_streak": ((), np.int64),
@@ -61,11 +63,11 @@ def _spec(delta_t: int) -> dict[str, tuple[tuple[int, ...], object]]:
         "has_velocity": ((), np.bool_),
         "ring_obs": ((delta_t, 5), np.float64),  # observations by age % delta_t
         "ring_age": ((delta_t,), np.int64),
-        "last_z": ((4,), np.float64),  # last observation in [cx, cy, s, r]
+        "last_z": ((4,), np.float64),  # last observation in the filter's measurement space
         "observed": ((), np.bool_),
         "frozen": ((), np.bool_),
-        "saved_mean": ((7,), np.float64),
-        "saved_cov": ((7, 7), np.float64),
+        "saved_mean": ((dim,), np.float64),
+        "saved_cov": ((dim, dim), np.float64),
         "saved_offset": ((), np.int64),  # frames from the last observation to the saved prior
         "det_index": ((), np.int64),
         "noise_scale": ((4,), np.float64),  # "rescaled" motion noise: diag(R_det) / diag(R_SORT)
@@ -102,17 +104,28 @@ class OCSORT:
         self.config = OCSORTConfig() if config is None else config
         if not isinstance(self.config, OCSORTConfig):
             raise TypeError(f"config must be an OCSORTConfig, got {type(self.config).__name__}")
+        if self.config.uncertainty.uncertain_birth_hits is not None:
+            raise UtrackError(
+                "uncertainty.uncertain_birth_hits applies to ByteTrack only (OC-SORT's "
+                "min_hits already holds every new track back); set it to None"
+            )
         self.motion = SORTMotionModel()
         self.motion_xyah = XYAHMotionModel()  # noise weights of ocsort_motion_noise="box_size"
         self._q_diag = np.asarray(self.motion.process_noise_diag, dtype=np.float64)
         self._r_diag = np.asarray(self.motion.measurement_noise_diag, dtype=np.float64)
+        m = self.motion_xyah
+        self._q_args = (
+            m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
+        )
+        # ocsort_motion_noise="xyah": the filter state is ByteTrack's [cx, cy, a, h, v...].
+        self._xyah = self.config.uncertainty.ocsort_motion_noise == "xyah"
         self._solver = best_solver(self.config.solver)
         self._k = kernels(self.config.backend)
         self.reset()
 
     def reset(self) -> None:
         """Forget every track; ids restart at 1 and the frame counter at 0."""
-        self._store = TrackStore.empty_like(_spec(self.config.delta_t))
+        self._store = TrackStore.empty_like(_spec(self.config.delta_t, 8 if self._xyah else 7))
         self._next_id = 1
         self.frame_count = 0
         self._prev_all: tuple[TrackStore, FloatArray] | None = None
@@ -129,6 +142,28 @@ class OCSORT:
         R = np.zeros((n, 4, 4))
         R.reshape(n, 16)[:, ::5] = self.motion.measurement_noise_diag
         return R
+
+    # The filter's state space: SORT's [cx, cy, s, r] or, with "xyah", ByteTrack's.
+    def _to_z(self, boxes: FloatArray) -> FloatArray:
+        """Measurements (K, 4) of xyxy boxes (K, 4) in the filter's space."""
+        return self._k.det_xyah(boxes) if self._xyah else self._k.xyxy_to_z(boxes)
+
+    def _to_boxes(self, mean: FloatArray) -> FloatArray:
+        """Boxes xyxy (T, 4) of filter states (T, 7 or 8)."""
+        return self._k.mean_to_xyxy(mean) if self._xyah else self._k.x_to_xyxy(mean)
+
+    def _box_cov(self, s: TrackStore, rows: IntArray) -> FloatArray:
+        """Covariances (K, 4, 4) in xyxy of the filter states of `rows`."""
+        if self._xyah:
+            return self._k.xyah_cov_to_xyxy(s.mean, s.cov, rows)
+        return self._k.sort_cov_to_xyxy(s.mean, s.cov, rows)
+
+    def _xyah_R(self, prior: FloatArray, dets: Detections, idx: IntArray) -> FloatArray:
+        """R (K, 4, 4) in ``[cx, cy, a, h]``: the detector's, else ByteTrack's of `prior`."""
+        mode = self.config.uncertainty.measurement_noise
+        if mode in ("jacobian", "released") and dets.covariances is not None and len(idx):
+            return self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcyah", mode)
+        return self.motion_xyah.fixed_measurement_noise(prior)
 
     def _det_R(self, dets: Detections, idx: IntArray) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
@@ -170,7 +205,16 @@ class OCSORT:
         s.hits[rows] += 1
         s.hit_streak[rows] += 1
         s.det_index[rows] = idx
-        z = k.xyxy_to_z(boxes5[:, :4])
+        z = self._to_z(boxes5[:, :4])
+        if self._xyah:
+            R = self._xyah_R(s.mean[rows], dets, idx)
+            oru = ~s.observed[rows] & s.frozen[rows]
+            if oru.any():
+                self._replay_xyah(s, rows[oru], z[oru], gaps[oru], R[oru])
+            k.update_rows(s.mean, s.cov, rows, z, R)
+            s.observed[rows] = True
+            s.last_z[rows] = z
+            return
         R = self._det_R(dets, idx)
         motion = self._motion_noise()
         r_diag = np.diagonal(R, axis1=1, axis2=2)
@@ -216,6 +260,43 @@ class OCSORT:
         s.cov[rows] = cov
         s.frozen[rows] = False
 
+    def _replay_xyah(
+        self, s: TrackStore, rows: IntArray, z2: FloatArray, gaps_int: IntArray,
+        R_new: FloatArray,
+    ) -> None:
+        """ORU in ``[cx, cy, a, h]`` along the path of :func:`._fastkf.replay_sort`.
+
+        Centre, width and height move linearly from the last observation to `z2`; every
+        virtual observation has the new one's noise `R_new` (K, 4, 4); the motion model is
+        ByteTrack's.
+        """
+        mean = s.saved_mean[rows]
+        cov = s.saved_cov[rows]
+        z1 = s.last_z[rows]
+        g = gaps_int.astype(np.float64)
+        w1, w2 = z1[:, 2] * z1[:, 3], z2[:, 2] * z2[:, 3]
+        d = np.stack([(z2[:, 0] - z1[:, 0]) / g, (z2[:, 1] - z1[:, 1]) / g,
+                      (w2 - w1) / g, (z2[:, 3] - z1[:, 3]) / g], axis=1)
+        offset = s.saved_offset[rows]
+        k = self._k
+        for i in range(int(offset.min()) - 1, int(gaps_int.max())):
+            a_idx = np.flatnonzero((i >= offset - 1) & (i < gaps_int))
+            if not len(a_idx):
+                continue
+            step = float(i + 1)
+            h = z1[a_idx, 3] + step * d[a_idx, 3]
+            zi = np.stack([z1[a_idx, 0] + step * d[a_idx, 0], z1[a_idx, 1] + step * d[a_idx, 1],
+                           (w1[a_idx] + step * d[a_idx, 2]) / h, h], axis=1)
+            mean[a_idx], cov[a_idx] = k.update_h(mean[a_idx], cov[a_idx], zi, R_new[a_idx])
+            more = a_idx[i < gaps_int[a_idx] - 1]
+            if len(more):
+                pm, pc = mean[more], cov[more]
+                k.predict_xyah(pm, pc, *self._q_args, 1, None)
+                mean[more], cov[more] = pm, pc
+        s.mean[rows] = mean
+        s.cov[rows] = cov
+        s.frozen[rows] = False
+
     def _motion_noise(self) -> str:
         """``ocsort_motion_noise`` in force: anything but "sort" needs a detector R."""
         unc = self.config.uncertainty
@@ -252,6 +333,9 @@ class OCSORT:
 
     def _predict(self, s: TrackStore, gap: int) -> None:
         """Predict every row `gap` frames; per-row Q unless the motion noise is SORT's."""
+        if self._xyah:
+            self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, None)
+            return
         if self._motion_noise() == "sort":
             self._k.predict_sort(s.mean, s.cov, self._q_diag, gap)
             return
@@ -328,12 +412,18 @@ class OCSORT:
         if gate is not None and len(det_idx) and len(labels):
             mean = s.mean if trk_rows is None else s.mean[trk_rows]
             cov = s.cov if trk_rows is None else s.cov[trk_rows]
-            proj = project(Gaussian(mean, cov), self.motion.H)
-            z = self._k.xyxy_to_z(dets.boxes[det_idx])
+            H = self.motion_xyah.H if self._xyah else self.motion.H
+            proj = project(Gaussian(mean, cov), H)
+            z = self._to_z(dets.boxes[det_idx])
             if dets.covariances is not None:
                 mode = cfg.uncertainty.measurement_noise
-                R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx], "cxcysr",
-                              mode if mode in ("jacobian", "released") else "jacobian")
+                R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx],
+                                      "cxcyah" if self._xyah else "cxcysr",
+                                      mode if mode in ("jacobian", "released") else "jacobian")
+            elif self._xyah:
+                fake = np.zeros((len(det_idx), 8))
+                fake[:, :4] = z
+                R = self.motion_xyah.fixed_measurement_noise(fake)
             else:
                 R = self._fixed_R(len(det_idx))
             g = (mahalanobis_sq(proj, z, R) <= gate).T
@@ -432,7 +522,7 @@ class OCSORT:
             s.age[:] += gap
             s.hit_streak[s.time_since_update > 0] = 0
             s.time_since_update[:] += gap
-            pred = k.x_to_xyxy(s.mean)
+            pred = self._to_boxes(s.mean)
             ok = ~np.isnan(pred).any(axis=1)
             if not ok.all():
                 s = s.take(ok)
@@ -484,7 +574,7 @@ class OCSORT:
             trk = um_t[trk_m]
             if len(cand_all) and len(trk):
                 if unc.relaxation_track_box == "prediction":
-                    t_box, t_cov = pred[trk], k.sort_cov_to_xyxy(s.mean, s.cov, trk)
+                    t_box, t_cov = pred[trk], self._box_cov(s, trk)
                 else:
                     t_box, t_cov = s.last_obs[trk, :4], s.obs_cov[trk]
                 m = relaxation_match(
@@ -528,6 +618,12 @@ class OCSORT:
         if unc.births_from_relaxed_boxes and covs is not None:
             bboxes = self._k.relaxed(bboxes, covs, unc.ellipse_prob)
         R0 = None
+        if self._xyah:
+            z = self._to_z(bboxes)
+            if unc.measurement_noise in ("jacobian", "released") and covs is not None:
+                R0 = self._k.det_noise(bboxes, covs, "cxcyah", unc.measurement_noise)
+            return self._born(s, dets, births, covs, z, self.motion_xyah.initiate(z, R0),
+                              np.ones((nb, 4)))
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R0 = self._k.det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
         z = self._k.xyxy_to_z(bboxes)
@@ -548,6 +644,14 @@ class OCSORT:
             init.cov[:, 4:, :] = 0.0
             init.cov[:, :, 4:] = 0.0
             init.cov[:, [4, 5, 6], [4, 5, 6]] = vel
+        return self._born(s, dets, births, covs, z, init, scale)
+
+    def _born(
+        self, s: TrackStore, dets: Detections, births: IntArray, covs: FloatArray | None,
+        z: FloatArray, init: Gaussian, scale: FloatArray,
+    ) -> TrackStore:
+        """Build the new rows for detection rows `births` with initial states `init`."""
+        nb = len(births)
         born = TrackStore.zeros(s._layout, nb)
         born["id"] = np.arange(self._next_id, self._next_id + nb, dtype=np.int64)
         born["mean"] = init.mean
@@ -574,11 +678,11 @@ class OCSORT:
         boxes = last[:, :4].copy()
         no_obs = last.sum(axis=1) < 0
         if no_obs.any():
-            boxes[no_obs] = self._k.x_to_xyxy(s.mean[rows[no_obs]])
+            boxes[no_obs] = self._to_boxes(s.mean[rows[no_obs]])
         return Tracks._trusted(
             ids=s.id[rows],
             boxes=boxes,
-            covariances=self._k.sort_cov_to_xyxy(s.mean, s.cov, rows),
+            covariances=self._box_cov(s, rows),
             scores=last[:, 4].copy(),
             labels=s.label[rows],
             detection_index=s.det_index[rows],
