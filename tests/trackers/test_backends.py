@@ -48,6 +48,12 @@ def _configs():
                 ellipse_rule="axis_aligned",
             ),
         )
+        out[f"ut-{tracker}-calibrated"] = uncertaintytrack(tracker, variant="calibrated")
+    # the measured, not adopted, options of issue #14
+    out["bytetrack-tentative-births"] = ByteTrackConfig(uncertainty=UncertaintyConfig(
+        measurement_noise="jacobian", birth_max_uncertainty=1.5, uncertain_birth_hits=3))
+    out["ocsort-xyah"] = OCSORTConfig(uncertainty=UncertaintyConfig(
+        measurement_noise="jacobian", ocsort_motion_noise="xyah", birth_max_uncertainty=1.5))
     return out
 
 
