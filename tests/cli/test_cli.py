@@ -202,6 +202,41 @@ def test_eval_json_and_csv(tmp_path):
     assert "COMBINED" in proc.stdout
 
 
+def test_eval_compare_prints_a_paired_bootstrap(tmp_path):
+    gt = shared_path("reference", "gt_val_half")
+    byte = shared_path("reference", "bytetrack_plain")
+    oc = shared_path("reference", "ocsort_plain")
+    pytest.importorskip("trackeval")
+    summary = json.loads(shared_path("reference", "trackeval_summary.json").read_text())
+    seqs = ["MOT17-05-FRCNN", "MOT17-09-FRCNN"]
+    js = tmp_path / "s.json"
+    proc = utrack("eval", "--gt", gt, "--results", byte, "--compare", oc, "--sequences", *seqs,
+                  "--bootstrap", "500", "--json", js)
+    cmp_ = json.loads(js.read_text())["comparison"]
+    ids = cmp_["metrics"]["IDs"]
+    want = {s: summary["bytetrack_plain"][s]["IDSW"] - summary["ocsort_plain"][s]["IDSW"]
+            for s in seqs}
+    assert ids["per_sequence"] == pytest.approx(want)
+    assert ids["difference"] == pytest.approx(sum(want.values()))
+    assert ids["ci_low"] <= ids["difference"] <= ids["ci_high"]
+    assert cmp_["n_resamples"] == 500 and cmp_["seed"] == 0
+    assert 0.0 <= cmp_["metrics"]["HOTA"]["prob_better"] <= 1.0
+    assert "paired bootstrap over sequences, 500 resamples" in proc.stdout
+    assert "better on" in proc.stdout and "of 2" not in proc.stdout
+    bad = utrack("eval", "--gt", gt, "--results", byte, "--compare", oc, "--sequences", *seqs,
+                 "--bootstrap", "10", check=False)
+    assert bad.returncode == 1 and "n_resamples must be an integer >= 100" in bad.stderr
+    one = utrack("eval", "--gt", gt, "--results", byte, "--compare", oc, "--sequences", seqs[0],
+                 check=False)
+    assert one.returncode == 1 and "at least 2 sequences" in one.stderr
+
+
+def test_eval_compare_needs_the_mot_format(tmp_path):
+    proc = utrack("eval", "--format", "bdd100k", "--gt", tmp_path, "--results", tmp_path,
+                  "--compare", tmp_path, check=False)
+    assert proc.returncode == 1 and "--compare needs --format mot" in proc.stderr
+
+
 def test_eval_missing_result_file(tmp_path):
     gt = shared_path("reference", "gt_val_half")
     pytest.importorskip("trackeval")

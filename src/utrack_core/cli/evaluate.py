@@ -19,6 +19,7 @@ EXAMPLES = """examples:
   utrack eval --gt MOT17/val_half --results results/ --json scores.json --csv scores.csv
   utrack eval --format bdd100k --gt labels.json --results predictions.json
   utrack eval --gt MOT17/val_half --results results/ --workers 2
+  utrack eval --gt MOT17/val_half --results ut/ --compare baseline/   # paired bootstrap
 """
 
 
@@ -52,6 +53,17 @@ def add_parser(sub: Any) -> None:
         help="score results that cover under 60 %% of the ground truth's frames (default: "
         "refuse them, as they usually mean ground truth of the wrong split)",
     )
+    p.add_argument(
+        "--compare",
+        type=Path,
+        metavar="BASELINE",
+        help="also score this results folder (same ground truth and sequences) and print "
+        "results - BASELINE with a paired bootstrap over sequences: 95 %% interval, share "
+        "of resamples won, sequences won (MOTChallenge format only)",
+    )
+    p.add_argument("--bootstrap", type=int, default=10_000, metavar="N",
+                   help="resamples of --compare (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of --compare's resampling")
     p.add_argument("--overwrite", action="store_true", help="replace existing --json/--csv files")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_parallel_arguments(p, what="sequence")
@@ -116,10 +128,16 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--gt {args.gt}: no such file or folder")
     if not args.results.exists():
         raise CommandError(f"--results {args.results}: no such file or folder")
+    if args.compare is not None:
+        if args.format != "mot":
+            raise CommandError("--compare needs --format mot (a paired bootstrap over sequences)")
+        if not args.compare.exists():
+            raise CommandError(f"--compare {args.compare}: no such folder")
     if args.format == "mot" and not args.allow_partial:
         _check_coverage(args)
     try:
         parallel = parallel_config(args)
+        baseline = None
         if args.format == "bdd100k":
             result = ev.evaluate_bdd100k(args.gt, args.results, parallel=parallel)
         else:
@@ -130,13 +148,47 @@ def run(args: argparse.Namespace) -> int:
                 benchmark=args.benchmark,
                 parallel=parallel,
             )
+            if args.compare is not None:
+                baseline = ev.evaluate_mot_challenge(
+                    args.gt,
+                    args.compare,
+                    sequences=args.sequences,
+                    benchmark=args.benchmark,
+                    parallel=parallel,
+                )
+        comparison = (
+            None if baseline is None
+            else ev.paired_bootstrap(result, baseline, metrics=("HOTA", "IDF1", "MOTA", "IDs"),
+                                     n_resamples=args.bootstrap, seed=args.seed)
+        )
     except ImportError as exc:
         raise CommandError(str(exc)) from None
     except (UtrackError, OSError) as exc:
         raise CommandError(str(exc)) from None
     data = result.to_dict()
+    if comparison is not None:
+        data["comparison"] = {
+            "baseline": os.fspath(args.compare),
+            "n_resamples": args.bootstrap,
+            "seed": args.seed,
+            "metrics": {
+                name: {
+                    "difference": d.difference, "ci_low": d.ci_low, "ci_high": d.ci_high,
+                    "confidence": d.confidence, "prob_better": d.prob_better,
+                    "sequences_better": d.sequences_better,
+                    "sequences_worse": d.sequences_worse, "approximate": d.approximate,
+                    "per_sequence": dict(d.per_sequence),
+                }
+                for name, d in comparison.items()
+            },
+        }
     if not args.quiet:
         print(result.format_table())
+        if comparison is not None:
+            print(f"\n{args.results} - {args.compare} (paired bootstrap over sequences, "
+                  f"{args.bootstrap} resamples, seed {args.seed}):")
+            for d in comparison.values():
+                print("  " + d.describe())
     if args.json_path:
         write_json(args.json_path, data)
     if args.csv_path:
