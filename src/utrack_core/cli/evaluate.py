@@ -141,21 +141,15 @@ def run(args: argparse.Namespace) -> int:
         if args.format == "bdd100k":
             result = ev.evaluate_bdd100k(args.gt, args.results, parallel=parallel)
         else:
-            result = ev.evaluate_mot_challenge(
-                args.gt,
-                args.results,
-                sequences=args.sequences,
-                benchmark=args.benchmark,
-                parallel=parallel,
-            )
-            if args.compare is not None:
-                baseline = ev.evaluate_mot_challenge(
-                    args.gt,
-                    args.compare,
-                    sequences=args.sequences,
-                    benchmark=args.benchmark,
+            def score(folder: Path) -> Any:
+                return ev.evaluate_mot_challenge(
+                    args.gt, folder, sequences=args.sequences, benchmark=args.benchmark,
                     parallel=parallel,
                 )
+
+            result = score(args.results)
+            if args.compare is not None:
+                baseline = score(args.compare)
         comparison = (
             None if baseline is None
             else ev.paired_bootstrap(result, baseline, metrics=("HOTA", "IDF1", "MOTA", "IDs"),

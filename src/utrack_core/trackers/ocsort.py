@@ -208,22 +208,18 @@ class OCSORT:
         z = self._to_z(boxes5[:, :4])
         if self._xyah:
             R = self._xyah_R(s.mean[rows], dets, idx)
-            oru = ~s.observed[rows] & s.frozen[rows]
-            if oru.any():
-                self._replay_xyah(s, rows[oru], z[oru], gaps[oru], R[oru])
-            k.update_rows(s.mean, s.cov, rows, z, R)
-            s.observed[rows] = True
-            s.last_z[rows] = z
-            return
-        R = self._det_R(dets, idx)
-        motion = self._motion_noise()
-        r_diag = np.diagonal(R, axis1=1, axis2=2)
-        if motion == "rescaled":
-            s.noise_scale[rows] = r_diag / self._r_diag
+        else:
+            R = self._det_R(dets, idx)
+            r_diag = np.diagonal(R, axis1=1, axis2=2)
+            if self._motion_noise() == "rescaled":
+                s.noise_scale[rows] = r_diag / self._r_diag
         # ORU: tracks re-found after a gap replay a linear virtual trajectory first.
         oru = ~s.observed[rows] & s.frozen[rows]
         if oru.any():
-            self._replay(s, rows[oru], z[oru], gaps[oru], r_diag[oru])
+            if self._xyah:
+                self._replay_xyah(s, rows[oru], z[oru], gaps[oru], R[oru])
+            else:
+                self._replay(s, rows[oru], z[oru], gaps[oru], r_diag[oru])
         k.update_rows(s.mean, s.cov, rows, z, R)
         s.observed[rows] = True
         s.last_z[rows] = z
