@@ -55,9 +55,16 @@ _REAL_KINDS = frozenset("fiub")
 
 
 _F8 = np.dtype(np.float64)
+_U8 = np.dtype(np.uint64)
 _count = np.count_nonzero
 _min = np.minimum.reduce
 _max = np.maximum.reduce
+#: Bit patterns of float64 read as uint64: the non-negative floats (+0.0 up) sort as their
+#: bits do, and every negative float (-0.0 included) and NaN lies above +inf's. So one
+#: integer maximum tests "all in [0, 1]" (<= _ONE_BITS) or "all in [0, inf)"
+#: (< _INF_BITS); -0.0 fails it and takes the detailed checks, which accept it.
+_ONE_BITS = int(np.array(1.0).view(np.uint64))
+_INF_BITS = int(np.array(np.inf).view(np.uint64))
 
 
 def _as_float(value: npt.ArrayLike, name: str) -> FloatArray:
@@ -143,7 +150,7 @@ def as_scores(value: npt.ArrayLike, n: int, name: str = "scores") -> FloatArray:
     scores = _as_float(value, name)
     if scores.shape != (n,):
         raise UtrackError(f"{name} must have shape ({n},), got {scores.shape}")
-    if n == 0 or (_min(scores) >= 0.0 and _max(scores) <= 1.0):  # NaN fails both
+    if n == 0 or _max(scores.view(_U8)) <= _ONE_BITS:  # all in [0, 1], see _ONE_BITS
         return scores
     bad = ~((scores >= 0.0) & (scores <= 1.0))  # NaN fails both comparisons
     if bad.any():
@@ -266,8 +273,8 @@ def _plainly_valid(cov: FloatArray) -> bool:
     n = len(cov)
     flat = cov.reshape(n, 16)
     diag = flat[:, ::5]
-    if not (_min(diag, axis=None) >= 0.0 and _max(diag, axis=None) < np.inf):
-        return False  # NaN, inf or a negative variance
+    if not _max(diag.view(_U8), axis=None) < _INF_BITS:  # all in [0, inf), see _INF_BITS
+        return False  # NaN, inf, a negative variance (or -0.0: the full checks take it)
     if _count(flat) == _count(diag):
         return True  # diagonal (NaN and inf count as nonzero: the off-diagonals are zeros)
     if _count(np.isfinite(flat)) != flat.size or _count(cov != cov.swapaxes(1, 2)):

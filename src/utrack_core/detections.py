@@ -113,21 +113,37 @@ class Detections:
     ) -> None:
         # Written out rather than generated: the per-frame cost of a frozen dataclass's
         # __init__ + __post_init__ is a measurable part of building 50 rows (docs/speed.md).
-        box_arr = _owned(as_boxes(boxes), boxes)
+        # _owned and _freeze inlined (each array: a copy unless the check made a new one,
+        # then read-only), for the same reason.
+        box_arr = as_boxes(boxes)
+        if box_arr is boxes or box_arr.base is not None:
+            box_arr = box_arr.copy()
         n = box_arr.shape[0]
+        score_arr = as_scores(scores, n)
+        if score_arr is scores or score_arr.base is not None:
+            score_arr = score_arr.copy()
+        label_arr = as_labels(labels, n)
+        if label_arr is labels or label_arr.base is not None:
+            label_arr = label_arr.copy()
         covs = None
         if covariances is not None:
-            covs = _freeze(_owned(as_covariances(covariances, n), covariances))
+            covs = as_covariances(covariances, n)
+            if covs is covariances or covs.base is not None:
+                covs = covs.copy()
+            covs.flags.writeable = False
         fields = {}
         if extras:
             for key, value in dict(extras).items():
                 if not isinstance(key, str):
                     raise UtrackError(f"extras keys must be str, got {key!r}")
                 fields[key] = _freeze(check_array_field(value, n, key).copy())
+        box_arr.flags.writeable = False
+        score_arr.flags.writeable = False
+        label_arr.flags.writeable = False
         setattr_ = object.__setattr__
-        setattr_(self, "boxes", _freeze(box_arr))
-        setattr_(self, "scores", _freeze(_owned(as_scores(scores, n), scores)))
-        setattr_(self, "labels", _freeze(_owned(as_labels(labels, n), labels)))
+        setattr_(self, "boxes", box_arr)
+        setattr_(self, "scores", score_arr)
+        setattr_(self, "labels", label_arr)
         setattr_(self, "covariances", covs)
         setattr_(self, "extras", _EMPTY_EXTRAS if not fields else MappingProxyType(fields))
 

@@ -98,3 +98,152 @@ def test_greedy_edges_equals_the_twin():
             got = _jit_assign.greedy_edges(r, c, cost[r, c], n_r, n_c, key)
             np.testing.assert_array_equal(got, want, err_msg=f"trial {trial}")
             assert got.dtype == np.int64 and got.shape[1:] == (2,)
+
+
+def _relaxation_problem(rng, n_t, n_d, full):
+    """Track and detection boxes near each other, duplicates included (GIoU ties)."""
+    centre = rng.uniform(0, 300, size=(max(n_t, n_d), 2))
+    size = rng.uniform(20, 60, size=(len(centre), 2))
+    base = np.column_stack([centre, centre + size])
+    t_box = base[rng.integers(0, len(base), n_t)] + rng.normal(0, 3, (n_t, 4)).round()
+    d_box = base[rng.integers(0, len(base), n_d)] + rng.normal(0, 3, (n_d, 4)).round()
+    t_box[:, 2:] = np.maximum(t_box[:, 2:], t_box[:, :2] + 5)
+    d_box[:, 2:] = np.maximum(d_box[:, 2:], d_box[:, :2] + 5)
+
+    def covs(n):
+        c = np.zeros((n, 4, 4))
+        c[:, range(4), range(4)] = rng.uniform(1.0, 40.0, (n, 4))
+        if full:
+            a = rng.normal(size=(n, 4, 4))
+            c = c + a @ a.transpose(0, 2, 1)
+        return 0.5 * (c + c.transpose(0, 2, 1))
+
+    return t_box, covs(n_t), d_box, covs(n_d)
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_relax_greedy_equals_the_composed_relaxation_stage(full):
+    from dataclasses import replace
+
+    from utrack_core import Detections
+    from utrack_core.presets import uncertaintytrack
+    from utrack_core.trackers._backend import kernels
+    from utrack_core.trackers._common import relaxation_match
+
+    base = uncertaintytrack("bytetrack").uncertainty
+    variants = [
+        base,
+        replace(base, greedy_order="input"),
+        replace(base, relaxation_score_weighted=True, relaxation_min_giou=0.1),
+        replace(base, relaxation_min_giou=-0.2, ellipse_prob=0.5),
+    ]
+    numba_k = kernels("numba")
+    rng = np.random.default_rng(7 + full)
+    n_pairs = 0
+    for trial in range(200):
+        n_t, n_d = int(rng.integers(1, 12)), int(rng.integers(1, 12))
+        t_box, t_cov, d_box, d_cov = _relaxation_problem(rng, n_t, n_d + 3, full)
+        dets = Detections(boxes=d_box, scores=rng.uniform(0.1, 1.0, n_d + 3),
+                          labels=rng.integers(0, 2, n_d + 3), covariances=d_cov)
+        det_idx = rng.choice(n_d + 3, size=n_d, replace=False).astype(np.int64)
+        labels = rng.integers(0, 2, n_t) if trial % 3 == 0 else None
+        for unc in variants:
+            # the reference: relaxation_match on the NumPy kernels (kern=None)
+            want = relaxation_match(t_box, t_cov, dets, det_idx, unc, track_labels=labels)
+            got = _jit_assign.relax_greedy(t_box, t_cov, dets, det_idx, unc, labels)
+            np.testing.assert_array_equal(got, want, err_msg=f"trial {trial} {unc}")
+            assert got.dtype == np.int64 and got.shape[1:] == (2,)
+            # and what the numba kernel set's relaxation_match returns through it
+            np.testing.assert_array_equal(
+                relaxation_match(t_box, t_cov, dets, det_idx, unc, track_labels=labels,
+                                 kern=numba_k), want)
+            n_pairs += len(want)
+    assert n_pairs > 500  # the problems really matched
+
+
+def _crowd_stream(n, frames, seed):
+    """Moving boxes with noisy diagonal covariances, a share of them very noisy."""
+    from utrack_core import Detections
+
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, 30 * np.sqrt(n), size=(n, 2))
+    wh = rng.uniform(20, 60, size=(n, 2)) * np.array([1.0, 2.0])
+    vel = rng.normal(0, 3, size=(n, 2))
+    out = []
+    for _ in range(frames):
+        xy = xy + vel
+        seen = rng.random(n) > 0.15
+        k = int(seen.sum())
+        boxes = np.column_stack([xy, xy + wh])[seen] + rng.normal(0, 1.5, size=(k, 4))
+        boxes[:, 2:] = np.maximum(boxes[:, 2:], boxes[:, :2] + 1.0)
+        scores = np.where(rng.random(k) < 0.7, rng.uniform(0.6, 0.95, k),
+                          rng.uniform(0.12, 0.6, k))
+        var = rng.uniform(1, 30, size=(k, 4))
+        var[rng.random(k) < 0.1] *= 100.0
+        covs = np.zeros((k, 4, 4))
+        covs[:, range(4), range(4)] = var
+        out.append(Detections(boxes=boxes, scores=scores, labels=rng.integers(0, 2, k),
+                              covariances=covs))
+    return out
+
+
+def test_relax_stage_equals_the_trackers_own_block():
+    """ByteTrack on the numba kernels with and without the fused stage: the same output."""
+    from dataclasses import replace
+
+    from utrack_core.presets import uncertaintytrack
+    from utrack_core.trackers import ByteTrack
+
+    ut = replace(uncertaintytrack("bytetrack"), backend="numba")
+    u = ut.uncertainty
+    configs = [
+        ut,
+        replace(uncertaintytrack("bytetrack", released=True), backend="numba"),
+        replace(ut, class_aware=True),
+        replace(ut, uncertainty=replace(u, relaxation_max_age=3, relaxation_detections="high")),
+        replace(ut, uncertainty=replace(u, ellipse_filter=False)),
+        replace(ut, uncertainty=replace(u, relaxation_score_weighted=True)),
+    ]
+    streams = [_crowd_stream(30, 80, 1), _crowd_stream(120, 40, 2)]
+    n_fused = 0
+    for cfg in configs:
+        for stream in streams:
+            fused, own = ByteTrack(cfg), ByteTrack(cfg)
+            assert fused._k.relax_stage is not None
+            own._k = replace(own._k, relax_stage=None)  # the tracker's block
+            for f, dets in enumerate(stream):
+                a, b = fused.update(dets), own.update(dets)
+                assert a.ids.tolist() == b.ids.tolist(), f"{cfg} frame {f}"
+                np.testing.assert_array_equal(a.boxes, b.boxes)
+                np.testing.assert_array_equal(a.covariances, b.covariances)
+                np.testing.assert_array_equal(a.detection_index, b.detection_index)
+            assert fused.num_tracks == own.num_tracks
+            n_fused += 1
+    assert n_fused == 2 * len(configs)
+
+
+def test_relax_stage_leaves_large_problems_to_the_sparse_path(monkeypatch):
+    from dataclasses import replace
+
+    from utrack_core.presets import uncertaintytrack
+    from utrack_core.trackers import ByteTrack, _common
+
+    calls = []
+    real = _jit_assign.relax_stage
+
+    def spy(*args):
+        out = real(*args)
+        # handled in the kernel only when there is nothing to match (no candidates)
+        calls.append(out is None or len(out[0]) == 0)
+        return out
+
+    monkeypatch.setattr(_common, "RELAXATION_SPARSE_MIN_CELLS", 0)
+    cfg = replace(uncertaintytrack("bytetrack"), backend="numba")
+    fused, own = ByteTrack(cfg), ByteTrack(cfg)
+    fused._k = replace(fused._k, relax_stage=spy)
+    own._k = replace(own._k, relax_stage=None)
+    for dets in _crowd_stream(50, 40, 3):
+        a, b = fused.update(dets), own.update(dets)
+        assert a.ids.tolist() == b.ids.tolist()
+        np.testing.assert_array_equal(a.boxes, b.boxes)
+    assert calls and all(calls)

@@ -27,6 +27,7 @@ from utrack_core.kalman import (
 from utrack_core.matching import greedy_edges, greedy_ordered, hungarian
 from utrack_core.trackers import _assign, _fastkf, _np_geom
 from utrack_core.trackers._backend import kernels
+from utrack_core.trackers._relative import UncertaintyReference, relative_uncertainty
 
 
 def _boxes(rng, n, scale=100.0):
@@ -76,6 +77,26 @@ def test_relaxed_and_entropy_equal_the_public_functions(kind, kernel_backend):
         np.testing.assert_array_equal(np.argsort(K.entropy(covs, 50), kind="stable"),
                                       np.argsort(want_h, kind="stable"))
     np.testing.assert_array_equal(K.entropy(None, 3), np.zeros(3))
+
+
+@pytest.mark.parametrize("kind", ["zero", "diag", "full"])
+def test_rel_uncertainty_equals_relative_uncertainty_and_the_reference(kind, kernel_backend):
+    K = kernels(kernel_backend)
+    rng = np.random.default_rng(4)
+    boxes, covs = _boxes(rng, 60), _covs(rng, 60, kind)
+    boxes[::7, 2] = boxes[::7, 0]  # zero width: not valid, u = 0 there
+    valid = boxes[:, 2] > boxes[:, 0]
+    mask = rng.random(60) < 0.6
+    u, entering = K.rel_uncertainty(boxes, covs, valid, mask)
+    want = np.zeros(60)
+    want[valid] = relative_uncertainty(boxes[valid], covs[valid])
+    np.testing.assert_array_equal(u, want)  # bit for bit, both back-ends
+    ref = want[mask]
+    np.testing.assert_array_equal(entering, ref[np.isfinite(ref) & (ref > 0)])
+    # ratios_given with these values is ratios() with the mask, state included
+    a, b = UncertaintyReference(), UncertaintyReference()
+    for _ in range(3):
+        np.testing.assert_array_equal(a.ratios(want, mask), b.ratios_given(u, entering))
 
 
 @pytest.mark.parametrize(("fmt", "mode", "kind"), list(itertools.product(

@@ -45,12 +45,16 @@ from ..errors import UtrackError
 from ..matching import greedy_edges
 from . import _assign, _fastkf, _np_geom, _np_track, _warm
 
-__all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
+__all__ = ["ENV_VAR", "FUSED", "Backend", "Kernels", "kernels", "resolve_backend"]
 
 Backend = Literal["auto", "numpy", "numba"]
 #: Environment variable that decides ``backend="auto"`` when set.
 ENV_VAR = "UTRACK_BACKEND"
 _NAMES = ("auto", "numpy", "numba")
+#: Fields of :class:`Kernels` that only the numba set fills: several steps of a tracker
+#: in one compiled call. None on NumPy, where the tracker composes the steps itself (the
+#: reference each fused kernel is tested against).
+FUSED = ("relax_greedy", "relax_stage")
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,6 +90,9 @@ class Kernels:
     relaxed: Callable[[FloatArray, FloatArray | None, float], FloatArray]
     entropy: Callable[[FloatArray | None, int], FloatArray]
     det_noise: Callable[[FloatArray, FloatArray, Any, Any], FloatArray]
+    rel_uncertainty: Callable[
+        [FloatArray, FloatArray, BoolArray, BoolArray], tuple[FloatArray, FloatArray]
+    ]
     # box and state conversions of the trackers (_np_track)
     mean_to_xyxy: Callable[[FloatArray], FloatArray]
     det_xyah: Callable[[FloatArray], FloatArray]
@@ -101,6 +108,20 @@ class Kernels:
         tuple[FloatArray, FloatArray],
     ]
     direction: Callable[[FloatArray, FloatArray], FloatArray]
+    # the relaxation stage's greedy path in one call (numba only; None: composed of the
+    # kernels above by _common.relaxation_match, the reference)
+    relax_greedy: (
+        Callable[
+            [FloatArray, FloatArray, Detections, IntArray, UncertaintyConfig, IntArray | None],
+            IntArray,
+        ]
+        | None
+    ) = None
+    # ByteTrack's tau2 filter + relaxation stage in one call (numba only; None: the
+    # tracker's own block, the reference; see _common.fused_relaxation_stage)
+    relax_stage: Callable[..., tuple[IntArray, IntArray, IntArray, IntArray, IntArray] | None] | (
+        None
+    ) = None
 
 
 def _numba_installed() -> bool:
@@ -211,6 +232,7 @@ def _numpy_kernels() -> Kernels:
         relaxed=_np_geom.relaxed,
         entropy=_np_geom.entropy,
         det_noise=_np_geom.det_noise,
+        rel_uncertainty=_np_geom.rel_uncertainty,
         mean_to_xyxy=_np_track.mean_to_xyxy,
         det_xyah=_np_track.det_xyah,
         xyxy_to_z=_np_track.xyxy_to_z,
@@ -241,6 +263,7 @@ def _numba_kernels() -> Kernels:
         relaxed=_jit_geom.relaxed,
         entropy=_jit_geom.entropy,
         det_noise=_jit_geom.det_noise,
+        rel_uncertainty=_jit_geom.rel_uncertainty,
         mean_to_xyxy=_jit_track.mean_to_xyxy,
         det_xyah=_jit_track.det_xyah,
         xyxy_to_z=_jit_track.xyxy_to_z,
@@ -250,4 +273,6 @@ def _numba_kernels() -> Kernels:
         previous_obs=_jit_track.previous_obs,
         first_round_cost=_jit_track.first_round_cost,
         direction=_jit_track.direction,
+        relax_greedy=_jit_assign.relax_greedy,
+        relax_stage=_jit_assign.relax_stage,
     )

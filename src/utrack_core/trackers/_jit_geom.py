@@ -2,13 +2,14 @@
 
 Each public function here computes what its namesake computes (:func:`._assign.iou_dense`,
 :func:`._np_geom.giou_dense`, :func:`._np_geom.ellipse_masks`, :func:`._np_geom.relaxed`,
-:func:`._np_geom.entropy`, :func:`._np_geom.det_noise`) in one compiled loop instead of a
+:func:`._np_geom.entropy`, :func:`._np_geom.det_noise`, :func:`._np_geom.rel_uncertainty`)
+in one compiled loop instead of a
 sequence of small NumPy calls (at ~50 objects per frame the per-call overhead of NumPy
 dominates). The NumPy functions stay the reference and the default;
 ``tests/trackers/test_jit_geom.py`` compares every function with its twin.
 
-The overlaps, the ellipse masks and the relaxed boxes do the twin's operations in the
-twin's order and are bit identical. :func:`entropy` uses a Cholesky factorisation where
+The overlaps, the ellipse masks, the relaxed boxes and the relative uncertainty do the
+twin's operations in the twin's order and are bit identical. :func:`entropy` uses a Cholesky factorisation where
 the twin uses LAPACK's LU (``slogdet``): the same values to rounding (an error that grows
 with the condition number), the same order of detections (all that the trackers use them
 for; tested), and the same jitter decision except on matrices that are singular only to
@@ -41,7 +42,10 @@ from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 
-__all__ = ["det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense", "relaxed"]
+__all__ = [
+    "det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense", "rel_uncertainty",
+    "relaxed",
+]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -494,3 +498,42 @@ def det_noise(
         RELEASED_ASPECT_VARIANCE,
     )
     return out
+
+
+# --------------------------------------------------------------------------- relative uncertainty
+def _rel_uncertainty_impl(
+    boxes: FloatArray, covs: FloatArray, valid: BoolArray, ref_mask: BoolArray
+) -> tuple[FloatArray, FloatArray]:
+    """``u`` (K,) and its reference values, with the arithmetic of the twin."""
+    k = boxes.shape[0]
+    u = np.zeros(k)
+    ref = np.empty(k)
+    m = 0
+    for n in range(k):
+        if valid[n]:
+            w = boxes[n, 2] - boxes[n, 0]
+            h = boxes[n, 3] - boxes[n, 1]
+            rel = (covs[n, 0, 0] + covs[n, 2, 2]) / (w * w) + (covs[n, 1, 1] + covs[n, 3, 3]) / (
+                h * h
+            )
+            u[n] = math.sqrt(0.25 * rel)
+        if ref_mask[n] and math.isfinite(u[n]) and u[n] > 0.0:
+            ref[m] = u[n]
+            m += 1
+    return u, ref[:m].copy()
+
+
+_rel_uncertainty_nb = _jit(_rel_uncertainty_impl)
+
+
+def rel_uncertainty(
+    boxes: FloatArray, covs: FloatArray, valid: BoolArray, ref_mask: BoolArray
+) -> tuple[FloatArray, FloatArray]:
+    """Relative uncertainty of the `valid` rows and its reference values, in one pass.
+
+    As :func:`._np_geom.rel_uncertainty` (bit identical): ``u`` (K,) is
+    :func:`._relative.relative_uncertainty` on the valid rows and 0 elsewhere, the second
+    array ``u[ref_mask]`` without non-finite and non-positive values, in row order.
+    """
+    u, ref = _rel_uncertainty_nb(boxes, covs, valid, ref_mask)
+    return u, ref

@@ -6,7 +6,8 @@ covariances): :func:`ellipse_masks` of :func:`utrack_core.ellipse.ellipse_filter
 thresholds in one pass), :func:`relaxed` of :func:`utrack_core.ellipse.relax_boxes`,
 :func:`entropy` of :func:`utrack_core.ellipse.gaussian_entropy`, :func:`det_noise` of
 :func:`utrack_core.kalman.detection_measurement_noise` and :func:`giou_pairs` of
-:func:`utrack_core.boxes.box_giou` (``giou_dense`` *is* the function behind
+:func:`utrack_core.boxes.box_giou` and :func:`rel_uncertainty` of
+:func:`._relative.relative_uncertainty` (``giou_dense`` *is* the function behind
 ``box_giou``, re-exported for the kernel set). The public functions are the
 reference: ``tests/trackers/test_kernels.py`` checks each kernel here against its public
 function, and ``tests/trackers/test_jit_geom.py`` each numba twin (:mod:`._jit_geom`)
@@ -26,8 +27,12 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+from ._relative import relative_uncertainty
 
-__all__ = ["det_noise", "ellipse_masks", "entropy", "giou_dense", "giou_pairs", "relaxed"]
+__all__ = [
+    "det_noise", "ellipse_masks", "entropy", "giou_dense", "giou_pairs", "rel_uncertainty",
+    "relaxed",
+]
 
 _TINY = float(np.finfo(np.float64).tiny)
 #: Jacobian rows of the box centre, d(cx, cy) / d(x1, y1, x2, y2), over a zero 4x4.
@@ -154,6 +159,21 @@ def det_noise(
     R.reshape(k, 16)[:, ::5] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + _TINY
     out: FloatArray = 0.5 * (R + R.swapaxes(-1, -2))
     return out
+
+
+def rel_uncertainty(
+    boxes: FloatArray, covs: FloatArray, valid: BoolArray, ref_mask: BoolArray
+) -> tuple[FloatArray, FloatArray]:
+    """Relative uncertainty of the `valid` rows (0 elsewhere), and its reference values.
+
+    Returns ``u`` (K,) from :func:`._relative.relative_uncertainty` on the valid rows,
+    and ``u[ref_mask]`` without its non-finite and non-positive values, in row order
+    (what :meth:`._relative.UncertaintyReference.ratios_given` takes).
+    """
+    u = np.zeros(len(boxes))
+    u[valid] = relative_uncertainty(boxes[valid], covs[valid])
+    ref = u[ref_mask]
+    return u, ref[np.isfinite(ref) & (ref > 0)]
 
 
 def giou_pairs(a: FloatArray, b: FloatArray) -> FloatArray:

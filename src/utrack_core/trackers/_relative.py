@@ -76,7 +76,14 @@ class UncertaintyReference:
         ratio as a noise factor clip it to :data:`RATIO_RANGE`.
         """
         ref = u[reference_mask]
-        ref = ref[np.isfinite(ref) & (ref > 0)]
+        return self.ratios_given(u, ref[np.isfinite(ref) & (ref > 0)])
+
+    def ratios_given(self, u: FloatArray, ref: FloatArray) -> FloatArray:
+        """:meth:`ratios` with the entering values already picked.
+
+        `ref` must be ``u[reference_mask]`` without its non-finite and non-positive
+        entries, in row order (what the trackers' kernels return, ``rel_uncertainty``).
+        """
         if len(ref):
             self._sum += float(np.log(ref).sum())
             self._count += len(ref)

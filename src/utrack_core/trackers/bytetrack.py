@@ -34,8 +34,8 @@ from ..tracks import Tracks
 from . import _assign
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
-from ._common import check_frame, relaxation_match
-from ._relative import UncertaintyReference, noise_factor, relative_uncertainty
+from ._common import check_frame, fused_relaxation_stage, relaxation_match
+from ._relative import UncertaintyReference, noise_factor
 from ._store import TrackStore
 
 __all__ = ["ByteTrack"]
@@ -269,9 +269,8 @@ class ByteTrack:
         if dets.covariances is not None and (
             unc.measurement_noise == "scaled" or unc.birth_max_uncertainty is not None
         ):
-            u = np.zeros(n_det)
-            u[valid] = relative_uncertainty(boxes[valid], dets.covariances[valid])
-            self._ratio = self._reference.ratios(u, high_m)
+            u, entering = k.rel_uncertainty(boxes, dets.covariances, valid, high_m)
+            self._ratio = self._reference.ratios_given(u, entering)
         keep1, keep2 = k.ellipse_masks(dets, unc)
         if keep1 is not None:
             low_m &= keep1
@@ -337,11 +336,20 @@ class ByteTrack:
         upd_rows = [m1_rows, m2_rows, m3_rows]
         upd_dets = [m1_dets, m2_dets, m3_dets]
         refind_relaxed = _EMPTY_INT
+        # The two blocks below in one kernel call where the back-end has it (numba).
+        fused = fused_relaxation_stage(
+            k, unc, dets, s, cfg.class_aware, (rem_high, rem_low, keep2, newly_lost, still_lost),
+            T_tr, frame_id,
+        )
+        if fused is not None:
+            rows, cols, newly_lost, refind_relaxed, rem_high = fused
+            upd_rows.append(rows)
+            upd_dets.append(cols)
         # tau2 filters what is left *after association*; on an empty tracker nothing was
         # associated and births pass tau1 alone (SPEC 2, as the released code).
-        if keep2 is not None and n_old:
+        if fused is None and keep2 is not None and n_old:
             rem_high = rem_high[keep2[rem_high]]
-        if unc.relaxation:
+        if fused is None and unc.relaxation:
             if keep2 is not None:
                 rem_low = rem_low[keep2[rem_low]]
             cand_tracks = np.concatenate([newly_lost, still_lost])
