@@ -13,7 +13,8 @@ separate environment. Every tracker sees the identical stream (same boxes and sc
 frame, same order); only ``update()`` is timed, warm-up frames are excluded, each case is
 repeated (repeats of all cases interleaved) and the median is reported. The clock covers
 what a user's loop does per frame: building the library's input container from the
-frame's arrays (our ``Detections``, with covariances for the UncertaintyTrack variants;
+frame's arrays (our ``Detections``, with covariances for the UncertaintyTrack variants:
+``UT-*`` the paper presets, ``UT-ByteTrack-cal`` the calibrated variant;
 supervision's ``Detections``; norfair's ``Detection`` list) and ``update()``. The cost of
 our ``Detections`` alone is reported too, as is a fresh process's cold start.
 
@@ -174,12 +175,15 @@ def our_cases() -> list[Case]:
         bt = ByteTrackConfig(backend=b)
         oc = OCSORTConfig(backend=b)
         ut_bt = replace(uncertaintytrack("bytetrack"), backend=b)
+        cal_bt = replace(uncertaintytrack("bytetrack", variant="calibrated"), backend=b)
         ut_oc = replace(uncertaintytrack("ocsort"), backend=b)
         cases += [
             Case(f"utrack ByteTrack [{b}]", "bytetrack", True, lambda c=bt: ByteTrack(c), plain,
                  step, v),
             Case(f"utrack UT-ByteTrack [{b}]", "bytetrack", True, lambda c=ut_bt: ByteTrack(c),
                  with_cov, step, v),
+            Case(f"utrack UT-ByteTrack-cal [{b}]", "bytetrack", True,
+                 lambda c=cal_bt: ByteTrack(c), with_cov, step, v),
             Case(f"utrack OC-SORT [{b}]", "ocsort", True, lambda c=oc: OCSORT(c), plain, step, v),
             Case(f"utrack UT-OC-SORT [{b}]", "ocsort", True, lambda c=ut_oc: OCSORT(c),
                  with_cov, step, v),
@@ -412,7 +416,7 @@ def time_cases(
         if "error" in acc and not acc["ms"]:
             r = Result(case.name, case.family, case.ours, 0, math.nan, math.nan, 0, 0,
                        error=acc["error"])
-            log(f"  {case.name:26s} {r.error}")
+            log(f"  {case.name:31s} {r.error}")
         else:
             ms = statistics.median(acc["ms"])
             r = Result(
@@ -425,7 +429,7 @@ def time_cases(
             )
             r.__dict__["warmup_used"] = acc["warm"]
             spread = f"{min(acc['ms']):.3f}-{max(acc['ms']):.3f}"
-            log(f"  {case.name:26s} {ms:9.3f} ms/frame  (repeats {spread}, {r.repeats} "
+            log(f"  {case.name:31s} {ms:9.3f} ms/frame  (repeats {spread}, {r.repeats} "
                 f"repeats, {r.timed_frames} frames, warm-up {acc['warm']}, "
                 f"{r.mean_tracks:.0f} tracks out)")
         results.append(r)
@@ -843,12 +847,16 @@ def check_targets(
                      f"UT-ByteTrack [{b}] N=50 >= 5x trackers ByteTrack")
         ratio_target(50, f"utrack UT-OC-SORT [{b}]", "trackers OC-SORT", 5.0,
                      f"UT-OC-SORT [{b}] N=50 >= 5x trackers OC-SORT")
+        ratio_target(50, f"utrack UT-ByteTrack-cal [{b}]", "trackers ByteTrack", 5.0,
+                     f"UT-ByteTrack-cal [{b}] N=50 >= 5x trackers ByteTrack (calibrated "
+                     "variant; the target names the paper preset)")
         rows = [r for r in results if r.n == 50]
-        pr = paired_ratios(rows, f"utrack ByteTrack [{b}]", f"utrack UT-ByteTrack [{b}]")
-        add(f"UT-ByteTrack [{b}] N=50 <= 1.15x our ByteTrack [{b}]",
-            None if pr is None else pr["median"] <= 1.15,
-            "not timed" if pr is None else
-            f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x)")
+        for ut in ("UT-ByteTrack", "UT-ByteTrack-cal"):
+            pr = paired_ratios(rows, f"utrack ByteTrack [{b}]", f"utrack {ut} [{b}]")
+            add(f"{ut} [{b}] N=50 <= 1.15x our ByteTrack [{b}]",
+                None if pr is None else pr["median"] <= 1.15,
+                "not timed" if pr is None else
+                f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x)")
         for n in (500, 1000):
             peers = [r for r in results if r.n == n and not r.ours and r.family == "bytetrack"
                      and not r.error]
@@ -948,7 +956,7 @@ def print_table(results: list[Result]) -> None:
     for n in sorted({r.n for r in results}):
         print(f"\nN = {n}")
         print(
-            f"  {'tracker':26s} {'ms/frame':>10s} {'frames/s':>10s} {'vs same-algo peer':>18s}"
+            f"  {'tracker':31s} {'ms/frame':>10s} {'frames/s':>10s} {'vs same-algo peer':>18s}"
             f" {'vs any peer':>12s} {'cpu ms':>8s} {'median':>8s} {'reps':>5s}"
         )
         rows = sorted(
@@ -956,10 +964,10 @@ def print_table(results: list[Result]) -> None:
         )
         for r in rows:
             if r.error:
-                print(f"  {r.tracker:26s} failed: {r.error}")
+                print(f"  {r.tracker:31s} failed: {r.error}")
                 continue
             print(
-                f"  {r.tracker:26s} {r.ms_per_frame:10.3f} {r.fps:10.1f} "
+                f"  {r.tracker:31s} {r.ms_per_frame:10.3f} {r.fps:10.1f} "
                 f"{_fmt_ratio(r.__dict__.get('vs_fastest_same_algorithm_peer')):>18s} "
                 f"{_fmt_ratio(r.__dict__.get('vs_fastest_peer')):>12s} "
                 f"{r.cpu_ms_per_frame:8.3f} {r.median_frame_ms:8.3f} {r.repeats:5d}"
@@ -1118,9 +1126,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\nUncertaintyTrack extra cost over the plain baseline (ms/frame):")
     ut_cost: dict[str, dict[str, float]] = {}
     for base, ut in [
-        (f"utrack {a} [{b}]", f"utrack UT-{a} [{b}]")
+        (f"utrack {a} [{b}]", f"utrack UT-{a}{v} [{b}]")
         for b in our_backends()
-        for a in ("ByteTrack", "OC-SORT")
+        for a, v in (("ByteTrack", ""), ("ByteTrack", "-cal"), ("OC-SORT", ""))
     ]:
         for n in ns:
             b = next((r for r in results if r.tracker == base and r.n == n), None)
@@ -1132,7 +1140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 spread = "" if pr is None else (
                     f", per repeat x{pr['median']:.2f} ({pr['min']:.2f}-{pr['max']:.2f})")
                 print(
-                    f"  {ut:22s} N={n:5d}: {u.ms_per_frame:8.3f} vs {b.ms_per_frame:8.3f} "
+                    f"  {ut:31s} N={n:5d}: {u.ms_per_frame:8.3f} vs {b.ms_per_frame:8.3f} "
                     f"(+{extra:.3f} ms, x{u.ms_per_frame / b.ms_per_frame:.2f}{spread})"
                 )
 

@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[2]
 BACKENDS = ["numpy"] + (["numba"] if importlib.util.find_spec("numba") else [])
 OURS = {
     f"utrack {t} [{b}]"
-    for t in ("ByteTrack", "UT-ByteTrack", "OC-SORT", "UT-OC-SORT")
+    for t in ("ByteTrack", "UT-ByteTrack", "UT-ByteTrack-cal", "OC-SORT", "UT-OC-SORT")
     for b in BACKENDS
 }
 

@@ -31,8 +31,6 @@ __all__ = [
 
 #: From this many blocks on, :func:`solve_spd4` uses the vectorised Cholesky solve.
 CHOLESKY_MIN_ROWS = 128
-#: Flat positions of the off-diagonal entries of a 4x4 matrix.
-_OFF_DIAGONAL_4 = np.flatnonzero(~np.eye(4, dtype=bool))
 
 
 def _symmetrise_(cov: FloatArray) -> None:
@@ -143,8 +141,11 @@ def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     """
     K = len(S)
     flat = S.reshape(K, 16)
-    if not flat[:, _OFF_DIAGONAL_4].any():
-        out: FloatArray = B / flat[:, ::5][:, :, None]
+    diag = flat[:, ::5]
+    # Off-diagonal all zero <=> as many nonzeros in all entries as on the diagonal (two
+    # counts: cheaper than gathering the 12 off-diagonal columns).
+    if np.count_nonzero(flat) == np.count_nonzero(diag):
+        out: FloatArray = B / diag[:, :, None]
         return out
     if K >= CHOLESKY_MIN_ROWS:
         with np.errstate(invalid="ignore", divide="ignore"):

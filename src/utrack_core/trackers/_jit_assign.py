@@ -21,7 +21,7 @@ The module imports :mod:`numba`; import it only when numba is installed.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numba
 import numpy as np
@@ -268,7 +268,7 @@ def _relax_greedy_impl(
     scores: FloatArray, det_idx: IntArray, q: float, min_giou: float, weighted: bool,
     t_lab: IntArray, d_lab: IntArray, by_entropy: bool, jitter: float, const: float,
 ) -> IntArray:
-    """The greedy relaxation stage on a dense GIoU matrix, in one pass (see the wrapper)."""
+    """Run the greedy relaxation stage on a dense GIoU matrix, in one pass (see the wrapper)."""
     n_t, n_d = t_box.shape[0], det_idx.shape[0]
     d_box = np.empty((n_d, 4))
     d_cov = np.empty((n_d, 4, 4))
@@ -324,9 +324,10 @@ def relax_greedy(
     unc: UncertaintyConfig,
     track_labels: IntArray | None,
 ) -> IntArray:
-    """The greedy relaxation stage of :func:`._common.relaxation_match` in one compiled call.
+    """Run the greedy relaxation stage of :func:`._common.relaxation_match` in one call.
 
-    For detections with covariances and the dense GIoU matrix (the caller checks both):
+    For detections with covariances and the dense GIoU matrix (the caller checks both,
+    :func:`._common.relaxation_match`):
     relaxes the track and detection boxes (:func:`._jit_geom.relaxed`), takes their GIoU
     (:func:`._jit_geom.giou_dense`), allows the pairs with ``GIoU >= relaxation_min_giou``
     (times the detection score when ``relaxation_score_weighted``; same labels when
@@ -336,10 +337,8 @@ def relax_greedy(
     same order as the composed path, so the same pairs; the composed NumPy path is the
     reference (``tests/trackers/test_jit_assign.py``). Local (row, col) pairs by row.
     """
-    covs = dets.covariances
-    assert covs is not None
     out: IntArray = _relax_greedy_nb(
-        track_boxes, track_covs, dets.boxes, covs, dets.scores,
+        track_boxes, track_covs, dets.boxes, cast("FloatArray", dets.covariances), dets.scores,
         det_idx.astype(np.int64, copy=False), _quantile(unc.ellipse_prob),
         float(unc.relaxation_min_giou), bool(unc.relaxation_score_weighted),
         _NO_LABELS if track_labels is None else track_labels, dets.labels,
@@ -473,11 +472,11 @@ def relax_stage(
         Matched track rows and detection rows, the newly lost tracks that stay lost, the
         lost tracks found again, the high detections left; None when the candidates
         make a problem for the sparse path (``n_t * n_d > max_cells`` with
-        ``relaxation_min_giou > 0``): the caller then runs its own block. The tracker's block on the NumPy kernels is the
-        reference (``tests/trackers/test_jit_assign.py``).
+        ``relaxation_min_giou > 0``): the caller then runs its own block. That block is
+        the reference (``tests/trackers/test_jit_assign.py`` runs the tracker with and
+        without this kernel).
     """
-    covs = dets.covariances
-    assert covs is not None
+    covs = cast("FloatArray", dets.covariances)  # the caller checked: not None
     ok, rows, cols, lost, refind, high = _relax_stage_nb(
         rem_high, rem_low, _NO_MASK if keep2 is None else keep2, n_old > 0,
         newly_lost, still_lost, end_frame, int(frame_id),

@@ -3,17 +3,16 @@
 Each public function here computes what its namesake computes (:func:`._assign.iou_dense`,
 :func:`._np_geom.giou_dense`, :func:`._np_geom.ellipse_masks`, :func:`._np_geom.relaxed`,
 :func:`._np_geom.entropy`, :func:`._np_geom.det_noise`, :func:`._np_geom.rel_uncertainty`)
-in one compiled loop instead of a
-sequence of small NumPy calls (at ~50 objects per frame the per-call overhead of NumPy
-dominates). The NumPy functions stay the reference and the default;
-``tests/trackers/test_jit_geom.py`` compares every function with its twin.
+in one compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame
+the per-call overhead of NumPy dominates). The NumPy functions stay the reference and the
+default; ``tests/trackers/test_jit_geom.py`` compares every function with its twin.
 
 The overlaps, the ellipse masks, the relaxed boxes and the relative uncertainty do the
-twin's operations in the twin's order and are bit identical. :func:`entropy` uses a Cholesky factorisation where
-the twin uses LAPACK's LU (``slogdet``): the same values to rounding (an error that grows
-with the condition number), the same order of detections (all that the trackers use them
-for; tested), and the same jitter decision except on matrices that are singular only to
-rounding (see its notes). :func:`det_noise`
+twin's operations in the twin's order and are bit identical. :func:`entropy` uses a
+Cholesky factorisation where the twin uses LAPACK's LU (``slogdet``): the same values to
+rounding (an error that grows with the condition number), the same order of detections
+(all that the trackers use them for; tested), and the same jitter decision except on
+matrices that are singular only to rounding (see its notes). :func:`det_noise`
 forms the products of ``J C J^T`` in index order with separate multiplications and
 additions, where NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds):
 agreement to rounding, about 1e-13 relative to ``|J| |C| |J|^T``.
