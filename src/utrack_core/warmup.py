@@ -25,10 +25,11 @@ import numpy as np
 __all__ = ["main", "warm_up"]
 
 
-def _stream(frames: int, seed: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Boxes (K, 4), scores (K,), covariances (K, 4, 4) of objects that drift and vanish."""
+def _stream(
+    frames: int, seed: int, n: int = 12
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Boxes (K, 4), scores (K,), covariances (K, 4, 4) of `n` objects that drift and vanish."""
     rng = np.random.default_rng(seed)
-    n = 12
     xy = rng.uniform(0.0, 600.0, (n, 2))
     wh = rng.uniform(20.0, 60.0, (n, 2)) * [1.0, 2.0]
     vel = rng.normal(0.0, 2.0, (n, 2))
@@ -51,11 +52,12 @@ def _configs() -> list[object]:
     from .presets import uncertaintytrack
 
     out: list[object] = []
-    for base, ut in ((ByteTrackConfig(), uncertaintytrack("bytetrack")),
-                     (OCSORTConfig(), uncertaintytrack("ocsort"))):
+    for base, ut, tracker in ((ByteTrackConfig(), uncertaintytrack("bytetrack"), "bytetrack"),
+                              (OCSORTConfig(), uncertaintytrack("ocsort"), "ocsort")):
         variants = [
             base,
             ut,
+            uncertaintytrack(tracker, variant="calibrated"),  # type: ignore[call-overload]
             dataclasses.replace(ut, class_aware=True, uncertainty=dataclasses.replace(
                 ut.uncertainty, mahalanobis_gate=9.49, measurement_noise="released",
                 ellipse_rule="released", births_from_relaxed_boxes=True)),
@@ -80,9 +82,12 @@ def warm_up(frames: int = 30) -> float:
     from .trackers import OCSORT, ByteTrack
 
     t0 = time.perf_counter()
-    data = list(_stream(frames, 0))
+    # 12 objects, then 1 and 2: a store of one row hands the kernels C-contiguous views
+    # where larger ones give strided views, and each layout compiles its own version.
+    streams = [list(_stream(frames, 0)), list(_stream(12, 1, n=1)), list(_stream(12, 2, n=2))]
     for config in _configs():
-        for with_cov in (True, False):
+        for with_cov, data in ((True, streams[0]), (False, streams[0]), (True, streams[1]),
+                               (False, streams[1]), (True, streams[2])):
             tracker = (ByteTrack if isinstance(config, ByteTrackConfig) else OCSORT)(
                 config  # type: ignore[arg-type]
             )
