@@ -516,6 +516,8 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("utrack_core.trackers._assign", "solve_full"),
         ("utrack_core.trackers._assign", "assign_max_weight"),
         ("kernels", "greedy_edges"),
+        ("kernels", "relax_greedy"),  # numba: the whole greedy relaxation match
+        ("kernels", "relax_stage"),  # numba: tau2 filter + relaxation stage of ByteTrack
     ),
     "update": (
         ("kernels", "update_rows"),
@@ -523,7 +525,8 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("kernels", "replay_sort"),
         ("kernels", "det_noise"),
     ),
-    "ellipses": (("kernels", "ellipse_masks"), ("kernels", "relaxed"), ("kernels", "entropy")),
+    "ellipses": (("kernels", "ellipse_masks"), ("kernels", "relaxed"), ("kernels", "entropy"),
+                 ("kernels", "rel_uncertainty")),
 }
 STAGES = tuple(STAGE_FUNCTIONS)
 
@@ -563,7 +566,7 @@ def stage_timers(tracker: Any) -> Iterator[dict[str, float]]:
             attr: wrap(getattr(kern, attr), stage)
             for stage, names in STAGE_FUNCTIONS.items()
             for module_name, attr in names
-            if module_name == "kernels"
+            if module_name == "kernels" and getattr(kern, attr) is not None  # fused: numba
         }
         tracker._k = dataclasses.replace(kern, **fields)
     for stage, names in STAGE_FUNCTIONS.items():

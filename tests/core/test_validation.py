@@ -248,3 +248,49 @@ def test_check_array_field() -> None:
         UtrackError, match=r"extra field 'x' must have a leading dimension 1, got \(\)"
     ):
         check_array_field(5, 1, "x")
+
+
+# ----------------------------------------------------------------------------- fast paths
+def test_the_fast_score_test_decides_as_the_detailed_one() -> None:
+    # The fast path compares float bits as unsigned integers: check its edges.
+    tiny = np.finfo(np.float64).smallest_subnormal
+    ok = [0.0, -0.0, tiny, 0.5, np.nextafter(1.0, 0.0), 1.0]
+    np.testing.assert_array_equal(as_scores(np.array(ok), len(ok)), ok)
+    for bad, shown in ((np.nextafter(1.0, 2.0), "1.0000000000000002"), (-tiny, "-5e-324"),
+                       (np.inf, "inf"), (-np.inf, "-inf"), (np.nan, "nan"),
+                       (-np.nan, "nan")):
+        with pytest.raises(UtrackError, match=rf"must lie in \[0, 1\] \(row 2: {shown}\)"):
+            as_scores(np.array([0.2, 0.7, bad]), 3)
+
+
+def test_the_fast_covariance_test_decides_as_the_full_checks() -> None:
+    from utrack_core._validation import _plainly_valid, _repair_covariances
+
+    rng = np.random.default_rng(12)
+    tiny = np.finfo(np.float64).smallest_subnormal
+    specials = [0.0, -0.0, tiny, 1e300, -tiny, np.inf, np.nan, -1.0]
+    n_fast = 0
+    for trial in range(400):
+        n = int(rng.integers(1, 6))
+        c = np.zeros((n, 4, 4))
+        c[:, range(4), range(4)] = rng.uniform(0.0, 50.0, (n, 4))
+        if trial % 2:
+            c[rng.integers(n), rng.integers(4), rng.integers(4)] = rng.choice(specials)
+        if trial % 5 == 0:
+            c = c + 0.01 * _spd(rng, n)  # full, exactly symmetric
+        if _plainly_valid(c):
+            n_fast += 1
+            # accepted by the fast test: the full checks accept it unchanged, silently
+            np.testing.assert_array_equal(_repair_covariances(c.copy(), "covariances"), c)
+    assert n_fast > 200
+    # the edges: -0.0 on the diagonal goes to the full checks, which accept it
+    c = np.eye(4)[None].copy()
+    c[0, 2, 2] = -0.0
+    assert not _plainly_valid(c)
+    np.testing.assert_array_equal(as_covariances(c, 1), c)
+    for bad, match in ((np.inf, r"contain NaN or inf \(row 0\)"),
+                       (np.nan, r"contain NaN or inf \(row 0\)"),
+                       (-tiny, r"positive semi-definite \(row 0 has a negative variance")):
+        c[0, 2, 2] = bad
+        with pytest.raises(UtrackError, match=match):
+            as_covariances(c, 1)
