@@ -247,3 +247,28 @@ def test_relax_stage_leaves_large_problems_to_the_sparse_path(monkeypatch):
         assert a.ids.tolist() == b.ids.tolist()
         np.testing.assert_array_equal(a.boxes, b.boxes)
     assert calls and all(calls)
+
+
+#: The UncertaintyConfig fields that existed when relax_stage was written; each one that the
+#: tracker's tau2/relaxation block reads is handled by the kernel or by the conditions of
+#: _common.fused_relaxation_stage.
+FIELDS_KNOWN_TO_RELAX_STAGE = {
+    "birth_max_uncertainty", "births_from_relaxed_boxes", "ellipse_filter", "ellipse_prob",
+    "ellipse_rule", "greedy_matching", "greedy_order", "mahalanobis_gate", "measurement_noise",
+    "ocsort_motion_noise", "relaxation", "relaxation_detections", "relaxation_max_age",
+    "relaxation_min_giou", "relaxation_score_weighted", "relaxation_track_box", "tau1", "tau2",
+}
+
+
+def test_a_new_uncertainty_option_is_checked_against_the_fused_stage():
+    from dataclasses import fields
+
+    from utrack_core.config import UncertaintyConfig
+
+    new = {f.name for f in fields(UncertaintyConfig)} - FIELDS_KNOWN_TO_RELAX_STAGE
+    assert not new, (
+        f"new UncertaintyConfig field(s) {sorted(new)}: if ByteTrack's tau2/relaxation block "
+        "reads one, make _jit_assign.relax_stage handle it or _common.fused_relaxation_stage "
+        "return None for it (and add a configuration to "
+        "test_relax_stage_equals_the_trackers_own_block); then list it here"
+    )
