@@ -318,6 +318,7 @@ class Result:
     median_frame_ms: float = math.nan
     cpu_ms_per_frame: float = math.nan
     repeat_ms: list[float] = field(default_factory=list)
+    repeat_cpu_ms: list[float] = field(default_factory=list)
     mean_tracks: float = 0.0
     error: str = ""
 
@@ -425,6 +426,7 @@ def time_cases(
                 median_frame_ms=statistics.median(acc["median"]),
                 cpu_ms_per_frame=statistics.median(acc["cpu"]),
                 repeat_ms=[round(x, 4) for x in acc["ms"]],
+                repeat_cpu_ms=[round(x, 4) for x in acc["cpu"]],
                 mean_tracks=acc["tracks"],
             )
             r.__dict__["warmup_used"] = acc["warm"]
@@ -449,8 +451,12 @@ def paired_ratios(results: list[Result], a: str, b: str) -> dict[str, float] | N
     ratios = [y / x for x, y in zip(ra.repeat_ms, rb.repeat_ms, strict=False) if x > 0]
     if not ratios:
         return None
+    cpu = [y / x for x, y in zip(ra.repeat_cpu_ms, rb.repeat_cpu_ms, strict=False) if x > 0]
     return {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios),
-            "of_medians": rb.ms_per_frame / ra.ms_per_frame, "pairs": len(ratios)}
+            "of_medians": rb.ms_per_frame / ra.ms_per_frame, "pairs": len(ratios),
+            # less exposed to other processes' load (reported beside, never deciding):
+            "of_best_repeats": min(rb.repeat_ms) / min(ra.repeat_ms),
+            "cpu_median": statistics.median(cpu) if cpu else math.nan}
 
 
 def time_detections(stream: list[Frame], repeats: int) -> dict[str, float]:
@@ -825,7 +831,9 @@ def check_targets(
     """The targets of issue #16 (and the earlier large-N and import ones) on this run.
 
     Reported, never asserted. Ratios between trackers are paired per interleaved repeat
-    (:func:`paired_ratios`): the median decides, the min-max range is printed with it.
+    (:func:`paired_ratios`): the median decides, the min-max range is printed with it, and
+    so are the ratio of the two best repeats and the median ratio of CPU (thread) time,
+    which other processes' load disturbs less than wall time.
     """
     out: list[dict[str, Any]] = []
 
@@ -841,7 +849,8 @@ def check_targets(
             return
         add(label, pr["median"] >= factor,
             f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x, "
-            f"{pr['pairs']} pairs) = {slow} / {fast}")
+            f"{pr['pairs']} pairs; best repeats {pr['of_best_repeats']:.2f}x, CPU time "
+            f"{pr['cpu_median']:.2f}x) = {slow} / {fast}")
 
     for b in ("numba", "numpy"):
         ratio_target(50, f"utrack ByteTrack [{b}]", "trackers ByteTrack", 4.0,
@@ -859,7 +868,8 @@ def check_targets(
             add(f"{ut} [{b}] N=50 <= 1.15x our ByteTrack [{b}]",
                 None if pr is None else pr["median"] <= 1.15,
                 "not timed" if pr is None else
-                f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x)")
+                f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x; best repeats "
+                f"{pr['of_best_repeats']:.2f}x, CPU time {pr['cpu_median']:.2f}x)")
         for n in (500, 1000):
             peers = [r for r in results if r.n == n and not r.ours and r.family == "bytetrack"
                      and not r.error]
