@@ -186,8 +186,8 @@ class Detections:
         -----
         Nothing is checked: input that breaks these rules gives wrong tracking results,
         not an error. Anything that comes from a user, a file written by others or a
-        network goes through the constructor, which checks the same rules (about 10 us
-        at N = 50 with covariances, docs/speed.md). The tests check each producer's
+        network goes through the constructor, which checks the same rules (about 12 us
+        at N = 50 with diagonal covariances, docs/speed.md). The tests check each producer's
         output against the constructor's rules.
         """
         obj = object.__new__(cls)
