@@ -170,9 +170,11 @@ def test_track_folder_resumes_after_sigkill(tmp_path):
     for k in range(6):
         assert (out / f"seq{k}.txt").read_bytes() == (ref / f"seq{k}.txt").read_bytes()
     assert len(done_before) <= 6
-    # a SIGKILL may leave a stale temporary file, never a partial result under a real name
+    # a SIGKILL may leave a stale temporary file (of a result or of the settings record,
+    # utrack-run.json), never a partial file under a real name
     for stale in out.glob(".*"):
-        assert stale.name.startswith(".seq") and stale.name.endswith(".tmp")
+        assert stale.name.startswith((".seq", ".utrack-run.json.")), stale.name
+        assert stale.name.endswith(".tmp"), stale.name
 
 
 def test_eval_json_and_csv(tmp_path):
