@@ -364,10 +364,12 @@ def install(shipped: Path, card_fields: dict, log: Tee) -> None:
     card_path = WEIGHTS_DIR / "pets09-person.json"
     if card_path.is_file():
         old = json.loads(card_path.read_text(encoding="utf-8"))
-        keys = ("sha256", "bytes", "command", "train_seconds", "train_config", "evaluation")
-        # reinstalling the same file keeps the record of the model before it
+        keys = ("sha256", "bytes", "command", "train_seconds", "train_config", "calibration",
+                "evaluation", "evaluation_issue_check", "previous")  # fmt: skip
+        # reinstalling the same file keeps the record of the model before it; a new file
+        # keeps the old card (with its own `previous`, so the whole chain stays on record)
         same = old.get("sha256") == sha256(shipped)
-        previous = old.get("previous") if same else {k: old.get(k) for k in keys}
+        previous = old.get("previous") if same else {k: old.get(k) for k in keys if k in old}
     WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
     dst = WEIGHTS_DIR / "pets09-person.pt"
     shutil.copyfile(shipped, dst)
@@ -425,6 +427,41 @@ def detect_variants(checkpoint: Path, positions: tuple[int, int], variants: dict
     return {"configs": configs, "pairs": out}
 
 
+#: The shipped model's row in a card's metrics (cards before issue #18 / since).
+SHIPPED_ROWS = ("fine-tuned + calibration (pets09-person)", "fine-tuned (pets09-person)")
+
+
+def _shipped_row(metrics: dict) -> dict | None:
+    return next((metrics[k] for k in SHIPPED_ROWS if k in metrics), None)
+
+
+def previous_rows(card: dict, label: str) -> dict:
+    """Rows of the earlier models for one evaluation block, from the card being replaced.
+
+    The baseline and the earlier checkpoints are deterministic and were scored by the same
+    code, so their rows are copied, not recomputed: ``second half`` takes the baseline, the
+    replaced model and the models before it (the ``previous`` chain); ``issue check`` the
+    replaced model's ``evaluation_issue_check`` row where its card has one.
+    """
+    rows: dict[str, dict] = {}
+    if label == "issue check":
+        row = _shipped_row((card.get("evaluation_issue_check") or {}).get("metrics", {}))
+        if row is not None:
+            rows[f"previous pets09-person {card['sha256'][:8]} (from its card)"] = row
+        return rows
+    metrics = card["evaluation"]["metrics"]
+    key = "baseline (COCO person, untrained variance)"
+    if key in metrics:
+        rows[key] = metrics[key]
+    entry: dict | None = card
+    while entry:
+        row = _shipped_row(entry.get("evaluation", {}).get("metrics", {}))
+        if row is not None:
+            rows[f"previous pets09-person {entry['sha256'][:8]} (from its card)"] = row
+        entry = entry.get("previous")
+    return rows
+
+
 def install_run(
     run_dir: Path,
     log: Tee,
@@ -468,12 +505,8 @@ def install_run(
         gt, ignore = ground_truth(frames)
         log(f"{label}: gt frames {frames[0]}..{frames[-1]} ({len(frames)} frames)")
         metrics = {}
-        if label == "second half" and old_card.get("sha256") != sha256(shipped):
-            old = old_card["evaluation"]["metrics"]
-            metrics["baseline (COCO person, untrained variance)"] = old[
-                "baseline (COCO person, untrained variance)"
-            ]
-            metrics["previous pets09-person (from its card)"] = old["fine-tuned (pets09-person)"]
+        if old_card.get("sha256") != sha256(shipped):
+            metrics.update(previous_rows(old_card, label))
         for name, pairs in found["pairs"].items():
             m = detection_metrics([p for p in pairs if p[0] in frames], gt, ignore)
             m["covariance_scale"] = found["configs"][name].covariance_scale
@@ -582,7 +615,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--batch-size", type=int, default=8)
-    parser.add_argument("--trainable", default="variance", choices=["variance", "head", "all"])
+    parser.add_argument("--trainable", default="variance", choices=["variance", "head", "neck", "all"])
     parser.add_argument("--input-size", default="320,416", help="training input H,W")
     parser.add_argument("--num-samples", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)

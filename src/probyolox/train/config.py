@@ -31,7 +31,7 @@ _EMA_RAMP_PER_HORIZON = 0.4
 RegressionLoss = Literal["energy_score", "nll", "l1"]
 BoxLoss = Literal["sample_iou", "iou"]
 #: Fine-tuning mode: only the log-variance branch, the whole head, or everything.
-Trainable = Literal["variance", "head", "all"]
+Trainable = Literal["variance", "head", "neck", "all"]
 
 
 def _check_positive(obj: Any, *names: str, allow_zero: bool = False) -> None:
@@ -247,8 +247,24 @@ class TrainConfig:
     variance_lr_scale : float
         Learning-rate multiplier of the log-variance branch (``head.logvar_preds``), which
         starts from zero weights while everything else is pretrained (1: no difference).
-    trainable : {"variance", "head", "all"}
-        Fine-tuning mode: only the log-variance branch, the whole head, or everything.
+    backbone_lr_scale, neck_lr_scale : float
+        Learning-rate multipliers of the CSPDarknet backbone (``backbone.backbone.*``) and
+        of the PAFPN neck (the rest of ``backbone.*``); 1: no difference. A checkpoint
+        converted from ONNX has its batch norms folded into the convolutions, so nothing
+        normalises the activations of a layer whose weights move: the folded stem sees the
+        raw 0-255 input, and the backbone diverges at the head's learning rate
+        (``docs/training.md``, "Fine-tuning more of the network").
+    freeze_stem : bool
+        With ``trainable="all"``: keep the Focus stem frozen. It is the one convolution fed
+        the raw 0-255 pixels; on the converted COCO nano its gradient is about 4000 times
+        its weight norm against 0.06-0.2 for the other layers (``docs/training.md``), so
+        any learning rate that moves the rest of the network wrecks it.
+    grad_clip_norm : float, optional
+        Clip the global gradient norm of the trainable parameters to this value before each
+        step (``torch.nn.utils.clip_grad_norm_``; YOLOX does not clip). None: no clipping.
+    trainable : {"variance", "head", "neck", "all"}
+        Fine-tuning mode: only the log-variance branch, the whole head, the PAFPN neck and
+        the head (CSPDarknet frozen), or everything.
     freeze_bn : bool
         Keep every batch norm in eval mode (running statistics fixed; affine parameters
         still train where the mode allows). Needed for checkpoints converted from ONNX,
@@ -285,6 +301,10 @@ class TrainConfig:
     ema_ramp: float = 2000.0
     ema_horizon: float | None = None
     variance_lr_scale: float = 1.0
+    backbone_lr_scale: float = 1.0
+    neck_lr_scale: float = 1.0
+    grad_clip_norm: float | None = None
+    freeze_stem: bool = False
     trainable: Trainable = "all"
     freeze_bn: bool = True
     input_size: tuple[int, int] = (416, 416)
@@ -303,7 +323,23 @@ class TrainConfig:
         _check_int(self, "log_interval", 1)
         _check_int(self, "checkpoint_interval", 1)
         _check_int(self, "num_workers", 0)
-        _check_positive(self, "basic_lr_per_img", "ema_ramp", "variance_lr_scale")
+        _check_positive(
+            self,
+            "basic_lr_per_img",
+            "ema_ramp",
+            "variance_lr_scale",
+            "backbone_lr_scale",
+            "neck_lr_scale",
+        )
+        if self.grad_clip_norm is not None and not (
+            isinstance(self.grad_clip_norm, (int, float))
+            and not isinstance(self.grad_clip_norm, bool)
+            and math.isfinite(self.grad_clip_norm)
+            and self.grad_clip_norm > 0
+        ):
+            raise ConfigError(
+                f"grad_clip_norm must be a positive number or None, got {self.grad_clip_norm!r}"
+            )
         _check_positive(
             self,
             "warmup_epochs",
@@ -331,7 +367,7 @@ class TrainConfig:
                 f"warmup_epochs ({self.warmup_epochs}) + no_aug_epochs ({self.no_aug_epochs}) "
                 f"must not exceed epochs ({self.epochs})"
             )
-        _check_choice(self, "trainable", ("variance", "head", "all"))
+        _check_choice(self, "trainable", ("variance", "head", "neck", "all"))
         if len(self.input_size) != 2 or any(v <= 0 or v % 32 for v in self.input_size):
             raise ConfigError(
                 f"input_size must be (height, width), positive multiples of 32, got "

@@ -19,7 +19,8 @@ EMA weights alone. ``train_log.jsonl`` records the averaged loss terms every
 
 Fine-tuning modes (``TrainConfig.trainable``): ``"variance"`` trains only
 ``head.logvar_preds`` (the box means, scores and AP stay those of the initial model up to
-the variance's effect on the fused mean); ``"head"`` trains the head; ``"all"`` everything.
+the variance's effect on the fused mean); ``"head"`` trains the head; ``"neck"`` the PAFPN
+neck and the head (the CSPDarknet frozen); ``"all"`` everything.
 Modules without trainable parameters are kept in eval mode.
 """
 
@@ -70,6 +71,10 @@ logger = logging.getLogger(__name__)
 #: Metadata entry of a training checkpoint that holds the resume state.
 TRAIN_STATE_KEY = "train_state"
 _CLS_PREFIX = "head.cls_preds."
+#: The CSPDarknet inside ``YOLOPAFPN`` (frozen by ``trainable="neck"``).
+DARKNET_PREFIX = "backbone.backbone."
+#: Its Focus stem (frozen by ``freeze_stem``).
+STEM_PREFIX = "backbone.backbone.stem."
 _TERMS = ("total", "box", "regression", "obj", "cls", "num_fg")
 
 
@@ -181,21 +186,29 @@ def _plain(value: Any) -> bool:
     return False
 
 
-def set_trainable(model: YOLOX, mode: str, *, variance: bool = True) -> list[str]:
+def set_trainable(
+    model: YOLOX, mode: str, *, variance: bool = True, freeze_stem: bool = False
+) -> list[str]:
     """Set ``requires_grad`` for a fine-tuning mode; returns the trainable parameter names.
 
     Parameters
     ----------
     model : YOLOX
         Modified in place.
-    mode : {"variance", "head", "all"}
-        What trains.
+    mode : {"variance", "head", "neck", "all"}
+        What trains: the log-variance branch, the head, the PAFPN neck and the head (every
+        ``backbone.*`` parameter outside the CSPDarknet ``backbone.backbone.*``), or all.
     variance : bool
         Whether the loss trains the log-variance branch (False for the plain YOLOX losses:
         the branch is then frozen in every mode).
+    freeze_stem : bool
+        Keep the Focus stem (``backbone.backbone.stem.*``, the one convolution that sees the
+        raw 0-255 pixels) frozen in mode ``"all"``.
     """
-    if mode not in ("variance", "head", "all"):
-        raise ConfigError(f"trainable must be 'variance', 'head' or 'all', got {mode!r}")
+    if mode not in ("variance", "head", "neck", "all"):
+        raise ConfigError(
+            f"trainable must be 'variance', 'head', 'neck' or 'all', got {mode!r}"
+        )
     names = []
     for name, param in model.named_parameters():
         is_var = name.startswith(NEW_HEAD_PREFIX)
@@ -205,8 +218,10 @@ def set_trainable(model: YOLOX, mode: str, *, variance: bool = True) -> list[str
             train = False
         elif mode == "head":
             train = name.startswith("head.")
+        elif mode == "neck":
+            train = not name.startswith(DARKNET_PREFIX)
         else:
-            train = True
+            train = not (freeze_stem and name.startswith(STEM_PREFIX))
         param.requires_grad_(train)
         if train:
             names.append(name)
@@ -336,7 +351,12 @@ class Trainer:
         trains_variance = not (
             self.loss_config.regression == "l1" and self.loss_config.box_loss == "iou"
         )
-        self.trainable = set_trainable(model, self.config.trainable, variance=trains_variance)
+        self.trainable = set_trainable(
+            model,
+            self.config.trainable,
+            variance=trains_variance,
+            freeze_stem=self.config.freeze_stem,
+        )
         self.model = model.to(self.device)
         self.criterion = ProbYOLOXCriterion(self.loss_config)
         no_aug_from = self.config.epochs - self.config.no_aug_epochs
@@ -363,6 +383,8 @@ class Trainer:
             weight_decay=self.config.weight_decay,
             nesterov=self.config.nesterov,
             variance_lr_scale=self.config.variance_lr_scale,
+            backbone_lr_scale=self.config.backbone_lr_scale,
+            neck_lr_scale=self.config.neck_lr_scale,
         )
         ema_decay, ema_ramp = self.config.ema_schedule(self.total_iters)
         self.ema = (
@@ -437,15 +459,25 @@ class Trainer:
         self.optimizer.zero_grad(set_to_none=True)
         if self.scaler is not None:
             self.scaler.scale(result.total).backward()  # type: ignore[no-untyped-call]
+            if self.config.grad_clip_norm is not None:
+                self.scaler.unscale_(self.optimizer)
+                self._clip_gradients()
             self.scaler.step(self.optimizer)
             self.scaler.update()
         else:
             result.total.backward()  # type: ignore[no-untyped-call]
+            self._clip_gradients()
             self.optimizer.step()
         if self.ema is not None:
             self.ema.update(self.model)
         self.iteration += 1
         return result, lr
+
+    def _clip_gradients(self) -> None:
+        """Clip the global gradient norm (``grad_clip_norm``); DDP has averaged them already."""
+        if self.config.grad_clip_norm is not None:
+            params = [p for g in self.optimizer.param_groups for p in g["params"]]
+            nn.utils.clip_grad_norm_(params, self.config.grad_clip_norm)
 
     # -- checkpoints ---------------------------------------------------------------------
 

@@ -28,6 +28,8 @@ def build_optimizer(
     weight_decay: float,
     nesterov: bool,
     variance_lr_scale: float = 1.0,
+    backbone_lr_scale: float = 1.0,
+    neck_lr_scale: float = 1.0,
 ) -> torch.optim.SGD:
     """SGD over the trainable parameters in YOLOX's groups.
 
@@ -35,7 +37,9 @@ def build_optimizer(
     convolutions) gets `weight_decay`. Each group carries an ``lr_scale`` (the trainer sets
     ``lr = schedule * lr_scale``): 1, except for the log-variance branch
     (``head.logvar_preds``) when `variance_lr_scale` is not 1, which then gets two groups
-    of its own (weights with decay, biases without).
+    of its own (weights with decay, biases without). `backbone_lr_scale` does the same for
+    the CSPDarknet (``backbone.backbone.*``) and `neck_lr_scale` for the PAFPN neck (the
+    rest of ``backbone.*``).
     """
     groups: dict[tuple[str, float], list[nn.Parameter]] = {}
     seen: set[int] = set()
@@ -44,8 +48,15 @@ def build_optimizer(
             if not param.requires_grad or id(param) in seen:
                 continue
             seen.add(id(param))
-            is_var = f"{module_name}.".startswith("head.logvar_preds.")
-            scale = variance_lr_scale if is_var else 1.0
+            prefix = f"{module_name}."
+            if prefix.startswith("head.logvar_preds."):
+                scale = variance_lr_scale
+            elif prefix.startswith("backbone.backbone."):
+                scale = backbone_lr_scale
+            elif prefix.startswith("backbone."):
+                scale = neck_lr_scale
+            else:
+                scale = 1.0
             if name == "bias":
                 kind = "bias"
             elif isinstance(module, nn.modules.batchnorm._BatchNorm):

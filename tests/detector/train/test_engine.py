@@ -143,6 +143,52 @@ def test_fine_tuning_modes(tiny) -> None:
         set_trainable(model, "variance", variance=False)
     with pytest.raises(ConfigError, match="trainable must be"):
         set_trainable(model, "backbone")
+    names = set_trainable(model, "neck")
+    darknet = {f"backbone.backbone.{n}" for n, _ in model.backbone.backbone.named_parameters()}
+    assert darknet and not darknet & set(names)
+    assert set(names) == {n for n, _ in model.named_parameters()} - darknet
+    assert any(n.startswith("backbone.") for n in names) and any("cls_preds" in n for n in names)
+    names = set_trainable(model, "all", freeze_stem=True)
+    stem = {
+        f"backbone.backbone.stem.{n}" for n, _ in model.backbone.backbone.stem.named_parameters()
+    }
+    assert stem and set(names) == {n for n, _ in model.named_parameters()} - stem
+
+
+def test_backbone_and_neck_learning_rate_scales(tiny) -> None:
+    model = tiny.model()
+    opt = build_optimizer(model, lr=0.01, momentum=0.9, weight_decay=5e-4, nesterov=True,
+                          backbone_lr_scale=0.01, neck_lr_scale=0.1)  # fmt: skip
+    scale_of = {id(p): g["lr_scale"] for g in opt.param_groups for p in g["params"]}
+    for name, param in model.named_parameters():
+        want = (0.01 if name.startswith("backbone.backbone.")
+                else 0.1 if name.startswith("backbone.") else 1.0)  # fmt: skip
+        assert scale_of[id(param)] == want, name
+    # each (kind, scale) pair keeps YOLOX's decay rule
+    for group in opt.param_groups:
+        kinds = {p.ndim for p in group["params"]}
+        if group["weight_decay"]:
+            assert kinds - {1} and group["lr_scale"] in (0.01, 0.1, 1.0)
+
+
+def test_gradient_clipping_bounds_the_step(tiny, tmp_path) -> None:
+    """With momentum 0 and no decay, one SGD step moves the weights by lr * clipped grad."""
+    def one_step(clip):
+        config = small_config(ema=False, momentum=0.0, weight_decay=0.0, nesterov=False,
+                              grad_clip_norm=clip)  # fmt: skip
+        trainer = make_trainer(tiny, tmp_path / str(clip), config=config)
+        images, targets, indices = tiny.batch(trainer.training_set.dataset, range(4))
+        before = [p.detach().clone() for p in trainer.model.parameters()]
+        trainer.train_step(images, targets, indices)
+        lr = trainer.optimizer.param_groups[0]["lr"]
+        moved = zip(trainer.model.parameters(), before, strict=True)
+        return torch.sqrt(sum(((p.detach() - b) ** 2).sum() for p, b in moved)) / lr
+
+    free = float(one_step(None))
+    assert free > 1e-3
+    clipped = float(one_step(free / 10))
+    assert clipped == pytest.approx(free / 10, rel=1e-3)
+    assert float(one_step(free * 10)) == pytest.approx(free, rel=1e-5)
 
 
 def test_optimizer_groups_follow_yolox(tiny) -> None:
@@ -284,3 +330,13 @@ def test_config_errors() -> None:
         AugmentConfig(flip_prob=2)
     assert LossConfig.released().es_norm == "l1" and LossConfig.released().iou_power == 2
     assert TrainConfig(batch_size=64).learning_rate == pytest.approx(0.01)
+    for bad in (0, -1.0, float("inf"), True, "1"):
+        with pytest.raises(ConfigError, match="grad_clip_norm"):
+            TrainConfig(grad_clip_norm=bad)
+    with pytest.raises(ConfigError, match="backbone_lr_scale"):
+        TrainConfig(backbone_lr_scale=0)
+    with pytest.raises(ConfigError, match="neck_lr_scale"):
+        TrainConfig(neck_lr_scale=-1)
+    with pytest.raises(ConfigError, match="trainable"):
+        TrainConfig(trainable="backbone")
+    assert TrainConfig(trainable="neck", grad_clip_norm=10).grad_clip_norm == 10

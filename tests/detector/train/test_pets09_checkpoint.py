@@ -41,7 +41,13 @@ def test_card_and_file_agree() -> None:
     # the model it replaced stays on record, with its own second-half numbers
     previous = card["previous"]
     assert previous["sha256"] != card["sha256"]
-    assert previous["evaluation"]["metrics"]["fine-tuned (pets09-person)"]["ap50"] > 0.9
+    prev_metrics = previous["evaluation"]["metrics"]
+    prev_row = next(
+        prev_metrics[k]
+        for k in ("fine-tuned + calibration (pets09-person)", "fine-tuned (pets09-person)")
+        if k in prev_metrics
+    )
+    assert prev_row["ap50"] > 0.9
     assert bundled_checkpoint_path("no-such-name") is None
     assert list(BUNDLED_CHECKPOINTS) == ["pets09-person"]
 
