@@ -365,7 +365,7 @@ def install(shipped: Path, card_fields: dict, log: Tee) -> None:
     if card_path.is_file():
         old = json.loads(card_path.read_text(encoding="utf-8"))
         keys = ("sha256", "bytes", "command", "train_seconds", "train_config", "calibration",
-                "evaluation", "evaluation_issue_check", "previous")  # fmt: skip
+                "selection", "evaluation", "evaluation_issue_check", "previous")  # fmt: skip
         # reinstalling the same file keeps the record of the model before it; a new file
         # keeps the old card (with its own `previous`, so the whole chain stays on record)
         same = old.get("sha256") == sha256(shipped)
@@ -462,6 +462,94 @@ def previous_rows(card: dict, label: str) -> dict:
     return rows
 
 
+def cross_fit_calibration(run_dir: Path, holdout_dir: Path, log: Tee, threads: int) -> int:
+    """Rescale a finished run's stored calibration by a holdout run's seen/unseen ratio.
+
+    The calibration of ``run_dir`` was fitted on its own training frames, which its
+    weights have seen. `holdout_dir` is a ``--holdout`` run of the same recipe: its model is
+    detected (uncalibrated) on its training frames and on its holdout frames (all inside the
+    first half), both fits are made with the method of the stored calibration, and the
+    stored scale is multiplied by ``holdout fit / training fit``. Nothing of the second half
+    is read. The checkpoint and ``results.json`` of `run_dir` are rewritten (the
+    training-frame fit stays in the metadata as ``covariance_calibration_training_fit``).
+    """
+    import dataclasses
+
+    from probyolox import Detector, PostprocessConfig
+    from probyolox.calibration import (
+        CALIBRATION_KEY,
+        CovarianceCalibration,
+        fit_covariance_calibration,
+    )
+    from probyolox.checkpoint import load_checkpoint, save_checkpoint
+
+    torch.set_num_threads(threads)
+    summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
+    shipped = run_dir / "pets09-person.pt"
+    if sha256(shipped) != summary["checkpoint_sha256"]:
+        raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
+    ckpt = load_checkpoint(shipped)
+    if CALIBRATION_KEY not in ckpt.metadata:
+        raise SystemExit(f"{shipped} has no stored calibration to rescale")
+    if "covariance_calibration_training_fit" in ckpt.metadata:
+        raise SystemExit(f"{shipped} was cross-fitted already")
+    stored = CovarianceCalibration.from_mapping(ckpt.metadata[CALIBRATION_KEY])
+    held = json.loads((holdout_dir / "results.json").read_text(encoding="utf-8"))
+    if "--holdout" not in held["command"]:
+        raise SystemExit(f"{holdout_dir} is not a --holdout run")
+    log(f"cross-fitting the calibration of {run_dir} with the holdout run {holdout_dir}")
+    log(f"  run:          {summary['command']}")
+    log(f"  holdout run:  {held['command']}")
+    frames_of = held["evaluation"]["frames"]  # "gt A..B (video positions a..b)"
+    positions = frames_of.split("video positions ")[1].rstrip(")").split("..")
+    val = (int(positions[0]), int(positions[1]) + 1)
+    train = (split_positions()["train"][0], val[0])
+    raw = Detector.from_checkpoint(
+        holdout_dir / "pets09-person.pt",
+        device="cpu",
+        postprocess=PostprocessConfig(calibration="none"),
+    )
+    fits = {}
+    for label, pos in (("training frames", train), ("holdout frames", val)):
+        frames = range(pos[0] + 1, pos[1] + 1)
+        gt, ignore = ground_truth(frames)
+        pairs = matched_pairs(detect(raw, pos), gt, ignore)
+        fits[label] = fit_covariance_calibration(
+            *pairs, method=stored.method, per_coordinate=stored.per_coordinate
+        )
+        log(f"  holdout run, fit on its {label} (gt {frames[0]}..{frames[-1]}, "
+            f"{len(pairs[0])} pairs): {[round(v, 4) for v in fits[label].scale]}")  # fmt: skip
+    ratio = [u / t for u, t in zip(fits["holdout frames"].scale, fits["training frames"].scale,
+                                   strict=True)]  # fmt: skip
+    new = dataclasses.replace(
+        stored,
+        scale=tuple(s * r for s, r in zip(stored.scale, ratio, strict=True)),
+        fitted_on=f"{stored.fitted_on}; cross-fitted: times {[round(r, 4) for r in ratio]}, the "
+        f"ratio of the fits on the holdout and on the training frames of the holdout run "
+        f"{held['command']!r} (frames inside the first half only)",
+    )
+    log(f"  stored scale {[round(v, 4) for v in stored.scale]} x {[round(r, 4) for r in ratio]}"
+        f" -> {[round(v, 4) for v in new.scale]}")  # fmt: skip
+    meta = {k: v for k, v in ckpt.metadata.items()
+            if k not in ("format_version", "model_config", "class_names")}  # fmt: skip
+    meta["covariance_calibration_training_fit"] = stored.to_dict()
+    meta[CALIBRATION_KEY] = new.to_dict()
+    tmp = shipped.with_suffix(".pt.tmp")
+    # the file stores float16 weights; loading upcast them, compact_state casts back exactly
+    save_checkpoint(tmp, compact_state(ckpt.state_dict), model_config=ckpt.model_config,
+                    class_names=ckpt.class_names, metadata=meta)  # fmt: skip
+    os.replace(tmp, shipped)
+    summary["checkpoint_sha256"] = sha256(shipped)
+    summary["calibration"] = new.to_dict()
+    summary["calibration_training_fit"] = stored.to_dict()
+    summary["cross_fit_command"] = " ".join(shlex.quote(a) for a in sys.argv)
+    tmp_json = run_dir / "results.json.tmp"
+    tmp_json.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp_json, run_dir / "results.json")
+    log(f"  rewrote {shipped} (sha256 {summary['checkpoint_sha256']})")
+    return 0
+
+
 def install_run(
     run_dir: Path,
     log: Tee,
@@ -469,6 +557,7 @@ def install_run(
     threads: int,
     limit: int | None = None,
     selection: list[Path] | None = None,
+    note: str | None = None,
 ) -> int:
     """Evaluate a selection run's model on the second half and ship it (``--install-run``).
 
@@ -505,8 +594,10 @@ def install_run(
         gt, ignore = ground_truth(frames)
         log(f"{label}: gt frames {frames[0]}..{frames[-1]} ({len(frames)} frames)")
         metrics = {}
-        if old_card.get("sha256") != sha256(shipped):
-            metrics.update(previous_rows(old_card, label))
+        # the card being replaced, or on a reinstall of the same file the one before it
+        replaced = old_card if old_card.get("sha256") != sha256(shipped) else old_card.get("previous")
+        if replaced:
+            metrics.update(previous_rows(replaced, label))
         for name, pairs in found["pairs"].items():
             m = detection_metrics([p for p in pairs if p[0] in frames], gt, ignore)
             m["covariance_scale"] = found["configs"][name].covariance_scale
@@ -523,6 +614,11 @@ def install_run(
         json.dumps(blocks, indent=1) + "\n", encoding="utf-8"
     )
     fields = {k: summary.get(k) for k in CARD_FIELDS if k != "evaluation"}
+    for key in ("calibration_training_fit", "cross_fit_command"):  # --cross-fit-calibration
+        if key in summary:
+            fields[key] = summary[key]
+    if note:
+        fields["note"] = note
     from probyolox.calibration import CALIBRATION_KEY
 
     fields["calibration"] = ckpt.metadata.get(CALIBRATION_KEY)  # what the file really holds
@@ -586,6 +682,13 @@ def write_markdown_card(card: dict, path: Path) -> None:
         f"{cal['fitted_on']}"
     )
     previous = card.get("previous") or {}
+    note = ""
+    if card.get("calibration_training_fit"):
+        fit = card["calibration_training_fit"]
+        note += (f"- the training-frame fit before cross-fitting: variance scale "
+                 f"{[round(v, 4) for v in fit['scale']]}\n")  # fmt: skip
+    if card.get("note"):
+        note += f"- note: {card['note']}\n"
     text = f"""# `{card["name"]}`
 
 {card["architecture"]}.
@@ -596,7 +699,7 @@ def write_markdown_card(card: dict, path: Path) -> None:
 - command: `{card["command"]}` ({card["train_seconds"] / 60:.1f} min of training)
 - installed with: `{card.get("install_command", card["command"])}`
 - covariance calibration (stored in the checkpoint, applied by `Detector`): {calibration}
-- environment: torch {card["environment"]["torch"]}, {card["environment"]["cpu"]},
+{note}- environment: torch {card["environment"]["torch"]}, {card["environment"]["cpu"]},
   {card["environment"]["torch_threads"]} thread(s)
 - previous model: sha256 `{previous.get("sha256")}`, `{previous.get("command")}` (its
   numbers: the "previous" row; its full card is under `previous` in the JSON card)
@@ -678,6 +781,19 @@ def main(argv: list[str] | None = None) -> int:
         help="evaluate the model of a finished --holdout run (its --output-dir) on the second "
         "half and install it",
     )
+    parser.add_argument(
+        "--cross-fit-calibration",
+        type=Path,
+        nargs=2,
+        default=None,
+        metavar=("RUN_DIR", "HOLDOUT_DIR"),
+        help="rescale the stored calibration of the finished run RUN_DIR by the ratio of the "
+        "fits on the holdout and on the training frames of the --holdout run HOLDOUT_DIR "
+        "(first half only), then exit",
+    )
+    parser.add_argument(
+        "--note", default=None, help="with --install-run: a remark for the model card"
+    )
     parser.add_argument("--install", action="store_true", help="ship the result in the package")
     parser.add_argument("--evaluate-only", default=None, metavar="CKPT")
     parser.add_argument(
@@ -717,9 +833,12 @@ def main(argv: list[str] | None = None) -> int:
     log(f"command: {command}")
     log(f"started: {time.strftime('%Y-%m-%d %H:%M:%S %Z')}")
     log("environment: " + json.dumps(env))
+    if args.cross_fit_calibration is not None:
+        return cross_fit_calibration(*args.cross_fit_calibration, log, args.eval_threads)
     if args.install_run is not None:
         return install_run(
-            args.install_run, log, command, args.eval_threads, args.val_limit, args.selection
+            args.install_run, log, command, args.eval_threads, args.val_limit, args.selection,
+            args.note,
         )
     if args.score_detections is not None:
         from utrack_core.io import read_detections

@@ -257,7 +257,7 @@ class TrainConfig:
     freeze_stem : bool
         With ``trainable="all"``: keep the Focus stem frozen. It is the one convolution fed
         the raw 0-255 pixels; on the converted COCO nano its gradient is about 4000 times
-        its weight norm against 0.06-0.2 for the other layers (``docs/training.md``), so
+        its weight norm against medians of 0.04-0.2 for the other parts (``docs/training.md``), so
         any learning rate that moves the rest of the network wrecks it.
     grad_clip_norm : float, optional
         Clip the global gradient norm of the trainable parameters to this value before each
