@@ -4,17 +4,22 @@ How the shipped ``pets09-person`` was made (issue #18; ``docs/training.md`` has 
 and wall times). Model selection runs train on the first 80 % of the first half and are
 scored on its last 20 % only; the second half is never read:
 
-    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --trainable head \
-        --set checkpoint_interval=4 --output-dir runs/sel_head
-    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --trainable head \
-        --set checkpoint_interval=4 --set basic_lr_per_img=0.0003125 --output-dir runs/sel_lr2
-    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install-run runs/sel_head
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --holdout 0.2 --set checkpoint_interval=4 \
+        --trainable all --set freeze_stem=true --set backbone_lr_scale=0.3 --output-dir runs/sel_all03
+    (and the other candidates: --trainable neck; backbone_lr_scale=0.1; --epochs 16; mosaic)
 
-The selected run's model itself is shipped (``--install-run``: scored once on the second
-half, then installed); it was not retrained on the whole first half (CPU budget).
+The selected recipe is retrained on the whole first half, its calibration cross-fitted with
+the holdout run, then scored once on the second half and installed:
+
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --trainable all --set freeze_stem=true \
+        --set backbone_lr_scale=0.3 --skip-evaluation --output-dir runs/final_all03
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py \
+        --cross-fit-calibration runs/final_all03 runs/sel_all03
+    nice -n 10 .venv/bin/python benchmarks/train_pets09.py --install-run runs/final_all03 \
+        --selection runs/sel_all03 ...
 
 Defaults: 8 epochs, batch 8, input 320x416 (the 416 letterbox scale of 768x576 frames, less
-padding), ``trainable="variance"`` (``--trainable head`` / ``all`` to fine-tune the means
+padding), ``trainable="variance"`` (``--trainable head`` / ``neck`` / ``all`` to fine-tune the means
 and scores too), ``variance_lr_scale=10``, Energy Score (Euclidean) + Sample-IoU with
 M = 100 samples, YOLOX warm-up (1 epoch) + cosine with the last epoch un-augmented, EMA
 scaled to the run (``ema_horizon=0.1``), frozen batch norms, seed 0, and a one-scale NLL

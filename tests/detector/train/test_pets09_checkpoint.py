@@ -129,3 +129,35 @@ def test_detect_cli_accepts_the_bundled_name(vtest_path, tmp_path, capsys) -> No
     frames = list(read_detections(out))
     assert [f for f, _ in frames] == [399] and len(frames[0][1]) > 0
     assert frames[0][1].covariances.shape[1:] == (4, 4)
+
+
+def test_the_card_keeps_every_previous_model() -> None:
+    """The card chain: the replaced models' rows are copied into a new card's tables."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "train_pets09", ROOT / "benchmarks" / "train_pets09.py"
+    )
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    card = bundled_card("pets09-person")
+    chain = []
+    entry = card
+    while entry:
+        chain.append(entry["sha256"])
+        entry = entry.get("previous")
+    assert len(chain) == len(set(chain)) >= 3  # this model and the two before it
+    rows = bench.previous_rows(card, "second half")
+    shipped = card["evaluation"]["metrics"]["fine-tuned + calibration (pets09-person)"]
+    assert list(rows) == [
+        "baseline (COCO person, untrained variance)",
+        *(f"previous pets09-person {sha[:8]} (from its card)" for sha in chain),
+    ]
+    assert rows[f"previous pets09-person {chain[0][:8]} (from its card)"] == shipped
+    # the rows of the models before this one are the ones in this card
+    for sha in chain[1:]:
+        key = f"previous pets09-person {sha[:8]} (from its card)"
+        assert card["evaluation"]["metrics"][key] == rows[key]
+    check = bench.previous_rows(card, "issue check")
+    assert list(check) == [f"previous pets09-person {chain[0][:8]} (from its card)"]
