@@ -12,10 +12,12 @@ Parts (``--part``):
     ``birth_max_uncertainty`` was chosen, and the OC-SORT Kalman filter options. This is
     the only data the calibrated defaults were chosen on.
 ``stats``
-    On the same MOT17 covariances: how many high-score detections fail the paper's tau1
+    On the same MOT17 covariances (and the matched detections they are fitted on): how many high-score detections fail the paper's tau1
     and tau2 (paper rule), how many of those are true positives (IoU >= 0.5 with a
     pedestrian of the val-half ground truth), and the detector's area variance ``R_ss`` in
-    OC-SORT's ``[cx, cy, s, r]`` against SORT's fixed ``R_ss = 10`` px^4.
+    OC-SORT's ``[cx, cy, s, r]`` against SORT's fixed ``R_ss = 10`` px^4; and how much of
+    a detection's box error is new from one frame to the next (lag-1 statistics of the
+    errors of the same person in consecutive frames).
 ``switches``
     On the same MOT17 covariances: the anatomy of the identity switches of ByteTrack and
     OC-SORT, baseline and calibrated. Per frame, ground-truth pedestrians (class 1,
@@ -120,6 +122,19 @@ def _rows() -> list[tuple[str, str, Any]]:
          R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise="xyah",
                             birth_max_uncertainty=1.5))),
     ]
+    # The detector R scaled to the share of the error that is new in each frame (the
+    # lag-1 statistics of --part stats: 0.13 on MOT17), and two rounder values.
+    for scale in (0.5, 0.25, 0.13):
+        rows.append(("ocsort", f"KF xyah + jacobian x{scale}",
+                     R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise="xyah",
+                                        measurement_noise_scale=scale))))
+    rows.append(("ocsort", "KF xyah + jacobian x0.13 + birth gate 1.5",
+                 R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise="xyah",
+                                    measurement_noise_scale=0.13, birth_max_uncertainty=1.5))))
+    for scale in (0.5, 0.13):
+        rows.append(("bytetrack", f"KF jacobian x{scale}",
+                     R(b, uncertainty=U(measurement_noise="jacobian",
+                                        measurement_noise_scale=scale))))
     return rows
 
 
@@ -317,6 +332,51 @@ def _switch_anatomy(cfg: Any, dets: Path, gt: Path, names: list[str]) -> dict[st
     return dict(kinds)
 
 
+def _temporal_share(data: Path) -> dict[str, float]:
+    """How much of the detectors' box error is new in each frame (MOT17 val halves).
+
+    Matched detections (``collect_matches``) of consecutive frames are paired through their
+    ground-truth boxes (IoU > 0.8: the same person); for the normalised corner errors
+    ``e = (gt - det) / (w, h, w, h)``, the lag-1 correlation and the share of the variance
+    that changes from one frame to the next, ``var(e_t+1 - e_t) / 2 / var(e)`` (1 for white
+    noise, 0 for a constant bias), pooled over sequences and corners.
+    """
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+
+    sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
+                             data / "MOT17" / "train")
+    firsts, seconds = [], []
+    for s in sources:
+        m = collect_matches(s, split_frames(s.gt_dir, "second_half"))
+        g = m.gt_boxes
+        size = np.stack([g[:, 2] - g[:, 0], g[:, 3] - g[:, 1]] * 2, axis=1)  # (w, h, w, h)
+        err = m.errors / size
+        rows_of = {int(f): np.flatnonzero(m.frames == f) for f in np.unique(m.frames)}
+        for f, a in rows_of.items():
+            b = rows_of.get(f + 1)
+            if b is None:
+                continue
+            iou = box_iou(g[a], g[b])
+            j = iou.argmax(axis=1)
+            same = iou[np.arange(len(a)), j] > 0.8
+            firsts.append(err[a[same]])
+            seconds.append(err[b[j[same]]])
+    e1, e2 = np.concatenate(firsts), np.concatenate(seconds)
+    both = np.concatenate([e1, e2])
+    out = {
+        "pairs": float(len(e1)),
+        "lag1_correlation": float(np.mean([np.corrcoef(e1[:, k], e2[:, k])[0, 1]
+                                           for k in range(4)])),
+        "new_share_of_variance": float(np.mean(np.var(e2 - e1, axis=0) / 2
+                                               / np.var(both, axis=0))),
+    }
+    for k, v in out.items():
+        print(f"  {k}: {v:.4g}")
+    return out
+
+
 def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     """MOT15 SORT-FRCNN detections with a covariance model fitted on all of MOT17."""
     sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
@@ -367,6 +427,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.part in ("all", "stats"):
             print("\nMOT17 val halves, paper ellipse rule, high-score detections (> 0.6)")
             stats = _filter_stats(dets, gt, names)
+            print("\nMOT17 val halves: how much of the box error is new in each frame")
+            stats.update(_temporal_share(args.data))
         if args.part in ("all", "switches"):
             print("\nMOT17 half-val identity switches by kind (CLEAR matching, no distractor "
                   "preprocessing)")

@@ -147,6 +147,13 @@ class UncertaintyConfig:
         one (None: off). Scale-free: the reference is the geometric mean over the
         sequence's high-score detections so far, so one value transfers between
         detectors whose covariances are calibrated.
+    measurement_noise_scale : float
+        Multiplies the detector's measurement noise (``"jacobian"``/``"released"``) in
+        every Kalman update; births' initial covariance and the gates keep it unscaled.
+        Default 1 (the covariance as given). A calibrated box error is mostly a bias that
+        persists from frame to frame (MOT17: lag-1 correlation 0.87, only 13 % of the error
+        variance is new in each frame; docs/results_mot17.md), while the filter treats R as
+        white noise: a value below 1 keeps only that share.
     uncertain_birth_hits : int or None
         With `birth_max_uncertainty`: a detection above the limit is not refused a track
         but starts a *tentative* one that must be matched on this many further frames in
@@ -173,6 +180,7 @@ class UncertaintyConfig:
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
     birth_max_uncertainty: float | None = None
     uncertain_birth_hits: int | None = None
+    measurement_noise_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled"):
@@ -201,6 +209,11 @@ class UncertaintyConfig:
         bmu = self.birth_max_uncertainty
         if bmu is not None and not (_is_number(bmu) and math.isfinite(bmu) and bmu > 0):
             raise UtrackError(f"birth_max_uncertainty must be positive or None, got {bmu!r}")
+        mns = self.measurement_noise_scale
+        if not (_is_number(mns) and math.isfinite(mns) and mns > 0):
+            raise UtrackError(
+                f"measurement_noise_scale must be a finite positive number, got {mns!r}"
+            )
         ubh = self.uncertain_birth_hits
         if ubh is not None and not (_is_int(ubh) and ubh >= 1):
             raise UtrackError(f"uncertain_birth_hits must be an integer >= 1 or None, got {ubh!r}")

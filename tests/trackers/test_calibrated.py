@@ -391,3 +391,46 @@ def test_ocsort_xyah_replay_equals_step_by_step_filtering():
 def test_ocsort_default_filter_is_unchanged_by_the_xyah_option():
     assert OCSORT(baseline("ocsort"))._store.mean.shape == (0, 7)
     assert UncertaintyConfig(ocsort_motion_noise="xyah").any_enabled
+
+
+# ------------------------------------------------------------ measurement_noise_scale
+
+
+def _posterior_shift(kind: str, scale: float, **unc) -> float:
+    """How far (px) one update pulls the state's centre x towards a detection 10 px away."""
+    t = tracker(kind, measurement_noise="jacobian", measurement_noise_scale=scale, **unc)
+    for _ in range(3):
+        t.update(dets([BOX], [0.9], [cov_rel(0.05)]))
+    before = t._store.mean[0, 0]
+    t.update(dets([at(10)], [0.9], [cov_rel(0.05)]))
+    return float(t._store.mean[0, 0] - before)
+
+
+@pytest.mark.parametrize(("kind", "unc"), [
+    ("bytetrack", {}), ("ocsort", {}), ("ocsort", {"ocsort_motion_noise": "xyah"}),
+])
+def test_smaller_noise_scale_follows_the_detection_more(kind, unc):
+    full = _posterior_shift(kind, 1.0, **unc)
+    quarter = _posterior_shift(kind, 0.25, **unc)
+    assert 0.0 < full < quarter <= 10.0 + 1e-9
+
+
+def test_noise_scale_leaves_births_and_fixed_noise_alone():
+    a = tracker("bytetrack", measurement_noise="jacobian", measurement_noise_scale=0.25)
+    b = tracker("bytetrack", measurement_noise="jacobian")
+    a.update(dets([BOX], [0.9], [cov_rel(0.05)]))
+    b.update(dets([BOX], [0.9], [cov_rel(0.05)]))
+    np.testing.assert_array_equal(a._store.cov, b._store.cov)  # P0 = the detection's S
+    # without the detector's covariance in the filter the scale has nothing to scale
+    c = tracker("ocsort", measurement_noise_scale=0.25)
+    d = tracker("ocsort")
+    for i in range(4):
+        c.update(dets([at(3 * i)], [0.9], [cov_rel(0.05)]))
+        d.update(dets([at(3 * i)], [0.9], [cov_rel(0.05)]))
+    np.testing.assert_array_equal(c._store.mean, d._store.mean)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan"), "0.5", True])
+def test_noise_scale_is_validated(bad):
+    with pytest.raises(UtrackError, match="measurement_noise_scale must be a finite positive"):
+        UncertaintyConfig(measurement_noise_scale=bad)

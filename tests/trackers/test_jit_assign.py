@@ -258,6 +258,7 @@ FIELDS_KNOWN_TO_RELAX_STAGE = {
     "ocsort_motion_noise", "relaxation", "relaxation_detections", "relaxation_max_age",
     "relaxation_min_giou", "relaxation_score_weighted", "relaxation_track_box", "tau1", "tau2",
     "uncertain_birth_hits",  # read by the births block only, after the fused stage
+    "measurement_noise_scale",  # read by the Kalman update only
 }
 
 

@@ -145,9 +145,11 @@ class ByteTrack:
     ) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
         if mode in ("jacobian", "released") and dets.covariances is not None and len(det_idx):
-            return self._k.det_noise(
+            R_det = self._k.det_noise(
                 dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode
             )
+            scale = self.config.uncertainty.measurement_noise_scale
+            return R_det if scale == 1.0 else R_det * scale
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(prior_mean)
         h = prior_mean[:, 3]

@@ -162,8 +162,15 @@ class OCSORT:
         """R (K, 4, 4) in ``[cx, cy, a, h]``: the detector's, else ByteTrack's of `prior`."""
         mode = self.config.uncertainty.measurement_noise
         if mode in ("jacobian", "released") and dets.covariances is not None and len(idx):
-            return self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcyah", mode)
+            return self._scaled(
+                self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcyah", mode)
+            )
         return self.motion_xyah.fixed_measurement_noise(prior)
+
+    def _scaled(self, R_det: FloatArray) -> FloatArray:
+        """`R_det` times ``measurement_noise_scale`` (unchanged at 1)."""
+        scale = self.config.uncertainty.measurement_noise_scale
+        return R_det if scale == 1.0 else R_det * scale
 
     def _det_R(self, dets: Detections, idx: IntArray) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
@@ -173,7 +180,9 @@ class OCSORT:
             return R
         if mode in ("fixed", "scaled") or dets.covariances is None or len(idx) == 0:
             return self._fixed_R(len(idx))
-        return self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcysr", mode)
+        return self._scaled(
+            self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcysr", mode)
+        )
 
     def _observe(self, s: TrackStore, rows: IntArray, dets: Detections, idx: IntArray) -> None:
         """``KalmanBoxTracker.update(bbox)`` for matched rows (in place on the store arrays)."""
