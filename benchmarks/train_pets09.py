@@ -467,6 +467,15 @@ def previous_rows(card: dict, label: str) -> dict:
     return rows
 
 
+def _finished_run(run_dir: Path) -> tuple[dict, Path]:
+    """``results.json`` of a finished run and its checkpoint, checked against each other."""
+    summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
+    shipped = run_dir / "pets09-person.pt"
+    if sha256(shipped) != summary["checkpoint_sha256"]:
+        raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
+    return summary, shipped
+
+
 def cross_fit_calibration(run_dir: Path, holdout_dir: Path, log: Tee, threads: int) -> int:
     """Rescale a finished run's stored calibration by a holdout run's seen/unseen ratio.
 
@@ -489,10 +498,7 @@ def cross_fit_calibration(run_dir: Path, holdout_dir: Path, log: Tee, threads: i
     from probyolox.checkpoint import load_checkpoint, save_checkpoint
 
     torch.set_num_threads(threads)
-    summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
-    shipped = run_dir / "pets09-person.pt"
-    if sha256(shipped) != summary["checkpoint_sha256"]:
-        raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
+    summary, shipped = _finished_run(run_dir)
     ckpt = load_checkpoint(shipped)
     if CALIBRATION_KEY not in ckpt.metadata:
         raise SystemExit(f"{shipped} has no stored calibration to rescale")
@@ -574,10 +580,7 @@ def install_run(
     the previous card.
     """
     torch.set_num_threads(threads)
-    summary = json.loads((run_dir / "results.json").read_text(encoding="utf-8"))
-    shipped = run_dir / "pets09-person.pt"
-    if sha256(shipped) != summary["checkpoint_sha256"]:
-        raise SystemExit(f"{shipped} is not the checkpoint its results.json describes")
+    summary, shipped = _finished_run(run_dir)
     from probyolox.checkpoint import load_checkpoint
 
     ckpt = load_checkpoint(shipped)
