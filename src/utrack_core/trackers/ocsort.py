@@ -37,7 +37,7 @@ from . import _assign
 from ._assign import assign_max_weight, best_solver, iou_pairs, solve_full
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
-from ._relative import UncertaintyReference, noise_factor, relative_uncertainty
+from ._relative import UncertaintyReference, noise_factor
 from ._store import TrackStore
 
 __all__ = ["OCSORT"]
@@ -509,9 +509,8 @@ class OCSORT:
         if dets.covariances is not None and (
             unc.measurement_noise == "scaled" or unc.birth_max_uncertainty is not None
         ):
-            u = np.zeros(len(dets))
-            u[valid] = relative_uncertainty(boxes[valid], dets.covariances[valid])
-            self._ratio = self._reference.ratios(u, high_m)
+            u, entering = k.rel_uncertainty(boxes, dets.covariances, valid, high_m)
+            self._ratio = self._reference.ratios_given(u, entering)
         keep1, keep2 = k.ellipse_masks(dets, unc)
         if keep1 is not None:
             high_m &= keep1
