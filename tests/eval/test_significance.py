@@ -143,3 +143,13 @@ def test_recombination_tracks_trackeval_on_real_scores(reference_dir: Path) -> N
         list(oc.sequences.values()), "HOTA")[0]
     assert abs(approx - want) < 0.05
     assert out["HOTA"].ci_low < want < out["HOTA"].ci_high
+
+
+def test_recombine_checks_its_weights():
+    s = list(SEQS.values())
+    with pytest.raises(UtrackError, match=r"weights must have shape \(B, 3\).*got \(1, 2\)"):
+        recombine(s, "IDF1", np.ones((1, 2)))
+    with pytest.raises(UtrackError, match="at least one sequence"):
+        recombine([], "IDF1")
+    with pytest.raises(UtrackError, match="unknown metric"):
+        recombine(s, "hota")

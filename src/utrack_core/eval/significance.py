@@ -39,7 +39,7 @@ import numpy as np
 
 from .._typing import FloatArray
 from ..errors import UtrackError
-from .results import EvaluationResult, TrackingScores
+from .results import ClassResult, EvaluationResult, TrackingScores
 
 __all__ = ["BOOTSTRAP_METRICS", "PairedDifference", "paired_bootstrap", "recombine"]
 
@@ -112,9 +112,8 @@ class PairedDifference:
         )
 
 
-def _per_sequence(
-    result: EvaluationResult, class_name: str | None, what: str
-) -> dict[str, TrackingScores]:
+def _class_result(result: EvaluationResult, class_name: str | None, what: str) -> ClassResult:
+    """Return the compared class of `result` (its only class when `class_name` is None)."""
     if class_name is None:
         if len(result.per_class) != 1:
             raise UtrackError(
@@ -125,7 +124,7 @@ def _per_sequence(
         raise UtrackError(
             f"{what} has no class {class_name!r} (classes: {sorted(result.per_class)})"
         )
-    return dict(result.per_class[class_name].sequences)
+    return result.per_class[class_name]
 
 
 def _arrays(seqs: Sequence[TrackingScores]) -> dict[str, FloatArray]:
@@ -190,8 +189,15 @@ def recombine(
     """
     if metric not in BOOTSTRAP_METRICS:
         raise UtrackError(f"unknown metric {metric!r}; choose from {', '.join(BOOTSTRAP_METRICS)}")
-    arr = _arrays(scores)
+    if len(scores) == 0:
+        raise UtrackError("recombine needs the scores of at least one sequence")
     w = np.ones((1, len(scores))) if weights is None else np.asarray(weights, dtype=np.float64)
+    if w.ndim != 2 or w.shape[1] != len(scores):
+        raise UtrackError(
+            f"weights must have shape (B, {len(scores)}) (one column per sequence), "
+            f"got {w.shape}"
+        )
+    arr = _arrays(scores)
     return _combine(metric, {k: w @ v for k, v in arr.items()})
 
 
@@ -243,8 +249,9 @@ def paired_bootstrap(
         raise UtrackError(f"n_resamples must be an integer >= 100, got {n_resamples!r}")
     if not (isinstance(confidence, float | int) and 0.0 < float(confidence) < 1.0):
         raise UtrackError(f"confidence must lie in (0, 1), got {confidence!r}")
-    cand = _per_sequence(candidate, class_name, "candidate")
-    base = _per_sequence(baseline, class_name, "baseline")
+    cand_class = _class_result(candidate, class_name, "candidate")
+    base_class = _class_result(baseline, class_name, "baseline")
+    cand, base = dict(cand_class.sequences), dict(base_class.sequences)
     if set(cand) != set(base):
         only_c = sorted(set(cand) - set(base))
         only_b = sorted(set(base) - set(cand))
@@ -277,8 +284,8 @@ def paired_bootstrap(
         lo, hi = np.quantile(delta, [alpha, 1.0 - alpha])
         out[name] = PairedDifference(
             metric=name,
-            difference=float(getattr(_combined(candidate, class_name), name))
-            - float(getattr(_combined(baseline, class_name), name)),
+            difference=float(getattr(cand_class.combined, name))
+            - float(getattr(base_class.combined, name)),
             ci_low=float(lo),
             ci_high=float(hi),
             confidence=float(confidence),
@@ -292,10 +299,3 @@ def paired_bootstrap(
             seed=seed,
         )
     return out
-
-
-def _combined(result: EvaluationResult, class_name: str | None) -> TrackingScores:
-    """TrackEval's combined scores of `class_name` (the only class when None)."""
-    if class_name is None:
-        return next(iter(result.per_class.values())).combined
-    return result.per_class[class_name].combined
