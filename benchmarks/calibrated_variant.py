@@ -30,8 +30,13 @@ Parts (``--part``):
     MOT15 train (11 sequences, SORT's Faster R-CNN detections), covariance model fitted on
     all of MOT17 (both halves, every sequence): a transfer across datasets and detectors.
     Nothing is chosen here.
+``mot15-indomain``
+    The same MOT15 detections with covariances fitted *in domain*, as a user would fit them
+    for their own detector (``utrack calibrate fit`` by cross-validation): each sequence's
+    model is fitted on the other ten MOT15 sequences (all frames, their own ground truth)
+    and applied to it. Nothing is chosen here either.
 
-For the calibrated presets against their baselines (MOT17 and MOT15), a paired bootstrap
+For the calibrated presets against their baselines (MOT17 and both MOT15 parts), a paired bootstrap
 over sequences (:func:`utrack_core.eval.paired_bootstrap`, 10000 resamples, seed 0) gives
 95 % intervals of the differences and the share of resamples in which the preset wins.
 
@@ -151,7 +156,7 @@ def _significance(recs: list[dict[str, Any]], part: str) -> list[dict[str, Any]]
         seqs = {n: TrackingScores(**s) for n, s in rec["sequences"].items()}
         comb = TrackingScores(**rec["combined"])
         return EvaluationResult(
-            benchmark="MOT15" if part == "mot15" else "MOT17", classes=("pedestrian",),
+            benchmark="MOT15" if part.startswith("mot15") else "MOT17", classes=("pedestrian",),
             combined=comb, sequences=seqs,
             per_class={"pedestrian": ClassResult(combined=comb, sequences=seqs)},
             averaged_classes=("pedestrian",),
@@ -398,12 +403,43 @@ def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     return dets, gt, names
 
 
+def _mot15_indomain_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
+    """MOT15 SORT-FRCNN detections, each sequence's covariance model fitted on the other ten."""
+    gt = data / "MOT15" / "train"
+    sources = find_sequences(data / "MOT15" / "detections" / "sort_frcnn", gt)
+    names = [s.name for s in sources]
+    matched = {s.name: collect_matches(s, split_frames(s.gt_dir, "all")) for s in sources}
+    dets = tmp / "dets15_indomain"
+    dets.mkdir()
+    for s in sources:
+        fit = MatchedDetections.concatenate([matched[n] for n in names if n != s.name])
+        model = fit_model(fit.features, fit.errors, fit.boxes)
+        info = read_seqinfo(s.gt_dir / "seqinfo.ini")
+        apply_model(model, s.detections, dets / f"{s.name}.txt",
+                    (float(info.im_width), float(info.im_height)), min_score=0.1)
+    return dets, gt, names
+
+
+def _mot15_jobs(dets: Path, gt: Path, names: list[str]) -> list[tuple[Any, ...]]:
+    """Baseline, paper and calibrated preset of both trackers on a MOT15 detection set."""
+    jobs: list[tuple[Any, ...]] = []
+    for tr in ("bytetrack", "ocsort"):
+        jobs += [
+            (tr, "baseline", baseline(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
+            (tr, "paper preset", uncertaintytrack(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
+            (tr, "calibrated preset", uncertaintytrack(tr, variant="calibrated"),  # type: ignore[call-overload]
+             dets, gt, names, 0.0, "MOT15"),
+        ]
+    return jobs
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/results/calibrated_variant"))
-    p.add_argument("--part", choices=["all", "mot17", "stats", "switches", "mot15"],
+    p.add_argument("--part",
+                   choices=["all", "mot17", "stats", "switches", "mot15", "mot15-indomain"],
                    default="all")
     p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
     args = p.parse_args(argv)
@@ -447,15 +483,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.part in ("all", "mot15"):
             dets, gt, names = _mot15_data(args.data, tmp)
             print(f"\nMOT15 train, covariance model fitted on MOT17 ({len(names)} sequences)")
-            jobs = []
-            for tr in ("bytetrack", "ocsort"):
-                jobs += [
-                    (tr, "baseline", baseline(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
-                    (tr, "paper preset", uncertaintytrack(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
-                    (tr, "calibrated preset", uncertaintytrack(tr, variant="calibrated"),  # type: ignore[call-overload]
-                     dets, gt, names, 0.0, "MOT15"),
-                ]
-            results["mot15"] = _run(jobs, args.workers)
+            results["mot15"] = _run(_mot15_jobs(dets, gt, names), args.workers)
+        if args.part in ("all", "mot15-indomain"):
+            dets, gt, names = _mot15_indomain_data(args.data, tmp)
+            print(f"\nMOT15 train, leave-one-sequence-out covariance models fitted on MOT15 "
+                  f"({len(names)} sequences)")
+            results["mot15-indomain"] = _run(_mot15_jobs(dets, gt, names), args.workers)
     for part, recs in results.items():
         significance[part] = _significance(recs, part)
     for part, recs in results.items():

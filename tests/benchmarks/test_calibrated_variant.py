@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from utrack_core import Detections
-from utrack_core.io import write_detections
+from utrack_core.io import read_detections, write_detections
 from utrack_core.presets import baseline
 
 REPO = Path(__file__).resolve().parents[2]
@@ -67,3 +67,45 @@ def test_a_continuous_walk_has_no_switch(tmp_path):
             for f, d in walk for p, b in enumerate(d.boxes)]
     (gt / "SEQ" / "gt" / "gt.txt").write_text("".join(rows))
     assert _bench()._switch_anatomy(baseline("bytetrack"), dets, gt, ["SEQ"]) == {}
+
+
+def test_mot15_indomain_fits_each_sequence_on_the_others(tmp_path, monkeypatch):
+    """Each sequence's covariance model sees the matches of every other sequence, not its own."""
+    bench = _bench()
+    rng = np.random.default_rng(0)
+    counts = {"A": 6, "B": 8, "C": 10}  # frames: each sequence's match count differs
+    people = 4  # the same scene everywhere, so that no model extrapolates
+    for seq, frames in counts.items():
+        gt = tmp_path / "MOT15" / "train" / seq
+        (gt / "gt").mkdir(parents=True)
+        (gt / "seqinfo.ini").write_text(
+            f"[Sequence]\nname={seq}\nframeRate=30\nseqLength={frames}\nimWidth=1000\nimHeight=800\n"
+        )
+        det = tmp_path / "MOT15" / "detections" / "sort_frcnn" / seq
+        det.mkdir(parents=True)
+        g, d = [], []
+        for f in range(1, frames + 1):
+            for p in range(people):
+                x, y = 200.0 + 120 * p, 300.0
+                g.append(f"{f},{p + 1},{x},{y},50,120,1,-1,-1,-1\n")
+                e = rng.normal(0.0, 1.0, 2)
+                d.append(f"{f},-1,{x + e[0]},{y + e[1]},50,120,0.9,-1,-1,-1\n")
+        (gt / "gt" / "gt.txt").write_text("".join(g))
+        (det / "det.txt").write_text("".join(d))
+    fitted = []
+    real_fit = bench.fit_model
+
+    def recording_fit(features, errors, boxes):
+        fitted.append(len(boxes))
+        return real_fit(features, errors, boxes)
+
+    monkeypatch.setattr(bench, "fit_model", recording_fit)
+    (tmp_path / "out").mkdir()
+    dets, gt, names = bench._mot15_indomain_data(tmp_path, tmp_path / "out")
+    assert names == ["A", "B", "C"]
+    total = people * sum(counts.values())
+    assert fitted == [total - people * counts[n] for n in names]
+    for n in names:  # every detection is written, with a covariance
+        frames = read_detections(dets / f"{n}.txt")
+        assert sum(len(d) for _, d in frames) == people * counts[n]
+        assert all(d.covariances is not None for _, d in frames)
