@@ -4,8 +4,9 @@
 sequence and scored per sequence with TrackEval; then, for each fold, the candidate with
 the best objective on the *other* sequences is chosen and scored on the held-out ones.
 The pooled score of those held-out choices is an honest estimate of what tuning buys on
-new sequences, reported next to the fixed default under the same protocol; the
-configuration written out is the one best on all sequences.
+new sequences, reported next to the fixed default under the same protocol. The
+configuration to use (:attr:`CrossValidation.recommended`) is the one best on all
+sequences where that estimate beats the default, and the default where it does not.
 
 Pooling: counts (FP, FN, IDs, IDTP, IDFP, IDFN, GT_Dets) are summed, so MOTA and IDF1
 are exact; HOTA is the mean of the sequences' HOTA weighted by their ground-truth
@@ -146,7 +147,7 @@ class CrossValidation:
     Attributes
     ----------
     chosen : str
-        Label of the candidate best on all sequences (the one to use).
+        Label of the candidate best on all sequences.
     fold_choices : mapping of str to str
         Held-out sequence -> the label chosen without it.
     tuned : dict
@@ -155,6 +156,12 @@ class CrossValidation:
         The same for the default candidate (the first one) on the same sequences.
     all_sequences : mapping of str to dict
         Every candidate's pooled scores on all sequences.
+    default_label : str
+        Label of the default candidate (the first).
+    tuning_pays : bool
+        Whether choosing by the objective beats the default on held-out sequences:
+        the objective of `tuned` strictly above that of `default`. This is the
+        cross-validated estimate of what the *procedure* (pick the best candidate) buys.
     """
 
     chosen: str
@@ -162,11 +169,26 @@ class CrossValidation:
     tuned: dict[str, float]
     default: dict[str, float]
     all_sequences: Mapping[str, dict[str, float]]
+    default_label: str
+    tuning_pays: bool
+
+    @property
+    def recommended(self) -> str:
+        """`chosen` where tuning pays under cross-validation, else `default_label`.
+
+        With a handful of sequences the best candidate on all of them often owes its
+        lead to those sequences: when the held-out estimate says the selection does not
+        beat the default, the default is the better bet for new sequences.
+        """
+        return self.chosen if self.tuning_pays else self.default_label
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (JSON)."""
         return {
             "chosen": self.chosen,
+            "recommended": self.recommended,
+            "tuning_pays": self.tuning_pays,
+            "default_label": self.default_label,
             "fold_choices": dict(self.fold_choices),
             "tuned": self.tuned,
             "default": self.default,
@@ -237,4 +259,6 @@ def cross_validate(
         tuned=tuned,
         default=default,
         all_sequences={lab: pool_scores([scores[lab][n] for n in names]) for lab in labels},
+        default_label=labels[0],
+        tuning_pays=objective_value(tuned, objective) > objective_value(default, objective),
     )

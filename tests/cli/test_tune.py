@@ -54,11 +54,23 @@ def test_tune_writes_the_cross_validated_choice(two_sequences, tmp_path, capsys)
     assert report["sequences"] == ["A", "B"]
     assert set(report["fold_choices"]) == {"A", "B"}
     assert report["chosen"] in labels and set(report["all_sequences"]) == set(labels)
-    # the written file is the chosen candidate, whole, and names the tracker
-    chosen = next(c for c in calibrated_candidates("ocsort") if c.label == report["chosen"])
+    # the written file is the recommended candidate, whole, and names the tracker: the
+    # best one where the cross-validation says tuning pays, else the defaults
+    assert report["recommended"] == (report["chosen"] if report["tuning_pays"] else labels[0])
+    assert report["written"] == report["recommended"]
+    written = next(c for c in calibrated_candidates("ocsort") if c.label == report["written"])
     text = out.read_text()
-    assert text.startswith("# utrack tune: ") and 'tracker = "ut-ocsort"' in text
-    assert config_from_toml(out) == chosen.config
+    assert text.startswith(f"# utrack tune: {report['written']} (")
+    assert 'tracker = "ut-ocsort"' in text
+    assert config_from_toml(out) == written.config
+    # --write best writes the best candidate whatever the cross-validation says
+    best_out = tmp_path / "best.toml"
+    assert main([*args[:-6], "--output", str(best_out), "--json", "--quiet", "--write", "best",
+                 "--benchmark", "MOT17"]) == 0
+    report_best = json.loads(capsys.readouterr().out)
+    assert report_best["written"] == report_best["chosen"] == report["chosen"]
+    best_cand = next(c for c in calibrated_candidates("ocsort") if c.label == report["chosen"])
+    assert config_from_toml(best_out) == best_cand.config
     # the chosen label is the best on both sequences under the objective
     best = max(report["all_sequences"].values(), key=lambda s: s["HOTA"] + s["IDF1"])
     got = report["all_sequences"][report["chosen"]]

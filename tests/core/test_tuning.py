@@ -59,14 +59,28 @@ def test_leave_one_out_never_uses_the_held_out_sequence():
     # held-out scores: c on a, b, c (45 each), b on d (40): tuning loses to the default here
     assert cv.tuned["HOTA"] == pytest.approx((45 * 3 + 40) / 4)
     assert cv.default["HOTA"] == pytest.approx(50.0)
+    # ... so the selection does not pay under cross-validation: the default is recommended
+    assert not cv.tuning_pays and cv.recommended == "default" == cv.default_label
+    assert cv.to_dict()["recommended"] == "default"
     # four folds of four sequences is leave-one-out
     assert cross_validate(scores, objective="hota", folds=4).fold_choices == cv.fold_choices
+
+
+def test_a_candidate_better_everywhere_is_recommended():
+    scores = {"default": {n: sc(hota=50.0) for n in "abc"},
+              "good": {n: sc(hota=52.0) for n in "abc"},
+              "bad": {n: sc(hota=40.0) for n in "abc"}}
+    cv = cross_validate(scores, objective="hota")
+    assert set(cv.fold_choices.values()) == {"good"}
+    assert cv.tuned["HOTA"] == pytest.approx(52.0)
+    assert cv.tuning_pays and cv.recommended == cv.chosen == "good"
 
 
 def test_ties_keep_the_default_and_kfold_groups():
     scores = {"default": {n: sc() for n in "abcd"}, "other": {n: sc() for n in "abcd"}}
     cv = cross_validate(scores, folds=2)
     assert cv.chosen == "default" and set(cv.fold_choices.values()) == {"default"}
+    assert not cv.tuning_pays and cv.recommended == "default"  # a tie does not pay
     with pytest.raises(UtrackError, match="folds must be an integer in"):
         cross_validate(scores, folds=5)
     with pytest.raises(UtrackError, match="at least two labelled sequences"):

@@ -2,8 +2,10 @@
 
 Tracks every candidate of :func:`utrack_core.tuning.calibrated_candidates` on every
 sequence, scores each sequence with TrackEval, cross-validates the choice (leave one
-sequence out, or k folds) and writes the configuration best on all sequences as a TOML
-file that ``utrack track --config FILE`` reads.
+sequence out, or k folds) and writes a TOML file that ``utrack track --config FILE``
+reads: by default the configuration best on all sequences if the cross-validation says
+that choosing pays over the defaults, else the defaults (``--write best`` always writes
+the best candidate).
 """
 
 from __future__ import annotations
@@ -61,6 +63,10 @@ def add_parser(sub: Any) -> None:
                    help="TrackEval's distractor rules (MOT15: none)")
     p.add_argument("--output", type=Path, required=True,
                    help="TOML file to write (read by `utrack track --config`)")
+    p.add_argument("--write", choices=["recommended", "best"], default="recommended",
+                   help="what --output gets: 'recommended' (default) the best candidate "
+                   "on all sequences if its cross-validated score beats the defaults, "
+                   "else the defaults; 'best' the best candidate regardless")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --output file")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print the cross-validation as JSON")
@@ -138,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
             bar.step()
         bar.close()
     cv = cross_validate(scores, objective=args.objective, folds=args.folds)
-    chosen = next(c for c in candidates if c.label == cv.chosen)
+    written = cv.chosen if args.write == "best" else cv.recommended
+    chosen = next(c for c in candidates if c.label == written)
     protocol = "leave one sequence out" if args.folds is None else f"{args.folds}-fold"
     summary = (
         f"cross-validated ({protocol}, {args.objective}): tuned HOTA {cv.tuned['HOTA']:.2f} "
@@ -146,30 +153,40 @@ def run(args: argparse.Namespace) -> int:
         f"vs default HOTA {cv.default['HOTA']:.2f} IDF1 {cv.default['IDF1']:.2f} "
         f"MOTA {cv.default['MOTA']:.2f} IDs {cv.default['IDs']:.0f}"
     )
+    if written == cv.chosen:
+        why = f"best {args.objective} on {len(names)} sequences"
+        if not cv.tuning_pays:
+            why += "; --write best: under cross-validation it does not beat the defaults"
+    else:
+        why = (f"the defaults: the best on all sequences ({cv.chosen}) does not beat them "
+               "under cross-validation")
     command = "utrack " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     write_config_toml(
         args.output,
         chosen.config,
         tracker=args.tracker,
         comment=[
-            f"utrack tune: {cv.chosen} (best {args.objective} on {len(names)} sequences)",
+            f"utrack tune: {written} ({why})",
             summary,
             f"sequences: {', '.join(names)}",
             command,
         ],
     )
     if args.json:
-        emit_json({"output": str(args.output), "sequences": names, **cv.to_dict()})
+        emit_json({"output": str(args.output), "written": written, "sequences": names,
+                   **cv.to_dict()})
         return 0
     width = max(len(c.label) for c in candidates)
     lines = [f"{'candidate':{width}s}   HOTA   IDF1   MOTA    IDs"]
     for c in candidates:
         s = cv.all_sequences[c.label]
-        mark = " <- chosen" if c.label == cv.chosen else ""
+        mark = " <- best" if c.label == cv.chosen else ""
+        if c.label == written:
+            mark += " <- written"
         lines.append(f"{c.label:{width}s} {s['HOTA']:6.2f} {s['IDF1']:6.2f} {s['MOTA']:6.2f} "
                      f"{s['IDs']:6.0f}{mark}")
     print("\n".join(lines), flush=True)
     say(summary, quiet=args.quiet)
-    say(f"wrote {args.output} ({cv.chosen}); use: utrack track --config {args.output}",
+    say(f"wrote {args.output} ({written}: {why}); use: utrack track --config {args.output}",
         quiet=args.quiet)
     return 0
