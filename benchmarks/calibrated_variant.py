@@ -216,17 +216,30 @@ def _mot17_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     second = {s.name: collect_matches(s, split_frames(s.gt_dir, "second_half")) for s in sources}
     gt = tmp / "gt_val_half"
     write_half_split_gt(data / "MOT17" / "train", gt, split="second_half", sequences=names)
-    dets = tmp / "dets17"
+
+    def val_half(s: Any) -> Path:
+        raw = tmp / f"{s.name}.raw.txt"
+        slice_mot_file(s.detections, raw, num_frames=read_seqinfo(s.gt_dir / "seqinfo.ini")
+                       .seq_length, split="second_half")
+        return raw
+
+    dets = _leave_one_out_covariances(sources, second, tmp / "dets17", val_half)
+    return dets, gt, names
+
+
+def _leave_one_out_covariances(
+    sources: list[Any], matched: dict[str, Any], dets: Path, detections_of: Any
+) -> Path:
+    """Write each sequence's detections (``detections_of(source)``) into `dets` with
+    covariances from a model fitted on the `matched` detections of every *other* sequence."""
     dets.mkdir()
     for s in sources:
-        fit = MatchedDetections.concatenate([second[n] for n in names if n != s.name])
+        fit = MatchedDetections.concatenate([m for n, m in matched.items() if n != s.name])
         model = fit_model(fit.features, fit.errors, fit.boxes)
         info = read_seqinfo(s.gt_dir / "seqinfo.ini")
-        raw = tmp / f"{s.name}.raw.txt"
-        slice_mot_file(s.detections, raw, num_frames=info.seq_length, split="second_half")
-        apply_model(model, raw, dets / f"{s.name}.txt",
+        apply_model(model, detections_of(s), dets / f"{s.name}.txt",
                     (float(info.im_width), float(info.im_height)), min_score=0.1)
-    return dets, gt, names
+    return dets
 
 
 def _filter_stats(dets: Path, gt: Path, names: list[str]) -> dict[str, float]:
@@ -409,14 +422,8 @@ def _mot15_indomain_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     sources = find_sequences(data / "MOT15" / "detections" / "sort_frcnn", gt)
     names = [s.name for s in sources]
     matched = {s.name: collect_matches(s, split_frames(s.gt_dir, "all")) for s in sources}
-    dets = tmp / "dets15_indomain"
-    dets.mkdir()
-    for s in sources:
-        fit = MatchedDetections.concatenate([matched[n] for n in names if n != s.name])
-        model = fit_model(fit.features, fit.errors, fit.boxes)
-        info = read_seqinfo(s.gt_dir / "seqinfo.ini")
-        apply_model(model, s.detections, dets / f"{s.name}.txt",
-                    (float(info.im_width), float(info.im_height)), min_score=0.1)
+    dets = _leave_one_out_covariances(sources, matched, tmp / "dets15_indomain",
+                                      lambda s: s.detections)
     return dets, gt, names
 
 
