@@ -432,9 +432,9 @@ def _mot15_jobs(dets: Path, gt: Path, names: list[str]) -> list[tuple[Any, ...]]
     jobs: list[tuple[Any, ...]] = []
     for tr in ("bytetrack", "ocsort"):
         jobs += [
-            (tr, "baseline", baseline(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
-            (tr, "paper preset", uncertaintytrack(tr), dets, gt, names, 0.0, "MOT15"),  # type: ignore[call-overload]
-            (tr, "calibrated preset", uncertaintytrack(tr, variant="calibrated"),  # type: ignore[call-overload]
+            (tr, "baseline", baseline(tr), dets, gt, names, 0.0, "MOT15"),
+            (tr, "paper preset", uncertaintytrack(tr), dets, gt, names, 0.0, "MOT15"),
+            (tr, "calibrated preset", uncertaintytrack(tr, variant="calibrated"),
              dets, gt, names, 0.0, "MOT15"),
         ]
     return jobs
