@@ -92,7 +92,9 @@ def _spawned_workers(parent: int) -> list[int]:
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="finds workers through /proc")
 def test_a_killed_worker_then_a_rerun_gives_the_serial_files(tmp_path):
-    dets = _folder(tmp_path, 6, 500)
+    # Long enough sequences (~0.4 s of tracking each) that the kill, made as soon as the
+    # first file appears, lands while others are in flight even on a loaded machine.
+    dets = _folder(tmp_path, 6, 2000)
     _track(dets, tmp_path / "s")
     out = tmp_path / "w"
     args = ["track", "--tracker", "ut-bytetrack", "--detections", dets, "--output", out,
