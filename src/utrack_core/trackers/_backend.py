@@ -30,6 +30,7 @@ equal-cost optima may be broken differently, as between solvers), except with
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import importlib.util
 import os
@@ -43,7 +44,7 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
 from ..matching import greedy_edges
-from . import _assign, _fastkf, _np_geom, _np_track, _warm
+from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track, _warm
 
 __all__ = ["ENV_VAR", "FUSED", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -167,8 +168,15 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
-def kernels(backend: str) -> Kernels:
+def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``).
+
+    With ``block_cov=True`` the caller promises that its 8x8 ``[cx, cy, a, h]`` state
+    covariances keep the (position, velocity) block structure and its measurement noises
+    are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
+    updates them with :mod:`._fastkf_block` (the same bits with ~10 NumPy calls on (K, 4)
+    arrays instead of ~20 on (K, 8, 8) ones). The numba set is unchanged (its loops gain
+    nothing measurable from the structure).
 
     Raises
     ------
@@ -178,6 +186,11 @@ def kernels(backend: str) -> Kernels:
         on-disk cache; set ``NUMBA_CACHE_DIR``). ``"auto"`` falls back to NumPy instead,
         with a ``RuntimeWarning`` saying why.
     """
+    k = _kernels(backend)
+    return _block_kernels(k.name) if block_cov and k.name == "numpy" else k
+
+
+def _kernels(backend: str) -> Kernels:
     if backend == "auto" and not os.environ.get(ENV_VAR, "").strip():
         # Compiling takes 10-15 s: "auto" takes numba only once its cache is warm, and
         # until then NumPy while a background process fills the cache (_warm).
@@ -190,7 +203,7 @@ def kernels(backend: str) -> Kernels:
                     f"numba is installed but its kernels cannot be cached ({status}); "
                     "using the NumPy kernels (set NUMBA_CACHE_DIR to a writable directory)",
                     RuntimeWarning,
-                    stacklevel=2,
+                    stacklevel=3,
                 )
             return _kernels_of("numpy")
     name = resolve_backend(backend)
@@ -207,8 +220,18 @@ def kernels(backend: str) -> Kernels:
         )
         if not chosen:
             raise UtrackError(f"backend='numba': {advice}") from exc
-        warnings.warn(f"{advice}; using the NumPy kernels", RuntimeWarning, stacklevel=2)
+        warnings.warn(f"{advice}; using the NumPy kernels", RuntimeWarning, stacklevel=3)
         return _kernels_of("numpy")
+
+
+@functools.cache
+def _block_kernels(name: str) -> Kernels:
+    """Return the NumPy set with the block-structured Kalman steps (``block_cov``)."""
+    return dataclasses.replace(
+        _kernels_of(name),
+        predict_xyah=_fastkf_block.predict_xyah,
+        update_rows=_fastkf_block.update_rows,
+    )
 
 
 @functools.cache

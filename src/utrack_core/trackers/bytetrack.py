@@ -113,7 +113,9 @@ class ByteTrack:
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
         )
         self._solver = best_solver(self.config.solver)
-        self._k = kernels(self.config.backend)
+        # Fixed or scaled noise: diagonal R and P0, so P stays in (position, velocity) blocks.
+        block = self.config.uncertainty.measurement_noise in ("fixed", "scaled")
+        self._k = kernels(self.config.backend, block_cov=block)
         # solver="lap" promises the reference's tie-breaking: keep its dense problems whole.
         self._round_pairs = _assign.round_pairs if self._solver == "lap" else self._k.round_pairs
         self.reset()

@@ -1,0 +1,137 @@
+"""ByteTrack's Kalman predict and update on its (position, velocity) 2x2 blocks.
+
+With fixed measurement noise (plain ByteTrack, and the ``"scaled"`` variant) every matrix
+of ByteTrack's filter keeps one structure for a track's whole life: ``P0``, ``Q`` and
+``R`` are diagonal, ``F = [[I, I], [0, I]]`` and ``H = [I 0]``, so the 8x8 covariance is
+made of four independent symmetric 2x2 blocks, one per measured coordinate ``k`` (its
+position ``k`` and velocity ``4 + k``): the entries ``P[k, k]``, ``P[k, 4 + k]`` (=
+``P[4 + k, k]``) and ``P[4 + k, 4 + k]``; every other entry is zero, and the innovation
+covariance ``S = H P H^T + R`` is diagonal. These kernels do the steps of
+:func:`._fastkf.predict_xyah` and :func:`._fastkf.update_rows` (the reference) on those
+entries alone, elementwise over (K, 4) or (K, 2, 2, 4) arrays, instead of on the (K, 8, 8)
+matrices.
+
+Same bits as the reference, by construction (``tests/trackers/test_fastkf_block.py``
+checks it on random streams against the reference kernels and through the trackers):
+
+- every product of the reference's matrix products has one factor that is an exact zero
+  except one term per entry, so each entry is that one product (a fused multiply-add or
+  a sum with exact zeros gives the same rounding), computed here with the same operands
+  in the same order (``(K R) K^T`` as ``(k_i r) k_j``);
+- the reference's solve with an all-diagonal ``S`` is the division ``P[k, :] / S_kk``
+  (:func:`._fastkf.solve_spd4`), as here;
+- the symmetrisations: ``(x + x) / 2 == x`` exactly on the diagonal blocks (and in the
+  prediction, whose result is already symmetric), so only the update's cross term
+  ``(a + b) / 2`` is computed;
+- entries off the blocks are never written: they stay the zeros they are (the reference
+  writes sums and products of zeros there: zeros too, possibly of the other sign).
+
+They are valid only while that structure holds: a covariance with another nonzero entry
+or an ``R`` with an off-diagonal entry gives other results (wrong ones). The back-end
+hands them to a tracker only when it asks for them (:func:`._backend.kernels` with
+``block_cov=True``); ByteTrack does so when its measurement noise is ``"fixed"`` or
+``"scaled"`` (diagonal ``R`` and initial covariances). Inputs are trusted; nothing here
+validates. Covariances must be C-contiguous (K, 8, 8) arrays (the track store's are),
+as for the reference's in-place diagonal update.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._typing import BoolArray, FloatArray, IntArray
+from ._fastkf import q_diag_xyah
+
+__all__ = ["BLOCK_INDEX", "predict_xyah", "update_rows"]
+
+#: Flat indices into a (8, 8) covariance of the block entries, in (2, 2, 4) order:
+#: ``[row is velocity, column is velocity, k]`` -> ``P[4 * bi + k, 4 * bj + k]``.
+BLOCK_INDEX = (
+    32 * np.arange(2)[:, None, None] + 4 * np.arange(2)[None, :, None] + 9 * np.arange(4)
+).reshape(16)
+
+
+def _predict_all(mean: FloatArray, cov: FloatArray, q_args: tuple[float, float, float, float]
+                 ) -> None:
+    """One frame of :func:`._fastkf.predict_cv` with ByteTrack's Q, every row, in place.
+
+    The reference adds the velocity rows onto the position rows, then the velocity
+    columns onto the position columns, then Q on the diagonal: ``P_pp <- ((P_pp + P_vp)
+    + (P_pv + P_vv)) + q_p``, ``P_pv = P_vp <- P_pv + P_vv``, ``P_vv <- P_vv + q_v``.
+    """
+    q = q_diag_xyah(mean, *q_args)  # from the state before the step, as the reference
+    mean[:, :4] += mean[:, 4:]
+    flat = cov.reshape(len(cov), 64)
+    pp, pv, vp, vv = flat[:, 0:28:9], flat[:, 4:32:9], flat[:, 32:60:9], flat[:, 36:64:9]
+    cross = pv + vv
+    pp += pv
+    pp += cross
+    pp += q[:, :4]
+    pv[...] = cross
+    vp[...] = cross
+    vv += q[:, 4:]
+
+
+def predict_xyah(
+    mean: FloatArray,
+    cov: FloatArray,
+    weight_position: float,
+    weight_velocity: float,
+    aspect_std: float,
+    aspect_velocity_std: float,
+    gap: int,
+    mask: BoolArray | None,
+) -> None:
+    """:func:`._fastkf.predict_xyah` of block-structured covariances (same bits, in place)."""
+    args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
+    if mask is None:
+        for _ in range(gap):
+            _predict_all(mean, cov, args)
+        return
+    pool = np.flatnonzero(mask)
+    if 2 * len(pool) >= len(mean):
+        skip = np.flatnonzero(~mask)
+        sm, sc = mean[skip], cov[skip]
+        for _ in range(gap):
+            _predict_all(mean, cov, args)
+        mean[skip] = sm
+        cov[skip] = sc
+    elif len(pool):
+        pm, pc = mean[pool], cov[pool]
+        for _ in range(gap):
+            _predict_all(pm, pc, args)
+        mean[pool] = pm
+        cov[pool] = pc
+
+
+def update_rows(
+    mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
+) -> None:
+    """:func:`._fastkf.update_rows` of block-structured covariances and diagonal `R`.
+
+    In block form (``b`` the (K, 2, 2, 4) block entries, ``b[:, 0]`` = ``H P``, ``r`` the
+    diagonal of `R`): ``S = b_pp + r``, gain ``g = b[:, 0] / S`` ((K, 2, 4): ``K[4 bi + k,
+    k]``), ``left = b - g_i (H P)_j``, Joseph ``left - left_ip g_j + (g_i r) g_j``,
+    symmetrised; the mean gains ``g y`` with the innovation ``y = z - H x``. Those are
+    the reference's operations entry by entry (module docstring).
+    """
+    k = len(rows)
+    if k == 0:
+        return
+    m = mean[rows]
+    flat = cov.reshape(len(cov), 64)
+    b = flat[rows[:, None], BLOCK_INDEX].reshape(k, 2, 2, 4)
+    r = R.reshape(k, 16)[:, ::5]
+    s = b[:, 0, 0] + r
+    hp = b[:, 0]  # rows k of P: [P_pp, P_pv]
+    g = hp / s[:, None, :]  # the reference's S^-1 H P for a diagonal S
+    innovation = z - m[:, :4]
+    m.reshape(k, 2, 4)[...] += g * innovation[:, None, :]
+    left = b - g[:, :, None, :] * hp[:, None, :, :]
+    joseph = left - left[:, :, 0:1, :] * g[:, None, :, :]
+    gr = g * r[:, None, :]
+    joseph += gr[:, :, None, :] * g[:, None, :, :]
+    new = joseph + joseph.swapaxes(1, 2)
+    new *= 0.5
+    mean[rows] = m
+    flat[rows[:, None], BLOCK_INDEX] = new.reshape(k, 16)
