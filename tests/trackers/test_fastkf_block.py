@@ -207,3 +207,14 @@ def test_full_covariance_noise_keeps_the_reference_kernels(mode):
 def test_block_cov_leaves_the_numba_kernels_alone():
     pytest.importorskip("numba")
     assert kernels("numba", block_cov=True) is kernels("numba")
+
+
+def test_a_covariance_that_is_not_contiguous_is_refused():
+    mean, cov = _block_state(np.random.default_rng(3), 6)
+    wide = np.zeros((6, 8, 16))
+    wide[:, :, :8] = cov
+    view = wide[:, :, :8]  # same values, rows 128 bytes apart: no flat view of it
+    with pytest.raises(ValueError, match="C-contiguous"):
+        _fastkf_block.predict_xyah(mean, view, *Q_ARGS, 1, None)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        _fastkf_block.update_rows(mean, view, np.arange(2), mean[:2, :4], _fixed_r(mean[:2]))

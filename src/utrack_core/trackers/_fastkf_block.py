@@ -9,7 +9,8 @@ position ``k`` and velocity ``4 + k``): the entries ``P[k, k]``, ``P[k, 4 + k]``
 covariance ``S = H P H^T + R`` is diagonal. These kernels do the steps of
 :func:`._fastkf.predict_xyah` and :func:`._fastkf.update_rows` (the reference) on those
 entries alone, elementwise over (K, 4) or (K, 2, 2, 4) arrays, instead of on the (K, 8, 8)
-matrices.
+matrices: the block entries are gathered as a (16, K) array (one contiguous row per entry,
+so each step is a NumPy call over contiguous memory), updated, and written back.
 
 Same bits as the reference, by construction (``tests/trackers/test_fastkf_block.py``
 checks it on random streams against the reference kernels and through the trackers):
@@ -31,8 +32,8 @@ or an ``R`` with an off-diagonal entry gives other results (wrong ones). The bac
 hands them to a tracker only when it asks for them (:func:`._backend.kernels` with
 ``block_cov=True``); ByteTrack does so when its measurement noise is ``"fixed"`` or
 ``"scaled"`` (diagonal ``R`` and initial covariances). Inputs are trusted; nothing here
-validates. Covariances must be C-contiguous (K, 8, 8) arrays (the track store's are),
-as for the reference's in-place diagonal update.
+validates, except that covariances must be C-contiguous (K, 8, 8) arrays (the track
+store's are; the entries are written back through a flat view), else ``ValueError``.
 """
 
 from __future__ import annotations
@@ -51,25 +52,34 @@ BLOCK_INDEX = (
 ).reshape(16)
 
 
+def _flat(cov: FloatArray) -> FloatArray:
+    """`cov` (K, 8, 8) as a (K, 64) view (writes go through); ValueError if not C-contiguous."""
+    if not cov.flags.c_contiguous:
+        raise ValueError("the block Kalman kernels need C-contiguous (K, 8, 8) covariances")
+    return cov.reshape(len(cov), 64)
+
+
 def _predict_all(mean: FloatArray, cov: FloatArray, q_args: tuple[float, float, float, float]
                  ) -> None:
     """One frame of :func:`._fastkf.predict_cv` with ByteTrack's Q, every row, in place.
 
     The reference adds the velocity rows onto the position rows, then the velocity
     columns onto the position columns, then Q on the diagonal: ``P_pp <- ((P_pp + P_vp)
-    + (P_pv + P_vv)) + q_p``, ``P_pv = P_vp <- P_pv + P_vv``, ``P_vv <- P_vv + q_v``.
+    + (P_pv + P_vv)) + q_p``, ``P_pv = P_vp <- P_pv + P_vv``, ``P_vv <- P_vv + q_v``
+    (``P_vp == P_pv`` bit for bit: every step leaves P exactly symmetric).
     """
-    q = q_diag_xyah(mean, *q_args)  # from the state before the step, as the reference
+    q = q_diag_xyah(mean, *q_args).T  # from the state before the step, as the reference
     mean[:, :4] += mean[:, 4:]
-    flat = cov.reshape(len(cov), 64)
-    pp, pv, vp, vv = flat[:, 0:28:9], flat[:, 4:32:9], flat[:, 32:60:9], flat[:, 36:64:9]
-    cross = pv + vv
+    flat = _flat(cov)
+    b = flat.T[BLOCK_INDEX]  # (16, T): one row per block entry, contiguous
+    pp, pv, vp, vv = b[0:4], b[4:8], b[8:12], b[12:16]
+    np.add(pv, vv, out=vp)  # the new cross term
     pp += pv
-    pp += cross
-    pp += q[:, :4]
-    pv[...] = cross
-    vp[...] = cross
-    vv += q[:, 4:]
+    pp += vp
+    pp += q[:4]
+    vv += q[4:]
+    pv[...] = vp
+    flat.T[BLOCK_INDEX] = b
 
 
 def predict_xyah(
@@ -109,29 +119,38 @@ def update_rows(
 ) -> None:
     """:func:`._fastkf.update_rows` of block-structured covariances and diagonal `R`.
 
-    In block form (``b`` the (K, 2, 2, 4) block entries, ``b[:, 0]`` = ``H P``, ``r`` the
-    diagonal of `R`): ``S = b_pp + r``, gain ``g = b[:, 0] / S`` ((K, 2, 4): ``K[4 bi + k,
-    k]``), ``left = b - g_i (H P)_j``, Joseph ``left - left_ip g_j + (g_i r) g_j``,
-    symmetrised; the mean gains ``g y`` with the innovation ``y = z - H x``. Those are
-    the reference's operations entry by entry (module docstring).
+    In block form (``b[bi, bj]`` the (4, K) entries ``P[4 bi + k, 4 bj + k]``, so ``b[0]``
+    is ``H P``; ``r`` the diagonal of `R`): ``S = b_pp + r``, the gain ``g = b[0] / S``
+    ((2, 4, K): ``[K_pk; K_vk]``), ``left = b - g_bi (H P)_bj``, the Joseph form ``left -
+    left_bi,p g_bj + (g_bi r) g_bj``, symmetrised; the mean gains ``g y`` with the
+    innovation ``y = z - H x``. Those are the reference's operations entry by entry
+    (module docstring).
     """
     k = len(rows)
     if k == 0:
         return
+    flat = _flat(cov).reshape(-1)
+    idx = rows * 64
+    idx = idx + BLOCK_INDEX[:, None]  # (16, K): flat positions of the block entries
+    b = flat.take(idx).reshape(2, 2, 4, k)  # [row block, column block, coordinate, row]
+    hp = b[0]
+    r = R.reshape(k, 16)[:, ::5].T  # (4, K)
+    g = hp / (hp[0] + r)  # the reference's S^-1 H P for a diagonal S
     m = mean[rows]
-    flat = cov.reshape(len(cov), 64)
-    b = flat[rows[:, None], BLOCK_INDEX].reshape(k, 2, 2, 4)
-    r = R.reshape(k, 16)[:, ::5]
-    s = b[:, 0, 0] + r
-    hp = b[:, 0]  # rows k of P: [P_pp, P_pv]
-    g = hp / s[:, None, :]  # the reference's S^-1 H P for a diagonal S
     innovation = z - m[:, :4]
-    m.reshape(k, 2, 4)[...] += g * innovation[:, None, :]
-    left = b - g[:, :, None, :] * hp[:, None, :, :]
-    joseph = left - left[:, :, 0:1, :] * g[:, None, :, :]
-    gr = g * r[:, None, :]
-    joseph += gr[:, :, None, :] * g[:, None, :, :]
-    new = joseph + joseph.swapaxes(1, 2)
-    new *= 0.5
+    gy = g * innovation.T
+    m += gy.reshape(8, k).T
+    left = np.empty((2, 2, 4, k))  # P - K H P
+    np.multiply(g[0], hp, out=left[0])
+    np.subtract(hp, left[0], out=left[0])
+    np.multiply(g[1], hp, out=left[1])
+    np.subtract(b[1], left[1], out=left[1])
+    new = left - left[:, 0:1] * g[None]  # (I - K H) P (I - K H)^T
+    gr = g * r
+    new += gr[:, None] * g[None]  # + (K R) K^T
+    cross = new[0, 1]  # symmetrised; (x + x) / 2 == x on the diagonal blocks
+    cross += new[1, 0]
+    cross *= 0.5
+    new[1, 0] = cross
     mean[rows] = m
-    flat[rows[:, None], BLOCK_INDEX] = new.reshape(k, 16)
+    flat[idx] = new.reshape(16, k)
