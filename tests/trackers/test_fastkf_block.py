@@ -218,3 +218,22 @@ def test_a_covariance_that_is_not_contiguous_is_refused():
         _fastkf_block.predict_xyah(mean, view, *Q_ARGS, 1, None)
     with pytest.raises(ValueError, match="C-contiguous"):
         _fastkf_block.update_rows(mean, view, np.arange(2), mean[:2, :4], _fixed_r(mean[:2]))
+
+
+@pytest.mark.parametrize("mode", ["fixed", "jacobian"])
+def test_output_covariances_read_late_equal_those_read_at_once(mode):
+    """NumPy ByteTrack maps its output covariances on first read, from a snapshot."""
+    cfg = ByteTrackConfig(uncertainty=UncertaintyConfig(measurement_noise=mode))
+    late, now = ByteTrack(cfg), ByteTrack(cfg)
+    kept, read = [], []
+    for dets in _stream(7, frames=60):
+        kept.append(late.update(dets))
+        out = now.update(dets)
+        s = now._store  # the eager mapping of the reported rows, as before the deferral
+        rows = np.flatnonzero(s.activated[: now._n_tracked])
+        eager = kernels("numpy").xyah_cov_to_xyxy(s.mean, s.cov, rows)
+        assert _same(out.covariances, eager)
+        read.append(eager)
+    assert any(len(c) for c in read)
+    for out, want in zip(kept, read, strict=True):  # read after the trackers moved on
+        assert _same(out.covariances, want)

@@ -24,6 +24,8 @@ compiled numba twins.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
@@ -570,6 +572,17 @@ class ByteTrack:
         rows = np.flatnonzero(s.activated[: self._n_tracked])
         k = self._k
         boxes = k.mean_to_xyxy(s.mean[rows]) if tracked_boxes is None else tracked_boxes[rows]
+        if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read, from a snapshot
+            snap = (s.mean[rows], s.cov[rows, :4, :4], np.arange(len(rows)))
+            of = functools.partial(k.xyah_cov_to_xyxy, *snap)
+            return Tracks._trusted_deferred(
+                ids=s.id[rows],
+                boxes=boxes,
+                covariances_of=of,
+                scores=s.score[rows],
+                labels=s.label[rows],
+                detection_index=s.det_index[rows],
+            )
         covs = k.xyah_cov_to_xyxy(s.mean, s.cov, rows)
         return Tracks._trusted(
             ids=s.id[rows],
