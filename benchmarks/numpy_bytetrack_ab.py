@@ -16,7 +16,10 @@ Every variant's output is checked to be the same (ids, boxes, covariances) as th
 Per variant: median CPU (``thread_time``) and wall ms/frame, and the ratio to the first
 paired per repeat (median, range).
 
-  python benchmarks/numpy_bytetrack_ab.py [--n 50] [--repeats 15]
+  python benchmarks/numpy_bytetrack_ab.py [--n 50] [--repeats 15] [--solver auto]
+
+``--solver numpy`` times what an installation with NumPy alone runs (no SciPy, no lap:
+``solver="auto"`` then resolves to the pure-NumPy assignment solver).
 """
 
 from __future__ import annotations
@@ -43,8 +46,11 @@ VARIANTS = ("reference KF, covariances read", "block KF, covariances read", "blo
 WARMUP = 20
 
 
+SOLVER = "auto"
+
+
 def _tracker(variant: int) -> ByteTrack:
-    t = ByteTrack(ByteTrackConfig(backend="numpy"))
+    t = ByteTrack(ByteTrackConfig(backend="numpy", solver=SOLVER))
     if variant == 0:
         t._k = kernels("numpy")  # the 8x8 reference kernel set
     return t
@@ -73,7 +79,10 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=50, help="objects per frame")
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--solver", default="auto", help="ByteTrackConfig.solver")
     args = parser.parse_args()
+    global SOLVER
+    SOLVER = args.solver
     print_environment(environment())
     print(f"# load average at start: {os.getloadavg()}")
     stream = make_stream(args.n, args.frames, 0)
@@ -93,7 +102,9 @@ def main() -> None:
             cpu[v].append(c)
             wall[v].append(w)
     gc.enable()
-    print(f"N = {args.n}, {args.frames - WARMUP} timed frames, {args.repeats} repeats")
+    solver = _tracker(2)._solver
+    print(f"N = {args.n}, {args.frames - WARMUP} timed frames, {args.repeats} repeats, "
+          f"solver {solver}")
     print(f"{'variant':34s} {'cpu ms':>8s} {'wall ms':>8s}  cpu vs first (range)")
     for v, name in enumerate(VARIANTS):
         ratios = [c / c0 for c, c0 in zip(cpu[v], cpu[0], strict=True)]
