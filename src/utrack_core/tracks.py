@@ -77,7 +77,9 @@ class Tracks:
     Notes
     -----
     The arrays are not copied (trackers build them fresh every frame) but are made
-    read-only, so do not pass arrays you still intend to write to.
+    read-only, so do not pass arrays you still intend to write to. A tracker may map its
+    covariances on their first read instead of every frame (NumPy ByteTrack does, from a
+    snapshot of that frame's states): the value is the same, whenever it is read.
 
     Examples
     --------
