@@ -14,12 +14,15 @@ Inputs are trusted (the trackers build them); nothing here validates.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "predict_cv",
+    "predict_masked",
     "predict_sort",
     "predict_xyah",
     "q_diag_xyah",
@@ -192,6 +195,39 @@ def update_h(
     return new_mean, new_cov
 
 
+def predict_masked(
+    mean: FloatArray,
+    cov: FloatArray,
+    gap: int,
+    mask: BoolArray | None,
+    step: Callable[[FloatArray, FloatArray], None],
+) -> None:
+    """Run `gap` frames of `step` on the rows in `mask` (None = all), in place.
+
+    `step(mean, cov)` predicts every row it is given by one frame, in place. Rows are
+    independent, so when most rows predict, every row is predicted and the others
+    restored (one pass over contiguous arrays instead of a gather and a scatter).
+    """
+    if mask is None:
+        for _ in range(gap):
+            step(mean, cov)
+        return
+    pool = np.flatnonzero(mask)
+    if 2 * len(pool) >= len(mean):
+        skip = np.flatnonzero(~mask)
+        sm, sc = mean[skip], cov[skip]
+        for _ in range(gap):
+            step(mean, cov)
+        mean[skip] = sm
+        cov[skip] = sc
+    elif len(pool):
+        pm, pc = mean[pool], cov[pool]
+        for _ in range(gap):
+            step(pm, pc)
+        mean[pool] = pm
+        cov[pool] = pc
+
+
 def predict_xyah(
     mean: FloatArray,
     cov: FloatArray,
@@ -204,29 +240,15 @@ def predict_xyah(
 ) -> None:
     """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
 
-    Each frame uses :func:`q_diag_xyah` of the current state, then :func:`predict_cv`.
-    Rows are independent, so when most rows predict, every row is predicted and the
-    others restored (one pass over contiguous arrays instead of a gather and a scatter).
+    Each frame uses :func:`q_diag_xyah` of the current state, then :func:`predict_cv`
+    (through :func:`predict_masked`).
     """
     args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
-    if mask is None:
-        for _ in range(gap):
-            predict_cv(mean, cov, 4, q_diag_xyah(mean, *args))
-        return
-    pool = np.flatnonzero(mask)
-    if 2 * len(pool) >= len(mean):
-        skip = np.flatnonzero(~mask)
-        sm, sc = mean[skip], cov[skip]
-        for _ in range(gap):
-            predict_cv(mean, cov, 4, q_diag_xyah(mean, *args))
-        mean[skip] = sm
-        cov[skip] = sc
-    elif len(pool):
-        pm, pc = mean[pool], cov[pool]
-        for _ in range(gap):
-            predict_cv(pm, pc, 4, q_diag_xyah(pm, *args))
-        mean[pool] = pm
-        cov[pool] = pc
+
+    def step(m: FloatArray, c: FloatArray) -> None:
+        predict_cv(m, c, 4, q_diag_xyah(m, *args))
+
+    predict_masked(mean, cov, gap, mask, step)
 
 
 def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:

@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ._fastkf import q_diag_xyah
+from ._fastkf import predict_masked, q_diag_xyah
 
 __all__ = ["BLOCK_INDEX", "predict_xyah", "update_rows"]
 
@@ -94,24 +94,7 @@ def predict_xyah(
 ) -> None:
     """:func:`._fastkf.predict_xyah` of block-structured covariances (same bits, in place)."""
     args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
-    if mask is None:
-        for _ in range(gap):
-            _predict_all(mean, cov, args)
-        return
-    pool = np.flatnonzero(mask)
-    if 2 * len(pool) >= len(mean):
-        skip = np.flatnonzero(~mask)
-        sm, sc = mean[skip], cov[skip]
-        for _ in range(gap):
-            _predict_all(mean, cov, args)
-        mean[skip] = sm
-        cov[skip] = sc
-    elif len(pool):
-        pm, pc = mean[pool], cov[pool]
-        for _ in range(gap):
-            _predict_all(pm, pc, args)
-        mean[pool] = pm
-        cov[pool] = pc
+    predict_masked(mean, cov, gap, mask, lambda m, c: _predict_all(m, c, args))
 
 
 def update_rows(

@@ -572,23 +572,10 @@ class ByteTrack:
         rows = np.flatnonzero(s.activated[: self._n_tracked])
         k = self._k
         boxes = k.mean_to_xyxy(s.mean[rows]) if tracked_boxes is None else tracked_boxes[rows]
+        ids, scores, labels, det_index = s.id[rows], s.score[rows], s.label[rows], s.det_index[rows]
         if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read, from a snapshot
             snap = (s.mean[rows], s.cov[rows, :4, :4], np.arange(len(rows)))
             of = functools.partial(k.xyah_cov_to_xyxy, *snap)
-            return Tracks._trusted_deferred(
-                ids=s.id[rows],
-                boxes=boxes,
-                covariances_of=of,
-                scores=s.score[rows],
-                labels=s.label[rows],
-                detection_index=s.det_index[rows],
-            )
+            return Tracks._trusted_deferred(ids, boxes, of, scores, labels, det_index)
         covs = k.xyah_cov_to_xyxy(s.mean, s.cov, rows)
-        return Tracks._trusted(
-            ids=s.id[rows],
-            boxes=boxes,
-            covariances=covs,
-            scores=s.score[rows],
-            labels=s.label[rows],
-            detection_index=s.det_index[rows],
-        )
+        return Tracks._trusted(ids, boxes, covs, scores, labels, det_index)
