@@ -174,9 +174,9 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     With ``block_cov=True`` the caller promises that its 8x8 ``[cx, cy, a, h]`` state
     covariances keep the (position, velocity) block structure and its measurement noises
     are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
-    updates them with :mod:`._fastkf_block` (the same bits with ~10 NumPy calls on (K, 4)
-    arrays instead of ~20 on (K, 8, 8) ones). The numba set is unchanged (its loops gain
-    nothing measurable from the structure).
+    updates them with :mod:`._fastkf_block` (the same bits, from the 16 block entries of
+    each row instead of the (K, 8, 8) matrices). The numba set is unchanged (its loops
+    gain nothing measurable from the structure).
 
     Raises
     ------
