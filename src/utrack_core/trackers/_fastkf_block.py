@@ -23,9 +23,10 @@ checks it on random streams against the reference kernels and through the tracke
   (:func:`._fastkf.solve_spd4`), as here;
 - the symmetrisations: ``(x + x) / 2 == x`` exactly on the diagonal blocks (and in the
   prediction, whose result is already symmetric), so only the update's cross term
-  ``(a + b) / 2`` is computed;
-- entries off the blocks are never written: they stay the zeros they are (the reference
-  writes sums and products of zeros there: zeros too, possibly of the other sign).
+  ``(a + b) / 2`` is computed (for ``|x|`` above ~9e307 the reference's ``x + x``
+  overflows to inf and these kernels keep ``x``: no covariance comes near);
+- entries off the blocks are never written: they stay ``+0.0``, as in the reference,
+  whose ``+0.0 - (+-0.0)`` and ``+0.0 + (+-0.0)`` there are ``+0.0`` again.
 
 They are valid only while that structure holds: a covariance with another nonzero entry
 or an ``R`` with an off-diagonal entry gives other results (wrong ones). The back-end
