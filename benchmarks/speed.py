@@ -1061,6 +1061,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"machine: {env['cpu']} ({env['cpu_count']} CPUs), {env['platform']}")
     print("versions: " + ", ".join(f"{k} {v}" for k, v in env["versions"].items()))
     print(f"seed: {args.seed}  N: {list(ns)}  warm-up frames: {warmup}  repeats: {repeats}")
+    print("load average at start: " + ", ".join(f"{x:.2f}" for x in env["load_average"]))
 
     cases = our_cases()
     skipped: list[str] = []
@@ -1215,6 +1216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "profile_ms": profiles,
         "targets": targets,
     }
+    env["load_average_end"] = list(os.getloadavg())
+    print("\nload average at the end: " + ", ".join(f"{x:.2f}" for x in env["load_average_end"]))
     csv_path = write_outputs(args.output, payload, results)
     print(f"\nwrote {args.output} and {csv_path}")
     return 0
