@@ -24,6 +24,8 @@ compiled numba twins.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
@@ -113,7 +115,9 @@ class ByteTrack:
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
         )
         self._solver = best_solver(self.config.solver)
-        self._k = kernels(self.config.backend)
+        # Fixed or scaled noise: diagonal R and P0, so P stays in (position, velocity) blocks.
+        block = self.config.uncertainty.measurement_noise in ("fixed", "scaled")
+        self._k = kernels(self.config.backend, block_cov=block)
         # solver="lap" promises the reference's tie-breaking: keep its dense problems whole.
         self._round_pairs = _assign.round_pairs if self._solver == "lap" else self._k.round_pairs
         self.reset()
@@ -568,12 +572,10 @@ class ByteTrack:
         rows = np.flatnonzero(s.activated[: self._n_tracked])
         k = self._k
         boxes = k.mean_to_xyxy(s.mean[rows]) if tracked_boxes is None else tracked_boxes[rows]
+        ids, scores, labels, det_index = s.id[rows], s.score[rows], s.label[rows], s.det_index[rows]
+        if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read, from a snapshot
+            snap = (s.mean[rows], s.cov[rows, :4, :4], np.arange(len(rows)))
+            of = functools.partial(k.xyah_cov_to_xyxy, *snap)
+            return Tracks._trusted_deferred(ids, boxes, of, scores, labels, det_index)
         covs = k.xyah_cov_to_xyxy(s.mean, s.cov, rows)
-        return Tracks._trusted(
-            ids=s.id[rows],
-            boxes=boxes,
-            covariances=covs,
-            scores=s.score[rows],
-            labels=s.label[rows],
-            detection_index=s.det_index[rows],
-        )
+        return Tracks._trusted(ids, boxes, covs, scores, labels, det_index)
