@@ -206,6 +206,20 @@ def test_assign_augment_equals_hungarian(solver, t, d, density):
             assert total == pytest.approx(ref_total, abs=1e-9)
 
 
+def test_numpy_augment_decides_stars_locally_and_solves_the_rest():
+    inf = np.inf
+    cost = np.array([
+        [0.3, 0.2, inf, inf, inf],  # row 0: a star with columns 0 and 1 (neither shared)
+        [inf, inf, 0.1, inf, inf],  # row 1 - col 2: an isolated edge
+        [inf, inf, inf, 0.5, 0.1],  # rows 2, 3 x cols 3, 4: a conflict only the
+        [inf, inf, inf, 0.1, 0.7],  # augmenting-path solver settles (2-4, 3-3)
+        [inf, inf, inf, inf, inf],  # row 4: nothing allowed
+    ])
+    pairs = _assign.solve_augment(cost, 0.8, "numpy")
+    assert pairs.tolist() == [[0, 1], [1, 2], [2, 4], [3, 3]]
+    assert _assign.solve_augment(np.full((3, 2), inf), 0.8, "numpy").shape == (0, 2)
+
+
 def test_assign_max_weight_equals_the_full_assignment():
     rng = np.random.default_rng(9)
     for _ in range(30):
