@@ -188,6 +188,12 @@ def our_cases() -> list[Case]:
             Case(f"utrack UT-OC-SORT [{b}]", "ocsort", True, lambda c=ut_oc: OCSORT(c),
                  with_cov, step, v),
         ]
+        if b == "numpy":
+            # What `pip install utrack-core` (NumPy alone) runs: no SciPy, no lap, so
+            # solver="auto" resolves to the pure-NumPy assignment solver.
+            np_only = ByteTrackConfig(backend=b, solver="numpy")
+            cases.append(Case("utrack ByteTrack [numpy, NumPy-only solver]", "bytetrack", True,
+                              lambda c=np_only: ByteTrack(c), plain, step, v))
     return cases
 
 
