@@ -883,6 +883,11 @@ def check_targets(
                 best = min(peers, key=lambda r: r.ms_per_frame)
                 ratio_target(n, f"utrack ByteTrack [{b}]", best.tracker, 5.0,
                              f"ByteTrack [{b}] N={n} >= 5x the fastest ByteTrack peer")
+    # The same target read literally on what `pip install utrack-core` (NumPy alone) runs:
+    # the NumPy kernels *and* the pure-NumPy assignment solver.
+    ratio_target(50, "utrack ByteTrack [numpy, NumPy-only solver]", "trackers ByteTrack", 4.0,
+                 "ByteTrack [numpy, NumPy-only solver] N=50 >= 4x trackers ByteTrack (an "
+                 "installation with NumPy alone: no SciPy, no lap)")
     det = per_n.get("50", {}).get("detections_construction_ms")
     if det:
         us = 1e3 * det["with_covariances"]

@@ -17,7 +17,7 @@ OURS = {
     f"utrack {t} [{b}]"
     for t in ("ByteTrack", "UT-ByteTrack", "UT-ByteTrack-cal", "OC-SORT", "UT-OC-SORT")
     for b in BACKENDS
-}
+} | {"utrack ByteTrack [numpy, NumPy-only solver]"}
 
 
 def test_speed_quick_writes_a_complete_report(tmp_path):
