@@ -78,9 +78,18 @@ class TrackStore:
     def __len__(self) -> int:
         return int(next(iter(self._blocks.values())).shape[0])
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Copies and pickles carry the layout and the blocks only: the cached field views
+        # would otherwise become arrays of their own, and writes through them would no
+        # longer reach the blocks.
+        return (TrackStore, (self._layout, self._blocks))
+
     def __getattr__(self, name: str) -> npt.NDArray[Any]:
         # Only called for names not yet in the instance dict: build the field's view once
-        # (a store's blocks never change; take/concat make new stores).
+        # (a store's blocks never change; take/concat make new stores). Private and dunder
+        # names are never fields (and are looked up before _layout exists while unpickling).
+        if name.startswith("_"):
+            raise AttributeError(name)
         try:
             block, cols, scalar = self._layout.fields[name]
         except KeyError:
