@@ -409,6 +409,13 @@ class Detections:
     def __iter__(self) -> Any:
         return (self[i] for i in range(len(self)))
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Copies and pickles (e.g. a detector process handing frames to a tracker process)
+        # are rebuilt through the checking constructor: the read-only view of `extras`
+        # cannot be pickled itself, and a pickle may come from another version.
+        extras = dict(self.extras) if self.extras else None
+        return (_rebuild, (self.boxes, self.scores, self.labels, self.covariances, extras))
+
     def __repr__(self) -> str:
         cov = "with" if self.has_covariances else "without"
         extra = f", extras={sorted(self.extras)}" if self.extras else ""
@@ -475,3 +482,15 @@ class Detections:
         return bool(same) and set(self.extras) == set(other.extras) and all(
             np.array_equal(v, other.extras[k]) for k, v in self.extras.items()
         )
+
+
+def _rebuild(
+    boxes: FloatArray,
+    scores: FloatArray,
+    labels: IntArray,
+    covariances: FloatArray | None,
+    extras: dict[str, npt.NDArray[Any]] | None,
+) -> Detections:
+    """Unpickling / copying target of :meth:`Detections.__reduce__`."""
+    return Detections(boxes=boxes, scores=scores, labels=labels, covariances=covariances,
+                      extras=extras)

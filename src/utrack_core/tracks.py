@@ -218,6 +218,11 @@ class Tracks:
     def __repr__(self) -> str:
         return f"Tracks(n={len(self)}, ids={self.ids.tolist()})"
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # A copy or an unpickled frame is a plain Tracks with read-only arrays, as built.
+        return (_plain_tracks, (self.ids, self.boxes, self.covariances, self.scores,
+                                self.labels, self.detection_index))
+
 
 #: The slot that holds a :class:`Tracks`' covariances.
 _COVARIANCES_SLOT = Tracks.__dict__["covariances"]
@@ -249,10 +254,6 @@ class _DeferredTracks(Tracks):
         # Only reached through object.__setattr__ (the dataclass __init__, replace); a
         # plain assignment raises FrozenInstanceError in Tracks.__setattr__ first.
         _COVARIANCES_SLOT.__set__(self, value)
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (_plain_tracks, (self.ids, self.boxes, self.covariances, self.scores,
-                                self.labels, self.detection_index))
 
 
 def _plain_tracks(*arrays: npt.NDArray[Any]) -> Tracks:

@@ -320,3 +320,21 @@ def test_with_covariances() -> None:
     assert dc.with_covariances(None).covariances is None
     with pytest.raises(UtrackError, match=r"covariances must have shape \(3, 4, 4\) or \(3, 4\)"):
         d.with_covariances(np.zeros((2, 4)))
+
+
+@pytest.mark.parametrize("with_cov", [False, True])
+def test_detections_copy_and_pickle(with_cov):
+    # a detector process handing frames to a tracker process pickles them
+    import copy
+    import pickle
+
+    covs = np.tile(np.diag([4.0, 9.0, 4.0, 9.0]), (2, 1, 1)) if with_cov else None
+    d = Detections(boxes=[[0.0, 0, 10, 20], [5, 5, 9, 9]], scores=[0.9, 0.4], labels=[0, 2],
+                   covariances=covs, extras={"track_hint": np.array([7, 8])})
+    for twin in (pickle.loads(pickle.dumps(d)), copy.deepcopy(d), copy.copy(d)):
+        assert type(twin) is Detections and twin.equals(d)
+        assert (twin.covariances is None) == (not with_cov)
+        assert sorted(twin.extras) == ["track_hint"]
+        assert not twin.boxes.flags.writeable and not twin.extras["track_hint"].flags.writeable
+    empty = pickle.loads(pickle.dumps(Detections.empty()))
+    assert len(empty) == 0 and not empty.extras

@@ -140,3 +140,17 @@ def test_deferred_tracks_behave_as_tracks() -> None:
     np.testing.assert_array_equal(replaced.covariances, t.covariances)
     assert replaced.scores.tolist() == [1.0, 1.0, 1.0]
     assert calls == [1]
+
+
+def test_plain_tracks_copy_and_pickle_as_read_only_tracks():
+    import copy
+    import pickle
+
+    t = Tracks._trusted(np.array([3, 5]), np.array([[0.0, 0, 10, 20], [5, 5, 9, 9]]),
+                        np.tile(np.eye(4), (2, 1, 1)), np.array([0.9, 0.8]),
+                        np.zeros(2, dtype=np.int64), np.array([0, -1]))
+    for twin in (pickle.loads(pickle.dumps(t)), copy.deepcopy(t)):
+        assert type(twin) is Tracks
+        for name in ("ids", "boxes", "covariances", "scores", "labels", "detection_index"):
+            np.testing.assert_array_equal(getattr(twin, name), getattr(t, name))
+            assert not getattr(twin, name).flags.writeable, name
