@@ -240,6 +240,16 @@ def test_results_duplicate_ids(tmp_path: Path) -> None:
         read_mot_results(path)
 
 
+def test_results_negative_ids_are_named(tmp_path: Path) -> None:
+    # TrackEval indexes its id maps by id: a negative id crashed it deep inside NumPy
+    path = tmp_path / "r.txt"
+    path.write_text("1,3,0,0,5,5,1,-1,-1,-1\n2,-5,0,0,5,5,1,-1,-1,-1\n")
+    with pytest.raises(FormatError, match=r"r.txt:2: track id must be an integer >= 0, got -5"):
+        read_mot_results(path)
+    path.write_text("1,0,0,0,5,5,1,-1,-1,-1\n")  # 0 is a valid id
+    assert [r.ids.tolist() for _, r in read_mot_results(path)] == [[0]]
+
+
 def test_results_minus_one_scores_do_not_make_detections(tmp_path: Path) -> None:
     path = _write(tmp_path / "r.txt", "1,1,0,0,1,1,-1,-1,-1,-1\n")
     ((_, res),) = read_mot_results(path)

@@ -392,8 +392,8 @@ def read_mot_results(
     Raises
     ------
     FormatError
-        On a malformed row or a track id repeated within a frame (TrackEval rejects
-        those too), naming the file and line.
+        On a malformed row, a negative track id or a track id repeated within a frame
+        (TrackEval rejects those too), naming the file and line.
     OSError
         When the file cannot be read.
 
@@ -410,7 +410,12 @@ def read_mot_results(
     values, numbers = _read_table(name, min_cols=7, layout=_RESULT_LAYOUT)
     boxes, checks = _box_checks(values)
     score = values[:, 6]
-    checks += [_id_check(values), _finite_check(score, "score")]
+    ids = values[:, 1]
+    checks += [
+        # TrackEval indexes its id maps by id: a negative one crashes it, or wraps around.
+        (bad_integer(ids, 0), lambda r: f"track id must be an integer >= 0, got {fmt(ids[r])}"),
+        _finite_check(score, "score"),
+    ]
     raise_first(name, numbers, checks)
     n = len(values)
     return _annotation_frames(
