@@ -148,6 +148,18 @@ def test_frame_beyond_seq_length(tmp_path: Path) -> None:
         evaluate_mot_challenge(gt, res)
 
 
+def test_negative_ids_are_named_before_trackeval(tmp_path: Path) -> None:
+    # TrackEval indexes its id maps by id: it crashed ("negative dimensions", IndexError)
+    gt, res = _write_case(tmp_path / "r", PERFECT.replace("3,8,", "3,-8,"))
+    with pytest.raises(UtrackError, match=r"SEQ-01\.txt:6: track id must be an integer >= 0"):
+        evaluate_mot_challenge(gt, res)
+    bad_gt = GT.replace("\n2,1,", "\n2,-1,", 1)  # line 3: frame 2, person 1
+    assert bad_gt.splitlines()[2].startswith("2,-1,")
+    gt, res = _write_case(tmp_path / "g", PERFECT, gt=bad_gt)
+    with pytest.raises(UtrackError, match=r"gt\.txt:3: track id must be >= 0, got -1"):
+        evaluate_mot_challenge(gt, res)
+
+
 def test_unreadable_result_line(tmp_path: Path) -> None:
     gt, res = _write_case(tmp_path, PERFECT + "oops\n")
     # checked before TrackEval, which would name no line

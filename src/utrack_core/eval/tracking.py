@@ -74,6 +74,28 @@ def _check_result_file(path: Path, seq_length: int, ini: Path) -> None:
         )
 
 
+def _check_gt_ids(path: Path) -> None:
+    """Name the first negative track id of a ground-truth file (TrackEval indexes by id).
+
+    Only the id column is looked at: the rest is TrackEval's to judge, as before.
+    """
+    with open(path, "rb") as fh:
+        for number, raw in enumerate(fh, start=1):
+            parts = raw.split(b",", 2)
+            if len(parts) < 3:
+                continue
+            try:
+                track = float(parts[1])
+            except ValueError:
+                continue
+            if track < 0:
+                got = parts[1].decode(errors="replace").strip()
+                raise UtrackError(
+                    f"{path}:{number}: track id must be >= 0, got {got} (TrackEval indexes "
+                    "its id maps by id; a negative one crashes it or wraps around)"
+                )
+
+
 def evaluate_mot_challenge(
     gt_dir: str | os.PathLike[str],
     results_dir: str | os.PathLike[str],
@@ -174,6 +196,7 @@ def evaluate_mot_challenge(
             + _suffix_hint(res_root, [n for n in names if not (res_root / f"{n}.txt").is_file()])
         )
     for name in names:  # TrackEval fails on these with a traceback that names no file
+        _check_gt_ids(gt_root / name / "gt" / "gt.txt")
         _check_result_file(res_root / f"{name}.txt", lengths[name], gt_root / name / SEQINFO_NAME)
     if res_root.name == "":
         raise UtrackError("results_dir may not be the file-system root")
