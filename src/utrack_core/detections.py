@@ -411,8 +411,10 @@ class Detections:
 
     def __reduce__(self) -> tuple[Any, ...]:
         # Copies and pickles (e.g. a detector process handing frames to a tracker process)
-        # are rebuilt through the checking constructor: the read-only view of `extras`
-        # cannot be pickled itself, and a pickle may come from another version.
+        # carry the arrays as they are, bit for bit: they were checked when this object was
+        # built (or come from a producer that guarantees them), and re-checking could
+        # change them (the native reader keeps covariances "as written", which the
+        # constructor would repair). The read-only view of `extras` is passed as a dict.
         extras = dict(self.extras) if self.extras else None
         return (_rebuild, (self.boxes, self.scores, self.labels, self.covariances, extras))
 
@@ -491,6 +493,5 @@ def _rebuild(
     covariances: FloatArray | None,
     extras: dict[str, npt.NDArray[Any]] | None,
 ) -> Detections:
-    """Unpickling / copying target of :meth:`Detections.__reduce__`."""
-    return Detections(boxes=boxes, scores=scores, labels=labels, covariances=covariances,
-                      extras=extras)
+    """Unpickling / copying target of :meth:`Detections.__reduce__` (no checks, no copies)."""
+    return Detections.trusted(boxes, scores, labels, covariances, extras)

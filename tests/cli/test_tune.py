@@ -93,3 +93,21 @@ def test_tune_refuses_what_it_cannot_cross_validate(two_sequences, tmp_path, cap
     assert "no <seq>/gt/gt.txt for C" in capsys.readouterr().err
     assert main([*base, "--detections", str(tmp_path / "nothing"), "--gt", str(gt)]) == 2
     assert "--detections" in capsys.readouterr().err
+
+
+def test_the_written_file_says_why():
+    from utrack_core.cli.tune import _reason
+    from utrack_core.tuning import CrossValidation
+
+    def cv(chosen, pays):
+        return CrossValidation(chosen=chosen, fold_choices={}, tuned={}, default={},
+                               all_sequences={}, default_label="default", tuning_pays=pays)
+
+    assert _reason(cv("x", True), "recommended", "hota", 5) == (
+        "best hota on 5 sequences; under cross-validation choosing beats the defaults")
+    assert _reason(cv("x", False), "recommended", "hota", 5) == (
+        "the defaults: the best on all sequences (x) does not beat them under cross-validation")
+    assert _reason(cv("default", False), "recommended", "hota", 5) == (
+        "the defaults: best hota on 5 sequences")  # no mention of an option not given
+    assert "--write best" in _reason(cv("x", False), "best", "hota", 5)
+    assert "--write best" not in _reason(cv("default", False), "recommended", "hota", 5)

@@ -338,3 +338,23 @@ def test_detections_copy_and_pickle(with_cov):
         assert not twin.boxes.flags.writeable and not twin.extras["track_hint"].flags.writeable
     empty = pickle.loads(pickle.dumps(Detections.empty()))
     assert len(empty) == 0 and not empty.extras
+
+
+def test_detections_pickle_keeps_covariances_bit_for_bit(tmp_path):
+    # The native reader keeps covariances as written (a tiny negative eigenvalue within
+    # tolerance); a pickle must not repair them on the way.
+    import pickle
+    import warnings
+
+    from utrack_core.io import read_detections, write_detections
+
+    cov = np.diag([4.0, 4.0, 4.0, 4.0])
+    cov[0, 2] = cov[2, 0] = 4.000000004  # smallest eigenvalue about -4e-9
+    path = tmp_path / "d.txt"
+    write_detections(path, [(1, Detections.trusted(np.array([[0.0, 0, 10, 20]]),
+                                                   np.array([0.9]), covariances=cov[None]))])
+    [(_, d)] = list(read_detections(path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        twin = pickle.loads(pickle.dumps(d))
+    assert twin.equals(d) and np.array_equal(twin.covariances, d.covariances)

@@ -158,6 +158,13 @@ def test_negative_ids_are_named_before_trackeval(tmp_path: Path) -> None:
     gt, res = _write_case(tmp_path / "g", PERFECT, gt=bad_gt)
     with pytest.raises(UtrackError, match=r"gt\.txt:3: track id must be >= 0, got -1"):
         evaluate_mot_challenge(gt, res)
+    # rows TrackEval drops before building its id map may carry any id: zero-marked ones,
+    # and with its preprocessing other classes (here a distractor, class 8)
+    ignored = GT + "1,-1,300,0,10,10,0,1,1\n2,-2,400,0,10,10,1,8,1\n"
+    gt, res = _write_case(tmp_path / "i", PERFECT, gt=ignored)
+    assert evaluate_mot_challenge(gt, res).combined.HOTA == pytest.approx(100.0)
+    with pytest.raises(UtrackError, match=r"gt\.txt:9: track id must be >= 0, got -2"):
+        evaluate_mot_challenge(gt, res, preprocess=False)
 
 
 def test_unreadable_result_line(tmp_path: Path) -> None:

@@ -96,6 +96,19 @@ def _sequences(dets: Path, gt: Path) -> list[tuple[str, Path]]:
     return out
 
 
+def _reason(cv: Any, write: str, objective: str, n: int) -> str:
+    """Why the written candidate was written (the TOML's first comment, the last line)."""
+    best = f"best {objective} on {n} sequences"
+    if cv.tuning_pays:
+        return f"{best}; under cross-validation choosing beats the defaults"
+    if write == "best":
+        return f"{best} (--write best; under cross-validation it does not beat the defaults)"
+    if cv.chosen == cv.default_label:
+        return f"the defaults: {best}"
+    return (f"the defaults: the best on all sequences ({cv.chosen}) does not beat them "
+            "under cross-validation")
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack tune``."""
     from ..config_io import write_config_toml
@@ -153,13 +166,7 @@ def run(args: argparse.Namespace) -> int:
         f"vs default HOTA {cv.default['HOTA']:.2f} IDF1 {cv.default['IDF1']:.2f} "
         f"MOTA {cv.default['MOTA']:.2f} IDs {cv.default['IDs']:.0f}"
     )
-    if written == cv.chosen:
-        why = f"best {args.objective} on {len(names)} sequences"
-        if not cv.tuning_pays:
-            why += "; --write best: under cross-validation it does not beat the defaults"
-    else:
-        why = (f"the defaults: the best on all sequences ({cv.chosen}) does not beat them "
-               "under cross-validation")
+    why = _reason(cv, args.write, args.objective, len(names))
     command = "utrack " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     write_config_toml(
         args.output,

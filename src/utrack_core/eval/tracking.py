@@ -74,21 +74,27 @@ def _check_result_file(path: Path, seq_length: int, ini: Path) -> None:
         )
 
 
-def _check_gt_ids(path: Path) -> None:
-    """Name the first negative track id of a ground-truth file (TrackEval indexes by id).
+def _check_gt_ids(path: Path, pedestrians_only: bool) -> None:
+    """Name the first negative track id among the ground-truth rows TrackEval keeps.
 
-    Only the id column is looked at: the rest is TrackEval's to judge, as before.
+    TrackEval indexes its id maps by id, so a negative one crashes it or wraps around; it
+    drops zero-marked rows (``conf == 0``) and, with `pedestrians_only` (its preprocessing,
+    MOT16/17/20), rows of other classes before building them, so those may carry any id.
+    Only these columns are looked at: the rest is TrackEval's to judge, as before.
     """
     with open(path, "rb") as fh:
         for number, raw in enumerate(fh, start=1):
-            parts = raw.split(b",", 2)
-            if len(parts) < 3:
+            parts = raw.split(b",")
+            if len(parts) < 7:
                 continue
             try:
                 track = float(parts[1])
+                kept = float(parts[6]) != 0.0
+                if kept and pedestrians_only and len(parts) > 7:
+                    kept = float(parts[7]) == 1.0
             except ValueError:
                 continue
-            if track < 0:
+            if track < 0 and kept:
                 got = parts[1].decode(errors="replace").strip()
                 raise UtrackError(
                     f"{path}:{number}: track id must be >= 0, got {got} (TrackEval indexes "
@@ -196,7 +202,7 @@ def evaluate_mot_challenge(
             + _suffix_hint(res_root, [n for n in names if not (res_root / f"{n}.txt").is_file()])
         )
     for name in names:  # TrackEval fails on these with a traceback that names no file
-        _check_gt_ids(gt_root / name / "gt" / "gt.txt")
+        _check_gt_ids(gt_root / name / "gt" / "gt.txt", preprocess and benchmark != "MOT15")
         _check_result_file(res_root / f"{name}.txt", lengths[name], gt_root / name / SEQINFO_NAME)
     if res_root.name == "":
         raise UtrackError("results_dir may not be the file-system root")
