@@ -318,8 +318,9 @@ class Detections:
         Returns
         -------
         Detections
-            N = sum of the parts' lengths. Covariances are kept only if every part has
-            them; extras only those present in every part. No parts give an empty result.
+            N = sum of the parts' lengths. Covariances are kept only if every part with
+            rows has them; extras only those present in every part with rows (an empty part
+            constrains nothing). No parts give an empty result.
 
         Raises
         ------
@@ -339,21 +340,23 @@ class Detections:
         for i, p in enumerate(items):
             if not isinstance(p, Detections):
                 raise UtrackError(f"parts[{i}] is {type(p).__name__}, not Detections")
+        # An empty part (a camera or detector with nothing this frame) constrains nothing:
+        # only the parts with rows decide which covariances and extras the result keeps.
+        deciding = [p for p in items if len(p)] or items
         covs = None
-        all_covs = [p.covariances for p in items if p.covariances is not None]
-        if len(all_covs) == len(items):
-            covs = np.concatenate(all_covs)
-        keys = set(items[0].extras).intersection(*(p.extras for p in items[1:]))
+        if all(p.covariances is not None for p in deciding):
+            covs = np.concatenate([p.covariances for p in deciding])
+        keys = set(deciding[0].extras).intersection(*(p.extras for p in deciding[1:]))
         extras = {}
         for k in sorted(keys):
             try:
-                extras[k] = np.concatenate([p.extras[k] for p in items])
+                extras[k] = np.concatenate([p.extras[k] for p in deciding])
             except ValueError as exc:
                 raise UtrackError(f"extra field {k!r} cannot be concatenated: {exc}") from None
         return cls.trusted(
-            np.concatenate([p.boxes for p in items]),
-            np.concatenate([p.scores for p in items]),
-            np.concatenate([p.labels for p in items]),
+            np.concatenate([p.boxes for p in deciding]),
+            np.concatenate([p.scores for p in deciding]),
+            np.concatenate([p.labels for p in deciding]),
             covs,
             extras,
         )

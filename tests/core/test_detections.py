@@ -228,6 +228,19 @@ def test_concatenate() -> None:
     assert Detections.concatenate(iter([a])).equals(a)
 
 
+def test_concatenate_with_an_empty_part_keeps_covariances_and_extras() -> None:
+    # one camera with nothing this frame must not cost the others their covariances
+    a = _dets(covariances=_covs(3), extras={"emb": np.ones((3, 2))})
+    for parts in ([Detections.empty(), a], [a, Detections.empty()], [a, Detections.empty(), a]):
+        c = Detections.concatenate(parts)
+        assert len(c) == 3 * sum(p is a for p in parts)
+        assert c.covariances is not None and c.covariances.shape == (len(c), 4, 4)
+        assert sorted(c.extras) == ["emb"]
+    both_empty = Detections.concatenate([Detections.empty(with_covariances=True)] * 2)
+    assert len(both_empty) == 0 and both_empty.covariances is not None
+    assert Detections.concatenate([Detections.empty(), Detections.empty()]).covariances is None
+
+
 def test_concatenate_errors() -> None:
     with pytest.raises(UtrackError, match=r"parts\[1\] is ndarray, not Detections"):
         Detections.concatenate([_dets(), np.zeros((1, 5))])  # type: ignore[list-item]
