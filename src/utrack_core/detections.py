@@ -419,7 +419,8 @@ class Detections:
         # change them (the native reader keeps covariances "as written", which the
         # constructor would repair). The read-only view of `extras` is passed as a dict.
         extras = dict(self.extras) if self.extras else None
-        return (_rebuild, (self.boxes, self.scores, self.labels, self.covariances, extras))
+        return (Detections.trusted, (self.boxes, self.scores, self.labels, self.covariances,
+                                     extras))
 
     def __repr__(self) -> str:
         cov = "with" if self.has_covariances else "without"
@@ -487,14 +488,3 @@ class Detections:
         return bool(same) and set(self.extras) == set(other.extras) and all(
             np.array_equal(v, other.extras[k]) for k, v in self.extras.items()
         )
-
-
-def _rebuild(
-    boxes: FloatArray,
-    scores: FloatArray,
-    labels: IntArray,
-    covariances: FloatArray | None,
-    extras: dict[str, npt.NDArray[Any]] | None,
-) -> Detections:
-    """Unpickling / copying target of :meth:`Detections.__reduce__` (no checks, no copies)."""
-    return Detections.trusted(boxes, scores, labels, covariances, extras)

@@ -220,8 +220,8 @@ class Tracks:
 
     def __reduce__(self) -> tuple[Any, ...]:
         # A copy or an unpickled frame is a plain Tracks with read-only arrays, as built.
-        return (_plain_tracks, (self.ids, self.boxes, self.covariances, self.scores,
-                                self.labels, self.detection_index))
+        return (Tracks._trusted, (self.ids, self.boxes, self.covariances, self.scores,
+                                  self.labels, self.detection_index))
 
 
 #: The slot that holds a :class:`Tracks`' covariances.
@@ -254,7 +254,3 @@ class _DeferredTracks(Tracks):
         # Only reached through object.__setattr__ (the dataclass __init__, replace); a
         # plain assignment raises FrozenInstanceError in Tracks.__setattr__ first.
         _COVARIANCES_SLOT.__set__(self, value)
-
-
-def _plain_tracks(*arrays: npt.NDArray[Any]) -> Tracks:
-    return Tracks._trusted(*arrays)

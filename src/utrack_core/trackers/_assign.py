@@ -116,8 +116,20 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     """Pairs (K, 2), sorted by row, of the "augment" problem on a dense cost (T, D).
 
     Leaving a row or a column unmatched costs ``max_cost / 2``; ``+inf`` is forbidden;
-    only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name.
+    only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name. The
+    pure-NumPy solver first splits the problem along its allowed edges
+    (:func:`assign_augment`): its Python loop runs once per row of what is left, and a
+    tracking frame's allowed edges are mostly stars decided locally.
     """
+    if solver == "numpy":
+        rows, cols = np.nonzero(cost < max_cost)
+        n_rows, n_cols = cost.shape
+        return assign_augment(rows, cols, cost[rows, cols], n_rows, n_cols, max_cost, solver)
+    return _dense_augment(cost, max_cost, solver)
+
+
+def _dense_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
+    """:func:`solve_augment` solved whole by `solver` (no splitting)."""
     allowed = cost < max_cost
     if solver == "lapx":
         import lap
@@ -133,39 +145,11 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
         _, x, _ = lap.lapjv(c_lap, extend_cost=True, cost_limit=max_cost)
         rows = np.flatnonzero(x >= 0)
         pairs = _pairs_from(rows, x[rows])
-    elif solver == "numpy":
-        return _augment_by_parts(cost, allowed, max_cost)
     else:
         # Pairing (r, k) changes the total by cost - max_cost < 0; other pairs by 0.
         gain = np.where(allowed, cost - max_cost, 0.0)
         pairs = _solve_rect(gain, solver)
     return pairs[allowed[pairs[:, 0], pairs[:, 1]]]
-
-
-def _augment_by_parts(cost: FloatArray, allowed: BoolArray, max_cost: float) -> IntArray:
-    """:func:`solve_augment` for the pure-NumPy solver: stars locally, the rest densely.
-
-    A forbidden pair never enters the "augment" optimum, so the problem splits along the
-    allowed edges: components that are stars (one row, or one column, whose partners have
-    no other edge) are decided by their cheapest edge (:func:`_stars`), and only the rows
-    and columns of the other components go to the augmenting-path solver, whose Python
-    loop runs once per row (a tracking frame's allowed edges are mostly such stars).
-    """
-    rows, cols = np.nonzero(allowed)
-    if len(rows) == 0:
-        return _EMPTY_PAIRS
-    w = cost[rows, cols]
-    deg_r = np.bincount(rows, minlength=cost.shape[0])
-    deg_c = np.bincount(cols, minlength=cost.shape[1])
-    pairs, rest = _stars(rows, cols, w, deg_r, deg_c)
-    if rest.any():
-        ur, uc, ri, ci = _compress(rows[rest], cols[rest])
-        gain = np.zeros((len(ur), len(uc)))
-        gain[ri, ci] = w[rest] - max_cost  # < 0 on the allowed edges, 0 elsewhere
-        p = _solve_rect(gain, "numpy")
-        p = p[gain[p[:, 0], p[:, 1]] < 0.0]
-        pairs = np.concatenate([pairs, _pairs_from(ur[p[:, 0]], uc[p[:, 1]])])
-    return _sorted_by_row(pairs)
 
 
 def round_pairs(
@@ -385,7 +369,7 @@ def assign_augment(
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
         sub = np.full((len(ur), len(uc)), np.inf)
         sub[ri, ci] = cost[rest]
-        p = solve_augment(sub, max_cost, solver)
+        p = _dense_augment(sub, max_cost, solver)
         pairs = np.concatenate([pairs, _pairs_from(ur[p[:, 0]], uc[p[:, 1]])])
     return _sorted_by_row(pairs)
 
