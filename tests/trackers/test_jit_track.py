@@ -174,10 +174,12 @@ def test_xyah_cov_to_xyxy(bt):
             got = jt.xyah_cov_to_xyxy(mean, cov, rows)
             _same(got, REF.xyah_cov_to_xyxy(s.mean, s.cov, rows), exact=False)
             np.testing.assert_array_equal(got, got.swapaxes(1, 2))  # exactly symmetric
-    # What the tracker reports.
-    out = tr._output()
+    # What the tracker reports (its tracked list, rows [0, n_tracked) of the store).
+    tracked = np.arange(tr._n_tracked)
+    out = tr._output(s, tracked, REF.mean_to_xyxy(s.mean))
     rows = np.flatnonzero(s.activated[: tr._n_tracked])
     assert len(rows)
+    np.testing.assert_array_equal(out.ids, s.id[rows])
     _same(jt.xyah_cov_to_xyxy(s.mean, s.cov, rows), out.covariances, exact=False)
 
 

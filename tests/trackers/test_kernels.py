@@ -206,6 +206,47 @@ def test_assign_augment_equals_hungarian(solver, t, d, density):
             assert total == pytest.approx(ref_total, abs=1e-9)
 
 
+def test_edges_augment_is_optimal_on_small_problems_with_ties():
+    # The edge-list solver against the dense one, on the shapes a frame's residual has
+    # (a few small components) and with costs rounded to one to three decimals (ties).
+    pytest.importorskip("scipy")
+    rng = np.random.default_rng(12)
+    for _ in range(1500):
+        t, d = rng.integers(1, 14, size=2)
+        cost = np.where(
+            rng.random((t, d)) < rng.uniform(0.05, 0.8),
+            rng.uniform(0, 1, (t, d)).round(int(rng.integers(1, 4))), np.inf,
+        )
+        r, c = np.nonzero(cost < 0.8)
+        ref = _assign._dense_augment(cost, 0.8, "scipy")
+        got_r, got_c = _assign._edges_augment(r.tolist(), c.tolist(), cost[r, c].tolist(), 0.8)
+        assert got_r == sorted(set(got_r)) and len(set(got_c)) == len(got_c)
+        assert all(cost[i, j] < 0.8 for i, j in zip(got_r, got_c, strict=True))
+        # Unmatched rows and columns cost 0.4 each; every pair matched removes two.
+        total = cost[got_r, got_c].sum() - 0.8 * len(got_r)
+        want = cost[ref[:, 0], ref[:, 1]].sum() - 0.8 * len(ref)
+        assert total == pytest.approx(want, abs=1e-9)
+
+
+@pytest.mark.parametrize("edges_max", [0, 10**6])
+@pytest.mark.parametrize("solver", ["scipy", "numpy"])
+def test_assign_augment_residual_paths_agree(monkeypatch, solver, edges_max):
+    # Both ways of solving what the isolated pairs leave (edge list, or stars + dense).
+    if solver == "scipy":
+        pytest.importorskip("scipy")
+    monkeypatch.setattr(_assign, "_EDGES_MAX", edges_max)
+    rng = np.random.default_rng(13)
+    for _ in range(40):
+        cost = _sparse_cost(rng, 30, 35, 0.08)
+        r, c = np.nonzero(cost < 0.8)
+        ref = hungarian(cost, max_cost=0.8, gating="augment", solver="numpy").pairs
+        got = _assign.assign_augment(r, c, cost[r, c], 30, 35, 0.8, solver)
+        assert (np.diff(got[:, 0]) > 0).all()
+        assert cost[got[:, 0], got[:, 1]].sum() - 0.8 * len(got) == pytest.approx(
+            cost[ref[:, 0], ref[:, 1]].sum() - 0.8 * len(ref), abs=1e-9
+        )
+
+
 def test_numpy_augment_decides_stars_locally_and_solves_the_rest():
     inf = np.inf
     cost = np.array([

@@ -146,6 +146,32 @@ def test_bytetrack_reset_and_independent_counters():
     assert a.num_tracks == 0 and a.update(dets((BOX, 0.9))).ids.tolist() == [1]
 
 
+@pytest.mark.parametrize("backend", ["numpy", "auto"])
+def test_bytetrack_output_covariances_are_those_of_their_frame(backend):
+    # The NumPy path maps covariances on first read, from the store the frame discarded:
+    # reading them frames later (births, losses, reorderings in between) gives the values
+    # read at once.
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(0.0, 800.0, (12, 2))
+    vel = rng.normal(0.0, 4.0, (12, 2))
+    config = ByteTrackConfig(backend=backend)
+    now, later = ByteTrack(config), ByteTrack(config)
+    kept, read = [], []
+    for _ in range(40):
+        pos += vel
+        seen = rng.random(12) > 0.2
+        boxes = np.concatenate([pos, pos + np.array([40.0, 90.0])], axis=1)[seen]
+        boxes += rng.normal(0.0, 1.5, boxes.shape)
+        frame = Detections(boxes=boxes, scores=rng.uniform(0.3, 0.95, len(boxes)))
+        out = now.update(frame)
+        read.append(out.covariances.copy())
+        kept.append(later.update(frame))
+    assert sum(len(c) for c in read) > 100
+    for out, want in zip(kept, read, strict=True):
+        np.testing.assert_array_equal(out.covariances, want)
+        assert np.all(np.linalg.eigvalsh(want) > 0)
+
+
 def test_update_rejects_non_detections():
     with pytest.raises(UtrackError, match="update\\(\\) takes a Detections"):
         ByteTrack().update(np.zeros((0, 5)))

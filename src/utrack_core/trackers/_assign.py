@@ -10,13 +10,15 @@ sparse
     so every stage whose gate rejects IoU 0 (all ByteTrack rounds, OC-SORT's OCR and BYTE
     rounds, the relaxation stage) sees exactly the same allowed pairs.
 
-Assignments solve the same problems as :func:`utrack_core.matching.hungarian`, split into
-the connected components of the allowed-pair graph: a pair whose row and column have no
-other allowed pair is matched directly, a row (column) whose allowed pairs share no column
-(row) with another row (column) takes its cheapest one, and what is left is solved as one
-small dense problem. The optimum of the whole problem is the union of the optima of its
-components, so the result is the same optimal assignment (ties aside: equal-cost optima
-may be broken differently, as between solvers).
+Assignments solve the same problems as :func:`utrack_core.matching.hungarian`, split along
+the allowed-pair graph: a pair whose row and column have no other allowed pair is matched
+directly, and what is left is solved by shortest augmenting paths over its edges
+(:func:`_edges_augment`, pure Python: a tracking frame leaves a few small components). For
+SciPy and lapx a large remainder is split further (a row or column whose allowed pairs share
+nothing with another takes its cheapest one) and solved as one dense problem. The optimum
+of the whole problem is the union of the optima of its components, so the result is the
+same optimal assignment (ties aside: equal-cost optima may be broken differently, as
+between solvers).
 
 Solvers, by name: ``"lap"`` (``lap.lapjv``, as the reference trackers), ``"lapx"``
 (``lap.lapjvr`` of the ``lapx`` distribution), ``"scipy"`` (``linear_sum_assignment``)
@@ -52,6 +54,11 @@ SPARSE_MIN_CELLS = 12000
 #: Extra pixels of the sweep window (the window only has to contain every overlap).
 SWEEP_MARGIN = 1.0
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
+#: Edges left after the isolated ones that :func:`assign_augment` hands the edge-list solver
+#: whatever the solver: up to about this many it beats splitting off the stars and building a
+#: dense matrix for SciPy or lapx (measured on the N = 50 stream of benchmarks/speed.py: equal
+#: near 30 edges). The NumPy solver always uses it.
+_EDGES_MAX = 32
 
 
 class Pairs(NamedTuple):
@@ -117,12 +124,12 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
 
     Leaving a row or a column unmatched costs ``max_cost / 2``; ``+inf`` is forbidden;
     only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name. The
-    pure-NumPy solver first splits the problem along its allowed edges
-    (:func:`assign_augment`): its Python loop runs once per row of what is left, and a
-    tracking frame's allowed edges are mostly stars decided locally.
+    pure-NumPy solver solves the problem on its allowed edges (:func:`assign_augment`):
+    isolated pairs are matched directly and its Python loop runs over the edges of what is
+    left, a few small components in a tracking frame.
     """
     if solver == "numpy":
-        rows, cols = np.nonzero(cost < max_cost)
+        rows, cols = (cost < max_cost).nonzero()
         n_rows, n_cols = cost.shape
         return assign_augment(rows, cols, cost[rows, cols], n_rows, n_cols, max_cost, solver)
     return _dense_augment(cost, max_cost, solver)
@@ -322,6 +329,83 @@ def _stars(
     return pairs, ~(row_star | col_star)
 
 
+def _edges_augment(
+    rows: list[int], cols: list[int], cost: list[float], max_cost: float
+) -> tuple[list[int], list[int]]:
+    """Solve the "augment" problem on an edge list by shortest augmenting paths over its edges.
+
+    The sparse form of :func:`utrack_core.matching.linear_sum_assignment_numpy` (Crouse 2016)
+    on the rectangular problem that :func:`_dense_augment` hands a solver: each row may take
+    one of its edges at ``cost - max_cost`` or a private "unmatched" column at 0; an
+    unmatched column costs nothing. Dijkstra only visits the edges reachable from the row
+    being added, so a residual of a few small components costs a few microseconds per row
+    instead of a dense pass over all its columns. Columns are ints >= 0; the unmatched
+    column of row ``r`` is ``~r``. Ties: the lowest tentative distance, a free column
+    preferred among equals. Returns the matched (row, column) pairs sorted by row.
+    """
+    adj: dict[int, list[tuple[int, float]]] = {}
+    for r, c, w in zip(rows, cols, cost, strict=True):
+        adj.setdefault(r, []).append((c, w - max_cost))
+    inf = float("inf")
+    u = dict.fromkeys(adj, 0.0)
+    v: dict[int, float] = {}
+    row4col: dict[int, int] = {}
+    col4row: dict[int, int] = {}
+    for cur in sorted(adj):
+        dist: dict[int, float] = {}
+        path: dict[int, int] = {}
+        scanned: list[int] = []
+        done: set[int] = set()
+        reached = [cur]
+        min_val = 0.0
+        i = cur
+        while True:
+            base = min_val - u[i]
+            for j, w in adj[i]:
+                if j not in done:
+                    red = base + w - v.get(j, 0.0)
+                    if red < dist.get(j, inf):
+                        dist[j] = red
+                        path[j] = i
+            d = ~i  # row i's unmatched column: reachable from row i alone
+            if d not in done:
+                red = base - v.get(d, 0.0)
+                if red < dist.get(d, inf):
+                    dist[d] = red
+                    path[d] = i
+            best, j_best, free_best = inf, 0, False
+            for j, dj in dist.items():
+                if j in done:
+                    continue
+                if dj < best:
+                    best, j_best, free_best = dj, j, j not in row4col
+                elif dj == best and not free_best and j not in row4col:
+                    j_best, free_best = j, True
+            min_val = best
+            done.add(j_best)
+            scanned.append(j_best)
+            if free_best:
+                break
+            i = row4col[j_best]
+            reached.append(i)
+        u[cur] += min_val
+        for r in reached[1:]:
+            u[r] += min_val - dist[col4row[r]]
+        for j in scanned:
+            v[j] = v.get(j, 0.0) - (min_val - dist[j])
+        j = j_best
+        while True:
+            i = path[j]
+            row4col[j] = i
+            prev = col4row.get(i, 0)
+            col4row[i] = j
+            if i == cur:
+                break
+            j = prev
+    out_r = [r for r in sorted(col4row) if col4row[r] >= 0]
+    return out_r, [col4row[r] for r in out_r]
+
+
 def _compress(
     rows: IntArray, cols: IntArray
 ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
@@ -344,7 +428,8 @@ def assign_augment(
     Parameters
     ----------
     rows, cols : ndarray of int64, shape (E,)
-        Allowed (row, column) pairs, each at most once.
+        Allowed (row, column) pairs, each at most once, rows ascending (as
+        ``np.nonzero`` gives them).
     cost : ndarray of float64, shape (E,)
         Their costs, all ``< max_cost``; every other pair is forbidden.
     n_rows, n_cols : int
@@ -364,14 +449,24 @@ def assign_augment(
         return _EMPTY_PAIRS
     deg_r = np.bincount(rows, minlength=n_rows)
     deg_c = np.bincount(cols, minlength=n_cols)
-    pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
-    if rest.any():
+    alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)  # an edge that is its own component
+    if alone.all():
+        return _pairs_from(rows, cols)
+    left = (~alone).nonzero()[0]
+    if solver != "numpy" and len(left) > _EDGES_MAX:
+        pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
         sub = np.full((len(ur), len(uc)), np.inf)
         sub[ri, ci] = cost[rest]
         p = _dense_augment(sub, max_cost, solver)
-        pairs = np.concatenate([pairs, _pairs_from(ur[p[:, 0]], uc[p[:, 1]])])
-    return _sorted_by_row(pairs)
+        found = _pairs_from(ur[p[:, 0]], uc[p[:, 1]])
+    else:
+        r, c = _edges_augment(
+            rows[left].tolist(), cols[left].tolist(), cost[left].tolist(), max_cost
+        )
+        found = np.array([r, c], dtype=np.int64).T.reshape(-1, 2)
+        pairs = _pairs_from(rows[alone], cols[alone])
+    return _sorted_by_row(np.concatenate([pairs, found]))
 
 
 def assign_max_weight(

@@ -14,6 +14,7 @@ Inputs are trusted (the trackers build them); nothing here validates.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -51,13 +52,23 @@ def q_diag_xyah(
     aspect_velocity_std: float,
 ) -> FloatArray:
     """ByteTrack's height-proportional process-noise variances (K, 8) for states (K, 8)."""
-    wp, wv = weight_position, weight_velocity
+    weights, offsets = _q_rows(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
     # reference's w * h, and h * 0 + c == c exactly.
-    std = mean[:, 3:4] * np.array([wp, wp, 0.0, wp, wv, wv, 0.0, wv])
-    std += np.array([0.0, 0.0, aspect_std, 0.0, 0.0, 0.0, aspect_velocity_std, 0.0])
+    std = mean[:, 3:4] * weights
+    std += offsets
     out: FloatArray = std**2
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _q_rows(wp: float, wv: float, aspect_std: float, aspect_velocity_std: float
+            ) -> tuple[FloatArray, FloatArray]:
+    """Return the height weights and constant stds of :func:`q_diag_xyah` (read-only)."""
+    weights = np.array([wp, wp, 0.0, wp, wv, wv, 0.0, wv])
+    offsets = np.array([0.0, 0.0, aspect_std, 0.0, 0.0, 0.0, aspect_velocity_std, 0.0])
+    weights.flags.writeable = offsets.flags.writeable = False
+    return weights, offsets
 
 
 def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray) -> None:
@@ -212,9 +223,9 @@ def predict_masked(
         for _ in range(gap):
             step(mean, cov)
         return
-    pool = np.flatnonzero(mask)
+    pool = mask.nonzero()[0]
     if 2 * len(pool) >= len(mean):
-        skip = np.flatnonzero(~mask)
+        skip = (~mask).nonzero()[0]
         sm, sc = mean[skip], cov[skip]
         for _ in range(gap):
             step(mean, cov)

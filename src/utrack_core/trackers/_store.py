@@ -22,7 +22,7 @@ Spec = Mapping[str, tuple[tuple[int, ...], Any]]
 class _Layout:
     """Where each field lives: ``name -> (block, column slice or None, scalar?)``."""
 
-    __slots__ = ("blocks", "fields")
+    __slots__ = ("blocks", "fields", "views")
 
     def __init__(self, spec: Spec) -> None:
         widths: dict[str, int] = {}
@@ -41,6 +41,11 @@ class _Layout:
                 self.blocks[name] = (shape, dt)
         for key, width in widths.items():
             self.blocks[key] = ((width,), np.dtype(key.removeprefix("packed_")))
+        # (name, block, index into the block's columns or None): one field's view.
+        self.views: list[tuple[str, str, int | slice | None]] = [
+            (name, block, None if cols is None else (cols.start if scalar else cols))
+            for name, (block, cols, scalar) in self.fields.items()
+        ]
 
 
 class TrackStore:
@@ -108,14 +113,27 @@ class TrackStore:
 
     def take(self, index: Any) -> TrackStore:
         """Rows `index` (int array or boolean mask), in that order."""
-        return TrackStore(self._layout, {k: v[index] for k, v in self._blocks.items()})
+        return TrackStore._with_views(
+            self._layout, {k: v[index] for k, v in self._blocks.items()}
+        )
 
     def concat(self, other: TrackStore) -> TrackStore:
         """Rows of self followed by rows of `other` (same layout)."""
-        return TrackStore(
+        return TrackStore._with_views(
             self._layout,
             {k: np.concatenate([v, other._blocks[k]]) for k, v in self._blocks.items()},
         )
+
+    @classmethod
+    def _with_views(cls, layout: _Layout, blocks: dict[str, npt.NDArray[Any]]) -> TrackStore:
+        # A tracker reads nearly every field of the store it keeps for the next frame:
+        # building the views in one loop costs a third of reaching __getattr__ per field.
+        out = cls(layout, blocks)
+        d = out.__dict__
+        for name, block, index in layout.views:
+            arr = blocks[block]
+            d[name] = arr if index is None else arr[:, index]
+        return out
 
     def names(self) -> list[str]:
         """Names of the fields."""

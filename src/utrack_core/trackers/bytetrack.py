@@ -62,7 +62,8 @@ _EMPTY_INT = np.zeros(0, dtype=np.int64)
 def _det_ref_boxes(boxes: FloatArray) -> FloatArray:
     """Return detection boxes after the reference's tlbr -> tlwh -> tlbr round trip."""
     out = boxes.copy()
-    out[:, 2:] = (boxes[:, 2:] - boxes[:, :2]) + boxes[:, :2]
+    out[:, 2:] -= boxes[:, :2]
+    out[:, 2:] += boxes[:, :2]
     return out
 
 
@@ -76,9 +77,9 @@ def _left(arr: IntArray, used: IntArray) -> IntArray:
     """Entries of `arr` whose positions are not in `used` (order kept; `arr` itself if none)."""
     if len(used) == 0:
         return arr
-    keep = np.ones(len(arr), dtype=bool)
-    keep[used] = False
-    return arr[keep]
+    drop = np.zeros(len(arr), dtype=bool)  # np.zeros is a C call, np.ones a Python one
+    drop[used] = True
+    return arr[~drop]
 
 
 class ByteTrack:
@@ -283,8 +284,8 @@ class ByteTrack:
             low_m &= keep1
             if n_old == 0:
                 high_m &= keep1
-        high_idx = np.flatnonzero(high_m)
-        low_idx = np.flatnonzero(low_m)
+        high_idx = high_m.nonzero()[0]
+        low_idx = low_m.nonzero()[0]
         ref_boxes = _det_ref_boxes(boxes)
 
         # Step 2: predict the pool (tracked-confirmed + lost), lost with zero height velocity.
@@ -296,8 +297,8 @@ class ByteTrack:
         else:
             pool_m = np.ones(n_old, dtype=bool)
             pool_m[:T_tr] = confirmed_m
-            pool = np.flatnonzero(pool_m)
-            unconfirmed = np.flatnonzero(~confirmed_m)
+            pool = pool_m.nonzero()[0]
+            unconfirmed = (~confirmed_m).nonzero()[0]
             # A tentative track already matched after its birth moves with the model (the
             # reference's unconfirmed tracks live one frame and are never predicted).
             moving = unconfirmed[s.end_frame[unconfirmed] > s.start_frame[unconfirmed]]
@@ -403,7 +404,8 @@ class ByteTrack:
         # Batched Kalman update of every matched track.
         rows_all = np.concatenate(upd_rows)
         dets_all = np.concatenate(upd_dets)
-        det_index = np.full(n_old, -1, dtype=np.int64)
+        det_index = np.empty(n_old, dtype=np.int64)
+        det_index.fill(-1)
         if len(rows_all):
             R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
             k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
@@ -440,7 +442,7 @@ class ByteTrack:
         drop[removed_unconfirmed] = True
         drop[newly_lost] = True
         refound = np.concatenate([m1_rows[m1_rows >= T_tr], refind_relaxed])
-        kept_tracked = np.flatnonzero(~drop)
+        kept_tracked = (~drop).nonzero()[0]
         old_lost = np.arange(T_tr, n_old)
         if len(refound):
             old_lost = old_lost[~_take(n_old, refound)[T_tr:]]
@@ -454,7 +456,7 @@ class ByteTrack:
         order = np.concatenate([tracked_list, lost_list])
         self._store = work.take(order)
         self._n_tracked = len(tracked_list)
-        return self._output(post[tracked_list])
+        return self._output(work, tracked_list, post)
 
     def _births(
         self, dets: Detections, births: IntArray, frame_id: int,
@@ -520,7 +522,7 @@ class ByteTrack:
             self._predict_pool(s, T_tr, None, gap)
             newly_lost = np.arange(T_tr)
         else:
-            newly_lost = np.flatnonzero(confirmed_m)
+            newly_lost = confirmed_m.nonzero()[0]
             pool_m = np.ones(n_old, dtype=bool)
             pool_m[:T_tr] = confirmed_m
             self._predict_pool(s, T_tr, pool_m, gap)
@@ -551,7 +553,7 @@ class ByteTrack:
             p, q = rel.rows[hit], rel.cols[hit]
         else:
             dist = 1.0 - self._k.iou_dense(tb, lb, cfg.iou_pixel_offset)
-            p, q = np.nonzero(dist < cfg.duplicate_max_cost)
+            p, q = (dist < cfg.duplicate_max_cost).nonzero()
         if cfg.class_aware and len(p):
             same = work.label[tracked[p]] == work.label[lost[q]]
             p, q = p[same], q[same]
@@ -566,16 +568,22 @@ class ByteTrack:
         drop_tracked[p[~(tp > tq)]] = True
         return tracked[~drop_tracked], lost[~drop_lost]
 
-    def _output(self, tracked_boxes: FloatArray | None = None) -> Tracks:
-        """Report the confirmed tracked tracks (`tracked_boxes`: posterior boxes of the list)."""
-        s = self._store
-        rows = np.flatnonzero(s.activated[: self._n_tracked])
+    def _output(self, work: TrackStore, tracked: IntArray, post: FloatArray) -> Tracks:
+        """Report the confirmed tracks of the tracked list.
+
+        `work` is this frame's store before its final reordering (births included),
+        `tracked` the tracked list's rows in it and `post` its posterior boxes. `work` is
+        discarded by the tracker once the frame's store is taken from it, so the lazy
+        covariances of the NumPy path read its arrays directly (no snapshot copy).
+        """
+        rows = tracked[work.activated[tracked]]
         k = self._k
-        boxes = k.mean_to_xyxy(s.mean[rows]) if tracked_boxes is None else tracked_boxes[rows]
-        ids, scores, labels, det_index = s.id[rows], s.score[rows], s.label[rows], s.det_index[rows]
-        if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read, from a snapshot
-            snap = (s.mean[rows], s.cov[rows, :4, :4], np.arange(len(rows)))
-            of = functools.partial(k.xyah_cov_to_xyxy, *snap)
+        boxes = post[rows]
+        ids, scores, labels, det_index = (
+            work.id[rows], work.score[rows], work.label[rows], work.det_index[rows]
+        )
+        if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read
+            of = functools.partial(k.xyah_cov_to_xyxy, work.mean, work.cov, rows)
             return Tracks._trusted_deferred(ids, boxes, of, scores, labels, det_index)
-        covs = k.xyah_cov_to_xyxy(s.mean, s.cov, rows)
+        covs = k.xyah_cov_to_xyxy(work.mean, work.cov, rows)
         return Tracks._trusted(ids, boxes, covs, scores, labels, det_index)
