@@ -460,13 +460,14 @@ def assign_augment(
         sub[ri, ci] = cost[rest]
         p = _dense_augment(sub, max_cost, solver)
         found = _pairs_from(ur[p[:, 0]], uc[p[:, 1]])
-    else:
-        r, c = _edges_augment(
-            rows[left].tolist(), cols[left].tolist(), cost[left].tolist(), max_cost
-        )
-        found = np.array([r, c], dtype=np.int64).T.reshape(-1, 2)
-        pairs = _pairs_from(rows[alone], cols[alone])
-    return _sorted_by_row(np.concatenate([pairs, found]))
+        return _sorted_by_row(np.concatenate([pairs, found]))
+    r, c = _edges_augment(rows[left].tolist(), cols[left].tolist(), cost[left].tolist(), max_cost)
+    col4row = np.empty(n_rows, dtype=np.int64)  # merged by row, no sort
+    col4row.fill(-1)
+    col4row[rows[alone]] = cols[alone]
+    col4row[r] = c
+    matched = (col4row >= 0).nonzero()[0]
+    return _pairs_from(matched, col4row[matched])
 
 
 def assign_max_weight(

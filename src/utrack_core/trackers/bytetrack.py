@@ -327,17 +327,18 @@ class ByteTrack:
         p1 = self._round(rel, pool, high_idx, dets, fuse=True, max_cost=cfg.first_round_max_cost)
         m1_rows, m1_dets = pool[p1[:, 0]], high_idx[p1[:, 1]]
         u_pool = _left(pool, p1[:, 0])
+        n_left_tracked = int(np.searchsorted(u_pool, T_tr))  # the pool is ascending
         rem_high = _left(high_idx, p1[:, 1])
 
         # Second association: low detections vs the remaining *tracked* tracks.
-        r_tracked = u_pool[u_pool < T_tr]
+        r_tracked = u_pool[:n_left_tracked]
         p2 = self._round(
             rel, r_tracked, low_idx, dets, fuse=False, max_cost=cfg.second_round_max_cost
         )
         m2_rows, m2_dets = r_tracked[p2[:, 0]], low_idx[p2[:, 1]]
         newly_lost = _left(r_tracked, p2[:, 0])
         rem_low = _left(low_idx, p2[:, 1])
-        still_lost = u_pool[u_pool >= T_tr]
+        still_lost = u_pool[n_left_tracked:]
 
         # Unconfirmed tracks (not predicted, as the reference) vs remaining high detections.
         p3 = self._round(
@@ -441,7 +442,7 @@ class ByteTrack:
         drop = np.zeros(T_tr, dtype=bool)
         drop[removed_unconfirmed] = True
         drop[newly_lost] = True
-        refound = np.concatenate([m1_rows[m1_rows >= T_tr], refind_relaxed])
+        refound = np.concatenate([m1_rows[np.searchsorted(m1_rows, T_tr):], refind_relaxed])
         kept_tracked = (~drop).nonzero()[0]
         old_lost = np.arange(T_tr, n_old)
         if len(refound):
