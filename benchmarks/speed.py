@@ -843,31 +843,41 @@ def check_targets(
     """
     out: list[dict[str, Any]] = []
 
-    def add(target: str, ok: bool | None, detail: str) -> None:
-        status = "not measured" if ok is None else ("met" if ok else "missed")
+    def add(target: str, ok: bool | None, detail: str, goal: bool = False) -> None:
+        # goal=True: a figure issue #16 does not ask for (its UncertaintyTrack targets name
+        # the `fast` extra); printed as "goal reached" / "goal not reached", not met/missed.
+        if ok is None:
+            status = "not measured"
+        elif goal:
+            status = "goal reached" if ok else "goal not reached"
+        else:
+            status = "met" if ok else "missed"
         out.append({"target": target, "status": status, "detail": detail})
 
-    def ratio_target(n: int, fast: str, slow: str, factor: float, label: str) -> None:
+    def ratio_target(
+        n: int, fast: str, slow: str, factor: float, label: str, goal: bool = False
+    ) -> None:
         rows = [r for r in results if r.n == n]
         pr = paired_ratios(rows, fast, slow)
         if pr is None:
-            add(label, None, f"needs {fast} and {slow} at N={n}")
+            add(label, None, f"needs {fast} and {slow} at N={n}", goal)
             return
         add(label, pr["median"] >= factor,
             f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x, "
             f"{pr['pairs']} pairs; best repeats {pr['of_best_repeats']:.2f}x, CPU time "
-            f"{pr['cpu_median']:.2f}x) = {slow} / {fast}")
+            f"{pr['cpu_median']:.2f}x) = {slow} / {fast}", goal)
 
     for b in ("numba", "numpy"):
+        goal = b == "numpy"  # the UncertaintyTrack targets are asked with the `fast` extra
         ratio_target(50, f"utrack ByteTrack [{b}]", "trackers ByteTrack", 4.0,
                      f"ByteTrack [{b}] N=50 >= 4x trackers ByteTrack")
         ratio_target(50, f"utrack UT-ByteTrack [{b}]", "trackers ByteTrack", 5.0,
-                     f"UT-ByteTrack [{b}] N=50 >= 5x trackers ByteTrack")
+                     f"UT-ByteTrack [{b}] N=50 >= 5x trackers ByteTrack", goal)
         ratio_target(50, f"utrack UT-OC-SORT [{b}]", "trackers OC-SORT", 5.0,
-                     f"UT-OC-SORT [{b}] N=50 >= 5x trackers OC-SORT")
+                     f"UT-OC-SORT [{b}] N=50 >= 5x trackers OC-SORT", goal)
         ratio_target(50, f"utrack UT-ByteTrack-cal [{b}]", "trackers ByteTrack", 5.0,
                      f"UT-ByteTrack-cal [{b}] N=50 >= 5x trackers ByteTrack (calibrated "
-                     "variant; the target names the paper preset)")
+                     "variant; the target names the paper preset)", goal)
         rows = [r for r in results if r.n == 50]
         for ut in ("UT-ByteTrack", "UT-ByteTrack-cal"):
             pr = paired_ratios(rows, f"utrack ByteTrack [{b}]", f"utrack {ut} [{b}]")
@@ -875,7 +885,7 @@ def check_targets(
                 None if pr is None else pr["median"] <= 1.15,
                 "not timed" if pr is None else
                 f"{pr['median']:.2f}x (repeats {pr['min']:.2f}-{pr['max']:.2f}x; best repeats "
-                f"{pr['of_best_repeats']:.2f}x, CPU time {pr['cpu_median']:.2f}x)")
+                f"{pr['of_best_repeats']:.2f}x, CPU time {pr['cpu_median']:.2f}x)", goal)
         for n in (500, 1000):
             peers = [r for r in results if r.n == n and not r.ours and r.family == "bytetrack"
                      and not r.error]
