@@ -261,16 +261,21 @@ def test_numpy_augment_decides_stars_locally_and_solves_the_rest():
     assert _assign.solve_augment(np.full((3, 2), inf), 0.8, "numpy").shape == (0, 2)
 
 
-def test_assign_max_weight_equals_the_full_assignment():
+@pytest.mark.parametrize("solver", ["numpy", "scipy"])  # edge-list solver / stars + dense
+def test_assign_max_weight_equals_the_full_assignment(solver):
+    if solver == "scipy":
+        pytest.importorskip("scipy")
     rng = np.random.default_rng(9)
-    for _ in range(30):
-        w = np.where(rng.random((30, 25)) < 0.08, rng.uniform(0.01, 1, (30, 25)), 0.0)
-        ref = hungarian(-w, solver="numpy").pairs
-        ref = ref[w[ref[:, 0], ref[:, 1]] > 0]
-        r, c = np.nonzero(w > 0)
-        got = _assign.assign_max_weight(r, c, w[r, c], 30, 25, "numpy")
-        assert w[got[:, 0], got[:, 1]].sum() == pytest.approx(w[ref[:, 0], ref[:, 1]].sum())
-        assert (w[got[:, 0], got[:, 1]] > 0).all()
+    for density in (0.08, 0.25):
+        for _ in range(30):
+            w = np.where(rng.random((30, 25)) < density, rng.uniform(0.01, 1, (30, 25)), 0.0)
+            ref = hungarian(-w, solver="numpy").pairs
+            ref = ref[w[ref[:, 0], ref[:, 1]] > 0]
+            r, c = np.nonzero(w > 0)
+            got = _assign.assign_max_weight(r, c, w[r, c], 30, 25, solver)
+            assert w[got[:, 0], got[:, 1]].sum() == pytest.approx(w[ref[:, 0], ref[:, 1]].sum())
+            assert (w[got[:, 0], got[:, 1]] > 0).all()
+            assert (np.diff(got[:, 0]) > 0).all() and len(np.unique(got[:, 1])) == len(got)
         assert _assign.solve_full(-w[:0], "numpy").shape == (0, 2)
 
 

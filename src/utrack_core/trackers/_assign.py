@@ -461,6 +461,14 @@ def assign_augment(
         p = _dense_augment(sub, max_cost, solver)
         found = _pairs_from(ur[p[:, 0]], uc[p[:, 1]])
         return _sorted_by_row(np.concatenate([pairs, found]))
+    return _alone_and_edges(rows, cols, cost, n_rows, max_cost, alone, left)
+
+
+def _alone_and_edges(
+    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, max_cost: float,
+    alone: BoolArray, left: IntArray,
+) -> IntArray:
+    """Pairs sorted by row: the isolated edges (mask `alone`) and `_edges_augment` on `left`."""
     r, c = _edges_augment(rows[left].tolist(), cols[left].tolist(), cost[left].tolist(), max_cost)
     col4row = np.empty(n_rows, dtype=np.int64)  # merged by row, no sort
     col4row.fill(-1)
@@ -479,10 +487,17 @@ def assign_max_weight(
     edges as the maximum-weight matching of the edges, plus zero-weight fillers; this
     returns the edges only (pairs sorted by row).
     """
+    if solver == "numpy":  # the "augment" problem of cost -W at gate 0 is this matching
+        pos = weight > 0  # zero-weight edges never change the optimum
+        rows, cols, weight = rows[pos], cols[pos], weight[pos]
     if len(rows) == 0:
         return _EMPTY_PAIRS
     deg_r = np.bincount(rows, minlength=n_rows)
     deg_c = np.bincount(cols, minlength=n_cols)
+    if solver == "numpy":
+        alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
+        left = (~alone).nonzero()[0]
+        return _alone_and_edges(rows, cols, -weight, n_rows, 0.0, alone, left)
     pairs, rest = _stars(rows, cols, -weight, deg_r, deg_c)
     if rest.any():
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
