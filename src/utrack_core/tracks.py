@@ -154,9 +154,10 @@ class Tracks:
     ) -> Tracks:
         """:meth:`_trusted` with the covariances computed on their first read.
 
-        `covariances_of` returns the (K, 4, 4) array (called at most once, then kept;
-        it must not depend on anything the tracker changes later, e.g. a snapshot of
-        the rows' states). A tracker's per-frame output carries covariances that most
+        `covariances_of` returns the (K, 4, 4) array (called at most once, then kept and
+        `covariances_of` dropped; it must not depend on anything the tracker changes
+        later: a snapshot of the reported rows' states, small, since whatever it holds
+        lives as long as the output). A tracker's per-frame output carries covariances that most
         loops never read, and mapping K state covariances to xyxy costs as much as a
         tenth of a NumPy-only frame; the value, once read, is the one it would have been.
         """
@@ -247,6 +248,7 @@ class _DeferredTracks(Tracks):
             value = self._covariances_of()
             value.flags.writeable = False
             _COVARIANCES_SLOT.__set__(self, value)
+            object.__delattr__(self, "_covariances_of")  # frees the snapshot it held
         return value
 
     @covariances.setter

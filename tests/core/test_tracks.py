@@ -117,6 +117,7 @@ def test_deferred_covariances_are_computed_once_on_first_read() -> None:
     assert first.shape == (3, 4, 4) and not first.flags.writeable
     assert t.covariances is first and calls == [1]
     np.testing.assert_array_equal(first, 2.0 * np.broadcast_to(np.eye(4), (3, 4, 4)))
+    assert not hasattr(t, "_covariances_of")  # the function and what it held are released
 
 
 def test_deferred_tracks_behave_as_tracks() -> None:

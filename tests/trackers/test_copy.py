@@ -79,3 +79,20 @@ def test_a_copied_store_writes_through_its_field_views():
     assert store.mean[1, 2] == 0.0 and store.id[2] == 0  # the original is untouched
     with pytest.raises(AttributeError):
         store.__missing_dunder__  # noqa: B018
+
+
+def test_taken_stores_have_their_views_and_old_layout_pickles_load():
+    spec = {"id": ((), np.int64), "mean": ((8,), np.float64), "cov": ((8, 8), np.float64)}
+    store = TrackStore.zeros(spec, 3)
+    store.id[:] = [4, 5, 6]
+    taken = store.take(np.array([2, 0]))
+    assert {"id", "mean", "cov"} <= set(vars(taken))  # built with the store, not on access
+    taken.mean[0, 1] = 3.0
+    assert taken.take(np.array([0])).mean[0, 1] == 3.0 and taken.id.tolist() == [6, 4]
+    # A layout pickled before it had `views` (its state lacks the slot) still takes rows.
+    layout = store._layout
+    rebuild, args, state = layout.__reduce_ex__(2)[:3]
+    old = rebuild(*args)
+    old.__setstate__((None, {k: v for k, v in state[1].items() if k != "views"}))
+    assert old.views == layout.views
+    assert TrackStore(old, store._blocks).take(np.array([1])).id[0] == 5

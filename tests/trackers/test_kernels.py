@@ -228,13 +228,22 @@ def test_edges_augment_is_optimal_on_small_problems_with_ties():
         assert total == pytest.approx(want, abs=1e-9)
 
 
-@pytest.mark.parametrize("edges_max", [0, 10**6])
+@pytest.mark.parametrize("path", ["edges", "dense"])
 @pytest.mark.parametrize("solver", ["scipy", "numpy"])
-def test_assign_augment_residual_paths_agree(monkeypatch, solver, edges_max):
-    # Both ways of solving what the isolated pairs leave (edge list, or stars + dense).
+def test_assign_augment_residual_paths_agree(monkeypatch, solver, path):
+    # Both ways of solving what the isolated pairs leave (edge list, or stars + dense),
+    # each forced through the size rule of `_assign._edges_pay`.
     if solver == "scipy":
         pytest.importorskip("scipy")
-    monkeypatch.setattr(_assign, "_EDGES_MAX", edges_max)
+        monkeypatch.setattr(_assign, "_EDGES_MAX", 10**6 if path == "edges" else 0)
+    elif path == "edges":
+        monkeypatch.setattr(_assign, "_DENSE_MIN_EDGES", 10**6)
+    else:
+        monkeypatch.setattr(_assign, "_DENSE_MIN_EDGES", 0)
+        monkeypatch.setattr(_assign, "_DENSE_MIN_SHARE", 0.0)
+    took = []
+    real = _assign._edges_augment
+    monkeypatch.setattr(_assign, "_edges_augment", lambda *a: took.append(1) or real(*a))
     rng = np.random.default_rng(13)
     for _ in range(40):
         cost = _sparse_cost(rng, 30, 35, 0.08)
@@ -245,9 +254,29 @@ def test_assign_augment_residual_paths_agree(monkeypatch, solver, edges_max):
         assert cost[got[:, 0], got[:, 1]].sum() - 0.8 * len(got) == pytest.approx(
             cost[ref[:, 0], ref[:, 1]].sum() - 0.8 * len(ref), abs=1e-9
         )
+    assert (len(took) > 20) if path == "edges" else not took
 
 
-def test_numpy_augment_decides_stars_locally_and_solves_the_rest():
+def test_numpy_solver_takes_dense_remainders_dense(monkeypatch):
+    # A gate above 1 admits IoU 0: every pair is allowed and the remainder is one dense
+    # block, which the dense augmenting-path passes solve faster than the edge list.
+    took = []
+    real = _assign._edges_augment
+    monkeypatch.setattr(_assign, "_edges_augment", lambda *a: took.append(1) or real(*a))
+    rng = np.random.default_rng(14)
+    cost = rng.uniform(0.0, 1.5, (12, 12))
+    r, c = np.nonzero(cost < 1.6)
+    got = _assign.assign_augment(r, c, cost[r, c], 12, 12, 1.6, "numpy")
+    ref = hungarian(cost, max_cost=1.6, gating="augment", solver="numpy").pairs
+    assert not took and len(got) == 12
+    assert cost[got[:, 0], got[:, 1]].sum() == pytest.approx(cost[ref[:, 0], ref[:, 1]].sum())
+    sparse = np.where(rng.random((12, 12)) < 0.15, cost, np.inf)
+    r, c = np.nonzero(sparse < 1.6)
+    _assign.assign_augment(r, c, sparse[r, c], 12, 12, 1.6, "numpy")
+    assert took  # a sparse remainder goes to the edge list
+
+
+def test_numpy_augment_matches_isolated_pairs_and_solves_the_rest():
     inf = np.inf
     cost = np.array([
         [0.3, 0.2, inf, inf, inf],  # row 0: a star with columns 0 and 1 (neither shared)

@@ -13,9 +13,11 @@ sparse
 Assignments solve the same problems as :func:`utrack_core.matching.hungarian`, split along
 the allowed-pair graph: a pair whose row and column have no other allowed pair is matched
 directly, and what is left is solved by shortest augmenting paths over its edges
-(:func:`_edges_augment`, pure Python: a tracking frame leaves a few small components). For
-SciPy and lapx a large remainder is split further (a row or column whose allowed pairs share
-nothing with another takes its cheapest one) and solved as one dense problem. The optimum
+(:func:`_edges_augment`, pure Python: a tracking frame leaves a few small components). A
+remainder too large for that (:func:`_edges_pay`: for SciPy, lap and lapx more than a few
+dozen edges; for the NumPy solver only a large, dense one) is split further (a row or
+column whose allowed pairs share nothing with another takes its cheapest one) and solved
+as one dense problem. The optimum
 of the whole problem is the union of the optima of its components, so the result is the
 same optimal assignment (ties aside: equal-cost optima may be broken differently, as
 between solvers).
@@ -59,6 +61,12 @@ _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
 #: dense matrix for SciPy or lapx (measured on the N = 50 stream of benchmarks/speed.py: equal
 #: near 30 edges). The NumPy solver always uses it.
 _EDGES_MAX = 32
+#: The edge-list solver loses to the dense one on a remainder with at least this many edges
+#: covering more than this share of its rows x columns (e.g. a gate above 1, which admits
+#: IoU 0): measured on one random k x k component, the edge list is 0.3-0.6x the dense
+#: time at a 5-10 % share, equal near 30 %, 1.2-1.8x at 50-100 % (k = 20-100).
+_DENSE_MIN_EDGES = 64
+_DENSE_MIN_SHARE = 0.35
 
 
 class Pairs(NamedTuple):
@@ -341,7 +349,21 @@ def _edges_augment(
     being added, so a residual of a few small components costs a few microseconds per row
     instead of a dense pass over all its columns. Columns are ints >= 0; the unmatched
     column of row ``r`` is ``~r``. Ties: the lowest tentative distance, a free column
-    preferred among equals. Returns the matched (row, column) pairs sorted by row.
+    preferred among equals.
+
+    Parameters
+    ----------
+    rows, cols : list of int, length E
+        The allowed edges (each pair at most once), any order.
+    cost : list of float, length E
+        Their costs, all ``< max_cost``.
+    max_cost : float
+        The gate.
+
+    Returns
+    -------
+    rows, cols : list of int, length K
+        The matched pairs, sorted by row.
     """
     adj: dict[int, list[tuple[int, float]]] = {}
     for r, c, w in zip(rows, cols, cost, strict=True):
@@ -453,7 +475,7 @@ def assign_augment(
     if alone.all():
         return _pairs_from(rows, cols)
     left = (~alone).nonzero()[0]
-    if solver != "numpy" and len(left) > _EDGES_MAX:
+    if not _edges_pay(solver, rows[left], cols[left]):
         pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
         sub = np.full((len(ur), len(uc)), np.inf)
@@ -464,11 +486,30 @@ def assign_augment(
     return _alone_and_edges(rows, cols, cost, n_rows, max_cost, alone, left)
 
 
+def _edges_pay(solver: str, rows: IntArray, cols: IntArray) -> bool:
+    """Whether the edge-list solver should take the remainder `rows`, `cols` (E,) edges.
+
+    For SciPy, lap and lapx: up to `_EDGES_MAX` edges. For the NumPy solver: unless the
+    remainder is large and dense (`_DENSE_MIN_EDGES`, `_DENSE_MIN_SHARE`), where the dense
+    passes over Python lists are faster than its Dijkstra over dicts.
+    """
+    if solver != "numpy":
+        return len(rows) <= _EDGES_MAX
+    if len(rows) < _DENSE_MIN_EDGES:
+        return True
+    cells = len(np.unique(rows)) * len(np.unique(cols))
+    return len(rows) <= _DENSE_MIN_SHARE * cells
+
+
 def _alone_and_edges(
     rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, max_cost: float,
     alone: BoolArray, left: IntArray,
 ) -> IntArray:
-    """Pairs sorted by row: the isolated edges (mask `alone`) and `_edges_augment` on `left`."""
+    """Pairs (K, 2) sorted by row: the isolated edges and :func:`_edges_augment` on the rest.
+
+    `rows`, `cols`, `cost` (E,) are :func:`assign_augment`'s edges (rows ascending), `alone`
+    (E,) marks the isolated ones and `left` (E - #alone,) indexes the others.
+    """
     r, c = _edges_augment(rows[left].tolist(), cols[left].tolist(), cost[left].tolist(), max_cost)
     col4row = np.empty(n_rows, dtype=np.int64)  # merged by row, no sort
     col4row.fill(-1)
@@ -497,7 +538,8 @@ def assign_max_weight(
     if solver == "numpy":
         alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
         left = (~alone).nonzero()[0]
-        return _alone_and_edges(rows, cols, -weight, n_rows, 0.0, alone, left)
+        if _edges_pay(solver, rows[left], cols[left]):
+            return _alone_and_edges(rows, cols, -weight, n_rows, 0.0, alone, left)
     pairs, rest = _stars(rows, cols, -weight, deg_r, deg_c)
     if rest.any():
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])

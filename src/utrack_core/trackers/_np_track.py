@@ -63,7 +63,8 @@ def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> Float
     """State covariances of store rows `rows` mapped to xyxy (K, 4, 4), symmetrised.
 
     ``J P[:4, :4] J^T`` with ``J = d(x1, y1, x2, y2) / d(cx, cy, a, h)`` at each row's
-    state (``x = cx -+ a h / 2``, ``y = cy -+ h / 2``); `mean` (T, 8), `cov` (T, 8, 8).
+    state (``x = cx -+ a h / 2``, ``y = cy -+ h / 2``); `mean` (T, 8), `cov` (T, 8, 8),
+    or their leading (T, 4) and (T, 4, 4) parts.
     """
     m = mean[rows]
     J = np.empty((len(rows), 4, 4))

@@ -41,11 +41,24 @@ class _Layout:
                 self.blocks[name] = (shape, dt)
         for key, width in widths.items():
             self.blocks[key] = ((width,), np.dtype(key.removeprefix("packed_")))
-        # (name, block, index into the block's columns or None): one field's view.
-        self.views: list[tuple[str, str, int | slice | None]] = [
-            (name, block, None if cols is None else (cols.start if scalar else cols))
-            for name, (block, cols, scalar) in self.fields.items()
-        ]
+        self.views = _views_of(self.fields)
+
+    def __setstate__(self, state: tuple[Any, dict[str, Any]]) -> None:
+        # Layouts pickled before `views` existed rebuild it from their fields.
+        for name, value in state[1].items():
+            object.__setattr__(self, name, value)
+        if "views" not in state[1]:
+            self.views = _views_of(self.fields)
+
+
+def _views_of(
+    fields: dict[str, tuple[str, slice | None, bool]],
+) -> list[tuple[str, str, int | slice | None]]:
+    """(name, block, index into the block's columns or None) of each field's view."""
+    return [
+        (name, block, None if cols is None else (cols.start if scalar else cols))
+        for name, (block, cols, scalar) in fields.items()
+    ]
 
 
 class TrackStore:

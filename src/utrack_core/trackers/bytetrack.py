@@ -195,6 +195,9 @@ class ByteTrack:
         """One association round: local (row, col) pairs into `rows` x `cols`, by row.
 
         `rel` is this frame's track x detection IoU, dense (T_all, D_all) or sparse.
+        `rows` must be ascending (every caller's are): the pairs then come sorted by row
+        and so do the matched store rows, which the list bookkeeping of :meth:`update`
+        splits with ``searchsorted``.
         """
         cfg = self.config
         if len(rows) == 0 or len(cols) == 0:
@@ -442,6 +445,7 @@ class ByteTrack:
         drop = np.zeros(T_tr, dtype=bool)
         drop[removed_unconfirmed] = True
         drop[newly_lost] = True
+        # m1_rows ascends (pool ascending, pairs by row): the lost ones are its tail.
         refound = np.concatenate([m1_rows[np.searchsorted(m1_rows, T_tr):], refind_relaxed])
         kept_tracked = (~drop).nonzero()[0]
         old_lost = np.arange(T_tr, n_old)
@@ -573,9 +577,7 @@ class ByteTrack:
         """Report the confirmed tracks of the tracked list.
 
         `work` is this frame's store before its final reordering (births included),
-        `tracked` the tracked list's rows in it and `post` its posterior boxes. `work` is
-        discarded by the tracker once the frame's store is taken from it, so the lazy
-        covariances of the NumPy path read its arrays directly (no snapshot copy).
+        `tracked` the tracked list's rows in it and `post` (T, 4) its posterior boxes.
         """
         rows = tracked[work.activated[tracked]]
         k = self._k
@@ -584,7 +586,10 @@ class ByteTrack:
             work.id[rows], work.score[rows], work.label[rows], work.det_index[rows]
         )
         if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read
-            of = functools.partial(k.xyah_cov_to_xyxy, work.mean, work.cov, rows)
+            # A snapshot of the reported rows only: holding `work` itself (never written
+            # again) would save two gathers but keep the whole store alive per output.
+            snap = (work.mean[rows, :4], work.cov[rows, :4, :4], np.arange(len(rows)))
+            of = functools.partial(k.xyah_cov_to_xyxy, *snap)
             return Tracks._trusted_deferred(ids, boxes, of, scores, labels, det_index)
         covs = k.xyah_cov_to_xyxy(work.mean, work.cov, rows)
         return Tracks._trusted(ids, boxes, covs, scores, labels, det_index)
