@@ -100,6 +100,24 @@ def test_greedy_edges_equals_the_twin():
             assert got.dtype == np.int64 and got.shape[1:] == (2,)
 
 
+def test_greedy_edges_in_any_order_and_with_nan_or_inf_costs():
+    """The twin scans each column's edges; the reference sorts them (NaN last, ties by row)."""
+    from utrack_core.matching import greedy_edges
+
+    rng = np.random.default_rng(42)
+    for trial in range(300):
+        n_r, n_c = int(rng.integers(1, 9)), int(rng.integers(1, 9))
+        r, c = np.nonzero(rng.random((n_r, n_c)) < rng.uniform(0.1, 0.9))
+        cost = rng.choice([0.0, 0.25, 0.5, np.inf, np.nan], size=len(r))
+        order = rng.permutation(len(r))
+        r, c, cost = r[order], c[order], cost[order]
+        keys = rng.integers(0, 3, n_c).astype(float)
+        for key in (None, keys.__getitem__):
+            want = greedy_edges(r, c, cost, n_r, n_c, key)
+            got = _jit_assign.greedy_edges(r, c, cost, n_r, n_c, key)
+            np.testing.assert_array_equal(got, want, err_msg=f"trial {trial}")
+
+
 def _relaxation_problem(rng, n_t, n_d, full):
     """Track and detection boxes near each other, duplicates included (GIoU ties)."""
     centre = rng.uniform(0, 300, size=(max(n_t, n_d), 2))

@@ -293,6 +293,30 @@ def test_det_noise_equals_the_twin(fmt, mode, kind):
             np.testing.assert_allclose(got, want, **TOL)
 
 
+@pytest.mark.parametrize(("fmt", "mode"), list(itertools.product(
+    ["cxcyah", "cxcysr"], ["jacobian", "released"])))
+def test_kernels_that_gather_rows_equal_the_gathered_calls(fmt, mode):
+    """det_noise and relaxed of rows `idx` (in the kernel) are the kernels of the copies."""
+    from utrack_core.ellipse import chi2_2dof_quantile
+
+    rng = np.random.default_rng(31)
+    for n in (50, 1):
+        boxes, covs = _mixed_boxes(rng, n), _covs(rng, n, "full")
+        for idx in (rng.permutation(n)[: max(n // 2, 1)], np.zeros(0, dtype=np.int64),
+                    np.array([0, 0], dtype=np.int64)):
+            idx = idx.astype(np.int64)
+            want = _jit_geom.det_noise(boxes[idx], covs[idx], fmt, mode)
+            got = _jit_geom._det_noise_nb(
+                boxes, covs, idx, True, _jit_geom._FMT_CODES[fmt], _jit_geom._MODE_CODES[mode],
+                _jit_geom.MEASUREMENT_NOISE_RTOL, _jit_geom._TINY,
+                _jit_geom.RELEASED_ASPECT_VARIANCE)
+            np.testing.assert_array_equal(got, want)
+            q = chi2_2dof_quantile(0.9)
+            np.testing.assert_array_equal(
+                _jit_geom._relaxed_nb(boxes, covs, idx, True, q),
+                _jit_geom.relaxed(boxes[idx], covs[idx], 0.9))
+
+
 def _abs_jcj(boxes, covs, fmt):
     w, h = boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]
     J = np.zeros((len(boxes), 4, 4))

@@ -235,6 +235,40 @@ def test_update_rows_equals_update_h_on_the_rows(k, d):
     _close(got_c[rows], c2, 1e-14, 1e-12)
 
 
+@pytest.mark.parametrize("k", SIZES)
+@pytest.mark.parametrize("mode", ["jacobian", "released"])
+@pytest.mark.parametrize("scale", [1.0, 2.5])
+def test_update_xyah_dets_is_the_composed_update(k, mode, scale):
+    """One compiled call: the numba kernels composed as ByteTrack did, bit for bit."""
+    from utrack_core.trackers import _jit_geom, _jit_track
+
+    rng = np.random.default_rng(60 + k)
+    t, n_det = k + 13, k + 7
+    mean, cov = _states(rng, t, 8)
+    rows = rng.permutation(t)[:k].astype(np.int64)
+    det_idx = rng.permutation(n_det)[:k].astype(np.int64)
+    xy = rng.uniform(0, 1500, size=(n_det, 2))
+    boxes = np.column_stack([xy, xy + rng.uniform(10, 200, size=(n_det, 2))])
+    a = rng.normal(size=(n_det, 4, 4)) * 3.0
+    covs = a @ a.transpose(0, 2, 1)
+    boxes.flags.writeable = covs.flags.writeable = False  # as a Detections holds them
+    R = _jit_geom.det_noise(boxes[det_idx], covs[det_idx], "cxcyah", mode)
+    want_m, want_c = mean.copy(), cov.copy()
+    jk.update_rows(want_m, want_c, rows, _jit_track.det_xyah(boxes[det_idx]),
+                   R if scale == 1.0 else R * scale)
+    block, got_m = _strided(mean)
+    got_c = cov.copy()
+    jk.update_xyah_dets(got_m, got_c, rows, boxes, covs, det_idx, mode, scale)
+    np.testing.assert_array_equal(got_m, want_m)
+    np.testing.assert_array_equal(got_c, want_c)
+    np.testing.assert_array_equal(block[:, :3], -7.0)
+    # and the NumPy twin, to rounding
+    np_m, np_c = mean.copy(), cov.copy()
+    _fastkf.update_xyah_dets(np_m, np_c, rows, boxes, covs, det_idx, mode, scale)
+    _close(got_m, np_m)
+    _close(got_c, np_c)
+
+
 def _generic_update(mean, cov, z, R):
     """The Kalman update written out with np.linalg.solve (LAPACK LU) for every block."""
     d = mean.shape[1]

@@ -179,6 +179,30 @@ def test_update_h_equals_the_kalman_update(d, diagonal):
     np.testing.assert_array_equal(got_cov, got_cov.transpose(0, 2, 1))
 
 
+@pytest.mark.parametrize("mode", ["jacobian", "released"])
+@pytest.mark.parametrize("scale", [1.0, 2.5])
+def test_update_xyah_dets_equals_the_kalman_update(mode, scale, kernel_backend):
+    """ByteTrack's update from detections: z and R of the detections, then the update."""
+    K = kernels(kernel_backend)
+    rng = np.random.default_rng(8)
+    mean, cov = _prior(rng, 30, 8)
+    boxes, covs = _boxes(rng, 40), _covs(rng, 40, "full")
+    rows = rng.permutation(30)[:20].astype(np.int64)
+    det_idx = rng.permutation(40)[:20].astype(np.int64)
+    b = boxes[det_idx]
+    wh = b[:, 2:] - b[:, :2]
+    z = np.column_stack([b[:, :2] + wh / 2, wh[:, 0] / wh[:, 1], wh[:, 1]])  # [cx, cy, a, h]
+    R = detection_measurement_noise(b, covs[det_idx], fmt="cxcyah", mode=mode) * scale
+    want = update(Gaussian(mean[rows], cov[rows]), z, R, np.eye(4, 8))
+    got_m, got_c = mean.copy(), cov.copy()
+    K.update_xyah_dets(got_m, got_c, rows, boxes, covs, det_idx, mode, scale)
+    np.testing.assert_allclose(got_m[rows], want.mean, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(got_c[rows], want.cov, rtol=1e-10, atol=1e-9)
+    other = np.setdiff1d(np.arange(30), rows)
+    np.testing.assert_array_equal(got_m[other], mean[other])
+    np.testing.assert_array_equal(got_c[other], cov[other])
+
+
 def _sparse_cost(rng, t, d, density):
     cost = np.where(rng.random((t, d)) < density, rng.uniform(0, 1, (t, d)).round(3), np.inf)
     return cost

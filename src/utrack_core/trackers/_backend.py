@@ -72,6 +72,10 @@ class Kernels:
         [FloatArray, FloatArray, FloatArray, FloatArray], tuple[FloatArray, FloatArray]
     ]
     update_rows: Callable[[FloatArray, FloatArray, IntArray, FloatArray, FloatArray], None]
+    # ByteTrack's update from detections with covariances: z, R and update_rows in one call
+    update_xyah_dets: Callable[
+        [FloatArray, FloatArray, IntArray, FloatArray, FloatArray, IntArray, Any, float], None
+    ]
     replay_sort: Callable[
         [FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, FloatArray,
          FloatArray],
@@ -246,6 +250,7 @@ def _numpy_kernels() -> Kernels:
         predict_sort=_fastkf.predict_sort,
         update_h=_fastkf.update_h,
         update_rows=_fastkf.update_rows,
+        update_xyah_dets=_fastkf.update_xyah_dets,
         replay_sort=_fastkf.replay_sort,
         round_pairs=_assign.round_pairs,
         greedy_edges=greedy_edges,
@@ -277,6 +282,7 @@ def _numba_kernels() -> Kernels:
         predict_sort=_jit_kf.predict_sort,
         update_h=_jit_kf.update_h,
         update_rows=_jit_kf.update_rows,
+        update_xyah_dets=_jit_kf.update_xyah_dets,
         replay_sort=_jit_kf.replay_sort,
         round_pairs=_jit_assign.round_pairs,
         greedy_edges=_jit_assign.greedy_edges,

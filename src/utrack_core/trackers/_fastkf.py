@@ -15,10 +15,13 @@ Inputs are trusted (the trackers build them); nothing here validates.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ._np_geom import det_noise
+from ._np_track import det_xyah
 
 __all__ = [
     "predict_cv",
@@ -30,6 +33,7 @@ __all__ = [
     "solve_spd4",
     "update_h",
     "update_rows",
+    "update_xyah_dets",
 ]
 
 #: From this many blocks on, :func:`solve_spd4` uses the vectorised Cholesky solve.
@@ -269,6 +273,27 @@ def update_rows(
     m, c = update_h(mean[rows], cov[rows], z, R)
     mean[rows] = m
     cov[rows] = c
+
+
+def update_xyah_dets(
+    mean: FloatArray,
+    cov: FloatArray,
+    rows: IntArray,
+    boxes: FloatArray,
+    covs: FloatArray,
+    det_idx: IntArray,
+    mode: Literal["jacobian", "released"],
+    scale: float,
+) -> None:
+    """ByteTrack's update of the distinct rows `rows` by detections `det_idx`, in place.
+
+    The measurements are ``[cx, cy, a, h]`` of ``boxes[det_idx]`` and their noise the
+    detector covariances ``covs[det_idx]`` mapped by :func:`._np_geom.det_noise`
+    (``"cxcyah"``, `mode`) times `scale`; then :func:`update_rows`. One call for what the
+    numba back-end fuses (:func:`._jit_kf.update_xyah_dets`).
+    """
+    R = det_noise(boxes[det_idx], covs[det_idx], "cxcyah", mode)
+    update_rows(mean, cov, rows, det_xyah(boxes[det_idx]), R if scale == 1.0 else R * scale)
 
 
 def replay_sort(

@@ -183,41 +183,65 @@ def round_pairs(
 
 def _greedy_impl(
     rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, n_cols: int,
-    rank: IntArray,
+    order: IntArray,
 ) -> tuple[IntArray, bool]:
-    """Pairs (K, 2) by row: columns by `rank`, each its cheapest free row (ties: lowest).
+    """Pairs (K, 2) by row: columns in `order`, each its cheapest free row (ties: lowest).
 
-    An empty `rank` visits the columns by index. Also returns whether some row is allowed
+    An empty `order` visits the columns by index. Also returns whether some row is allowed
     for two columns or more: only then can the visiting order change the pairs.
+
+    The edges of each column are scanned for the least ``(cost, row)`` among the free
+    rows, NaN costs last as NumPy sorts them: the pairs of the reference
+    (:func:`utrack_core.matching.greedy_edges`), which sorts every edge by (column rank,
+    cost, row) and takes an edge whose row and column are both free, without the sorts.
     """
     e = len(rows)
-    count = np.zeros(n_rows, dtype=np.int64)
+    col_of = np.zeros(n_rows, dtype=np.int64)  # first the rows' edge counts
     for i in range(e):
-        count[rows[i]] += 1
+        col_of[rows[i]] += 1
     contested = False
     for r in range(n_rows):
-        if count[r] > 1:
+        if col_of[r] > 1:
             contested = True
-    # Edges by (column rank, cost, row): three stable sorts, least significant key first.
-    order = np.argsort(rows, kind="mergesort")
-    order = order[np.argsort(cost[order], kind="mergesort")]
-    crank = np.empty(e, dtype=np.int64)
+        col_of[r] = -1  # from here: the column each row took, -1 while free
+    # The edges grouped by column, in input order (a counting sort): after the fill,
+    # column c's edges are by_col[end[c - 1]:end[c]] (end[-1] taken as 0).
+    end = np.zeros(n_cols, dtype=np.int64)
     for i in range(e):
-        c = cols[order[i]]
-        crank[i] = rank[c] if len(rank) else c
-    order = order[np.argsort(crank, kind="mergesort")]
-    taken = np.zeros(n_rows, dtype=np.bool_)
-    done = np.zeros(n_cols, dtype=np.bool_)
-    col_of = np.full(n_rows, -1, dtype=np.int64)
+        end[cols[i]] += 1
+    total = 0
+    for c in range(n_cols):
+        total += end[c]
+        end[c] = total - end[c]  # the column's start, advanced to its end by the fill
+    by_col = np.empty(e, dtype=np.int64)
+    for i in range(e):
+        c = cols[i]
+        by_col[end[c]] = i
+        end[c] += 1
+    by_index = len(order) == 0
     k = 0
-    for i in range(e):
-        r, c = rows[order[i]], cols[order[i]]
-        if done[c] or taken[r]:
-            continue
-        taken[r] = True
-        done[c] = True
-        col_of[r] = c
-        k += 1
+    for t in range(n_cols):
+        c = t if by_index else order[t]
+        best = -1
+        best_r = -1
+        best_cost = 0.0
+        for p in range(end[c - 1] if c > 0 else 0, end[c]):
+            i = by_col[p]
+            r = rows[i]
+            if col_of[r] >= 0:
+                continue
+            ci = cost[i]
+            if best >= 0:
+                if ci != ci:  # NaN: after every number, then by row
+                    if best_cost == best_cost or r >= best_r:
+                        continue
+                elif best_cost == best_cost and (ci > best_cost or (ci == best_cost
+                                                                    and r >= best_r)):
+                    continue
+            best, best_r, best_cost = i, r, ci
+        if best >= 0:
+            col_of[best_r] = c
+            k += 1
     out = np.empty((k, 2), dtype=np.int64)
     j = 0
     for r in range(n_rows):  # by row
@@ -256,38 +280,27 @@ def greedy_edges(
     out: IntArray
     out, contested = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), _BY_INDEX)
     if contested and key is not None:
-        rank = np.empty(n_cols, dtype=np.int64)
-        rank[np.argsort(key(np.arange(n_cols)), kind="stable")] = np.arange(n_cols)
-        out, _ = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), rank)
+        order = np.argsort(key(np.arange(n_cols)), kind="stable").astype(np.int64, copy=False)
+        out, _ = _greedy_nb(r64, c64, cost, int(n_rows), int(n_cols), order)
     return out
 
 
 # --------------------------------------------------------------------------- relaxation
-def _relax_greedy_impl(
-    t_box: FloatArray, t_cov: FloatArray, boxes: FloatArray, covs: FloatArray,
-    scores: FloatArray, det_idx: IntArray, q: float, min_giou: float, weighted: bool,
-    t_lab: IntArray, d_lab: IntArray, by_entropy: bool, jitter: float, const: float,
+def _relax_greedy_core(
+    t_rel: FloatArray, boxes: FloatArray, covs: FloatArray, scores: FloatArray,
+    det_idx: IntArray, q: float, min_giou: float, weighted: bool, t_lab: IntArray,
+    d_lab: IntArray, by_entropy: bool, jitter: float, const: float,
 ) -> IntArray:
-    """Run the greedy relaxation stage on a dense GIoU matrix, in one pass (see the wrapper)."""
-    n_t, n_d = t_box.shape[0], det_idx.shape[0]
-    d_box = np.empty((n_d, 4))
-    d_cov = np.empty((n_d, 4, 4))
-    d_score = np.empty(n_d)
-    for j in range(n_d):
-        k = det_idx[j]
-        d_box[j] = boxes[k]
-        d_cov[j] = covs[k]
-        d_score[j] = scores[k]
-    giou = _giou_dense_nb(_relaxed_nb(t_box, t_cov, q), _relaxed_nb(d_box, d_cov, q))
+    """Match relaxed track boxes `t_rel` and detections `det_idx` greedily (dense GIoU)."""
+    n_t, n_d = t_rel.shape[0], det_idx.shape[0]
+    giou = _giou_dense_nb(t_rel, _relaxed_nb(boxes, covs, det_idx, True, q))
     use_lab = t_lab.shape[0] > 0
-    allowed = np.zeros((n_t, n_d), dtype=np.bool_)
     e = 0
     for i in range(n_t):
         for j in range(n_d):
             g = giou[i, j]
-            s = g * d_score[j] if weighted else g
+            s = g * scores[det_idx[j]] if weighted else g
             if s >= min_giou and (not use_lab or t_lab[i] == d_lab[det_idx[j]]):
-                allowed[i, j] = True
                 e += 1
     if e == 0:
         return np.zeros((0, 2), dtype=np.int64)
@@ -295,21 +308,37 @@ def _relax_greedy_impl(
     cols = np.empty(e, dtype=np.int64)
     cost = np.empty(e)
     m = 0
-    for i in range(n_t):  # row-major, as np.nonzero
+    for i in range(n_t):  # the allowed pairs row-major, as np.nonzero (the same test)
         for j in range(n_d):
-            if allowed[i, j]:
+            g = giou[i, j]
+            s = g * scores[det_idx[j]] if weighted else g
+            if s >= min_giou and (not use_lab or t_lab[i] == d_lab[det_idx[j]]):
                 rows[m] = i
                 cols[m] = j
-                cost[m] = 1.0 - giou[i, j]
+                cost[m] = 1.0 - g
                 m += 1
-    out, contested = _greedy_nb(rows, cols, cost, n_t, n_d, np.zeros(0, dtype=np.int64))
+    out, contested = _greedy_nb(rows, cols, cost, n_t, n_d, _BY_INDEX)
     if contested and by_entropy:
+        d_cov = np.empty((n_d, 4, 4))
+        for j in range(n_d):
+            d_cov[j] = covs[det_idx[j]]
         order = np.argsort(_entropy_nb(d_cov, jitter, const), kind="mergesort")
-        rank = np.empty(n_d, dtype=np.int64)
-        for r in range(n_d):
-            rank[order[r]] = r
-        out, _ = _greedy_nb(rows, cols, cost, n_t, n_d, rank)
+        out, _ = _greedy_nb(rows, cols, cost, n_t, n_d, order)
     return out
+
+
+_relax_greedy_core_nb = _jit(_relax_greedy_core)
+
+
+def _relax_greedy_impl(
+    t_box: FloatArray, t_cov: FloatArray, boxes: FloatArray, covs: FloatArray,
+    scores: FloatArray, det_idx: IntArray, q: float, min_giou: float, weighted: bool,
+    t_lab: IntArray, d_lab: IntArray, by_entropy: bool, jitter: float, const: float,
+) -> IntArray:
+    """Run the greedy relaxation stage on a dense GIoU matrix, in one pass (see the wrapper)."""
+    t_rel = _relaxed_nb(t_box, t_cov, _BY_INDEX, False, q)
+    return _relax_greedy_core_nb(t_rel, boxes, covs, scores, det_idx, q, min_giou, weighted,
+                                 t_lab, d_lab, by_entropy, jitter, const)
 
 
 _relax_greedy_nb = _jit(_relax_greedy_impl)
@@ -360,78 +389,123 @@ def _keep_where(arr: IntArray, mask: BoolArray) -> IntArray:
 
 _keep_where_nb = _jit(_keep_where)
 
+# Slots of relax_stage's parameter vector (one float64 array per configuration: one
+# argument instead of nine for the compiled call, whose cost grows with its arguments).
+_P_Q, _P_MIN_GIOU, _P_WEIGHTED, _P_BY_ENTROPY, _P_JITTER, _P_CONST = 0, 1, 2, 3, 4, 5
+_P_MAX_AGE, _P_ALL_DETS, _P_MAX_CELLS = 6, 7, 8
+
 
 def _relax_stage_impl(
-    rem_high: IntArray, rem_low: IntArray, keep2: BoolArray, tau2_high: bool,
-    newly_lost: IntArray, still_lost: IntArray, end_frame: IntArray, frame_id: int,
-    max_age: int, all_dets: bool, obs_box: FloatArray, obs_cov: FloatArray,
+    rem_high: IntArray, rem_low: IntArray, keep2: BoolArray, newly_lost: IntArray,
+    still_lost: IntArray, end_frame: IntArray, obs_box: FloatArray, obs_cov: FloatArray,
     track_label: IntArray, boxes: FloatArray, covs: FloatArray, scores: FloatArray,
-    labels: IntArray, n_old: int, n_tracked: int, q: float, min_giou: float,
-    weighted: bool, by_entropy: bool, jitter: float, const: float, max_cells: int,
-) -> tuple[bool, IntArray, IntArray, IntArray, IntArray, IntArray]:
-    """ByteTrack's tau2 filter and relaxation stage (see :func:`relax_stage`)."""
+    labels: IntArray, n_old: int, n_tracked: int, frame_id: int, params: FloatArray,
+) -> tuple[IntArray, int, int, int, int]:
+    """ByteTrack's tau2 filter and relaxation stage (see :func:`relax_stage`).
+
+    Returns one buffer and four lengths: the buffer holds rows (k), cols (k), the newly
+    lost tracks that stay lost, the refound ones and the high detections left, in this
+    order; k = -1 hands the problem to the caller (the sparse path).
+    """
+    max_age = int(params[_P_MAX_AGE])
+    all_dets = params[_P_ALL_DETS] != 0.0
+    min_giou = params[_P_MIN_GIOU]
     n_det = len(boxes)
     has_keep2 = len(keep2) > 0
-    if has_keep2 and tau2_high:
+    # tau2 filters the high detections only when the tracker had tracks (SPEC 2).
+    if has_keep2 and n_old > 0:
         rem_high = _keep_where_nb(rem_high, keep2)
     if has_keep2:
         rem_low = _keep_where_nb(rem_low, keep2)
-    n_cand = len(newly_lost) + len(still_lost)
+    n_nl, n_hi = len(newly_lost), len(rem_high)
+    n_cand = n_nl + len(still_lost)
     cand_tracks = np.empty(n_cand, dtype=np.int64)
     n_t = 0
     for i in range(n_cand):
-        r = newly_lost[i] if i < len(newly_lost) else still_lost[i - len(newly_lost)]
+        r = newly_lost[i] if i < n_nl else still_lost[i - n_nl]
         if max_age < 0 or frame_id - end_frame[r] <= max_age:
             cand_tracks[n_t] = r
             n_t += 1
-    cand_tracks = cand_tracks[:n_t]
-    n_d = len(rem_high) + (len(rem_low) if all_dets else 0)
+    n_d = n_hi + (len(rem_low) if all_dets else 0)
+    if n_t == 0 or n_d == 0 or (min_giou > 0.0 and n_t * n_d > params[_P_MAX_CELLS]):
+        out = np.empty(n_nl + n_hi, dtype=np.int64)
+        out[:n_nl] = newly_lost
+        out[n_nl:] = rem_high
+        k = -1 if (n_t > 0 and n_d > 0) else 0  # -1: the sparse path, the caller's
+        return out, k, n_nl, 0, n_hi
     cand_dets = np.empty(n_d, dtype=np.int64)
-    cand_dets[: len(rem_high)] = rem_high
+    cand_dets[:n_hi] = rem_high
     if all_dets:
-        cand_dets[len(rem_high):] = rem_low
-    empty = np.zeros(0, dtype=np.int64)
-    if n_t == 0 or n_d == 0:
-        return True, empty, empty, newly_lost, empty, rem_high
-    if min_giou > 0.0 and n_t * n_d > max_cells:
-        return False, empty, empty, newly_lost, empty, rem_high  # the sparse path: caller's
-    t_box = np.empty((n_t, 4))
-    t_cov = np.empty((n_t, 4, 4))
-    use_lab = len(track_label) > 0
-    t_lab = np.empty(n_t if use_lab else 0, dtype=np.int64)
-    for i in range(n_t):
-        r = cand_tracks[i]
-        t_box[i] = obs_box[r]
-        t_cov[i] = obs_cov[r]
-        if use_lab:
-            t_lab[i] = track_label[r]
-    m4 = _relax_greedy_nb(t_box, t_cov, boxes, covs, scores, cand_dets, q, min_giou,
-                          weighted, t_lab, labels, by_entropy, jitter, const)
+        cand_dets[n_hi:] = rem_low
+    q = params[_P_Q]
+    t_rel = _relaxed_nb(obs_box, obs_cov, cand_tracks[:n_t], True, q)
+    t_lab = track_label  # empty: no labels
+    if len(track_label) > 0:
+        t_lab = np.empty(n_t, dtype=np.int64)
+        for i in range(n_t):
+            t_lab[i] = track_label[cand_tracks[i]]
+    m4 = _relax_greedy_core_nb(t_rel, boxes, covs, scores, cand_dets, q, min_giou,
+                               params[_P_WEIGHTED] != 0.0, t_lab, labels,
+                               params[_P_BY_ENTROPY] != 0.0, params[_P_JITTER],
+                               params[_P_CONST])
     k = len(m4)
-    rows = np.empty(k, dtype=np.int64)
-    cols = np.empty(k, dtype=np.int64)
     rescued = np.zeros(n_old, dtype=np.bool_)
     taken = np.zeros(n_det, dtype=np.bool_)
+    out = np.empty(2 * k + n_nl + k + n_hi, dtype=np.int64)  # refound <= k
     n_refind = 0
     for i in range(k):
-        rows[i] = cand_tracks[m4[i, 0]]
-        cols[i] = cand_dets[m4[i, 1]]
-        rescued[rows[i]] = True
-        taken[cols[i]] = True
-        if rows[i] >= n_tracked:
+        r = cand_tracks[m4[i, 0]]
+        c = cand_dets[m4[i, 1]]
+        out[i] = r
+        out[k + i] = c
+        rescued[r] = True
+        taken[c] = True
+        if r >= n_tracked:
             n_refind += 1
-    refind = np.empty(n_refind, dtype=np.int64)
-    m = 0
-    for i in range(k):
-        if rows[i] >= n_tracked:
-            refind[m] = rows[i]
+    m = 2 * k
+    for i in range(n_nl):  # the newly lost that stay lost
+        if not rescued[newly_lost[i]]:
+            out[m] = newly_lost[i]
             m += 1
-    return (True, rows, cols, _keep_where_nb(newly_lost, ~rescued), refind,
-            _keep_where_nb(rem_high, ~taken))
+    n_lost = m - 2 * k
+    for i in range(k):  # the lost tracks found again, in match order
+        if out[i] >= n_tracked:
+            out[m] = out[i]
+            m += 1
+    n_high = 0
+    for i in range(n_hi):  # the high detections left
+        if not taken[rem_high[i]]:
+            out[m] = rem_high[i]
+            m += 1
+            n_high += 1
+    return out, k, n_lost, n_refind, n_high
 
 
 _relax_stage_nb = _jit(_relax_stage_impl)
 _NO_MASK = np.zeros(0, dtype=np.bool_)
+_STAGE_PARAMS: dict[int, tuple[UncertaintyConfig, int, FloatArray]] = {}
+
+
+def _stage_params(unc: UncertaintyConfig, max_cells: int) -> FloatArray:
+    """Return the parameter vector of `unc` (cached by identity: configs are frozen)."""
+    hit = _STAGE_PARAMS.get(id(unc))
+    if hit is not None and hit[0] is unc and hit[1] == max_cells:
+        return hit[2]
+    params = np.empty(9)
+    params[_P_Q] = _quantile(unc.ellipse_prob)
+    params[_P_MIN_GIOU] = float(unc.relaxation_min_giou)
+    params[_P_WEIGHTED] = float(bool(unc.relaxation_score_weighted))
+    params[_P_BY_ENTROPY] = float(unc.greedy_order == "entropy")
+    params[_P_JITTER] = ENTROPY_JITTER
+    params[_P_CONST] = _ENTROPY_CONST
+    params[_P_MAX_AGE] = -1.0 if unc.relaxation_max_age is None else float(unc.relaxation_max_age)
+    params[_P_ALL_DETS] = float(unc.relaxation_detections != "high")
+    params[_P_MAX_CELLS] = float(max_cells)
+    params.flags.writeable = False
+    if len(_STAGE_PARAMS) >= 64:
+        _STAGE_PARAMS.clear()
+    _STAGE_PARAMS[id(unc)] = (unc, max_cells, params)
+    return params
 
 
 def relax_stage(
@@ -470,24 +544,22 @@ def relax_stage(
     -------
     (rows, cols, newly_lost, refind, rem_high) or None
         Matched track rows and detection rows, the newly lost tracks that stay lost, the
-        lost tracks found again, the high detections left; None when the candidates
-        make a problem for the sparse path (``n_t * n_d > max_cells`` with
-        ``relaxation_min_giou > 0``): the caller then runs its own block. That block is
-        the reference (``tests/trackers/test_jit_assign.py`` runs the tracker with and
-        without this kernel).
+        lost tracks found again, the high detections left (views of one buffer);
+        None when the candidates make a problem for the sparse path
+        (``n_t * n_d > max_cells`` with ``relaxation_min_giou > 0``): the caller then
+        runs its own block. That block is the reference
+        (``tests/trackers/test_jit_assign.py`` runs the tracker with and without this
+        kernel).
     """
-    covs = cast("FloatArray", dets.covariances)  # the caller checked: not None
-    ok, rows, cols, lost, refind, high = _relax_stage_nb(
-        rem_high, rem_low, _NO_MASK if keep2 is None else keep2, n_old > 0,
-        newly_lost, still_lost, end_frame, int(frame_id),
-        -1 if unc.relaxation_max_age is None else int(unc.relaxation_max_age),
-        unc.relaxation_detections != "high", obs_box, obs_cov,
-        _NO_LABELS if track_label is None else track_label,
-        dets.boxes, covs, dets.scores, dets.labels, int(n_old), int(n_tracked),
-        _quantile(unc.ellipse_prob), float(unc.relaxation_min_giou),
-        bool(unc.relaxation_score_weighted), unc.greedy_order == "entropy",
-        ENTROPY_JITTER, _ENTROPY_CONST, int(max_cells),
+    out, k, n_lost, n_refind, n_high = _relax_stage_nb(
+        rem_high, rem_low, _NO_MASK if keep2 is None else keep2, newly_lost, still_lost,
+        end_frame, obs_box, obs_cov, _NO_LABELS if track_label is None else track_label,
+        dets.boxes, cast("FloatArray", dets.covariances), dets.scores, dets.labels,
+        int(n_old), int(n_tracked), int(frame_id), _stage_params(unc, max_cells),
     )
-    if not ok:
+    if k < 0:
         return None
-    return rows, cols, lost, refind, high
+    a = 2 * k
+    b = a + n_lost
+    c = b + n_refind
+    return out[:k], out[k:a], out[a:b], out[b:c], out[c:c + n_high]

@@ -35,18 +35,20 @@ from typing import Literal
 import numba
 import numpy as np
 
-from .._typing import BoolArray, FloatArray
+from .._typing import BoolArray, FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 
 __all__ = [
-    "det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense", "rel_uncertainty",
-    "relaxed",
+    "det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense",
+    "rel_uncertainty", "relaxed",
 ]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: The `idx` of a kernel that can gather rows, when it takes every row.
+_NO_ROWS = np.zeros(0, dtype=np.int64)
 
 _TINY = float(np.finfo(np.float64).tiny)
 #: The constant of the entropy, evaluated as the twin evaluates it.
@@ -159,11 +161,15 @@ _block_eig_nb = _jit(_block_eig)
 
 def _ellipse_masks_impl(
     boxes: FloatArray, covs: FloatArray, r2: float, rule: int, tau1: float, tau2: float
-) -> tuple[BoolArray, BoolArray]:
-    """Both ellipse-filter masks (K,); `rule` 0 paper, 1 released, 2 axis-aligned."""
+) -> BoolArray:
+    """Return both ellipse-filter masks, the rows of one (2, K) array.
+
+    `rule` 0 paper, 1 released, 2 axis-aligned.
+    """
     k = boxes.shape[0]
-    keep1 = np.empty(k, dtype=np.bool_)
-    keep2 = np.empty(k, dtype=np.bool_)
+    both = np.empty((2, k), dtype=np.bool_)
+    keep1 = both[0]
+    keep2 = both[1]
     for n in range(k):
         w = boxes[n, 2] - boxes[n, 0]
         h = boxes[n, 3] - boxes[n, 1]
@@ -183,21 +189,30 @@ def _ellipse_masks_impl(
         else:
             keep1[n] = (major <= tau1 * w) and (minor <= tau1 * h)
             keep2[n] = (major <= tau2 * w) and (minor <= tau2 * h)
-    return keep1, keep2
+    return both
 
 
 _ellipse_masks_nb = _jit(_ellipse_masks_impl)
+#: ellipse_masks' kernel arguments per configuration, by identity (configurations are
+#: frozen; converting them on every frame is a measurable part of the call).
+_MASK_PARAMS: dict[int, tuple[UncertaintyConfig, float, int, float, float]] = {}
 
 
-def _relaxed_impl(boxes: FloatArray, covs: FloatArray, q: float) -> FloatArray:
-    """Boxes (K, 4) enlarged by ``sqrt(q * var)`` of each corner coordinate."""
-    k = boxes.shape[0]
+def _relaxed_impl(
+    boxes: FloatArray, covs: FloatArray, idx: IntArray, gather: bool, q: float
+) -> FloatArray:
+    """Boxes (K, 4) enlarged by ``sqrt(q * var)`` of each corner coordinate.
+
+    Of every row, or with `gather` of rows `idx` (K = len(idx)).
+    """
+    k = idx.shape[0] if gather else boxes.shape[0]
     out = np.empty((k, 4))
-    for n in range(k):
-        out[n, 0] = boxes[n, 0] - math.sqrt(q * covs[n, 0, 0])
-        out[n, 1] = boxes[n, 1] - math.sqrt(q * covs[n, 1, 1])
-        out[n, 2] = boxes[n, 2] + math.sqrt(q * covs[n, 2, 2])
-        out[n, 3] = boxes[n, 3] + math.sqrt(q * covs[n, 3, 3])
+    for o in range(k):
+        n = idx[o] if gather else o
+        out[o, 0] = boxes[n, 0] - math.sqrt(q * covs[n, 0, 0])
+        out[o, 1] = boxes[n, 1] - math.sqrt(q * covs[n, 1, 1])
+        out[o, 2] = boxes[n, 2] + math.sqrt(q * covs[n, 2, 2])
+        out[o, 3] = boxes[n, 3] + math.sqrt(q * covs[n, 3, 3])
     return out
 
 
@@ -265,14 +280,18 @@ _jrow_dot_nb = _jit(_jrow_dot)
 
 
 def _det_noise_impl(
-    boxes: FloatArray, covs: FloatArray, fmt: int, mode: int, rtol: float, tiny: float,
-    aspect_var: float,
+    boxes: FloatArray, covs: FloatArray, idx: IntArray, gather: bool, fmt: int, mode: int,
+    rtol: float, tiny: float, aspect_var: float,
 ) -> FloatArray:
-    """``sym(J C J^T + floor)`` (K, 4, 4); `fmt` 0 cxcyah, 1 cxcysr; `mode` 0 jacobian."""
-    k = boxes.shape[0]
+    """``sym(J C J^T + floor)`` (K, 4, 4); `fmt` 0 cxcyah, 1 cxcysr; `mode` 0 jacobian.
+
+    Of every row of `boxes` and `covs`, or with `gather` of rows `idx` (K = len(idx)).
+    """
+    k = idx.shape[0] if gather else boxes.shape[0]
     out = np.empty((k, 4, 4))
     aspect = 2 if fmt == 0 else 3
-    for n in range(k):
+    for o in range(k):
+        n = idx[o] if gather else o
         w = boxes[n, 2] - boxes[n, 0]
         h = boxes[n, 3] - boxes[n, 1]
         inv_h = -1 / h
@@ -287,7 +306,7 @@ def _det_noise_impl(
                 k2 = 4
             else:
                 k3 = 4
-        R = out[n]
+        R = out[o]
         for i in range(4):
             if i == 0:
                 ki, pi, qi = 0, 0.0, 0.0
@@ -402,13 +421,16 @@ def ellipse_masks(
     covs = dets.covariances
     if not unc.ellipse_filter or covs is None:
         return None, None
-    keep1, keep2 = _ellipse_masks_nb(
-        dets.boxes, covs, _quantile(unc.ellipse_prob), _RULE_CODES[unc.ellipse_rule],
-        float(unc.tau1), float(unc.tau2),
-    )
-    k1: BoolArray = keep1
-    k2: BoolArray = keep2
-    return k1, k2
+    hit = _MASK_PARAMS.get(id(unc))
+    if hit is None or hit[0] is not unc:
+        if len(_MASK_PARAMS) >= 64:
+            _MASK_PARAMS.clear()
+        hit = _MASK_PARAMS[id(unc)] = (
+            unc, _quantile(unc.ellipse_prob), _RULE_CODES[unc.ellipse_rule], float(unc.tau1),
+            float(unc.tau2),
+        )
+    both: BoolArray = _ellipse_masks_nb(dets.boxes, covs, hit[1], hit[2], hit[3], hit[4])
+    return both[0], both[1]
 
 
 def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArray:
@@ -430,7 +452,7 @@ def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArr
     """
     if covs is None:
         return boxes.copy()
-    out: FloatArray = _relaxed_nb(boxes, covs, _quantile(prob))
+    out: FloatArray = _relaxed_nb(boxes, covs, _NO_ROWS, False, _quantile(prob))
     return out
 
 
@@ -493,8 +515,8 @@ def det_noise(
         rounding.
     """
     out: FloatArray = _det_noise_nb(
-        boxes, covs, _FMT_CODES[fmt], _MODE_CODES[mode], MEASUREMENT_NOISE_RTOL, _TINY,
-        RELEASED_ASPECT_VARIANCE,
+        boxes, covs, _NO_ROWS, False, _FMT_CODES[fmt], _MODE_CODES[mode],
+        MEASUREMENT_NOISE_RTOL, _TINY, RELEASED_ASPECT_VARIANCE,
     )
     return out
 

@@ -25,11 +25,15 @@ import it only when numba is installed; compiled code is cached on disk (``cache
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numba
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+from ._jit_geom import _MODE_CODES, _TINY, _det_noise_nb
+from ._jit_track import _det_xyah_nb
 
 __all__ = [
     "predict_cv",
@@ -38,6 +42,7 @@ __all__ = [
     "replay_sort",
     "update_h",
     "update_rows",
+    "update_xyah_dets",
 ]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -329,6 +334,21 @@ _predict_xyah_nb = _jit(_predict_xyah_impl)
 _predict_sort_nb = _jit(_predict_sort_impl)
 _update_h_nb = _jit(_update_h_impl)
 _update_rows_nb = _jit(_update_rows_impl)
+
+
+def _update_xyah_dets_impl(
+    mean: FloatArray, cov: FloatArray, rows: IntArray, boxes: FloatArray, covs: FloatArray,
+    det_idx: IntArray, mode: int, rtol: float, tiny: float, aspect_var: float, scale: float,
+) -> None:
+    """:func:`_update_rows_impl` with z and R of detections `det_idx` (see the wrapper)."""
+    z = _det_xyah_nb(boxes[det_idx])
+    R = _det_noise_nb(boxes, covs, det_idx, True, 0, mode, rtol, tiny, aspect_var)
+    if scale != 1.0:
+        R *= scale
+    _update_rows_nb(mean, cov, rows, z, R)
+
+
+_update_xyah_dets_nb = _jit(_update_xyah_dets_impl)
 _replay_sort_nb = _jit(_replay_sort_impl)
 
 
@@ -462,6 +482,29 @@ def update_rows(
         Its measurement noise.
     """
     _update_rows_nb(mean, cov, rows, z, R)
+
+
+def update_xyah_dets(
+    mean: FloatArray,
+    cov: FloatArray,
+    rows: IntArray,
+    boxes: FloatArray,
+    covs: FloatArray,
+    det_idx: IntArray,
+    mode: Literal["jacobian", "released"],
+    scale: float,
+) -> None:
+    """ByteTrack's update of rows `rows` by detections `det_idx`, with their own noise.
+
+    Twin of :func:`._fastkf.update_xyah_dets`: the measurements ``det_xyah(boxes[det_idx])``
+    (:mod:`._jit_track`), their noise ``det_noise(boxes[det_idx], covs[det_idx], "cxcyah",
+    mode)`` (:mod:`._jit_geom`) times `scale`, and :func:`update_rows`, in one compiled
+    call; the same kernels, so the same bits as composing them.
+    """
+    _update_xyah_dets_nb(
+        mean, cov, rows, boxes, covs, det_idx, _MODE_CODES[mode], MEASUREMENT_NOISE_RTOL,
+        _TINY, RELEASED_ASPECT_VARIANCE, float(scale),
+    )
 
 
 def replay_sort(

@@ -148,12 +148,6 @@ class ByteTrack:
         self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
     ) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
-        if mode in ("jacobian", "released") and dets.covariances is not None and len(det_idx):
-            R_det = self._k.det_noise(
-                dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode
-            )
-            scale = self.config.uncertainty.measurement_noise_scale
-            return R_det if scale == 1.0 else R_det * scale
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(prior_mean)
         h = prior_mean[:, 3]
@@ -405,8 +399,12 @@ class ByteTrack:
         dets_all = np.concatenate(upd_dets)
         det_index = np.full(n_old, -1, dtype=np.int64)
         if len(rows_all):
-            R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
-            k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
+            if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
+                k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
+                                   unc.measurement_noise, unc.measurement_noise_scale)
+            else:
+                R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
+                k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = boxes[dets_all]
