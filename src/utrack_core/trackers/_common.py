@@ -56,8 +56,9 @@ def fused_relaxation_stage(
 
     `arrays` are (rem_high, rem_low, keep2, newly_lost, still_lost) after the third
     round; `store` is the tracker's (fields ``end_frame``, ``obs_box``, ``obs_cov``,
-    ``label``). Returns :func:`._jit_assign.relax_stage`'s (rows, cols, newly_lost,
-    refind, rem_high), or None where the tracker runs its own block: a kernel set without
+    ``label``, the last with `class_aware`). Returns :func:`._jit_assign.relax_stage`'s
+    (rows, cols, newly_lost, refind, rem_high), or None where the tracker runs its own
+    block: a kernel set without
     the fused stage (NumPy), no relaxation stage, Hungarian matching, predicted track
     boxes, detections without covariances, or a problem for the sparse path.
     """
@@ -70,12 +71,8 @@ def fused_relaxation_stage(
         or dets.covariances is None
     ):
         return None
-    rem_high, rem_low, keep2, newly_lost, still_lost = arrays
-    return stage(
-        rem_high, rem_low, keep2, newly_lost, still_lost, len(store), n_tracked, frame_id,
-        store.end_frame, store.obs_box, store.obs_cov, store.label if class_aware else None,
-        dets, unc, RELAXATION_SPARSE_MIN_CELLS,
-    )
+    return stage(arrays, store, class_aware, n_tracked, frame_id, dets, unc,
+                 RELAXATION_SPARSE_MIN_CELLS)
 
 
 def relaxation_match(

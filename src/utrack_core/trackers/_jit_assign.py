@@ -21,7 +21,7 @@ The module imports :mod:`numba`; import it only when numba is installed.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numba
 import numpy as np
@@ -33,6 +33,9 @@ from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER
 from ._assign import solve_augment
 from ._jit_geom import _ENTROPY_CONST, _entropy_nb, _giou_dense_nb, _quantile, _relaxed_nb
+
+if TYPE_CHECKING:
+    from ._store import TrackStore
 
 __all__ = ["greedy_edges", "relax_greedy", "relax_stage", "round_pairs"]
 
@@ -509,18 +512,11 @@ def _stage_params(unc: UncertaintyConfig, max_cells: int) -> FloatArray:
 
 
 def relax_stage(
-    rem_high: IntArray,
-    rem_low: IntArray,
-    keep2: BoolArray | None,
-    newly_lost: IntArray,
-    still_lost: IntArray,
-    n_old: int,
+    arrays: tuple[IntArray, IntArray, BoolArray | None, IntArray, IntArray],
+    store: TrackStore,
+    class_aware: bool,
     n_tracked: int,
     frame_id: int,
-    end_frame: IntArray,
-    obs_box: FloatArray,
-    obs_cov: FloatArray,
-    track_label: IntArray | None,
     dets: Detections,
     unc: UncertaintyConfig,
     max_cells: int,
@@ -530,15 +526,17 @@ def relax_stage(
     The fused twin of the block of :meth:`ByteTrack.update
     <utrack_core.trackers.ByteTrack.update>` that follows the third round, for
     ``relaxation=True``, ``greedy_matching=True``, ``relaxation_track_box="observation"``
-    and detections with covariances (the caller checks these): the ``tau2`` filter of the
-    remaining high (when the tracker had tracks, `n_old` > 0) and low detections, the
-    candidate tracks (newly lost, then still lost; within ``relaxation_max_age``) and
-    detections (high, then low unless ``relaxation_detections="high"``), their last
-    observed boxes and covariances (`obs_box`, `obs_cov` over the tracker's rows), the
-    greedy relaxation match (:func:`relax_greedy`'s kernel) and what it changes.
-    `track_label` is the tracks' labels for class-aware matching, else None.
-    `max_cells` is the size above which the relaxation stage takes overlapping pairs
-    (``_common.RELAXATION_SPARSE_MIN_CELLS``).
+    and detections with covariances (the caller, :func:`._common.fused_relaxation_stage`,
+    checks these). `arrays` are (rem_high, rem_low, keep2, newly_lost, still_lost) after
+    the third round, `store` the tracker's rows (``n_tracked`` of them tracked). The
+    kernel applies the ``tau2`` filter (`keep2`) to the remaining high (when the tracker
+    had tracks) and low detections, takes the candidate tracks (newly lost, then still
+    lost; within ``relaxation_max_age``) and detections (high, then low unless
+    ``relaxation_detections="high"``), the tracks' last observed boxes and covariances
+    (``store.obs_box``, ``store.obs_cov``), runs the greedy relaxation match
+    (:func:`relax_greedy`'s kernel; same labels only with `class_aware`) and applies what
+    it changes. `max_cells` is the size above which the relaxation stage takes
+    overlapping pairs (``_common.RELAXATION_SPARSE_MIN_CELLS``).
 
     Returns
     -------
@@ -551,11 +549,13 @@ def relax_stage(
         (``tests/trackers/test_jit_assign.py`` runs the tracker with and without this
         kernel).
     """
+    rem_high, rem_low, keep2, newly_lost, still_lost = arrays
+    end_frame = store.end_frame
     out, k, n_lost, n_refind, n_high = _relax_stage_nb(
         rem_high, rem_low, _NO_MASK if keep2 is None else keep2, newly_lost, still_lost,
-        end_frame, obs_box, obs_cov, _NO_LABELS if track_label is None else track_label,
+        end_frame, store.obs_box, store.obs_cov, store.label if class_aware else _NO_LABELS,
         dets.boxes, cast("FloatArray", dets.covariances), dets.scores, dets.labels,
-        int(n_old), int(n_tracked), int(frame_id), _stage_params(unc, max_cells),
+        len(end_frame), int(n_tracked), int(frame_id), _stage_params(unc, max_cells),
     )
     if k < 0:
         return None
