@@ -256,17 +256,21 @@ def test_update_xyah_dets_is_the_composed_update(k, mode, scale):
     want_m, want_c = mean.copy(), cov.copy()
     jk.update_rows(want_m, want_c, rows, _jit_track.det_xyah(boxes[det_idx]),
                    R if scale == 1.0 else R * scale)
+    want_obs = np.full((t, 4, 4), -3.0)
+    want_obs[rows] = covs[det_idx]
     block, got_m = _strided(mean)
-    got_c = cov.copy()
-    jk.update_xyah_dets(got_m, got_c, rows, boxes, covs, det_idx, mode, scale)
+    got_c, got_obs = cov.copy(), np.full((t, 4, 4), -3.0)
+    jk.update_xyah_dets(got_m, got_c, rows, boxes, covs, det_idx, mode, scale, got_obs)
     np.testing.assert_array_equal(got_m, want_m)
     np.testing.assert_array_equal(got_c, want_c)
+    np.testing.assert_array_equal(got_obs, want_obs)
     np.testing.assert_array_equal(block[:, :3], -7.0)
     # and the NumPy twin, to rounding
-    np_m, np_c = mean.copy(), cov.copy()
-    _fastkf.update_xyah_dets(np_m, np_c, rows, boxes, covs, det_idx, mode, scale)
+    np_m, np_c, np_obs = mean.copy(), cov.copy(), np.full((t, 4, 4), -3.0)
+    _fastkf.update_xyah_dets(np_m, np_c, rows, boxes, covs, det_idx, mode, scale, np_obs)
     _close(got_m, np_m)
     _close(got_c, np_c)
+    np.testing.assert_array_equal(np_obs, want_obs)
 
 
 def _generic_update(mean, cov, z, R):

@@ -194,13 +194,15 @@ def test_update_xyah_dets_equals_the_kalman_update(mode, scale, kernel_backend):
     z = np.column_stack([b[:, :2] + wh / 2, wh[:, 0] / wh[:, 1], wh[:, 1]])  # [cx, cy, a, h]
     R = detection_measurement_noise(b, covs[det_idx], fmt="cxcyah", mode=mode) * scale
     want = update(Gaussian(mean[rows], cov[rows]), z, R, np.eye(4, 8))
-    got_m, got_c = mean.copy(), cov.copy()
-    K.update_xyah_dets(got_m, got_c, rows, boxes, covs, det_idx, mode, scale)
+    got_m, got_c, obs = mean.copy(), cov.copy(), np.zeros((30, 4, 4))
+    K.update_xyah_dets(got_m, got_c, rows, boxes, covs, det_idx, mode, scale, obs)
     np.testing.assert_allclose(got_m[rows], want.mean, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(got_c[rows], want.cov, rtol=1e-10, atol=1e-9)
+    np.testing.assert_array_equal(obs[rows], covs[det_idx])  # the last observation
     other = np.setdiff1d(np.arange(30), rows)
     np.testing.assert_array_equal(got_m[other], mean[other])
     np.testing.assert_array_equal(got_c[other], cov[other])
+    np.testing.assert_array_equal(obs[other], 0.0)
 
 
 def _sparse_cost(rng, t, d, density):

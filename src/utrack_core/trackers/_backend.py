@@ -72,9 +72,12 @@ class Kernels:
         [FloatArray, FloatArray, FloatArray, FloatArray], tuple[FloatArray, FloatArray]
     ]
     update_rows: Callable[[FloatArray, FloatArray, IntArray, FloatArray, FloatArray], None]
-    # ByteTrack's update from detections with covariances: z, R and update_rows in one call
+    # ByteTrack's update from detections with covariances: z, R, update_rows and the
+    # observed covariances in one call
     update_xyah_dets: Callable[
-        [FloatArray, FloatArray, IntArray, FloatArray, FloatArray, IntArray, Any, float], None
+        [FloatArray, FloatArray, IntArray, FloatArray, FloatArray, IntArray, Any, float,
+         FloatArray],
+        None,
     ]
     replay_sort: Callable[
         [FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, FloatArray,

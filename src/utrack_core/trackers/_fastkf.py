@@ -284,16 +284,20 @@ def update_xyah_dets(
     det_idx: IntArray,
     mode: Literal["jacobian", "released"],
     scale: float,
+    obs_cov: FloatArray,
 ) -> None:
     """ByteTrack's update of the distinct rows `rows` by detections `det_idx`, in place.
 
     The measurements are ``[cx, cy, a, h]`` of ``boxes[det_idx]`` and their noise the
     detector covariances ``covs[det_idx]`` mapped by :func:`._np_geom.det_noise`
-    (``"cxcyah"``, `mode`) times `scale`; then :func:`update_rows`. One call for what the
-    numba back-end fuses (:func:`._jit_kf.update_xyah_dets`).
+    (``"cxcyah"``, `mode`) times `scale`; then :func:`update_rows`, and the covariances
+    are kept as the rows' last observation (``obs_cov[rows] = covs[det_idx]``). One
+    call for what the numba back-end fuses (:func:`._jit_kf.update_xyah_dets`).
     """
-    R = det_noise(boxes[det_idx], covs[det_idx], "cxcyah", mode)
+    c = covs[det_idx]
+    R = det_noise(boxes[det_idx], c, "cxcyah", mode)
     update_rows(mean, cov, rows, det_xyah(boxes[det_idx]), R if scale == 1.0 else R * scale)
+    obs_cov[rows] = c
 
 
 def replay_sort(

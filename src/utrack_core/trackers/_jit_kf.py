@@ -339,6 +339,7 @@ _update_rows_nb = _jit(_update_rows_impl)
 def _update_xyah_dets_impl(
     mean: FloatArray, cov: FloatArray, rows: IntArray, boxes: FloatArray, covs: FloatArray,
     det_idx: IntArray, mode: int, rtol: float, tiny: float, aspect_var: float, scale: float,
+    obs_cov: FloatArray,
 ) -> None:
     """:func:`_update_rows_impl` with z and R of detections `det_idx` (see the wrapper)."""
     z = _det_xyah_nb(boxes[det_idx])
@@ -346,6 +347,8 @@ def _update_xyah_dets_impl(
     if scale != 1.0:
         R *= scale
     _update_rows_nb(mean, cov, rows, z, R)
+    for o in range(rows.shape[0]):
+        obs_cov[rows[o]] = covs[det_idx[o]]
 
 
 _update_xyah_dets_nb = _jit(_update_xyah_dets_impl)
@@ -493,17 +496,19 @@ def update_xyah_dets(
     det_idx: IntArray,
     mode: Literal["jacobian", "released"],
     scale: float,
+    obs_cov: FloatArray,
 ) -> None:
     """ByteTrack's update of rows `rows` by detections `det_idx`, with their own noise.
 
     Twin of :func:`._fastkf.update_xyah_dets`: the measurements ``det_xyah(boxes[det_idx])``
     (:mod:`._jit_track`), their noise ``det_noise(boxes[det_idx], covs[det_idx], "cxcyah",
-    mode)`` (:mod:`._jit_geom`) times `scale`, and :func:`update_rows`, in one compiled
-    call; the same kernels, so the same bits as composing them.
+    mode)`` (:mod:`._jit_geom`) times `scale`, :func:`update_rows`, and the covariances
+    kept as the rows' last observation (``obs_cov[rows] = covs[det_idx]``), in one
+    compiled call; the same kernels, so the same bits as composing them.
     """
     _update_xyah_dets_nb(
         mean, cov, rows, boxes, covs, det_idx, _MODE_CODES[mode], MEASUREMENT_NOISE_RTOL,
-        _TINY, RELEASED_ASPECT_VARIANCE, float(scale),
+        _TINY, RELEASED_ASPECT_VARIANCE, float(scale), obs_cov,
     )
 
 

@@ -401,17 +401,17 @@ class ByteTrack:
         if len(rows_all):
             if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
-                                   unc.measurement_noise, unc.measurement_noise_scale)
+                                   unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
             else:
                 R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
                 k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
+                if dets.covariances is not None:
+                    s.obs_cov[rows_all] = dets.covariances[dets_all]
+                else:
+                    s.obs_cov[rows_all] = 0.0
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = boxes[dets_all]
-            if dets.covariances is not None:
-                s.obs_cov[rows_all] = dets.covariances[dets_all]
-            else:
-                s.obs_cov[rows_all] = 0.0
             det_index[rows_all] = dets_all
             waiting = s.pending[rows_all] > 0
             if waiting.any():
