@@ -58,9 +58,9 @@ def fused_relaxation_stage(
     round; `store` is the tracker's (fields ``end_frame``, ``obs_box``, ``obs_cov``,
     ``label``, the last with `class_aware`). Returns :func:`._jit_assign.relax_stage`'s
     (rows, cols, newly_lost, refind, rem_high), or None where the tracker runs its own
-    block: a kernel set without
-    the fused stage (NumPy), no relaxation stage, Hungarian matching, predicted track
-    boxes, detections without covariances, or a problem for the sparse path.
+    block: a kernel set without the fused stage (NumPy), no relaxation stage, Hungarian
+    matching, predicted track boxes, detections without covariances, or a problem for the
+    sparse path.
     """
     stage = kern.relax_stage
     if (
