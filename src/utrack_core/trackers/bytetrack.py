@@ -149,12 +149,6 @@ class ByteTrack:
         self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
     ) -> FloatArray:
         mode = self.config.uncertainty.measurement_noise
-        if mode in ("jacobian", "released") and dets.covariances is not None and len(det_idx):
-            R_det = self._k.det_noise(
-                dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah", mode
-            )
-            scale = self.config.uncertainty.measurement_noise_scale
-            return R_det if scale == 1.0 else R_det * scale
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(prior_mean)
         h = prior_mean[:, 3]
@@ -411,15 +405,19 @@ class ByteTrack:
         det_index = np.empty(n_old, dtype=np.int64)
         det_index.fill(-1)
         if len(rows_all):
-            R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
-            k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
+            if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
+                k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
+                                   unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
+            else:
+                R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
+                k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
+                if dets.covariances is not None:
+                    s.obs_cov[rows_all] = dets.covariances[dets_all]
+                else:
+                    s.obs_cov[rows_all] = 0.0
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = boxes[dets_all]
-            if dets.covariances is not None:
-                s.obs_cov[rows_all] = dets.covariances[dets_all]
-            else:
-                s.obs_cov[rows_all] = 0.0
             det_index[rows_all] = dets_all
             waiting = s.pending[rows_all] > 0
             if waiting.any():
