@@ -60,11 +60,14 @@ _EMPTY_INT = np.zeros(0, dtype=np.int64)
 
 
 def _det_ref_boxes(boxes: FloatArray) -> FloatArray:
-    """Return detection boxes after the reference's tlbr -> tlwh -> tlbr round trip."""
-    out = boxes.copy()
-    out[:, 2:] -= boxes[:, :2]
-    out[:, 2:] += boxes[:, :2]
-    return out
+    """Return detection boxes after the reference's tlbr -> tlwh -> tlbr round trip.
+
+    (N, 4) in Fortran order: each coordinate is contiguous, for the IoU's broadcasts.
+    """
+    out = boxes.T.copy()
+    out[2:] -= out[:2]
+    out[2:] += out[:2]
+    return out.T
 
 
 def _take(mask_len: int, idx: IntArray) -> BoolArray:
@@ -324,7 +327,7 @@ class ByteTrack:
         p1 = self._round(rel, pool, high_idx, dets, fuse=True, max_cost=cfg.first_round_max_cost)
         m1_rows, m1_dets = pool[p1[:, 0]], high_idx[p1[:, 1]]
         u_pool = _left(pool, p1[:, 0])
-        n_left_tracked = int(np.searchsorted(u_pool, T_tr))  # the pool is ascending
+        n_left_tracked = int(u_pool.searchsorted(T_tr))  # the pool is ascending
         rem_high = _left(high_idx, p1[:, 1])
 
         # Second association: low detections vs the remaining *tracked* tracks.
@@ -402,7 +405,7 @@ class ByteTrack:
         # Batched Kalman update of every matched track.
         rows_all = np.concatenate(upd_rows)
         dets_all = np.concatenate(upd_dets)
-        det_index = np.empty(n_old, dtype=np.int64)
+        det_index = s.det_index  # this frame's detection row of each track, -1 if none
         det_index.fill(-1)
         if len(rows_all):
             if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
@@ -425,7 +428,6 @@ class ByteTrack:
                 s.activated[rows_all[~waiting]] = True
             else:
                 s.activated[rows_all] = True
-        s["det_index"] = det_index
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
@@ -444,7 +446,7 @@ class ByteTrack:
         drop[removed_unconfirmed] = True
         drop[newly_lost] = True
         # m1_rows ascends (pool ascending, pairs by row): the lost ones are its tail.
-        refound = np.concatenate([m1_rows[np.searchsorted(m1_rows, T_tr):], refind_relaxed])
+        refound = np.concatenate([m1_rows[m1_rows.searchsorted(T_tr):], refind_relaxed])
         kept_tracked = (~drop).nonzero()[0]
         old_lost = np.arange(T_tr, n_old)
         if len(refound):
