@@ -377,7 +377,11 @@ def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
         As :func:`._assign.iou_dense` (``(area_a + area_b) - inter``; 0 where the union
         is not positive), bit identical.
     """
-    out: FloatArray = _iou_dense_nb(a, b, float(offset))
+    # C order always: ByteTrack's reference boxes come per coordinate (Fortran order), and
+    # another layout would be another compiled specialisation, outside the warm-up's stamp.
+    out: FloatArray = _iou_dense_nb(
+        np.ascontiguousarray(a), np.ascontiguousarray(b), float(offset)
+    )
     return out
 
 
