@@ -108,7 +108,9 @@ def test_greedy_edges_in_any_order_and_with_nan_or_inf_costs():
     for trial in range(300):
         n_r, n_c = int(rng.integers(1, 9)), int(rng.integers(1, 9))
         r, c = np.nonzero(rng.random((n_r, n_c)) < rng.uniform(0.1, 0.9))
-        cost = rng.choice([0.0, 0.25, 0.5, np.inf, np.nan], size=len(r))
+        dup = rng.integers(0, len(r) + 1, int(rng.integers(0, 3)))  # repeated edges
+        r, c = np.concatenate([r, r[dup[dup < len(r)]]]), np.concatenate([c, c[dup[dup < len(c)]]])
+        cost = rng.choice([0.0, 0.25, 0.5, np.inf, -np.inf, np.nan], size=len(r))
         order = rng.permutation(len(r))
         r, c, cost = r[order], c[order], cost[order]
         keys = rng.integers(0, 3, n_c).astype(float)
@@ -209,6 +211,7 @@ def test_relax_stage_equals_the_trackers_own_block():
     """ByteTrack on the numba kernels with and without the fused stage: the same output."""
     from dataclasses import replace
 
+    from utrack_core import Detections
     from utrack_core.presets import uncertaintytrack
     from utrack_core.trackers import ByteTrack
 
@@ -229,8 +232,11 @@ def test_relax_stage_equals_the_trackers_own_block():
             fused, own = ByteTrack(cfg), ByteTrack(cfg)
             assert fused._k.relax_stage is not None
             own._k = replace(own._k, relax_stage=None)  # the tracker's block
-            for f, dets in enumerate(stream):
-                a, b = fused.update(dets), own.update(dets)
+            for f, frame in enumerate(stream):
+                # now and then an empty frame, or a frame after a skipped one
+                dets = Detections.empty(with_covariances=True) if f % 11 == 5 else frame
+                gap = 2 if f % 7 == 3 else 1
+                a, b = fused.update(dets, frame_gap=gap), own.update(dets, frame_gap=gap)
                 assert a.ids.tolist() == b.ids.tolist(), f"{cfg} frame {f}"
                 np.testing.assert_array_equal(a.boxes, b.boxes)
                 np.testing.assert_array_equal(a.covariances, b.covariances)

@@ -486,6 +486,9 @@ def _relax_stage_impl(
 
 _relax_stage_nb = _jit(_relax_stage_impl)
 _NO_MASK = np.zeros(0, dtype=np.bool_)
+#: relax_stage's parameter vector per configuration, by identity; the entry holds the
+#: configuration itself, so its id cannot be reused while cached. Configurations are
+#: frozen: one changed in place (``object.__setattr__``) would keep its old vector.
 _STAGE_PARAMS: dict[int, tuple[UncertaintyConfig, int, FloatArray]] = {}
 
 

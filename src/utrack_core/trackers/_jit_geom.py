@@ -194,7 +194,9 @@ def _ellipse_masks_impl(
 
 _ellipse_masks_nb = _jit(_ellipse_masks_impl)
 #: ellipse_masks' kernel arguments per configuration, by identity (configurations are
-#: frozen; converting them on every frame is a measurable part of the call).
+#: frozen, and one changed in place would keep its old arguments; the entry holds the
+#: configuration, so its id cannot be reused; converting them on every frame is a
+#: measurable part of the call).
 _MASK_PARAMS: dict[int, tuple[UncertaintyConfig, float, int, float, float]] = {}
 
 

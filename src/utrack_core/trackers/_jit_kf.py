@@ -506,8 +506,10 @@ def update_xyah_dets(
     kept as the rows' last observation (``obs_cov[rows] = covs[det_idx]``), in one
     compiled call; the same kernels, so the same bits as composing them.
     """
+    # C order: a strided array (Detections.trusted) would compile another specialisation.
     _update_xyah_dets_nb(
-        mean, cov, rows, boxes, covs, det_idx, _MODE_CODES[mode], MEASUREMENT_NOISE_RTOL,
+        mean, cov, rows, np.ascontiguousarray(boxes), np.ascontiguousarray(covs), det_idx,
+        _MODE_CODES[mode], MEASUREMENT_NOISE_RTOL,
         _TINY, RELEASED_ASPECT_VARIANCE, float(scale), obs_cov,
     )
 

@@ -148,9 +148,11 @@ class ByteTrack:
         s.mean[n_tracked:, 7] = 0.0
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
-    def _measurement_noise(
-        self, prior_mean: FloatArray, dets: Detections, det_idx: IntArray
-    ) -> FloatArray:
+    def _measurement_noise(self, prior_mean: FloatArray, det_idx: IntArray) -> FloatArray:
+        """R (K, 4, 4) of the fixed and scaled noise (detector noise: ``update_xyah_dets``).
+
+        "jacobian" and "released" without detector covariances land here too, as fixed.
+        """
         mode = self.config.uncertainty.measurement_noise
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(prior_mean)
@@ -412,7 +414,7 @@ class ByteTrack:
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
                                    unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
             else:
-                R = self._measurement_noise(s.mean[rows_all], dets, dets_all)
+                R = self._measurement_noise(s.mean[rows_all], dets_all)
                 k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances[dets_all]
