@@ -145,6 +145,13 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
 
 def _dense_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     """:func:`solve_augment` solved whole by `solver` (no splitting)."""
+    if solver in ("scipy", "numpy"):
+        # Pairing (r, k) changes the total by cost - max_cost < 0; other pairs by 0 (fmin:
+        # +inf - max_cost is +inf, and a NaN cost is not allowed either).
+        gain = np.fmin(cost - max_cost, 0.0)
+        r, k = _solve_rect_rk(gain, solver)
+        ok = gain[r, k] < 0.0
+        return _pairs_from(r[ok], k[ok])
     allowed = cost < max_cost
     if solver == "lapx":
         import lap
@@ -160,10 +167,6 @@ def _dense_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
         _, x, _ = lap.lapjv(c_lap, extend_cost=True, cost_limit=max_cost)
         rows = np.flatnonzero(x >= 0)
         pairs = _pairs_from(rows, x[rows])
-    else:
-        # Pairing (r, k) changes the total by cost - max_cost < 0; other pairs by 0.
-        gain = np.where(allowed, cost - max_cost, 0.0)
-        pairs = _solve_rect(gain, solver)
     return pairs[allowed[pairs[:, 0], pairs[:, 1]]]
 
 
@@ -208,6 +211,11 @@ def round_pairs(
 
 def _solve_rect(cost: FloatArray, solver: str) -> IntArray:
     """min(T, D) pairs of the optimal assignment of a finite rectangular cost."""
+    return _pairs_from(*_solve_rect_rk(cost, solver))
+
+
+def _solve_rect_rk(cost: FloatArray, solver: str) -> tuple[IntArray, IntArray]:
+    """:func:`_solve_rect` as its (rows, columns) arrays."""
     if solver == "scipy":
         from scipy.optimize import linear_sum_assignment
 
@@ -224,7 +232,7 @@ def _solve_rect(cost: FloatArray, solver: str) -> IntArray:
         k = x[r]
     else:
         r, k = linear_sum_assignment_numpy(cost)
-    return _pairs_from(r, k)
+    return r, k
 
 
 def solve_full(cost: FloatArray, solver: str) -> IntArray:

@@ -82,7 +82,7 @@ class TrackStore:
         """Store of `n` all-zero rows."""
         layout = spec if isinstance(spec, _Layout) else _Layout(spec)
         blocks = {k: np.zeros((n, *shape), dtype=dt) for k, (shape, dt) in layout.blocks.items()}
-        return cls(layout, blocks)
+        return cls._with_views(layout, blocks)
 
     @classmethod
     def from_fields(cls, like: TrackStore, fields: Mapping[str, npt.ArrayLike]) -> TrackStore:
