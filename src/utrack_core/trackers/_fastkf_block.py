@@ -124,11 +124,8 @@ def update_rows(
     innovation = z - m[:, :4]
     gy = g * innovation.T
     m += gy.reshape(8, k).T
-    left = np.empty((2, 2, 4, k))  # P - K H P
-    np.multiply(g[0], hp, out=left[0])
-    np.subtract(hp, left[0], out=left[0])
-    np.multiply(g[1], hp, out=left[1])
-    np.subtract(b[1], left[1], out=left[1])
+    left = g[:, None] * hp[None]  # P - K H P: b[bi] - g_bi (H P), both row blocks at once
+    np.subtract(b, left, out=left)
     new = left - left[:, 0:1] * g[None]  # (I - K H) P (I - K H)^T
     gr = g * r
     new += gr[:, None] * g[None]  # + (K R) K^T
