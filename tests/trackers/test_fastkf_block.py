@@ -80,6 +80,12 @@ def test_update_rows_equals_the_reference_bit_for_bit(seed):
     _fastkf_block.update_rows(got_m, got_c, rows, z, R)
     assert _same(got_m, want_m)
     assert _same(got_c, want_c)
+    # R given as its diagonals (4, K), as ByteTrack builds it for these kernels
+    got_m, got_c = mean.copy(), cov.copy()
+    diag = np.ascontiguousarray(np.diagonal(R, axis1=1, axis2=2).T)
+    _fastkf_block.update_rows(got_m, got_c, rows, z, diag)
+    assert _same(got_m, want_m)
+    assert _same(got_c, want_c)
 
 
 def test_update_rows_of_no_row_changes_nothing():

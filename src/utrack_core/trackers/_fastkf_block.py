@@ -103,6 +103,8 @@ def update_rows(
 ) -> None:
     """:func:`._fastkf.update_rows` of block-structured covariances and diagonal `R`.
 
+    `R` is (K, 4, 4), or its diagonals as a (4, K) array (what ByteTrack builds).
+
     In block form (``b[bi, bj]`` the (4, K) entries ``P[4 bi + k, 4 bj + k]``, so ``b[0]``
     is ``H P``; ``r`` the diagonal of `R`): ``S = b_pp + r``, the gain ``g = b[0] / S``
     ((2, 4, K): ``[K_pk; K_vk]``), ``left = b - g_bi (H P)_bj``, the Joseph form ``left -
@@ -118,7 +120,7 @@ def update_rows(
     idx = idx + BLOCK_INDEX[:, None]  # (16, K): flat positions of the block entries
     b = flat.take(idx).reshape(2, 2, 4, k)  # [row block, column block, coordinate, row]
     hp = b[0]
-    r = R.reshape(k, 16)[:, ::5].T  # (4, K)
+    r = R if R.ndim == 2 else R.reshape(k, 16)[:, ::5].T  # (4, K)
     g = hp / (hp[0] + r)  # the reference's S^-1 H P for a diagonal S
     m = mean[rows]
     innovation = z - m[:, :4]
