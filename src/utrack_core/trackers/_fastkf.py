@@ -30,6 +30,7 @@ __all__ = [
     "predict_sort",
     "predict_xyah",
     "q_diag_xyah",
+    "q_weights",
     "replay_sort",
     "solve_spd4",
     "update_h",
@@ -56,7 +57,7 @@ def q_diag_xyah(
     aspect_velocity_std: float,
 ) -> FloatArray:
     """ByteTrack's height-proportional process-noise variances (K, 8) for states (K, 8)."""
-    weights, offsets = _q_rows(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
+    weights, offsets = q_weights(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
     # reference's w * h, and h * 0 + c == c exactly.
     std = mean[:, 3:4] * weights
@@ -66,9 +67,13 @@ def q_diag_xyah(
 
 
 @functools.lru_cache(maxsize=16)
-def _q_rows(wp: float, wv: float, aspect_std: float, aspect_velocity_std: float
-            ) -> tuple[FloatArray, FloatArray]:
-    """Return the height weights and constant stds of :func:`q_diag_xyah` (read-only)."""
+def q_weights(
+    wp: float, wv: float, aspect_std: float, aspect_velocity_std: float
+) -> tuple[FloatArray, FloatArray]:
+    """Return the height weights and constant stds (8,) of :func:`q_diag_xyah` (read-only).
+
+    ``std_i = weights_i * h + offsets_i``; cached per parameter set (ByteTrack's are fixed).
+    """
     weights = np.array([wp, wp, 0.0, wp, wv, wv, 0.0, wv])
     offsets = np.array([0.0, 0.0, aspect_std, 0.0, 0.0, 0.0, aspect_velocity_std, 0.0])
     weights.flags.writeable = offsets.flags.writeable = False

@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ._fastkf import predict_masked, q_diag_xyah
+from ._fastkf import predict_masked, q_weights
 
 __all__ = ["BLOCK_INDEX", "predict_xyah", "update_rows"]
 
@@ -69,7 +69,12 @@ def _predict_all(mean: FloatArray, cov: FloatArray, q_args: tuple[float, float, 
     + (P_pv + P_vv)) + q_p``, ``P_pv = P_vp <- P_pv + P_vv``, ``P_vv <- P_vv + q_v``
     (``P_vp == P_pv`` bit for bit: every step leaves P exactly symmetric).
     """
-    q = q_diag_xyah(mean, *q_args).T  # from the state before the step, as the reference
+    # q_diag_xyah(mean).T built as (8, T) rows (contiguous): the same products, from the
+    # state before the step as the reference
+    weights, offsets = q_weights(*q_args)
+    q = weights[:, None] * mean[:, 3]
+    q += offsets[:, None]
+    np.square(q, out=q)
     mean[:, :4] += mean[:, 4:]
     flat = _flat(cov)
     b = flat.T[BLOCK_INDEX]  # (16, T): one row per block entry, contiguous
