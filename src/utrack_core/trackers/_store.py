@@ -71,6 +71,7 @@ class TrackStore:
     def __init__(self, layout: _Layout, blocks: dict[str, npt.NDArray[Any]]) -> None:
         self._layout = layout
         self._blocks = blocks
+        self._len = int(next(iter(blocks.values())).shape[0])  # blocks never change length
 
     @classmethod
     def empty_like(cls, spec: Spec | _Layout) -> TrackStore:
@@ -94,7 +95,7 @@ class TrackStore:
         return out
 
     def __len__(self) -> int:
-        return int(next(iter(self._blocks.values())).shape[0])
+        return self._len
 
     def __reduce__(self) -> tuple[Any, ...]:
         # Copies and pickles carry the layout and the blocks only: the cached field views

@@ -437,8 +437,8 @@ class ByteTrack:
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = boxes[dets_all]
             det_index[rows_all] = dets_all
-            waiting = s.pending[rows_all] > 0
-            if waiting.any():
+            waiting = None if unc.uncertain_birth_hits is None else s.pending[rows_all] > 0
+            if waiting is not None and waiting.any():  # (pending is 0 without tentative births)
                 s.pending[rows_all[waiting]] -= 1
                 s.activated[rows_all[~waiting]] = True
             else:
