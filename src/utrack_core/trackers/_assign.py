@@ -479,9 +479,9 @@ def assign_augment(
         return _EMPTY_PAIRS
     deg_r = np.bincount(rows, minlength=n_rows)
     deg_c = np.bincount(cols, minlength=n_cols)
-    alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)  # an edge that is its own component
-    if alone.all():
+    if deg_r.max() == 1 and deg_c.max() == 1:  # every edge is its own component
         return _pairs_from(rows, cols)
+    alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
     left = (~alone).nonzero()[0]
     if not _edges_pay(solver, rows[left], cols[left]):
         pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
