@@ -473,16 +473,14 @@ class XYAHMotionModel:
         n = z.shape[0]
         h = z[:, 3]
         wp, wv = self.std_weight_position, self.std_weight_velocity
-        std = np.stack(
-            [
-                2 * wp * h, 2 * wp * h, np.full(n, self.aspect_std), 2 * wp * h,
-                10 * wv * h, 10 * wv * h, np.full(n, self.aspect_velocity_std), 10 * wv * h,
-            ],
-            axis=1,
-        )
+        var = np.empty((n, 8))  # the stds, squared in place below
+        var[:, 0] = var[:, 1] = var[:, 3] = 2 * wp * h
+        var[:, 4] = var[:, 5] = var[:, 7] = 10 * wv * h
+        var[:, 2] = self.aspect_std
+        var[:, 6] = self.aspect_velocity_std
+        np.square(var, out=var)
         cov = np.zeros((n, 8, 8))
-        idx = np.arange(8)
-        cov[:, idx, idx] = std**2
+        cov.reshape(n, 64)[:, ::9] = var  # the diagonal
         if R is not None:
             cov[:, :4, :4] = R
         mean = np.zeros((n, 8))
