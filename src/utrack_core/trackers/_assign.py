@@ -483,7 +483,8 @@ def assign_augment(
         return _pairs_from(rows, cols)
     alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
     left = (~alone).nonzero()[0]
-    if not _edges_pay(solver, rows[left], cols[left]):
+    lr, lc = rows[left], cols[left]
+    if not _edges_pay(solver, lr, lc):
         pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
         sub = np.full((len(ur), len(uc)), np.inf)
@@ -491,7 +492,7 @@ def assign_augment(
         p = _dense_augment(sub, max_cost, solver)
         found = _pairs_from(ur[p[:, 0]], uc[p[:, 1]])
         return _sorted_by_row(np.concatenate([pairs, found]))
-    return _alone_and_edges(rows, cols, cost, n_rows, max_cost, alone, left)
+    return _alone_and_edges(rows, cols, alone, lr, lc, cost[left], n_rows, max_cost)
 
 
 def _edges_pay(solver: str, rows: IntArray, cols: IntArray) -> bool:
@@ -510,15 +511,16 @@ def _edges_pay(solver: str, rows: IntArray, cols: IntArray) -> bool:
 
 
 def _alone_and_edges(
-    rows: IntArray, cols: IntArray, cost: FloatArray, n_rows: int, max_cost: float,
-    alone: BoolArray, left: IntArray,
+    rows: IntArray, cols: IntArray, alone: BoolArray,
+    left_rows: IntArray, left_cols: IntArray, left_cost: FloatArray, n_rows: int,
+    max_cost: float,
 ) -> IntArray:
     """Pairs (K, 2) sorted by row: the isolated edges and :func:`_edges_augment` on the rest.
 
-    `rows`, `cols`, `cost` (E,) are :func:`assign_augment`'s edges (rows ascending), `alone`
-    (E,) marks the isolated ones and `left` (E - #alone,) indexes the others.
+    `rows`, `cols` (E,) are :func:`assign_augment`'s edges (rows ascending), `alone` (E,)
+    marks the isolated ones, and `left_rows`, `left_cols`, `left_cost` are the others.
     """
-    r, c = _edges_augment(rows[left].tolist(), cols[left].tolist(), cost[left].tolist(), max_cost)
+    r, c = _edges_augment(left_rows.tolist(), left_cols.tolist(), left_cost.tolist(), max_cost)
     col4row = np.empty(n_rows, dtype=np.int64)  # merged by row, no sort
     col4row.fill(-1)
     col4row[rows[alone]] = cols[alone]
@@ -546,8 +548,9 @@ def assign_max_weight(
     if solver == "numpy":
         alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
         left = (~alone).nonzero()[0]
-        if _edges_pay(solver, rows[left], cols[left]):
-            return _alone_and_edges(rows, cols, -weight, n_rows, 0.0, alone, left)
+        lr, lc = rows[left], cols[left]
+        if _edges_pay(solver, lr, lc):
+            return _alone_and_edges(rows, cols, alone, lr, lc, -weight[left], n_rows, 0.0)
     pairs, rest = _stars(rows, cols, -weight, deg_r, deg_c)
     if rest.any():
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])

@@ -119,11 +119,13 @@ class TrackStore:
         return view
 
     def __getitem__(self, name: str) -> npt.NDArray[Any]:
-        return self.__getattr__(name)
+        # the field's view, built with the store or on first access (never a private name)
+        view = None if name[:1] == "_" else self.__dict__.get(name)
+        return self.__getattr__(name) if view is None else view
 
     def __setitem__(self, name: str, value: npt.ArrayLike) -> None:
         """Overwrite every row of field `name`."""
-        self.__getattr__(name)[...] = value
+        self[name][...] = value
 
     def take(self, index: Any) -> TrackStore:
         """Rows `index` (int array or boolean mask), in that order."""
