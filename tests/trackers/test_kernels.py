@@ -307,13 +307,103 @@ def test_numpy_augment_matches_isolated_pairs_and_solves_the_rest():
     cost = np.array([
         [0.3, 0.2, inf, inf, inf],  # row 0: a star with columns 0 and 1 (neither shared)
         [inf, inf, 0.1, inf, inf],  # row 1 - col 2: an isolated edge
-        [inf, inf, inf, 0.5, 0.1],  # rows 2, 3 x cols 3, 4: a conflict only the
-        [inf, inf, inf, 0.1, 0.7],  # augmenting-path solver settles (2-4, 3-3)
+        [inf, inf, inf, 0.5, 0.1],  # rows 2, 3 x cols 3, 4: one component (2-4, 3-3)
+        [inf, inf, inf, 0.1, 0.7],
         [inf, inf, inf, inf, inf],  # row 4: nothing allowed
     ])
-    pairs = _assign.solve_augment(cost, 0.8, "numpy")
-    assert pairs.tolist() == [[0, 1], [1, 2], [2, 4], [3, 3]]
+    r, c = np.nonzero(cost < 0.8)  # the edge-list route (solve_augment certifies this one)
+    assert _assign.assign_augment(r, c, cost[r, c], 5, 5, 0.8, "numpy").tolist() == [
+        [0, 1], [1, 2], [2, 4], [3, 3]
+    ]
+    assert _assign.solve_augment(cost, 0.8, "numpy").tolist() == [[0, 1], [1, 2], [2, 4], [3, 3]]
     assert _assign.solve_augment(np.full((3, 2), inf), 0.8, "numpy").shape == (0, 2)
+
+
+def _augment_total(cost, pairs, max_cost=0.8):
+    t, d = cost.shape
+    return cost[pairs[:, 0], pairs[:, 1]].sum() + max_cost / 2 * (t + d - 2 * len(pairs))
+
+
+def test_own_best_is_the_optimum_when_it_certifies():
+    # Tracking-like problems (sparse, a few small components) with continuous costs: when
+    # every row's (or every column's) cheapest allowed partner is its own, those pairs are
+    # the optimum; otherwise _own_best declines. Both sides are exercised.
+    rng = np.random.default_rng(21)
+    sides = {"rows": 0, "cols": 0, "none": 0}
+    for _ in range(600):
+        t, d = rng.integers(1, 16, size=2)
+        cost = _sparse_cost(rng, t, d, rng.uniform(0.03, 0.4))
+        cost = np.where(np.isinf(cost), cost, cost + rng.uniform(0, 1e-3, cost.shape))
+        got = _assign._own_best(cost, 0.8)
+        ref = hungarian(cost, max_cost=0.8, gating="augment", solver="numpy").pairs
+        allowed = np.where(cost < 0.8, cost, np.inf)
+        r_ok = len(np.unique(allowed.argmin(1)[np.isfinite(allowed.min(1))])) == int(
+            np.isfinite(allowed.min(1)).sum())
+        c_ok = len(np.unique(allowed.argmin(0)[np.isfinite(allowed.min(0))])) == int(
+            np.isfinite(allowed.min(0)).sum())
+        if not (r_ok or c_ok):
+            assert got is None
+            sides["none"] += 1
+            continue
+        sides["rows" if (r_ok and t <= d) or not c_ok else "cols"] += 1
+        assert got is not None
+        assert (np.diff(got[:, 0]) > 0).all() and len(np.unique(got[:, 1])) == len(got)
+        assert (cost[got[:, 0], got[:, 1]] < 0.8).all()
+        assert _augment_total(cost, got) == pytest.approx(_augment_total(cost, ref), abs=1e-12)
+        assert np.array_equal(_assign.solve_augment(cost, 0.8, "numpy"), got)
+    assert min(sides.values()) > 30, sides
+
+
+def test_own_best_column_side_and_refusals():
+    inf = np.inf
+    # Rows 0 and 1 both prefer column 0 (not certified by rows); each column's cheapest
+    # row is its own: column 0 -> row 1, column 1 -> row 0.
+    cost = np.array([[0.2, 0.3], [0.1, inf], [0.5, inf]])
+    assert _assign._own_best(cost, 0.8).tolist() == [[0, 1], [1, 0]]
+    # Neither side: two rows share their cheapest column and so do two columns.
+    conflict = np.array([[0.1, 0.2], [0.15, 0.3]])
+    assert _assign._own_best(conflict, 0.8) is None
+    assert _assign.solve_augment(conflict, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
+    # A NaN is forbidden as the gate has it (NaN < max_cost is False), but min/argmin would
+    # land on it: decline, and the edge-list route keeps the allowed pair of that row.
+    nan_cost = np.array([[np.nan, 0.1], [0.2, inf]])
+    assert _assign._own_best(nan_cost, 0.8) is None
+    assert _assign.solve_augment(nan_cost, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
+    # Ties go to the lowest index unless strict, which declines on them.
+    tie = np.array([[0.3, 0.3], [inf, inf]])
+    assert _assign._own_best(tie, 0.8).tolist() == [[0, 0]]
+    assert _assign._own_best(tie, 0.8, strict=True) is None
+
+
+@pytest.mark.parametrize("solver", ["scipy", "lapx"])
+def test_own_best_leaves_the_dense_solvers_answer_unchanged(solver):
+    # SciPy and lapx are only spared when the optimum is unique in what they would see, so
+    # their pairs are the same as solving every problem whole, ties and rounding included:
+    # costs rounded to 1-3 decimals (exact ties), and costs one ulp apart, which tie once
+    # max_cost is subtracted.
+    if solver == "scipy":
+        pytest.importorskip("scipy")
+    elif not hasattr(pytest.importorskip("lap"), "lapjvr"):
+        pytest.skip("lapx is not installed")
+    rng = np.random.default_rng(22)
+    spared = 0
+    for i in range(800):
+        t, d = rng.integers(1, 14, size=2)
+        cost = _sparse_cost(rng, t, d, rng.uniform(0.05, 0.5))
+        if i % 2:
+            cost = np.where(np.isinf(cost), cost, cost.round(int(rng.integers(1, 4))))
+        else:
+            near = np.nextafter(cost, 2.0)
+            cost = np.where(np.isinf(cost) | (rng.random(cost.shape) < 0.5), cost, near)
+        assert np.array_equal(
+            _assign.solve_augment(cost, 0.8, solver), _assign._dense_augment(cost, 0.8, solver)
+        )
+        spared += _assign._own_best(cost - 0.8, 0.0, strict=True) is not None
+    assert spared > 200  # the check above is not vacuous
+    a = 0.1
+    b = np.nextafter(a, 1.0)
+    assert a != b and a - 0.8 == b - 0.8  # a tie only in the gains
+    assert _assign._own_best(np.array([[a, b]]) - 0.8, 0.0, strict=True) is None
 
 
 @pytest.mark.parametrize("solver", ["numpy", "scipy"])  # edge-list solver / stars + dense

@@ -10,9 +10,13 @@ sparse
     so every stage whose gate rejects IoU 0 (all ByteTrack rounds, OC-SORT's OCR and BYTE
     rounds, the relaxation stage) sees exactly the same allowed pairs.
 
-Assignments solve the same problems as :func:`utrack_core.matching.hungarian`, split along
-the allowed-pair graph: a pair whose row and column have no other allowed pair is matched
-directly, and what is left is solved by shortest augmenting paths over its edges
+Assignments solve the same problems as :func:`utrack_core.matching.hungarian`. Most
+association rounds of a tracking frame need no solver at all: when the rows with an allowed
+pair all have different cheapest columns (or the columns different cheapest rows), those
+cheapest pairs are the optimum (:func:`_own_best`, a handful of NumPy calls). Otherwise the
+problem is split along the allowed-pair graph: a pair whose row and column have no other
+allowed pair is matched directly, and what is left is solved by shortest augmenting paths
+over its edges
 (:func:`_edges_augment`, pure Python: a tracking frame leaves a few small components). A
 remainder too large for that (:func:`_edges_pay`: for SciPy, lap and lapx more than a few
 dozen edges; for the NumPy solver only a large, dense one) is split further (a row or
@@ -137,10 +141,63 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     left, a few small components in a tracking frame.
     """
     if solver == "numpy":
+        if cost.size:
+            pairs = _own_best(cost, max_cost)
+            if pairs is not None:
+                return pairs
         rows, cols = (cost < max_cost).nonzero()
         n_rows, n_cols = cost.shape
         return assign_augment(rows, cols, cost[rows, cols], n_rows, n_cols, max_cost, solver)
+    if solver in ("scipy", "lapx") and cost.size:
+        # What SciPy sees (_dense_augment): pairs change the total by cost - max_cost.
+        gain = cost - max_cost
+        pairs = _own_best(gain, 0.0, strict=True)
+        if pairs is not None:
+            return pairs
+        if solver == "scipy":
+            return _dense_gain(np.fmin(gain, 0.0, out=gain), solver)
     return _dense_augment(cost, max_cost, solver)
+
+
+def _own_best(cost: FloatArray, max_cost: float, strict: bool = False) -> IntArray | None:
+    """Return the optimum of :func:`solve_augment` if each row has its own cheapest column.
+
+    If the rows that have an allowed pair all have different cheapest columns, giving each
+    its cheapest is optimal: no assignment can give any row less (matching a pair changes
+    the total by ``cost - max_cost < 0``, so every row with a pair is matched), and this
+    one gives each row its least. The same holds with rows and columns swapped; the side
+    with fewer cheapest choices to collide (columns when there are more rows) is tried
+    first. Returns None when neither side certifies, or when a NaN makes the minima
+    unreliable. Most association rounds of a tracking frame end here: each track's best
+    detection is nobody else's best, or each detection's best track is nobody else's.
+
+    `strict`: also None when some row's least cost is tied, so that the pairs are the unique
+    optimum, what a dense solver returns on its own (SciPy and lapx are handed the gains
+    ``cost - max_cost`` they would see, where costs a rounding apart may tie). Otherwise a
+    tie goes to the lowest index, as the NumPy solver's stars.
+
+    `cost` (T, D) with T, D > 0; returns (K, 2) pairs sorted by row, or None.
+    """
+    n_rows, n_cols = cost.shape
+    for axis in ((0, 1) if n_rows > n_cols else (1, 0)):
+        low = cost.min(axis=axis)  # per row (axis 1) or per column (axis 0)
+        has = low < max_cost
+        own = has.nonzero()[0]
+        best = cost.argmin(axis=axis)[own]
+        if len(best) > 1 and np.bincount(best).max() > 1:
+            continue  # two of them share their cheapest: not certified on this side
+        top = low.max()
+        if top != top:  # a NaN (max propagates it): min and argmin do not skip it as the gate
+            return None
+        if strict:
+            ref = np.where(has, low, np.nan)
+            if np.count_nonzero(cost == (ref[:, None] if axis == 1 else ref)) != len(own):
+                return None
+        if axis == 1:
+            return _pairs_from(own, best)
+        order = best.argsort()  # distinct rows
+        return _pairs_from(best[order], own[order])
+    return None
 
 
 def _dense_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
@@ -148,10 +205,7 @@ def _dense_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     if solver in ("scipy", "numpy"):
         # Pairing (r, k) changes the total by cost - max_cost < 0; other pairs by 0 (fmin:
         # +inf - max_cost is +inf, and a NaN cost is not allowed either).
-        gain = np.fmin(cost - max_cost, 0.0)
-        r, k = _solve_rect_rk(gain, solver)
-        ok = gain[r, k] < 0.0
-        return _pairs_from(r[ok], k[ok])
+        return _dense_gain(np.fmin(cost - max_cost, 0.0), solver)
     allowed = cost < max_cost
     if solver == "lapx":
         import lap
@@ -168,6 +222,13 @@ def _dense_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
         rows = np.flatnonzero(x >= 0)
         pairs = _pairs_from(rows, x[rows])
     return pairs[allowed[pairs[:, 0], pairs[:, 1]]]
+
+
+def _dense_gain(gain: FloatArray, solver: str) -> IntArray:
+    """Pairs of the assignment of `gain` (T, D), all entries <= 0, that take a negative one."""
+    r, k = _solve_rect_rk(gain, solver)
+    ok = gain[r, k] < 0.0
+    return _pairs_from(r[ok], k[ok])
 
 
 def round_pairs(
