@@ -356,10 +356,12 @@ def test_own_best_is_the_optimum_when_it_certifies():
 
 def test_own_best_column_side_and_refusals():
     inf = np.inf
-    # Rows 0 and 1 both prefer column 0 (not certified by rows); each column's cheapest
-    # row is its own: column 0 -> row 1, column 1 -> row 0.
+    # Rows 0 and 1 both prefer column 0, but each column's cheapest row is its own (the
+    # side tried first with more rows than columns): column 0 -> row 1, column 1 -> row 0.
     cost = np.array([[0.2, 0.3], [0.1, inf], [0.5, inf]])
     assert _assign._own_best(cost, 0.8).tolist() == [[0, 1], [1, 0]]
+    # Transposed, the row side certifies it first.
+    assert _assign._own_best(cost.T.copy(), 0.8).tolist() == [[0, 1], [1, 0]]
     # Neither side: two rows share their cheapest column and so do two columns.
     conflict = np.array([[0.1, 0.2], [0.15, 0.3]])
     assert _assign._own_best(conflict, 0.8) is None
@@ -369,22 +371,21 @@ def test_own_best_column_side_and_refusals():
     nan_cost = np.array([[np.nan, 0.1], [0.2, inf]])
     assert _assign._own_best(nan_cost, 0.8) is None
     assert _assign.solve_augment(nan_cost, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
+    nan_col = np.array([[np.nan], [0.1]])  # the column side (tried first here) as well
+    assert _assign._own_best(nan_col, 0.8) is None
+    assert _assign.solve_augment(nan_col, 0.8, "numpy").tolist() == [[1, 0]]
     # Ties go to the lowest index unless strict, which declines on them.
     tie = np.array([[0.3, 0.3], [inf, inf]])
     assert _assign._own_best(tie, 0.8).tolist() == [[0, 0]]
     assert _assign._own_best(tie, 0.8, strict=True) is None
 
 
-@pytest.mark.parametrize("solver", ["scipy", "lapx"])
-def test_own_best_leaves_the_dense_solvers_answer_unchanged(solver):
-    # SciPy and lapx are only spared when the optimum is unique in what they would see, so
-    # their pairs are the same as solving every problem whole, ties and rounding included:
+def test_own_best_leaves_the_scipy_answer_unchanged():
+    # SciPy is only spared when the optimum is unique in what it would be handed, so its
+    # pairs are the same as solving every problem whole, ties and rounding included:
     # costs rounded to 1-3 decimals (exact ties), and costs one ulp apart, which tie once
     # max_cost is subtracted.
-    if solver == "scipy":
-        pytest.importorskip("scipy")
-    elif not hasattr(pytest.importorskip("lap"), "lapjvr"):
-        pytest.skip("lapx is not installed")
+    pytest.importorskip("scipy")
     rng = np.random.default_rng(22)
     spared = 0
     for i in range(800):
@@ -396,14 +397,36 @@ def test_own_best_leaves_the_dense_solvers_answer_unchanged(solver):
             near = np.nextafter(cost, 2.0)
             cost = np.where(np.isinf(cost) | (rng.random(cost.shape) < 0.5), cost, near)
         assert np.array_equal(
-            _assign.solve_augment(cost, 0.8, solver), _assign._dense_augment(cost, 0.8, solver)
+            _assign.solve_augment(cost, 0.8, "scipy"), _assign._dense_augment(cost, 0.8, "scipy")
         )
         spared += _assign._own_best(cost - 0.8, 0.0, strict=True) is not None
     assert spared > 200  # the check above is not vacuous
+    # A tie only in the gains: the cheaper cost is column 1, SciPy (tied gains) takes
+    # column 0, and so must solve_augment (a check on the costs alone would take 1).
     a = 0.1
     b = np.nextafter(a, 1.0)
-    assert a != b and a - 0.8 == b - 0.8  # a tie only in the gains
-    assert _assign._own_best(np.array([[a, b]]) - 0.8, 0.0, strict=True) is None
+    assert a != b and a - 0.8 == b - 0.8
+    tied = np.array([[b, a]])
+    assert _assign._own_best(tied, 0.8, strict=True).tolist() == [[0, 1]]
+    assert _assign._own_best(tied - 0.8, 0.0, strict=True) is None
+    want = _assign._dense_augment(tied, 0.8, "scipy")
+    assert np.array_equal(_assign.solve_augment(tied, 0.8, "scipy"), want)
+
+
+def test_lap_and_lapx_always_solve_whole(monkeypatch):
+    # lapx is handed costs (not gains) and settles one-ulp near-ties its own way, and lap is
+    # the reference trackers' solver: neither takes the shortcut.
+    monkeypatch.setattr(_assign, "_own_best", lambda *a, **k: pytest.fail("shortcut taken"))
+    cost = np.array([[np.inf, np.inf, 0.32991573849274597], [np.inf, np.inf, 0.3299157384927459],
+                     [np.inf, 0.3299157384927461, np.inf]])
+    for solver in ("lap", "lapx"):
+        try:
+            _assign.best_solver(solver)
+        except ImportError:
+            continue
+        assert np.array_equal(
+            _assign.solve_augment(cost, 0.8, solver), _assign._dense_augment(cost, 0.8, solver)
+        )
 
 
 @pytest.mark.parametrize("solver", ["numpy", "scipy"])  # edge-list solver / stars + dense

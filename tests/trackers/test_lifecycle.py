@@ -109,6 +109,58 @@ def test_bytetrack_removes_the_younger_of_duplicate_tracked_and_lost_tracks():
     assert isinstance(two, TrackStore)
 
 
+def test_bytetrack_duplicates_are_found_with_either_list_the_longer():
+    # The IoU runs with the shorter list as its rows: both orientations find the same pairs.
+    t = ByteTrack()
+    t.update(dets(*[(shifted(200 * i), 0.9) for i in range(4)]))
+    s = t._store.concat(t._store.take(np.array([1, 2])))  # rows 4, 5 copy rows 1, 2
+    s["start_frame"] = np.array([1, 1, 1, 1, 5, 5])
+    s["end_frame"] = np.full(6, 9)
+    tracked, lost = t._remove_duplicates(s, np.array([0, 1, 2, 3]), np.array([4]))
+    assert tracked.tolist() == [0, 1, 2, 3] and lost.tolist() == []  # the younger lost goes
+    tracked, lost = t._remove_duplicates(s, np.array([4]), np.array([0, 1, 2, 3]))
+    assert tracked.tolist() == [] and lost.tolist() == [0, 1, 2, 3]  # the younger tracked
+    tracked, lost = t._remove_duplicates(s, np.array([5, 0]), np.array([3, 2, 1]))
+    assert tracked.tolist() == [0] and lost.tolist() == [3, 2, 1]
+
+
+def test_track_store_take_by_index_mask_or_list():
+    t = ByteTrack()
+    t.update(dets(*[(shifted(200 * i), 0.9) for i in range(4)]))
+    s = t._store
+    want = s.id[[2, 0]].tolist()
+    for index in (np.array([2, 0]), np.array([2, 0], dtype=np.int32), [2, 0]):
+        assert s.take(index).id.tolist() == want
+    mask = np.array([True, False, True, False])
+    assert s.take(mask).id.tolist() == s.id[[0, 2]].tolist()
+    taken = s.take(np.array([3]))
+    assert taken.cov.shape == (1, 8, 8) and np.array_equal(taken.mean[0], s.mean[3])
+    with pytest.raises(IndexError):
+        s.take(np.array([4]))  # out of range, as fancy indexing
+    with pytest.raises(IndexError):
+        s.take(np.array([True, False]))  # a mask of the wrong length is refused, not cut
+
+
+@pytest.mark.parametrize("old_pickle", [False, True])
+def test_bytetrack_observed_covariance_reset_without_covariances(old_pickle):
+    # The last observation's covariance is the detection's, or zero for a frame without
+    # covariances: zeros are skipped only while no frame has had any.
+    cov = np.diag([4.0, 4.0, 9.0, 9.0])[None]
+    t = ByteTrack()
+    t.update(dets((BOX, 0.9)))
+    assert not t._store.obs_cov.any()
+    t.update(Detections(boxes=[shifted(1)], scores=[0.9], covariances=cov))
+    assert np.array_equal(t._store.obs_cov[0], cov[0])
+    if old_pickle:  # a tracker pickled before the flag existed reads the class's False
+        del t.__dict__["_obs_cov_zero"]
+    t.update(dets((shifted(2), 0.9)))
+    assert not t._store.obs_cov.any()
+    fresh = ByteTrack()
+    fresh.update(Detections(boxes=[BOX], scores=[0.9], covariances=cov))  # a birth
+    fresh.update(dets((shifted(1), 0.9)))
+    assert not fresh._store.obs_cov.any()
+
+
 def test_bytetrack_class_aware_association():
     boxes = [BOX, BOX + 2]
     cfg = ByteTrackConfig(class_aware=True)

@@ -10,21 +10,21 @@ sparse
     so every stage whose gate rejects IoU 0 (all ByteTrack rounds, OC-SORT's OCR and BYTE
     rounds, the relaxation stage) sees exactly the same allowed pairs.
 
-Assignments solve the same problems as :func:`utrack_core.matching.hungarian`. Most
-association rounds of a tracking frame need no solver at all: when the rows with an allowed
-pair all have different cheapest columns (or the columns different cheapest rows), those
-cheapest pairs are the optimum (:func:`_own_best`, a handful of NumPy calls). Otherwise the
-problem is split along the allowed-pair graph: a pair whose row and column have no other
-allowed pair is matched directly, and what is left is solved by shortest augmenting paths
-over its edges
-(:func:`_edges_augment`, pure Python: a tracking frame leaves a few small components). A
-remainder too large for that (:func:`_edges_pay`: for SciPy, lap and lapx more than a few
-dozen edges; for the NumPy solver only a large, dense one) is split further (a row or
-column whose allowed pairs share nothing with another takes its cheapest one) and solved
-as one dense problem. The optimum
-of the whole problem is the union of the optima of its components, so the result is the
-same optimal assignment (ties aside: equal-cost optima may be broken differently, as
-between solvers).
+Assignments solve the same problems as :func:`utrack_core.matching.hungarian`. With the
+NumPy and SciPy solvers, most association rounds of a tracking frame need no solver at all:
+when the rows with an allowed pair all have different cheapest columns (or the columns
+different cheapest rows), those cheapest pairs are the optimum (:func:`_own_best`, a
+handful of NumPy calls; for SciPy only when that optimum is unique, so its answers stay the
+same). Otherwise the problem is split along the allowed-pair graph: a pair whose row and
+column have no other allowed pair is matched directly, and what is left is solved by
+shortest augmenting paths over its edges (:func:`_edges_augment`, pure Python: a tracking
+frame leaves a few small components). A remainder too large for that (:func:`_edges_pay`:
+for SciPy, lap and lapx more than a few dozen edges; for the NumPy solver only a large,
+dense one) is split further (a row or column whose allowed pairs share nothing with
+another takes its cheapest one) and solved as one dense problem. The optimum of the whole
+problem is the union of the optima of its components, so the result is the same optimal
+assignment (ties aside: equal-cost optima may be broken differently, as between solvers,
+and so may near-ties, costs a rounding apart).
 
 Solvers, by name: ``"lap"`` (``lap.lapjv``, as the reference trackers), ``"lapx"``
 (``lap.lapjvr`` of the ``lapx`` distribution), ``"scipy"`` (``linear_sum_assignment``)
@@ -124,6 +124,14 @@ def best_solver(solver: str) -> str:
     return "lap" if has_lap else "numpy"
 
 
+_ARANGE = np.arange(1024, dtype=np.int64)
+
+
+def _arange(n: int) -> IntArray:
+    """``np.arange(n)`` (int64), a view of a cached one for the usual sizes."""
+    return _ARANGE[:n] if n <= len(_ARANGE) else np.arange(n, dtype=np.int64)
+
+
 def _pairs_from(rows: IntArray, cols: IntArray) -> IntArray:
     out = np.empty((len(rows), 2), dtype=np.int64)
     out[:, 0] = rows
@@ -135,10 +143,15 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     """Pairs (K, 2), sorted by row, of the "augment" problem on a dense cost (T, D).
 
     Leaving a row or a column unmatched costs ``max_cost / 2``; ``+inf`` is forbidden;
-    only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name. The
-    pure-NumPy solver solves the problem on its allowed edges (:func:`assign_augment`):
-    isolated pairs are matched directly and its Python loop runs over the edges of what is
-    left, a few small components in a tracking frame.
+    only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name; costs
+    are finite or ``+inf`` (trusted: SciPy rejects ``-inf``). With the NumPy and SciPy
+    solvers, a problem where every row (or column) has its own cheapest partner is
+    answered from the minima alone (:func:`_own_best`); for SciPy only when that optimum is
+    unique in what SciPy would be handed, so its answer is unchanged. lap and lapx always
+    solve the whole problem (lapx is handed costs, not gains, and resolves one-ulp
+    near-ties its own way). The rest of the NumPy solver's problems are solved on their
+    allowed edges (:func:`assign_augment`): isolated pairs are matched directly and its
+    Python loop runs over the edges of what is left, a few small components in a frame.
     """
     if solver == "numpy":
         if cost.size:
@@ -148,14 +161,13 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
         rows, cols = (cost < max_cost).nonzero()
         n_rows, n_cols = cost.shape
         return assign_augment(rows, cols, cost[rows, cols], n_rows, n_cols, max_cost, solver)
-    if solver in ("scipy", "lapx") and cost.size:
-        # What SciPy sees (_dense_augment): pairs change the total by cost - max_cost.
+    if solver == "scipy" and cost.size:
+        # What SciPy is handed (_dense_augment): pairs change the total by cost - max_cost.
         gain = cost - max_cost
         pairs = _own_best(gain, 0.0, strict=True)
         if pairs is not None:
             return pairs
-        if solver == "scipy":
-            return _dense_gain(np.fmin(gain, 0.0, out=gain), solver)
+        return _dense_gain(np.fmin(gain, 0.0, out=gain), solver)
     return _dense_augment(cost, max_cost, solver)
 
 
@@ -172,22 +184,27 @@ def _own_best(cost: FloatArray, max_cost: float, strict: bool = False) -> IntArr
     detection is nobody else's best, or each detection's best track is nobody else's.
 
     `strict`: also None when some row's least cost is tied, so that the pairs are the unique
-    optimum, what a dense solver returns on its own (SciPy and lapx are handed the gains
-    ``cost - max_cost`` they would see, where costs a rounding apart may tie). Otherwise a
-    tie goes to the lowest index, as the NumPy solver's stars.
+    optimum, what an exact dense solver returns on its own (SciPy is handed the gains
+    ``cost - max_cost`` it would see, where costs a rounding apart may tie). SciPy's own
+    rounding could only differ at dynamic ranges no IoU cost has (finite costs near 1e16
+    beside units), and there the pairs here are the exact optimum. Otherwise a tie goes to
+    the lowest index, as the NumPy solver's stars.
 
     `cost` (T, D) with T, D > 0; returns (K, 2) pairs sorted by row, or None.
     """
     n_rows, n_cols = cost.shape
     for axis in ((0, 1) if n_rows > n_cols else (1, 0)):
-        low = cost.min(axis=axis)  # per row (axis 1) or per column (axis 0)
+        # Per row (axis 1) or per column (axis 0): the first least entry and its value (a
+        # gather costs less than a second reduction; a NaN counts as least in argmin).
+        best = cost.argmin(axis=axis)
+        low = cost[_arange(n_rows), best] if axis == 1 else cost[best, _arange(n_cols)]
         has = low < max_cost
         own = has.nonzero()[0]
-        best = cost.argmin(axis=axis)[own]
-        if len(best) > 1 and np.bincount(best).max() > 1:
+        best = best[own]
+        if len(best) > 1 and np.maximum.reduce(np.bincount(best)) > 1:
             continue  # two of them share their cheapest: not certified on this side
-        top = low.max()
-        if top != top:  # a NaN (max propagates it): min and argmin do not skip it as the gate
+        top = np.maximum.reduce(low)
+        if top != top:  # a NaN (maximum propagates it): the gate forbids it, argmin took it
             return None
         if strict:
             ref = np.where(has, low, np.nan)
@@ -263,10 +280,13 @@ def round_pairs(
     """
     if len(rows) == 0 or len(cols) == 0:
         return _EMPTY_PAIRS
-    sub = rel[:, cols] if len(rows) == len(rel) else rel[rows][:, cols]
-    cost = 1.0 - sub
+    # The reference's cost, 1 - (1 - (1 - IoU)) * score, one in-place step at a time.
+    cost = rel[:, cols] if len(rows) == len(rel) else rel.take(rows, 0).take(cols, 1)
+    np.subtract(1.0, cost, out=cost)
     if scores is not None:
-        cost = 1.0 - (1.0 - cost) * scores[None, :]
+        np.subtract(1.0, cost, out=cost)
+        cost *= scores
+        np.subtract(1.0, cost, out=cost)
     return solve_augment(cost, max_cost, solver)
 
 
@@ -328,7 +348,7 @@ def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
     iw *= ih  # intersection
     union = area_a[:, None] + area_b
     union -= iw
-    if union.size and union.min() > 0:  # the usual case: no masked division needed
+    if union.size and np.minimum.reduce(union, axis=None) > 0:  # usual: no masked division
         iw /= union
         return iw
     out: FloatArray = np.divide(iw, union, out=np.zeros_like(iw), where=union > 0)

@@ -235,13 +235,13 @@ def predict_masked(
     pool = mask.nonzero()[0]
     if 2 * len(pool) >= len(mean):
         skip = (~mask).nonzero()[0]
-        sm, sc = mean[skip], cov[skip]
+        sm, sc = mean.take(skip, 0), cov.take(skip, 0)
         for _ in range(gap):
             step(mean, cov)
         mean[skip] = sm
         cov[skip] = sc
     elif len(pool):
-        pm, pc = mean[pool], cov[pool]
+        pm, pc = mean.take(pool, 0), cov.take(pool, 0)
         for _ in range(gap):
             step(pm, pc)
         mean[pool] = pm
@@ -286,7 +286,7 @@ def update_rows(
     mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
 ) -> None:
     """:func:`update_h` of the distinct rows `rows` of `mean` (T, d) / `cov` (T, d, d), in place."""
-    m, c = update_h(mean[rows], cov[rows], z, R)
+    m, c = update_h(mean.take(rows, 0), cov.take(rows, 0), z, R)
     mean[rows] = m
     cov[rows] = c
 

@@ -127,10 +127,11 @@ def update_rows(
     hp = b[0]
     r = R if R.ndim == 2 else R.reshape(k, 16)[:, ::5].T  # (4, K)
     g = hp / (hp[0] + r)  # the reference's S^-1 H P for a diagonal S
-    m = mean[rows]
-    innovation = z - m[:, :4]
-    gy = g * innovation.T
-    m += gy.reshape(8, k).T
+    # The states as (8, K) rows, like the blocks (ndarray.take: faster than fancy indexing;
+    # z.T is contiguous when z comes from det_xyah, which builds it per coordinate).
+    m = mean.T.take(rows, 1)
+    innovation = z.T - m[:4]
+    m += (g * innovation).reshape(8, k)
     left = g[:, None] * hp[None]  # P - K H P: b[bi] - g_bi (H P), both row blocks at once
     np.subtract(b, left, out=left)
     new = left - left[:, 0:1] * g[None]  # (I - K H) P (I - K H)^T
@@ -140,5 +141,5 @@ def update_rows(
     cross += new[1, 0]
     cross *= 0.5
     new[1, 0] = cross
-    mean[rows] = m
+    mean[rows] = m.T
     flat[idx] = new.reshape(16, k)

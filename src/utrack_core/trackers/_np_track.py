@@ -50,13 +50,18 @@ def mean_to_xyxy(mean: FloatArray) -> FloatArray:
 
 
 def det_xyah(boxes: FloatArray) -> FloatArray:
-    """``tlwh_to_xyah`` of the reference: cx = x1 + w / 2, a = w / h."""
-    out = np.empty((len(boxes), 4))
-    wh = boxes[:, 2:] - boxes[:, :2]
-    out[:, :2] = boxes[:, :2] + wh / 2
-    np.divide(wh[:, 0], wh[:, 1], out=out[:, 2])
-    out[:, 3] = wh[:, 1]
-    return out
+    """``tlwh_to_xyah`` of the reference: cx = x1 + w / 2, a = w / h.
+
+    (K, 4) in Fortran order: built per coordinate (contiguous rows of a (4, K) array),
+    which is also the order the block Kalman update reads the measurements in.
+    """
+    bt = boxes.T
+    out = np.empty((4, len(boxes)))
+    wh = bt[2:] - bt[:2]
+    np.add(bt[:2], wh / 2, out=out[:2])
+    np.divide(wh[0], wh[1], out=out[2])
+    out[3] = wh[1]
+    return out.T
 
 
 def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:

@@ -129,9 +129,20 @@ class TrackStore:
 
     def take(self, index: Any) -> TrackStore:
         """Rows `index` (int array or boolean mask), in that order."""
-        return TrackStore._with_views(
-            self._layout, {k: v[index] for k, v in self._blocks.items()}
-        )
+        blocks = self._blocks
+        # ndarray.take / compress gather rows of a 2-D or 3-D block in a third of the time
+        # of fancy indexing (same rows, same errors for out-of-range indices); anything else
+        # (lists, a mask of the wrong length, which fancy indexing rejects) goes the long way.
+        if isinstance(index, np.ndarray):
+            if index.dtype.kind in "iu":
+                return TrackStore._with_views(
+                    self._layout, {k: v.take(index, 0) for k, v in blocks.items()}
+                )
+            if index.dtype == np.bool_ and index.shape == (self._len,):
+                return TrackStore._with_views(
+                    self._layout, {k: v.compress(index, 0) for k, v in blocks.items()}
+                )
+        return TrackStore._with_views(self._layout, {k: v[index] for k, v in blocks.items()})
 
     def concat(self, other: TrackStore) -> TrackStore:
         """Rows of self followed by rows of `other` (same layout)."""

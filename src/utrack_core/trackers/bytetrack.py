@@ -109,6 +109,8 @@ class ByteTrack:
     [1]
     """
 
+    _obs_cov_zero = False  # what a tracker unpickled from before the flag existed reads
+
     def __init__(self, config: ByteTrackConfig | None = None) -> None:
         self.config = ByteTrackConfig() if config is None else config
         if not isinstance(self.config, ByteTrackConfig):
@@ -134,6 +136,9 @@ class ByteTrack:
         self.frame_id = 0
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
+        # Every obs_cov is zero (no frame has had covariances yet): updates without
+        # covariances need not write zeros.
+        self._obs_cov_zero = True
 
     @property
     def num_tracks(self) -> int:
@@ -149,18 +154,17 @@ class ByteTrack:
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
     def _measurement_noise(
-        self, prior_mean: FloatArray, det_idx: IntArray, diagonal: bool = False
+        self, h: FloatArray, det_idx: IntArray, diagonal: bool = False
     ) -> FloatArray:
         """R (K, 4, 4) of the fixed and scaled noise (detector noise: ``update_xyah_dets``).
 
-        `diagonal`: its diagonals as a (4, K) array instead (what the block kernels take:
-        no matrices to build). "jacobian" and "released" without detector covariances
-        land here too, as fixed.
+        `h` (K,) is the prior height of each updated track. `diagonal`: the diagonals as a
+        (4, K) array instead (what the block kernels take: no matrices to build).
+        "jacobian" and "released" without detector covariances land here too, as fixed.
         """
         mode = self.config.uncertainty.measurement_noise
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
-        k = len(prior_mean)
-        h = prior_mean[:, 3]
+        k = len(h)
         if diagonal:  # the same squares as below, row by row
             diag = np.empty((4, k))
             diag[0] = diag[1] = diag[3] = np.square(self.motion.std_weight_position * h)
@@ -422,20 +426,24 @@ class ByteTrack:
         det_index = s.det_index  # this frame's detection row of each track, -1 if none
         det_index.fill(-1)
         if len(rows_all):
+            matched_boxes = None
             if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
+                self._obs_cov_zero = False
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
                                    unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
             else:
                 diagonal = k.update_rows is _fastkf_block.update_rows
-                R = self._measurement_noise(s.mean[rows_all], dets_all, diagonal)
-                k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(boxes[dets_all]), R)
+                R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
+                matched_boxes = boxes.take(dets_all, 0)  # (ndarray.take: a third of [...])
+                k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
-                    s.obs_cov[rows_all] = dets.covariances[dets_all]
-                else:
+                    s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
+                    self._obs_cov_zero = False
+                elif not self._obs_cov_zero:  # (all zero while no frame had covariances)
                     s.obs_cov[rows_all] = 0.0
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
-            s.obs_box[rows_all] = boxes[dets_all]
+            s.obs_box[rows_all] = boxes[dets_all] if matched_boxes is None else matched_boxes
             det_index[rows_all] = dets_all
             waiting = None if unc.uncertain_birth_hits is None else s.pending[rows_all] > 0
             if waiting is not None and waiting.any():  # (pending is 0 without tentative births)
@@ -488,8 +496,10 @@ class ByteTrack:
         """
         unc = self.config.uncertainty
         nb = len(births)
-        boxes = dets.boxes[births]
-        covs = None if dets.covariances is None else dets.covariances[births]
+        boxes = dets.boxes.take(births, 0)
+        covs = None if dets.covariances is None else dets.covariances.take(births, 0)
+        if covs is not None:
+            self._obs_cov_zero = False
         birth_boxes = boxes
         if unc.births_from_relaxed_boxes and covs is not None:
             birth_boxes = self._k.relaxed(boxes, covs, unc.ellipse_prob)
@@ -566,13 +576,19 @@ class ByteTrack:
         cfg = self.config
         if boxes is None:
             boxes = self._k.mean_to_xyxy(work.mean)
-        tb, lb = boxes[tracked], boxes[lost]
+        tb, lb = boxes.take(tracked, 0), boxes.take(lost, 0)
         if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
             hit = (1.0 - rel.iou) < cfg.duplicate_max_cost
             p, q = rel.rows[hit], rel.cols[hit]
         else:
-            dist = 1.0 - self._k.iou_dense(tb, lb, cfg.iou_pixel_offset)
+            # The shorter list as the rows: the IoU's broadcasts then run along the longer
+            # one (the same values either way: its sums and min/max commute).
+            if len(lost) < len(tracked):
+                dist = self._k.iou_dense(lb, tb, cfg.iou_pixel_offset).T
+            else:
+                dist = self._k.iou_dense(tb, lb, cfg.iou_pixel_offset)
+            np.subtract(1.0, dist, out=dist)
             p, q = (dist < cfg.duplicate_max_cost).nonzero()
         if cfg.class_aware and len(p):
             same = work.label[tracked[p]] == work.label[lost[q]]
@@ -596,14 +612,17 @@ class ByteTrack:
         """
         rows = tracked[work.activated[tracked]]
         k = self._k
-        boxes = post[rows]
+        boxes = post.take(rows, 0)
         ids, scores, labels, det_index = (
             work.id[rows], work.score[rows], work.label[rows], work.det_index[rows]
         )
         if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read
             # A snapshot of the reported rows only: holding `work` itself (never written
             # again) would save two gathers but keep the whole store alive per output.
-            snap = (work.mean[rows, :4], work.cov[rows, :4, :4], np.arange(len(rows)))
+            snap = (
+                work.mean[:, :4].take(rows, 0), work.cov[:, :4, :4].take(rows, 0),
+                np.arange(len(rows)),
+            )
             of = functools.partial(k.xyah_cov_to_xyxy, *snap)
             return Tracks._trusted_deferred(ids, boxes, of, scores, labels, det_index)
         covs = k.xyah_cov_to_xyxy(work.mean, work.cov, rows)
