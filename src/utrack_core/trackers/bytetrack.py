@@ -426,7 +426,7 @@ class ByteTrack:
         det_index = s.det_index  # this frame's detection row of each track, -1 if none
         det_index.fill(-1)
         if len(rows_all):
-            matched_boxes = None
+            matched_boxes = boxes.take(dets_all, 0)  # (ndarray.take: a third of boxes[...])
             if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
                 self._obs_cov_zero = False
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
@@ -434,7 +434,6 @@ class ByteTrack:
             else:
                 diagonal = k.update_rows is _fastkf_block.update_rows
                 R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
-                matched_boxes = boxes.take(dets_all, 0)  # (ndarray.take: a third of [...])
                 k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
@@ -443,7 +442,7 @@ class ByteTrack:
                     s.obs_cov[rows_all] = 0.0
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
-            s.obs_box[rows_all] = boxes[dets_all] if matched_boxes is None else matched_boxes
+            s.obs_box[rows_all] = matched_boxes
             det_index[rows_all] = dets_all
             waiting = None if unc.uncertain_birth_hits is None else s.pending[rows_all] > 0
             if waiting is not None and waiting.any():  # (pending is 0 without tentative births)
