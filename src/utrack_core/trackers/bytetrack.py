@@ -308,7 +308,7 @@ class ByteTrack:
 
         # Step 2: predict the pool (tracked-confirmed + lost), lost with zero height velocity.
         confirmed_m = s.activated[:T_tr]
-        if confirmed_m.all():
+        if np.logical_and.reduce(confirmed_m):  # (the C reduction: .all() is a Python wrapper)
             pool = np.arange(n_old)
             unconfirmed = _EMPTY_INT
             self._predict_pool(s, T_tr, None, gap)
