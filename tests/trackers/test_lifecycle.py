@@ -144,7 +144,7 @@ def test_track_store_take_by_index_mask_or_list():
 @pytest.mark.parametrize("old_pickle", [False, True])
 def test_bytetrack_observed_covariance_reset_without_covariances(old_pickle):
     # The last observation's covariance is the detection's, or zero for a frame without
-    # covariances: zeros are skipped only while no frame has had any.
+    # covariances: zeros are skipped only while no covariance has been written.
     cov = np.diag([4.0, 4.0, 9.0, 9.0])[None]
     t = ByteTrack()
     t.update(dets((BOX, 0.9)))

@@ -310,7 +310,7 @@ def update_xyah_dets(
     are kept as the rows' last observation (``obs_cov[rows] = covs[det_idx]``). One
     call for what the numba back-end fuses (:func:`._jit_kf.update_xyah_dets`).
     """
-    b, c = boxes[det_idx], covs[det_idx]
+    b, c = boxes.take(det_idx, 0), covs.take(det_idx, 0)
     R = det_noise(b, c, "cxcyah", mode)
     update_rows(mean, cov, rows, det_xyah(b), R if scale == 1.0 else R * scale)
     obs_cov[rows] = c

@@ -136,7 +136,7 @@ class ByteTrack:
         self.frame_id = 0
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
-        # Every obs_cov is zero (no frame has had covariances yet): updates without
+        # Every obs_cov is zero (no covariance has been written yet): updates without
         # covariances need not write zeros.
         self._obs_cov_zero = True
 
@@ -188,12 +188,12 @@ class ByteTrack:
         mode = self.config.uncertainty.measurement_noise
         if dets.covariances is not None:
             return self._k.det_noise(
-                dets.boxes[det_idx], dets.covariances[det_idx], "cxcyah",
+                dets.boxes.take(det_idx, 0), dets.covariances.take(det_idx, 0), "cxcyah",
                 mode if mode in ("jacobian", "released") else "jacobian",
             )
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
-        fake[:, :4] = self._k.det_xyah(dets.boxes[det_idx])
+        fake[:, :4] = self._k.det_xyah(dets.boxes.take(det_idx, 0))
         return self.motion.fixed_measurement_noise(fake)
 
     def _round(
@@ -239,7 +239,7 @@ class ByteTrack:
         fused = scores if (fuse and cfg.fuse_score) else None
         if not cfg.class_aware and gate is None:
             return self._round_pairs(rel, rows, cols, fused, max_cost, self._solver)
-        sub = rel[:, cols] if len(rows) == len(rel) else rel[rows][:, cols]
+        sub = rel[:, cols] if len(rows) == len(rel) else rel.take(rows, 0).take(cols, 1)
         cost = 1.0 - sub
         if fused is not None:
             cost = 1.0 - (1.0 - cost) * fused[None, :]
@@ -248,9 +248,9 @@ class ByteTrack:
             cost = np.where(same, cost, np.inf)
         if gate is not None:
             s = self._store
-            proj = project(Gaussian(s.mean[rows], s.cov[rows]), self.motion.H)
+            proj = project(Gaussian(s.mean.take(rows, 0), s.cov.take(rows, 0)), self.motion.H)
             d2 = mahalanobis_sq(
-                proj, self._k.det_xyah(dets.boxes[cols]), self._gating_noise(dets, cols)
+                proj, self._k.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
             )
             cost = np.where(d2 <= gate, cost, np.inf)
         return solve_augment(cost, max_cost, self._solver)
@@ -397,10 +397,10 @@ class ByteTrack:
             )
             if len(cand_tracks) and len(cand_dets):
                 if unc.relaxation_track_box == "prediction":
-                    t_box = track_boxes[cand_tracks]
+                    t_box = track_boxes.take(cand_tracks, 0)
                     t_cov = k.xyah_cov_to_xyxy(s.mean, s.cov, cand_tracks)
                 else:
-                    t_box, t_cov = s.obs_box[cand_tracks], s.obs_cov[cand_tracks]
+                    t_box, t_cov = s.obs_box.take(cand_tracks, 0), s.obs_cov.take(cand_tracks, 0)
                 m4 = relaxation_match(
                     t_box,
                     t_cov,
