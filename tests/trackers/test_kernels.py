@@ -478,6 +478,8 @@ def test_greedy_edges_and_greedy_ordered_equal_the_definition():
 def test_best_solver_resolves_auto_and_checks_named_solvers(monkeypatch):
     assert _assign.best_solver("auto") in ("lapx", "scipy", "lap", "numpy")
     assert _assign.best_solver("numpy") == "numpy"
+    monkeypatch.setattr(_assign, "_installed", lambda: pytest.fail("imports to check"))
+    assert _assign.best_solver("numpy") == "numpy"  # without importing SciPy or lap
     monkeypatch.setattr(_assign, "_installed", lambda: (False, False, False))
     assert _assign.best_solver("auto") == "numpy"
     for name in ("lap", "scipy", "lapx"):

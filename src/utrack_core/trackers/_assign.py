@@ -106,6 +106,8 @@ def best_solver(solver: str) -> str:
     ``lapx``'s ``lapjvr`` is the fastest at every size we measured, SciPy next (and far
     faster than classic ``lap.lapjv`` on large matrices, which it pads to square).
     """
+    if solver == "numpy":
+        return solver  # needs nothing: no optional package is imported to check
     has_lapx, has_lap, has_scipy = _installed()
     if solver != "auto":
         if (solver == "lap" and not has_lap) or (solver == "scipy" and not has_scipy) or (
