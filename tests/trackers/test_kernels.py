@@ -232,6 +232,17 @@ def test_assign_augment_equals_hungarian(solver, t, d, density):
             assert total == pytest.approx(ref_total, abs=1e-9)
 
 
+def test_edges_augment_reroutes_a_row_settled_by_its_cheapest_edge():
+    # Row 0 takes column 0 at the start (its cheapest); row 1 wants column 0 too and only
+    # an augmenting path through row 0 (0 -> 1, 1 -> 0) reaches the optimum.
+    got = _assign._edges_augment([0, 0, 1, 2], [0, 1, 0, 1], [0.1, 0.2, 0.15, 0.7], 0.8)
+    assert got == ([0, 1], [1, 0])
+    # Three rows on two columns: one stays unmatched (the dearest to serve).
+    got = _assign._edges_augment([0, 1, 2, 2], [0, 0, 0, 1], [0.1, 0.3, 0.2, 0.25], 0.8)
+    total = {(0, 0): 0.1, (1, 0): 0.3, (2, 0): 0.2, (2, 1): 0.25}
+    assert sum(total[p] - 0.8 for p in zip(*got)) == pytest.approx(0.1 + 0.25 - 1.6)
+
+
 def test_edges_augment_is_optimal_on_small_problems_with_ties():
     # The edge-list solver against the dense one, on the shapes a frame's residual has
     # (a few small components) and with costs rounded to one to three decimals (ties).

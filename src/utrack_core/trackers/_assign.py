@@ -428,6 +428,10 @@ def _stars(
     return pairs, ~(row_star | col_star)
 
 
+def _second(edge: tuple[int, float]) -> float:
+    return edge[1]
+
+
 def _edges_augment(
     rows: list[int], cols: list[int], cost: list[float], max_cost: float
 ) -> tuple[list[int], list[int]]:
@@ -439,8 +443,10 @@ def _edges_augment(
     unmatched column costs nothing. Dijkstra only visits the edges reachable from the row
     being added, so a residual of a few small components costs a few microseconds per row
     instead of a dense pass over all its columns. Columns are ints >= 0; the unmatched
-    column of row ``r`` is ``~r``. Ties: the lowest tentative distance, a free column
-    preferred among equals.
+    column of row ``r`` is ``~r``. Each row first takes its cheapest edge if no earlier row
+    took that column (the usual start of the shortest-path solvers); the others are added
+    by Dijkstra. Ties: the first cheapest edge of a row; in Dijkstra the lowest tentative
+    distance, a free column preferred among equals.
 
     Parameters
     ----------
@@ -464,7 +470,20 @@ def _edges_augment(
     v: dict[int, float] = {}
     row4col: dict[int, int] = {}
     col4row: dict[int, int] = {}
-    for cur in sorted(adj):
+    # Start from every row's cheapest edge whose column no earlier row took (potential u =
+    # that cost, v = 0: feasible, tight on the matched edges, free columns at 0, so an
+    # optimum for those rows); only the rows left run Dijkstra. Most rows of a tracking
+    # residual are settled here.
+    pending: list[int] = []
+    for r in sorted(adj):
+        c_min, w_min = min(adj[r], key=_second)
+        if c_min in row4col:
+            pending.append(r)
+        else:
+            row4col[c_min] = r
+            col4row[r] = c_min
+            u[r] = w_min
+    for cur in pending:
         dist: dict[int, float] = {}
         path: dict[int, int] = {}
         scanned: list[int] = []
