@@ -240,7 +240,7 @@ def test_edges_augment_reroutes_a_row_settled_by_its_cheapest_edge():
     # Three rows on two columns: one stays unmatched (the dearest to serve).
     got = _assign._edges_augment([0, 1, 2, 2], [0, 0, 0, 1], [0.1, 0.3, 0.2, 0.25], 0.8)
     total = {(0, 0): 0.1, (1, 0): 0.3, (2, 0): 0.2, (2, 1): 0.25}
-    assert sum(total[p] - 0.8 for p in zip(*got)) == pytest.approx(0.1 + 0.25 - 1.6)
+    assert sum(total[p] - 0.8 for p in zip(*got, strict=True)) == pytest.approx(0.1 + 0.25 - 1.6)
 
 
 def test_edges_augment_is_optimal_on_small_problems_with_ties():
