@@ -317,8 +317,17 @@ def _run_processes(
             while (queue and not broken) or running:
                 while queue and not broken and len(running) < workers:
                     i = queue.popleft()
-                    future = pool.submit(_run_in_process, func, tasks[i], setup is not None)
+                    try:
+                        future = pool.submit(_run_in_process, func, tasks[i], setup is not None)
+                    except BrokenProcessPool:
+                        # A worker died after the last wait returned: this task never
+                        # started. It goes back first in line, for the next pool.
+                        queue.appendleft(i)
+                        broken = True
+                        break
                     running[future] = i
+                if not running:
+                    break
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for future in done:
                     i = running.pop(future)

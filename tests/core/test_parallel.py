@@ -76,6 +76,44 @@ def test_a_killed_worker_fails_its_task_not_the_run():
         assert by_name[name].value == (None if name in lost else value)
 
 
+def test_a_pool_broken_between_tasks_requeues_the_task_it_refused(monkeypatch):
+    # A worker may die after `wait` returned and before the next submit: the executor then
+    # refuses the submit itself (BrokenProcessPool). That task never started, so it runs on
+    # the next pool instead of failing the whole run. A stand-in executor that runs tasks
+    # in this process makes the timing exact.
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from utrack_core import parallel
+
+    monkeypatch.setattr(parallel, "_PROCESS_STATE", None)  # restored after the test
+    pools = []
+
+    class Executor:
+        def __init__(self, workers, mp_context=None, initializer=None, initargs=()):
+            initializer(*initargs)
+            self.submits = 0
+            pools.append(self)
+
+        def submit(self, fn, *args):
+            self.submits += 1
+            if len(pools) == 1 and self.submits == 3:
+                raise BrokenProcessPool("A child process terminated abruptly")
+            future = Future()
+            future.set_result(fn(*args))
+            return future
+
+        def shutdown(self, wait=True, cancel_futures=False):
+            pass
+
+    monkeypatch.setattr(parallel, "ProcessPoolExecutor", Executor)
+    tasks = [Task(f"t{i}", (divmod, 9, i + 1)) for i in range(5)]
+    results = run_tasks(operator.call, tasks, config=TWO)
+    assert [r.name for r in results] == [t.name for t in tasks]
+    assert [r.value for r in results] == [divmod(9, i + 1) for i in range(5)]
+    assert len(pools) == 2 and pools[1].submits == 3  # t2 (refused), t3 and t4
+
+
 def test_duplicate_names_and_bad_configs_are_refused():
     with pytest.raises(ValueError, match=r"task names must be unique, repeated: \['a'\]"):
         run_tasks(divmod, [Task("a", (1, 1)), Task("a", (2, 1))])
