@@ -50,6 +50,7 @@ __all__ = [
     "best_solver",
     "iou_dense",
     "iou_pairs",
+    "round_cost",
     "round_pairs",
     "solve_augment",
     "solve_full",
@@ -282,14 +283,25 @@ def round_pairs(
     """
     if len(rows) == 0 or len(cols) == 0:
         return _EMPTY_PAIRS
-    # The reference's cost, 1 - (1 - (1 - IoU)) * score, one in-place step at a time.
+    return solve_augment(round_cost(rel, rows, cols, scores), max_cost, solver)
+
+
+def round_cost(
+    rel: FloatArray, rows: IntArray, cols: IntArray, scores: FloatArray | None
+) -> FloatArray:
+    """Return the (R, C) cost of a ByteTrack round, a new array.
+
+    ``1 - IoU``, or with `scores` (C,) fused in the reference's order of operations,
+    ``1 - (1 - (1 - IoU)) * score``, one in-place step at a time. `rel` (T_all, D_all) is
+    the frame's IoU; ``len(rows) == T_all`` means every row in order.
+    """
     cost = rel[:, cols] if len(rows) == len(rel) else rel.take(rows, 0).take(cols, 1)
     np.subtract(1.0, cost, out=cost)
     if scores is not None:
         np.subtract(1.0, cost, out=cost)
         cost *= scores
         np.subtract(1.0, cost, out=cost)
-    return solve_augment(cost, max_cost, solver)
+    return cost
 
 
 def _solve_rect(cost: FloatArray, solver: str) -> IntArray:

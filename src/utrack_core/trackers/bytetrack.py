@@ -239,10 +239,7 @@ class ByteTrack:
         fused = scores if (fuse and cfg.fuse_score) else None
         if not cfg.class_aware and gate is None:
             return self._round_pairs(rel, rows, cols, fused, max_cost, self._solver)
-        sub = rel[:, cols] if len(rows) == len(rel) else rel.take(rows, 0).take(cols, 1)
-        cost = 1.0 - sub
-        if fused is not None:
-            cost = 1.0 - (1.0 - cost) * fused[None, :]
+        cost = _assign.round_cost(rel, rows, cols, fused)
         if cfg.class_aware:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
             cost = np.where(same, cost, np.inf)
@@ -438,7 +435,7 @@ class ByteTrack:
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
                     self._obs_cov_zero = False
-                elif not self._obs_cov_zero:  # (all zero while no frame had covariances)
+                elif not self._obs_cov_zero:  # (all zero until one is written)
                     s.obs_cov[rows_all] = 0.0
             s.score[rows_all] = scores[dets_all]
             s.end_frame[rows_all] = frame_id
