@@ -188,8 +188,9 @@ def _semi_axes_2x2(c: FloatArray, r2: float) -> FloatArray:
     det = a * d - b * b
     with np.errstate(divide="ignore", invalid="ignore"):
         lam_min = np.where(lam_max > 0, det / np.where(lam_max > 0, lam_max, 1.0), 0.0)
-    lam = np.stack([np.maximum(lam_max, 0.0), np.clip(lam_min, 0.0, None)], axis=-1)
-    return np.sqrt(r2 * lam)
+    lam: FloatArray = np.stack([np.maximum(lam_max, 0.0), np.clip(lam_min, 0.0, None)], axis=-1)
+    semi: FloatArray = np.sqrt(r2 * lam)
+    return semi
 
 
 def _as_box_covs(covariances: npt.ArrayLike, name: str = "covariances") -> FloatArray:
