@@ -51,6 +51,7 @@ nav:
       - probyolox: probyolox.md
       - Training: training.md
       - Reliability: reliability.md
+      - Development: development.md
       - Speed: speed.md
       - MOT17 results: results_mot17.md
   - API reference:

@@ -13,12 +13,11 @@ try:
     import torch as _torch  # noqa: F401
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError(
-        "probyolox needs PyTorch: pip install 'utrack-core[detector]' (torch==2.13.0)"
+        "probyolox needs PyTorch: pip install torch==2.13.0 (or install the probyolox "
+        "distribution, which requires it: pip install ./packages/probyolox)"
     ) from exc
 
-# one version for the whole distribution (utrack-core ships both packages)
-from utrack_core._version import __version__
-
+from ._version import __version__
 from .adapter import to_detections
 from .boxdist import box_moments_closed_form, box_moments_monte_carlo, decode_boxes
 from .checkpoint import (

@@ -45,7 +45,9 @@ def test_library_code_does_not_print() -> None:
 
 
 def test_torch_is_pinned_where_the_project_installs_it() -> None:
-    pyproject = (ROOT / "pyproject.toml").read_text()
+    # the core never requires torch; the detector's distribution pins it
+    assert not re.findall(r'"(torch[^"]*)"', (ROOT / "pyproject.toml").read_text())
+    pyproject = (ROOT / "packages" / "probyolox" / "pyproject.toml").read_text()
     torch_specs = re.findall(r'"(torch[^"]*)"', pyproject)
     assert torch_specs and all(spec == TORCH_PIN for spec in torch_specs), torch_specs
     ci = ROOT / ".ci" / "run"
