@@ -23,7 +23,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, cast
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -32,6 +31,7 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER
 from ._assign import solve_augment
+from ._jit_cache import jit as _jit
 from ._jit_geom import _ENTROPY_CONST, _entropy_nb, _giou_dense_nb, _quantile, _relaxed_nb
 
 if TYPE_CHECKING:
@@ -39,7 +39,6 @@ if TYPE_CHECKING:
 
 __all__ = ["greedy_edges", "relax_greedy", "relax_stage", "round_pairs"]
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
 def _round_impl(

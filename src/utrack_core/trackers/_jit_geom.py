@@ -23,7 +23,7 @@ compiles its own specialisation on first use. Besides their outputs the kernels 
 one scratch per call: a (5, D) column copy of ``b`` in the overlaps (contiguous columns
 let the cell loop vectorise), a 4x4 matrix in :func:`entropy`. The module imports
 :mod:`numba`, so import it only when numba is installed; compiled code is cached on disk
-(``cache=True``).
+(:mod:`._jit_cache`: never in the package directory).
 """
 
 from __future__ import annotations
@@ -32,7 +32,6 @@ import functools
 import math
 from typing import Literal
 
-import numba
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
@@ -40,13 +39,13 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
 from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+from ._jit_cache import jit as _jit
 
 __all__ = [
     "det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense",
     "rel_uncertainty", "relaxed",
 ]
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 #: The `idx` of a kernel that can gather rows, when it takes every row.
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 
@@ -380,7 +379,7 @@ def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
         is not positive), bit identical.
     """
     # C order always: ByteTrack's reference boxes come per coordinate (Fortran order), and
-    # another layout would be another compiled specialisation, outside the warm-up's stamp.
+    # another layout would be another compiled specialisation, compiled on its own first use.
     out: FloatArray = _iou_dense_nb(
         np.ascontiguousarray(a), np.ascontiguousarray(b), float(offset)
     )

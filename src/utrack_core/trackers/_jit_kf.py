@@ -19,7 +19,8 @@ Inputs are trusted, as in :mod:`._fastkf`: float arrays must be float64, integer
 int64 and masks bool, with the documented shapes; any strides are accepted (store fields
 are strided views into packed blocks), although each distinct memory layout (C, F or
 any) compiles its own specialisation on first use. The module imports :mod:`numba`, so
-import it only when numba is installed; compiled code is cached on disk (``cache=True``).
+import it only when numba is installed; compiled code is cached on disk
+(:mod:`._jit_cache`: never in the package directory).
 """
 
 from __future__ import annotations
@@ -27,11 +28,11 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numba
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+from ._jit_cache import jit as _jit
 from ._jit_geom import _MODE_CODES, _TINY, _det_noise_nb
 from ._jit_track import _det_xyah_nb
 
@@ -45,7 +46,6 @@ __all__ = [
     "update_xyah_dets",
 ]
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 #: Stand-in for ``mask=None`` (the kernel then ignores it).
 _NO_MASK = np.zeros(0, dtype=np.bool_)

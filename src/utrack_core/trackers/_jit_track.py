@@ -17,17 +17,18 @@ Inputs are trusted, as in :mod:`._assign`: float arrays must be float64, integer
 int64 and masks bool, with the documented shapes; any strides are accepted (store fields
 are strided views into packed blocks), although each distinct memory layout (C, F or
 any) compiles its own specialisation on first use. The module imports :mod:`numba`, so
-import it only when numba is installed; compiled code is cached on disk (``cache=True``).
+import it only when numba is installed; compiled code is cached on disk
+(:mod:`._jit_cache`: never in the package directory).
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ._jit_cache import jit as _jit
 from ._np_track import DIRECTION_EPS as _DIRECTION_EPS
 
 __all__ = [
@@ -42,7 +43,6 @@ __all__ = [
     "xyxy_to_z",
 ]
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 #: Floor of s and r in the Jacobian of OC-SORT's output covariances.
 _SR_FLOOR = 1e-12
