@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import importlib.util
-import os
 
-# backend="auto" picks numba only once its compilation cache is warm (trackers/_warm.py),
-# which differs between runs, and starts a background warm-up while it is cold. Tests and
-# doctests pick their kernels explicitly instead: NumPy unless UTRACK_BACKEND says
-# otherwise (tests/trackers runs both back-ends, fixture kernel_backend).
-os.environ.setdefault("UTRACK_BACKEND", "numpy")
+# backend="auto" (every default config) is NumPy unless UTRACK_BACKEND names numba, the
+# same in every run; tests/trackers runs its tests on both back-ends by setting it
+# (fixture kernel_backend).
 
 # The numba kernels import numba at module level; without the optional package they are
 # not importable, so their doctest collection is skipped (the NumPy backend is then the

@@ -651,7 +651,7 @@ def solver_floor(stream: list[Frame], warmup: int) -> dict[str, float]:
     from utrack_core.config import ByteTrackConfig
     from utrack_core.trackers import ByteTrack
 
-    t = ByteTrack(ByteTrackConfig(backend="numpy"))  # "auto" could start the warm-up
+    t = ByteTrack(ByteTrackConfig(backend="numpy"))
     for fr in stream[:warmup]:
         from utrack_core import Detections
 
@@ -743,7 +743,7 @@ def startup_time() -> dict[str, Any]:
     """One-off cost of a fresh process: import, build the four trackers, run 6 frames each.
 
     With the NumPy kernels and with the numba kernels named explicitly
-    (``UTRACK_BACKEND=numba``) on numba's usual cache (warm after the first run of an
+    (``UTRACK_BACKEND=numba``) on their compilation cache (warm after the first run of an
     installation). What a fresh installation pays is :func:`cold_start`'s subject.
     """
     from utrack_core.trackers._backend import _numba_available
@@ -905,13 +905,14 @@ def check_targets(
             f"{us:.1f} us (full covariances {1e3 * det['full_covariances']:.1f} us, "
             f"trusted {1e3 * det['trusted']:.1f} us; a reference np.add on 50 floats took "
             f"{1e3 * det['np.add(50)']:.2f} us in this run)")
-    if cold and "auto_cold_s" in cold:
-        extra = cold["auto_cold_s"] - cold["numpy_s"]
-        add("fresh process, empty NUMBA_CACHE_DIR, 30 frames UT-ByteTrack: <= 2 s slower "
-            "than UTRACK_BACKEND=numpy", extra <= 2.0,
-            f"+{extra:.2f} s ({cold['auto_cold_s']:.2f} vs {cold['numpy_s']:.2f} s; kernels "
-            f"{cold['auto_cold_backend']}; background warm-up {cold['warmup_s']:.1f} s, then a "
-            f"fresh process {cold['auto_warm_s']:.2f} s on {cold['auto_warm_backend']})")
+    if cold and "default_s" in cold:
+        add("fresh process, numba installed, empty NUMBA_CACHE_DIR, 30 frames UT-ByteTrack: "
+            "the default runs NumPy and writes no file", cold["default_backend"] == "numpy"
+            and cold["default_cache_files"] == 0,
+            f"{cold['default_s']:.2f} s on {cold['default_backend']}, "
+            f"{cold['default_cache_files']} files in the cache; UTRACK_BACKEND=numba "
+            f"{cold['numba_cold_s']:.1f} s compiling in the foreground, then "
+            f"{cold['numba_warm_s']:.2f} s from the cache")
     imp_ms = imp.get("median_ms")
     if imp_ms is not None:
         add("import utrack_core < 100 ms", imp_ms < 100,
@@ -938,15 +939,14 @@ print(tracker._k.name, time.perf_counter() - t0)
 """
 
 
-def cold_start(repeats: int, wait_s: float = 900.0) -> dict[str, Any]:
+def cold_start(repeats: int) -> dict[str, Any]:
     """A fresh process running 30 frames of UT-ByteTrack (N = 50), whole process timed.
 
-    ``numpy_s``: with ``UTRACK_BACKEND=numpy``. ``auto_cold_s``: the default
-    ``backend="auto"`` with numba installed and an empty ``NUMBA_CACHE_DIR`` (a fresh
-    installation): it runs the NumPy kernels and starts the background warm-up, which is
-    waited for (``warmup_s``, so that it does not load the rest of the benchmark);
-    ``auto_warm_s``: then one more fresh process, which finds the cache warm. Medians over
-    `repeats` (each with its own empty cache directory), numpy and cold runs interleaved.
+    Each repeat with its own empty ``NUMBA_CACHE_DIR`` (a fresh installation with numba):
+    ``default_s``, the default ``backend="auto"`` (NumPy: it must write nothing into the
+    cache, ``default_cache_files``); ``numba_cold_s``, ``UTRACK_BACKEND=numba``, which
+    compiles the kernels this configuration calls in the foreground and caches them;
+    ``numba_warm_s``, one more fresh process on that cache. Medians over `repeats`.
     """
     import importlib.util
 
@@ -961,25 +961,18 @@ def cold_start(repeats: int, wait_s: float = 900.0) -> dict[str, Any]:
         wall = time.perf_counter() - t0
         return res.stdout.split()[0], wall
 
-    samples: dict[str, list[float]] = {"numpy_s": [], "auto_cold_s": [], "warmup_s": [],
-                                       "auto_warm_s": []}
-    names: dict[str, str] = {}
+    samples: dict[str, list[float]] = {"default_s": [], "numba_cold_s": [], "numba_warm_s": []}
+    names: dict[str, Any] = {"default_cache_files": 0}
     for _ in range(repeats):
-        names["numpy_backend"], wall = run(dict(base, UTRACK_BACKEND="numpy"))
-        samples["numpy_s"].append(wall)
         with tempfile.TemporaryDirectory() as cache:
             env = dict(base, NUMBA_CACHE_DIR=cache)
-            names["auto_cold_backend"], wall = run(env)
-            samples["auto_cold_s"].append(wall)
-            t0 = time.perf_counter()
-            while time.perf_counter() - t0 < wait_s:
-                if list(Path(cache).glob("utrack-numba-warm-*.ok")) and not list(
-                        Path(cache).glob("utrack-numba-warm-*.lock")):
-                    break
-                time.sleep(0.2)
-            samples["warmup_s"].append(time.perf_counter() - t0 + wall)
-            names["auto_warm_backend"], wall = run(env)
-            samples["auto_warm_s"].append(wall)
+            names["default_backend"], wall = run(env)
+            samples["default_s"].append(wall)
+            names["default_cache_files"] += sum(1 for _ in Path(cache).rglob("*"))
+            env["UTRACK_BACKEND"] = "numba"
+            for key in ("numba_cold_s", "numba_warm_s"):
+                names["numba_backend"], wall = run(env)
+                samples[key].append(wall)
     out: dict[str, Any] = {k: statistics.median(v) for k, v in samples.items()}
     out.update(names)
     out["samples"] = samples
@@ -1120,12 +1113,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"cold start: skipped ({cold['skipped']})")
         else:
             print(
-                f"cold start (fresh process, 30 frames UT-ByteTrack N=50, median of "
-                f"{args.cold_repeats}): UTRACK_BACKEND=numpy {cold['numpy_s']:.2f} s; "
-                f"auto with an empty NUMBA_CACHE_DIR {cold['auto_cold_s']:.2f} s (ran "
-                f"{cold['auto_cold_backend']}; its background warm-up finished "
-                f"{cold['warmup_s']:.1f} s after the start); the next fresh process "
-                f"{cold['auto_warm_s']:.2f} s (ran {cold['auto_warm_backend']})"
+                f"cold start (fresh process, 30 frames UT-ByteTrack N=50, empty "
+                f"NUMBA_CACHE_DIR, median of {args.cold_repeats}): default "
+                f"{cold['default_s']:.2f} s (ran {cold['default_backend']}, "
+                f"{cold['default_cache_files']} files cached); UTRACK_BACKEND=numba "
+                f"{cold['numba_cold_s']:.2f} s compiling, then {cold['numba_warm_s']:.2f} s "
+                f"from the cache"
             )
 
     results: list[Result] = []

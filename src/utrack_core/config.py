@@ -295,9 +295,14 @@ class ByteTrackConfig:
         the fastest installed. Only ``lap`` reproduces the reference's tie-breaking.
     backend : {"auto", "numpy", "numba"}
         Implementation of the numeric kernels (Kalman steps, overlaps, ellipses):
-        ``"numba"`` compiles them (optional package ``numba``), ``"numpy"`` uses array
-        expressions; ``"auto"`` takes numba when installed unless the environment variable
-        ``UTRACK_BACKEND`` names one. Same results to rounding (docs/speed.md).
+        ``"numpy"`` uses array expressions; ``"numba"`` (optional package ``numba``)
+        compiles them in this process, in the foreground, on first use (about 30 s for
+        every kernel on a fresh installation), caching the compiled code in
+        ``NUMBA_CACHE_DIR`` or the user cache directory, never in the package;
+        ``"auto"`` is ``"numpy"`` unless the environment variable ``UTRACK_BACKEND``
+        names one, whatever is installed or cached. Constructing or running a tracker
+        starts no process and writes no other file. Same output type and results to
+        rounding on both (docs/speed.md).
     uncertainty : UncertaintyConfig
         The UncertaintyTrack extensions (all off by default).
     """

@@ -49,7 +49,7 @@ def _synthetic(path: Path, frames=30, with_cov=True):
 
 def test_help_lists_commands_and_examples():
     out = utrack("--help").stdout
-    for cmd in ("track", "eval", "calibrate", "show", "demo", "warmup"):
+    for cmd in ("track", "eval", "calibrate", "show", "demo"):
         assert cmd in out
     assert "examples:" in utrack("track", "--help").stdout
 

@@ -11,30 +11,33 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     small NumPy calls; at tens of objects per frame NumPy's per-call overhead is most of
     a frame's cost.
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
-    are compiled on first use and cached on disk (numba's ``cache=True``).
+    compile in the calling process, in the foreground, on their first call (about 30 s
+    for every kernel, docs/speed.md; a tracker compiles only those its configuration
+    calls) and are cached on disk for the next process: in
+    ``NUMBA_CACHE_DIR`` when set, else in the user cache directory
+    (``~/.cache/utrack_core/numba`` on Linux), never in the package directory; where
+    neither can be written they compile in every process (:mod:`._jit_cache`).
 
-``"auto"`` takes ``"numba"`` when it is installed and its compiled kernels are cached
-(:mod:`._warm`), else ``"numpy"``; when numba is installed but its cache is cold, the
-first ``"auto"`` tracker of a process starts a background process that compiles the
-kernels (``python -m utrack_core.warmup``), and trackers built after it has finished get
-numba. A tracker keeps the kernels it was built with for its whole life. The environment
-variable ``UTRACK_BACKEND`` (``numpy`` or ``numba``), when set, decides ``"auto"`` instead
-(``numba`` then compiles in the foreground, as a named ``"numba"`` does). Both sets give the same
-results to rounding (each numba kernel is tested against its NumPy twin to 1e-10
-relative or better, most bit for bit); the life cycle and bookkeeping are the same Python
-code for both. One difference in kind: ByteTrack's association rounds on the numba
-backend split each assignment into its components before solving (the same optimum;
-equal-cost optima may be broken differently, as between solvers), except with
-``solver="lap"``, which keeps the reference's dense problems and tie-breaking.
+``"auto"`` (the configs' default) is ``"numpy"`` unless the environment variable
+``UTRACK_BACKEND`` (``numpy`` or ``numba``) names one: never numba merely because it is
+installed or cached, so that the default is the same in every run and on every
+installation. Constructing or running a tracker starts no process and writes no file
+(the numba backend writes only its compilation cache, above). A tracker keeps the kernels
+it was built with for its whole life. Both sets return the same output type
+(:class:`~utrack_core.tracks.Tracks`) and the same results to rounding (each numba kernel
+is tested against its NumPy twin to 1e-10 relative or better, most bit for bit); the life
+cycle and bookkeeping are the same Python code for both. One difference in kind:
+ByteTrack's association rounds on the numba backend split each assignment into its
+components before solving (the same optimum; equal-cost optima may be broken differently,
+as between solvers), except with ``solver="lap"``, which keeps the reference's dense
+problems and tie-breaking.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib.util
 import os
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -44,7 +47,7 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
 from ..matching import greedy_edges
-from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track, _warm
+from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track
 
 __all__ = ["ENV_VAR", "FUSED", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -132,11 +135,6 @@ class Kernels:
     ) = None
 
 
-def _numba_installed() -> bool:
-    """Whether numba is installed (without importing it: that alone takes ~0.5 s)."""
-    return importlib.util.find_spec("numba") is not None
-
-
 @functools.cache
 def _numba_available() -> bool:
     """Whether numba imports (a numba too old for this NumPy raises ImportError there)."""
@@ -150,10 +148,13 @@ def _numba_available() -> bool:
 def resolve_backend(backend: str) -> str:
     """Resolve ``"auto"``; check that a named backend is known and installed.
 
+    ``"auto"`` is ``UTRACK_BACKEND`` when set, else ``"numpy"`` (never decided by what is
+    installed or cached).
+
     Raises
     ------
     UtrackError
-        For an unknown name.
+        For an unknown name, in `backend` or in ``UTRACK_BACKEND``.
     ImportError
         For ``"numba"`` when numba is not installed.
     """
@@ -161,16 +162,16 @@ def resolve_backend(backend: str) -> str:
         raise UtrackError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
     if backend == "auto":
         env = os.environ.get(ENV_VAR, "").strip().lower()
-        if env in ("numpy", "numba"):
-            backend = env
-        elif env:
-            raise UtrackError(f"{ENV_VAR} must be 'numpy' or 'numba', got {env!r}")
-        else:
-            return "numba" if _numba_available() else "numpy"
+        if env and env not in ("numpy", "numba"):
+            raise UtrackError(
+                f"{ENV_VAR} must be 'numpy' or 'numba', got {env!r}; unset it for the default "
+                "(numpy)"
+            )
+        backend = env or "numpy"
     if backend == "numba" and not _numba_available():
         raise ImportError(
             "backend='numba' needs the optional package 'numba' "
-            "(pip install numba, or utrack-core[fast]); backend='numpy' or 'auto' works without it"
+            "(pip install numba, or utrack-core[fast]); backend='numpy' works without it"
         )
     return backend
 
@@ -189,46 +190,23 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     ------
     UtrackError
         For ``"numba"`` (named, or chosen by ``UTRACK_BACKEND``) when numba is installed
-        but its kernels cannot be set up (typically: no writable directory for numba's
-        on-disk cache; set ``NUMBA_CACHE_DIR``). ``"auto"`` falls back to NumPy instead,
-        with a ``RuntimeWarning`` saying why.
+        but its kernels cannot be set up (an import error inside numba, say).
     """
     k = _kernels(backend)
     return _block_kernels(k.name) if block_cov and k.name == "numpy" else k
 
 
 def _kernels(backend: str) -> Kernels:
-    if backend == "auto" and not os.environ.get(ENV_VAR, "").strip():
-        # Compiling takes 10-15 s: "auto" takes numba only once its cache is warm, and
-        # until then NumPy while a background process fills the cache (_warm).
-        if not _numba_installed():
-            return _kernels_of("numpy")
-        if not _warm.is_warm():
-            status = _warm.start()
-            if status.startswith("unwritable"):
-                warnings.warn(
-                    f"numba is installed but its kernels cannot be cached ({status}); "
-                    "using the NumPy kernels (set NUMBA_CACHE_DIR to a writable directory)",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-            return _kernels_of("numpy")
     name = resolve_backend(backend)
     if name != "numba":
         return _kernels_of(name)
     try:
         return _kernels_of("numba")
     except (RuntimeError, OSError) as exc:
-        chosen = backend == "auto" and not os.environ.get(ENV_VAR, "").strip()
-        advice = (
-            "numba kernels could not be set up "
-            f"({type(exc).__name__}: {exc}); numba needs a writable cache directory "
-            "(set NUMBA_CACHE_DIR)"
-        )
-        if not chosen:
-            raise UtrackError(f"backend='numba': {advice}") from exc
-        warnings.warn(f"{advice}; using the NumPy kernels", RuntimeWarning, stacklevel=3)
-        return _kernels_of("numpy")
+        raise UtrackError(
+            f"backend='numba': the numba kernels could not be set up ({type(exc).__name__}: "
+            f"{exc}); backend='numpy' gives the same results"
+        ) from exc
 
 
 @functools.cache
