@@ -1,16 +1,13 @@
-"""What the block Kalman kernels and the deferred output covariances save on NumPy ByteTrack.
+"""What the block Kalman kernels save on NumPy ByteTrack.
 
 Plain ByteTrack on the NumPy kernels, on ``speed.py``'s seeded stream (N = 50 by default),
-the per-frame ``Detections`` built inside the clock, in three variants run interleaved in
-one process (variant 1, 2, 3, 1, 2, 3, ...; a fresh tracker each repeat, the first 20
-frames untimed, garbage collection off):
+the per-frame ``Detections`` built inside the clock, in two variants run interleaved in
+one process (variant 1, 2, 1, 2, ...; a fresh tracker each repeat, the first 20 frames
+untimed, garbage collection off):
 
-- ``reference KF, covariances read``: the 8x8 reference kernels (``_fastkf``) and the
-  loop reads ``tracks.covariances`` every frame (what every frame cost before both
-  changes, plus the deferral's snapshot);
-- ``block KF, covariances read``: the block kernels (``_fastkf_block``, ByteTrack's
-  default with fixed noise), covariances read every frame;
-- ``block KF``: the default, and a loop that never reads the covariances (``speed.py``).
+- ``reference KF``: the 8x8 reference kernels (``_fastkf``);
+- ``block KF``: the block kernels (``_fastkf_block``, ByteTrack's default with fixed
+  noise), what ``speed.py`` times.
 
 Every variant's output is checked to be the same (ids, boxes, covariances) as the first's.
 Per variant: median CPU (``thread_time``) and wall ms/frame, and the ratio to the first
@@ -42,7 +39,7 @@ from utrack_core.config import ByteTrackConfig
 from utrack_core.trackers import ByteTrack
 from utrack_core.trackers._backend import kernels
 
-VARIANTS = ("reference KF, covariances read", "block KF, covariances read", "block KF")
+VARIANTS = ("reference KF", "block KF")
 WARMUP = 20
 
 
@@ -61,12 +58,9 @@ def _run(variant: int, stream: list, keep: bool) -> tuple[float, float, list]:
     for fr in stream[:WARMUP]:
         t.update(Detections(boxes=fr.boxes, scores=fr.scores))
     outs = []
-    read = variant < 2
     cpu, wall = time.thread_time(), time.perf_counter()
     for fr in stream[WARMUP:]:
         out = t.update(Detections(boxes=fr.boxes, scores=fr.scores))
-        if read:
-            out.covariances  # noqa: B018 (the read is the point)
         if keep:
             outs.append(out)
     cpu, wall = time.thread_time() - cpu, time.perf_counter() - wall
@@ -87,7 +81,7 @@ def main() -> None:
     print(f"# load average at start: {os.getloadavg()}")
     stream = make_stream(args.n, args.frames, 0)
     first = _run(0, stream, keep=True)[2]
-    for v in (1, 2):  # same output, bit for bit
+    for v in range(1, len(VARIANTS)):  # same output, bit for bit
         for a, b in zip(first, _run(v, stream, keep=True)[2], strict=True):
             for name in ("ids", "boxes", "covariances", "detection_index"):
                 if getattr(a, name).tobytes() != getattr(b, name).tobytes():
@@ -102,7 +96,7 @@ def main() -> None:
             cpu[v].append(c)
             wall[v].append(w)
     gc.enable()
-    solver = _tracker(2)._solver
+    solver = _tracker(1)._solver
     print(f"N = {args.n}, {args.frames - WARMUP} timed frames, {args.repeats} repeats, "
           f"solver {solver}")
     print(f"{'variant':34s} {'cpu ms':>8s} {'wall ms':>8s}  cpu vs first (range)")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -143,35 +142,6 @@ class Tracks:
         return out
 
     @classmethod
-    def _trusted_deferred(
-        cls,
-        ids: IntArray,
-        boxes: FloatArray,
-        covariances_of: Callable[[], FloatArray],
-        scores: FloatArray,
-        labels: IntArray,
-        detection_index: IntArray,
-    ) -> Tracks:
-        """:meth:`_trusted` with the covariances computed on their first read.
-
-        `covariances_of` returns the (K, 4, 4) array (called at most once, then kept and
-        `covariances_of` dropped; it must not depend on anything the tracker changes
-        later: a snapshot of the reported rows' states, small, since whatever it holds
-        lives as long as the output). A tracker's per-frame output carries covariances that most
-        loops never read, and mapping K state covariances to xyxy costs as much as a
-        tenth of a NumPy-only frame; the value, once read, is the one it would have been.
-        """
-        out = object.__new__(_DeferredTracks)
-        for name, value in (
-            ("ids", ids), ("boxes", boxes), ("scores", scores), ("labels", labels),
-            ("detection_index", detection_index),
-        ):
-            value.flags.writeable = False
-            object.__setattr__(out, name, value)
-        object.__setattr__(out, "_covariances_of", covariances_of)
-        return out
-
-    @classmethod
     def empty(cls) -> Tracks:
         """Return a frame without tracks.
 
@@ -224,35 +194,3 @@ class Tracks:
         return (Tracks._trusted, (self.ids, self.boxes, self.covariances, self.scores,
                                   self.labels, self.detection_index))
 
-
-#: The slot that holds a :class:`Tracks`' covariances.
-_COVARIANCES_SLOT = Tracks.__dict__["covariances"]
-
-
-class _DeferredTracks(Tracks):
-    """:class:`Tracks` whose covariances are computed on first read (``_trusted_deferred``).
-
-    Behaves as a :class:`Tracks` in every respect (frozen, read-only arrays, indexing,
-    ``dataclasses.replace``); pickles and copies as a plain :class:`Tracks`.
-    """
-
-    __slots__ = ("_covariances_of",)
-    _covariances_of: Callable[[], FloatArray]
-
-    @property
-    def covariances(self) -> FloatArray:
-        """The state covariances mapped to xyxy (K, 4, 4), computed on first read."""
-        try:
-            value: FloatArray = _COVARIANCES_SLOT.__get__(self, Tracks)
-        except AttributeError:
-            value = self._covariances_of()
-            value.flags.writeable = False
-            _COVARIANCES_SLOT.__set__(self, value)
-            object.__delattr__(self, "_covariances_of")  # frees the snapshot it held
-        return value
-
-    @covariances.setter
-    def covariances(self, value: FloatArray) -> None:
-        # Only reached through object.__setattr__ (the dataclass __init__, replace); a
-        # plain assignment raises FrozenInstanceError in Tracks.__setattr__ first.
-        _COVARIANCES_SLOT.__set__(self, value)

@@ -93,56 +93,6 @@ def test_shape_checks() -> None:
         )
 
 
-def _deferred(calls: list[int]) -> Tracks:
-    good = _tracks()
-
-    def covariances_of() -> np.ndarray:
-        calls.append(1)
-        return np.broadcast_to(np.eye(4), (3, 4, 4)) * 2.0
-
-    return Tracks._trusted_deferred(
-        ids=good.ids.copy(), boxes=good.boxes.copy(), covariances_of=covariances_of,
-        scores=good.scores.copy(), labels=good.labels.copy(),
-        detection_index=good.detection_index.copy(),
-    )
-
-
-def test_deferred_covariances_are_computed_once_on_first_read() -> None:
-    calls: list[int] = []
-    t = _deferred(calls)
-    assert isinstance(t, Tracks) and len(t) == 3 and calls == []
-    assert t.ids.tolist() == [1, 2, 3]
-    first = t.covariances
-    assert calls == [1]
-    assert first.shape == (3, 4, 4) and not first.flags.writeable
-    assert t.covariances is first and calls == [1]
-    np.testing.assert_array_equal(first, 2.0 * np.broadcast_to(np.eye(4), (3, 4, 4)))
-    assert not hasattr(t, "_covariances_of")  # the function and what it held are released
-
-
-def test_deferred_tracks_behave_as_tracks() -> None:
-    import copy
-    import dataclasses
-    import pickle
-
-    calls: list[int] = []
-    t = _deferred(calls)
-    with pytest.raises(AttributeError):
-        t.covariances = np.zeros((3, 4, 4))  # type: ignore[misc]
-    assert calls == []
-    np.testing.assert_array_equal(t[1].covariance, 2.0 * np.eye(4))  # row view reads them
-    assert t[1:].covariances.shape == (2, 4, 4)
-    assert repr(t) == "Tracks(n=3, ids=[1, 2, 3])"
-    for other in (pickle.loads(pickle.dumps(t)), copy.deepcopy(t), copy.copy(t)):
-        assert type(other) is Tracks
-        np.testing.assert_array_equal(other.covariances, t.covariances)
-        np.testing.assert_array_equal(other.ids, t.ids)
-    replaced = dataclasses.replace(t, scores=np.ones(3))
-    np.testing.assert_array_equal(replaced.covariances, t.covariances)
-    assert replaced.scores.tolist() == [1.0, 1.0, 1.0]
-    assert calls == [1]
-
-
 def test_plain_tracks_copy_and_pickle_as_read_only_tracks():
     import copy
     import pickle

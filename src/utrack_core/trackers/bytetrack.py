@@ -24,8 +24,6 @@ compiled numba twins.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
@@ -612,14 +610,5 @@ class ByteTrack:
         ids, scores, labels, det_index = (
             work.id[rows], work.score[rows], work.label[rows], work.det_index[rows]
         )
-        if k.name == "numpy":  # ~20 us of NumPy calls: mapped on first read
-            # A snapshot of the reported rows only: holding `work` itself (never written
-            # again) would save two gathers but keep the whole store alive per output.
-            snap = (
-                work.mean[:, :4].take(rows, 0), work.cov[:, :4, :4].take(rows, 0),
-                np.arange(len(rows)),
-            )
-            of = functools.partial(k.xyah_cov_to_xyxy, *snap)
-            return Tracks._trusted_deferred(ids, boxes, of, scores, labels, det_index)
         covs = k.xyah_cov_to_xyxy(work.mean, work.cov, rows)
         return Tracks._trusted(ids, boxes, covs, scores, labels, det_index)
