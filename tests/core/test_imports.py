@@ -134,10 +134,10 @@ print(json.dumps({"loaded": loaded}))
 
 
 def test_numpy_backend_never_imports_numba() -> None:
-    """Trackers on the NumPy kernels (the default without numba) run on NumPy alone."""
+    """Trackers on the NumPy kernels (the default, numba installed or not) run on NumPy alone."""
     import os
 
-    env = {**os.environ, "UTRACK_BACKEND": "numpy"}
+    env = {k: v for k, v in os.environ.items() if k != "UTRACK_BACKEND"}  # the default
     out = subprocess.run(
         [sys.executable, "-c", _NUMPY_BACKEND], check=False, capture_output=True, text=True,
         timeout=120, env=env,
