@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numba
 from numba.core import caching
@@ -27,6 +27,7 @@ from numba.misc.appdirs import AppDirs
 __all__ = ["cache_dir", "jit"]
 
 _log = logging.getLogger(__name__)
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 
 def cache_dir() -> str:
@@ -39,13 +40,14 @@ def cache_dir() -> str:
         cache directory of ``utrack_core`` (``$XDG_CACHE_HOME`` or ``~/.cache``, then
         ``utrack_core/numba`` on Linux; the platform's equivalent elsewhere).
     """
-    configured = str(numba.config.CACHE_DIR or "")
+    configured = str(getattr(numba.config, "CACHE_DIR", "") or "")
     if configured:
         return configured
-    return os.path.join(AppDirs(appname="utrack_core", appauthor=False).user_cache_dir, "numba")
+    dirs = AppDirs(appname="utrack_core", appauthor=False)  # type: ignore[no-untyped-call]
+    return os.path.join(dirs.user_cache_dir, "numba")
 
 
-class _Locator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):  # type: ignore[misc]
+class _Locator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
     """numba's cache locator for :func:`cache_dir` (laid out as ``NUMBA_CACHE_DIR`` is).
 
     Its ``from_function`` (the mixin's) returns None when the directory cannot be made
@@ -56,27 +58,28 @@ class _Locator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):  #
     def __init__(self, py_func: Any, py_file: str) -> None:
         self._py_file = py_file
         self._lineno = py_func.__code__.co_firstlineno
-        self._cache_path = os.path.join(cache_dir(), self.get_suitable_cache_subpath(py_file))
+        subpath = self.get_suitable_cache_subpath(py_file)  # type: ignore[no-untyped-call]
+        self._cache_path = os.path.join(cache_dir(), subpath)
 
     def get_cache_path(self) -> str:
         return self._cache_path
 
 
-class _Impl(caching.CompileResultCacheImpl):  # type: ignore[misc]
+class _Impl(caching.CompileResultCacheImpl):
     _locator_classes = [_Locator]  # noqa: RUF012 (numba's class attribute)
 
 
-class _KernelCache(caching.FunctionCache):  # type: ignore[misc]
+class _KernelCache(caching.FunctionCache):
     _impl_class = _Impl
 
 
-def jit(func: Callable[..., Any]) -> Any:
+def jit(func: _F) -> _F:
     """Compile `func` as a numba kernel, cached in :func:`cache_dir` when writable."""
-    dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
+    dispatcher: Any = numba.njit(nogil=True, error_model="numpy")(func)
     try:
-        cache = _KernelCache(func)
+        cache = _KernelCache(func)  # type: ignore[no-untyped-call]
     except RuntimeError as exc:  # numba's "no locator available": nowhere to write
         _log.debug("numba kernel %s compiles without a cache: %s", func.__qualname__, exc)
     else:
         dispatcher._cache = cache  # what numba's enable_caching() sets, with our locator
-    return dispatcher
+    return cast(_F, dispatcher)
