@@ -8,7 +8,16 @@ See ``docs/calibration.md``.
 
 from __future__ import annotations
 
-from .apply import apply_model, apply_to_detections, evaluate_model, file_domain_report
+from .apply import (
+    MAX_OUTSIDE_IMAGE_FRACTION,
+    MIN_EXTENT_FRACTION,
+    ImageExtent,
+    apply_model,
+    apply_to_detections,
+    evaluate_model,
+    file_domain_report,
+    image_extent,
+)
 from .data import MatchedDetections, SequenceSource, collect_matches, find_sequences, split_frames
 from .domain import (
     DEFAULT_THRESHOLD,
@@ -25,12 +34,15 @@ from .model import (
     HeteroscedasticModel,
     SizeProportionalModel,
     fit_model,
+    fitted_min_score,
     load_model,
 )
 
 __all__ = [
     "DEFAULT_THRESHOLD",
     "FEATURE_NAMES",
+    "MAX_OUTSIDE_IMAGE_FRACTION",
+    "MIN_EXTENT_FRACTION",
     "ConstantCovarianceModel",
     "CovarianceModel",
     "DomainCheck",
@@ -38,6 +50,7 @@ __all__ = [
     "DomainShiftWarning",
     "FitRange",
     "HeteroscedasticModel",
+    "ImageExtent",
     "MatchedDetections",
     "SequenceSource",
     "SizeProportionalModel",
@@ -50,6 +63,8 @@ __all__ = [
     "file_domain_report",
     "find_sequences",
     "fit_model",
+    "fitted_min_score",
+    "image_extent",
     "load_model",
     "split_frames",
 ]

@@ -2,14 +2,17 @@
 
 Applying a model to a file also checks that the detections lie in the range the model was
 fitted on (:mod:`.domain`) and warns, naming the features, when they do not.
+:func:`image_extent` tells whether an image size is the detections' frame at all.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
+from .._typing import FloatArray
 from ..detections import Detections
 from ..eval.probabilistic import ProbabilisticQuality, probabilistic_quality
 from ..io import DetectionWriter, ScoreMode, read_detections
@@ -18,9 +21,117 @@ from .domain import DEFAULT_THRESHOLD, DomainCheck, DomainReport
 from .features import detection_features
 from .model import CovarianceModel
 
-__all__ = ["apply_model", "apply_to_detections", "evaluate_model", "file_domain_report"]
+__all__ = [
+    "MAX_OUTSIDE_IMAGE_FRACTION",
+    "MIN_EXTENT_FRACTION",
+    "ImageExtent",
+    "apply_model",
+    "apply_to_detections",
+    "evaluate_model",
+    "file_domain_report",
+    "image_extent",
+]
 
 _NONE = np.zeros((0, 4, 4))
+
+#: An image size is not the detections' frame when more than this fraction of them lie
+#: entirely outside it. Detectors do emit boxes that run past the border (a person cut by
+#: it), never boxes that miss the frame: with the right size at most 0.04 % do (7 of 17616,
+#: scores <= 0.03, MOT17-05 YOLOX-X; none in MOT15's Faster R-CNN files), with W and H
+#: swapped at least 4 % (docs/calibration.md, "Image size").
+MAX_OUTSIDE_IMAGE_FRACTION = 0.01
+#: An image size is suspect (a warning, not an error) when the boxes reach less than this
+#: fraction of its width or height: in every MOT17 and MOT15 file some box reaches the right
+#: border and the lowest reach is 71 % of the height (TUD-Stadtmitte); MOT17-05 (640x480)
+#: said to be 1920x1080 reaches 49 % of the width.
+MIN_EXTENT_FRACTION = 0.6
+
+
+@dataclass(frozen=True)
+class ImageExtent:
+    """Where a detection file's boxes lie relative to an image size.
+
+    Attributes
+    ----------
+    image_size : (float, float)
+        The image size checked, pixels.
+    num_detections : int
+        Detections read.
+    num_outside : int
+        Those that do not overlap the image ``[0, W] x [0, H]`` at all.
+    extent : (float, float)
+        Largest ``x2`` and largest ``y2`` over the file (0 when it is empty).
+    first_outside : (int, ndarray of float64, shape (4,)) or None
+        Frame and xyxy box of the first detection outside the image.
+    """
+
+    image_size: tuple[float, float]
+    num_detections: int
+    num_outside: int
+    extent: tuple[float, float]
+    first_outside: tuple[int, FloatArray] | None
+
+    @property
+    def fraction_outside(self) -> float:
+        """``num_outside / num_detections`` (0 for an empty file)."""
+        return self.num_outside / self.num_detections if self.num_detections else 0.0
+
+    @property
+    def contradicts(self) -> bool:
+        """More than :data:`MAX_OUTSIDE_IMAGE_FRACTION` of the detections lie outside."""
+        return self.fraction_outside > MAX_OUTSIDE_IMAGE_FRACTION
+
+    @property
+    def underfills(self) -> bool:
+        """The boxes reach less than :data:`MIN_EXTENT_FRACTION` of the width or height."""
+        if self.num_detections == 0:
+            return False
+        (w, h), (right, bottom) = self.image_size, self.extent
+        return right < MIN_EXTENT_FRACTION * w or bottom < MIN_EXTENT_FRACTION * h
+
+
+def image_extent(
+    detections_path: str | os.PathLike[str],
+    image_size: tuple[float, float],
+    *,
+    frames: range | None = None,
+    scores: ScoreMode = "strict",
+) -> ImageExtent:
+    """Count the detections of a file that lie entirely outside an image of `image_size`.
+
+    Parameters
+    ----------
+    detections_path : str or PathLike
+        Detections (MOTChallenge ``det.txt`` or ``utrack-detections``).
+    image_size : (width, height)
+        Image size in pixels (``(inf, inf)`` to measure only the extent).
+    frames : range, optional
+        Only these frames.
+    scores : {"strict", "clip", "rescale"}, keyword-only
+        As in :func:`apply_model`.
+
+    Returns
+    -------
+    ImageExtent
+        Counts, extent and the first detection outside; ``.contradicts`` says whether the
+        size can be the detections' frame (:data:`MAX_OUTSIDE_IMAGE_FRACTION`),
+        ``.underfills`` whether it is suspiciously large (:data:`MIN_EXTENT_FRACTION`).
+    """
+    width, height = float(image_size[0]), float(image_size[1])
+    count = outside = 0
+    right = bottom = 0.0
+    first: tuple[int, FloatArray] | None = None
+    for frame, dets in read_detections(detections_path, frames=frames, scores=scores):
+        b = dets.boxes
+        if len(b) == 0:
+            continue
+        miss = (b[:, 2] <= 0) | (b[:, 3] <= 0) | (b[:, 0] >= width) | (b[:, 1] >= height)
+        if first is None and miss.any():
+            first = (frame, b[int(np.argmax(miss))].copy())
+        count += len(b)
+        outside += int(miss.sum())
+        right, bottom = max(right, float(b[:, 2].max())), max(bottom, float(b[:, 3].max()))
+    return ImageExtent((width, height), count, outside, (right, bottom), first)
 
 
 def apply_to_detections(

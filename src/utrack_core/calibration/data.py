@@ -20,7 +20,7 @@ from ..detections import Detections
 from ..errors import UtrackError
 from ..eval.half_split import FrameSplit, half_split_range
 from ..eval.probabilistic import match_boxes_by_iou
-from ..io import read_detections, read_mot_ground_truth, read_seqinfo
+from ..io import ScoreMode, read_detections, read_mot_ground_truth, read_seqinfo
 from .features import FEATURE_NAMES, detection_features
 
 __all__ = [
@@ -216,6 +216,7 @@ def collect_matches(
     iou_threshold: float = 0.5,
     min_score: float = 0.1,
     min_visibility: float = 0.0,
+    scores: ScoreMode = "strict",
 ) -> MatchedDetections:
     """Match one sequence's detections to its ground truth on the given frames.
 
@@ -232,6 +233,9 @@ def collect_matches(
     min_visibility : float, keyword-only
         Ground-truth boxes less visible than this are ignored (MOT17 visibility column;
         rows without a visibility, e.g. MOT15's, are kept).
+    scores : {"strict", "clip", "rescale"}, keyword-only
+        Scores outside [0, 1] in a MOTChallenge file (see
+        :func:`~utrack_core.io.read_mot_detections`).
 
     Returns
     -------
@@ -242,8 +246,9 @@ def collect_matches(
     info = read_seqinfo(source.gt_dir / "seqinfo.ini")
     size = (float(info.im_width), float(info.im_height))
     gt = dict(read_mot_ground_truth(source.gt_dir / "gt" / "gt.txt", frames=frames))
-    feats, boxes, gts, scores, fr = [], [], [], [], []
-    for frame, dets in read_detections(source.detections, frames=frames):
+    rows = read_detections(source.detections, frames=frames, scores=scores)
+    feats, boxes, gts, kept_scores, fr = [], [], [], [], []
+    for frame, dets in rows:
         keep = dets.scores >= min_score
         d: Detections = dets[keep]
         if len(d) == 0 or frame not in gt:
@@ -263,14 +268,14 @@ def collect_matches(
         feats.append(f[pairs[:, 0]])
         boxes.append(d.boxes[pairs[:, 0]])
         gts.append(gb[pairs[:, 1]])
-        scores.append(d.scores[pairs[:, 0]])
+        kept_scores.append(d.scores[pairs[:, 0]])
         fr.append(np.full(len(pairs), frame, dtype=np.int64))
     k = sum(len(b) for b in boxes)
     return MatchedDetections(
         features=np.concatenate(feats) if feats else np.zeros((0, len(FEATURE_NAMES))),
         boxes=np.concatenate(boxes) if boxes else np.zeros((0, 4)),
         gt_boxes=np.concatenate(gts) if gts else np.zeros((0, 4)),
-        scores=np.concatenate(scores) if scores else np.zeros(0),
+        scores=np.concatenate(kept_scores) if kept_scores else np.zeros(0),
         sequence=np.zeros(k, dtype=np.int64),
         frames=np.concatenate(fr) if fr else np.zeros(0, dtype=np.int64),
         sequence_names=(source.name,),

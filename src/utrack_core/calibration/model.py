@@ -42,6 +42,7 @@ __all__ = [
     "HeteroscedasticModel",
     "SizeProportionalModel",
     "fit_model",
+    "fitted_min_score",
     "load_model",
 ]
 
@@ -367,6 +368,68 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
         When the file is not a model file of a known version, or is malformed.
     """
     p = os.fspath(path)
+    doc = _read_document(p)
+    kind = doc.get("kind")
+    if kind == ConstantCovarianceModel.kind:
+        return ConstantCovarianceModel(_read_psd(doc, "covariance", p))
+    if kind == SizeProportionalModel.kind:
+        return SizeProportionalModel(_read_psd(doc, "normalised_covariance", p))
+    if kind == HeteroscedasticModel.kind:
+        names = doc.get("feature_names")
+        if names != list(FEATURE_NAMES):
+            raise UtrackError(
+                f"{p}: feature_names {names!r} differ from this version's {list(FEATURE_NAMES)}"
+            )
+        f = len(FEATURE_NAMES)
+        std = read_array(doc, "feature_std", (f,), p)
+        if not (std > 0).all():  # a zero would give inf features and NaN covariances
+            raise UtrackError(f"{p}: 'feature_std' must be positive, got {std.min():g}")
+        return HeteroscedasticModel(
+            feature_names=FEATURE_NAMES,
+            feature_mean=read_array(doc, "feature_mean", (f,), p),
+            feature_std=std,
+            alpha=read_array(doc, "alpha", (f + 1, 4), p),
+            beta=read_array(doc, "beta", (f + 1, 4), p),
+            correlation=_read_psd(doc, "correlation", p),
+            fit_range=FitRange.from_dict(doc["fit_range"], p) if "fit_range" in doc else None,
+        )
+    raise UtrackError(f"{p}: unknown model kind {kind!r}")
+
+
+def fitted_min_score(path: str | os.PathLike[str]) -> float | None:
+    """Return the score threshold a model file was fitted with (``metadata.min_score``).
+
+    ``utrack calibrate fit`` records it; the fit never saw lower-scoring detections, so
+    ``apply`` uses it as its default ``--min-score``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        A JSON model file.
+
+    Returns
+    -------
+    float or None
+        In [0, 1]; None when the file records none (a model saved by the library without
+        metadata, or by hand).
+
+    Raises
+    ------
+    UtrackError
+        When the file is not a model file, or its ``min_score`` is not a number in [0, 1].
+    """
+    p = os.fspath(path)
+    meta = _read_document(p).get("metadata")
+    if not isinstance(meta, dict) or meta.get("min_score") is None:
+        return None
+    value = meta["min_score"]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
+        raise UtrackError(f"{p}: metadata 'min_score' must be a number in [0, 1], got {value!r}")
+    return float(value)
+
+
+def _read_document(p: str) -> dict[str, Any]:
+    """Read a model file's JSON object, its format and version checked."""
     try:
         with open(p, encoding="utf-8") as fh:
             doc = json.load(fh)
@@ -378,25 +441,25 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
         raise UtrackError(
             f"{p}: unsupported model version {doc.get('version')!r} (expected {MODEL_VERSION})"
         )
-    kind = doc.get("kind")
-    if kind == ConstantCovarianceModel.kind:
-        return ConstantCovarianceModel(read_array(doc, "covariance", (4, 4), p))
-    if kind == SizeProportionalModel.kind:
-        return SizeProportionalModel(read_array(doc, "normalised_covariance", (4, 4), p))
-    if kind == HeteroscedasticModel.kind:
-        names = doc.get("feature_names")
-        if names != list(FEATURE_NAMES):
-            raise UtrackError(
-                f"{p}: feature_names {names!r} differ from this version's {list(FEATURE_NAMES)}"
-            )
-        f = len(FEATURE_NAMES)
-        return HeteroscedasticModel(
-            feature_names=FEATURE_NAMES,
-            feature_mean=read_array(doc, "feature_mean", (f,), p),
-            feature_std=read_array(doc, "feature_std", (f,), p),
-            alpha=read_array(doc, "alpha", (f + 1, 4), p),
-            beta=read_array(doc, "beta", (f + 1, 4), p),
-            correlation=read_array(doc, "correlation", (4, 4), p),
-            fit_range=FitRange.from_dict(doc["fit_range"], p) if "fit_range" in doc else None,
+    return doc
+
+
+#: Relative tolerance of the symmetry and eigenvalue checks of a model file's 4x4 matrices.
+PSD_TOLERANCE = 1e-9
+
+
+def _read_psd(doc: dict[str, Any], key: str, p: str) -> FloatArray:
+    """``doc[key]`` as a symmetric positive semi-definite 4x4 matrix, else a UtrackError.
+
+    Checked at load so that a hand-edited file is refused naming itself, not later as an
+    invalid covariance of some detection.
+    """
+    m = read_array(doc, key, (4, 4), p)
+    scale = max(float(np.abs(m).max()), 1e-300)
+    smallest = float(np.linalg.eigvalsh(0.5 * (m + m.T)).min())
+    if np.abs(m - m.T).max() > PSD_TOLERANCE * scale or smallest < -PSD_TOLERANCE * scale:
+        raise UtrackError(
+            f"{p}: {key!r} must be a symmetric positive semi-definite 4x4 matrix (smallest "
+            f"eigenvalue {smallest:.3g}); refit the model with utrack calibrate fit"
         )
-    raise UtrackError(f"{p}: unknown model kind {kind!r}")
+    return m

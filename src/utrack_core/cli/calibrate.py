@@ -7,7 +7,7 @@ import os
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,8 +21,17 @@ from .conventions import (
     warn,
 )
 
+if TYPE_CHECKING:
+    from ..io import ScoreMode
+
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
 KINDS = ("heteroscedastic", "constant", "size_proportional")
+#: Where the image size came from when no size was given (never checked against the boxes).
+EXTENT = "extent of the detections"
+#: ``fit``'s default --min-score: the trackers' lowest threshold (ByteTrack's 0.1).
+DEFAULT_FIT_MIN_SCORE = 0.1
+#: How the per-file line of ``apply`` names where its score threshold came from.
+SCORE_FROM = {"model": ", the model's --min-score", "--min-score": "", "default": ""}
 
 EXAMPLES = """examples:
   # fit on the first half of every MOT17 sequence but MOT17-09 (detections: <seq>.txt files)
@@ -55,6 +64,15 @@ def add_parser(sub: Any) -> None:
     )
     acts = p.add_subparsers(dest="action", metavar="ACTION")
     acts.required = True
+
+    def score_modes(q: argparse.ArgumentParser) -> None:
+        q.add_argument(
+            "--scores",
+            choices=["strict", "clip", "rescale"],
+            default="strict",
+            help="scores outside [0, 1] in a MOT det.txt: reject (default), clip, or rescale "
+            "(fit records its mode in the model's metadata)",
+        )
 
     def data_args(q: argparse.ArgumentParser) -> None:
         q.add_argument(
@@ -96,10 +114,11 @@ def add_parser(sub: Any) -> None:
         q.add_argument(
             "--min-score",
             type=float,
-            default=0.1,
-            help="ignore detections scoring below this (default 0.1, the trackers' lowest "
-            "threshold)",
+            default=None,
+            help="ignore detections scoring below this (fit: default 0.1, the trackers' "
+            "lowest threshold, recorded in the model; evaluate: default the model's)",
         )
+        score_modes(q)
         q.add_argument("--quiet", action="store_true", help="no per-sequence lines")
         q.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
@@ -163,7 +182,8 @@ def add_parser(sub: Any) -> None:
         metavar=("W", "H"),
         help="image size in pixels, for every file (default: --seqinfo, <gt>/<seq>/"
         "seqinfo.ini, or a seqinfo.ini beside the file; the extent of the boxes, with a "
-        "warning, as a last resort for a single file)",
+        "warning, as a last resort for a single file). An error when it differs from that "
+        "seqinfo.ini, or when more than 1 %% of the boxes lie entirely outside it",
     )
     app.add_argument(
         "--seqinfo", type=Path, metavar="FILE", help="take the image size from this seqinfo.ini"
@@ -177,15 +197,11 @@ def add_parser(sub: Any) -> None:
     app.add_argument(
         "--min-score",
         type=float,
-        default=0.0,
-        help="drop detections scoring below this (default 0: keep all)",
+        default=None,
+        help="drop detections scoring below this (default: the --min-score the model was "
+        "fitted with, recorded in it; 0 for a model that records none)",
     )
-    app.add_argument(
-        "--scores",
-        choices=["strict", "clip", "rescale"],
-        default="strict",
-        help="scores outside [0, 1] in a MOT det.txt: reject (default), clip, or rescale",
-    )
+    score_modes(app)
     app.add_argument("--overwrite", action="store_true", help="replace existing outputs")
     app.add_argument("--quiet", action="store_true", help="no per-file lines")
     app.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
@@ -227,6 +243,8 @@ def _collect(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     from ..errors import UtrackError
     from ..io import read_seqinfo, summarize_detection_file
 
+    if args.min_score is None:
+        args.min_score = DEFAULT_FIT_MIN_SCORE
     _check_numbers(args)
     if not args.detections.exists():
         raise CommandError(f"--detections {args.detections}: no such file or folder")
@@ -239,18 +257,22 @@ def _collect(args: argparse.Namespace) -> tuple[Any, list[Any]]:
         frames = split_frames(src.gt_dir, SPLITS[args.split])  # type: ignore[arg-type]
         info = summarize_detection_file(src.detections)
         ini = src.gt_dir / "seqinfo.ini"
+        seq = read_seqinfo(ini)
         check_split_frames(
             src.detections,
             (info.first_frame, info.last_frame),
             ini,
-            read_seqinfo(ini).seq_length,
+            seq.seq_length,
             args.split,
             (frames.start, frames.stop - 1),
         )
+        size = (float(seq.im_width), float(seq.im_height))
+        _check_extent(src.detections, size, os.fspath(ini), frames=frames, scores=args.scores)
         plans.append((src, frames))
     parts = []
     for src, frames in plans:
-        part = collect_matches(src, frames, iou_threshold=args.iou, min_score=args.min_score)
+        part = collect_matches(src, frames, iou_threshold=args.iou, min_score=args.min_score,
+                               scores=args.scores)  # fmt: skip
         say(
             f"{src.name}: frames {frames.start}-{frames.stop - 1}, {len(part)} matched detections",
             quiet=args.quiet,
@@ -287,6 +309,7 @@ def run_fit(args: argparse.Namespace) -> int:
         "matched_detections": len(data),
         "iou": args.iou,
         "min_score": args.min_score,
+        "scores": args.scores,
     }
     model.save(args.output, metadata=meta)
     say(
@@ -298,40 +321,63 @@ def run_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seqinfo_candidates(args: argparse.Namespace, det: Path, name: str) -> list[Path]:
+    """Where a detection file's seqinfo.ini may be, in the order they are tried."""
+    if args.seqinfo is not None:
+        return [args.seqinfo]
+    if args.gt is not None:
+        from ..io import gt_sequence_name
+
+        return [args.gt / gt_sequence_name(args.gt, name) / "seqinfo.ini"]
+    return [det.parent / "seqinfo.ini", det.parent.parent / "seqinfo.ini"]
+
+
+def _given_size(args: argparse.Namespace, det: Path, ini: Path | None) -> tuple[float, float]:
+    """``--image-size``, checked against the sequence's seqinfo.ini when there is one."""
+    from ..io import read_seqinfo
+
+    w, h = (float(v) for v in args.image_size)
+    if not (w > 0 and h > 0):
+        raise CommandError(f"--image-size must be positive, got {w:g} {h:g}", 2)
+    if ini is None:
+        return w, h
+    info = read_seqinfo(ini)
+    iw, ih = info.im_width, info.im_height
+    if abs(w - iw) >= 0.5 or abs(h - ih) >= 0.5:
+        swapped = " (W and H swapped?)" if abs(w - ih) < 0.5 and abs(h - iw) < 0.5 else ""
+        raise CommandError(
+            f"--image-size {w:g} {h:g} contradicts {ini} (imWidth={iw}, imHeight={ih}) for "
+            f"{det}{swapped}; drop --image-size to use the seqinfo.ini, or pass "
+            f"--image-size {iw} {ih}",
+            2,
+        )
+    return w, h
+
+
 def _image_size(
     args: argparse.Namespace, det: Path, name: str, single: bool
 ) -> tuple[tuple[float, float], str]:
     """Image size of one detection file and where it came from."""
-    from ..io import read_detections, read_seqinfo
+    from ..calibration import image_extent
+    from ..io import read_seqinfo
 
+    candidates = _seqinfo_candidates(args, det, name)
+    ini = next((c for c in candidates if c.is_file()), None)
+    if args.seqinfo is not None and ini is None:
+        raise CommandError(f"--seqinfo {args.seqinfo}: no such file")
     if args.image_size:
-        w, h = (float(v) for v in args.image_size)
-        if not (w > 0 and h > 0):
-            raise CommandError(f"--image-size must be positive, got {w:g} {h:g}", 2)
-        return (w, h), "--image-size"
-    if args.seqinfo is not None:
-        candidates = [args.seqinfo]
-    elif args.gt is not None:
-        from ..io import gt_sequence_name
-
-        candidates = [args.gt / gt_sequence_name(args.gt, name) / "seqinfo.ini"]
-    else:
-        candidates = [det.parent / "seqinfo.ini", det.parent.parent / "seqinfo.ini"]
-    for c in candidates:
-        if c.is_file():
-            info = read_seqinfo(c)
-            return (float(info.im_width), float(info.im_height)), os.fspath(c)
-    if args.seqinfo is not None or args.gt is not None:
+        return _given_size(args, det, ini), "--image-size"
+    if ini is not None:
+        info = read_seqinfo(ini)
+        return (float(info.im_width), float(info.im_height)), os.fspath(ini)
+    if args.gt is not None:
         raise CommandError(f"{candidates[0]}: no such file (needed for the image size of {det})")
     if not single:
         raise CommandError(
             f"{det}: no seqinfo.ini beside it; give the image size with --image-size W H or "
             "--gt DIR (a folder of <seq>/seqinfo.ini)"
         )
-    w = h = 0.0
-    for _, d in read_detections(det, scores=args.scores):
-        if len(d):
-            w, h = max(w, float(d.boxes[:, 2].max())), max(h, float(d.boxes[:, 3].max()))
+    w, h = image_extent(det, (np.inf, np.inf), scores=args.scores).extent
     if w <= 0 or h <= 0:
         raise CommandError(
             f"{det}: cannot infer the image size from an empty file; pass --image-size"
@@ -340,7 +386,84 @@ def _image_size(
         f"{det}: no image size given; using the extent of the boxes, {w:.0f}x{h:.0f}, which "
         "is not the frame size (pass --image-size W H or --seqinfo for exact covariances)"
     )
-    return (w, h), "extent of the detections"
+    return (w, h), EXTENT
+
+
+def _check_extent(
+    det: Path,
+    size: tuple[float, float],
+    origin: str,
+    *,
+    frames: range | None = None,
+    scores: ScoreMode = "strict",
+) -> None:
+    """Refuse an image size that most of the file's boxes cannot lie in (see image_extent)."""
+    from ..calibration import MAX_OUTSIDE_IMAGE_FRACTION, MIN_EXTENT_FRACTION, image_extent
+
+    if origin == EXTENT:
+        return
+    ext = image_extent(det, size, frames=frames, scores=scores)
+    w, h = size
+    if origin == "--image-size" and ext.underfills:
+        warn(
+            f"{det}: the boxes reach only x={ext.extent[0]:.0f}, y={ext.extent[1]:.0f} of the "
+            f"{w:g}x{h:g} image of --image-size (less than "
+            f"{100 * MIN_EXTENT_FRACTION:g} % of a side); check that it is this sequence's "
+            "frame size (--seqinfo its seqinfo.ini checks it)"
+        )
+    if not ext.contradicts or ext.first_outside is None:
+        return
+    frame, box = ext.first_outside
+    facts = (
+        f"{ext.num_outside} of {ext.num_detections} detections of {det} lie entirely outside "
+        f"a {w:g}x{h:g} image (more than {100 * MAX_OUTSIDE_IMAGE_FRACTION:g} %; first: frame "
+        f"{frame}, box x1={box[0]:.0f} y1={box[1]:.0f} x2={box[2]:.0f} y2={box[3]:.0f}; "
+        f"the boxes reach x={ext.extent[0]:.0f}, y={ext.extent[1]:.0f})"
+    )
+    if origin == "--image-size":
+        flip = image_extent(det, (h, w), frames=frames, scores=scores)
+        swapped = f"; W and H swapped? --image-size {h:g} {w:g} fits them" if (
+            not flip.contradicts) else ""  # fmt: skip
+        raise CommandError(
+            f"--image-size {w:g} {h:g}: {facts}{swapped}; give this sequence's frame size "
+            "(--image-size W H, or --seqinfo its seqinfo.ini)",
+            2,
+        )
+    raise CommandError(
+        f"{origin} (imWidth={w:g}, imHeight={h:g}) does not fit its detections: {facts}; "
+        "check that the detections are of this sequence and in its pixels (not of a resized "
+        "frame)"
+    )
+
+
+def _resolve_min_score(args: argparse.Namespace) -> tuple[float, str]:
+    """Return ``apply``'s score threshold (--min-score, else the model's) and its origin."""
+    from ..calibration import fitted_min_score
+
+    fitted = fitted_min_score(args.model)
+    if args.min_score is None:
+        if fitted is None:
+            say(
+                f"note: {args.model} records no min_score: keeping every detection (pass "
+                "--min-score the score threshold of the model's fit data)",
+                quiet=args.quiet,
+            )
+            return 0.0, "default"
+        return fitted, "model"
+    if not 0.0 <= args.min_score <= 1.0:
+        raise CommandError(f"--min-score must lie in [0, 1], got {args.min_score}", 2)
+    if fitted is not None and args.min_score != fitted:
+        lower = (
+            "; the fit never saw the scores in between, so the domain check flags them"
+            if args.min_score < fitted
+            else ""
+        )
+        say(
+            f"note: --min-score {args.min_score:g} differs from the {fitted:g} {args.model} was "
+            f"fitted with{lower}",
+            quiet=args.quiet,
+        )
+    return float(args.min_score), "--min-score"
 
 
 def run_apply(args: argparse.Namespace) -> int:
@@ -353,11 +476,9 @@ def run_apply(args: argparse.Namespace) -> int:
     src: Path = args.detections
     if not src.exists():
         raise CommandError(f"--detections {src}: no such file or folder")
-    if not args.model.is_file():
-        raise CommandError(f"--model {args.model}: no such file (write one with `calibrate fit`)")
-    if not 0.0 <= args.min_score <= 1.0:
-        raise CommandError(f"--min-score must lie in [0, 1], got {args.min_score}", 2)
+    _check_model_path(args.model)
     model = load_model(args.model)
+    min_score, min_score_from = _resolve_min_score(args)
     record: RunRecord | None = None
     if src.is_dir():
         if args.seqinfo is not None:
@@ -368,6 +489,8 @@ def run_apply(args: argparse.Namespace) -> int:
             raise CommandError(str(exc)) from None
         jobs = [(n, p, args.output / f"{n}.txt") for n, p in found]
         sizes = [_image_size(args, det, name, False) for name, det, _ in jobs]
+        for (_, det, _), (size, origin) in zip(jobs, sizes, strict=True):
+            _check_extent(det, size, origin, scores=args.scores)
         prepare_output_dir(args.output)
         record = RunRecord(
             args.output,
@@ -377,7 +500,7 @@ def run_apply(args: argparse.Namespace) -> int:
                 "model_sha256": file_digest(args.model),
                 "image_size": args.image_size,
                 "gt": None if args.gt is None else os.fspath(args.gt.resolve()),
-                "min_score": args.min_score,
+                "min_score": min_score,
                 "scores": args.scores,
             },
             overwrite=args.overwrite,
@@ -387,6 +510,7 @@ def run_apply(args: argparse.Namespace) -> int:
         jobs = [(sequence_name(src), src, args.output)]
         prepare_output_file(args.output, overwrite=args.overwrite)
         sizes = [_image_size(args, src, jobs[0][0], True)]
+        _check_extent(src, *sizes[0], scores=args.scores)
     report: dict[str, Any] = {}
     skipped = 0
     if record is not None:
@@ -405,13 +529,13 @@ def run_apply(args: argparse.Namespace) -> int:
         check = DomainCheck(getattr(model, "fit_range", None))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DomainShiftWarning)  # printed below as one line
-            n = apply_model(model, det, out, size, min_score=args.min_score,
+            n = apply_model(model, det, out, size, min_score=min_score,
                             scores=args.scores, domain_check=check)  # fmt: skip
         if record is not None:
             record.mark_done(name, facts)
         say(
             f"{n} detections with covariances -> {out} (image size {size[0]:g}x{size[1]:g} "
-            f"from {origin})",
+            f"from {origin}; scores >= {min_score:g}{SCORE_FROM[min_score_from]})",
             quiet=args.quiet,
         )
         domain = check.report()
@@ -422,6 +546,8 @@ def run_apply(args: argparse.Namespace) -> int:
             "detections": n,
             "image_size": size,
             "image_size_from": origin,
+            "min_score": min_score,
+            "min_score_from": min_score_from,
             "domain_check": domain.to_dict() if domain is not None else None,
         }
     if record is not None and record.resumed:
@@ -431,11 +557,19 @@ def run_apply(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_model_path(path: Path) -> None:
+    if not path.is_file():
+        raise CommandError(f"--model {path}: no such file (write one with `calibrate fit`)")
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate evaluate``."""
-    from ..calibration import MatchedDetections, evaluate_model, load_model
+    from ..calibration import MatchedDetections, evaluate_model, fitted_min_score, load_model
 
+    _check_model_path(args.model)
     model = load_model(args.model)
+    if args.min_score is None:
+        args.min_score = fitted_min_score(args.model)
     parts = _collect(args)[1]
     out: dict[str, Any] = {}
     for part in [*parts, MatchedDetections.concatenate(parts)]:
