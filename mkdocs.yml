@@ -42,6 +42,7 @@ nav:
   - Home: index.md
   - Guides:
       - Trackers: trackers.md
+      - Specification: spec.md
       - Conventions: conventions.md
       - Input policy: input_policy.md
       - File formats: formats.md

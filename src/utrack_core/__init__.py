@@ -7,6 +7,9 @@ NumPy is the only runtime dependency. The public surface is listed in ``__all__`
 The trackers, their configurations and :class:`Tracks` are loaded on first access
 (PEP 562 module ``__getattr__``), so ``import utrack_core`` costs only the input types and
 the errors; it never imports SciPy, lap or numba (tests/core/test_imports.py).
+
+"SPEC section N" in the docstrings cites section N of the algorithm specification,
+``docs/spec.md`` in the repository (the documentation site's Specification page).
 """
 
 from __future__ import annotations
