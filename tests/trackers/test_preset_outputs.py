@@ -1,13 +1,20 @@
 """The presets' outputs on the bundled sample, pinned: ``variant="paper"`` must not drift.
 
-The digests were recorded from the code after the tau2-on-births fix (SPEC 2: on an empty
-tracker births pass tau1 alone), which changed the paper presets' output once on purpose
-(docs/results_mot17.md); any later change to them is a regression. The calibrated
-variant is pinned as well, so that its documented numbers stay reproducible.
+Each digest hashes every field a user reads, frame by frame: ids, boxes *and* output
+covariances (STYLE rule 32; the covariances joined after a planted 20 % error in them
+passed every test). They pin the NumPy kernels' output (``backend=numpy``) for every preset
+of :mod:`utrack_core.presets`: the baselines, and UncertaintyTrack's paper (as published and
+``released``) and calibrated variants, on both datasets' settings. Any change to a paper
+or baseline preset's output is a regression (STYLE rule 28); a deliberate change of a
+pinned preset is announced in the changelog with its before/after numbers.
+
+To regenerate after a deliberate change (the current code is the reference):
+``PYTHONPATH=src python -m tests.trackers.test_preset_outputs`` prints ``EXPECTED``.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 
 import numpy as np
@@ -16,22 +23,57 @@ import pytest
 from utrack_core.calibration import apply_to_detections, load_model
 from utrack_core.cli.demo import sample_dir
 from utrack_core.io import iter_frames, read_detections, read_seqinfo
+from utrack_core.presets import VARIANTS
 from utrack_core.runner import build_tracker, track_frames, tracker_config
 
 SINGLE_BACKEND = True  # one backend: the digest pins the NumPy kernels' exact output
 
+#: Rounding before hashing: boxes to 1e-4 px, covariances to 1e-3 px^2. Far coarser than
+#: the rounding-level differences of an equivalent computation (1e-12 relative), far finer
+#: than any change worth noticing.
+BOX_DECIMALS, COV_DECIMALS = 4, 3
+
+#: "tracker/dataset[/variant]" -> digest; ``variant="paper"`` is the published preset, and
+#: "paper-released" the same with ``released=True``. Baselines have no variant. On this
+#: one-class sample the bdd100k baselines and calibrated variants (class-aware, MOT17's
+#: thresholds) equal their mot17 digests.
 EXPECTED = {
-    ("ut-bytetrack", "paper"):
-        "c97bfa2dcd82210f6486139233b3e43c4ac12463b26b69ef30a06318686a56b9",
-    ("ut-ocsort", "paper"):
-        "6650770578cb2286527a1d7b8a085e42a59f48bf192e90aca19248cf2ce489dc",
-    ("ut-bytetrack", "calibrated"):
-        "8c05a2d03cd5f06a9ac59a69979e10097e9a03a9ecb50d3285c0fd21d1914a86",
-    ("ut-ocsort", "calibrated"):
-        "97486d2ac586a70f380eb6862a59138d6904ff950295a938e68c0422cf8f1eff",
+    "bytetrack/mot17":
+        "617d66c923a6430e0b7a08a38755a9874b20069689267e21ee4002b4d4fa3cf8",
+    "ut-bytetrack/mot17/paper":
+        "1319b59a73281dd7db4fecfe030316a1933ec906b6196f853f5f8a42495eedd8",
+    "ut-bytetrack/mot17/calibrated":
+        "27ffb7a871d7048e7fa7274e119892cf195251de7e85a8c4e6408e4cb4e911f1",
+    "ut-bytetrack/mot17/paper-released":
+        "c19d42234711ef6a9a7405a4bd76073869fde949c00ef69a76164720cbc9533a",
+    "bytetrack/bdd100k":
+        "617d66c923a6430e0b7a08a38755a9874b20069689267e21ee4002b4d4fa3cf8",
+    "ut-bytetrack/bdd100k/paper":
+        "d3f4ee50043333a6ae8dacdf71b610eb22a92eb6f972b630361ce5390b00f494",
+    "ut-bytetrack/bdd100k/calibrated":
+        "27ffb7a871d7048e7fa7274e119892cf195251de7e85a8c4e6408e4cb4e911f1",
+    "ut-bytetrack/bdd100k/paper-released":
+        "2b2af12975b948adb1da8727c914be91033628e5a5664c63b7727c8e05ab9342",
+    "ocsort/mot17":
+        "f60e944b512228accf5131f192a208dfe2e69b35db66ba3d5a624f77f846f573",
+    "ut-ocsort/mot17/paper":
+        "0c0765c947811c2e6409f5a948de1884bee19103ca511cc97a877195a96ce0a9",
+    "ut-ocsort/mot17/calibrated":
+        "f71a13685c359701b40ae9332f30d8cb79065359e3eb9fae885ac6566bc92be9",
+    "ut-ocsort/mot17/paper-released":
+        "c4050ae36953876b9854767563341252ab2431c58551f774fd4adeeefb2a9242",
+    "ocsort/bdd100k":
+        "f60e944b512228accf5131f192a208dfe2e69b35db66ba3d5a624f77f846f573",
+    "ut-ocsort/bdd100k/paper":
+        "339769029004f93ade6e071fe3c9152cdb8f77381b8fc383cb44f778a2af8b58",
+    "ut-ocsort/bdd100k/calibrated":
+        "f71a13685c359701b40ae9332f30d8cb79065359e3eb9fae885ac6566bc92be9",
+    "ut-ocsort/bdd100k/paper-released":
+        "6570cb80b3750cfb2fe0ceb56f54b81fc4d757752fb7e266082dacfad99313d0",
 }
 
 
+@functools.cache  # read once per session: Detections are immutable
 def _frames():
     src = sample_dir()
     info = read_seqinfo(src / "seqinfo.ini")
@@ -43,16 +85,49 @@ def _frames():
     ]
 
 
-def digest(name: str, variant: str) -> str:
+def _preset(key: str) -> tuple[str, str, str, bool]:
+    """``(tracker, dataset, variant, released)`` of an EXPECTED key."""
+    name, dataset, *rest = key.split("/")
+    variant = rest[0] if rest else "paper"
+    return name, dataset, variant.removesuffix("-released"), variant.endswith("-released")
+
+
+def digest(key: str) -> str:
+    name, dataset, variant, released = _preset(key)
+    cfg = tracker_config(
+        name, dataset=dataset, variant=variant, released=released,  # type: ignore[arg-type]
+        overrides=["solver=numpy", "backend=numpy"],
+    )
     h = hashlib.sha256()
-    tracker = build_tracker(tracker_config(name, variant=variant, overrides=["solver=numpy"]))
-    for frame, tracks in track_frames(tracker, _frames()):
+    for frame, tracks in track_frames(build_tracker(cfg), _frames()):
         h.update(np.int64(frame).tobytes())
         h.update(tracks.ids.astype(np.int64).tobytes())
-        h.update(np.round(tracks.boxes, 4).tobytes())
+        h.update(np.round(tracks.boxes, BOX_DECIMALS).tobytes())
+        # + 0.0 turns a rounded -0.0 into 0.0: the sign of a zero is not an output change.
+        h.update((np.round(tracks.covariances, COV_DECIMALS) + 0.0).tobytes())
     return h.hexdigest()
 
 
-@pytest.mark.parametrize(("name", "variant"), list(EXPECTED))
-def test_preset_output_is_pinned(name: str, variant: str) -> None:
-    assert digest(name, variant) == EXPECTED[(name, variant)]
+def _keys() -> list[str]:
+    keys = []
+    for tracker in ("bytetrack", "ocsort"):
+        for dataset in ("mot17", "bdd100k"):
+            keys.append(f"{tracker}/{dataset}")
+            keys += [f"ut-{tracker}/{dataset}/{v}" for v in (*VARIANTS, "paper-released")]
+    return keys
+
+
+def test_every_preset_is_pinned() -> None:
+    assert sorted(EXPECTED) == sorted(_keys())
+
+
+@pytest.mark.parametrize("key", list(EXPECTED))
+def test_preset_output_is_pinned(key: str) -> None:
+    assert digest(key) == EXPECTED[key]
+
+
+if __name__ == "__main__":  # regenerate EXPECTED (see the module docstring)
+    print("EXPECTED = {")
+    for key in _keys():
+        print(f'    "{key}":\n        "{digest(key)}",')
+    print("}")
