@@ -225,7 +225,7 @@ def test_write_half_split_gt_errors(tmp_path: Path) -> None:
     with pytest.raises(UtrackError, match="split of its frames is empty"):
         write_half_split_gt(tmp_path / "c", tmp_path / "o")
     _make_seq(tmp_path / "d", "S", 4, gt="1,1,0,0\n")
-    with pytest.raises(FormatError, match="need 9 columns"):
+    with pytest.raises(FormatError, match=r"gt\.txt:1: expected at least 9 comma-separated"):
         write_half_split_gt(tmp_path / "d", tmp_path / "o")
     with pytest.raises(UtrackError, match="not found"):
         write_half_split_gt(tmp_path / "d", tmp_path / "o", sequences=["T"])

@@ -60,9 +60,14 @@ def seqinfo_length(info: dict[str, str], path: Path) -> int:
 
 
 def write_seqinfo(path: Path, info: dict[str, str]) -> None:
-    """Write ``info`` as a ``[Sequence]`` section, one ``key=value`` per line, LF endings."""
-    text = f"[{_SECTION}]\n" + "".join(f"{key}={value}\n" for key, value in info.items())
-    path.write_text(text, encoding="utf-8", newline="\n")
+    """Write ``info`` as a ``[Sequence]`` section, one ``key=value`` per line, LF endings.
+
+    The file is written atomically.
+    """
+    from ..io.atomic import atomic_write
+
+    with atomic_write(path) as fh:
+        fh.write(f"[{_SECTION}]\n" + "".join(f"{key}={value}\n" for key, value in info.items()))
 
 
 def find_sequences(root: Path, sequences: Sequence[str] | None) -> list[str]:

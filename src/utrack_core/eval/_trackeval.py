@@ -64,6 +64,16 @@ def _first_reason(captured: str) -> str:
     return " ".join(text.split())
 
 
+#: Longest TrackEval reason quoted in an error (some list every frame of a sequence).
+_MAX_REASON = 240
+
+
+def _one_line(text: str) -> str:
+    """TrackEval's text on one line, cut to :data:`_MAX_REASON` characters."""
+    flat = " ".join(text.split())
+    return flat if len(flat) <= _MAX_REASON else flat[: _MAX_REASON - 3].rstrip(" ,") + "..."
+
+
 @contextlib.contextmanager
 def trackeval_errors(trackeval: Any, what: str) -> Iterator[None]:
     """Silence TrackEval's printing and turn its exceptions into :class:`UtrackError`.
@@ -81,10 +91,11 @@ def trackeval_errors(trackeval: Any, what: str) -> Iterator[None]:
             yield
     except trackeval.utils.TrackEvalException as exc:
         _close_files_left_open(exc)
+        reason = _one_line(str(exc))
         detail = _first_reason(buffer.getvalue())
-        message = f"TrackEval could not evaluate {what}: {exc}"
-        if detail and detail != str(exc):
-            message += f" ({detail})"
+        message = f"TrackEval could not evaluate {what}: {reason}"
+        if detail and detail != reason:
+            message += f" ({_one_line(detail)})"
         raise UtrackError(message) from None
     finally:
         captured = buffer.getvalue()

@@ -33,6 +33,9 @@ import numpy.typing as npt
 
 from .._typing import FloatArray
 from ..errors import FormatError, UtrackError
+from ..io.atomic import atomic_write
+from ..io.mot import read_mot_ground_truth_rows
+from ._mot_checks import check_gt_frames
 from ._seqinfo import SEQINFO_NAME, find_sequences, read_seqinfo, seqinfo_length, write_seqinfo
 
 __all__ = [
@@ -51,6 +54,8 @@ _SPLITS: tuple[str, ...] = get_args(FrameSplit)
 #: Columns of a MOTChallenge gt row that :func:`write_half_split_gt` needs:
 #: frame, id, x, y, w, h, conf (0 = ignore), class, visibility.
 _GT_COLUMNS = 9
+#: Columns of a MOT15 gt row: frame, id, x, y, w, h, conf, X, Y, Z (world coordinates).
+_MOT15_COLUMNS = 10
 #: Name of the seqmap file written next to the sequence folders (TrackEval's format).
 SEQMAP_NAME = "seqmap.txt"
 
@@ -241,6 +246,17 @@ def slice_mot_file(
         raise UtrackError(f"input file {src_path} does not exist")
     if dst_path.exists() and dst_path.resolve() == src_path.resolve():
         raise UtrackError(f"dst must differ from src, both are {src_path}")
+    kept = _split_lines(src_path, num_frames, first, last, renumber=renumber)
+    dst_path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(dst_path) as fh:
+        fh.write("".join(kept))
+    return len(kept)
+
+
+def _split_lines(
+    src_path: Path, num_frames: int, first: int, last: int, *, renumber: bool
+) -> list[str]:
+    """Return the lines of `src_path` whose frame lies in ``first ... last``, text as it is."""
     kept: list[str] = []
     with src_path.open(encoding="utf-8") as fh:
         for lineno, line in enumerate(fh, start=1):
@@ -261,13 +277,19 @@ def slice_mot_file(
                 if renumber:
                     text = f"{frame - first + 1}{sep}{rest}"
                 kept.append(text + "\n")
-    dst_path.parent.mkdir(parents=True, exist_ok=True)
-    dst_path.write_text("".join(kept), encoding="utf-8", newline="\n")
-    return len(kept)
+    return kept
 
 
-def _split_gt_text(gt_path: Path, first: int, last: int) -> str:
-    """Format the split's gt rows as ByteTrack's ``gt_{split}.txt`` does."""
+def _split_gt_text(
+    gt_path: Path, rows: FloatArray, num_frames: int, first: int, last: int
+) -> str:
+    """Format the split's gt rows as ByteTrack's ``gt_{split}.txt`` does (MOT16/17/20).
+
+    MOT15's 10 columns (``conf, X, Y, Z`` world coordinates after the box) have no class
+    and visibility to write that way: their lines are kept as they are, frames renumbered.
+    """
+    if rows.shape[1] == _MOT15_COLUMNS:
+        return "".join(_split_lines(gt_path, num_frames, first, last, renumber=True))
     text = gt_path.read_text(encoding="utf-8")
     if not text.strip():
         return ""
@@ -306,6 +328,7 @@ def write_half_split_gt(
     * ``out_dir/<seq>/gt/gt.txt``: the gt rows whose frame lies in the split, in file
       order, frames renumbered from 1, as ``frame,id,x,y,w,h,conf,class,visibility`` with
       integer columns and ``%.6f`` visibility (ByteTrack's ``gt_val_half.txt`` format);
+      MOT15's 10-column rows keep their text, but for the frame;
     * ``out_dir/<seq>/seqinfo.ini``: the original keys in order, ``seqLength`` replaced by
       the split length;
     * ``out_dir/seqmap.txt``: ``name`` then one sequence per line.
@@ -315,7 +338,9 @@ def write_half_split_gt(
     mot_dir : str or PathLike
         Folder of sequences, e.g. ``MOT17/train``.
     out_dir : str or PathLike
-        Destination, created if needed; existing files of the same names are replaced.
+        Destination, created if needed; existing files of the same names are replaced,
+        each atomically (:func:`~utrack_core.io.atomic.atomic_write`). Every input is
+        read and checked before the first file is written.
     split : {"second_half", "first_half", "all"}, default "second_half"
         See :func:`half_split_range`. ``"second_half"`` gives ``gt_val_half``,
         ``"first_half"`` ByteTrack's ``gt_train_half``.
@@ -334,7 +359,9 @@ def write_half_split_gt(
         If a folder, ``gt/gt.txt`` or ``seqinfo.ini`` is missing, or the split of a
         sequence is empty.
     FormatError
-        If a ``gt.txt`` or ``seqinfo.ini`` cannot be parsed.
+        If a ``seqinfo.ini`` cannot be parsed, or a ``gt.txt`` row is malformed or has a
+        frame beyond ``seqLength`` (``path:line: ...``; such rows would silently drop out
+        of the split).
 
     Notes
     -----
@@ -346,26 +373,31 @@ def write_half_split_gt(
     _check_split(split)
     root = Path(mot_dir)
     names = find_sequences(root, sequences)
-    jobs: list[tuple[str, Path, dict[str, str], int, int]] = []
+    jobs: list[tuple[str, Path, dict[str, str], int, int, int]] = []
     for name in names:
         ini_path = root / name / SEQINFO_NAME
         info = read_seqinfo(ini_path)
-        first, last = half_split_range(seqinfo_length(info, ini_path), split)
+        length = seqinfo_length(info, ini_path)
+        first, last = half_split_range(length, split)
         if last < first:
             raise UtrackError(f"sequence {name}: the {split} split of its frames is empty")
         gt_path = root / name / "gt" / "gt.txt"
         if not gt_path.is_file():
             raise UtrackError(f"missing ground truth: {gt_path} does not exist")
-        jobs.append((name, gt_path, info, first, last))
+        jobs.append((name, gt_path, info, length, first, last))
+    texts = {}
+    for name, gt_path, _, length, first, last in jobs:  # every input is read before any write
+        rows, lines = read_mot_ground_truth_rows(gt_path)
+        check_gt_frames(gt_path, rows, lines, length, ini_path=root / name / SEQINFO_NAME)
+        texts[name] = _split_gt_text(gt_path, rows, length, first, last)
     out_root = Path(out_dir)
-    for name, gt_path, info, first, last in jobs:
-        text = _split_gt_text(gt_path, first, last)
+    for name, _, info, _, first, last in jobs:
         seq_out = out_root / name
         (seq_out / "gt").mkdir(parents=True, exist_ok=True)
-        (seq_out / "gt" / "gt.txt").write_text(text, encoding="utf-8", newline="\n")
+        with atomic_write(seq_out / "gt" / "gt.txt") as fh:
+            fh.write(texts[name])
         write_seqinfo(seq_out / SEQINFO_NAME, {**info, "seqLength": str(last - first + 1)})
     out_root.mkdir(parents=True, exist_ok=True)
-    (out_root / SEQMAP_NAME).write_text(
-        "name\n" + "".join(f"{name}\n" for name in names), encoding="utf-8", newline="\n"
-    )
+    with atomic_write(out_root / SEQMAP_NAME) as fh:
+        fh.write("name\n" + "".join(f"{name}\n" for name in names))
     return names

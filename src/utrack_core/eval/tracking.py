@@ -16,13 +16,15 @@ import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 from ..errors import UtrackError
 from ..parallel import ParallelConfig
+from ._mot_checks import check_gt_file, check_result_file, cli_split
 from ._scalabel import load_videos, write_trackeval_files
 from ._seqinfo import SEQINFO_NAME, find_sequences, read_seqinfo, seqinfo_length
 from ._trackeval import evaluate_dataset, import_trackeval, trackeval_errors
+from .half_split import FrameSplit, half_split_range, write_half_split_gt
 from .results import EvaluationResult
 
 __all__ = [
@@ -61,47 +63,6 @@ def _suffix_hint(res_root: Path, missing: Sequence[str]) -> str:
     return ""
 
 
-def _check_result_file(path: Path, seq_length: int, ini: Path) -> None:
-    """Validate a result file (path:line errors) and its frames against ``seqLength``."""
-    from ..io import read_mot_results
-
-    frames = [f for f, _ in read_mot_results(path)]
-    if frames and frames[-1] > seq_length:
-        raise UtrackError(
-            f"{path}: has frame {frames[-1]}, beyond seqLength={seq_length} of {ini}; results "
-            "of a half split must be evaluated against that half's ground truth (frames "
-            "renumbered from 1), or tracked with --split so that they are renumbered"
-        )
-
-
-def _check_gt_ids(path: Path, pedestrians_only: bool) -> None:
-    """Name the first negative track id among the ground-truth rows TrackEval keeps.
-
-    TrackEval indexes its id maps by id, so a negative one crashes it or wraps around; it
-    drops zero-marked rows (``conf == 0``) and, with `pedestrians_only` (its preprocessing,
-    MOT16/17/20), rows of other classes before building them, so those may carry any id.
-    Only these columns are looked at: the rest is TrackEval's to judge, as before.
-    """
-    with open(path, "rb") as fh:
-        for number, raw in enumerate(fh, start=1):
-            parts = raw.split(b",")
-            if len(parts) < 7:
-                continue
-            try:
-                track = float(parts[1])
-                kept = float(parts[6]) != 0.0
-                if kept and pedestrians_only and len(parts) > 7:
-                    kept = float(parts[7]) == 1.0
-            except ValueError:
-                continue
-            if track < 0 and kept:
-                got = parts[1].decode(errors="replace").strip()
-                raise UtrackError(
-                    f"{path}:{number}: track id must be >= 0, got {got} (TrackEval indexes "
-                    "its id maps by id; a negative one crashes it or wraps around)"
-                )
-
-
 def evaluate_mot_challenge(
     gt_dir: str | os.PathLike[str],
     results_dir: str | os.PathLike[str],
@@ -109,6 +70,7 @@ def evaluate_mot_challenge(
     sequences: Sequence[str] | None = None,
     benchmark: MOTBenchmark = "MOT17",
     preprocess: bool = True,
+    split: FrameSplit = "all",
     parallel: ParallelConfig | None = None,
 ) -> EvaluationResult:
     """Score MOTChallenge result files with TrackEval's ``MotChallenge2DBox``.
@@ -123,23 +85,33 @@ def evaluate_mot_challenge(
     results_dir : str or PathLike
         One result file per sequence, ``<seq>.txt``, MOTChallenge rows
         ``frame,id,x,y,w,h,score,-1,-1,-1`` (``x, y`` top-left corner, pixels; frames
-        numbered like the gt). Files of other sequences are ignored. Nothing is written
-        to this folder or to `gt_dir`.
+        numbered like the gt, or like the split's gt with `split`). Files of other
+        sequences are ignored. Nothing is written to this folder or to `gt_dir`.
     sequences : sequence of str, optional
         Sequence folder names to evaluate; default every subfolder of `gt_dir` holding a
         ``seqinfo.ini`` or a ``gt/`` folder.
     benchmark : {"MOT17", "MOT16", "MOT20", "MOT15"}, default "MOT17"
         TrackEval's ``BENCHMARK``: selects the distractor classes (MOT17/16: person on
         vehicle 2, static person 7, distractor 8, reflection 12; MOT20 adds non-MOT
-        vehicle 6) and, for MOT15, no preprocessing at all.
+        vehicle 6) and, for MOT15, no preprocessing at all. With `preprocess`, the gt's
+        layout must be the benchmark's: 9 columns with a class (MOT16/17/20) or 10 without
+        (MOT15); the wrong one changes the scores, so it is refused.
     preprocess : bool, default True
         TrackEval's ``DO_PREPROC``: remove tracker boxes matched (IoU >= 0.5) to distractor
         gt, and ignore gt rows with ``conf == 0`` and non-pedestrian classes. The
         MOTChallenge rules; the reference numbers use it.
+    split : {"all", "first_half", "second_half"}, default "all"
+        Score results of one half of each sequence (frames renumbered from 1, as
+        ``utrack track --split`` writes them) against `gt_dir` holding the *full*
+        sequences (``MOT17/train``): the split's ground truth is built with
+        :func:`~utrack_core.eval.write_half_split_gt` in a temporary folder, removed
+        afterwards, so ``"second_half"`` gives exactly the scores against ByteTrack's
+        ``gt_val_half``. See :func:`~utrack_core.eval.half_split_range`.
     parallel : ParallelConfig, optional
         Evaluate the sequences on local worker processes or Ray
-        (:mod:`utrack_core.parallel`; the folders must be visible to the workers); default
-        one after the other in this process. Same scores either way.
+        (:mod:`utrack_core.parallel`; the folders, and with `split` the temporary folder of
+        this machine, must be visible to the workers); default one after the other in this
+        process. Same scores either way.
 
     Returns
     -------
@@ -151,10 +123,14 @@ def evaluate_mot_challenge(
     ------
     UtrackError
         If a folder, a ``gt.txt``, a ``seqinfo.ini`` or a result file is missing (the
-        message lists them), or TrackEval rejects the data (e.g. a frame beyond
-        ``seqLength``, an id twice in one frame).
+        message lists them), a result file has a frame beyond the sequence (or split), or
+        the split of a sequence is empty.
     FormatError
-        If a ``seqinfo.ini`` has no valid ``seqLength``.
+        ``path:line: ...`` if a ``seqinfo.ini`` has no valid ``seqLength``, or a gt or
+        result file breaks what TrackEval accepts: a malformed row, an id twice in one
+        frame, a negative id, a gt frame beyond ``seqLength``, a gt layout of another
+        benchmark (MOT17 gt with ``benchmark="MOT15"`` or the reverse), a gt class outside
+        1..13, or a result row whose column 8 (class) is above 1.
     ImportError
         If TrackEval (or SciPy) is not installed; the message says
         ``pip install 'utrack-core[eval]'``.
@@ -201,12 +177,75 @@ def evaluate_mot_challenge(
             "subset with --sequences)"
             + _suffix_hint(res_root, [n for n in names if not (res_root / f"{n}.txt").is_file()])
         )
-    for name in names:  # TrackEval fails on these with a traceback that names no file
-        _check_gt_ids(gt_root / name / "gt" / "gt.txt", preprocess and benchmark != "MOT15")
-        _check_result_file(res_root / f"{name}.txt", lengths[name], gt_root / name / SEQINFO_NAME)
+    if split not in get_args(FrameSplit):
+        raise UtrackError(f"split must be one of {list(get_args(FrameSplit))}, got {split!r}")
+    scored = _check_inputs(gt_root, res_root, lengths, benchmark, preprocess, split)
     if res_root.name == "":
         raise UtrackError("results_dir may not be the file-system root")
     trackeval = import_trackeval("evaluate_mot_challenge")
+    what = f"{res_root} against {gt_root}" + ("" if split == "all" else f" ({cli_split(split)})")
+    if split == "all":
+        return _run_mot_challenge(trackeval, gt_root, res_root, scored, benchmark, preprocess,
+                                  parallel, what)
+    with tempfile.TemporaryDirectory(prefix="utrack-split-gt-") as tmp:
+        write_half_split_gt(gt_root, tmp, split=split, sequences=names)
+        return _run_mot_challenge(trackeval, Path(tmp), res_root, scored, benchmark, preprocess,
+                                  parallel, what)
+
+
+def _check_inputs(
+    gt_root: Path,
+    res_root: Path,
+    lengths: dict[str, int],
+    benchmark: str,
+    preprocess: bool,
+    split: FrameSplit,
+) -> dict[str, int]:
+    """Check every gt and result file as TrackEval would, naming file and line.
+
+    TrackEval fails on these with a traceback or a message that names no file. Returns the
+    number of frames each sequence is scored on (``seqLength``, or the split's length).
+    """
+    scored: dict[str, int] = {}
+    for name, length in lengths.items():
+        ini = gt_root / name / SEQINFO_NAME
+        check_gt_file(gt_root / name / "gt" / "gt.txt", length, ini,
+                      benchmark=benchmark, preprocess=preprocess)
+        if split == "all":
+            scored[name] = length
+            where = f"seqLength={length} of {ini}"
+            hint = (
+                "results of a whole sequence are scored against its full ground truth (e.g. "
+                "--gt MOT17/train), and results of `utrack track --split second-half` with "
+                "--split second-half there"
+            )
+        else:
+            first, last = half_split_range(length, split)
+            scored[name] = last - first + 1
+            where = (
+                f"the {scored[name]} frames of the {cli_split(split)} split of {name} "
+                f"(original frames {first}-{last} of seqLength={length}, {ini})"
+            )
+            hint = (
+                f"--split {cli_split(split)} scores results numbered from 1 within that half, "
+                "as `utrack track --split` writes them; results of whole sequences need "
+                "--split all"
+            )
+        check_result_file(res_root / f"{name}.txt", scored[name], where, hint)
+    return scored
+
+
+def _run_mot_challenge(
+    trackeval: Any,
+    gt_root: Path,
+    res_root: Path,
+    lengths: dict[str, int],
+    benchmark: str,
+    preprocess: bool,
+    parallel: ParallelConfig | None,
+    what: str,
+) -> EvaluationResult:
+    """Run ``MotChallenge2DBox`` on checked inputs (gt folder in TrackEval's layout)."""
     config = {
         "GT_FOLDER": str(gt_root),
         "TRACKERS_FOLDER": str(res_root.parent),
@@ -224,9 +263,8 @@ def evaluate_mot_challenge(
         "GT_LOC_FORMAT": "{gt_folder}/{seq}/gt/gt.txt",
         "SKIP_SPLIT_FOL": True,
     }
-    with trackeval_errors(trackeval, f"{res_root} against {gt_root}"):
+    with trackeval_errors(trackeval, what):
         dataset = trackeval.datasets.MotChallenge2DBox(config)
-        what = f"{res_root} against {gt_root}"
         return evaluate_dataset(
             trackeval, dataset, res_root.name, benchmark=benchmark, parallel=parallel, what=what
         )

@@ -40,6 +40,7 @@ from .mot import (
     ScoreMode,
     read_mot_detections,
     read_mot_ground_truth,
+    read_mot_ground_truth_rows,
     read_mot_results,
     write_mot_results,
 )
@@ -66,6 +67,7 @@ __all__ = [
     "read_detections",
     "read_mot_detections",
     "read_mot_ground_truth",
+    "read_mot_ground_truth_rows",
     "read_mot_results",
     "read_seqinfo",
     "sequence_name",

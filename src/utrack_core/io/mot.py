@@ -41,6 +41,7 @@ __all__ = [
     "ScoreMode",
     "read_mot_detections",
     "read_mot_ground_truth",
+    "read_mot_ground_truth_rows",
     "read_mot_results",
     "write_mot_results",
 ]
@@ -333,6 +334,20 @@ def read_mot_ground_truth(
     (1, [1, 2], [True, False], [7, 1], [912.0, 484.0, 1009.0, 593.0])
     """
     name = os.fspath(path)
+    values, numbers, boxes = _gt_table(name)
+    conf = values[:, 6]
+    n = len(values)
+    if values.shape[1] == 9:
+        labels, visibility = values[:, 7].astype(np.int64), values[:, 8]
+    else:
+        labels, visibility = np.full(n, UNKNOWN, dtype=np.int64), np.full(n, float(UNKNOWN))
+    return _annotation_frames(
+        name, frames, values, numbers, boxes, conf, labels, visibility, conf == 0
+    )
+
+
+def _gt_table(name: str) -> tuple[FloatArray, IntArray, FloatArray]:
+    """Read and check a gt.txt: its rows, their line numbers and the xyxy boxes."""
     values, numbers = _read_table(name, min_cols=9, layout=_GT_LAYOUT)
     ncols = values.shape[1]
     if ncols not in (9, 10):
@@ -345,7 +360,6 @@ def read_mot_ground_truth(
     boxes, checks = _box_checks(values)
     conf = values[:, 6]
     checks += [_id_check(values), _finite_check(conf, "conf")]
-    n = len(values)
     if ncols == 9:
         cls, vis = values[:, 7], values[:, 8]
         checks += [
@@ -358,16 +372,49 @@ def read_mot_ground_truth(
                 lambda r: f"visibility must lie in [0, 1], got {fmt(vis[r])}",
             ),
         ]
-        raise_first(name, numbers, checks)
-        labels = cls.astype(np.int64)
-        visibility = vis
-    else:
-        raise_first(name, numbers, checks)
-        labels = np.full(n, UNKNOWN, dtype=np.int64)
-        visibility = np.full(n, float(UNKNOWN))
-    return _annotation_frames(
-        name, frames, values, numbers, boxes, conf, labels, visibility, conf == 0
-    )
+    raise_first(name, numbers, checks)
+    return values, numbers, boxes
+
+
+def read_mot_ground_truth_rows(path: str | os.PathLike[str]) -> tuple[FloatArray, IntArray]:
+    r"""Read a MOTChallenge ``gt.txt`` as a table, checked like :func:`read_mot_ground_truth`.
+
+    For checks that must name a line (an evaluator's rules on classes and frames).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        9 columns (MOT16/17/20) or 10 (MOT15), as for :func:`read_mot_ground_truth`.
+
+    Returns
+    -------
+    rows : ndarray of float64, shape (N, 9) or (N, 10)
+        The rows in file order, ``x, y, w, h`` as in the file; shape (0, 9) for a file
+        without rows.
+    lines : ndarray of int64, shape (N,)
+        The 1-based line number of each row.
+
+    Raises
+    ------
+    FormatError
+        As :func:`read_mot_ground_truth`.
+    OSError
+        When the file cannot be read.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> path = os.path.join(tempfile.mkdtemp(), "gt.txt")
+    >>> _ = Path(path).write_text("\n1,1,912,484,97,109,0,7,1\n")
+    >>> rows, lines = read_mot_ground_truth_rows(path)
+    >>> rows.shape, lines.tolist(), rows[0].tolist()
+    ((1, 9), [2], [1.0, 1.0, 912.0, 484.0, 97.0, 109.0, 0.0, 7.0, 1.0])
+    """
+    name = os.fspath(path)
+    values, numbers, _ = _gt_table(name)
+    _check_duplicates(name, values[:, 0].astype(np.int64), values[:, 1].astype(np.int64), numbers)
+    return values, numbers
 
 
 def read_mot_results(
