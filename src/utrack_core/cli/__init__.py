@@ -1,4 +1,4 @@
-"""The ``utrack`` command line: track, eval, calibrate, tune, show, demo, config and warmup.
+"""The ``utrack`` command line: track, eval, gt, calibrate, tune, show, demo, config, warmup.
 
 A thin layer over the library: every subcommand parses its arguments, calls library
 functions and prints. ``main(argv) -> int`` never calls ``sys.exit`` itself, so it can be
@@ -25,7 +25,7 @@ The first thing to try: `utrack demo` (bundled sample, no download)."""
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every subcommand."""
-    from . import calibrate, config, demo, evaluate, show, track, tune, warmup
+    from . import calibrate, config, demo, evaluate, gt, show, track, tune, warmup
 
     parser = argparse.ArgumentParser(
         prog="utrack",
@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"utrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in (track, evaluate, calibrate, tune, show, demo, config, warmup):
+    for module in (track, evaluate, gt, calibrate, tune, show, demo, config, warmup):
         module.add_parser(sub)
     return parser
 

@@ -13,9 +13,11 @@ from ..errors import UtrackError
 from ._common import CommandError, emit_json, write_json
 from ._parallel import add_parallel_arguments, parallel_config
 from .conventions import prepare_output_file
+from .track import SPLITS
 
 EXAMPLES = """examples:
   utrack eval --gt MOT17/val_half --results results/
+  utrack eval --gt MOT17/train --split second-half --results results/   # half-val
   utrack eval --gt MOT17/val_half --results results/ --json scores.json --csv scores.csv
   utrack eval --format bdd100k --gt labels.json --results predictions.json
   utrack eval --gt MOT17/val_half --results results/ --workers 2
@@ -41,7 +43,18 @@ def add_parser(sub: Any) -> None:
         "--benchmark",
         choices=["MOT15", "MOT16", "MOT17", "MOT20"],
         default="MOT17",
-        help="MOTChallenge rules (distractor classes)",
+        help="MOTChallenge rules (distractor classes; default MOT17); must match the "
+        "ground truth: MOT15 for its 10-column gt without classes, MOT16/17/20 for 9 "
+        "columns with a class (a mismatch is refused, as it changes the scores)",
+    )
+    p.add_argument(
+        "--split",
+        choices=sorted(SPLITS),
+        default="all",
+        help="score results of one half of each sequence, as `utrack track --split` writes "
+        "them (frames renumbered from 1), against --gt with the full sequences (e.g. "
+        "MOT17/train); second-half is MOT17 half-val and scores exactly as ByteTrack's "
+        "gt_val_half (`utrack gt split` writes that ground truth)",
     )
     p.add_argument("--sequences", nargs="+", help="evaluate only these sequences")
     p.add_argument("--json", type=Path, dest="json_path", help="write the scores as JSON")
@@ -105,16 +118,54 @@ def _check_coverage(args: argparse.Namespace) -> None:
             continue
         if g.first_frame is None or g.last_frame is None:
             continue
-        span = g.last_frame - g.first_frame + 1
-        covered = min(r.last_frame, g.last_frame) - max(r.first_frame, g.first_frame) + 1
-        if covered < MIN_COVERAGE * span:
+        span = _gt_span(args, name, (g.first_frame, g.last_frame))
+        if span is None:
+            continue
+        lo, hi = span
+        covered = min(r.last_frame, hi) - max(r.first_frame, lo) + 1
+        if covered < MIN_COVERAGE * (hi - lo + 1):
+            split = "" if args.split == "all" else f" of its {args.split} split"
             raise CommandError(
                 f"{res}: results cover frames {r.first_frame}-{r.last_frame}, "
-                f"{100 * max(covered, 0) / span:.0f} % of the ground truth's frames "
-                f"{g.first_frame}-{g.last_frame} ({gt}); results of a half split need the "
-                "ground truth of that half (frames from 1, e.g. gt_val_half), or pass "
-                "--allow-partial to score them anyway"
+                f"{100 * max(covered, 0) / (hi - lo + 1):.0f} % of the ground truth's frames "
+                f"{lo}-{hi}{split} ({gt}); {_coverage_hint(args)}, or pass --allow-partial "
+                "to score them anyway"
             )
+
+
+def _gt_span(
+    args: argparse.Namespace, name: str, frames: tuple[int, int]
+) -> tuple[int, int] | None:
+    """Return the gt's first and last frame as the results number them.
+
+    None leaves the case to the evaluation, which names a missing seqinfo.ini or a gt
+    frame beyond seqLength.
+    """
+    from ..eval import half_split_range
+    from ..eval._seqinfo import read_seqinfo, seqinfo_length
+
+    ini = args.gt / name / "seqinfo.ini"
+    try:
+        length = seqinfo_length(read_seqinfo(ini), ini)
+    except (UtrackError, OSError):
+        return None
+    if frames[1] > length:
+        return None
+    first, last = half_split_range(length, SPLITS[args.split])  # type: ignore[arg-type]
+    lo, hi = max(frames[0], first), min(frames[1], last)
+    return None if hi < lo else (lo - first + 1, hi - first + 1)
+
+
+def _coverage_hint(args: argparse.Namespace) -> str:
+    if args.split == "all":
+        return (
+            "results of `utrack track --split second-half` (frames renumbered from 1) are "
+            "scored with --split second-half and the full ground truth (e.g. --gt MOT17/train)"
+        )
+    return (
+        f"--split {args.split} needs results tracked with that split; results of whole "
+        "sequences need --split all"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -128,6 +179,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--gt {args.gt}: no such file or folder")
     if not args.results.exists():
         raise CommandError(f"--results {args.results}: no such file or folder")
+    if args.format != "mot" and args.split != "all":
+        raise CommandError("--split needs --format mot (BDD100K has no half split)", 2)
     if args.compare is not None:
         if args.format != "mot":
             raise CommandError("--compare needs --format mot (a paired bootstrap over sequences)")
@@ -144,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
             def score(folder: Path) -> Any:
                 return ev.evaluate_mot_challenge(
                     args.gt, folder, sequences=args.sequences, benchmark=args.benchmark,
-                    parallel=parallel,
+                    split=SPLITS[args.split], parallel=parallel,  # type: ignore[arg-type]
                 )
 
             result = score(args.results)
