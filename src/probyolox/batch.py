@@ -8,7 +8,8 @@ processes or on Ray; each worker loads the detector once (a Ray actor per worker
 :func:`~probyolox.runner.run_detection` on the sources it is given, so every file is
 written atomically, resumable from its ``.partial`` file, and identical to the file a
 run on that source alone writes with the same settings (thread count included: torch's
-CPU kernels round differently with other thread counts).
+CPU kernels round differently with other thread counts; ``probyolox detect --workers N``
+gives each worker ``max(1, cores // N)`` threads unless ``--threads`` says otherwise).
 """
 
 from __future__ import annotations
@@ -19,12 +20,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from utrack_core.parallel import ParallelConfig, Task, TaskResult, run_tasks
+from utrack_core.viz.media import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS
 
 from .config import PostprocessConfig
 from .detector import Detector
 from .errors import SourceError
 from .runner import PARTIAL_SUFFIX, run_detection
-from .sources import IMAGE_EXTENSIONS
 
 __all__ = [
     "VIDEO_EXTENSIONS",
@@ -35,9 +36,6 @@ __all__ = [
     "holds_images",
     "is_finished",
 ]
-
-#: File suffixes (case-insensitive) taken as videos in a folder of sources.
-VIDEO_EXTENSIONS = (".avi", ".mp4", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 
 
 def holds_images(folder: str | os.PathLike[str]) -> bool:

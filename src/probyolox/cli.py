@@ -205,6 +205,7 @@ def _detect(args: argparse.Namespace) -> int:
     from .batch import holds_images
     from .detector import Detector, resolve_device
     from .runner import run_detection
+    from .sources import open_source
 
     for option, value in (("--threads", args.threads), ("--batch-size", args.batch_size)):
         if value is not None and value < 1:
@@ -218,6 +219,8 @@ def _detect(args: argparse.Namespace) -> int:
             f"--workers and --ray run the sources of a folder in parallel; {args.source} is "
             "one sequence (give the folder that holds the videos or image folders)"
         )
+    with open_source(args.source):  # not a video (a det.txt...): refused before the model loads
+        pass
     # a folder or a blocked parent is refused now; an existing output is refused by
     # run_detection unless --overwrite, or resumed from its .partial file
     prepare_output_file(args.output, overwrite=True)

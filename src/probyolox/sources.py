@@ -17,6 +17,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from utrack_core.errors import UtrackError
+from utrack_core.viz.media import IMAGE_EXTENSIONS, check_video_file
+
 from .errors import SourceError
 
 __all__ = [
@@ -27,9 +30,6 @@ __all__ = [
     "open_source",
     "parse_frame_range",
 ]
-
-#: File suffixes (case-insensitive) read from an image folder.
-IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
 Image = npt.NDArray[np.uint8]
 
@@ -104,12 +104,18 @@ class VideoSource(FrameSource):
     """A video file decoded with OpenCV, sequentially.
 
     Frames before ``start`` are grabbed and skipped, which is exact where container seeking
-    is not.
+    is not. A single image file is read as a one-frame video; anything else that is not a
+    video (a ``det.txt``, which FFmpeg would render as a picture of its text) is refused by
+    :func:`utrack_core.viz.media.check_video_file`.
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         cv2 = _import_cv2()
+        try:
+            check_video_file(self.path, images=True)
+        except UtrackError as exc:
+            raise SourceError(f"{exc}; give a video, an image or a folder of images") from None
         self._cv2 = cv2
         self._capture = cv2.VideoCapture(str(self.path))
         if not self._capture.isOpened():

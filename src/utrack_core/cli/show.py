@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ..errors import UtrackError
 from ._common import CommandError, Progress, say
 from .conventions import parse_frames, prepare_output_file, warn
 
@@ -78,7 +79,9 @@ def add_parser(sub: Any) -> None:
                       help="draw a legend")
     frames = p.add_argument_group("frames")
     src = frames.add_mutually_exclusive_group()
-    src.add_argument("--video", type=Path, metavar="PATH", help="video to draw on (OpenCV)")
+    src.add_argument("--video", type=Path, metavar="PATH",
+                     help="video to draw on (OpenCV; a known video ending such as .avi or .mp4 "
+                     "whose first frame decodes, so a detection file is refused)")
     src.add_argument("--images", type=Path, metavar="DIR",
                      help="folder of images to draw on (sorted by name)")
     frames.add_argument("--size", type=int, nargs=2, metavar=("W", "H"),
@@ -179,7 +182,10 @@ def _open_source(args: argparse.Namespace, layers: list[dict[int, Any]], quiet: 
 
     if args.video is not None:
         _need_file(args.video, "--video")
-        return VideoFrames(args.video)
+        try:
+            return VideoFrames(args.video)
+        except UtrackError as exc:  # e.g. a det.txt given as the video
+            raise CommandError(f"--video {exc}; leave --video out for a blank canvas") from None
     if args.images is not None:
         if not args.images.is_dir():
             raise CommandError(f"--images {args.images}: no such folder")

@@ -33,6 +33,7 @@ from .errors import (
     clear_frame_errors,
     count_errors,
 )
+from .media import VIDEO_EXTENSIONS, check_video_file
 from .plot import UncertaintyPoints, plot_uncertainty, uncertainty_points
 from .render import VideoWriter, encode_png, render_frame, resize_image, write_png
 from .sources import BlankFrames, FrameSource, ImageFolderFrames, VideoFrames
@@ -47,10 +48,12 @@ __all__ = [
     "FrameSource",
     "ImageArray",
     "ImageFolderFrames",
+    "VIDEO_EXTENSIONS",
     "UncertaintyPoints",
     "VideoFrames",
     "VideoWriter",
     "blank_image",
+    "check_video_file",
     "clear_frame_errors",
     "colors",
     "count_errors",

@@ -18,11 +18,9 @@ from ..errors import UtrackError
 from . import colors
 from ._deps import require_cv2, require_pillow
 from .draw import ImageArray, blank_image
+from .media import IMAGE_EXTENSIONS, check_video_file
 
 __all__ = ["IMAGE_EXTENSIONS", "BlankFrames", "FrameSource", "ImageFolderFrames", "VideoFrames"]
-
-#: File name endings an image folder is searched for (case-insensitive).
-IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
 
 class FrameSource:
@@ -172,12 +170,14 @@ class VideoFrames(FrameSource):
     Parameters
     ----------
     path : str or PathLike
-        A video OpenCV can open (``.avi``, ``.mp4``, ...).
+        A video OpenCV can open (``.avi``, ``.mp4``, ...; see
+        :func:`~utrack_core.viz.media.check_video_file`).
 
     Raises
     ------
     UtrackError
-        If OpenCV cannot open the file.
+        If the file is not a video (its ending, a text codec, no decodable first frame)
+        or OpenCV cannot open it.
     ImportError
         If OpenCV is not installed.
     """
@@ -186,6 +186,7 @@ class VideoFrames(FrameSource):
         self.path = Path(path)
         if not self.path.is_file():
             raise UtrackError(f"{self.path}: no such video file")
+        check_video_file(self.path)  # e.g. a det.txt, which FFmpeg would render as text
         cv2 = require_cv2("reading a video")
         self._cv2 = cv2
         self._cap: Any = cv2.VideoCapture(os.fspath(self.path))
