@@ -331,6 +331,13 @@ def _detect_folder(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``probyolox`` command; returns the exit status."""
+    try:
+        import torch  # noqa: F401  - every subcommand needs it; without it, the hint alone
+    except ImportError:
+        from .errors import TORCH_MISSING
+
+        print(f"probyolox: error: {TORCH_MISSING}", file=sys.stderr)
+        return EXIT_ERROR
     args = _parser().parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,

@@ -5,7 +5,10 @@ All subclass ``ValueError`` (bad input), so callers that catch ``ValueError`` ke
 
 from __future__ import annotations
 
-__all__ = ["CheckpointError", "ConfigError", "ProbYOLOXError", "SourceError"]
+__all__ = ["TORCH_MISSING", "CheckpointError", "ConfigError", "ProbYOLOXError", "SourceError"]
+
+#: What to do when torch is not installed (the pin matches pyproject.toml's ``detector`` extra).
+TORCH_MISSING = "probyolox needs PyTorch: pip install 'utrack-core[detector]' (torch==2.13.0)"
 
 
 class ProbYOLOXError(ValueError):
