@@ -104,27 +104,34 @@ def from_supervision(detections: Any, covariances: npt.ArrayLike | None = None) 
     )
 
 
-def to_supervision(tracks: Tracks) -> Any:
+def to_supervision(tracks: Tracks, *, detections: Detections | None = None) -> Any:
     """Convert a tracker's :class:`~utrack_core.Tracks` to a ``supervision.Detections``.
 
     Parameters
     ----------
     tracks : Tracks
         One frame of tracker output (K rows).
+    detections : Detections, optional
+        The frame's input to ``tracker.update``: fills the score of tracks that have none
+        (OC-SORT tracks born this frame report -1, as the reference code does) from the
+        detection that made them, ``detections.scores[tracks.detection_index]``.
 
     Returns
     -------
     supervision.Detections
         ``xyxy`` (K, 4) float64 xyxy pixels, ``tracker_id`` (K,) int64, ``confidence``
-        (K,) (-1 where the tracker has no score, see :class:`~utrack_core.Tracks`),
-        ``class_id`` (K,) int64, and in ``data``: ``"covariance"`` (K, 4, 4) pixels
-        squared and ``"detection_index"`` (K,) (input row that updated the track, -1 when
-        coasting). The arrays are writable copies.
+        (K,) float64 in [0, 1], NaN where the track has no score (a newborn OC-SORT track
+        without `detections`; never the tracker's -1 placeholder, which supervision would
+        show and filter as a real score), ``class_id`` (K,) int64, and in ``data``:
+        ``"covariance"`` (K, 4, 4) pixels squared and ``"detection_index"`` (K,) (input
+        row that updated the track, -1 when coasting). The arrays are writable copies.
 
     Raises
     ------
     TypeError
-        If `tracks` is not a ``Tracks``.
+        If `tracks` is not a ``Tracks`` or `detections` not a ``Detections``.
+    UtrackError
+        If a ``detection_index`` of `tracks` is not a row of `detections`.
     ImportError
         If ``supervision`` is not installed (``pip install supervision``).
 
@@ -144,7 +151,7 @@ def to_supervision(tracks: Tracks) -> Any:
         ) from exc
     return sv.Detections(
         xyxy=np.array(tracks.boxes),
-        confidence=np.array(tracks.scores),
+        confidence=_track_confidences(tracks, detections),
         class_id=np.array(tracks.labels),
         tracker_id=np.array(tracks.ids),
         data={
@@ -152,6 +159,29 @@ def to_supervision(tracks: Tracks) -> Any:
             "detection_index": np.array(tracks.detection_index),
         },
     )
+
+
+def _track_confidences(tracks: Tracks, detections: Detections | None) -> FloatArray:
+    """(K,) scores of `tracks`; the -1 "no score" placeholder becomes the detection's or NaN."""
+    scores = np.array(tracks.scores, dtype=np.float64)
+    missing = scores < 0.0  # valid scores lie in [0, 1]; -1 is the trackers' placeholder
+    if detections is not None:
+        if not isinstance(detections, Detections):
+            raise TypeError(
+                f"to_supervision(detections=...) expects utrack_core.Detections, got "
+                f"{type(detections).__name__}"
+            )
+        rows = tracks.detection_index
+        if np.any(rows >= len(detections)):
+            raise UtrackError(
+                f"tracks.detection_index reaches row {int(rows.max())} but detections has "
+                f"{len(detections)} rows; pass the Detections given to this frame's update"
+            )
+        fill = missing & (rows >= 0)
+        scores[fill] = detections.scores[rows[fill]]
+        missing &= ~fill
+    scores[missing] = np.nan
+    return scores
 
 
 def from_ultralytics(result: Any, covariances: npt.ArrayLike | None = None) -> Detections:
