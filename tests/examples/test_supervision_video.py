@@ -28,7 +28,7 @@ def test_supervision_video_on_four_frames(tmp_path: Path, capsys) -> None:
     pytest.importorskip("supervision", reason="the example draws with supervision")
     cv2 = pytest.importorskip("cv2", reason="reading and writing videos needs OpenCV")
     out = tmp_path / "tracked.mp4"
-    status = _load_example().main(["--video", str(video), "--frames", "0:4", "--output", str(out)])
+    status = _load_example().main(["--video", str(video), "--frames", "1:4", "--output", str(out)])
     assert status == 0
     printed = capsys.readouterr().out
     match = re.match(r"(\d+) frames, (\d+) track ids -> ", printed)
