@@ -11,7 +11,21 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
+#: The team's shared data folder (data/, models/, reference/): $UTRACK_SHARED_DIR, else
+#: ../shared beside the repository (docs/index.md, "Data").
+SHARED = Path(os.environ.get("UTRACK_SHARED_DIR", REPO.parent / "shared"))
+
+
+def missing_shared(*paths: Path) -> str | None:
+    """One line naming the first of `paths` that does not exist and how to point at it."""
+    for path in paths:
+        if not path.exists():
+            return (
+                f"{path} does not exist: this benchmark reads the team's shared data folder "
+                f"{SHARED} (default ../shared beside the repository); set UTRACK_SHARED_DIR to "
+                "the folder that holds data/ and models/"
+            )
+    return None
 
 
 def environment() -> dict[str, Any]:

@@ -1,6 +1,7 @@
 """The paper's pipeline end to end on real images: Prob-YOLOX -> UncertaintyTrack -> TrackEval.
 
-Reproduce (from the repository root, data in ../shared; a few minutes on 2 CPU cores):
+Reproduce (from the repository root, data in ../shared or $UTRACK_SHARED_DIR; a few minutes
+on 2 CPU cores):
 
     nice -n 10 .venv/bin/python benchmarks/pets09_pipeline.py
     nice -n 10 .venv/bin/python benchmarks/pets09_pipeline.py \
@@ -31,14 +32,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from _bench import SHARED, missing_shared
+
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("UTRACK_SHARED_DIR", ROOT.parent / "shared"))
 VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
 SEQ_DIR = SHARED / "data" / "MOT15" / "train" / "PETS09-S2L1"
 SEQ = "PETS09-S2L1"
@@ -95,6 +96,11 @@ def main(argv: list[str] | None = None) -> int:
         "detect ... --frames 399:795 --output pets09.dets`) instead of detecting",
     )
     args = parser.parse_args(argv)
+    needed = [SEQ_DIR / "seqinfo.ini", SEQ_DIR / "gt" / "gt.txt"]
+    problem = missing_shared(*needed, *([] if args.detections else [VIDEO]))
+    if problem is not None:
+        print(f"pets09_pipeline: error: {problem}", file=sys.stderr)
+        return 2
 
     import torch
 

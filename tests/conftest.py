@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
+# the team's shared data folder: $UTRACK_SHARED_DIR, else ../shared (docs/index.md, "Data")
+SHARED = Path(os.environ.get("UTRACK_SHARED_DIR", REPO.parent / "shared"))
 
 
 def pytest_report_header(config: pytest.Config) -> list[str]:
@@ -29,7 +31,8 @@ def shared_path(*parts: str) -> Path:
     """Path under ../shared, or skip the test with a clear reason when it is absent."""
     path = SHARED.joinpath(*parts)
     if not path.exists():
-        pytest.skip(f"needs {path} (the team's shared data folder beside the repository)")
+        pytest.skip(f"needs {path} (the team's shared data folder: ../shared beside the "
+                    "repository, or $UTRACK_SHARED_DIR)")
     return path
 
 
