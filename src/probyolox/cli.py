@@ -9,13 +9,17 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from utrack_core.cli._parallel import add_parallel_arguments
+
+if TYPE_CHECKING:
+    from utrack_core.parallel import ParallelConfig
 
 __all__ = ["main"]
 
@@ -103,8 +107,9 @@ def _parser() -> argparse.ArgumentParser:
         type=Path,
         required=True,
         metavar="VIDEO_OR_DIR",
-        help="a video, a folder of images (one sequence), or a folder of videos and/or "
-        "image folders (one detection file each)",
+        help="a video or an image (by its ending, e.g. .avi, .mp4, .png; a text file is "
+        "refused), a folder of images (one sequence), or a folder of videos and/or image "
+        "folders (one detection file each)",
     )
     det.add_argument("--output", "-o", type=Path, required=True, metavar="PATH")
     det.add_argument(
@@ -124,7 +129,14 @@ def _parser() -> argparse.ArgumentParser:
     det.add_argument("--input-size", type=int, default=None, help="network input side (px)")
     det.add_argument("--batch-size", type=int, default=1, help="frames per network call")
     det.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (default)")
-    det.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    det.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch CPU threads (per worker with --workers/--ray; default: torch's own "
+        "count, or with --workers N the cores shared out, max(1, cores // N), so the "
+        "workers do not compete for the same cores)",
+    )
     det.add_argument("--config", type=Path, default=None, help="TOML with post-processing keys")
     det.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="post-processing setting"
@@ -255,13 +267,36 @@ def _detect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _available_cores() -> int:
+    """CPU cores this process may run on (its affinity mask, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _worker_threads(threads: int | None, parallel: ParallelConfig, sources: int) -> int:
+    """Return the torch threads of each worker: `threads` (--threads), else a core share.
+
+    Local workers each get ``max(1, cores // workers)``: with the caller's count in every
+    worker, ``--workers 2`` on 2 cores ran 2.1x slower than serially (docs/probyolox.md).
+    Serial runs keep torch's default, Ray workers the caller's count (their cores are the
+    cluster's, and Ray reserves that many CPUs per worker).
+    """
+    import torch
+
+    if threads is not None:
+        return threads
+    if parallel.backend != "processes" or parallel.workers is None:
+        return int(torch.get_num_threads())
+    return max(1, _available_cores() // min(parallel.workers, max(sources, 1)))
+
+
 def _detect_folder(
     args: argparse.Namespace, frames: tuple[int, int | None] | None, classes: list[str]
 ) -> int:
     """``detect`` over a folder of videos and/or image folders (one file per source)."""
     import dataclasses
-
-    import torch
 
     from utrack_core.cli._parallel import failure_lines, parallel_config
     from utrack_core.parallel import TaskResult
@@ -280,8 +315,8 @@ def _detect_folder(
         input_size=args.input_size,
         postprocess=_postprocess_config(args),
         device=args.device,
-        # the driver's count, pinned in every worker: results depend on it (batch.py)
-        threads=args.threads or torch.get_num_threads(),
+        # pinned in every worker: the last bits of the results depend on it (batch.py)
+        threads=_worker_threads(args.threads, parallel, len(found.sources)),
     )
     # Build the detector here first, so a bad checkpoint, class or input size fails once,
     # before any worker starts (workers build their own; a Ray driver may have no GPU).
@@ -366,8 +401,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"probyolox: error: {describe_os_error(exc)}", file=sys.stderr)
         return EXIT_ERROR
     except Exception as exc:  # a bug: still one line, the traceback on request
-        import os
-
         from utrack_core.cli.conventions import unexpected_error
 
         if os.environ.get("UTRACK_TRACEBACK"):

@@ -18,6 +18,8 @@ from probyolox.errors import SourceError  # noqa: E402
 from ..conftest import write_video  # noqa: E402
 
 CKPT = "pets09-person"  # bundled with the package
+# the thread count changes the last bits (batch.py); the same count gives the same bytes
+ONE = ("--threads", "1")
 
 
 def _args(source: Path, output: Path, *extra: str) -> list[str]:
@@ -38,10 +40,11 @@ def two_videos(vtest_frames: list, tmp_path_factory: pytest.TempPathFactory) -> 
 
 @pytest.fixture(scope="module")
 def single_runs(two_videos: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Each video detected on its own (the reference of the folder runs)."""
+    """Each video detected on its own (the reference of the folder runs), on 1 thread."""
     out = tmp_path_factory.mktemp("single")
     for name in ("a", "b"):
-        assert main(_args(two_videos / f"{name}.avi", out / f"{name}.txt", "--no-progress")) == 0
+        args = _args(two_videos / f"{name}.avi", out / f"{name}.txt", "--no-progress", *ONE)
+        assert main(args) == 0
     return out
 
 
@@ -49,7 +52,7 @@ def test_workers_write_each_file_as_a_run_on_that_video_alone(
     two_videos: Path, single_runs: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
     out = tmp_path / "out"
-    assert main(_args(two_videos, out, "--workers", "2")) == 0
+    assert main(_args(two_videos, out, "--workers", "2", *ONE)) == 0
     captured = capsys.readouterr()
     assert "2 of 2 source(s) detected, 0 already finished, 0 failed" in captured.out
     assert f"ignored {two_videos / 'notes.md'}: not a video" in captured.err
@@ -58,7 +61,7 @@ def test_workers_write_each_file_as_a_run_on_that_video_alone(
     assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt"]  # no .partial left
     # resume: finished sources are skipped (serial this time; same files)
     (out / "b.txt").unlink()
-    assert main(_args(two_videos, out, "--no-progress")) == 0
+    assert main(_args(two_videos, out, "--no-progress", *ONE)) == 0
     assert "1 of 2 source(s) detected, 1 already finished" in capsys.readouterr().out
     assert (out / "b.txt").read_bytes() == (single_runs / "b.txt").read_bytes()
 
