@@ -93,7 +93,7 @@ def check_video_file(path: str | os.PathLike[str], *, images: bool = False) -> N
         ok, image = capture.read()
     finally:
         capture.release()
-    shape = getattr(image, "shape", ()) if ok else ()
+    shape: tuple[int, ...] = tuple(getattr(image, "shape", ())) if ok else ()
     sane = len(shape) == 3 and shape[2] == 3 and all(
         MIN_FRAME_SIDE <= side <= MAX_FRAME_SIDE for side in shape[:2])  # fmt: skip
     if not sane:
