@@ -5,7 +5,13 @@ All subclass ``ValueError`` (bad input), so callers that catch ``ValueError`` ke
 
 from __future__ import annotations
 
-__all__ = ["CheckpointError", "ConfigError", "ProbYOLOXError", "SourceError"]
+__all__ = ["TORCH_MISSING", "CheckpointError", "ConfigError", "ProbYOLOXError", "SourceError"]
+
+#: What to do when torch is not installed (the pin of packages/probyolox/pyproject.toml).
+TORCH_MISSING = (
+    "probyolox needs PyTorch: pip install torch==2.13.0 (the probyolox distribution "
+    "requires it: pip install ./packages/probyolox from a checkout)"
+)
 
 
 class ProbYOLOXError(ValueError):
