@@ -20,7 +20,10 @@ from utrack_core.parallel import ParallelConfig
 from ..conftest import REPO, write_video
 
 CKPT = "pets09-person"  # bundled with the package
-TORCH_HINT = "probyolox needs PyTorch: pip install torch==2.13.0"
+TORCH_HINT = (
+    "probyolox needs PyTorch: pip install torch==2.13.0 (the probyolox distribution "
+    "requires it: pip install ./packages/probyolox from a checkout)"
+)
 
 
 def _detect(source: Path, output: Path, *extra: str) -> list[str]:
@@ -127,10 +130,10 @@ def test_main_without_torch_in_process(
     assert capsys.readouterr().err == f"probyolox: error: {TORCH_HINT}\n"
 
 
-def test_the_hint_pins_the_torch_of_the_detector_extra() -> None:
+def test_the_hint_pins_the_torch_of_the_detector_distribution() -> None:
     from probyolox.errors import TORCH_MISSING
 
-    pyproject = (REPO / "pyproject.toml").read_text()
+    pyproject = (REPO / "packages" / "probyolox" / "pyproject.toml").read_text()
     assert TORCH_MISSING == TORCH_HINT
     assert '"torch==2.13.0"' in pyproject
 
