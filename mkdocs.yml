@@ -66,5 +66,6 @@ nav:
       - Evaluation: api/eval.md
       - Calibration: api/calibration.md
       - Pictures (viz): api/viz.md
+      - Command-line building blocks: api/cli.md
       - probyolox: api/probyolox.md
   - Changelog: changelog.md

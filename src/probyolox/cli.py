@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-from utrack_core.cli._parallel import add_parallel_arguments
+from utrack_core.cli.parallel_args import add_parallel_arguments
 
 if TYPE_CHECKING:
     from utrack_core.parallel import ParallelConfig
@@ -298,7 +298,7 @@ def _detect_folder(
     """``detect`` over a folder of videos and/or image folders (one file per source)."""
     import dataclasses
 
-    from utrack_core.cli._parallel import failure_lines, parallel_config
+    from utrack_core.cli.parallel_args import failure_lines, parallel_config
     from utrack_core.parallel import TaskResult
 
     from .batch import DetectorRecipe, detect_folder, find_sources

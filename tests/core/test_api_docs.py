@@ -37,6 +37,10 @@ def _directives() -> dict[str, set[str] | None]:
     return found
 
 
+#: The command-line modules that are public API (probyolox's commands are built from them).
+CLI_API = {"utrack_core.cli.conventions", "utrack_core.cli.parallel_args"}
+
+
 def _public_modules():
     ext = griffe.load_extensions("scripts/griffe_docstrings.py:DocstringExtras")
     loader = griffe.GriffeLoader(search_paths=[str(ROOT / "src")], extensions=ext)
@@ -53,8 +57,11 @@ def _public_modules():
     for package in ("utrack_core", "probyolox"):
         for module in walk(loader.modules_collection[package]):
             parts = module.path.split(".")
-            # private modules, the command lines and `python -m` entry points are not API
-            if any(p.startswith("_") for p in parts[1:]) or "cli" in parts:
+            # private modules, the command lines and `python -m` entry points are not API,
+            # except the building blocks that commands of other packages use (docs/api/cli.md)
+            if any(p.startswith("_") for p in parts[1:]):
+                continue
+            if "cli" in parts and module.path not in CLI_API:
                 continue
             yield module
 

@@ -54,3 +54,15 @@ def test_torch_is_pinned_where_the_project_installs_it() -> None:
     if ci.is_file():
         for spec in re.findall(r"\btorch[=<>~!]=?[\w.+]*", ci.read_text()):
             assert spec == TORCH_PIN, spec
+
+
+def test_probyolox_uses_only_public_utrack_core_api() -> None:
+    # a private module (any dotted part starting with "_") of the core is not the detector's
+    private = re.compile(r"^\s*(?:from|import)\s+(utrack_core(?:\.\w+)*)", re.MULTILINE)
+    offenders = sorted(
+        f"{p.relative_to(ROOT)}: {name}"
+        for p in (ROOT / "src" / "probyolox").rglob("*.py")
+        for name in private.findall(p.read_text())
+        if any(part.startswith("_") for part in name.split(".")[1:])
+    )
+    assert offenders == []

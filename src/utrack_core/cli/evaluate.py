@@ -11,8 +11,8 @@ from typing import Any
 
 from ..errors import UtrackError
 from ._common import CommandError, emit_json, write_json
-from ._parallel import add_parallel_arguments, parallel_config
 from .conventions import prepare_output_file
+from .parallel_args import add_parallel_arguments, parallel_config
 from .track import SPLITS
 
 EXAMPLES = """examples:

@@ -16,7 +16,6 @@ from ..parallel import Task, TaskResult, run_tasks
 from ..runner import TRACKER_NAMES, build_tracker, track_sequence
 from ._common import CommandError, Progress, emit_json, say
 from ._config import resolve_config
-from ._parallel import add_parallel_arguments, failure_lines, parallel_config
 from .conventions import (
     RunRecord,
     check_split_frames,
@@ -25,6 +24,7 @@ from .conventions import (
     prepare_output_file,
     warn,
 )
+from .parallel_args import add_parallel_arguments, failure_lines, parallel_config
 
 EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --detections dets/MOT17-09.txt --output out/MOT17-09.txt
