@@ -256,6 +256,59 @@ class UncertaintyConfig:
             or self.ocsort_motion_noise == "xyah"
         )
 
+    def inactive_fields(self, tracker: Literal["bytetrack", "ocsort"]) -> dict[str, str]:
+        """Fields that change nothing under this configuration, each with what would use it.
+
+        A parameter of a switched-off extension (``tau1`` without ``ellipse_filter``) or of
+        the other tracker (``ocsort_motion_noise`` in ByteTrack) is read by no code path,
+        whatever its value: the command line refuses a user's value for it rather than
+        run as if it had been applied.
+
+        Parameters
+        ----------
+        tracker : {"bytetrack", "ocsort"}
+            The base tracker the configuration belongs to.
+
+        Returns
+        -------
+        dict of str to str
+            Field name -> the setting that would make it count (``"ellipse_filter=true"``).
+
+        Examples
+        --------
+        >>> sorted(UncertaintyConfig(relaxation=True).inactive_fields("bytetrack"))[:3]
+        ['ellipse_rule', 'greedy_order', 'measurement_noise_scale']
+        """
+        out: dict[str, str] = {}
+        detector_r = self.measurement_noise in ("jacobian", "released")
+        off = {
+            "ellipse_filter=true": (("tau1", "tau2", "ellipse_rule"), self.ellipse_filter),
+            "ellipse_filter=true, relaxation=true or births_from_relaxed_boxes=true": (
+                ("ellipse_prob",),
+                self.ellipse_filter or self.relaxation or self.births_from_relaxed_boxes,
+            ),
+            "relaxation=true": (
+                ("relaxation_min_giou", "relaxation_score_weighted", "greedy_matching",
+                 "relaxation_detections", "relaxation_max_age", "relaxation_track_box"),
+                self.relaxation,
+            ),
+            "relaxation=true and greedy_matching=true": (
+                ("greedy_order",), self.relaxation and self.greedy_matching
+            ),
+            "birth_max_uncertainty=VALUE": (
+                ("uncertain_birth_hits",), self.birth_max_uncertainty is not None
+            ),
+            "measurement_noise=jacobian (or released)": (("measurement_noise_scale",), detector_r),
+        }
+        for need, (names, used) in off.items():
+            if not used:
+                out.update(dict.fromkeys(names, need))
+        if tracker == "bytetrack":
+            out["ocsort_motion_noise"] = "the tracker is OC-SORT (it is OC-SORT's motion model)"
+        elif not (detector_r or self.ocsort_motion_noise == "xyah"):
+            out["ocsort_motion_noise"] = "measurement_noise=jacobian (or released), or it is 'xyah'"
+        return out
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ByteTrackConfig:

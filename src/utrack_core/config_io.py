@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import UtrackError
+from .errors import UtrackError, os_error_reason
 
 __all__ = [
     "TRACKER_KEY",
@@ -271,8 +271,19 @@ def read_config_toml(source: str | os.PathLike[str]) -> ConfigFile:
         name = os.fspath(source)
         try:
             text = Path(source).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise UtrackError(f"{name}: cannot read the config file: {exc}") from None
+        except FileNotFoundError:
+            raise UtrackError(
+                f"{name}: cannot read the config file: no such file; check the path, or "
+                f"write one with `utrack config show --tracker NAME > {name}`"
+            ) from None
+        except OSError as exc:
+            raise UtrackError(
+                f"{name}: cannot read the config file: {os_error_reason(exc)}"
+            ) from None
+        except UnicodeDecodeError:
+            raise UtrackError(
+                f"{name}: cannot read the config file: not UTF-8 text (a TOML file is)"
+            ) from None
     elif isinstance(source, str):
         if "=" not in source and "\n" not in source.strip():
             raise UtrackError(

@@ -23,6 +23,7 @@ units). Models are saved as small JSON files (``docs/calibration.md``).
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._typing import FloatArray
-from ..errors import UtrackError
+from ..errors import UtrackError, os_error_reason
 from .domain import FitRange, read_array
 from .features import FEATURE_NAMES, detection_features
 
@@ -370,7 +371,12 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
     try:
         with open(p, encoding="utf-8") as fh:
             doc = json.load(fh)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except OSError as exc:
+        hint = " (write one with `utrack calibrate fit`)" if exc.errno == errno.ENOENT else ""
+        raise UtrackError(
+            f"{p}: cannot read a covariance model: {os_error_reason(exc)}{hint}"
+        ) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UtrackError(f"{p}: cannot read a covariance model: {exc}") from None
     if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
         raise UtrackError(f"{p}: not a {MODEL_FORMAT} file")

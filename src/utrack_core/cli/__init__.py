@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from .. import __version__
 from ..errors import UtrackError
 from ._common import CommandError
-from .conventions import describe_os_error, unexpected_error
+from .conventions import describe_os_error, unexpected_error, without_errno
 
 __all__ = ["main"]
 
@@ -53,10 +53,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except CommandError as exc:
-        print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
+        print(f"utrack {args.command}: error: {without_errno(str(exc))}", file=sys.stderr)
         return exc.status
     except UtrackError as exc:
-        print(f"utrack {args.command}: error: {exc}", file=sys.stderr)
+        print(f"utrack {args.command}: error: {without_errno(str(exc))}", file=sys.stderr)
         return 1
     except OSError as exc:
         print(f"utrack {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)

@@ -51,9 +51,9 @@ def add_parser(sub: Any) -> None:
                       help="selects the paper's thresholds of the UncertaintyTrack variants")
     show.add_argument("--released", action="store_true",
                       help="the authors' released behaviour where it differs from the paper")
-    show.add_argument("--variant", choices=VARIANTS, default="paper",
+    show.add_argument("--variant", choices=VARIANTS, default=None,
                       help="UncertaintyTrack variant of ut-bytetrack / ut-ocsort (as for "
-                      "`utrack track --variant`)")
+                      "`utrack track --variant`; default paper)")
     show.set_defaults(func=run_show)
 
 

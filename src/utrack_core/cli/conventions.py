@@ -13,15 +13,16 @@
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import json
 import os
+import re
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..errors import describe_os_error
 from ._common import CommandError
 
 __all__ = [
@@ -36,6 +37,7 @@ __all__ = [
     "prepare_output_file",
     "unexpected_error",
     "warn",
+    "without_errno",
 ]
 
 #: Name of the settings record written into folder outputs.
@@ -43,42 +45,27 @@ RUN_RECORD = "utrack-run.json"
 
 FRAMES_HELP = "MOT frame numbers as in the files (from 1): A, A:B (inclusive), A: or :B"
 
-_ERRNO_TEXT = {
-    errno.ENOENT: "no such file or folder",
-    errno.EISDIR: "is a folder, not a file",
-    errno.ENOTDIR: "a part of this path is a file, not a folder",
-    errno.EACCES: "permission denied",
-    errno.EPERM: "operation not permitted",
-    errno.EEXIST: "already exists",
-    errno.ENOSPC: "no space left on the device",
-    errno.EROFS: "the file system is read-only",
-}
+#: ``[Errno N] Reason: 'path'`` as ``str(OSError)`` writes it (a message that embedded one).
+_RAW_ERRNO = re.compile(r"\[Errno (\d+)\] ([^:\[\]]+?)(?:: '([^']*)')?(?=$|[;,)\n])")
 
 
-def describe_os_error(exc: OSError) -> str:
-    """One line for an operating-system error: the path, then the reason in words.
+def without_errno(message: str) -> str:
+    """Rewrite any raw ``[Errno N] ...`` inside `message` in words (the last line of defence).
 
-    Parameters
-    ----------
-    exc : OSError
-        E.g. the ``IsADirectoryError`` of ``open("folder")``.
-
-    Returns
-    -------
-    str
-        ``"<path>: <reason>"`` without the ``[Errno N]`` prefix.
+    Every message the command line prints passes through this, so an ``OSError`` text that
+    some code path embedded (``f"...: {exc}"``) still reads as the other messages do.
 
     Examples
     --------
-    >>> describe_os_error(FileNotFoundError(2, "No such file or directory", "a/b.txt"))
-    'a/b.txt: no such file or folder'
+    >>> without_errno("a.toml: cannot read: [Errno 2] No such file or directory: 'a.toml'")
+    'a.toml: cannot read: a.toml: no such file or folder'
     """
-    reason = _ERRNO_TEXT.get(exc.errno or -1) or (exc.strerror or str(exc)).lower()
-    where = exc.filename if exc.filename is not None else None
-    if where is None:
-        text = str(exc)
-        return text if not text.startswith("[Errno") else reason
-    return f"{os.fspath(where)}: {reason}"
+
+    def words(m: re.Match[str]) -> str:
+        exc = OSError(int(m.group(1)), m.group(2), m.group(3))
+        return describe_os_error(exc)
+
+    return _RAW_ERRNO.sub(words, message)
 
 
 def unexpected_error(exc: BaseException) -> str:
@@ -271,6 +258,8 @@ def prepare_output_dir(
         path.mkdir(exist_ok=True)
     except OSError as exc:
         raise CommandError(f"{option} {path}: {describe_os_error(exc)}") from None
+    if not os.access(path, os.W_OK):
+        raise CommandError(f"{option} {path}: the folder is not writable; choose another {option}")
 
 
 def file_digest(path: Path) -> str:

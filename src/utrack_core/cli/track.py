@@ -79,7 +79,9 @@ def add_parser(sub: Any) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a config field (dotted keys for uncertainty.*); repeatable",
+        help="override a config field (dotted keys for uncertainty.*); repeatable. A value "
+        "the tracker would not read (uncertainty.tau1 without uncertainty.ellipse_filter, "
+        "...) is an error",
     )
     p.add_argument(
         "--dataset",
@@ -90,15 +92,17 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--released",
         action="store_true",
-        help="use the authors' released behaviour where it differs from the paper",
+        help="use the authors' released behaviour where it differs from the paper "
+        "(ut-bytetrack / ut-ocsort only)",
     )
     p.add_argument(
         "--variant",
         choices=["paper", "calibrated"],
-        default="paper",
+        default=None,
         help="UncertaintyTrack variant of ut-bytetrack / ut-ocsort: 'paper' (the paper's "
         "settings, default) or 'calibrated' (for calibrated covariances: learned with "
-        "'utrack calibrate' or a calibrated probabilistic detector; docs/trackers.md)",
+        "'utrack calibrate' or a calibrated probabilistic detector; docs/trackers.md); "
+        "an error with the baselines, which have no variants",
     )
     p.add_argument(
         "--format",

@@ -82,8 +82,17 @@ def _create_temporary(target: str) -> tuple[str, int]:
             fd = os.open(tmp, flags, 0o666)
         except FileExistsError:
             continue
+        except OSError as exc:
+            raise _for_target(exc, tmp, target) from None
         return tmp, fd
     raise FileExistsError(f"could not create a temporary file next to {target!r}")
+
+
+def _for_target(exc: OSError, tmp: str, target: str) -> OSError:
+    """`exc` naming `target` where it names the temporary file (the user never sees `tmp`)."""
+    if exc.filename != tmp:
+        return exc
+    return type(exc)(exc.errno, exc.strerror, target)
 
 
 def _keep_mode(target: str, fd: int) -> None:
@@ -124,6 +133,13 @@ def _atomic(
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, target)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        renamed = _for_target(exc, tmp, target)
+        if renamed is exc:
+            raise
+        raise renamed from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
