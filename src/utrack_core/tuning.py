@@ -11,8 +11,10 @@ sequences where that estimate beats the default, and the default where it does n
 Pooling: counts (FP, FN, IDs, IDTP, IDFP, IDFN, GT_Dets) are summed, so MOTA and IDF1
 are exact; HOTA is the mean of the sequences' HOTA weighted by their ground-truth
 detections. That is *not* TrackEval's combined HOTA (which needs its per-threshold counts;
-on MOT17 half-val the calibrated OC-SORT scores 64.93 this way, 66.48 combined): use it
-to rank candidates, and TrackEval for the number to report.
+on MOT17 half-val the calibrated OC-SORT scores 64.93 this way, 66.48 combined): the folds
+rank candidates with it. On all sequences TrackEval's combined scores can be passed
+(``combined=``, what ``utrack tune`` does): the scores of every candidate and the choice
+on all sequences then are the numbers ``utrack eval`` prints for the same results.
 """
 
 from __future__ import annotations
@@ -133,6 +135,12 @@ def pool_scores(scores: Sequence[TrackingScores]) -> dict[str, float]:
     }
 
 
+def _headline(s: TrackingScores) -> dict[str, float]:
+    """Return the keys of :func:`pool_scores` from one (combined) TrackingScores."""
+    return {"HOTA": s.HOTA, "MOTA": s.MOTA, "IDF1": s.IDF1, "FP": float(s.FP),
+            "FN": float(s.FN), "IDs": float(s.IDs), "GT_Dets": float(s.GT_Dets)}
+
+
 def objective_value(pooled: Mapping[str, float], objective: str) -> float:
     """Value of `objective` (one of :data:`OBJECTIVES`) on :func:`pool_scores` output."""
     if objective not in OBJECTIVES:
@@ -155,7 +163,8 @@ class CrossValidation:
     default : dict
         The same for the default candidate (the first one) on the same sequences.
     all_sequences : mapping of str to dict
-        Every candidate's pooled scores on all sequences.
+        Every candidate's scores on all sequences: TrackEval's combined ones where
+        :func:`cross_validate` got them (``combined=``), else :func:`pool_scores`.
     default_label : str
         Label of the default candidate (the first).
     tuning_pays : bool
@@ -201,6 +210,7 @@ def cross_validate(
     *,
     objective: str = "hota+idf1",
     folds: int | None = None,
+    combined: Mapping[str, TrackingScores] | None = None,
 ) -> CrossValidation:
     """Choose among candidates by leave-one-sequence-out (or k-fold) cross-validation.
 
@@ -214,6 +224,11 @@ def cross_validate(
     folds : int, optional, keyword-only
         None: one fold per sequence (leave one out). ``k``: the sorted sequences dealt
         into ``k`` folds round-robin (2 <= k <= number of sequences).
+    combined : mapping of str to TrackingScores, optional, keyword-only
+        Candidate label -> TrackEval's combined scores on all sequences
+        (``EvaluationResult.combined``). Given, they are `all_sequences` and choose
+        `chosen`, so both agree with ``utrack eval``; the folds still pool (a held-out
+        subset has no combined score without re-running TrackEval).
 
     Returns
     -------
@@ -253,12 +268,23 @@ def cross_validate(
             fold_choices[n] = choice
     tuned = pool_scores([scores[fold_choices[n]][n] for n in names])
     default = pool_scores([scores[labels[0]][n] for n in names])
+    if combined is None:
+        everything = {lab: pool_scores([scores[lab][n] for n in names]) for lab in labels}
+        chosen = best(names)
+    else:
+        missing = [lab for lab in labels if lab not in combined]
+        if missing:
+            raise UtrackError(f"combined has no scores for candidate(s) {missing}")
+        everything = {lab: _headline(combined[lab]) for lab in labels}
+        chosen = max(labels, key=lambda lab: (
+            objective_value(everything[lab], objective), -labels.index(lab)
+        ))
     return CrossValidation(
-        chosen=best(names),
+        chosen=chosen,
         fold_choices=fold_choices,
         tuned=tuned,
         default=default,
-        all_sequences={lab: pool_scores([scores[lab][n] for n in names]) for lab in labels},
+        all_sequences=everything,
         default_label=labels[0],
         tuning_pays=objective_value(tuned, objective) > objective_value(default, objective),
     )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ from utrack_core.presets import baseline, uncertaintytrack
 from utrack_core.runner import build_tracker, track_frames
 
 from .test_conventions import det_file, one_error_line, run
+from .test_tune import two_sequences  # noqa: F401 (a fixture)
 
 SAMPLE = Path(__file__).resolve().parents[2] / "src/utrack_core/data/sample/MOT17-09-FRCNN"
 
@@ -314,3 +316,106 @@ def test_unread_fields_of_a_default_uncertainty_config() -> None:
         ocsort_motion_noise="xyah").inactive_fields("bytetrack")
     assert "ellipse_prob" not in UncertaintyConfig(
         births_from_relaxed_boxes=True).inactive_fields("ocsort")
+
+
+# ------------------------------------------------------------------------ 3. utrack tune
+@pytest.fixture
+def labelled(request: pytest.FixtureRequest) -> tuple[Path, Path]:
+    """test_tune's two labelled sequences with learned covariances (detections, gt)."""
+    pytest.importorskip("trackeval")
+    value: tuple[Path, Path] = request.getfixturevalue("two_sequences")
+    return value
+
+
+def _tune(capsys: pytest.CaptureFixture[str], dets: Path, gt: Path, out: Path,
+          *extra: str) -> tuple[int, str, str]:
+    return run(capsys, "tune", "--tracker", "ut-ocsort", "--detections", dets, "--gt", gt,
+               "--output", out, *extra)
+
+
+def test_tune_refuses_detections_without_covariances(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], labelled: tuple[Path, Path]
+) -> None:
+    _, gt = labelled
+    plain = tmp_path / "plain"
+    det_file(plain / "A.txt", range(1, 20))
+    det_file(plain / "B.txt", range(1, 20))
+    out = tmp_path / "t.toml"
+    code, stdout, err = _tune(capsys, plain, gt, out)
+    line = one_error_line(err, "tune")
+    assert code == 1 and stdout == ""
+    assert line.startswith(f"utrack tune: error: {plain / 'A.txt'} (and 1 more file(s)): no box "
+                           "covariances; the 12 candidates")
+    assert "`utrack calibrate apply`" in line
+    assert not out.exists() and "tuning:" not in err  # refused before any candidate
+
+
+def test_tune_table_is_utrack_eval_and_progress_shows_without_a_terminal(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], labelled: tuple[Path, Path]
+) -> None:
+    dets, gt = labelled
+    out = tmp_path / "best.toml"
+    code, stdout, tune_err = _tune(capsys, dets, gt, out, "--write", "best")
+    assert code == 0, tune_err
+    err = tune_err
+    # stderr is no terminal here: one progress line per candidate, in order
+    progress = [line for line in err.splitlines() if line.startswith("tuning: ")]
+    assert [p.split(" ", 2)[1] for p in progress] == [f"{i}/12" for i in range(1, 13)]
+    assert progress[0].startswith("tuning: 1/12 default: HOTA ")
+    # the best row's numbers are those `utrack eval` prints for the written config's results
+    best = next(line for line in stdout.splitlines() if "<- best" in line)
+    label = best.split("  ")[0].strip()
+    hota, idf1, mota, ids = (float(v) for v in best[len(label):].split()[:4])
+    res = tmp_path / "res"
+    code, _, err = run(capsys, "track", "--config", out, "--detections", dets, "--output", res,
+                       "--quiet")
+    assert code == 0, err
+    code, scores, err = run(capsys, "eval", "--gt", gt, "--results", res, "--quiet",
+                            "--print-json")
+    assert code == 0, err
+    combined = json.loads(scores)["combined"]
+    assert (hota, idf1, mota, ids) == (round(combined["HOTA"], 2), round(combined["IDF1"], 2),
+                                       round(combined["MOTA"], 2), combined["IDs"])
+    # the cross-validation line's HOTA* is labelled as the other number it is
+    cv_line = next(line for line in tune_err.splitlines() if line.startswith("cross-valid"))
+    assert "tuned HOTA* " in cv_line and "not TrackEval's combined HOTA of the table" in cv_line
+    # the wording of the last line: the label, then why (no "default: the defaults")
+    wrote = tune_err.strip().splitlines()[-1]
+    assert wrote.startswith(f"wrote {out} ({label}: best hota+idf1 on 2 sequences")
+
+
+def test_tune_writes_why_the_defaults_were_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], labelled: tuple[Path, Path]
+) -> None:
+    dets, gt = labelled
+    out = tmp_path / "t.toml"
+    code, stdout, err = _tune(capsys, dets, gt, out, "--quiet", "--json")
+    assert code == 0, err
+    report = json.loads(stdout)
+    assert report["written"] == "default"  # on this sample choosing does not pay
+    first = out.read_text().splitlines()[0]
+    assert first.startswith("# utrack tune: default (the best on all sequences (")
+    assert "the defaults" not in first and "does not beat the calibrated preset" in first
+    assert err == ""  # --quiet: no progress
+
+
+def test_cross_validate_takes_the_combined_scores_for_all_sequences() -> None:
+    from utrack_core.errors import UtrackError
+    from utrack_core.eval.results import TrackingScores
+    from utrack_core.tuning import cross_validate
+
+    zero = TrackingScores(**{f.name: 0 for f in dataclasses.fields(TrackingScores)})
+
+    def s(hota: float, gt: int = 100) -> TrackingScores:
+        return dataclasses.replace(zero, HOTA=hota, GT_Dets=gt)
+
+    # pooled (GT-weighted) HOTA ranks "a" first (60*90+10*10)/100 = 55 vs 50; TrackEval's
+    # combined numbers say "b": both the scores and the choice on all sequences follow them
+    scores = {"a": {"x": s(60, 90), "y": s(10, 10)}, "b": {"x": s(50, 90), "y": s(50, 10)}}
+    pooled = cross_validate(scores, objective="hota")
+    assert pooled.chosen == "a" and pooled.all_sequences["a"]["HOTA"] == pytest.approx(55.0)
+    cv = cross_validate(scores, objective="hota", combined={"a": s(40), "b": s(52)})
+    assert cv.chosen == "b" and cv.all_sequences["b"]["HOTA"] == 52.0
+    assert cv.tuned == pooled.tuned  # the folds still pool
+    with pytest.raises(UtrackError, match=r"combined has no scores for candidate\(s\) \['b'\]"):
+        cross_validate(scores, combined={"a": s(40)})

@@ -106,8 +106,9 @@ def test_the_written_file_says_why():
     assert _reason(cv("x", True), "recommended", "hota", 5) == (
         "best hota on 5 sequences; under cross-validation choosing beats the defaults")
     assert _reason(cv("x", False), "recommended", "hota", 5) == (
-        "the defaults: the best on all sequences (x) does not beat them under cross-validation")
+        "the best on all sequences (x) does not beat the calibrated preset under "
+        "cross-validation")
     assert _reason(cv("default", False), "recommended", "hota", 5) == (
-        "the defaults: best hota on 5 sequences")  # no mention of an option not given
+        "the calibrated preset itself scores the best hota on 5 sequences")  # no option named
     assert "--write best" in _reason(cv("x", False), "best", "hota", 5)
     assert "--write best" not in _reason(cv("default", False), "recommended", "hota", 5)

@@ -14,6 +14,7 @@ import argparse
 import shlex
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +28,21 @@ EXAMPLES = """examples:
 --detections holds one detection file with covariances per sequence (<seq>.txt,
 <seq>/det/det.txt or <seq>/det.txt; frames numbered as in the ground truth); --gt one
 <seq>/gt/gt.txt + <seq>/seqinfo.ini each. The run tracks every candidate on every sequence
-(12 candidates for OC-SORT, 24 for ByteTrack), so budget about 24x one tracking run."""
+(12 candidates for OC-SORT, 24 for ByteTrack), so budget about 24x one tracking run; a
+progress line per candidate goes to stderr when it is not a terminal (--quiet: none).
+Detections without covariances are refused (the candidates differ only in how they use
+them): `utrack calibrate apply` adds learned ones.
+
+The table's HOTA, IDF1, MOTA and IDs are TrackEval's combined scores of each candidate on
+all sequences, the numbers `utrack eval` prints for its results; the cross-validation
+line's HOTA* is the GT-weighted mean of the held-out sequences' HOTA (docs/trackers.md)."""
+
+
+#: What the starred HOTA of the cross-validation line is (not the table's HOTA).
+POOLED_HOTA = (
+    "HOTA* = mean of the held-out sequences' HOTA weighted by their ground-truth boxes, "
+    "not TrackEval's combined HOTA of the table"
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -104,9 +119,23 @@ def _reason(cv: Any, write: str, objective: str, n: int) -> str:
     if write == "best":
         return f"{best} (--write best; under cross-validation it does not beat the defaults)"
     if cv.chosen == cv.default_label:
-        return f"the defaults: {best}"
-    return (f"the defaults: the best on all sequences ({cv.chosen}) does not beat them "
+        return f"the calibrated preset itself scores the {best}"
+    return (f"the best on all sequences ({cv.chosen}) does not beat the calibrated preset "
             "under cross-validation")
+
+
+def _check_covariances(files: dict[str, Path], n_candidates: int) -> None:
+    """Refuse detections without covariances: every candidate would track (nearly) alike."""
+    from ..io.layout import summarize_detection_file
+
+    plain = [p for p in files.values() if not summarize_detection_file(p).covariances]
+    if plain:
+        more = f" (and {len(plain) - 1} more file(s))" if len(plain) > 1 else ""
+        raise CommandError(
+            f"{plain[0]}{more}: no box covariances; the {n_candidates} candidates differ only "
+            "in how they use them (birth gate, Kalman noise), so they would track alike: add "
+            "learned covariances with `utrack calibrate apply` first (docs/calibration.md)"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -125,8 +154,10 @@ def run(args: argparse.Namespace) -> int:
     files = dict(seqs)
     base = "bytetrack" if args.tracker == "ut-bytetrack" else "ocsort"
     candidates = calibrated_candidates(base)  # type: ignore[arg-type]
+    _check_covariances(files, len(candidates))
     split = {"all": None, "first-half": "first_half", "second-half": "second_half"}[args.split]
     scores: dict[str, Any] = {}
+    combined: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="utrack-tune-") as tmp_s:
         tmp = Path(tmp_s)
         gt = args.gt
@@ -145,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
                                args.split, ranges[n])
         bar = Progress(len(candidates), "tuning", quiet=args.quiet)
         for i, cand in enumerate(candidates):
+            start = time.perf_counter()
             out = tmp / f"c{i}"
             out.mkdir()
             for n in names:
@@ -154,17 +186,24 @@ def run(args: argparse.Namespace) -> int:
                            renumber=split is not None, min_box_area=args.min_box_area)
             ev = evaluate_mot_challenge(gt, out, sequences=names, benchmark=args.benchmark)
             scores[cand.label] = dict(ev.sequences)
+            combined[cand.label] = ev.combined
             bar.step()
+            if not bar.enabled:  # a log or a pipe: one line per candidate instead of a bar
+                c = ev.combined
+                say(f"tuning: {i + 1}/{len(candidates)} {cand.label}: HOTA {c.HOTA:.2f} "
+                    f"IDF1 {c.IDF1:.2f} MOTA {c.MOTA:.2f} ({time.perf_counter() - start:.1f} s)",
+                    quiet=args.quiet)
         bar.close()
-    cv = cross_validate(scores, objective=args.objective, folds=args.folds)
+    cv = cross_validate(scores, objective=args.objective, folds=args.folds, combined=combined)
     written = cv.chosen if args.write == "best" else cv.recommended
     chosen = next(c for c in candidates if c.label == written)
     protocol = "leave one sequence out" if args.folds is None else f"{args.folds}-fold"
     summary = (
-        f"cross-validated ({protocol}, {args.objective}): tuned HOTA {cv.tuned['HOTA']:.2f} "
+        f"cross-validated ({protocol}, {args.objective}): tuned HOTA* {cv.tuned['HOTA']:.2f} "
         f"IDF1 {cv.tuned['IDF1']:.2f} MOTA {cv.tuned['MOTA']:.2f} IDs {cv.tuned['IDs']:.0f} "
-        f"vs default HOTA {cv.default['HOTA']:.2f} IDF1 {cv.default['IDF1']:.2f} "
-        f"MOTA {cv.default['MOTA']:.2f} IDs {cv.default['IDs']:.0f}"
+        f"vs default HOTA* {cv.default['HOTA']:.2f} IDF1 {cv.default['IDF1']:.2f} "
+        f"MOTA {cv.default['MOTA']:.2f} IDs {cv.default['IDs']:.0f} "
+        f"({POOLED_HOTA})"
     )
     why = _reason(cv, args.write, args.objective, len(names))
     command = "utrack " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
@@ -184,7 +223,9 @@ def run(args: argparse.Namespace) -> int:
                    **cv.to_dict()})
         return 0
     width = max(len(c.label) for c in candidates)
-    lines = [f"{'candidate':{width}s}   HOTA   IDF1   MOTA    IDs"]
+    # the table's scores are TrackEval's combined ones: what `utrack eval` prints
+    lines = [f"{'candidate':{width}s}   HOTA   IDF1   MOTA    IDs   (all sequences, as "
+             "utrack eval)"]
     for c in candidates:
         s = cv.all_sequences[c.label]
         mark = " <- best" if c.label == cv.chosen else ""
