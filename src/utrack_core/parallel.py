@@ -23,6 +23,10 @@ What every back-end guarantees (the command lines rely on it):
 * `setup` (e.g. loading a detector) runs once per worker, not once per task; its failure
   fails every task of that worker with the setup error's message.
 * ``on_result`` is called in the calling process as each task finishes (progress).
+* The parallel back-ends start the tasks in descending :attr:`Task.cost` (ties in task
+  order): with tasks of unequal length, the longest ones started last would leave the
+  other workers idle at the end (:func:`start_order`). The serial back-end keeps the task
+  order; results come back in task order either way.
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ __all__ = [
     "Task",
     "TaskResult",
     "run_tasks",
+    "start_order",
 ]
 
 logger = logging.getLogger(__name__)
@@ -117,11 +122,15 @@ class Task:
         Positional arguments of the task function; picklable for the parallel back-ends.
     kwargs : mapping
         Keyword arguments of the task function; picklable likewise.
+    cost : float
+        Expected work, in any unit shared by the tasks of one run (frames of a sequence);
+        the parallel back-ends start the costliest first. Default 0: task order.
     """
 
     name: str
     args: tuple[Any, ...] = ()
     kwargs: Mapping[str, Any] = field(default_factory=dict)
+    cost: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,6 +225,23 @@ def _died(task: Task, detail: str = "") -> TaskResult:
     return TaskResult(task.name, None, message, "WorkerDied")
 
 
+def start_order(tasks: Sequence[Task]) -> list[int]:
+    """Return the positions of `tasks` in the order the parallel back-ends start them.
+
+    Longest processing time first (LPT): descending :attr:`Task.cost`, ties in task
+    order. With 2 workers and sequences of 300, 300, 300, 300 and 1200 frames in task
+    order, the 1200 start last and run alone: 1800 frames on the busier worker; longest
+    first gives 1200 and 1200. LPT is within 4/3 of the best split, not always better
+    than a lucky task order.
+
+    Examples
+    --------
+    >>> start_order([Task("a", cost=5), Task("b", cost=9), Task("c", cost=5), Task("d")])
+    [1, 0, 2, 3]
+    """
+    return sorted(range(len(tasks)), key=lambda i: (-tasks[i].cost, i))
+
+
 def run_tasks(
     func: Callable[..., Any],
     tasks: Sequence[Task],
@@ -273,7 +299,10 @@ def run_tasks(
     if config.backend == "ray":
         from ._ray_backend import run_on_ray
 
-        return run_on_ray(func, list(tasks), config, setup, report)
+        order = start_order(tasks)
+        started = run_on_ray(func, [tasks[i] for i in order], config, setup, report)
+        by_position = dict(zip(order, started, strict=True))
+        return [by_position[i] for i in range(len(tasks))]
     workers = min(config.workers or 1, len(tasks))
     if workers == 1:  # serial, or a pool of one: the same work without the processes
         return _run_serial(func, tasks, setup, report)
@@ -305,7 +334,7 @@ def _run_processes(
     # At most `workers` tasks are in flight, so a dying worker takes down only tasks that
     # were running (ProcessPoolExecutor fails every pending future when one worker dies).
     results: dict[int, TaskResult] = {}
-    queue = deque(range(len(tasks)))
+    queue = deque(start_order(tasks))
     context = multiprocessing.get_context("spawn")
     while queue:
         pool = ProcessPoolExecutor(

@@ -419,3 +419,66 @@ def test_cross_validate_takes_the_combined_scores_for_all_sequences() -> None:
     assert cv.tuned == pooled.tuned  # the folds still pool
     with pytest.raises(UtrackError, match=r"combined has no scores for candidate\(s\) \['b'\]"):
         cross_validate(scores, combined={"a": s(40)})
+
+
+# -------------------------------------------------- 4. --workers: longest sequences first
+def test_start_order_is_longest_first_ties_in_task_order() -> None:
+    from utrack_core.parallel import Task, start_order
+
+    tasks = [Task("02", cost=600), Task("04", cost=1050), Task("05", cost=837),
+             Task("09", cost=525), Task("13", cost=600)]
+    assert start_order(tasks) == [1, 2, 0, 4, 3]
+    assert start_order([Task("a"), Task("b"), Task("c")]) == [0, 1, 2]  # no costs: as given
+    assert start_order([]) == []
+
+
+def test_process_pool_starts_in_start_order_and_returns_task_order(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from utrack_core import parallel
+
+    seen: list[list[str]] = []
+    real = parallel.start_order
+
+    def spy(tasks: Any) -> list[int]:
+        order = real(tasks)
+        seen.append([tasks[i].name for i in order])
+        return order
+
+    monkeypatch.setattr(parallel, "start_order", spy)
+    tasks = [parallel.Task(f"t{i}", (10 + i, 3), cost=c) for i, c in enumerate((1, 5, 3))]
+    results = parallel.run_tasks(divmod, tasks, config=parallel.ParallelConfig(workers=2))
+    assert seen == [["t1", "t2", "t0"]]
+    assert [(r.name, r.value) for r in results] == [("t0", (3, 1)), ("t1", (3, 2)),
+                                                    ("t2", (4, 0))]
+
+
+def test_track_costs_are_frames_and_workers_keep_the_outputs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from utrack_core.cli import track
+
+    dets = tmp_path / "dets"
+    for name, n in (("a", 12), ("b", 40), ("c", 25), ("d", 5)):
+        det_file(dets / f"{name}.txt", range(1, n + 1))
+    handed: list[Any] = []
+    real = track.run_tasks
+
+    def spy(func: Any, tasks: Any, **kwargs: Any) -> Any:
+        handed.extend(tasks)
+        return real(func, tasks, **kwargs)
+
+    monkeypatch.setattr(track, "run_tasks", spy)
+    outs = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}"
+        code, summary, err = run(capsys, "track", "--tracker", "bytetrack", "--detections",
+                                 dets, "--output", out, "--workers", workers, "--json",
+                                 "--quiet")
+        assert code == 0, err
+        outs[workers] = (summary, {p.name: p.read_bytes() for p in out.glob("*.txt")})
+    assert [(t.name, t.cost) for t in handed[:4]] == [("a", 12), ("b", 40), ("c", 25), ("d", 5)]
+    files1, files2 = outs["1"][1], outs["2"][1]
+    assert sorted(files1) == ["a.txt", "b.txt", "c.txt", "d.txt"] and files1 == files2
+    s1, s2 = json.loads(outs["1"][0]), json.loads(outs["2"][0])
+    assert list(s1["sequences"]) == list(s2["sequences"]) == ["a", "b", "c", "d"]

@@ -407,7 +407,9 @@ def run(args: argparse.Namespace) -> int:
             "decimals": decimals[0],
             "score_decimals": decimals[1],
         }
-        tasks.append(Task(name, (cfg, det_path, out_path), options))
+        # the frames to track are the cost: --workers starts the longest sequences first
+        end = last if last is not None else (info.last_frame or first)
+        tasks.append(Task(name, (cfg, det_path, out_path), options, cost=end - first + 1))
         facts_of[name] = facts
         summary["sequences"][name] = {
             "detections": os.fspath(det_path),

@@ -189,10 +189,10 @@ def run(args: argparse.Namespace) -> int:
             combined[cand.label] = ev.combined
             bar.step()
             if not bar.enabled:  # a log or a pipe: one line per candidate instead of a bar
-                c = ev.combined
-                say(f"tuning: {i + 1}/{len(candidates)} {cand.label}: HOTA {c.HOTA:.2f} "
-                    f"IDF1 {c.IDF1:.2f} MOTA {c.MOTA:.2f} ({time.perf_counter() - start:.1f} s)",
-                    quiet=args.quiet)
+                got = ev.combined
+                say(f"tuning: {i + 1}/{len(candidates)} {cand.label}: HOTA {got.HOTA:.2f} "
+                    f"IDF1 {got.IDF1:.2f} MOTA {got.MOTA:.2f} "
+                    f"({time.perf_counter() - start:.1f} s)", quiet=args.quiet)
         bar.close()
     cv = cross_validate(scores, objective=args.objective, folds=args.folds, combined=combined)
     written = cv.chosen if args.write == "best" else cv.recommended
