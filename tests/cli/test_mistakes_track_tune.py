@@ -245,7 +245,9 @@ def test_missing_covariance_model_is_one_line(
     code, _, err = run(capsys, "calibrate", "evaluate", "--model", tmp_path / "m.json",
                        "--detections", cov_file.parent, "--gt", gt)
     line = one_error_line(err, "calibrate")
-    assert code == 1 and f"{tmp_path / 'm.json'}: cannot read a covariance model: no such" in line
+    # checked before anything is read: the option, the path and how to make one
+    assert code == 1 and f"--model {tmp_path / 'm.json'}: no such file" in line
+    assert "calibrate fit" in line
     assert "utrack calibrate fit" in line
 
 
