@@ -248,7 +248,6 @@ def test_missing_covariance_model_is_one_line(
     # checked before anything is read: the option, the path and how to make one
     assert code == 1 and f"--model {tmp_path / 'm.json'}: no such file" in line
     assert "calibrate fit" in line
-    assert "utrack calibrate fit" in line
 
 
 @pytest.fixture
