@@ -25,13 +25,14 @@ compiled numba twins.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign, _fastkf_block
+from . import _assign, _cmc, _fastkf_block
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
 from ._common import check_frame, fused_relaxation_stage, relaxation_match
@@ -251,7 +252,13 @@ class ByteTrack:
         return solve_augment(cost, max_cost, self._solver)
 
     # ------------------------------------------------------------------ main entry
-    def update(self, detections: Detections, *, frame_gap: int = 1) -> Tracks:
+    def update(
+        self,
+        detections: Detections,
+        *,
+        frame_gap: int = 1,
+        camera_motion: npt.ArrayLike | str | None = None,
+    ) -> Tracks:
         """Advance one frame.
 
         Parameters
@@ -262,6 +269,12 @@ class ByteTrack:
         frame_gap : int, keyword-only
             Frames elapsed since the previous call (> 1 when frames were skipped): the
             tracks are predicted that many steps and the lost-track clock advances by it.
+        camera_motion : array_like (2, 3), "innovations" or None, keyword-only
+            Camera warp from the previous call's frame to this one (previous pixels to
+            current pixels); every track is moved by it before the prediction
+            (:mod:`utrack_core.camera_motion`). ``"innovations"``: estimate a translation
+            from the tracks' predicted boxes and the high-score detections. None or the
+            identity: no compensation (outputs unchanged bit for bit).
 
         Returns
         -------
@@ -270,6 +283,7 @@ class ByteTrack:
         """
         dets = check_frame(detections, frame_gap)
         gap = int(frame_gap)
+        self._compensate_camera(camera_motion, dets, gap)
         self.frame_id += gap
         if len(dets) == 0:
             return self._coast(gap)
@@ -479,6 +493,27 @@ class ByteTrack:
         self._store = work.take(order)
         self._n_tracked = len(tracked_list)
         return self._output(work, tracked_list, post)
+
+    def _compensate_camera(
+        self, camera_motion: npt.ArrayLike | str | None, dets: Detections, gap: int
+    ) -> None:
+        """Move every track into this frame's pixels (docs/camera_motion.md)."""
+        if camera_motion is None:
+            return
+        s = self._store
+
+        def preview() -> tuple[FloatArray, FloatArray]:
+            rows = np.flatnonzero(s.activated[: self._n_tracked])
+            high = dets.boxes[dets.scores > self.config.high_score_threshold]
+            return _cmc.predicted_boxes(s.mean[rows], gap, xyah=True), high
+
+        A = _cmc.camera_warp_of(camera_motion, preview)
+        if A is None:
+            return
+        if self._k.update_rows is _fastkf_block.update_rows:
+            # A rotation or shear couples cx and cy: the block kernels would be wrong.
+            self._k = kernels(self.config.backend)
+        _cmc.warp_bytetrack_store(s, A)
 
     def _births(
         self, dets: Detections, births: IntArray, frame_id: int,

@@ -26,6 +26,7 @@ NumPy, or their compiled numba twins.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..config import OCSORTConfig
@@ -33,7 +34,7 @@ from ..detections import Detections
 from ..errors import UtrackError
 from ..kalman import Gaussian, SORTMotionModel, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign
+from . import _assign, _cmc
 from ._assign import assign_max_weight, best_solver, iou_pairs, solve_full
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
@@ -478,7 +479,13 @@ class OCSORT:
         return pairs[iou_m[pairs[:, 0], pairs[:, 1]] >= thr], True
 
     # ------------------------------------------------------------------ main entry
-    def update(self, detections: Detections, *, frame_gap: int = 1) -> Tracks:
+    def update(
+        self,
+        detections: Detections,
+        *,
+        frame_gap: int = 1,
+        camera_motion: npt.ArrayLike | str | None = None,
+    ) -> Tracks:
         """Advance one frame.
 
         Parameters
@@ -488,6 +495,12 @@ class OCSORT:
         frame_gap : int, keyword-only
             Frames elapsed since the previous call: tracks are predicted through the
             skipped frames and ``time_since_update``/``max_age`` count frames.
+        camera_motion : array_like (2, 3), "innovations" or None, keyword-only
+            Camera warp from the previous call's frame to this one; every track, its last
+            observation, observation history, direction and ORU state are moved by it
+            before the prediction (:mod:`utrack_core.camera_motion`). ``"innovations"``:
+            a translation estimated from the tracks' predictions and the high-score
+            detections. None or the identity: outputs unchanged bit for bit.
 
         Returns
         -------
@@ -498,6 +511,7 @@ class OCSORT:
         cfg = self.config
         unc = cfg.uncertainty
         gap = int(frame_gap)
+        self._compensate_camera(camera_motion, dets, gap)
         self.frame_count += gap
         self._prev_all = None
         boxes, scores = dets.boxes, dets.scores
@@ -613,6 +627,23 @@ class OCSORT:
         alive = s.time_since_update <= cfg.effective_max_age
         self._store = s if alive.all() else s.take(alive)
         return out
+
+    def _compensate_camera(
+        self, camera_motion: npt.ArrayLike | str | None, dets: Detections, gap: int
+    ) -> None:
+        """Move every track into this frame's pixels (docs/camera_motion.md)."""
+        if camera_motion is None:
+            return
+        s = self._store
+
+        def preview() -> tuple[FloatArray, FloatArray]:
+            rows = np.flatnonzero(s.time_since_update == 0)
+            high = dets.boxes[dets.scores > self.config.det_threshold]
+            return _cmc.predicted_boxes(s.mean[rows], gap, xyah=self._xyah), high
+
+        A = _cmc.camera_warp_of(camera_motion, preview)
+        if A is not None:
+            _cmc.warp_ocsort_store(s, A, self._xyah)
 
     def _births(self, s: TrackStore, dets: Detections, births: IntArray) -> TrackStore:
         unc = self.config.uncertainty
