@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
@@ -42,8 +42,10 @@ TRACKER_NAMES: tuple[str, ...] = ("bytetrack", "ocsort", "ut-bytetrack", "ut-ocs
 class Tracker(Protocol):
     """What every tracker offers: one ``update`` per frame and ``reset``."""
 
-    def update(self, detections: Detections, *, frame_gap: int = 1) -> Tracks:
-        """Advance one frame."""
+    def update(
+        self, detections: Detections, *, frame_gap: int = 1, camera_motion: Any = None
+    ) -> Tracks:
+        """Advance one frame (`camera_motion`: a (2, 3) warp, "innovations" or None)."""
         ...
 
     def reset(self) -> None:
@@ -166,6 +168,7 @@ def track_file(
     scores: ScoreMode = "strict",
     decimals: int | None = None,
     score_decimals: int | None = None,
+    camera_motion: str | os.PathLike[str] | None = None,
 ) -> SequenceResult:
     """Track one sequence from a detection file into a MOTChallenge result file.
 
@@ -192,6 +195,10 @@ def track_file(
     decimals, score_decimals : int, optional, keyword-only
         Rounding of the written boxes and scores (see
         :func:`~utrack_core.io.write_mot_results`); default: exact.
+    camera_motion : str or PathLike, optional, keyword-only
+        A GMC file of the full sequence (:mod:`utrack_core.io.gmc`; MOT frame ``f`` is
+        entered with its line ``f - 1``), or ``"innovations"`` (estimated from the
+        tracker's own matches); default: no camera-motion compensation.
 
     Returns
     -------
@@ -203,12 +210,17 @@ def track_file(
     counts = {"frames": 0, "dets": 0, "rows": 0}
     start = time.perf_counter()
 
+    warp_of = _camera_motion_source(camera_motion)
+
     def rows() -> Iterator[tuple[int, Tracks]]:
         pairs = read_detections(detections_path, frames=frames, scores=scores)
         for frame, dets in iter_frames(pairs, first_frame, last_frame):
             counts["frames"] += 1
             counts["dets"] += len(dets)
-            out = tracker.update(dets)
+            out = (
+                tracker.update(dets) if warp_of is None
+                else tracker.update(dets, camera_motion=warp_of(frame))
+            )
             if min_box_area > 0 and len(out):
                 wh = out.boxes[:, 2:] - out.boxes[:, :2]
                 out = out[wh[:, 0] * wh[:, 1] > min_box_area]
@@ -219,6 +231,20 @@ def track_file(
     return SequenceResult(
         counts["frames"], counts["dets"], counts["rows"], time.perf_counter() - start
     )
+
+
+def _camera_motion_source(
+    camera_motion: str | os.PathLike[str] | None,
+) -> Callable[[int], Any] | None:
+    """Map a MOT frame to the ``camera_motion`` argument of its update (None: no CMC)."""
+    if camera_motion is None:
+        return None
+    if isinstance(camera_motion, str) and camera_motion == "innovations":
+        return lambda frame: "innovations"
+    from .io.gmc import read_gmc, warp_into_frame
+
+    warps = read_gmc(camera_motion)
+    return lambda frame: warp_into_frame(warps, frame, camera_motion)
 
 
 def track_sequence(
@@ -240,7 +266,7 @@ def track_sequence(
         As for :func:`track_file`.
     **options
         Keyword options of :func:`track_file` (``first_frame``, ``last_frame``,
-        ``renumber``, ``min_box_area``).
+        ``renumber``, ``min_box_area``, ``camera_motion``).
 
     Returns
     -------

@@ -14,6 +14,7 @@ from ..config import config_to_dict
 from ..errors import UtrackError
 from ..parallel import Task, TaskResult, run_tasks
 from ..runner import TRACKER_NAMES, build_tracker, track_sequence
+from ._camera_motion import add_camera_motion_argument, camera_motion_of, check_camera_motion_option
 from ._common import CommandError, Progress, emit_json, say
 from ._config import resolve_config
 from ._parallel import add_parallel_arguments, failure_lines, parallel_config
@@ -158,6 +159,7 @@ def add_parser(sub: Any) -> None:
         help="set frame_rate from the sequence's seqinfo.ini so the lost-track buffer "
         "is in seconds (the reference trackers assume 30 fps everywhere)",
     )
+    add_camera_motion_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     add_parallel_arguments(p, what="sequence")
@@ -222,6 +224,12 @@ def _frame_range(
     first, last = half_split_range(info.seq_length, SPLITS[args.split])  # type: ignore[arg-type]
     check_split_frames(det, span, ini, info.seq_length, args.split, (first, last))
     return first, last, args.split != "all", ini
+
+
+def _seq_length(ini: Path) -> int:
+    from ..io import read_seqinfo
+
+    return int(read_seqinfo(ini).seq_length)
 
 
 def _gt_name(gt: Path | None, stem: str) -> str:
@@ -290,6 +298,7 @@ def _settings(args: argparse.Namespace, config: Any, decimals: tuple[Any, Any]) 
         "decimals": list(decimals),
         "min_box_area": args.min_box_area,
         "scale_buffer_with_frame_rate": args.scale_buffer_with_frame_rate,
+        "camera_motion": args.camera_motion,
     }
 
 
@@ -315,6 +324,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--gt {args.gt}: not a folder (it must hold <seq>/seqinfo.ini)")
     if not (args.min_box_area >= 0):
         raise CommandError(f"--min-box-area must be >= 0, got {args.min_box_area}", 2)
+    check_camera_motion_option(args.camera_motion, src, args.format)
     if args.format == "bdd100k":
         if args.workers not in (None, 1) or args.ray is not None:
             raise CommandError(
@@ -354,6 +364,13 @@ def run(args: argparse.Namespace) -> int:
         info = summarize_detection_file(det_path)
         span = (info.first_frame, info.last_frame)
         plans.append((name, det_path, out_path, info, *_frame_range(args, name, det_path, span)))
+    cmc = {  # every camera-motion file is checked before any sequence is tracked
+        p[0]: camera_motion_of(
+            args.camera_motion, p[0], sequence_name(p[1]),
+            None if p[7] is None else _seq_length(p[7]), p[5] or p[3].last_frame,
+        )
+        for p in plans
+    }
     plain = [p[1] for p in plans if p[3].rows and not p[3].covariances]
     if args.tracker.startswith("ut-") and plain:
         more = f" (and {len(plain) - 1} more file(s))" if len(plain) > 1 else ""
@@ -384,6 +401,8 @@ def run(args: argparse.Namespace) -> int:
             "output": out_path.name,
             "frames": [first, last],
         }
+        if cmc[name] not in (None, "innovations"):
+            facts["camera_motion_sha256"] = file_digest(Path(str(cmc[name])))
         if record is not None and record.is_done(name, facts, out_path):
             summary["sequences"][name] = {"skipped": "finished with the same settings and input"}
             counts["skipped"] += 1
@@ -402,6 +421,7 @@ def run(args: argparse.Namespace) -> int:
             "scores": args.scores,
             "decimals": decimals[0],
             "score_decimals": decimals[1],
+            "camera_motion": cmc[name],
         }
         tasks.append(Task(name, (cfg, det_path, out_path), options))
         facts_of[name] = facts

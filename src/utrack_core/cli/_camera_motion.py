@@ -1,0 +1,74 @@
+"""``--camera-motion FILE|DIR|innovations`` of ``utrack track`` (docs/camera_motion.md)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from ..errors import UtrackError
+from ._common import CommandError
+
+INNOVATIONS = "innovations"
+
+HELP = (
+    "camera-motion compensation: a GMC file (BoT-SORT's 'frame a11 a12 tx a21 a22 ty', "
+    "one line per frame of the full sequence from frame 0; MOT frame f uses line f-1), a "
+    "folder of GMC-<sequence>.txt (MOT17-09-SDP finds GMC-MOT17-09.txt), or 'innovations' "
+    "(estimated from the tracker's own matches, no images); default: none"
+)
+
+
+def add_camera_motion_argument(parser: Any) -> None:
+    """Register ``--camera-motion`` on a subcommand's parser."""
+    parser.add_argument("--camera-motion", metavar="FILE|DIR|innovations", help=HELP)
+
+
+def check_camera_motion_option(value: str | None, detections: Path, fmt: str) -> None:
+    """Refuse a missing path, and one FILE for a folder of sequences, before any work."""
+    if value is None:
+        return
+    if fmt != "mot":
+        raise CommandError("--camera-motion works with --format mot (MOT frame numbers)", 2)
+    if value == INNOVATIONS:
+        return
+    path = Path(value)
+    if not path.exists():
+        raise CommandError(
+            f"--camera-motion {value}: no such file or folder (give a GMC file, a folder of "
+            f"GMC-<sequence>.txt, or '{INNOVATIONS}')"
+        )
+    if path.is_file() and detections.is_dir():
+        raise CommandError(
+            f"--camera-motion {value}: one file for a folder of sequences; give the folder "
+            "that holds GMC-<sequence>.txt for each", 2,
+        )
+
+
+def camera_motion_of(
+    value: str | None, sequence: str, det_stem: str, frames: int | None, last_frame: int | None
+) -> str | None:
+    """Resolve and check the camera motion of one sequence; a path string, the mode, or None.
+
+    `frames` is the sequence's ``seqLength`` when a seqinfo.ini is known (the file must
+    have that many lines), else `last_frame` (the last frame tracked) must have a line.
+    """
+    if value is None or value == INNOVATIONS:
+        return value
+    from ..io.gmc import find_gmc_file, read_gmc, warp_into_frame
+
+    path = Path(value)
+    try:
+        if path.is_dir():
+            try:
+                path = find_gmc_file(path, sequence)
+            except UtrackError:
+                if det_stem == sequence:
+                    raise
+                path = find_gmc_file(path, det_stem)
+        warps = read_gmc(path, frames=frames)
+        if frames is None and last_frame is not None:
+            warp_into_frame(warps, last_frame, path)
+    except (UtrackError, OSError) as exc:
+        raise CommandError(f"--camera-motion: {exc}") from None
+    return os.fspath(path)
