@@ -41,9 +41,12 @@ __all__ = [
     "INNOVATION_MIN_IOU",
     "INNOVATION_MIN_PAIRS",
     "MIN_WARP_DETERMINANT",
+    "MIN_WARP_SHIFT_PX",
     "as_camera_warp",
     "estimate_shift_from_innovations",
     "is_identity_warp",
+    "suppress_small_warps",
+    "warp_displacement",
     "warp_box_covariances",
     "warp_boxes",
     "warp_directions",
@@ -57,6 +60,12 @@ __all__ = [
 #: (MOT17's GMC files have ``det(M)`` in about [0.9, 1.1]).
 MIN_WARP_DETERMINANT = 1e-6
 
+#: Default dead-band of the command line: warps that move no image corner by this many
+#: pixels or more are replaced by the identity. BoT-SORT estimates its warps on frames
+#: downscaled by 2, where 1 px is half a pixel: below it a warp is estimation noise, and
+#: a static camera's noisy file then changes nothing (docs/camera_motion.md: chosen a
+#: priori as the only value tried, and measured on MOT17 half-val with and without it).
+MIN_WARP_SHIFT_PX = 1.0
 #: Pairs (predicted track, detection) of the innovations estimate must overlap this much
 #: (mutual best IoU): large enough that a neighbour's box rarely qualifies.
 INNOVATION_MIN_IOU = 0.3
@@ -313,4 +322,34 @@ def estimate_shift_from_innovations(
     p, d = predicted_boxes[ok], detection_boxes[best_det[ok]]
     shift = 0.5 * ((d[:, :2] + d[:, 2:]) - (p[:, :2] + p[:, 2:]))
     out[:, 2] = np.median(shift, axis=0)
+    return out
+
+
+def warp_displacement(warps: FloatArray, width: float, height: float) -> FloatArray:
+    """Largest displacement (pixels) of the image corners under each warp (N, 2, 3) -> (N,).
+
+    Examples
+    --------
+    >>> warp_displacement(np.array([[[1.0, 0.0, 0.5], [0.0, 1.0, 0.0]]]), 640, 480)
+    array([0.5])
+    """
+    corners = np.array([[0.0, 0.0], [width, 0.0], [0.0, height], [width, height]])
+    moved = np.einsum("nij,kj->nki", warps[:, :, :2], corners) + warps[:, None, :, 2]
+    out: FloatArray = np.sqrt(((moved - corners) ** 2).sum(axis=2)).max(axis=1)
+    return out
+
+
+def suppress_small_warps(
+    warps: FloatArray, width: float, height: float, min_shift: float
+) -> FloatArray:
+    """Replace warps (N, 2, 3) that move every image corner by < `min_shift` px by the identity.
+
+    Examples
+    --------
+    >>> w = np.array([[[1.0, 0.0, 0.4], [0.0, 1.0, 0.0]], [[1.0, 0.0, 3.0], [0.0, 1.0, 0.0]]])
+    >>> suppress_small_warps(w, 640, 480, 1.0)[:, 0, 2]
+    array([0., 3.])
+    """
+    out = warps.copy()
+    out[warp_displacement(warps, width, height) < min_shift] = np.eye(2, 3)
     return out

@@ -169,6 +169,8 @@ def track_file(
     decimals: int | None = None,
     score_decimals: int | None = None,
     camera_motion: str | os.PathLike[str] | None = None,
+    camera_motion_min_shift: float = 0.0,
+    image_size: tuple[float, float] | None = None,
 ) -> SequenceResult:
     """Track one sequence from a detection file into a MOTChallenge result file.
 
@@ -199,6 +201,13 @@ def track_file(
         A GMC file of the full sequence (:mod:`utrack_core.io.gmc`; MOT frame ``f`` is
         entered with its line ``f - 1``), or ``"innovations"`` (estimated from the
         tracker's own matches); default: no camera-motion compensation.
+    camera_motion_min_shift : float, keyword-only
+        Warps of the file that move no corner of the `image_size` (width, height) image
+        by this many pixels are used as the identity
+        (:func:`~utrack_core.camera_motion.suppress_small_warps`); 0 or no `image_size`:
+        every warp as given.
+    image_size : (float, float), optional, keyword-only
+        Width and height of the frames in pixels (``seqinfo.ini``).
 
     Returns
     -------
@@ -210,7 +219,7 @@ def track_file(
     counts = {"frames": 0, "dets": 0, "rows": 0}
     start = time.perf_counter()
 
-    warp_of = _camera_motion_source(camera_motion)
+    warp_of = _camera_motion_source(camera_motion, camera_motion_min_shift, image_size)
 
     def rows() -> Iterator[tuple[int, Tracks]]:
         pairs = read_detections(detections_path, frames=frames, scores=scores)
@@ -235,6 +244,8 @@ def track_file(
 
 def _camera_motion_source(
     camera_motion: str | os.PathLike[str] | None,
+    min_shift: float = 0.0,
+    image_size: tuple[float, float] | None = None,
 ) -> Callable[[int], Any] | None:
     """Map a MOT frame to the ``camera_motion`` argument of its update (None: no CMC)."""
     if camera_motion is None:
@@ -244,6 +255,10 @@ def _camera_motion_source(
     from .io.gmc import read_gmc, warp_into_frame
 
     warps = read_gmc(camera_motion)
+    if min_shift > 0 and image_size is not None:
+        from .camera_motion import suppress_small_warps
+
+        warps = suppress_small_warps(warps, *image_size, min_shift)
     return lambda frame: warp_into_frame(warps, frame, camera_motion)
 
 

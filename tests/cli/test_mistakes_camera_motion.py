@@ -154,3 +154,23 @@ def test_identity_file_gives_the_same_results_and_a_shift_changes_them(
         read_mot_results(tmp_path / "plain.txt"))
     assert run(capsys, *base, "--output", tmp_path / "inn.txt",
                "--camera-motion", "innovations")[0] == 0
+
+
+def test_subpixel_noise_of_a_still_camera_changes_nothing_by_default(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    det = det_file(tmp_path / "dets" / "S.txt", range(1, 11))
+    ini = seqinfo(tmp_path / "gt", "S", 10)
+    noisy = gmc(tmp_path / "g" / "GMC-S.txt", 10, shift=(0.3, -0.2))  # corners move 0.36 px
+    base = ["track", "--tracker", "bytetrack", "--detections", det, "--seqinfo", ini,
+            "--decimals", "full"]
+    assert run(capsys, *base, "--output", tmp_path / "plain.txt")[0] == 0
+    assert run(capsys, *base, "--output", tmp_path / "db.txt", "--camera-motion", noisy)[0] == 0
+    assert run(capsys, *base, "--output", tmp_path / "exact.txt", "--camera-motion", noisy,
+               "--camera-motion-min-shift", "0")[0] == 0
+    assert (tmp_path / "plain.txt").read_bytes() == (tmp_path / "db.txt").read_bytes()
+    assert (tmp_path / "plain.txt").read_bytes() != (tmp_path / "exact.txt").read_bytes()
+    code, _, err = run(capsys, *base, "--output", tmp_path / "x.txt", "--camera-motion", noisy,
+                       "--camera-motion-min-shift", "-1")
+    assert code == 2
+    assert "--camera-motion-min-shift must be >= 0, got -1.0" in err

@@ -10,9 +10,11 @@ from utrack_core.camera_motion import (
     as_camera_warp,
     estimate_shift_from_innovations,
     is_identity_warp,
+    suppress_small_warps,
     warp_box_covariances,
     warp_boxes,
     warp_directions,
+    warp_displacement,
     warp_points,
     warp_sort_state,
     warp_xyah_state,
@@ -172,3 +174,14 @@ def test_innovations_median_ignores_a_mover() -> None:
 def test_innovations_needs_enough_pairs() -> None:
     pred = np.array([[0.0, 0.0, 10.0, 10.0], [100.0, 0.0, 110.0, 10.0]])
     assert np.array_equal(estimate_shift_from_innovations(pred, pred + 1.0), np.eye(2, 3))
+
+
+def test_displacement_and_dead_band() -> None:
+    zoom = np.array([[1.001, 0.0, 0.0], [0.0, 1.001, 0.0]])  # corner (640, 480): 0.8 px
+    shift = np.array([[1.0, 0.0, 3.0], [0.0, 1.0, 4.0]])  # 5 px everywhere
+    warps = np.stack([zoom, shift])
+    np.testing.assert_allclose(warp_displacement(warps, 640, 480), [0.8, 5.0])
+    out = suppress_small_warps(warps, 640, 480, 1.0)
+    assert np.array_equal(out[0], np.eye(2, 3))
+    assert np.array_equal(out[1], shift)
+    assert np.array_equal(suppress_small_warps(warps, 640, 480, 0.0), warps)

@@ -21,13 +21,25 @@ HELP = (
 
 def add_camera_motion_argument(parser: Any) -> None:
     """Register ``--camera-motion`` on a subcommand's parser."""
+    from ..camera_motion import MIN_WARP_SHIFT_PX
+
     parser.add_argument("--camera-motion", metavar="FILE|DIR|innovations", help=HELP)
+    parser.add_argument(
+        "--camera-motion-min-shift", type=float, default=MIN_WARP_SHIFT_PX, metavar="PX",
+        help="use warps of a --camera-motion file that move no image corner (seqinfo.ini's "
+        f"size) by PX pixels as the identity: estimation noise of a still camera (default "
+        f"{MIN_WARP_SHIFT_PX:g}; 0 applies every warp as given)",
+    )
 
 
-def check_camera_motion_option(value: str | None, detections: Path, fmt: str) -> None:
+def check_camera_motion_option(
+    value: str | None, min_shift: float, detections: Path, fmt: str
+) -> None:
     """Refuse a missing path, and one FILE for a folder of sequences, before any work."""
     if value is None:
         return
+    if not min_shift >= 0:
+        raise CommandError(f"--camera-motion-min-shift must be >= 0, got {min_shift}", 2)
     if fmt != "mot":
         raise CommandError("--camera-motion works with --format mot (MOT frame numbers)", 2)
     if value == INNOVATIONS:

@@ -232,6 +232,13 @@ def _seq_length(ini: Path) -> int:
     return int(read_seqinfo(ini).seq_length)
 
 
+def _image_size(ini: Path) -> tuple[float, float]:
+    from ..io import read_seqinfo
+
+    info = read_seqinfo(ini)
+    return float(info.im_width), float(info.im_height)
+
+
 def _gt_name(gt: Path | None, stem: str) -> str:
     from ..io import gt_sequence_name
 
@@ -299,6 +306,7 @@ def _settings(args: argparse.Namespace, config: Any, decimals: tuple[Any, Any]) 
         "min_box_area": args.min_box_area,
         "scale_buffer_with_frame_rate": args.scale_buffer_with_frame_rate,
         "camera_motion": args.camera_motion,
+        "camera_motion_min_shift": args.camera_motion_min_shift,
     }
 
 
@@ -324,7 +332,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--gt {args.gt}: not a folder (it must hold <seq>/seqinfo.ini)")
     if not (args.min_box_area >= 0):
         raise CommandError(f"--min-box-area must be >= 0, got {args.min_box_area}", 2)
-    check_camera_motion_option(args.camera_motion, src, args.format)
+    check_camera_motion_option(args.camera_motion, args.camera_motion_min_shift, src, args.format)
     if args.format == "bdd100k":
         if args.workers not in (None, 1) or args.ray is not None:
             raise CommandError(
@@ -422,6 +430,8 @@ def run(args: argparse.Namespace) -> int:
             "decimals": decimals[0],
             "score_decimals": decimals[1],
             "camera_motion": cmc[name],
+            "camera_motion_min_shift": args.camera_motion_min_shift,
+            "image_size": None if ini is None else _image_size(ini),
         }
         tasks.append(Task(name, (cfg, det_path, out_path), options))
         facts_of[name] = facts
