@@ -42,6 +42,7 @@ nav:
   - Home: index.md
   - Guides:
       - Trackers: trackers.md
+      - Camera motion: camera_motion.md
       - Specification: spec.md
       - Conventions: conventions.md
       - Input policy: input_policy.md

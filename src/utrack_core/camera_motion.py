@@ -209,7 +209,7 @@ def warp_xyah_state(mean: FloatArray, cov: FloatArray | None, A: FloatArray
     """
     J4 = xyah_jacobian(A)
     d = mean.shape[1]
-    J = J4 if d == 4 else np.kron(np.eye(2), J4)
+    J: FloatArray = J4 if d == 4 else np.kron(np.eye(2), J4).astype(np.float64)
     return _warp_state(mean, cov, J, A)
 
 

@@ -100,20 +100,20 @@ def read_gmc(path: str | os.PathLike[str], *, frames: int | None = None) -> Floa
     try:
         text = Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise FormatError(path, None, f"not UTF-8 text ({exc.reason}); a GMC file is "
+        raise FormatError(os.fspath(path), None, f"not UTF-8 text ({exc.reason}); a GMC file is "
                           "lines of 'frame a11 a12 tx a21 a22 ty'") from None
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
     if not lines:
-        raise FormatError(path, None, "empty; a GMC file has one line "
+        raise FormatError(os.fspath(path), None, "empty; a GMC file has one line "
                           "'frame a11 a12 tx a21 a22 ty' per frame")
     warps = np.empty((len(lines), 2, 3))
     for k, line in enumerate(lines):
         warps[k] = _parse_line(path, k, line)
     if frames is not None and len(lines) != frames:
         raise FormatError(
-            path, len(lines),
+            os.fspath(path), len(lines),
             f"{len(lines)} lines for a sequence of {frames} frames (seqinfo.ini); a GMC file "
             "has one line per frame of the full sequence, 0 to seqLength - 1",
         )
@@ -124,23 +124,23 @@ def _parse_line(path: str | os.PathLike[str], k: int, line: str) -> FloatArray:
     """Return the warp of 0-based line `k` (errors name 1-based line k + 1)."""
     tokens = line.split()
     if len(tokens) != _COLUMNS:
-        raise FormatError(path, k + 1, f"{len(tokens)} fields, expected {_COLUMNS}: "
+        raise FormatError(os.fspath(path), k + 1, f"{len(tokens)} fields, expected {_COLUMNS}: "
                           "frame a11 a12 tx a21 a22 ty")
     try:
         values = [float(t) for t in tokens]
     except ValueError:
         bad = next(t for t in tokens if not _is_float(t))
-        raise FormatError(path, k + 1, f"{bad!r} is not a number") from None
+        raise FormatError(os.fspath(path), k + 1, f"{bad!r} is not a number") from None
     if values[0] != k:
         raise FormatError(
-            path, k + 1,
+            os.fspath(path), k + 1,
             f"frame {tokens[0]} where frame {k} was expected (frames count from 0, one line "
             "each, in order: a frame is missing or repeated above)",
         )
     try:
         return as_camera_warp(np.array(values[1:]).reshape(2, 3), "the warp")
     except UtrackError as exc:
-        raise FormatError(path, k + 1, str(exc).replace(
+        raise FormatError(os.fspath(path), k + 1, str(exc).replace(
             "; pass None or the identity for 'no camera motion'", "")) from None
 
 
@@ -170,7 +170,7 @@ def warp_into_frame(
     """
     if not 1 <= frame <= len(warps):
         raise FormatError(
-            path, None,
+            os.fspath(path), None,
             f"{len(warps)} lines (frames 0-{len(warps) - 1}), no line for MOT frame {frame} "
             f"(line {frame - 1}); the file must cover every tracked frame of the full sequence",
         )
