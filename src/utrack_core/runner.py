@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
@@ -166,6 +166,7 @@ def track_file(
     scores: ScoreMode = "strict",
     decimals: int | None = None,
     score_decimals: int | None = None,
+    refine: Callable[[list[tuple[int, Tracks]]], Iterable[tuple[int, Tracks]]] | None = None,
 ) -> SequenceResult:
     """Track one sequence from a detection file into a MOTChallenge result file.
 
@@ -192,6 +193,11 @@ def track_file(
     decimals, score_decimals : int, optional, keyword-only
         Rounding of the written boxes and scores (see
         :func:`~utrack_core.io.write_mot_results`); default: exact.
+    refine : callable, optional, keyword-only
+        Offline refinement of the whole sequence's output before the output filter, e.g.
+        ``functools.partial(utrack_core.refine.refine_frames, steps=...)``: it takes the
+        list of ``(frame, Tracks)`` and returns the refined pairs. Default: none (the
+        tracker's output is written frame by frame as it comes).
 
     Returns
     -------
@@ -203,12 +209,16 @@ def track_file(
     counts = {"frames": 0, "dets": 0, "rows": 0}
     start = time.perf_counter()
 
-    def rows() -> Iterator[tuple[int, Tracks]]:
+    def tracked() -> Iterator[tuple[int, Tracks]]:
         pairs = read_detections(detections_path, frames=frames, scores=scores)
         for frame, dets in iter_frames(pairs, first_frame, last_frame):
             counts["frames"] += 1
             counts["dets"] += len(dets)
-            out = tracker.update(dets)
+            yield frame, tracker.update(dets)
+
+    def rows() -> Iterator[tuple[int, Tracks]]:
+        output = tracked() if refine is None else iter(refine(list(tracked())))
+        for frame, out in output:
             if min_box_area > 0 and len(out):
                 wh = out.boxes[:, 2:] - out.boxes[:, :2]
                 out = out[wh[:, 0] * wh[:, 1] > min_box_area]

@@ -38,6 +38,9 @@ EXAMPLES = """examples:
       --detections bdd_dets.json --output bdd_tracks.json
   utrack track --tracker ut-bytetrack --detections dets/ --output results/ --workers 2
   utrack track --tracker ut-bytetrack --detections /shared/dets/ --output /shared/res/ --ray auto
+  utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \
+      --offline                      # files, not live streams: refine the finished tracks
+  utrack track --tracker ut-ocsort --detections dets/ --output res/ --offline-steps stitch,smooth
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
@@ -158,10 +161,41 @@ def add_parser(sub: Any) -> None:
         help="set frame_rate from the sequence's seqinfo.ini so the lost-track buffer "
         "is in seconds (the reference trackers assume 30 fps everywhere)",
     )
+    p.add_argument(
+        "--offline",
+        action="store_true",
+        help="refine each finished sequence before writing it (for files, not live "
+        "streams): the recommended steps, " + ",".join(_refine_steps()[1]) + " "
+        "(docs/offline.md)",
+    )
+    p.add_argument(
+        "--offline-steps",
+        metavar="STEPS",
+        help="the offline steps to run, comma-separated, in this order: "
+        + ",".join(_refine_steps()[0]) + " (implies --offline)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     add_parallel_arguments(p, what="sequence")
     p.set_defaults(func=run)
+
+
+def _refine_steps() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    from ..refine import RECOMMENDED_STEPS, STEPS
+
+    return STEPS, RECOMMENDED_STEPS
+
+
+def offline_steps(args: argparse.Namespace) -> tuple[str, ...] | None:
+    """Return the steps of ``--offline`` / ``--offline-steps``, or None for neither."""
+    from ..refine import RECOMMENDED_STEPS, parse_steps
+
+    if args.offline_steps is None:
+        return RECOMMENDED_STEPS if args.offline else None
+    try:
+        return parse_steps(args.offline_steps)
+    except UtrackError as exc:
+        raise CommandError(f"--offline-steps: {exc}", 2) from None
 
 
 def parse_decimals(text: str) -> tuple[int | None, int | None]:
@@ -290,6 +324,7 @@ def _settings(args: argparse.Namespace, config: Any, decimals: tuple[Any, Any]) 
         "decimals": list(decimals),
         "min_box_area": args.min_box_area,
         "scale_buffer_with_frame_rate": args.scale_buffer_with_frame_rate,
+        **({} if offline_steps(args) is None else {"offline": list(offline_steps(args) or ())}),
     }
 
 
@@ -299,6 +334,9 @@ def run(args: argparse.Namespace) -> int:
 
     args.tracker, config = resolve_config(args)
     decimals = parse_decimals(args.decimals)
+    steps = offline_steps(args)
+    if steps is not None and args.format == "bdd100k":
+        raise CommandError("--offline refines MOT result files; --format bdd100k has none", 2)
     src: Path = args.detections
     if not src.exists():
         raise CommandError(f"--detections {src}: no such file or folder")
@@ -403,6 +441,12 @@ def run(args: argparse.Namespace) -> int:
             "decimals": decimals[0],
             "score_decimals": decimals[1],
         }
+        if steps is not None:
+            import functools
+
+            from ..refine import refine_frames
+
+            options["refine"] = functools.partial(refine_frames, steps=steps)
         tasks.append(Task(name, (cfg, det_path, out_path), options))
         facts_of[name] = facts
         summary["sequences"][name] = {
