@@ -80,3 +80,69 @@ def test_offline_with_bdd100k_is_refused(tmp_path, capsys):
     assert code == 2
     assert "--offline refines MOT result files; --format bdd100k has none" in one_error_line(
         err, "track")
+
+
+# ------------------------------------------------------------------------------ utrack refine
+def tracked(tmp_path: Path, capsys) -> Path:
+    dets = gap_det_file(tmp_path / "dets" / "MOT17-09.txt")
+    out = tmp_path / "res" / "MOT17-09.txt"
+    assert run(capsys, "track", "--tracker", "bytetrack", "--detections", dets, "--output", out,
+               "--quiet", "--decimals", "full")[0] == 0
+    return out
+
+
+def test_refine_equals_track_offline_from_the_written_file(tmp_path, capsys):
+    res = tracked(tmp_path, capsys)
+    dets = tmp_path / "dets" / "MOT17-09.txt"
+    assert run(capsys, "track", "--tracker", "bytetrack", "--detections", dets, "--output",
+               tmp_path / "off.txt", "--offline-steps", "interpolate", "--quiet")[0] == 0
+    code, _, err = run(capsys, "refine", "--results", res.parent, "--output", tmp_path / "ref",
+                       "--steps", "interpolate")
+    assert code == 0, err
+    assert "MOT17-09.txt: " in err and "(interpolate)" in err
+    assert (tmp_path / "ref" / "MOT17-09.txt").read_text() == (tmp_path / "off.txt").read_text()
+
+
+def test_refine_native_keeps_covariances(tmp_path, capsys):
+    from utrack_core.refine.native import read_track_results
+
+    res = tracked(tmp_path, capsys)
+    out = tmp_path / "ref.txt"
+    assert run(capsys, "refine", "--results", res, "--output", out, "--steps", "smooth",
+               "--format", "native", "--quiet")[0] == 0
+    back = read_track_results(out)
+    assert back.covariances is not None and len(back) == 30 * 2
+    assert (back.covariances[:, [0, 1, 2, 3], [0, 1, 2, 3]] > 0).all()
+    assert sorted(back.frames[back.origin == 1].tolist()) == [12, 13, 14, 15]
+
+
+@pytest.mark.parametrize(
+    ("make", "argv", "message"),
+    [
+        (lambda p: p / "missing.txt", [], r"--results .*missing.txt: no such file or folder"),
+        (lambda p: (p / "empty").mkdir() or p / "empty", [],
+         r"--results .*empty: no <seq>.txt result files in this folder"),
+        (lambda p: p / "res" / "MOT17-09.txt", ["--steps", "smoth"],
+         r"--steps: unknown offline step 'smoth'; did you mean 'smooth'\?"),
+    ],
+)
+def test_refine_mistakes(tmp_path, capsys, make, argv, message):
+    tracked(tmp_path, capsys)
+    code, _, err = run(capsys, "refine", "--results", make(tmp_path), "--output",
+                       tmp_path / "o.txt", *argv)
+    assert code in (1, 2)
+    assert __import__("re").search(message, one_error_line(err, "refine")), err
+    assert not (tmp_path / "o.txt").exists()
+
+
+def test_refine_refuses_to_overwrite_and_bad_rows(tmp_path, capsys):
+    res = tracked(tmp_path, capsys)
+    code, _, err = run(capsys, "refine", "--results", res, "--output", res)
+    assert code == 1
+    assert "exists; pass --overwrite to replace it" in one_error_line(err, "refine")
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1,1,10,20,30,40,0.9,-1,-1,-1\n2,1,10,20,-30,40,0.9,-1,-1,-1\n")
+    code, _, err = run(capsys, "refine", "--results", bad, "--output", tmp_path / "o.txt")
+    assert code == 1
+    assert one_error_line(err, "refine").startswith(f"utrack refine: error: {bad}:2: ")
+    assert not (tmp_path / "o.txt").exists()

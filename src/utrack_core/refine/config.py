@@ -14,8 +14,9 @@ __all__ = ["STEPS", "RECOMMENDED_STEPS", "MeasurementSource", "RefineConfig", "S
 Step = Literal["stitch", "interpolate", "smooth"]
 #: Every step, in the order :func:`~utrack_core.refine.refine_tracks` expects them.
 STEPS: tuple[Step, ...] = ("stitch", "interpolate", "smooth")
-#: What ``utrack track --offline`` runs (docs/offline.md gives the measurements).
-RECOMMENDED_STEPS: tuple[Step, ...] = ("stitch", "interpolate")
+#: What ``utrack track --offline`` runs: the smoother alone, the best of the steps on MOT17
+#: half-val for both trackers; stitching lowers IDF1 there (docs/offline.md, measurements).
+RECOMMENDED_STEPS: tuple[Step, ...] = ("smooth",)
 
 #: Measurement noise of the smoother: ByteTrack's height-proportional R, or each row's
 #: own box covariance (as the tracker reported it).
