@@ -46,6 +46,7 @@ nav:
       - Conventions: conventions.md
       - Input policy: input_policy.md
       - File formats: formats.md
+      - Offline refinement: offline.md
       - Evaluation: evaluation.md
       - Calibration: calibration.md
       - Pictures: pictures.md
@@ -63,6 +64,7 @@ nav:
       - Adapters: api/adapters.md
       - Geometry, Kalman, matching: api/geometry.md
       - File formats (io): api/io.md
+      - Offline refinement: api/refine.md
       - Evaluation: api/eval.md
       - Calibration: api/calibration.md
       - Pictures (viz): api/viz.md

@@ -42,8 +42,8 @@ STEP_ROWS: list[tuple[str, tuple[str, ...]]] = [
     ("no --offline", ()),
     ("stitch", ("stitch",)),
     ("interpolate", ("interpolate",)),
-    ("smooth", ("smooth",)),
-    ("stitch,interpolate (--offline)", ("stitch", "interpolate")),
+    ("smooth (--offline)", ("smooth",)),
+    ("stitch,interpolate", ("stitch", "interpolate")),
     ("stitch,smooth", ("stitch", "smooth")),
 ]
 

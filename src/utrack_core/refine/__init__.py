@@ -11,7 +11,8 @@ For users who track files rather than live streams (``utrack track --offline``,
   ``tools/interpolation.py``;
 * :func:`smooth_tracks` runs a Kalman (Rauch-Tung-Striebel) smoother with ByteTrack's motion
   model over every track, filling short gaps, with covariances;
-* :func:`refine_tracks` applies the chosen steps in order.
+* :func:`refine_tracks` applies the chosen steps in order;
+* :mod:`utrack_core.refine.native` reads and writes track results with covariances.
 
 NumPy only; the Hungarian method comes from :func:`utrack_core.matching.hungarian`.
 """
@@ -23,7 +24,7 @@ from .config import RECOMMENDED_STEPS, STEPS, MeasurementSource, RefineConfig, S
 from .interpolate import interpolate_tracks
 from .pipeline import parse_steps, refine_frames, refine_tracks
 from .smooth import smooth_tracks
-from .stitch import stitch_tracks
+from .stitch import stitch_cost, stitch_tracks
 
 __all__ = [
     "ORIGIN_FILLED",
@@ -39,5 +40,6 @@ __all__ = [
     "refine_frames",
     "refine_tracks",
     "smooth_tracks",
+    "stitch_cost",
     "stitch_tracks",
 ]

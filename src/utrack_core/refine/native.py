@@ -106,6 +106,7 @@ def read_track_results(path: str | os.PathLike[str]) -> TrackResults:
                           "(a detections file has none: track it with utrack track)")
     cat = np.concatenate
     covs = [d.covariances for _, d in parts]
+    known = [c for c in covs if c is not None]
     filled = [d.extras.get(FILLED_EXTRA, np.zeros(len(d))) for _, d in parts]
     return TrackResults.from_arrays(
         cat([np.full(len(d), f) for f, d in parts]),
@@ -113,6 +114,6 @@ def read_track_results(path: str | os.PathLike[str]) -> TrackResults:
         cat([d.boxes for _, d in parts]),
         scores=cat([d.extras.get(SCORE_EXTRA, d.scores) for _, d in parts]),
         labels=cat([d.labels for _, d in parts]),
-        covariances=None if any(c is None for c in covs) else cat(covs),
+        covariances=None if len(known) < len(covs) else cat(known),
         origin=np.where(cat(filled) > 0, ORIGIN_FILLED, ORIGIN_TRACKER),
     )  # fmt: skip

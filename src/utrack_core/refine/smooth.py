@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._typing import FloatArray
+from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import convert_box_covariances, convert_boxes
 from ._filter import forward_filter, rts_smooth, track_grid
 from ._results import ORIGIN_FILLED, ORIGIN_TRACKER, TrackResults
@@ -14,7 +14,7 @@ from .interpolate import _concat
 __all__ = ["smooth_tracks"]
 
 
-def _gap_cells(observed: np.ndarray, length: np.ndarray, max_gap: int) -> np.ndarray:
+def _gap_cells(observed: BoolArray, length: IntArray, max_gap: int) -> BoolArray:
     """(T, L) cells inside a track, unobserved, in a run of at most `max_gap` such cells."""
     n, width = observed.shape
     inside = np.arange(width)[None, :] < length[:, None]
@@ -23,7 +23,8 @@ def _gap_cells(observed: np.ndarray, length: np.ndarray, max_gap: int) -> np.nda
     run = np.cumsum(observed, axis=1)
     key = run + (width + 1) * np.arange(n)[:, None]
     sizes = np.bincount(key[missing], minlength=int(key.max()) + 1 if key.size else 0)
-    return missing & (sizes[key] <= max_gap) if key.size else missing
+    out: BoolArray = missing & (sizes[key] <= max_gap) if key.size else missing
+    return out
 
 
 def _to_boxes(mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -97,7 +98,7 @@ def smooth_tracks(results: TrackResults, *, config: RefineConfig | None = None) 
     return both.take(np.argsort(both.frames, kind="stable"))
 
 
-def _last_labels(results: TrackResults, ids: np.ndarray) -> np.ndarray:
+def _last_labels(results: TrackResults, ids: IntArray) -> IntArray:
     """Label of each track id (ids ascending, as ``np.unique``)."""
     out = np.zeros(len(ids), dtype=np.int64)
     pos = np.searchsorted(ids, results.ids)

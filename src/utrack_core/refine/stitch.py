@@ -49,7 +49,8 @@ def _pair_mahalanobis_sq(a: Gaussian, b: Gaussian, H: FloatArray) -> FloatArray:
     """``(Ha - Hb)^T (H Pa H^T + H Pb H^T)^-1 (Ha - Hb)`` per pair, (P,)."""
     diff = (a.mean - b.mean) @ H.T
     S = H @ (a.cov + b.cov) @ H.T
-    return np.einsum("pi,pi->p", diff, np.linalg.solve(S, diff[:, :, None])[:, :, 0])
+    out: FloatArray = np.einsum("pi,pi->p", diff, np.linalg.solve(S, diff[:, :, None])[:, :, 0])
+    return out
 
 
 def stitch_cost(
