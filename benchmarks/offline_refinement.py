@@ -2,13 +2,22 @@
 calibrated variants, with and without refinement.
 
   python benchmarks/offline_refinement.py [--data ../shared/data] [--output DIR]
-      [--part mot17|mot15|all] [--cache DIR]
+      [--part reference|mot17|mot15|all]
 
 ``mot17``
     MOT17 half-val (val halves of the 7 train sequences) with leave-one-sequence-out
     covariances, as ``benchmarks/calibrated_variant.py --part mot17`` builds them; TrackEval
     ``MotChallenge2DBox`` half-val rules; output filter: minimum box area 100 px (the
     reference evaluators'), applied after refinement.
+``reference``
+    No tracking: on the official ByteTrack and OC-SORT outputs of ``shared/reference``
+    (MOT17 half-val), (a) which identity switches stitching could mend at all, and (b) how
+    many of the links ``stitch_tracks`` makes join the same person. Ground-truth
+    pedestrians (class 1, conf 1) are matched to the output boxes per frame at IoU >= 0.5
+    (optimal assignment, no distractor preprocessing); a switch is "disjoint" when the old
+    id's output ends before the new id's starts. A link joins "the same person" when the
+    earlier track's last box and the later one's first box match the same person; "unknown"
+    when either matches none.
 ``mot15``
     MOT15 train (11 sequences, SORT's Faster R-CNN detections) with covariances from a model
     fitted on all of MOT17; MOT15 rules, no area filter. Nothing is chosen here.
@@ -21,6 +30,7 @@ then refines the same finished tracks. Deterministic (no randomness; seed not us
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import tempfile
 from pathlib import Path
@@ -91,11 +101,77 @@ def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float
     return recs
 
 
+def _person(res: TrackResults, truth: dict[int, Any], tid: int, last: bool) -> int:
+    """Ground-truth person at a track's last (or first) box, -1 when none at IoU >= 0.5."""
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+
+    rows = res.take(res.ids == tid)
+    f = int(rows.frames.max() if last else rows.frames.min())
+    gt = truth.get(f)
+    if gt is None:
+        return -1
+    keep = (gt.labels == 1) & (gt.scores > 0)
+    if not keep.any():
+        return -1
+    iou = box_iou(rows.boxes[rows.frames == f], gt.boxes[keep])[0]
+    return int(gt.ids[keep][np.argmax(iou)]) if iou.max() >= 0.5 else -1
+
+
+def reference_part(ref: Path, config: RefineConfig) -> list[dict[str, Any]]:
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+    from utrack_core.io import read_mot_ground_truth, read_mot_results
+    from utrack_core.matching import linear_sum_assignment_numpy
+    from utrack_core.refine import stitch_tracks
+
+    recs = []
+    for variant in ("bytetrack_plain", "ocsort_plain"):
+        kinds = {"disjoint, gap <= max_gap + 1": 0, "disjoint, longer gap": 0, "overlapping": 0}
+        links = {"same person": 0, "different people": 0, "unknown": 0}
+        for gt_dir in sorted(p for p in (ref / "gt_val_half").iterdir() if p.is_dir()):
+            res = TrackResults.from_frames(read_mot_results(ref / variant / f"{gt_dir.name}.txt"))
+            truth = dict(read_mot_ground_truth(gt_dir / "gt" / "gt.txt"))
+            first = {int(t): int(res.frames[res.ids == t].min()) for t in res.track_ids()}
+            last = {int(t): int(res.frames[res.ids == t].max()) for t in res.track_ids()}
+            prev: dict[int, int] = {}
+            for f in sorted(truth):
+                gt, sel = truth[f], res.frames == f
+                keep = (gt.labels == 1) & (gt.scores > 0)
+                if not keep.any() or not sel.any():
+                    continue
+                iou = box_iou(gt.boxes[keep], res.boxes[sel])
+                for a, b in zip(*linear_sum_assignment_numpy(-iou), strict=True):
+                    if iou[a, b] < 0.5:
+                        continue
+                    g, t = int(gt.ids[keep][a]), int(res.ids[sel][b])
+                    if g in prev and prev[g] != t:
+                        gap = first[t] - last[prev[g]]
+                        kind = ("overlapping" if gap < 1 else "disjoint, gap <= max_gap + 1"
+                                if gap <= config.stitch_max_gap + 1 else "disjoint, longer gap")
+                        kinds[kind] += 1
+                    prev[g] = t
+            out = stitch_tracks(res, config=config)
+            for root in np.unique(out.ids):
+                members = sorted(np.unique(res.ids[out.ids == root]).tolist(), key=first.get)
+                for a, b in itertools.pairwise(members):
+                    pa, pb = _person(res, truth, a, True), _person(res, truth, b, False)
+                    key = "unknown" if -1 in (pa, pb) else (
+                        "same person" if pa == pb else "different people")
+                    links[key] += 1
+        rec = {"variant": variant, "switches": kinds, "links": links}
+        print(f"  {variant}: switches {kinds}; stitch links {links}", flush=True)
+        recs.append(rec)
+    return recs
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/logs/offline_refinement"))
-    p.add_argument("--part", choices=["all", "mot17", "mot15"], default="mot17")
+    p.add_argument("--part", choices=["all", "reference", "mot17", "mot15"], default="mot17")
     args = p.parse_args()
     env = environment()
     print_environment(env)
@@ -105,6 +181,9 @@ def main() -> None:
     results: dict[str, Any] = {"environment": env, "command": sys.argv, "config": repr(config)}
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
+        if args.part in ("all", "reference"):
+            print("\nshared/reference: switch anatomy and stitch links")
+            results["reference"] = reference_part(args.data.parent / "reference", config)
         if args.part in ("all", "mot17"):
             print("\nMOT17 half-val, leave-one-sequence-out covariances, min box area 100")
             dets, gt, names = _mot17_data(args.data, tmp)
