@@ -93,7 +93,9 @@ def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float
                                       _area_filter(out, min_area).to_frames())
                 ev = evaluate_mot_challenge(gt, tmp, sequences=names, benchmark=bench)  # type: ignore[arg-type]
             c = ev.combined
-            rec = {"tracker": label, "steps": row, **{k: getattr(c, k) for k in COLUMNS}}
+            rec = {"tracker": label, "steps": row, **{k: getattr(c, k) for k in COLUMNS},
+                   "sequences": {n: {k: getattr(v, k) for k in COLUMNS}
+                                 for n, v in ev.sequences.items()}}
             recs.append(rec)
             print(f"  {label:24s} {row:32s} " + " ".join(
                 f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
