@@ -47,6 +47,7 @@ nav:
       - Conventions: conventions.md
       - Input policy: input_policy.md
       - File formats: formats.md
+      - Offline refinement: offline.md
       - Evaluation: evaluation.md
       - Calibration: calibration.md
       - Pictures: pictures.md
@@ -64,6 +65,7 @@ nav:
       - Adapters: api/adapters.md
       - Geometry, Kalman, matching: api/geometry.md
       - File formats (io): api/io.md
+      - Offline refinement: api/refine.md
       - Evaluation: api/eval.md
       - Calibration: api/calibration.md
       - Pictures (viz): api/viz.md

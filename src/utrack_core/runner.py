@@ -171,6 +171,7 @@ def track_file(
     camera_motion: str | os.PathLike[str] | None = None,
     camera_motion_min_shift: float = 0.0,
     image_size: tuple[float, float] | None = None,
+    refine: Callable[[list[tuple[int, Tracks]]], Iterable[tuple[int, Tracks]]] | None = None,
 ) -> SequenceResult:
     """Track one sequence from a detection file into a MOTChallenge result file.
 
@@ -208,6 +209,11 @@ def track_file(
         every warp as given.
     image_size : (float, float), optional, keyword-only
         Width and height of the frames in pixels (``seqinfo.ini``).
+    refine : callable, optional, keyword-only
+        Offline refinement of the whole sequence's output before the output filter, e.g.
+        ``functools.partial(utrack_core.refine.refine_frames, steps=...)``: it takes the
+        list of ``(frame, Tracks)`` and returns the refined pairs. Default: none (the
+        tracker's output is written frame by frame as it comes).
 
     Returns
     -------
@@ -221,7 +227,7 @@ def track_file(
 
     warp_of = _camera_motion_source(camera_motion, camera_motion_min_shift, image_size)
 
-    def rows() -> Iterator[tuple[int, Tracks]]:
+    def tracked() -> Iterator[tuple[int, Tracks]]:
         pairs = read_detections(detections_path, frames=frames, scores=scores)
         for frame, dets in iter_frames(pairs, first_frame, last_frame):
             counts["frames"] += 1
@@ -230,6 +236,11 @@ def track_file(
                 tracker.update(dets) if warp_of is None
                 else tracker.update(dets, camera_motion=warp_of(frame))
             )
+            yield frame, out
+
+    def rows() -> Iterator[tuple[int, Tracks]]:
+        output = tracked() if refine is None else iter(refine(list(tracked())))
+        for frame, out in output:
             if min_box_area > 0 and len(out):
                 wh = out.boxes[:, 2:] - out.boxes[:, :2]
                 out = out[wh[:, 0] * wh[:, 1] > min_box_area]
