@@ -528,8 +528,6 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("utrack_core.trackers._assign", "solve_full"),
         ("utrack_core.trackers._assign", "assign_max_weight"),
         ("kernels", "greedy_edges"),
-        ("kernels", "relax_greedy"),  # numba: the whole greedy relaxation match
-        ("kernels", "relax_stage"),  # numba: tau2 filter + relaxation stage of ByteTrack
     ),
     "update": (
         ("kernels", "update_rows"),

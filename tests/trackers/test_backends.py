@@ -131,10 +131,7 @@ def test_both_kernel_sets_fill_every_field():
         k = _backend.kernels(name)
         assert k.name == name
         for f in fields[1:]:
-            if f in _backend.FUSED and name == "numpy":
-                assert getattr(k, f) is None, f  # the trackers compose these steps
-            else:
-                assert callable(getattr(k, f)), f
+            assert callable(getattr(k, f)), f
 
 
 def test_uncertainty_config_is_untouched_by_the_backend():

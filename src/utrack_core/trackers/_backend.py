@@ -26,16 +26,11 @@ installation. Constructing or running a tracker starts no process and writes no 
 it was built with for its whole life. Both sets return the same output type
 (:class:`~utrack_core.tracks.Tracks`) and the same results to rounding (each numba kernel
 is tested against its NumPy twin to 1e-10 relative or better, most bit for bit); the life
-cycle and bookkeeping are the same Python code for both. One difference in kind:
-ByteTrack's association rounds on the numba backend split each assignment into its
-components before solving (the same optimum; equal-cost optima may be broken differently,
-as between solvers), except with ``solver="lap"``, which keeps the reference's dense
-problems and tie-breaking.
+cycle, the association rounds and the relaxation stage are the same Python code for both.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import os
 from collections.abc import Callable
@@ -47,18 +42,14 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
 from ..matching import greedy_edges
-from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track
+from . import _assign, _fastkf, _np_geom, _np_track
 
-__all__ = ["ENV_VAR", "FUSED", "Backend", "Kernels", "kernels", "resolve_backend"]
+__all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
 Backend = Literal["auto", "numpy", "numba"]
 #: Environment variable that decides ``backend="auto"`` when set.
 ENV_VAR = "UTRACK_BACKEND"
 _NAMES = ("auto", "numpy", "numba")
-#: Fields of :class:`Kernels` that only the numba set fills: several steps of a tracker
-#: in one compiled call. None on NumPy, where the tracker composes the steps itself (the
-#: reference each fused kernel is tested against).
-FUSED = ("relax_greedy", "relax_stage")
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,9 +79,6 @@ class Kernels:
         None,
     ]
     # association (_assign)
-    round_pairs: Callable[
-        [FloatArray, IntArray, IntArray, FloatArray | None, float, str], IntArray
-    ]
     greedy_edges: Callable[..., IntArray]
     # geometry (_assign, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
@@ -119,20 +107,6 @@ class Kernels:
         tuple[FloatArray, FloatArray],
     ]
     direction: Callable[[FloatArray, FloatArray], FloatArray]
-    # the relaxation stage's greedy path in one call (numba only; None: composed of the
-    # kernels above by _common.relaxation_match, the reference)
-    relax_greedy: (
-        Callable[
-            [FloatArray, FloatArray, Detections, IntArray, UncertaintyConfig, IntArray | None],
-            IntArray,
-        ]
-        | None
-    ) = None
-    # ByteTrack's tau2 filter + relaxation stage in one call (numba only; None: the
-    # tracker's own block, the reference; see _common.fused_relaxation_stage)
-    relax_stage: Callable[..., tuple[IntArray, IntArray, IntArray, IntArray, IntArray] | None] | (
-        None
-    ) = None
 
 
 @functools.cache
@@ -176,15 +150,8 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
-def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
+def kernels(backend: str) -> Kernels:
     """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``).
-
-    With ``block_cov=True`` the caller promises that its 8x8 ``[cx, cy, a, h]`` state
-    covariances keep the (position, velocity) block structure and its measurement noises
-    are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
-    updates them with :mod:`._fastkf_block` (the same bits, from the 16 block entries of
-    each row instead of the (K, 8, 8) matrices). The numba set is unchanged (its loops
-    gain nothing measurable from the structure).
 
     Raises
     ------
@@ -192,8 +159,7 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
         For ``"numba"`` (named, or chosen by ``UTRACK_BACKEND``) when numba is installed
         but its kernels cannot be set up (an import error inside numba, say).
     """
-    k = _kernels(backend)
-    return _block_kernels(k.name) if block_cov and k.name == "numpy" else k
+    return _kernels(backend)
 
 
 def _kernels(backend: str) -> Kernels:
@@ -210,16 +176,6 @@ def _kernels(backend: str) -> Kernels:
 
 
 @functools.cache
-def _block_kernels(name: str) -> Kernels:
-    """Return the NumPy set with the block-structured Kalman steps (``block_cov``)."""
-    return dataclasses.replace(
-        _kernels_of(name),
-        predict_xyah=_fastkf_block.predict_xyah,
-        update_rows=_fastkf_block.update_rows,
-    )
-
-
-@functools.cache
 def _kernels_of(name: str) -> Kernels:
     return _numba_kernels() if name == "numba" else _numpy_kernels()
 
@@ -233,7 +189,6 @@ def _numpy_kernels() -> Kernels:
         update_rows=_fastkf.update_rows,
         update_xyah_dets=_fastkf.update_xyah_dets,
         replay_sort=_fastkf.replay_sort,
-        round_pairs=_assign.round_pairs,
         greedy_edges=greedy_edges,
         iou_dense=_assign.iou_dense,
         giou_dense=_np_geom.giou_dense,
@@ -265,7 +220,6 @@ def _numba_kernels() -> Kernels:
         update_rows=_jit_kf.update_rows,
         update_xyah_dets=_jit_kf.update_xyah_dets,
         replay_sort=_jit_kf.replay_sort,
-        round_pairs=_jit_assign.round_pairs,
         greedy_edges=_jit_assign.greedy_edges,
         iou_dense=_jit_geom.iou_dense,
         giou_dense=_jit_geom.giou_dense,
@@ -283,6 +237,4 @@ def _numba_kernels() -> Kernels:
         previous_obs=_jit_track.previous_obs,
         first_round_cost=_jit_track.first_round_cost,
         direction=_jit_track.direction,
-        relax_greedy=_jit_assign.relax_greedy,
-        relax_stage=_jit_assign.relax_stage,
     )

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._typing import BoolArray, FloatArray, IntArray
+from .._typing import FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
@@ -21,9 +21,8 @@ from ._np_geom import entropy, giou_dense, giou_pairs, relaxed
 
 if TYPE_CHECKING:
     from ._backend import Kernels
-    from ._store import TrackStore
 
-__all__ = ["check_frame", "fused_relaxation_stage", "relaxation_match"]
+__all__ = ["check_frame", "relaxation_match"]
 
 #: Above this many (track, detection) cells the relaxation stage uses overlapping pairs.
 RELAXATION_SPARSE_MIN_CELLS = 6400
@@ -40,39 +39,6 @@ def check_frame(detections: object, frame_gap: int) -> Detections:
     if isinstance(frame_gap, bool) or not isinstance(frame_gap, (int, np.integer)) or frame_gap < 1:
         raise UtrackError(f"frame_gap must be an integer >= 1, got {frame_gap!r}")
     return detections
-
-
-def fused_relaxation_stage(
-    kern: Kernels,
-    unc: UncertaintyConfig,
-    dets: Detections,
-    store: TrackStore,
-    class_aware: bool,
-    arrays: tuple[IntArray, IntArray, BoolArray | None, IntArray, IntArray],
-    n_tracked: int,
-    frame_id: int,
-) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray] | None:
-    """ByteTrack's tau2 filter and relaxation stage in one kernel call, where one applies.
-
-    `arrays` are (rem_high, rem_low, keep2, newly_lost, still_lost) after the third
-    round; `store` is the tracker's (fields ``end_frame``, ``obs_box``, ``obs_cov``,
-    ``label``, the last with `class_aware`). Returns :func:`._jit_assign.relax_stage`'s
-    (rows, cols, newly_lost, refind, rem_high), or None where the tracker runs its own
-    block: a kernel set without the fused stage (NumPy), no relaxation stage, Hungarian
-    matching, predicted track boxes, detections without covariances, or a problem for the
-    sparse path.
-    """
-    stage = kern.relax_stage
-    if (
-        stage is None
-        or not unc.relaxation
-        or not unc.greedy_matching
-        or unc.relaxation_track_box != "observation"
-        or dets.covariances is None
-    ):
-        return None
-    return stage(arrays, store, class_aware, n_tracked, frame_id, dets, unc,
-                 RELAXATION_SPARSE_MIN_CELLS)
 
 
 def relaxation_match(
@@ -93,9 +59,7 @@ def relaxation_match(
     ``GIoU >= relaxation_min_giou`` (times the detection score when
     ``relaxation_score_weighted``). Returns local (row, col) pairs sorted by row.
     `solver` is a resolved solver name (:func:`._assign.best_solver`); `kern` the
-    kernels to use (None: the NumPy ones of this module). A kernel set with a fused
-    ``relax_greedy`` (numba) runs the greedy stage on a dense GIoU matrix in one call
-    when the detections have covariances; this composed path is its reference.
+    kernels to use (None: the NumPy ones of this module).
     """
     relax, giou_d, ent, greedy = (
         (relaxed, giou_dense, entropy, greedy_edges) if kern is None
@@ -103,9 +67,6 @@ def relaxation_match(
     )
     n_t, n_d = len(track_obs_boxes), len(det_idx)
     dense_giou = not (unc.relaxation_min_giou > 0 and n_t * n_d > RELAXATION_SPARSE_MIN_CELLS)
-    fused = None if kern is None else kern.relax_greedy
-    if fused is not None and dense_giou and unc.greedy_matching and dets.covariances is not None:
-        return fused(track_obs_boxes, track_obs_covs, dets, det_idx, unc, track_labels)
     covs = None if dets.covariances is None else dets.covariances[det_idx]
     t_boxes = relax(track_obs_boxes, track_obs_covs, unc.ellipse_prob)
     d_boxes = relax(dets.boxes[det_idx], covs, unc.ellipse_prob)

@@ -31,10 +31,10 @@ from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign, _fastkf_block
+from . import _assign
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
-from ._common import check_frame, fused_relaxation_stage, relaxation_match
+from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
 from ._store import TrackStore
 
@@ -119,11 +119,7 @@ class ByteTrack:
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
         )
         self._solver = best_solver(self.config.solver)
-        # Fixed or scaled noise: diagonal R and P0, so P stays in (position, velocity) blocks.
-        block = self.config.uncertainty.measurement_noise in ("fixed", "scaled")
-        self._k = kernels(self.config.backend, block_cov=block)
-        # solver="lap" promises the reference's tie-breaking: keep its dense problems whole.
-        self._round_pairs = _assign.round_pairs if self._solver == "lap" else self._k.round_pairs
+        self._k = kernels(self.config.backend)
         self.reset()
 
     def reset(self) -> None:
@@ -151,26 +147,15 @@ class ByteTrack:
         s.mean[n_tracked:, 7] = 0.0
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
-    def _measurement_noise(
-        self, h: FloatArray, det_idx: IntArray, diagonal: bool = False
-    ) -> FloatArray:
+    def _measurement_noise(self, h: FloatArray, det_idx: IntArray) -> FloatArray:
         """R (K, 4, 4) of the fixed and scaled noise (detector noise: ``update_xyah_dets``).
 
-        `h` (K,) is the prior height of each updated track. `diagonal`: the diagonals as a
-        (4, K) array instead (what the block kernels take: no matrices to build).
-        "jacobian" and "released" without detector covariances land here too, as fixed.
+        `h` (K,) is the prior height of each updated track. "jacobian" and "released"
+        without detector covariances land here too, as fixed.
         """
         mode = self.config.uncertainty.measurement_noise
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(h)
-        if diagonal:  # the same squares as below, row by row
-            diag = np.empty((4, k))
-            diag[0] = diag[1] = diag[3] = np.square(self.motion.std_weight_position * h)
-            aspect = self.motion.measurement_aspect_std
-            diag[2] = aspect * aspect
-            if self._ratio is not None and mode == "scaled":
-                diag *= noise_factor(self._ratio[det_idx])
-            return diag
         std = np.empty((k, 4))
         std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
         std[:, 2] = self.motion.measurement_aspect_std
@@ -236,7 +221,7 @@ class ByteTrack:
         gate = cfg.uncertainty.mahalanobis_gate if mahalanobis else None
         fused = scores if (fuse and cfg.fuse_score) else None
         if not cfg.class_aware and gate is None:
-            return self._round_pairs(rel, rows, cols, fused, max_cost, self._solver)
+            return _assign.round_pairs(rel, rows, cols, fused, max_cost, self._solver)
         cost = _assign.round_cost(rel, rows, cols, fused)
         if cfg.class_aware:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
@@ -366,20 +351,11 @@ class ByteTrack:
         upd_rows = [m1_rows, m2_rows, m3_rows]
         upd_dets = [m1_dets, m2_dets, m3_dets]
         refind_relaxed = _EMPTY_INT
-        # The two blocks below in one kernel call where the back-end has it (numba).
-        fused = fused_relaxation_stage(
-            k, unc, dets, s, cfg.class_aware, (rem_high, rem_low, keep2, newly_lost, still_lost),
-            T_tr, frame_id,
-        )
-        if fused is not None:
-            rows, cols, newly_lost, refind_relaxed, rem_high = fused
-            upd_rows.append(rows)
-            upd_dets.append(cols)
         # tau2 filters what is left *after association*; on an empty tracker nothing was
         # associated and births pass tau1 alone (SPEC 2, as the released code).
-        if fused is None and keep2 is not None and n_old:
+        if keep2 is not None and n_old:
             rem_high = rem_high[keep2[rem_high]]
-        if fused is None and unc.relaxation:
+        if unc.relaxation:
             if keep2 is not None:
                 rem_low = rem_low[keep2[rem_low]]
             cand_tracks = np.concatenate([newly_lost, still_lost])
@@ -427,8 +403,7 @@ class ByteTrack:
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
                                    unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
             else:
-                diagonal = k.update_rows is _fastkf_block.update_rows
-                R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
+                R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all)
                 k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
