@@ -144,9 +144,8 @@ def linear_sum_assignment_numpy(cost: npt.ArrayLike) -> tuple[IntArray, IntArray
     Shortest augmenting paths with dual variables (Jonker & Volgenant 1987, in the
     rectangular form of Crouse 2016). One augmentation per row; each Dijkstra step is a
     pass over the columns, so the cost is ``O(N^2 M)`` in the worst case and much less on
-    the sparse-looking matrices of tracking. The pass is vectorised for wide matrices and a
-    plain loop on Python floats up to 128 columns (the same operations in the same order:
-    the same result), where NumPy's per-call overhead would dominate.
+    the sparse-looking matrices of tracking. The pass is a plain loop on Python floats, where
+    NumPy's per-call overhead would dominate at tracking sizes.
 
     Examples
     --------
@@ -164,10 +163,7 @@ def linear_sum_assignment_numpy(cost: npt.ArrayLike) -> tuple[IntArray, IntArray
     n, m = c.shape
     if n == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    if m <= _SMALL_COLUMNS:
-        col4row = np.array(_augmenting_paths_lists(c.tolist(), n, m), dtype=np.int64)
-    else:
-        col4row = _augmenting_paths_arrays(c, n, m)
+    col4row = np.array(_augmenting_paths(c.tolist(), n, m), dtype=np.int64)
     rows = np.arange(n, dtype=np.int64)
     cols = col4row
     if transposed:
@@ -176,17 +172,11 @@ def linear_sum_assignment_numpy(cost: npt.ArrayLike) -> tuple[IntArray, IntArray
     return rows, cols
 
 
-#: Up to this many columns (after transposing to rows <= columns) the augmenting paths run on
-#: Python lists: a Dijkstra step then costs ~0.1 us per column instead of the ~10 us of a
-#: dozen NumPy calls, which only pays off on wide matrices (measured: lists 2-4x faster up
-#: to 64 x 64, 1.3x at 100 x 100, arrays 1.5x faster at 20 x 200).
-_SMALL_COLUMNS = 128
+def _augmenting_paths(c: list[list[float]], n: int, m: int) -> list[int]:
+    """Shortest augmenting paths on a finite (n, m) cost, n <= m: the column of each row.
 
-
-def _augmenting_paths_lists(c: list[list[float]], n: int, m: int) -> list[int]:
-    """:func:`_augmenting_paths_arrays` on Python lists (n <= m).
-
-    The same operations in the same order, so the same floats and the same assignment.
+    On Python lists: a Dijkstra step costs ~0.1 us per column, against the ~10 us of a
+    dozen NumPy calls on the small matrices of tracking.
     """
     inf = float("inf")
     u = [0.0] * n
@@ -236,51 +226,6 @@ def _augmenting_paths_lists(c: list[list[float]], n: int, m: int) -> list[int]:
             i = path[j]
             row4col[j] = i
             col4row[i], j = j, col4row[i]
-            if i == cur_row:
-                break
-    return col4row
-
-
-def _augmenting_paths_arrays(c: FloatArray, n: int, m: int) -> IntArray:
-    """Shortest augmenting paths on a finite (n, m) cost, n <= m: the column of each row."""
-    u = np.zeros(n)
-    v = np.zeros(m)
-    col4row = np.full(n, -1, dtype=np.int64)
-    row4col = np.full(m, -1, dtype=np.int64)
-    for cur_row in range(n):
-        shortest = np.full(m, np.inf)
-        path = np.full(m, -1, dtype=np.int64)
-        scanned_rows = np.zeros(n, dtype=bool)
-        scanned_cols = np.zeros(m, dtype=bool)
-        min_val = 0.0
-        i = cur_row
-        sink = -1
-        while sink < 0:
-            scanned_rows[i] = True
-            reduced = min_val + c[i] - u[i] - v
-            better = ~scanned_cols & (reduced < shortest)
-            path[better] = i
-            shortest[better] = reduced[better]
-            cand = np.where(scanned_cols, np.inf, shortest)
-            min_val = float(cand.min())
-            ties = np.flatnonzero(cand == min_val)
-            free = ties[row4col[ties] < 0]
-            j = int(free[0]) if len(free) else int(ties[0])  # prefer an unassigned column
-            scanned_cols[j] = True
-            if row4col[j] < 0:
-                sink = j
-            else:
-                i = int(row4col[j])
-        u[cur_row] += min_val
-        others = scanned_rows.copy()
-        others[cur_row] = False
-        u[others] += min_val - shortest[col4row[others]]
-        v[scanned_cols] -= min_val - shortest[scanned_cols]
-        j = sink
-        while True:
-            i = int(path[j])
-            row4col[j] = i
-            col4row[i], j = j, int(col4row[i])
             if i == cur_row:
                 break
     return col4row

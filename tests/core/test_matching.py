@@ -133,27 +133,15 @@ def test_lsa_numpy_against_scipy() -> None:
             np.testing.assert_array_equal(k, k2)
 
 
-def test_lsa_numpy_list_and_array_passes_are_the_same_computation() -> None:
-    # Small matrices run on Python lists, wide ones on arrays: both must give the very same
-    # assignment, ties included (integer costs), and the wide path the optimum.
-    from utrack_core import matching
-
-    rng = np.random.default_rng(5)
-    for trial in range(60):
-        n = int(rng.integers(1, 30))
-        m = int(rng.integers(n, 70))
-        c = _random_cost(rng, n, m, integer=trial % 2 == 0)
-        if trial % 5 == 1:
-            c = c - c.max()
-        lists = matching._augmenting_paths_lists(c.tolist(), n, m)
-        arrays = matching._augmenting_paths_arrays(c, n, m)
-        assert lists == arrays.tolist()
+def test_lsa_numpy_equals_scipy_on_wide_matrices() -> None:
     optimize = pytest.importorskip("scipy.optimize")
-    c = _random_cost(rng, 20, matching._SMALL_COLUMNS + 30, integer=False)
-    r, k = linear_sum_assignment_numpy(c)  # the array pass
-    r2, k2 = optimize.linear_sum_assignment(c)
-    np.testing.assert_array_equal(r, r2)
-    np.testing.assert_array_equal(k, k2)
+    rng = np.random.default_rng(5)
+    for shape in ((20, 158), (158, 20)):
+        c = _random_cost(rng, *shape, integer=False)
+        r, k = linear_sum_assignment_numpy(c)
+        r2, k2 = optimize.linear_sum_assignment(c)
+        np.testing.assert_array_equal(r, r2)
+        np.testing.assert_array_equal(k, k2)
 
 
 def test_lsa_numpy_golden_and_errors() -> None:

@@ -232,23 +232,13 @@ def test_assign_augment_equals_hungarian(solver, t, d, density):
             assert total == pytest.approx(ref_total, abs=1e-9)
 
 
-def test_edges_augment_reroutes_a_row_settled_by_its_cheapest_edge():
-    # Row 0 takes column 0 at the start (its cheapest); row 1 wants column 0 too and only
-    # an augmenting path through row 0 (0 -> 1, 1 -> 0) reaches the optimum.
-    got = _assign._edges_augment([0, 0, 1, 2], [0, 1, 0, 1], [0.1, 0.2, 0.15, 0.7], 0.8)
-    assert got == ([0, 1], [1, 0])
-    # Three rows on two columns: one stays unmatched (the dearest to serve).
-    got = _assign._edges_augment([0, 1, 2, 2], [0, 0, 0, 1], [0.1, 0.3, 0.2, 0.25], 0.8)
-    total = {(0, 0): 0.1, (1, 0): 0.3, (2, 0): 0.2, (2, 1): 0.25}
-    assert sum(total[p] - 0.8 for p in zip(*got, strict=True)) == pytest.approx(0.1 + 0.25 - 1.6)
-
-
-def test_edges_augment_is_optimal_on_small_problems_with_ties():
-    # The edge-list solver against the dense one, on the shapes a frame's residual has
-    # (a few small components) and with costs rounded to one to three decimals (ties).
+@pytest.mark.parametrize("solver", ["numpy", "scipy"])
+def test_assign_augment_is_optimal_on_small_problems_with_ties(solver):
+    # Stars + dense residual against the whole dense problem, on the shapes a frame's
+    # rounds have (a few small components) and with costs rounded to 1-3 decimals (ties).
     pytest.importorskip("scipy")
     rng = np.random.default_rng(12)
-    for _ in range(1500):
+    for _ in range(500):
         t, d = rng.integers(1, 14, size=2)
         cost = np.where(
             rng.random((t, d)) < rng.uniform(0.05, 0.8),
@@ -256,61 +246,13 @@ def test_edges_augment_is_optimal_on_small_problems_with_ties():
         )
         r, c = np.nonzero(cost < 0.8)
         ref = _assign._dense_augment(cost, 0.8, "scipy")
-        got_r, got_c = _assign._edges_augment(r.tolist(), c.tolist(), cost[r, c].tolist(), 0.8)
-        assert got_r == sorted(set(got_r)) and len(set(got_c)) == len(got_c)
-        assert all(cost[i, j] < 0.8 for i, j in zip(got_r, got_c, strict=True))
+        got = _assign.assign_augment(r, c, cost[r, c], t, d, 0.8, solver)
+        assert (np.diff(got[:, 0]) > 0).all() and len(np.unique(got[:, 1])) == len(got)
+        assert (cost[got[:, 0], got[:, 1]] < 0.8).all()
         # Unmatched rows and columns cost 0.4 each; every pair matched removes two.
-        total = cost[got_r, got_c].sum() - 0.8 * len(got_r)
-        want = cost[ref[:, 0], ref[:, 1]].sum() - 0.8 * len(ref)
-        assert total == pytest.approx(want, abs=1e-9)
-
-
-@pytest.mark.parametrize("path", ["edges", "dense"])
-@pytest.mark.parametrize("solver", ["scipy", "numpy"])
-def test_assign_augment_residual_paths_agree(monkeypatch, solver, path):
-    # Both ways of solving what the isolated pairs leave (edge list, or stars + dense),
-    # each forced through the size rule of `_assign._edges_pay`.
-    if solver == "scipy":
-        pytest.importorskip("scipy")
-        monkeypatch.setattr(_assign, "_EDGES_MAX", 10**6 if path == "edges" else 0)
-    elif path == "edges":
-        monkeypatch.setattr(_assign, "_DENSE_MIN_EDGES", 10**6)
-    else:
-        monkeypatch.setattr(_assign, "_DENSE_MIN_EDGES", 0)
-        monkeypatch.setattr(_assign, "_DENSE_MIN_SHARE", 0.0)
-    took = []
-    real = _assign._edges_augment
-    monkeypatch.setattr(_assign, "_edges_augment", lambda *a: took.append(1) or real(*a))
-    rng = np.random.default_rng(13)
-    for _ in range(40):
-        cost = _sparse_cost(rng, 30, 35, 0.08)
-        r, c = np.nonzero(cost < 0.8)
-        ref = hungarian(cost, max_cost=0.8, gating="augment", solver="numpy").pairs
-        got = _assign.assign_augment(r, c, cost[r, c], 30, 35, 0.8, solver)
-        assert (np.diff(got[:, 0]) > 0).all()
         assert cost[got[:, 0], got[:, 1]].sum() - 0.8 * len(got) == pytest.approx(
             cost[ref[:, 0], ref[:, 1]].sum() - 0.8 * len(ref), abs=1e-9
         )
-    assert (len(took) > 20) if path == "edges" else not took
-
-
-def test_numpy_solver_takes_dense_remainders_dense(monkeypatch):
-    # A gate above 1 admits IoU 0: every pair is allowed and the remainder is one dense
-    # block, which the dense augmenting-path passes solve faster than the edge list.
-    took = []
-    real = _assign._edges_augment
-    monkeypatch.setattr(_assign, "_edges_augment", lambda *a: took.append(1) or real(*a))
-    rng = np.random.default_rng(14)
-    cost = rng.uniform(0.0, 1.5, (12, 12))
-    r, c = np.nonzero(cost < 1.6)
-    got = _assign.assign_augment(r, c, cost[r, c], 12, 12, 1.6, "numpy")
-    ref = hungarian(cost, max_cost=1.6, gating="augment", solver="numpy").pairs
-    assert not took and len(got) == 12
-    assert cost[got[:, 0], got[:, 1]].sum() == pytest.approx(cost[ref[:, 0], ref[:, 1]].sum())
-    sparse = np.where(rng.random((12, 12)) < 0.15, cost, np.inf)
-    r, c = np.nonzero(sparse < 1.6)
-    _assign.assign_augment(r, c, sparse[r, c], 12, 12, 1.6, "numpy")
-    assert took  # a sparse remainder goes to the edge list
 
 
 def test_numpy_augment_matches_isolated_pairs_and_solves_the_rest():
@@ -322,7 +264,7 @@ def test_numpy_augment_matches_isolated_pairs_and_solves_the_rest():
         [inf, inf, inf, 0.1, 0.7],
         [inf, inf, inf, inf, inf],  # row 4: nothing allowed
     ])
-    r, c = np.nonzero(cost < 0.8)  # the edge-list route (solve_augment certifies this one)
+    r, c = np.nonzero(cost < 0.8)  # stars + dense residual (solve_augment certifies this one)
     assert _assign.assign_augment(r, c, cost[r, c], 5, 5, 0.8, "numpy").tolist() == [
         [0, 1], [1, 2], [2, 4], [3, 3]
     ]

@@ -15,16 +15,13 @@ NumPy and SciPy solvers, most association rounds of a tracking frame need no sol
 when the rows with an allowed pair all have different cheapest columns (or the columns
 different cheapest rows), those cheapest pairs are the optimum (:func:`_own_best`, a
 handful of NumPy calls; for SciPy only when that optimum is unique, so its answers stay the
-same). Otherwise the problem is split along the allowed-pair graph: a pair whose row and
-column have no other allowed pair is matched directly, and what is left is solved by
-shortest augmenting paths over its edges (:func:`_edges_augment`, pure Python: a tracking
-frame leaves a few small components). A remainder too large for that (:func:`_edges_pay`:
-for SciPy, lap and lapx more than a few dozen edges; for the NumPy solver only a large,
-dense one) is split further (a row or column whose allowed pairs share nothing with
-another takes its cheapest one) and solved as one dense problem. The optimum of the whole
-problem is the union of the optima of its components, so the result is the same optimal
-assignment (ties aside: equal-cost optima may be broken differently, as between solvers,
-and so may near-ties, costs a rounding apart).
+same). Otherwise the problem is split along the allowed-pair graph (:func:`_stars`): a
+pair whose row and column have no other allowed pair is matched directly, a row or column
+whose allowed pairs share nothing with another takes its cheapest one, and what is left is
+solved as one dense problem. The optimum of the whole problem is the union of the optima
+of its components, so the result is the same optimal assignment (ties aside: equal-cost
+optima may be broken differently, as between solvers, and so may near-ties, costs a
+rounding apart).
 
 Solvers, by name: ``"lap"`` (``lap.lapjv``, as the reference trackers), ``"lapx"``
 (``lap.lapjvr`` of the ``lapx`` distribution), ``"scipy"`` (``linear_sum_assignment``)
@@ -61,18 +58,6 @@ SPARSE_MIN_CELLS = 12000
 #: Extra pixels of the sweep window (the window only has to contain every overlap).
 SWEEP_MARGIN = 1.0
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
-#: Edges left after the isolated ones that :func:`assign_augment` hands the edge-list solver
-#: whatever the solver: up to about this many it beats splitting off the stars and building a
-#: dense matrix for SciPy or lapx (measured on the N = 50 stream of benchmarks/speed.py: equal
-#: near 30 edges). The NumPy solver always uses it.
-_EDGES_MAX = 32
-#: The edge-list solver loses to the dense one on a remainder with at least this many edges
-#: covering more than this share of its rows x columns (e.g. a gate above 1, which admits
-#: IoU 0): measured on one random k x k component, the edge list is 0.3-0.6x the dense
-#: time at a 5-10 % share, equal near 30 %, 1.2-1.8x at 50-100 % (k = 20-100).
-_DENSE_MIN_EDGES = 64
-_DENSE_MIN_SHARE = 0.35
-
 
 class Pairs(NamedTuple):
     """Overlapping (row, column) pairs and their IoU; rows ascending."""
@@ -152,9 +137,8 @@ def solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     answered from the minima alone (:func:`_own_best`); for SciPy only when that optimum is
     unique in what SciPy would be handed, so its answer is unchanged. lap and lapx always
     solve the whole problem (lapx is handed costs, not gains, and resolves one-ulp
-    near-ties its own way). The rest of the NumPy solver's problems are solved on their
-    allowed edges (:func:`assign_augment`): isolated pairs are matched directly and its
-    Python loop runs over the edges of what is left, a few small components in a frame.
+    near-ties its own way). The rest of the NumPy solver's problems are split into their
+    components first (:func:`assign_augment`).
     """
     if solver == "numpy":
         if cost.size:
@@ -440,116 +424,6 @@ def _stars(
     return pairs, ~(row_star | col_star)
 
 
-def _second(edge: tuple[int, float]) -> float:
-    return edge[1]
-
-
-def _edges_augment(
-    rows: list[int], cols: list[int], cost: list[float], max_cost: float
-) -> tuple[list[int], list[int]]:
-    """Solve the "augment" problem on an edge list by shortest augmenting paths over its edges.
-
-    The sparse form of :func:`utrack_core.matching.linear_sum_assignment_numpy` (Crouse 2016)
-    on the rectangular problem that :func:`_dense_augment` hands a solver: each row may take
-    one of its edges at ``cost - max_cost`` or a private "unmatched" column at 0; an
-    unmatched column costs nothing. Dijkstra only visits the edges reachable from the row
-    being added, so a residual of a few small components costs a few microseconds per row
-    instead of a dense pass over all its columns. Columns are ints >= 0; the unmatched
-    column of row ``r`` is ``~r``. Each row first takes its cheapest edge if no earlier row
-    took that column (the usual start of the shortest-path solvers); the others are added
-    by Dijkstra. Ties: the first cheapest edge of a row; in Dijkstra the lowest tentative
-    distance, a free column preferred among equals.
-
-    Parameters
-    ----------
-    rows, cols : list of int, length E
-        The allowed edges (each pair at most once), any order.
-    cost : list of float, length E
-        Their costs, all ``< max_cost``.
-    max_cost : float
-        The gate.
-
-    Returns
-    -------
-    rows, cols : list of int, length K
-        The matched pairs, sorted by row.
-    """
-    adj: dict[int, list[tuple[int, float]]] = {}
-    for r, c, w in zip(rows, cols, cost, strict=True):
-        adj.setdefault(r, []).append((c, w - max_cost))
-    inf = float("inf")
-    u = dict.fromkeys(adj, 0.0)
-    v: dict[int, float] = {}
-    row4col: dict[int, int] = {}
-    col4row: dict[int, int] = {}
-    # Start from every row's cheapest edge whose column no earlier row took (potential u =
-    # that cost, v = 0: feasible, tight on the matched edges, free columns at 0, so an
-    # optimum for those rows); only the rows left run Dijkstra. Most rows of a tracking
-    # residual are settled here.
-    pending: list[int] = []
-    for r in sorted(adj):
-        c_min, w_min = min(adj[r], key=_second)
-        if c_min in row4col:
-            pending.append(r)
-        else:
-            row4col[c_min] = r
-            col4row[r] = c_min
-            u[r] = w_min
-    for cur in pending:
-        dist: dict[int, float] = {}
-        path: dict[int, int] = {}
-        scanned: list[int] = []
-        done: set[int] = set()
-        reached = [cur]
-        min_val = 0.0
-        i = cur
-        while True:
-            base = min_val - u[i]
-            for j, w in adj[i]:
-                if j not in done:
-                    red = base + w - v.get(j, 0.0)
-                    if red < dist.get(j, inf):
-                        dist[j] = red
-                        path[j] = i
-            d = ~i  # row i's unmatched column: reachable from row i alone
-            if d not in done:
-                red = base - v.get(d, 0.0)
-                if red < dist.get(d, inf):
-                    dist[d] = red
-                    path[d] = i
-            best, j_best, free_best = inf, 0, False
-            for j, dj in dist.items():
-                if j in done:
-                    continue
-                if dj < best:
-                    best, j_best, free_best = dj, j, j not in row4col
-                elif dj == best and not free_best and j not in row4col:
-                    j_best, free_best = j, True
-            min_val = best
-            done.add(j_best)
-            scanned.append(j_best)
-            if free_best:
-                break
-            i = row4col[j_best]
-            reached.append(i)
-        u[cur] += min_val
-        for r in reached[1:]:
-            u[r] += min_val - dist[col4row[r]]
-        for j in scanned:
-            v[j] = v.get(j, 0.0) - (min_val - dist[j])
-        j = j_best
-        while True:
-            i = path[j]
-            row4col[j] = i
-            prev = col4row.get(i, 0)
-            col4row[i] = j
-            if i == cur:
-                break
-            j = prev
-    out_r = [r for r in sorted(col4row) if col4row[r] >= 0]
-    return out_r, [col4row[r] for r in out_r]
-
-
 def _compress(
     rows: IntArray, cols: IntArray
 ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
@@ -595,52 +469,14 @@ def assign_augment(
     deg_c = np.bincount(cols, minlength=n_cols)
     if deg_r.max() == 1 and deg_c.max() == 1:  # every edge is its own component
         return _pairs_from(rows, cols)
-    alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
-    left = (~alone).nonzero()[0]
-    lr, lc = rows[left], cols[left]
-    if not _edges_pay(solver, lr, lc):
-        pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
+    pairs, rest = _stars(rows, cols, cost, deg_r, deg_c)
+    if rest.any():
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
         sub = np.full((len(ur), len(uc)), np.inf)
         sub[ri, ci] = cost[rest]
         p = _dense_augment(sub, max_cost, solver)
-        found = _pairs_from(ur[p[:, 0]], uc[p[:, 1]])
-        return _sorted_by_row(np.concatenate([pairs, found]))
-    return _alone_and_edges(rows, cols, alone, lr, lc, cost[left], n_rows, max_cost)
-
-
-def _edges_pay(solver: str, rows: IntArray, cols: IntArray) -> bool:
-    """Whether the edge-list solver should take the remainder `rows`, `cols` (E,) edges.
-
-    For SciPy, lap and lapx: up to `_EDGES_MAX` edges. For the NumPy solver: unless the
-    remainder is large and dense (`_DENSE_MIN_EDGES`, `_DENSE_MIN_SHARE`), where the dense
-    passes over Python lists are faster than its Dijkstra over dicts.
-    """
-    if solver != "numpy":
-        return len(rows) <= _EDGES_MAX
-    if len(rows) < _DENSE_MIN_EDGES:
-        return True
-    cells = len(np.unique(rows)) * len(np.unique(cols))
-    return len(rows) <= _DENSE_MIN_SHARE * cells
-
-
-def _alone_and_edges(
-    rows: IntArray, cols: IntArray, alone: BoolArray,
-    left_rows: IntArray, left_cols: IntArray, left_cost: FloatArray, n_rows: int,
-    max_cost: float,
-) -> IntArray:
-    """Pairs (K, 2) sorted by row: the isolated edges and :func:`_edges_augment` on the rest.
-
-    `rows`, `cols` (E,) are :func:`assign_augment`'s edges (rows ascending), `alone` (E,)
-    marks the isolated ones, and `left_rows`, `left_cols`, `left_cost` are the others.
-    """
-    r, c = _edges_augment(left_rows.tolist(), left_cols.tolist(), left_cost.tolist(), max_cost)
-    col4row = np.empty(n_rows, dtype=np.int64)  # merged by row, no sort
-    col4row.fill(-1)
-    col4row[rows[alone]] = cols[alone]
-    col4row[r] = c
-    matched = (col4row >= 0).nonzero()[0]
-    return _pairs_from(matched, col4row[matched])
+        pairs = np.concatenate([pairs, _pairs_from(ur[p[:, 0]], uc[p[:, 1]])])
+    return _sorted_by_row(pairs)
 
 
 def assign_max_weight(
@@ -652,19 +488,13 @@ def assign_max_weight(
     edges as the maximum-weight matching of the edges, plus zero-weight fillers; this
     returns the edges only (pairs sorted by row).
     """
-    if solver == "numpy":  # the "augment" problem of cost -W at gate 0 is this matching
-        pos = weight > 0  # zero-weight edges never change the optimum
+    if solver == "numpy":  # zero-weight edges never change the optimum
+        pos = weight > 0
         rows, cols, weight = rows[pos], cols[pos], weight[pos]
     if len(rows) == 0:
         return _EMPTY_PAIRS
     deg_r = np.bincount(rows, minlength=n_rows)
     deg_c = np.bincount(cols, minlength=n_cols)
-    if solver == "numpy":
-        alone = (deg_r[rows] == 1) & (deg_c[cols] == 1)
-        left = (~alone).nonzero()[0]
-        lr, lc = rows[left], cols[left]
-        if _edges_pay(solver, lr, lc):
-            return _alone_and_edges(rows, cols, alone, lr, lc, -weight[left], n_rows, 0.0)
     pairs, rest = _stars(rows, cols, -weight, deg_r, deg_c)
     if rest.any():
         ur, uc, ri, ci = _compress(rows[rest], cols[rest])
