@@ -12,7 +12,7 @@ import pytest
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
 
 from utrack_core.kalman import SORTMotionModel, XYAHMotionModel  # noqa: E402
-from utrack_core.trackers import _fastkf  # noqa: E402
+from utrack_core.trackers import _fastkf, _np_track  # noqa: E402
 from utrack_core.trackers import _jit_kf as jk  # noqa: E402
 
 RTOL, ATOL = 1e-10, 1e-9
@@ -240,7 +240,7 @@ def test_update_rows_equals_update_h_on_the_rows(k, d):
 @pytest.mark.parametrize("scale", [1.0, 2.5])
 def test_update_xyah_dets_is_the_composed_update(k, mode, scale):
     """One compiled call: the numba kernels composed as ByteTrack did, bit for bit."""
-    from utrack_core.trackers import _jit_geom, _jit_track
+    from utrack_core.trackers import _jit_geom
 
     rng = np.random.default_rng(60 + k)
     t, n_det = k + 13, k + 7
@@ -254,7 +254,7 @@ def test_update_xyah_dets_is_the_composed_update(k, mode, scale):
     boxes.flags.writeable = covs.flags.writeable = False  # as a Detections holds them
     R = _jit_geom.det_noise(boxes[det_idx], covs[det_idx], "cxcyah", mode)
     want_m, want_c = mean.copy(), cov.copy()
-    jk.update_rows(want_m, want_c, rows, _jit_track.det_xyah(boxes[det_idx]),
+    jk.update_rows(want_m, want_c, rows, _np_track.det_xyah(boxes[det_idx]),
                    R if scale == 1.0 else R * scale)
     want_obs = np.full((t, 4, 4), -3.0)
     want_obs[rows] = covs[det_idx]

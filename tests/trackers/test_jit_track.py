@@ -18,7 +18,7 @@ numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not
 from utrack_core import Detections  # noqa: E402
 from utrack_core.config import ByteTrackConfig, OCSORTConfig  # noqa: E402
 from utrack_core.trackers import _jit_track as jt  # noqa: E402
-from utrack_core.trackers import ocsort  # noqa: E402
+from utrack_core.trackers import _np_track, ocsort  # noqa: E402
 from utrack_core.trackers._backend import kernels  # noqa: E402
 from utrack_core.trackers._store import TrackStore  # noqa: E402
 from utrack_core.trackers.bytetrack import ByteTrack  # noqa: E402
@@ -104,67 +104,6 @@ def test_states_are_realistic(oc, bt):
 
 
 # --------------------------------------------------------------------------- conversions
-def test_mean_to_xyxy(bt):
-    s = bt[0]._store
-    for mean in [*_layouts(s.mean), s.mean[::2], s.mean[:0], s.mean[:, :4]]:
-        _same(jt.mean_to_xyxy(mean), REF.mean_to_xyxy(mean), exact=True)
-
-
-def test_det_xyah_and_xyxy_to_z(bt, oc):
-    tr, dets = oc
-    cases = [
-        *_layouts(dets.boxes),
-        bt[0]._store.obs_box,  # strided view
-        tr._store.last_obs[tr._store.hits > 0, :4],
-        tr._store.last_obs[:, :4],  # strided view; -1s rows give 0 / 0
-        dets.boxes[:0],
-        np.array([[1.0, 2.0, 5.0, 2.0], [3.0, 3.0, 3.0, 3.0], [0.0, 0.0, 1.0, -1.0]]),
-    ]
-    for boxes in cases:
-        with np.errstate(divide="ignore", invalid="ignore"):  # the twins warn on h = 0
-            want_a, want_z = REF.det_xyah(boxes), REF.xyxy_to_z(boxes)
-        _same(jt.det_xyah(boxes), want_a, exact=True)
-        _same(jt.xyxy_to_z(boxes), want_z, exact=True)
-
-
-def test_x_to_xyxy(oc):
-    s = oc[0]._store
-    odd = np.array(
-        [
-            [10.0, 20.0, -4.0, 2.0, 0, 0, 0],  # s r < 0: NaN
-            [10.0, 20.0, 4.0, -2.0, 0, 0, 0],  # s r < 0: NaN
-            [10.0, 20.0, -4.0, -2.0, 0, 0, 0],  # s r > 0 but h < 0
-            [10.0, 20.0, 0.0, 2.0, 0, 0, 0],  # w = 0, h = 0 / 0
-            [10.0, 20.0, 4.0, 0.0, 0, 0, 0],  # w = 0, h = inf
-            [np.nan, 20.0, 4.0, 1.0, 0, 0, 0],
-        ]
-    )
-    for mean in [*_layouts(s.mean), odd, odd[:, :4], s.mean[:0]]:
-        got = jt.x_to_xyxy(mean)  # no warning (pytest turns warnings into errors)
-        _same(got, REF.x_to_xyxy(mean), exact=True)
-    assert np.isnan(jt.x_to_xyxy(odd)[:2]).all()
-    assert np.isfinite(jt.x_to_xyxy(odd)[2]).all()
-
-
-def test_direction(oc):
-    tr, dets = oc
-    s = tr._store
-    rng = np.random.default_rng(5)
-    prev = REF.previous_obs(*_fields(s), None, tr.config.delta_t)
-    to = dets.boxes[rng.integers(0, len(dets), len(s))]
-    same = np.array([[1.0, 2.0, 3.0, 4.0], [0.0, 0.0, 0.0, 0.0]])
-    for a, b in [
-        (prev[:, :4], to),
-        (s.last_obs[:, :4], s.ring_obs[:, 0, :4]),  # strided views
-        (s.last_obs, np.ascontiguousarray(s.last_obs)),  # extra columns ignored
-        (np.asfortranarray(prev[:, :4]), to),
-        (same, same),  # zero displacement
-        (same[:0], same[:0]),
-    ]:
-        _same(jt.direction(a, b), REF.direction(a, b), exact=True)
-
-
-# --------------------------------------------------------------------------- covariances
 def test_xyah_cov_to_xyxy(bt):
     tr = bt[0]
     s = tr._store
@@ -176,7 +115,7 @@ def test_xyah_cov_to_xyxy(bt):
             np.testing.assert_array_equal(got, got.swapaxes(1, 2))  # exactly symmetric
     # What the tracker reports (its tracked list, rows [0, n_tracked) of the store).
     tracked = np.arange(tr._n_tracked)
-    out = tr._output(s, tracked, REF.mean_to_xyxy(s.mean))
+    out = tr._output(s, tracked, _np_track.mean_to_xyxy(s.mean))
     rows = np.flatnonzero(s.activated[: tr._n_tracked])
     assert len(rows)
     np.testing.assert_array_equal(out.ids, s.id[rows])
@@ -263,7 +202,7 @@ def test_previous_obs_empty_store(delta_t):
 def _first_round_inputs(tr, dets):
     s = tr._store
     prev_all = jt.previous_obs(*_fields(s), None, tr.config.delta_t)
-    trk_boxes = REF.x_to_xyxy(s.mean)
+    trk_boxes = _np_track.x_to_xyxy(s.mean)
     return s, prev_all, trk_boxes, dets.boxes, dets.scores
 
 

@@ -93,10 +93,6 @@ class Kernels:
         [FloatArray, FloatArray, BoolArray, BoolArray], tuple[FloatArray, FloatArray]
     ]
     # box and state conversions of the trackers (_np_track)
-    mean_to_xyxy: Callable[[FloatArray], FloatArray]
-    det_xyah: Callable[[FloatArray], FloatArray]
-    xyxy_to_z: Callable[[FloatArray], FloatArray]
-    x_to_xyxy: Callable[[FloatArray], FloatArray]
     xyah_cov_to_xyxy: Callable[[FloatArray, FloatArray, IntArray], FloatArray]
     sort_cov_to_xyxy: Callable[[FloatArray, FloatArray, IntArray], FloatArray]
     previous_obs: Callable[
@@ -106,7 +102,6 @@ class Kernels:
         [FloatArray, IntArray, BoolArray, FloatArray, FloatArray, FloatArray, FloatArray, float],
         tuple[FloatArray, FloatArray],
     ]
-    direction: Callable[[FloatArray, FloatArray], FloatArray]
 
 
 @functools.cache
@@ -197,15 +192,10 @@ def _numpy_kernels() -> Kernels:
         entropy=_np_geom.entropy,
         det_noise=_np_geom.det_noise,
         rel_uncertainty=_np_geom.rel_uncertainty,
-        mean_to_xyxy=_np_track.mean_to_xyxy,
-        det_xyah=_np_track.det_xyah,
-        xyxy_to_z=_np_track.xyxy_to_z,
-        x_to_xyxy=_np_track.x_to_xyxy,
         xyah_cov_to_xyxy=_np_track.xyah_cov_to_xyxy,
         sort_cov_to_xyxy=_np_track.sort_cov_to_xyxy,
         previous_obs=_np_track.previous_obs,
         first_round_cost=_np_track.first_round_cost,
-        direction=_np_track.direction,
     )
 
 
@@ -228,13 +218,8 @@ def _numba_kernels() -> Kernels:
         entropy=_jit_geom.entropy,
         det_noise=_jit_geom.det_noise,
         rel_uncertainty=_jit_geom.rel_uncertainty,
-        mean_to_xyxy=_jit_track.mean_to_xyxy,
-        det_xyah=_jit_track.det_xyah,
-        xyxy_to_z=_jit_track.xyxy_to_z,
-        x_to_xyxy=_jit_track.x_to_xyxy,
         xyah_cov_to_xyxy=_jit_track.xyah_cov_to_xyxy,
         sort_cov_to_xyxy=_jit_track.sort_cov_to_xyxy,
         previous_obs=_jit_track.previous_obs,
         first_round_cost=_jit_track.first_round_cost,
-        direction=_jit_track.direction,
     )

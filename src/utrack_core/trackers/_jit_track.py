@@ -6,12 +6,12 @@ compiled loop instead of a sequence of small NumPy calls (at ~50 objects per fra
 per-call overhead of NumPy dominates). The NumPy helpers stay the reference and the
 default; ``tests/trackers/test_jit_track.py`` compares every function with its twin.
 
-The arithmetic is done in the twin's order: the box conversions, :func:`direction`,
-:func:`previous_obs` and the IoU of :func:`first_round_cost` are bit identical to their
-twins; the covariance products (``J P J^T``, which NumPy hands to BLAS) and the
-``arccos`` of the direction cost may differ in the last bits (well within 1e-12
-relative). NaN appears where the twin gives NaN; no floating-point warnings are raised
-(``error_model="numpy"``).
+The arithmetic is done in the twin's order: :func:`previous_obs` and the IoU of
+:func:`first_round_cost` are bit identical to their twins; the covariance products
+(``J P J^T``, which NumPy hands to BLAS) and the ``arccos`` of the direction cost may
+differ in the last bits (well within 1e-12 relative). NaN appears where the twin gives
+NaN; no floating-point warnings are raised (``error_model="numpy"``). The box conversions
+have no twin here: NumPy's take a few microseconds.
 
 Inputs are trusted, as in :mod:`._assign`: float arrays must be float64, integer arrays
 int64 and masks bool, with the documented shapes; any strides are accepted (store fields
@@ -32,15 +32,10 @@ from ._jit_cache import jit as _jit
 from ._np_track import DIRECTION_EPS as _DIRECTION_EPS
 
 __all__ = [
-    "det_xyah",
-    "direction",
     "first_round_cost",
-    "mean_to_xyxy",
     "previous_obs",
     "sort_cov_to_xyxy",
-    "x_to_xyxy",
     "xyah_cov_to_xyxy",
-    "xyxy_to_z",
 ]
 
 
@@ -86,22 +81,7 @@ def _jpjt_sym_impl(J: FloatArray, P: FloatArray, out: FloatArray) -> None:
 _jpjt_sym = _jit(_jpjt_sym_impl)
 
 
-# --------------------------------------------------------------------------- box conversions
-def _mean_to_xyxy_impl(mean: FloatArray) -> FloatArray:
-    n = mean.shape[0]
-    out = np.empty((n, 4))
-    for i in range(n):
-        w = mean[i, 2] * mean[i, 3]
-        h = mean[i, 3]
-        x1 = mean[i, 0] - w / 2
-        y1 = mean[i, 1] - h / 2
-        out[i, 0] = x1
-        out[i, 1] = y1
-        out[i, 2] = w + x1
-        out[i, 3] = h + y1
-    return out
-
-
+# `[cx, cy, a, h]` of xyxy boxes (``_np_track.det_xyah``), for the compiled Kalman update.
 def _det_xyah_impl(boxes: FloatArray) -> FloatArray:
     n = boxes.shape[0]
     out = np.empty((n, 4))
@@ -115,53 +95,7 @@ def _det_xyah_impl(boxes: FloatArray) -> FloatArray:
     return out
 
 
-def _xyxy_to_z_impl(boxes: FloatArray) -> FloatArray:
-    n = boxes.shape[0]
-    out = np.empty((n, 4))
-    for i in range(n):
-        w = boxes[i, 2] - boxes[i, 0]
-        h = boxes[i, 3] - boxes[i, 1]
-        out[i, 0] = boxes[i, 0] + w / 2.0
-        out[i, 1] = boxes[i, 1] + h / 2.0
-        out[i, 2] = w * h
-        out[i, 3] = w / h
-    return out
-
-
-def _x_to_xyxy_impl(mean: FloatArray) -> FloatArray:
-    n = mean.shape[0]
-    out = np.empty((n, 4))
-    for i in range(n):
-        w = np.sqrt(mean[i, 2] * mean[i, 3])
-        h = mean[i, 2] / w
-        out[i, 0] = mean[i, 0] - w / 2.0
-        out[i, 1] = mean[i, 1] - h / 2.0
-        out[i, 2] = mean[i, 0] + w / 2.0
-        out[i, 3] = mean[i, 1] + h / 2.0
-    return out
-
-
-def _direction_impl(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
-    n = from_boxes.shape[0]
-    out = np.empty((n, 2))
-    for i in range(n):
-        cx1 = (from_boxes[i, 0] + from_boxes[i, 2]) / 2.0
-        cy1 = (from_boxes[i, 1] + from_boxes[i, 3]) / 2.0
-        cx2 = (to_boxes[i, 0] + to_boxes[i, 2]) / 2.0
-        cy2 = (to_boxes[i, 1] + to_boxes[i, 3]) / 2.0
-        dy = cy2 - cy1
-        dx = cx2 - cx1
-        norm = np.sqrt(dy * dy + dx * dx) + _DIRECTION_EPS
-        out[i, 0] = dy / norm
-        out[i, 1] = dx / norm
-    return out
-
-
-_mean_to_xyxy_nb = _jit(_mean_to_xyxy_impl)
 _det_xyah_nb = _jit(_det_xyah_impl)
-_xyxy_to_z_nb = _jit(_xyxy_to_z_impl)
-_x_to_xyxy_nb = _jit(_x_to_xyxy_impl)
-_direction_nb = _jit(_direction_impl)
 
 
 # --------------------------------------------------------------------------- covariances
@@ -344,99 +278,6 @@ _first_round_nb = _jit(_first_round_impl)
 
 
 # --------------------------------------------------------------------------- public wrappers
-def mean_to_xyxy(mean: FloatArray) -> FloatArray:
-    """ByteTrack's ``STrack.tlbr``: xyxy boxes of ``[cx, cy, a, h, ...]`` states.
-
-    Twin of ``_np_track.mean_to_xyxy`` (same rounding: x1 = cx - a h / 2, x2 = x1 + a h).
-
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, M), M >= 4
-        States; only the first four columns are read. Any strides.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4)
-        The boxes.
-    """
-    out: FloatArray = _mean_to_xyxy_nb(mean)
-    return out
-
-
-def det_xyah(boxes: FloatArray) -> FloatArray:
-    """``tlwh_to_xyah`` of ByteTrack: ``[cx, cy, a, h]`` of xyxy boxes (a = w / h).
-
-    Twin of ``_np_track.det_xyah``.
-
-    Parameters
-    ----------
-    boxes : ndarray of float64, shape (K, 4)
-        xyxy boxes. Any strides.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4)
-        ``[cx, cy, a, h]``; ``a`` is inf or NaN where h = 0.
-    """
-    out: FloatArray = _det_xyah_nb(boxes)
-    return out
-
-
-def xyxy_to_z(boxes: FloatArray) -> FloatArray:
-    """``convert_bbox_to_z`` of OC-SORT: ``[cx, cy, s, r]`` of xyxy boxes.
-
-    Twin of ``_np_track.xyxy_to_z``.
-
-    Parameters
-    ----------
-    boxes : ndarray of float64, shape (K, 4)
-        xyxy boxes. Any strides.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4)
-        Centre, area s = w h and aspect r = w / h.
-    """
-    out: FloatArray = _xyxy_to_z_nb(boxes)
-    return out
-
-
-def x_to_xyxy(mean: FloatArray) -> FloatArray:
-    """``convert_x_to_bbox`` of OC-SORT: xyxy boxes of ``[cx, cy, s, r, ...]`` states.
-
-    Twin of ``_np_track.x_to_xyxy``: w = sqrt(s r), h = s / w.
-
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, M), M >= 4
-        States; only the first four columns are read. Any strides.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4)
-        The boxes; NaN in the rows where s r < 0 (no warning).
-    """
-    out: FloatArray = _x_to_xyxy_nb(mean)
-    return out
-
-
-def direction(from_boxes: FloatArray, to_boxes: FloatArray) -> FloatArray:
-    """``speed_direction`` of OC-SORT: unit (dy, dx) between box centres, row by row.
-
-    Twin of ``_np_track.direction``.
-
-    Parameters
-    ----------
-    from_boxes, to_boxes : ndarray of float64, shape (K, >= 4)
-        xyxy boxes (extra columns are ignored). Any strides.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 2)
-        ``(dy, dx) / (|(dy, dx)| + 1e-6)``.
-    """
-    out: FloatArray = _direction_nb(from_boxes, to_boxes)
-    return out
 
 
 def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:

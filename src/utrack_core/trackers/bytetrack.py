@@ -31,7 +31,7 @@ from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign
+from . import _assign, _np_track
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
@@ -176,7 +176,7 @@ class ByteTrack:
             )
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
-        fake[:, :4] = self._k.det_xyah(dets.boxes.take(det_idx, 0))
+        fake[:, :4] = _np_track.det_xyah(dets.boxes.take(det_idx, 0))
         return self.motion.fixed_measurement_noise(fake)
 
     def _round(
@@ -230,7 +230,7 @@ class ByteTrack:
             s = self._store
             proj = project(Gaussian(s.mean.take(rows, 0), s.cov.take(rows, 0)), self.motion.H)
             d2 = mahalanobis_sq(
-                proj, self._k.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
+                proj, _np_track.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
             )
             cost = np.where(d2 <= gate, cost, np.inf)
         return solve_augment(cost, max_cost, self._solver)
@@ -306,7 +306,7 @@ class ByteTrack:
                 self._predict_pool(s, T_tr, pred_m, gap)
             else:
                 self._predict_pool(s, T_tr, pool_m, gap)
-        track_boxes = k.mean_to_xyxy(s.mean)
+        track_boxes = _np_track.mean_to_xyxy(s.mean)
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
         sparse = (
@@ -404,7 +404,7 @@ class ByteTrack:
                                    unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
             else:
                 R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all)
-                k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(matched_boxes), R)
+                k.update_rows(s.mean, s.cov, rows_all, _np_track.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
                     self._obs_cov_zero = False
@@ -448,7 +448,7 @@ class ByteTrack:
         lost_list = np.concatenate([old_lost[~expired], newly_lost])
 
         work = s if born is None else s.concat(born)
-        post = k.mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
+        post = _np_track.mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
         tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list, post)
         order = np.concatenate([tracked_list, lost_list])
         self._store = work.take(order)
@@ -475,7 +475,7 @@ class ByteTrack:
         R_birth = None
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R_birth = self._k.det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
-        init = self.motion.initiate(self._k.det_xyah(birth_boxes), R_birth)
+        init = self.motion.initiate(_np_track.det_xyah(birth_boxes), R_birth)
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             # The baseline's initial position uncertainty, scaled as the detection's R.
             init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
@@ -544,7 +544,7 @@ class ByteTrack:
             return tracked, lost
         cfg = self.config
         if boxes is None:
-            boxes = self._k.mean_to_xyxy(work.mean)
+            boxes = _np_track.mean_to_xyxy(work.mean)
         tb, lb = boxes.take(tracked, 0), boxes.take(lost, 0)
         if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)

@@ -33,7 +33,7 @@ from ..detections import Detections
 from ..errors import UtrackError
 from ..kalman import Gaussian, SORTMotionModel, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign
+from . import _assign, _np_track
 from ._assign import assign_max_weight, best_solver, iou_pairs, solve_full
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
@@ -146,11 +146,11 @@ class OCSORT:
     # The filter's state space: SORT's [cx, cy, s, r] or, with "xyah", ByteTrack's.
     def _to_z(self, boxes: FloatArray) -> FloatArray:
         """Measurements (K, 4) of xyxy boxes (K, 4) in the filter's space."""
-        return self._k.det_xyah(boxes) if self._xyah else self._k.xyxy_to_z(boxes)
+        return _np_track.det_xyah(boxes) if self._xyah else _np_track.xyxy_to_z(boxes)
 
     def _to_boxes(self, mean: FloatArray) -> FloatArray:
         """Boxes xyxy (T, 4) of filter states (T, 7 or 8)."""
-        return self._k.mean_to_xyxy(mean) if self._xyah else self._k.x_to_xyxy(mean)
+        return _np_track.mean_to_xyxy(mean) if self._xyah else _np_track.x_to_xyxy(mean)
 
     def _box_cov(self, s: TrackStore, rows: IntArray) -> FloatArray:
         """Covariances (K, 4, 4) in xyxy of the filter states of `rows`."""
@@ -201,7 +201,7 @@ class OCSORT:
         )
         has_prev = s.last_obs[rows].sum(axis=1) >= 0
         if has_prev.any():
-            vel = k.direction(prev[has_prev, :4], boxes5[has_prev, :4])
+            vel = _np_track.direction(prev[has_prev, :4], boxes5[has_prev, :4])
             s.velocity[rows[has_prev]] = vel
             s.has_velocity[rows[has_prev]] = True
         s.last_obs[rows] = boxes5
@@ -630,7 +630,7 @@ class OCSORT:
                               np.ones((nb, 4)))
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R0 = self._k.det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
-        z = self._k.xyxy_to_z(bboxes)
+        z = _np_track.xyxy_to_z(bboxes)
         init = self.motion.initiate(z, R0)
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
