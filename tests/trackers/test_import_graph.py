@@ -16,7 +16,7 @@ MODULES = sorted(p.stem for p in PACKAGE.glob("*.py"))
 TRACKERS = {"bytetrack", "ocsort"}
 #: Modules of numeric kernels: each may import other kernel modules and the rest of
 #: utrack_core, never the trackers, the shared tracker code or the backend.
-KERNELS = {"_assign", "_fastkf", "_np_geom", "_np_track", "_jit_assign",
+KERNELS = {"_assign", "_fastkf", "_fastkf_block", "_np_geom", "_np_track", "_jit_assign",
            "_jit_cache", "_jit_geom", "_jit_kf", "_jit_track"}
 
 

@@ -31,6 +31,7 @@ cycle, the association rounds and the relaxation stage are the same Python code 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from collections.abc import Callable
@@ -42,7 +43,7 @@ from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
 from ..matching import greedy_edges
-from . import _assign, _fastkf, _np_geom, _np_track
+from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -145,8 +146,15 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
-def kernels(backend: str) -> Kernels:
+def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``).
+
+    With ``block_cov=True`` the caller promises that its 8x8 ``[cx, cy, a, h]`` state
+    covariances keep the (position, velocity) block structure and its measurement noises
+    are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
+    updates them with :mod:`._fastkf_block` (the same bits, from the 16 block entries of
+    each row instead of the (K, 8, 8) matrices; about 10 % of NumPy ByteTrack's time at
+    N = 50). The numba set is unchanged (its loops gain nothing measurable from it).
 
     Raises
     ------
@@ -154,7 +162,12 @@ def kernels(backend: str) -> Kernels:
         For ``"numba"`` (named, or chosen by ``UTRACK_BACKEND``) when numba is installed
         but its kernels cannot be set up (an import error inside numba, say).
     """
-    return _kernels(backend)
+    k = _kernels(backend)
+    if not block_cov or k.name != "numpy":
+        return k
+    return dataclasses.replace(
+        k, predict_xyah=_fastkf_block.predict_xyah, update_rows=_fastkf_block.update_rows
+    )
 
 
 def _kernels(backend: str) -> Kernels:

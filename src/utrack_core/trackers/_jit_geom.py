@@ -363,20 +363,7 @@ _det_noise_nb = _jit(_det_noise_impl)
 def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
     """IoU of xyxy boxes, with ``offset`` added to widths and heights.
 
-    Parameters
-    ----------
-    a : ndarray of float64, shape (T, 4)
-        Boxes ``x1, y1, x2, y2``.
-    b : ndarray of float64, shape (D, 4)
-        Boxes ``x1, y1, x2, y2``.
-    offset : float
-        Added to every width and height (0 or 1).
-
-    Returns
-    -------
-    ndarray of float64, shape (T, D)
-        As :func:`._assign.iou_dense` (``(area_a + area_b) - inter``; 0 where the union
-        is not positive), bit identical.
+    Twin of :func:`._assign.iou_dense`: the same arguments and results (to rounding).
     """
     # C order always: ByteTrack's reference boxes come per coordinate (Fortran order), and
     # another layout would be another compiled specialisation, compiled on its own first use.
@@ -389,17 +376,7 @@ def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
 def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
     """GIoU of xyxy boxes with the arithmetic of ``box_giou``.
 
-    Parameters
-    ----------
-    a : ndarray of float64, shape (T, 4)
-        Boxes ``x1, y1, x2, y2``.
-    b : ndarray of float64, shape (D, 4)
-        Boxes ``x1, y1, x2, y2``.
-
-    Returns
-    -------
-    ndarray of float64, shape (T, D)
-        As :func:`._np_geom.giou_dense`, bit identical.
+    Twin of :func:`._np_geom.giou_dense`: the same arguments and results (to rounding).
     """
     out: FloatArray = _giou_dense_nb(a, b)
     return out
@@ -410,18 +387,7 @@ def ellipse_masks(
 ) -> tuple[BoolArray | None, BoolArray | None]:
     """Ellipse filter of every detection at ``tau1`` and ``tau2``, in one pass.
 
-    Parameters
-    ----------
-    dets : Detections
-        The frame's K detections (boxes (K, 4), covariances (K, 4, 4) or None).
-    unc : UncertaintyConfig
-        Supplies ``ellipse_filter``, ``ellipse_rule``, ``ellipse_prob``, ``tau1``, ``tau2``.
-
-    Returns
-    -------
-    keep1, keep2 : ndarray of bool, shape (K,), or None
-        As :func:`._np_geom.ellipse_masks`; ``(None, None)`` when the filter is off or
-        the detections have no covariances.
+    Twin of :func:`._np_geom.ellipse_masks`: the same arguments and results (to rounding).
     """
     covs = dets.covariances
     if not unc.ellipse_filter or covs is None:
@@ -441,19 +407,7 @@ def ellipse_masks(
 def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArray:
     """Boxes enlarged to their corner-ellipse extremities.
 
-    Parameters
-    ----------
-    boxes : ndarray of float64, shape (K, 4)
-        Boxes ``x1, y1, x2, y2``.
-    covs : ndarray of float64, shape (K, 4, 4), or None
-        Corner covariances; None returns a copy of `boxes`.
-    prob : float
-        Probability mass of the corner ellipses, in (0, 1).
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4)
-        A new array, as :func:`._np_geom.relaxed`, bit identical.
+    Twin of :func:`._np_geom.relaxed`: the same arguments and results (to rounding).
     """
     if covs is None:
         return boxes.copy()
@@ -464,20 +418,7 @@ def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArr
 def entropy(covs: FloatArray | None, n: int) -> FloatArray:
     """Differential entropy of 4-D box Gaussians, jittered where singular.
 
-    Parameters
-    ----------
-    covs : ndarray of float64, shape (K, 4, 4), or None
-        Symmetric PSD covariances.
-    n : int
-        Length of the zeros returned when `covs` is None.
-
-    Returns
-    -------
-    ndarray of float64, shape (K,) or (n,)
-        ``0.5 log det C + 2 (1 + log 2 pi)``, with ``log det`` the sum of the logs of the
-        Cholesky pivots; where the factorisation fails (a pivot not positive: a singular
-        or, to rounding, near-singular matrix) ``ENTROPY_JITTER`` is added to the diagonal
-        and it is factorised again (-inf if that fails too, which a PSD matrix cannot).
+    Twin of :func:`._np_geom.entropy`: the same arguments and results (to rounding).
 
     Notes
     -----
@@ -502,22 +443,7 @@ def det_noise(
 ) -> FloatArray:
     """Detector covariances mapped to the filter's measurement noise R.
 
-    Parameters
-    ----------
-    boxes : ndarray of float64, shape (K, 4)
-        Boxes ``x1, y1, x2, y2`` of positive height.
-    covs : ndarray of float64, shape (K, 4, 4)
-        Their corner covariances.
-    fmt : {"cxcyah", "cxcysr"}
-        The filter's measurement format.
-    mode : {"jacobian", "released"}
-        As :func:`utrack_core.kalman.detection_measurement_noise`.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4, 4)
-        As :func:`._np_geom.det_noise` (relative floor and symmetrisation included), to
-        rounding.
+    Twin of :func:`._np_geom.det_noise`: the same arguments and results (to rounding).
     """
     out: FloatArray = _det_noise_nb(
         boxes, covs, _NO_ROWS, False, _FMT_CODES[fmt], _MODE_CODES[mode],

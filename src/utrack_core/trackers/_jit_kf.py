@@ -357,19 +357,7 @@ _replay_sort_nb = _jit(_replay_sort_impl)
 
 # --------------------------------------------------------------------------- public API
 def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray) -> None:
-    """One-frame constant-velocity prediction, in place (:func:`._fastkf.predict_cv`).
-
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, d)
-        States; coordinate ``k < n_vel`` has its velocity at index ``4 + k``.
-    cov : ndarray of float64, shape (K, d, d)
-        Covariances, symmetric.
-    n_vel : int
-        Number of coordinates with a velocity (4 for ``xyah``, 3 for ``xysr``).
-    q_diag : ndarray of float64, shape (K, d) or (d,)
-        Diagonal of the process noise ``Q`` (per row, or shared).
-    """
+    """One-frame constant-velocity prediction, in place (:func:`._fastkf.predict_cv`)."""
     if q_diag.ndim == 1:
         _predict_cv_nb(mean, cov, n_vel, q_diag.reshape(1, -1), 0)
     else:
@@ -388,20 +376,7 @@ def predict_xyah(
 ) -> None:
     """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, 8)
-        States ``[cx, cy, a, h, vcx, vcy, va, vh]``.
-    cov : ndarray of float64, shape (K, 8, 8)
-        Covariances, symmetric.
-    weight_position, weight_velocity : float
-        Height-proportional process-noise std weights.
-    aspect_std, aspect_velocity_std : float
-        Constant process-noise stds of the aspect ratio and its velocity.
-    gap : int
-        Frames to predict (the process noise accumulates frame by frame).
-    mask : ndarray of bool, shape (K,), or None
-        Rows to predict; the others are left untouched.
+    Twin of :func:`._fastkf.predict_xyah`: the same arguments and results (to rounding).
 
     Notes
     -----
@@ -419,16 +394,7 @@ def predict_xyah(
 def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:
     """OC-SORT's prediction of every row, `gap` frames, in place.
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, 7)
-        States ``[cx, cy, s, r, vcx, vcy, vs]``.
-    cov : ndarray of float64, shape (K, 7, 7)
-        Covariances, symmetric.
-    q_diag : ndarray of float64, shape (7,)
-        Diagonal of the constant process noise.
-    gap : int
-        Frames to predict.
+    Twin of :func:`._fastkf.predict_sort`: the same arguments and results (to rounding).
 
     Notes
     -----
@@ -443,22 +409,7 @@ def update_h(
 ) -> tuple[FloatArray, FloatArray]:
     """Measurement update with ``H = [I_4 0]`` and a per-measurement noise (Joseph form).
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, d)
-        Priors (``d >= 4``; 7 or 8 in the trackers).
-    cov : ndarray of float64, shape (K, d, d)
-        Prior covariances, symmetric.
-    z : ndarray of float64, shape (K, 4)
-        Measurements (the first four state coordinates).
-    R : ndarray of float64, shape (K, 4, 4)
-        Measurement noises, symmetric.
-
-    Returns
-    -------
-    mean, cov : ndarray of float64, shapes (K, d) and (K, d, d)
-        Posteriors (new arrays). ``S = P[:4, :4] + R``, ``K = P[:, :4] S^-1`` (solved),
-        ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
+    Twin of :func:`._fastkf.update_h`: the same arguments and results (to rounding).
     """
     new_mean = np.empty(mean.shape)
     new_cov = np.empty(cov.shape)
@@ -471,18 +422,7 @@ def update_rows(
 ) -> None:
     """:func:`update_h` of some rows, in place.
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (T, d)
-        States; rows `rows` are replaced by their posteriors.
-    cov : ndarray of float64, shape (T, d, d)
-        Covariances, likewise.
-    rows : ndarray of int64, shape (K,)
-        Distinct row indices (non-negative).
-    z : ndarray of float64, shape (K, 4)
-        Measurement of each row of `rows`.
-    R : ndarray of float64, shape (K, 4, 4)
-        Its measurement noise.
+    Twin of :func:`._fastkf.update_rows`: the same arguments and results (to rounding).
     """
     _update_rows_nb(mean, cov, rows, z, R)
 
@@ -526,22 +466,7 @@ def replay_sort(
 ) -> None:
     """OC-SORT's observation-centric re-update (ORU) along a virtual path, in place.
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (K, 7)
-        Each row's saved prior (the state predicted into the first missed frame).
-    cov : ndarray of float64, shape (K, 7, 7)
-        Its covariance.
-    z1, z2 : ndarray of float64, shape (K, 4)
-        Last observation before the gap and the new one, ``[cx, cy, s, r]``.
-    gaps : ndarray of int64, shape (K,)
-        Frames from `z1` to `z2` (positive).
-    offset : ndarray of int64, shape (K,)
-        Frames from `z1` to the saved prior.
-    r_diag : ndarray of float64, shape (4,)
-        Diagonal of the (fixed) measurement noise of the virtual observations.
-    q_diag : ndarray of float64, shape (7,)
-        Diagonal of the process noise.
+    Twin of :func:`._fastkf.replay_sort`: the same arguments and results (to rounding).
 
     Notes
     -----

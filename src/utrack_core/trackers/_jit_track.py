@@ -286,19 +286,7 @@ def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> Float
     ``0.5 (C + C^T)`` with ``C = J P[:4, :4] J^T`` and ``J = d(x1, y1, x2, y2) /
     d(cx, cy, a, h)`` at each row's state, as ``ByteTrack._output`` computes them.
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (T, M), M >= 4
-        ``[cx, cy, a, h, ...]`` states of the store. Any strides.
-    cov : ndarray of float64, shape (T, N, N), N >= 4
-        Their covariances; the leading 4 x 4 blocks are read. Any strides.
-    rows : ndarray of int64, shape (K,)
-        Store rows to map, in output order (trusted: 0 <= rows < T).
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4, 4)
-        Symmetric xyxy covariances.
+    Twin of :func:`._np_track.xyah_cov_to_xyxy`: the same arguments and results (to rounding).
     """
     out: FloatArray = _xyah_cov_nb(mean, cov, rows)
     return out
@@ -311,19 +299,7 @@ def sort_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> Float
     ``boxes._jac_to_xyxy`` at each row's ``[cx, cy, s, r]``, s and r clamped to at least
     1e-12, as ``OCSORT._output`` computes them.
 
-    Parameters
-    ----------
-    mean : ndarray of float64, shape (T, M), M >= 4
-        ``[cx, cy, s, r, ...]`` states of the store. Any strides.
-    cov : ndarray of float64, shape (T, N, N), N >= 4
-        Their covariances; the leading 4 x 4 blocks are read. Any strides.
-    rows : ndarray of int64, shape (K,)
-        Store rows to map, in output order (trusted: 0 <= rows < T).
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4, 4)
-        Symmetric xyxy covariances.
+    Twin of :func:`._np_track.sort_cov_to_xyxy`: the same arguments and results (to rounding).
     """
     out: FloatArray = _sort_cov_nb(mean, cov, rows)
     return out
@@ -342,26 +318,6 @@ def previous_obs(
     Twin of ``_np_track.previous_obs``: the observation ``delta_t``
     frames back, else the closest newer one in the ring, else the last one (-1s for
     tracks never observed).
-
-    Parameters
-    ----------
-    last_obs : ndarray of float64, shape (T, 5)
-        ``[x1, y1, x2, y2, score]`` of each track's last observation. Any strides.
-    ring_obs : ndarray of float64, shape (T, delta_t, 5)
-        Observations by ``age % delta_t``. Any strides.
-    ring_age : ndarray of int64, shape (T, delta_t)
-        The age at which each ring slot was written. Any strides.
-    age : ndarray of int64, shape (T,)
-        Track ages. Any strides.
-    rows : ndarray of int64, shape (K,), or None
-        Rows to look up, in output order (trusted: 0 <= rows < T); None for every row.
-    delta_t : int
-        Ring length (>= 1).
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 5)
-        The previous observations (K = T when `rows` is None).
     """
     if rows is None:
         out: FloatArray = _previous_obs_nb(
@@ -388,33 +344,6 @@ def first_round_cost(
     valid_t * (pi / 2 - arccos(cos)) / pi * score_d`` with ``cos`` between track t's
     velocity and the unit direction from its previous observation to detection d
     (clipped to [-1, 1]), and ``iou = iou_dense(det_boxes, trk_boxes, 0.0)``.
-
-    Parameters
-    ----------
-    prev_all : ndarray of float64, shape (T, 5)
-        ``k_previous_obs`` of every track (:func:`previous_obs` with ``rows=None``); rows
-        of tracks with ``hits <= 0`` are read as -1s. Any strides.
-    hits : ndarray of int64, shape (T,)
-        Updates of each track. Any strides.
-    has_velocity : ndarray of bool, shape (T,)
-        Whether each track has a velocity direction (else it counts as 0). Any strides.
-    velocity : ndarray of float64, shape (T, 2)
-        Unit direction ``(dy, dx)`` of each track. Any strides.
-    det_boxes : ndarray of float64, shape (D, 4)
-        xyxy detection boxes. Any strides.
-    det_scores : ndarray of float64, shape (D,)
-        Detection scores. Any strides.
-    trk_boxes : ndarray of float64, shape (T, 4)
-        Predicted xyxy track boxes, one per row of `prev_all` (trusted). Any strides.
-    inertia : float
-        Weight of the direction term.
-
-    Returns
-    -------
-    cost : ndarray of float64, shape (D, T)
-        The weighted direction-consistency term.
-    iou : ndarray of float64, shape (D, T)
-        IoU of every detection-track pair (0 where the union is not positive).
     """
     cost, iou = _first_round_nb(
         prev_all,

@@ -31,7 +31,7 @@ from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign, _np_track
+from . import _assign, _fastkf_block, _np_track
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
@@ -119,7 +119,9 @@ class ByteTrack:
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
         )
         self._solver = best_solver(self.config.solver)
-        self._k = kernels(self.config.backend)
+        # Fixed or scaled noise: diagonal R and P0, so P stays in (position, velocity) blocks.
+        block = self.config.uncertainty.measurement_noise in ("fixed", "scaled")
+        self._k = kernels(self.config.backend, block_cov=block)
         self.reset()
 
     def reset(self) -> None:
@@ -147,15 +149,26 @@ class ByteTrack:
         s.mean[n_tracked:, 7] = 0.0
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
-    def _measurement_noise(self, h: FloatArray, det_idx: IntArray) -> FloatArray:
+    def _measurement_noise(
+        self, h: FloatArray, det_idx: IntArray, diagonal: bool = False
+    ) -> FloatArray:
         """R (K, 4, 4) of the fixed and scaled noise (detector noise: ``update_xyah_dets``).
 
-        `h` (K,) is the prior height of each updated track. "jacobian" and "released"
-        without detector covariances land here too, as fixed.
+        `h` (K,) is the prior height of each updated track. `diagonal`: the diagonals as a
+        (4, K) array instead (what the block kernels take: no matrices to build).
+        "jacobian" and "released" without detector covariances land here too, as fixed.
         """
         mode = self.config.uncertainty.measurement_noise
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
         k = len(h)
+        if diagonal:  # the same squares as below, row by row
+            diag = np.empty((4, k))
+            diag[0] = diag[1] = diag[3] = np.square(self.motion.std_weight_position * h)
+            aspect = self.motion.measurement_aspect_std
+            diag[2] = aspect * aspect
+            if self._ratio is not None and mode == "scaled":
+                diag *= noise_factor(self._ratio[det_idx])
+            return diag
         std = np.empty((k, 4))
         std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
         std[:, 2] = self.motion.measurement_aspect_std
@@ -403,7 +416,8 @@ class ByteTrack:
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
                                    unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
             else:
-                R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all)
+                diagonal = k.update_rows is _fastkf_block.update_rows
+                R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
                 k.update_rows(s.mean, s.cov, rows_all, _np_track.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
