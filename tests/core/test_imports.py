@@ -28,7 +28,7 @@ import utrack_core
 names = ["utrack_core"]
 names += [m.name for m in pkgutil.walk_packages(utrack_core.__path__, "utrack_core.")]
 # `python -m` entry points run a command line when imported; they are not library modules.
-# The numba kernels (trackers._jit_*) are the optional accelerator itself: only the
+# The numba kernels (trackers._numba._jit_*) are the optional accelerator itself: only the
 # "numba" backend imports them (test_numpy_backend_never_imports_numba).
 names = [n for n in names if not n.endswith(".__main__") and "._jit_" not in n]
 errors = {}

@@ -182,7 +182,7 @@ def test_named_numba_compiles_in_process_into_the_user_cache(tmp_path):
 def test_kernel_cache_goes_to_numba_cache_dir_or_the_user_cache(monkeypatch, tmp_path):
     import numba
 
-    from utrack_core.trackers import _jit_cache
+    from utrack_core.trackers._numba import _jit_cache
 
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "numba"))
     assert _jit_cache.cache_dir() == str(tmp_path / "numba")
@@ -207,7 +207,7 @@ def test_kernel_cache_goes_to_numba_cache_dir_or_the_user_cache(monkeypatch, tmp
 def test_an_unwritable_kernel_cache_compiles_without_one_and_without_a_warning(
     monkeypatch, tmp_path
 ):
-    from utrack_core.trackers import _jit_cache
+    from utrack_core.trackers._numba import _jit_cache
 
     blocker = tmp_path / "file"
     blocker.write_text("")

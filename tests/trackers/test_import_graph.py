@@ -12,12 +12,15 @@ from pathlib import Path
 import utrack_core.trackers
 
 PACKAGE = Path(utrack_core.trackers.__file__).parent
-MODULES = sorted(p.stem for p in PACKAGE.glob("*.py"))
+#: Dotted names below ``utrack_core.trackers``: "bytetrack", "_numba._jit_kf", ...
+MODULES = sorted(
+    ".".join(p.relative_to(PACKAGE).with_suffix("").parts) for p in PACKAGE.rglob("*.py")
+)
 TRACKERS = {"bytetrack", "ocsort"}
 #: Modules of numeric kernels: each may import other kernel modules and the rest of
 #: utrack_core, never the trackers, the shared tracker code or the backend.
-KERNELS = {"_assign", "_fastkf", "_fastkf_block", "_np_geom", "_np_track", "_jit_assign",
-           "_jit_cache", "_jit_geom", "_jit_kf", "_jit_track"}
+NUMBA = {f"_numba.{m}" for m in ("_jit_assign", "_jit_cache", "_jit_geom", "_jit_kf", "_jit_track")}
+KERNELS = {"_assign", "_fastkf", "_fastkf_block", "_np_geom", "_np_track", *NUMBA}
 
 
 def _is_type_checking(node: ast.If) -> bool:
@@ -29,8 +32,13 @@ def _is_type_checking(node: ast.If) -> bool:
 
 def _runtime_imports(name: str) -> set[str]:
     """Modules of this package that module `name` imports when it runs."""
-    tree = ast.parse((PACKAGE / f"{name}.py").read_text())
+    tree = ast.parse((PACKAGE / f"{name.replace('.', '/')}.py").read_text())
+    package = name.split(".")[:-1]  # the importing module's package, below trackers
     found: set[str] = set()
+
+    def add(parts: list[str], names: list[str]) -> None:
+        found.add(".".join(parts))
+        found.update(".".join([*parts, n]) for n in names)
 
     def visit(node: ast.AST) -> None:
         if isinstance(node, ast.If) and _is_type_checking(node):
@@ -38,22 +46,16 @@ def _runtime_imports(name: str) -> set[str]:
                 visit(child)
             return
         if isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level == 1:
-                if base:
-                    found.add(base.split(".")[0])
-                else:
-                    found.update(a.name for a in node.names)
-            elif node.level == 0 and base.startswith("utrack_core.trackers"):
-                rest = base.removeprefix("utrack_core.trackers").lstrip(".")
-                if rest:
-                    found.add(rest.split(".")[0])
-                else:
-                    found.update(a.name for a in node.names)
+            base = (node.module or "").split(".") if node.module else []
+            names = [a.name for a in node.names]
+            if 0 < node.level <= len(package) + 1:  # inside utrack_core.trackers
+                add(package[: len(package) - node.level + 1] + base, names)
+            elif node.level == 0 and (node.module or "").startswith("utrack_core.trackers"):
+                add(base[2:], names)
         elif isinstance(node, ast.Import):
             for a in node.names:
                 if a.name.startswith("utrack_core.trackers."):
-                    found.add(a.name.split(".")[2])
+                    found.add(".".join(a.name.split(".")[2:]))
         for child in ast.iter_child_nodes(node):
             visit(child)
 
@@ -94,3 +96,8 @@ def test_trackers_import_the_backend_and_never_the_reverse():
 
 def test_the_backend_takes_every_numpy_kernel_from_a_kernel_module():
     assert {"_assign", "_fastkf", "_np_geom", "_np_track"} <= GRAPH["_backend"]
+
+
+def test_only_the_backend_imports_the_numba_kernels():
+    importers = {m for m in MODULES if GRAPH[m] & NUMBA and not m.startswith("_numba.")}
+    assert importers == {"_backend"}

@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
 
-from utrack_core.trackers import _jit_assign
+from utrack_core.trackers._numba import _jit_assign
 
 SINGLE_BACKEND = True  # compares both implementations itself (tests/trackers/conftest.py)
 

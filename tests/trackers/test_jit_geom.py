@@ -18,7 +18,7 @@ from utrack_core.trackers import _assign, _np_geom
 
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
 
-from utrack_core.trackers import _jit_geom  # noqa: E402
+from utrack_core.trackers._numba import _jit_geom  # noqa: E402
 
 TOL = {"rtol": 1e-12, "atol": 1e-12}
 

@@ -13,7 +13,7 @@ numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not
 
 from utrack_core.kalman import SORTMotionModel, XYAHMotionModel  # noqa: E402
 from utrack_core.trackers import _fastkf, _np_track  # noqa: E402
-from utrack_core.trackers import _jit_kf as jk  # noqa: E402
+from utrack_core.trackers._numba import _jit_kf as jk  # noqa: E402
 
 RTOL, ATOL = 1e-10, 1e-9
 XYAH = XYAHMotionModel()
@@ -240,7 +240,7 @@ def test_update_rows_equals_update_h_on_the_rows(k, d):
 @pytest.mark.parametrize("scale", [1.0, 2.5])
 def test_update_xyah_dets_is_the_composed_update(k, mode, scale):
     """One compiled call: the numba kernels composed as ByteTrack did, bit for bit."""
-    from utrack_core.trackers import _jit_geom
+    from utrack_core.trackers._numba import _jit_geom
 
     rng = np.random.default_rng(60 + k)
     t, n_det = k + 13, k + 7

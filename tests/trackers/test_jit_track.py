@@ -17,9 +17,9 @@ numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not
 
 from utrack_core import Detections  # noqa: E402
 from utrack_core.config import ByteTrackConfig, OCSORTConfig  # noqa: E402
-from utrack_core.trackers import _jit_track as jt  # noqa: E402
 from utrack_core.trackers import _np_track, ocsort  # noqa: E402
 from utrack_core.trackers._backend import kernels  # noqa: E402
+from utrack_core.trackers._numba import _jit_track as jt  # noqa: E402
 from utrack_core.trackers._store import TrackStore  # noqa: E402
 from utrack_core.trackers.bytetrack import ByteTrack  # noqa: E402
 from utrack_core.trackers.ocsort import OCSORT  # noqa: E402

@@ -6,8 +6,8 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._np_geom`,
     :mod:`._np_track`). Always available; the reference implementation.
 ``"numba"``
-    The same computations as compiled loops (:mod:`._jit_kf`, :mod:`._jit_geom`,
-    :mod:`._jit_track`, :mod:`._jit_assign`), one call per kernel instead of tens of
+    The same computations as compiled loops (:mod:`._numba._jit_kf`, :mod:`._numba._jit_geom`,
+    :mod:`._numba._jit_track`, :mod:`._numba._jit_assign`), one call per kernel instead of tens of
     small NumPy calls; at tens of objects per frame NumPy's per-call overhead is most of
     a frame's cost.
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
@@ -16,7 +16,7 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     calls) and are cached on disk for the next process: in
     ``NUMBA_CACHE_DIR`` when set, else in the user cache directory
     (``~/.cache/utrack_core/numba`` on Linux), never in the package directory; where
-    neither can be written they compile in every process (:mod:`._jit_cache`).
+    neither can be written they compile in every process (:mod:`._numba._jit_cache`).
 
 ``"auto"`` (the configs' default) is ``"numpy"`` unless the environment variable
 ``UTRACK_BACKEND`` (``numpy`` or ``numba``) names one: never numba merely because it is
@@ -213,7 +213,7 @@ def _numpy_kernels() -> Kernels:
 
 
 def _numba_kernels() -> Kernels:
-    from . import _jit_assign, _jit_geom, _jit_kf, _jit_track
+    from ._numba import _jit_assign, _jit_geom, _jit_kf, _jit_track
 
     return Kernels(
         name="numba",

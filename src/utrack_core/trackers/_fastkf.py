@@ -308,7 +308,7 @@ def update_xyah_dets(
     detector covariances ``covs[det_idx]`` mapped by :func:`._np_geom.det_noise`
     (``"cxcyah"``, `mode`) times `scale`; then :func:`update_rows`, and the covariances
     are kept as the rows' last observation (``obs_cov[rows] = covs[det_idx]``). One
-    call for what the numba back-end fuses (:func:`._jit_kf.update_xyah_dets`).
+    call for what the numba back-end fuses (:func:`._numba._jit_kf.update_xyah_dets`).
     """
     b, c = boxes.take(det_idx, 0), covs.take(det_idx, 0)
     R = det_noise(b, c, "cxcyah", mode)

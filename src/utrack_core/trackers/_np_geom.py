@@ -10,7 +10,7 @@ thresholds in one pass), :func:`relaxed` of :func:`utrack_core.ellipse.relax_box
 :func:`._relative.relative_uncertainty` (``giou_dense`` *is* the function behind
 ``box_giou``, re-exported for the kernel set). The public functions are the
 reference: ``tests/trackers/test_kernels.py`` checks each kernel here against its public
-function, and ``tests/trackers/test_jit_geom.py`` each numba twin (:mod:`._jit_geom`)
+function, and ``tests/trackers/test_jit_geom.py`` each numba twin (:mod:`._numba._jit_geom`)
 against the same public function. The trackers call them through :mod:`._backend`;
 this module imports neither.
 """

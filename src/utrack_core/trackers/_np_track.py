@@ -1,6 +1,6 @@
 """NumPy kernels of the trackers' box and state conversions and OC-SORT's first round.
 
-The reference implementation of each kernel of :mod:`._jit_track` (the numba back-end):
+The reference implementation of each kernel of :mod:`._numba._jit_track` (the numba back-end):
 ByteTrack's ``[cx, cy, a, h]`` and OC-SORT's ``[cx, cy, s, r]`` conversions with the
 reference trackers' rounding, the state covariances mapped to xyxy for the output, and
 OC-SORT's ``k_previous_obs``, velocity directions and direction-consistency cost. The

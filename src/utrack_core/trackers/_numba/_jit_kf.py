@@ -30,8 +30,8 @@ from typing import Literal
 
 import numpy as np
 
-from .._typing import BoolArray, FloatArray, IntArray
-from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+from ..._typing import BoolArray, FloatArray, IntArray
+from ...kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 from ._jit_cache import jit as _jit
 from ._jit_geom import _MODE_CODES, _TINY, _det_noise_nb
 from ._jit_track import _det_xyah_nb

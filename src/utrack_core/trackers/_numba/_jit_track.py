@@ -27,9 +27,9 @@ import math
 
 import numpy as np
 
-from .._typing import BoolArray, FloatArray, IntArray
+from ..._typing import BoolArray, FloatArray, IntArray
+from .._np_track import DIRECTION_EPS as _DIRECTION_EPS
 from ._jit_cache import jit as _jit
-from ._np_track import DIRECTION_EPS as _DIRECTION_EPS
 
 __all__ = [
     "first_round_cost",

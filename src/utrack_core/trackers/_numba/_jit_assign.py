@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._typing import FloatArray, IntArray
+from ..._typing import FloatArray, IntArray
 from ._jit_cache import jit as _jit
 
 __all__ = ["greedy_edges"]

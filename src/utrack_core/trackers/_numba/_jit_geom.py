@@ -34,11 +34,11 @@ from typing import Literal
 
 import numpy as np
 
-from .._typing import BoolArray, FloatArray, IntArray
-from ..config import UncertaintyConfig
-from ..detections import Detections
-from ..ellipse import ENTROPY_JITTER, chi2_2dof_quantile
-from ..kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
+from ..._typing import BoolArray, FloatArray, IntArray
+from ...config import UncertaintyConfig
+from ...detections import Detections
+from ...ellipse import ENTROPY_JITTER, chi2_2dof_quantile
+from ...kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 from ._jit_cache import jit as _jit
 
 __all__ = [
