@@ -309,10 +309,9 @@ def test_update_h_indefinite_S_falls_back_to_lu(k, d):
     scale_c = np.abs(want[1]).max()
     _close(got[0], want[0], 1e-8, 1e-10 * scale_m)
     _close(got[1], want[1], 1e-8, 1e-10 * scale_c)
-    if k < _fastkf.CHOLESKY_MIN_ROWS:  # the twin's LU path
-        twin = _fastkf.update_h(mean, cov, z, R)
-        _close(got[0], twin[0], 1e-8, 1e-10 * scale_m)
-        _close(got[1], twin[1], 1e-8, 1e-10 * scale_c)
+    twin = _fastkf.update_h(mean, cov, z, R)  # the twin's LU path
+    _close(got[0], twin[0], 1e-8, 1e-10 * scale_m)
+    _close(got[1], twin[1], 1e-8, 1e-10 * scale_c)
 
 
 @pytest.mark.parametrize("d", [7, 8])

@@ -448,6 +448,6 @@ def test_solve_spd4_equals_linalg_solve(k):
     B = rng.normal(size=(k, 4, 7))
     np.testing.assert_allclose(_fastkf.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
                                atol=1e-9)
-    S[0] = -np.eye(4)  # not positive definite: falls back to LU
+    S[0] = -np.eye(4)  # not positive definite: LU solves it all the same
     np.testing.assert_allclose(_fastkf.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
                                atol=1e-9)

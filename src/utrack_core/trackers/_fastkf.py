@@ -38,10 +38,6 @@ __all__ = [
     "update_xyah_dets",
 ]
 
-#: From this many blocks on, :func:`solve_spd4` uses the vectorised Cholesky solve.
-CHOLESKY_MIN_ROWS = 128
-
-
 def _symmetrise_(cov: FloatArray) -> None:
     """``cov <- (cov + cov^T) / 2`` in place.
 
@@ -111,35 +107,6 @@ def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray
     _symmetrise_(cov)
 
 
-def _cholesky_solve4(S: FloatArray, B: FloatArray) -> FloatArray:
-    """``S^-1 B`` through a Cholesky factorisation written out for 4x4 blocks.
-
-    Vectorised over the K blocks (each step is one array operation over K), so it beats
-    a batched LAPACK call, whose cost is per block, once K is in the hundreds.
-    """
-    f = S.reshape(len(S), 16)
-    l00 = np.sqrt(f[:, 0])
-    l10, l20, l30 = f[:, 4] / l00, f[:, 8] / l00, f[:, 12] / l00
-    l11 = np.sqrt(f[:, 5] - l10 * l10)
-    l21, l31 = (f[:, 9] - l20 * l10) / l11, (f[:, 13] - l30 * l10) / l11
-    l22 = np.sqrt(f[:, 10] - l20 * l20 - l21 * l21)
-    l32 = (f[:, 14] - l30 * l20 - l31 * l21) / l22
-    l33 = np.sqrt(f[:, 15] - l30 * l30 - l31 * l31 - l32 * l32)
-    c = (l00[:, None], l10[:, None], l11[:, None], l20[:, None], l21[:, None], l22[:, None],
-         l30[:, None], l31[:, None], l32[:, None], l33[:, None])
-    m00, m10, m11, m20, m21, m22, m30, m31, m32, m33 = c
-    y0 = B[:, 0] / m00  # forward: L y = b
-    y1 = (B[:, 1] - m10 * y0) / m11
-    y2 = (B[:, 2] - m20 * y0 - m21 * y1) / m22
-    y3 = (B[:, 3] - m30 * y0 - m31 * y1 - m32 * y2) / m33
-    out = np.empty_like(B)
-    out[:, 3] = y3 / m33  # backward: L^T x = y
-    out[:, 2] = (y2 - m32 * out[:, 3]) / m22
-    out[:, 1] = (y1 - m21 * out[:, 2] - m31 * out[:, 3]) / m11
-    out[:, 0] = (y0 - m10 * out[:, 1] - m20 * out[:, 2] - m30 * out[:, 3]) / m00
-    return out
-
-
 def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     """Solve ``S X = B`` for symmetric positive-definite 4x4 blocks.
 
@@ -157,10 +124,8 @@ def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     Notes
     -----
     When every ``S`` is diagonal (the baselines: diagonal ``R`` and a block-diagonal
-    state covariance) the solve is a division. Otherwise a batched LU solve
-    (``numpy.linalg.solve``) for small K, and from :data:`CHOLESKY_MIN_ROWS` blocks on a
-    Cholesky solve vectorised over K (falling back to LU should a block not be
-    numerically positive definite).
+    state covariance) the solve is a division, else a batched LU solve
+    (``numpy.linalg.solve``).
     """
     K = len(S)
     flat = S.reshape(K, 16)
@@ -170,11 +135,6 @@ def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     if np.count_nonzero(flat) == np.count_nonzero(diag):
         out: FloatArray = B / diag[:, :, None]
         return out
-    if K >= CHOLESKY_MIN_ROWS:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = _cholesky_solve4(S, B)
-        if np.isfinite(out).all():
-            return out
     solved: FloatArray = np.linalg.solve(S, B).astype(np.float64, copy=False)
     return solved
 

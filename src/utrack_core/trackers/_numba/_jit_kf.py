@@ -97,9 +97,9 @@ def _solve4_impl(work: FloatArray, d: int) -> None:
 
     ``work`` rows 0-3 hold S (columns 0-3), rows 8-11 hold B and rows 4-7 receive X.
 
-    A division when S is diagonal (bit identical to the twin's division path), else the
-    Cholesky solve of ``_fastkf._cholesky_solve4`` (same expressions), else LU with
-    partial pivoting (rows 0-3 are then overwritten by the factors).
+    A division when S is diagonal (bit identical to the twin's division path), else a
+    Cholesky solve (to rounding the twin's LU solve on positive-definite blocks), else LU
+    with partial pivoting (rows 0-3 are then overwritten by the factors).
     """
     s00, s11, s22, s33 = work[0, 0], work[1, 1], work[2, 2], work[3, 3]
     diagonal = True
