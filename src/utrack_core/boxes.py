@@ -357,11 +357,33 @@ def _iou_parts(
     return inter, union, area_a, area_b
 
 
-def _iou_trusted(a: FloatArray, b: FloatArray, pixel_offset: float = 0.0) -> FloatArray:
-    inter, union, _, _ = _iou_parts(a, b, pixel_offset)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
-    return iou
+def _iou_trusted(a: FloatArray, b: FloatArray, offset: float = 0.0) -> FloatArray:
+    """IoU (N, M) of trusted xyxy boxes, ``offset`` added to widths and heights.
+
+    The one implementation (box_iou, costs, the trackers' ``_assign.iou_dense``; their numba
+    twin is tested against it). ``cython_bbox`` order: ``(area_a + area_b) - inter``; 0
+    where the union is not positive.
+    """
+    at, bt = a.T, b.T  # coordinate rows: broadcasting runs along contiguous columns
+    area_a = (at[2] - at[0] + offset) * (at[3] - at[1] + offset)
+    area_b = (bt[2] - bt[0] + offset) * (bt[3] - bt[1] + offset)
+    iw: FloatArray = np.minimum(at[2][:, None], bt[2])
+    iw -= np.maximum(at[0][:, None], bt[0])
+    ih = np.minimum(at[3][:, None], bt[3])
+    ih -= np.maximum(at[1][:, None], bt[1])
+    if offset:
+        iw += offset
+        ih += offset
+    np.maximum(iw, 0.0, out=iw)
+    np.maximum(ih, 0.0, out=ih)
+    iw *= ih  # intersection
+    union = area_a[:, None] + area_b
+    union -= iw
+    if union.size and np.minimum.reduce(union, axis=None) > 0:  # usual: no masked division
+        iw /= union
+        return iw
+    out: FloatArray = np.divide(iw, union, out=np.zeros_like(iw), where=union > 0)
+    return out
 
 
 def _giou_trusted(a: FloatArray, b: FloatArray) -> FloatArray:

@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ..boxes import _iou_trusted as iou_dense  # IoU's one home (cython_bbox arithmetic)
 from ..matching import linear_sum_assignment_numpy
 
 __all__ = [
@@ -325,34 +326,6 @@ def solve_full(cost: FloatArray, solver: str) -> IntArray:
 
 
 # --------------------------------------------------------------------------- overlaps
-def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
-    """IoU (T, D) of xyxy boxes, with ``offset`` added to widths and heights.
-
-    The arithmetic is that of :func:`utrack_core.boxes.box_iou` (``cython_bbox`` order:
-    ``(area_a + area_b) - inter``); 0 where the union is not positive.
-    """
-    at, bt = a.T, b.T  # coordinate rows: broadcasting runs along contiguous columns
-    area_a = (at[2] - at[0] + offset) * (at[3] - at[1] + offset)
-    area_b = (bt[2] - bt[0] + offset) * (bt[3] - bt[1] + offset)
-    iw: FloatArray = np.minimum(at[2][:, None], bt[2])
-    iw -= np.maximum(at[0][:, None], bt[0])
-    ih = np.minimum(at[3][:, None], bt[3])
-    ih -= np.maximum(at[1][:, None], bt[1])
-    if offset:
-        iw += offset
-        ih += offset
-    np.maximum(iw, 0.0, out=iw)
-    np.maximum(ih, 0.0, out=ih)
-    iw *= ih  # intersection
-    union = area_a[:, None] + area_b
-    union -= iw
-    if union.size and np.minimum.reduce(union, axis=None) > 0:  # usual: no masked division
-        iw /= union
-        return iw
-    out: FloatArray = np.divide(iw, union, out=np.zeros_like(iw), where=union > 0)
-    return out
-
-
 def _sweep(a: FloatArray, b: FloatArray, offset: float) -> tuple[IntArray, IntArray]:
     """Candidate pairs whose x-intervals may overlap (a superset of the overlaps)."""
     order = np.argsort(b[:, 0], kind="stable")
