@@ -6,8 +6,8 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._np_geom`,
     :mod:`._np_track`). Always available; the reference implementation.
 ``"numba"``
-    The same computations as compiled loops (:mod:`._jit_kf`, :mod:`._jit_geom`,
-    :mod:`._jit_track`, :mod:`._jit_assign`), one call per kernel instead of tens of
+    The same computations as compiled loops (:mod:`._numba._jit_kf`, :mod:`._numba._jit_geom`,
+    :mod:`._numba._jit_track`, :mod:`._numba._jit_assign`), one call per kernel instead of tens of
     small NumPy calls; at tens of objects per frame NumPy's per-call overhead is most of
     a frame's cost.
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
@@ -16,7 +16,7 @@ Two interchangeable sets of kernels compute the trackers' hot paths:
     calls) and are cached on disk for the next process: in
     ``NUMBA_CACHE_DIR`` when set, else in the user cache directory
     (``~/.cache/utrack_core/numba`` on Linux), never in the package directory; where
-    neither can be written they compile in every process (:mod:`._jit_cache`).
+    neither can be written they compile in every process (:mod:`._numba._jit_cache`).
 
 ``"auto"`` (the configs' default) is ``"numpy"`` unless the environment variable
 ``UTRACK_BACKEND`` (``numpy`` or ``numba``) names one: never numba merely because it is
@@ -26,11 +26,7 @@ installation. Constructing or running a tracker starts no process and writes no 
 it was built with for its whole life. Both sets return the same output type
 (:class:`~utrack_core.tracks.Tracks`) and the same results to rounding (each numba kernel
 is tested against its NumPy twin to 1e-10 relative or better, most bit for bit); the life
-cycle and bookkeeping are the same Python code for both. One difference in kind:
-ByteTrack's association rounds on the numba backend split each assignment into its
-components before solving (the same optimum; equal-cost optima may be broken differently,
-as between solvers), except with ``solver="lap"``, which keeps the reference's dense
-problems and tie-breaking.
+cycle, the association rounds and the relaxation stage are the same Python code for both.
 """
 
 from __future__ import annotations
@@ -49,16 +45,12 @@ from ..errors import UtrackError
 from ..matching import greedy_edges
 from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track
 
-__all__ = ["ENV_VAR", "FUSED", "Backend", "Kernels", "kernels", "resolve_backend"]
+__all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
 Backend = Literal["auto", "numpy", "numba"]
 #: Environment variable that decides ``backend="auto"`` when set.
 ENV_VAR = "UTRACK_BACKEND"
 _NAMES = ("auto", "numpy", "numba")
-#: Fields of :class:`Kernels` that only the numba set fills: several steps of a tracker
-#: in one compiled call. None on NumPy, where the tracker composes the steps itself (the
-#: reference each fused kernel is tested against).
-FUSED = ("relax_greedy", "relax_stage")
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,9 +80,6 @@ class Kernels:
         None,
     ]
     # association (_assign)
-    round_pairs: Callable[
-        [FloatArray, IntArray, IntArray, FloatArray | None, float, str], IntArray
-    ]
     greedy_edges: Callable[..., IntArray]
     # geometry (_assign, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
@@ -105,10 +94,6 @@ class Kernels:
         [FloatArray, FloatArray, BoolArray, BoolArray], tuple[FloatArray, FloatArray]
     ]
     # box and state conversions of the trackers (_np_track)
-    mean_to_xyxy: Callable[[FloatArray], FloatArray]
-    det_xyah: Callable[[FloatArray], FloatArray]
-    xyxy_to_z: Callable[[FloatArray], FloatArray]
-    x_to_xyxy: Callable[[FloatArray], FloatArray]
     xyah_cov_to_xyxy: Callable[[FloatArray, FloatArray, IntArray], FloatArray]
     sort_cov_to_xyxy: Callable[[FloatArray, FloatArray, IntArray], FloatArray]
     previous_obs: Callable[
@@ -118,21 +103,6 @@ class Kernels:
         [FloatArray, IntArray, BoolArray, FloatArray, FloatArray, FloatArray, FloatArray, float],
         tuple[FloatArray, FloatArray],
     ]
-    direction: Callable[[FloatArray, FloatArray], FloatArray]
-    # the relaxation stage's greedy path in one call (numba only; None: composed of the
-    # kernels above by _common.relaxation_match, the reference)
-    relax_greedy: (
-        Callable[
-            [FloatArray, FloatArray, Detections, IntArray, UncertaintyConfig, IntArray | None],
-            IntArray,
-        ]
-        | None
-    ) = None
-    # ByteTrack's tau2 filter + relaxation stage in one call (numba only; None: the
-    # tracker's own block, the reference; see _common.fused_relaxation_stage)
-    relax_stage: Callable[..., tuple[IntArray, IntArray, IntArray, IntArray, IntArray] | None] | (
-        None
-    ) = None
 
 
 @functools.cache
@@ -183,8 +153,8 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     covariances keep the (position, velocity) block structure and its measurement noises
     are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
     updates them with :mod:`._fastkf_block` (the same bits, from the 16 block entries of
-    each row instead of the (K, 8, 8) matrices). The numba set is unchanged (its loops
-    gain nothing measurable from the structure).
+    each row instead of the (K, 8, 8) matrices; about 10 % of NumPy ByteTrack's time at
+    N = 50). The numba set is unchanged (its loops gain nothing measurable from it).
 
     Raises
     ------
@@ -193,7 +163,11 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
         but its kernels cannot be set up (an import error inside numba, say).
     """
     k = _kernels(backend)
-    return _block_kernels(k.name) if block_cov and k.name == "numpy" else k
+    if not block_cov or k.name != "numpy":
+        return k
+    return dataclasses.replace(
+        k, predict_xyah=_fastkf_block.predict_xyah, update_rows=_fastkf_block.update_rows
+    )
 
 
 def _kernels(backend: str) -> Kernels:
@@ -210,16 +184,6 @@ def _kernels(backend: str) -> Kernels:
 
 
 @functools.cache
-def _block_kernels(name: str) -> Kernels:
-    """Return the NumPy set with the block-structured Kalman steps (``block_cov``)."""
-    return dataclasses.replace(
-        _kernels_of(name),
-        predict_xyah=_fastkf_block.predict_xyah,
-        update_rows=_fastkf_block.update_rows,
-    )
-
-
-@functools.cache
 def _kernels_of(name: str) -> Kernels:
     return _numba_kernels() if name == "numba" else _numpy_kernels()
 
@@ -233,7 +197,6 @@ def _numpy_kernels() -> Kernels:
         update_rows=_fastkf.update_rows,
         update_xyah_dets=_fastkf.update_xyah_dets,
         replay_sort=_fastkf.replay_sort,
-        round_pairs=_assign.round_pairs,
         greedy_edges=greedy_edges,
         iou_dense=_assign.iou_dense,
         giou_dense=_np_geom.giou_dense,
@@ -242,20 +205,15 @@ def _numpy_kernels() -> Kernels:
         entropy=_np_geom.entropy,
         det_noise=_np_geom.det_noise,
         rel_uncertainty=_np_geom.rel_uncertainty,
-        mean_to_xyxy=_np_track.mean_to_xyxy,
-        det_xyah=_np_track.det_xyah,
-        xyxy_to_z=_np_track.xyxy_to_z,
-        x_to_xyxy=_np_track.x_to_xyxy,
         xyah_cov_to_xyxy=_np_track.xyah_cov_to_xyxy,
         sort_cov_to_xyxy=_np_track.sort_cov_to_xyxy,
         previous_obs=_np_track.previous_obs,
         first_round_cost=_np_track.first_round_cost,
-        direction=_np_track.direction,
     )
 
 
 def _numba_kernels() -> Kernels:
-    from . import _jit_assign, _jit_geom, _jit_kf, _jit_track
+    from ._numba import _jit_assign, _jit_geom, _jit_kf, _jit_track
 
     return Kernels(
         name="numba",
@@ -265,7 +223,6 @@ def _numba_kernels() -> Kernels:
         update_rows=_jit_kf.update_rows,
         update_xyah_dets=_jit_kf.update_xyah_dets,
         replay_sort=_jit_kf.replay_sort,
-        round_pairs=_jit_assign.round_pairs,
         greedy_edges=_jit_assign.greedy_edges,
         iou_dense=_jit_geom.iou_dense,
         giou_dense=_jit_geom.giou_dense,
@@ -274,15 +231,8 @@ def _numba_kernels() -> Kernels:
         entropy=_jit_geom.entropy,
         det_noise=_jit_geom.det_noise,
         rel_uncertainty=_jit_geom.rel_uncertainty,
-        mean_to_xyxy=_jit_track.mean_to_xyxy,
-        det_xyah=_jit_track.det_xyah,
-        xyxy_to_z=_jit_track.xyxy_to_z,
-        x_to_xyxy=_jit_track.x_to_xyxy,
         xyah_cov_to_xyxy=_jit_track.xyah_cov_to_xyxy,
         sort_cov_to_xyxy=_jit_track.sort_cov_to_xyxy,
         previous_obs=_jit_track.previous_obs,
         first_round_cost=_jit_track.first_round_cost,
-        direction=_jit_track.direction,
-        relax_greedy=_jit_assign.relax_greedy,
-        relax_stage=_jit_assign.relax_stage,
     )

@@ -32,10 +32,10 @@ from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign, _cmc, _fastkf_block
+from . import _assign, _cmc, _fastkf_block, _np_track
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
-from ._common import check_frame, fused_relaxation_stage, relaxation_match
+from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
 from ._store import TrackStore
 
@@ -123,8 +123,6 @@ class ByteTrack:
         # Fixed or scaled noise: diagonal R and P0, so P stays in (position, velocity) blocks.
         block = self.config.uncertainty.measurement_noise in ("fixed", "scaled")
         self._k = kernels(self.config.backend, block_cov=block)
-        # solver="lap" promises the reference's tie-breaking: keep its dense problems whole.
-        self._round_pairs = _assign.round_pairs if self._solver == "lap" else self._k.round_pairs
         self.reset()
 
     def reset(self) -> None:
@@ -192,7 +190,7 @@ class ByteTrack:
             )
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
-        fake[:, :4] = self._k.det_xyah(dets.boxes.take(det_idx, 0))
+        fake[:, :4] = _np_track.det_xyah(dets.boxes.take(det_idx, 0))
         return self.motion.fixed_measurement_noise(fake)
 
     def _round(
@@ -237,7 +235,7 @@ class ByteTrack:
         gate = cfg.uncertainty.mahalanobis_gate if mahalanobis else None
         fused = scores if (fuse and cfg.fuse_score) else None
         if not cfg.class_aware and gate is None:
-            return self._round_pairs(rel, rows, cols, fused, max_cost, self._solver)
+            return _assign.round_pairs(rel, rows, cols, fused, max_cost, self._solver)
         cost = _assign.round_cost(rel, rows, cols, fused)
         if cfg.class_aware:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
@@ -246,7 +244,7 @@ class ByteTrack:
             s = self._store
             proj = project(Gaussian(s.mean.take(rows, 0), s.cov.take(rows, 0)), self.motion.H)
             d2 = mahalanobis_sq(
-                proj, self._k.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
+                proj, _np_track.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
             )
             cost = np.where(d2 <= gate, cost, np.inf)
         return solve_augment(cost, max_cost, self._solver)
@@ -335,7 +333,7 @@ class ByteTrack:
                 self._predict_pool(s, T_tr, pred_m, gap)
             else:
                 self._predict_pool(s, T_tr, pool_m, gap)
-        track_boxes = k.mean_to_xyxy(s.mean)
+        track_boxes = _np_track.mean_to_xyxy(s.mean)
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
         sparse = (
@@ -380,20 +378,11 @@ class ByteTrack:
         upd_rows = [m1_rows, m2_rows, m3_rows]
         upd_dets = [m1_dets, m2_dets, m3_dets]
         refind_relaxed = _EMPTY_INT
-        # The two blocks below in one kernel call where the back-end has it (numba).
-        fused = fused_relaxation_stage(
-            k, unc, dets, s, cfg.class_aware, (rem_high, rem_low, keep2, newly_lost, still_lost),
-            T_tr, frame_id,
-        )
-        if fused is not None:
-            rows, cols, newly_lost, refind_relaxed, rem_high = fused
-            upd_rows.append(rows)
-            upd_dets.append(cols)
         # tau2 filters what is left *after association*; on an empty tracker nothing was
         # associated and births pass tau1 alone (SPEC 2, as the released code).
-        if fused is None and keep2 is not None and n_old:
+        if keep2 is not None and n_old:
             rem_high = rem_high[keep2[rem_high]]
-        if fused is None and unc.relaxation:
+        if unc.relaxation:
             if keep2 is not None:
                 rem_low = rem_low[keep2[rem_low]]
             cand_tracks = np.concatenate([newly_lost, still_lost])
@@ -443,7 +432,7 @@ class ByteTrack:
             else:
                 diagonal = k.update_rows is _fastkf_block.update_rows
                 R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
-                k.update_rows(s.mean, s.cov, rows_all, k.det_xyah(matched_boxes), R)
+                k.update_rows(s.mean, s.cov, rows_all, _np_track.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
                     self._obs_cov_zero = False
@@ -487,7 +476,7 @@ class ByteTrack:
         lost_list = np.concatenate([old_lost[~expired], newly_lost])
 
         work = s if born is None else s.concat(born)
-        post = k.mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
+        post = _np_track.mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
         tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list, post)
         order = np.concatenate([tracked_list, lost_list])
         self._store = work.take(order)
@@ -535,7 +524,7 @@ class ByteTrack:
         R_birth = None
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R_birth = self._k.det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
-        init = self.motion.initiate(self._k.det_xyah(birth_boxes), R_birth)
+        init = self.motion.initiate(_np_track.det_xyah(birth_boxes), R_birth)
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             # The baseline's initial position uncertainty, scaled as the detection's R.
             init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
@@ -604,7 +593,7 @@ class ByteTrack:
             return tracked, lost
         cfg = self.config
         if boxes is None:
-            boxes = self._k.mean_to_xyxy(work.mean)
+            boxes = _np_track.mean_to_xyxy(work.mean)
         tb, lb = boxes.take(tracked, 0), boxes.take(lost, 0)
         if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
