@@ -13,4 +13,4 @@ import importlib.util
 # only one, and tests/trackers/test_jit_*.py skip with the reason).
 collect_ignore_glob: list[str] = []
 if importlib.util.find_spec("numba") is None:
-    collect_ignore_glob.append("src/utrack_core/trackers/_jit_*.py")
+    collect_ignore_glob.append("src/utrack_core/trackers/_numba/*.py")
