@@ -34,8 +34,9 @@ __all__ = [
 ]
 
 C = TypeVar("C")
-#: The Kalman filter's noise modes plus the trackers' ``"scaled"`` (UncertaintyConfig).
-TrackerMeasurementNoise = Literal[MeasurementNoise, "scaled"]
+#: The Kalman filter's noise modes plus the trackers' ``"scaled"`` and ``"nsa"``
+#: (UncertaintyConfig).
+TrackerMeasurementNoise = Literal[MeasurementNoise, "scaled", "nsa"]
 
 
 def _check_solver(solver: str) -> None:
@@ -77,14 +78,18 @@ class UncertaintyConfig:
 
     Parameters
     ----------
-    measurement_noise : {"fixed", "jacobian", "released", "scaled"}
+    measurement_noise : {"fixed", "jacobian", "released", "scaled", "nsa"}
         Extension 1. ``"fixed"``: the baseline's R. ``"jacobian"``: ``R = J S J^T`` from the
         detection covariance (paper). ``"released"``: the authors' released variant.
         ``"scaled"``: the base tracker's own R times ``(u / u_ref)^2``, the detection's
         relative uncertainty against the running reference (see
         `birth_max_uncertainty`): the motion model stays as its authors tuned it, and only
         how much one detection counts relative to the others comes from the covariance.
-        Detections without covariances always use the fixed R.
+        ``"nsa"``: the score-only control, StrongSORT's NSA Kalman filter (Du et al.,
+        "StrongSORT: Make DeepSORT Great Again", IEEE TMM 2023, eq. 5, as its released
+        ``project(..., confidence)``): the base tracker's R with every standard deviation
+        times ``1 - score``, i.e. R times ``(1 - score)^2``; it needs no covariances.
+        Detections without covariances use the fixed R in the covariance modes.
     ellipse_filter : bool
         Extension 2: confidence-ellipse filtering with `tau1` and `tau2`.
     tau1, tau2 : float
@@ -183,9 +188,9 @@ class UncertaintyConfig:
     measurement_noise_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled"):
+        if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled", "nsa"):
             raise UtrackError(
-                "measurement_noise must be 'fixed', 'jacobian', 'released' or 'scaled', "
+                "measurement_noise must be 'fixed', 'jacobian', 'released', 'scaled' or 'nsa', "
                 f"got {self.measurement_noise!r}"
             )
         if self.ocsort_motion_noise not in ("sort", "rescaled", "box_size", "xyah"):

@@ -211,12 +211,15 @@ def _textbook_update(
     return x + K @ (z - H @ x), P - K @ S @ K.T
 
 
-def _bytetrack_reference(mode: str) -> list[tuple[np.ndarray, np.ndarray]] | list[None]:
+def _bytetrack_reference(
+    mode: str, r_scale: float = 1.0
+) -> list[tuple[np.ndarray, np.ndarray]] | list[None]:
     """Expected (box, cov) of the single ByteTrack track per frame (None: not output).
 
     DeepSORT's filter as in ByteTrack's ``kalman_filter.py``; `mode` "fixed" is its
-    height-proportional R, "jacobian"/"released" the detector's (SPEC 5), which also
-    replaces the initial position covariance.
+    height-proportional R (times `r_scale`: StrongSORT's NSA, tests/trackers/test_nsa.py),
+    "jacobian"/"released" the detector's (SPEC 5), which also replaces the initial position
+    covariance.
     """
     boxes, covs = _one_object()
     F = np.eye(8)
@@ -247,7 +250,7 @@ def _bytetrack_reference(mode: str) -> list[tuple[np.ndarray, np.ndarray]] | lis
             q = [WP * h, WP * h, 1e-2, WP * h, WV * h, WV * h, 1e-5, WV * h]
             x, P = F @ x, F @ P @ F.T + np.diag(np.square(q))
             if mode == "fixed":
-                R = np.diag(np.square([WP * x[3], WP * x[3], 1e-1, WP * x[3]]))
+                R = np.diag(np.square([WP * x[3], WP * x[3], 1e-1, WP * x[3]])) * r_scale
             else:
                 R = measurement_noise(boxes[f], covs[f], "cxcyah", mode)
             x, P = _textbook_update(x, P, z, R)

@@ -120,8 +120,9 @@ class ByteTrack:
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
         )
         self._solver = best_solver(self.config.solver)
-        # Fixed or scaled noise: diagonal R and P0, so P stays in (position, velocity) blocks.
-        block = self.config.uncertainty.measurement_noise in ("fixed", "scaled")
+        # Fixed, scaled or NSA noise: diagonal R and P0, so P stays in (position, velocity)
+        # blocks.
+        block = self.config.uncertainty.measurement_noise in ("fixed", "scaled", "nsa")
         self._k = kernels(self.config.backend, block_cov=block)
         self.reset()
 
@@ -133,6 +134,7 @@ class ByteTrack:
         self.frame_id = 0
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
+        self._nsa: FloatArray | None = None  # this frame's (1 - score)^2, with "nsa"
         # Every obs_cov is zero (no covariance has been written yet): updates without
         # covariances need not write zeros.
         self._obs_cov_zero = True
@@ -153,7 +155,7 @@ class ByteTrack:
     def _measurement_noise(
         self, h: FloatArray, det_idx: IntArray, diagonal: bool = False
     ) -> FloatArray:
-        """R (K, 4, 4) of the fixed and scaled noise (detector noise: ``update_xyah_dets``).
+        """R (K, 4, 4) of the fixed, scaled and NSA noise (detector: ``update_xyah_dets``).
 
         `h` (K,) is the prior height of each updated track. `diagonal`: the diagonals as a
         (4, K) array instead (what the block kernels take: no matrices to build).
@@ -169,6 +171,8 @@ class ByteTrack:
             diag[2] = aspect * aspect
             if self._ratio is not None and mode == "scaled":
                 diag *= noise_factor(self._ratio[det_idx])
+            elif self._nsa is not None:
+                diag *= self._nsa.take(det_idx)
             return diag
         std = np.empty((k, 4))
         std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
@@ -176,6 +180,8 @@ class ByteTrack:
         var = std**2
         if self._ratio is not None and mode == "scaled":
             var *= noise_factor(self._ratio[det_idx])[:, None]
+        elif self._nsa is not None:
+            var *= self._nsa.take(det_idx)[:, None]
         R = np.zeros((k, 4, 4))
         R.reshape(k, 16)[:, ::5] = var
         return R
@@ -299,6 +305,8 @@ class ByteTrack:
         low_m = valid & (scores > cfg.low_score_threshold) & (scores < cfg.high_score_threshold)
         k = self._k
         self._ratio = None
+        # StrongSORT's NSA: std times (1 - score), from the scores alone
+        self._nsa = np.square(1.0 - scores) if unc.measurement_noise == "nsa" else None
         if dets.covariances is not None and (
             unc.measurement_noise == "scaled" or unc.birth_max_uncertainty is not None
         ):

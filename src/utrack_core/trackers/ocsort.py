@@ -166,7 +166,10 @@ class OCSORT:
             return self._scaled(
                 self._k.det_noise(dets.boxes[idx], dets.covariances[idx], "cxcyah", mode)
             )
-        return self.motion_xyah.fixed_measurement_noise(prior)
+        R = self.motion_xyah.fixed_measurement_noise(prior)
+        if mode == "nsa":
+            R *= _nsa_factor(dets, idx)
+        return R
 
     def _scaled(self, R_det: FloatArray) -> FloatArray:
         """`R_det` times ``measurement_noise_scale`` (unchanged at 1)."""
@@ -178,6 +181,10 @@ class OCSORT:
         if mode == "scaled" and self._ratio is not None:
             R = self._fixed_R(len(idx))
             R *= noise_factor(self._ratio[idx])[:, None, None]
+            return R
+        if mode == "nsa":
+            R = self._fixed_R(len(idx))
+            R *= _nsa_factor(dets, idx)
             return R
         if mode in ("fixed", "scaled") or dets.covariances is None or len(idx) == 0:
             return self._fixed_R(len(idx))
@@ -723,3 +730,8 @@ class OCSORT:
             detection_index=s.det_index[rows],
         )
 
+
+def _nsa_factor(dets: Detections, idx: IntArray) -> FloatArray:
+    """``(1 - score)^2`` (K, 1, 1) of detections `idx`: StrongSORT's NSA scaling of R."""
+    factor: FloatArray = np.square(1.0 - dets.scores.take(idx))[:, None, None]
+    return factor
