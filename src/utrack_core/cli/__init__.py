@@ -25,7 +25,7 @@ The first thing to try: `utrack demo` (bundled sample, no download)."""
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every subcommand."""
-    from . import calibrate, config, demo, evaluate, gt, refine, show, track, tune
+    from . import calibrate, camera_motion, config, demo, evaluate, gt, refine, show, track, tune
 
     parser = argparse.ArgumentParser(
         prog="utrack",
@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"utrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in (track, refine, evaluate, gt, calibrate, tune, show, demo, config):
+    for module in (track, refine, evaluate, gt, calibrate, tune, show, camera_motion, demo, config):
         module.add_parser(sub)
     return parser
 
