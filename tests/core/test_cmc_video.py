@@ -64,7 +64,7 @@ def test_noise_texture_warps_within_half_a_pixel_at_the_centre(
     assert result.warps.shape == (6, 2, 3)
     assert np.array_equal(result.warps[0], np.eye(2, 3)) and result.inliers[0] == 0
     errors = [_centre_error(result.warps[t], truth[t]) for t in range(1, 6)]
-    assert max(errors) < 0.5, errors
+    assert max(errors) < 0.05, errors  # measured: 0.003 to 0.013 px
     assert (result.inliers[1:] > 100).all()
     assert (result.rms[1:] < 0.5).all() and np.isnan(result.rms[0])
     # a pan shifts the scene the other way: the warp's translation is minus the pan
