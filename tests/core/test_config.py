@@ -146,7 +146,8 @@ def test_ocsort_range_checks(kwargs: dict[str, object], pattern: str) -> None:
     [
         (
             {"measurement_noise": "full"},
-            r"measurement_noise must be 'fixed', 'jacobian', 'released' or 'scaled', got 'full'",
+            r"measurement_noise must be 'fixed', 'jacobian', 'released', 'scaled' or 'nsa', "
+            r"got 'full'",
         ),
         (
             {"ellipse_rule": "strict"},
