@@ -519,14 +519,14 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("kernels", "giou_dense"),
         ("kernels", "first_round_cost"),
         ("kernels", "previous_obs"),
-        ("utrack_core.trackers._assign", "iou_pairs"),
+        ("utrack_core.matching", "_iou_pairs"),
         ("utrack_core.trackers._np_geom", "giou_pairs"),
     ),
     "matching": (
-        ("utrack_core.trackers._assign", "solve_augment"),
-        ("utrack_core.trackers._assign", "assign_augment"),
-        ("utrack_core.trackers._assign", "solve_full"),
-        ("utrack_core.trackers._assign", "assign_max_weight"),
+        ("utrack_core.matching", "_solve_augment"),
+        ("utrack_core.matching", "_assign_augment"),
+        ("utrack_core.matching", "_solve_full"),
+        ("utrack_core.matching", "_assign_max_weight"),
         ("kernels", "greedy_edges"),
     ),
     "update": (
@@ -591,12 +591,14 @@ def stage_timers(tracker: Any) -> Iterator[dict[str, float]]:
             if fn is None:
                 continue
             wrapped = wrap(fn, stage)
+            # By identity: the trackers import the private kernels under other names.
             for mod in list(sys.modules.values()):
-                if getattr(mod, "__name__", "").startswith("utrack_core") and (
-                    getattr(mod, attr, None) is fn
-                ):
-                    saved.append((mod, attr, fn))
-                    setattr(mod, attr, wrapped)
+                if not getattr(mod, "__name__", "").startswith("utrack_core"):
+                    continue
+                for name, value in list(vars(mod).items()):
+                    if value is fn:
+                        saved.append((mod, name, fn))
+                        setattr(mod, name, wrapped)
     try:
         yield acc
     finally:

@@ -360,7 +360,7 @@ def _iou_parts(
 def _iou_trusted(a: FloatArray, b: FloatArray, offset: float = 0.0) -> FloatArray:
     """IoU (N, M) of trusted xyxy boxes, ``offset`` added to widths and heights.
 
-    The one implementation (box_iou, costs, the trackers' ``_assign.iou_dense``; their numba
+    The one implementation (box_iou, costs, the trackers' ``iou_dense`` kernel; its numba
     twin is tested against it). ``cython_bbox`` order: ``(area_a + area_b) - inter``; 0
     where the union is not positive.
     """

@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 from utrack_core import Detections
+from utrack_core.boxes import _iou_trusted
 from utrack_core.kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 from utrack_core.runner import build_tracker, tracker_config
-from utrack_core.trackers import _assign, _np_geom, _np_track
+from utrack_core.trackers import _np_geom, _np_track
 
 from .test_preset_outputs import _frames
 
@@ -387,8 +388,8 @@ def test_iou_dense_against_brute_force() -> None:
             ih = max(0.0, min(p[3], q[3]) - max(p[1], q[1]) + offset)
             area = [(r[2] - r[0] + offset) * (r[3] - r[1] + offset) for r in (p, q)]
             want[i, j] = iw * ih / (area[0] + area[1] - iw * ih)
-        np.testing.assert_allclose(_assign.iou_dense(a, b, offset), want, rtol=1e-12)
-    assert _assign.iou_dense(a, b, 0.0)[2, 0] == 1.0
+        np.testing.assert_allclose(_iou_trusted(a, b, offset), want, rtol=1e-12)
+    assert _iou_trusted(a, b, 0.0)[2, 0] == 1.0
 
 
 def test_kalman_kernels_against_the_textbook_filter() -> None:

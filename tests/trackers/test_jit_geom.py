@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from utrack_core import Detections
+from utrack_core.boxes import _iou_trusted
 from utrack_core.config import UncertaintyConfig
 from utrack_core.ellipse import ENTROPY_JITTER, gaussian_entropy
-from utrack_core.trackers import _assign, _np_geom
+from utrack_core.trackers import _np_geom
 
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
 
@@ -100,7 +101,7 @@ def test_iou_dense_equals_the_twin(offset):
     rng = np.random.default_rng(20)
     for a, b in [(_boxes(rng, 50), _boxes(rng, 55)), _edge_pairs(rng),
                  (_mixed_boxes(rng, 120), _mixed_boxes(rng, 90))]:
-        want = _assign.iou_dense(a, b, offset)
+        want = _iou_trusted(a, b, offset)
         got = _jit_geom.iou_dense(a, b, offset)
         _check_float(got, want, want.shape)
         np.testing.assert_array_equal(got, want)  # bit identical
@@ -108,7 +109,7 @@ def test_iou_dense_equals_the_twin(offset):
     got = _jit_geom.iou_dense(a, b, offset)
     assert got[0, 0] == got[1, 1] == 1.0
     if offset == 0.0:  # the masked branch of the twin (a zero union) is taken
-        assert got[10, 10] == 0.0 and _assign.iou_dense(a, b, offset)[10, 10] == 0.0
+        assert got[10, 10] == 0.0 and _iou_trusted(a, b, offset)[10, 10] == 0.0
         assert got[3, 3] == got[4, 4] == got[5, 5] == 0.0
 
 
@@ -118,7 +119,7 @@ def test_iou_dense_of_empty_and_single_inputs(offset, t, d):
     rng = np.random.default_rng(21)
     a, b = _boxes(rng, t), _boxes(rng, d)
     got = _jit_geom.iou_dense(a, b, offset)
-    _check_float(got, _assign.iou_dense(a, b, offset), (t, d))
+    _check_float(got, _iou_trusted(a, b, offset), (t, d))
 
 
 def test_iou_dense_accepts_strided_inputs():
@@ -126,7 +127,7 @@ def test_iou_dense_accepts_strided_inputs():
     a, b = _boxes(rng, 30), _boxes(rng, 40)
     a_f, b_s = np.asfortranarray(a), np.column_stack([b, b])[:, :4]
     np.testing.assert_array_equal(_jit_geom.iou_dense(a_f, b_s, 1.0),
-                                  _assign.iou_dense(a, b, 1.0))
+                                  _iou_trusted(a, b, 1.0))
 
 
 def test_giou_dense_equals_the_twin_on_both_branches():

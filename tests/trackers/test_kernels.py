@@ -1,6 +1,6 @@
 """The trackers' fast kernels against the public functions they stand in for.
 
-Every trusted twin in ``utrack_core.trackers._np_geom`` / ``_assign`` / ``_fastkf``, and
+Every trusted twin in ``trackers._np_geom`` / ``_fastkf`` and ``matching``, and
 the numba twins of the uncertainty kernels and GIoU (the ``numba`` runs), must give the
 result of its public counterpart (which validates its inputs on every call), so
 a change in one is caught here rather than by a drifting tracker.
@@ -13,8 +13,8 @@ import itertools
 import numpy as np
 import pytest
 
-from utrack_core import Detections
-from utrack_core.boxes import box_giou, box_iou
+from utrack_core import Detections, matching
+from utrack_core.boxes import _iou_trusted, box_giou, box_iou
 from utrack_core.config import UncertaintyConfig
 from utrack_core.ellipse import ellipse_filter, gaussian_entropy, relax_boxes
 from utrack_core.kalman import (
@@ -25,7 +25,7 @@ from utrack_core.kalman import (
     update,
 )
 from utrack_core.matching import greedy_edges, greedy_ordered, hungarian
-from utrack_core.trackers import _assign, _fastkf, _np_geom
+from utrack_core.trackers import _fastkf, _np_geom
 from utrack_core.trackers._backend import kernels
 from utrack_core.trackers._relative import UncertaintyReference, relative_uncertainty
 
@@ -116,14 +116,14 @@ def test_iou_dense_and_pairs_equal_box_iou(offset):
     b[:3] = a[:3]  # identical boxes
     b[3, 2] = b[3, 0]  # zero width
     want = box_iou(a, b, pixel_offset=offset)
-    np.testing.assert_array_equal(_assign.iou_dense(a, b, offset), want)
-    p = _assign.iou_pairs(a, b, offset)
+    np.testing.assert_array_equal(_iou_trusted(a, b, offset), want)
+    p = matching._iou_pairs(a, b, offset)
     got = np.zeros_like(want)
     got[p.rows, p.cols] = p.iou
     np.testing.assert_array_equal(got, want)
     assert (p.iou > 0).all() or offset == 0.0
     assert len(set(zip(p.rows.tolist(), p.cols.tolist(), strict=True))) == len(p.rows)
-    assert _assign.iou_pairs(a[:0], b, offset).rows.shape == (0,)
+    assert matching._iou_pairs(a[:0], b, offset).rows.shape == (0,)
 
 
 def test_giou_kernels_equal_box_giou(kernel_backend):
@@ -223,8 +223,8 @@ def test_assign_augment_equals_hungarian(solver, t, d, density):
         ref = hungarian(cost, max_cost=0.8, gating="augment", solver="numpy").pairs
         ref_total = cost[ref[:, 0], ref[:, 1]].sum() + 0.4 * (t + d - 2 * len(ref))
         for pairs in (
-            _assign.solve_augment(cost, 0.8, solver),
-            _assign.assign_augment(*np.nonzero(cost < 0.8), cost[cost < 0.8], t, d, 0.8, solver),
+            matching._solve_augment(cost, 0.8, solver),
+            matching._assign_augment(*np.nonzero(cost < 0.8), cost[cost < 0.8], t, d, 0.8, solver),
         ):
             assert (np.diff(pairs[:, 0]) > 0).all()
             assert len(np.unique(pairs[:, 1])) == len(pairs)
@@ -245,8 +245,8 @@ def test_assign_augment_is_optimal_on_small_problems_with_ties(solver):
             rng.uniform(0, 1, (t, d)).round(int(rng.integers(1, 4))), np.inf,
         )
         r, c = np.nonzero(cost < 0.8)
-        ref = _assign._dense_augment(cost, 0.8, "scipy")
-        got = _assign.assign_augment(r, c, cost[r, c], t, d, 0.8, solver)
+        ref = matching._dense_augment(cost, 0.8, "scipy")
+        got = matching._assign_augment(r, c, cost[r, c], t, d, 0.8, solver)
         assert (np.diff(got[:, 0]) > 0).all() and len(np.unique(got[:, 1])) == len(got)
         assert (cost[got[:, 0], got[:, 1]] < 0.8).all()
         # Unmatched rows and columns cost 0.4 each; every pair matched removes two.
@@ -265,11 +265,11 @@ def test_numpy_augment_matches_isolated_pairs_and_solves_the_rest():
         [inf, inf, inf, inf, inf],  # row 4: nothing allowed
     ])
     r, c = np.nonzero(cost < 0.8)  # stars + dense residual (solve_augment certifies this one)
-    assert _assign.assign_augment(r, c, cost[r, c], 5, 5, 0.8, "numpy").tolist() == [
+    assert matching._assign_augment(r, c, cost[r, c], 5, 5, 0.8, "numpy").tolist() == [
         [0, 1], [1, 2], [2, 4], [3, 3]
     ]
-    assert _assign.solve_augment(cost, 0.8, "numpy").tolist() == [[0, 1], [1, 2], [2, 4], [3, 3]]
-    assert _assign.solve_augment(np.full((3, 2), inf), 0.8, "numpy").shape == (0, 2)
+    assert matching._solve_augment(cost, 0.8, "numpy").tolist() == [[0, 1], [1, 2], [2, 4], [3, 3]]
+    assert matching._solve_augment(np.full((3, 2), inf), 0.8, "numpy").shape == (0, 2)
 
 
 def _augment_total(cost, pairs, max_cost=0.8):
@@ -287,7 +287,7 @@ def test_own_best_is_the_optimum_when_it_certifies():
         t, d = rng.integers(1, 16, size=2)
         cost = _sparse_cost(rng, t, d, rng.uniform(0.03, 0.4))
         cost = np.where(np.isinf(cost), cost, cost + rng.uniform(0, 1e-3, cost.shape))
-        got = _assign._own_best(cost, 0.8)
+        got = matching._own_best(cost, 0.8)
         ref = hungarian(cost, max_cost=0.8, gating="augment", solver="numpy").pairs
         allowed = np.where(cost < 0.8, cost, np.inf)
         r_ok = len(np.unique(allowed.argmin(1)[np.isfinite(allowed.min(1))])) == int(
@@ -303,7 +303,7 @@ def test_own_best_is_the_optimum_when_it_certifies():
         assert (np.diff(got[:, 0]) > 0).all() and len(np.unique(got[:, 1])) == len(got)
         assert (cost[got[:, 0], got[:, 1]] < 0.8).all()
         assert _augment_total(cost, got) == pytest.approx(_augment_total(cost, ref), abs=1e-12)
-        assert np.array_equal(_assign.solve_augment(cost, 0.8, "numpy"), got)
+        assert np.array_equal(matching._solve_augment(cost, 0.8, "numpy"), got)
     assert min(sides.values()) > 30, sides
 
 
@@ -312,25 +312,25 @@ def test_own_best_column_side_and_refusals():
     # Rows 0 and 1 both prefer column 0, but each column's cheapest row is its own (the
     # side tried first with more rows than columns): column 0 -> row 1, column 1 -> row 0.
     cost = np.array([[0.2, 0.3], [0.1, inf], [0.5, inf]])
-    assert _assign._own_best(cost, 0.8).tolist() == [[0, 1], [1, 0]]
+    assert matching._own_best(cost, 0.8).tolist() == [[0, 1], [1, 0]]
     # Transposed, the row side certifies it first.
-    assert _assign._own_best(cost.T.copy(), 0.8).tolist() == [[0, 1], [1, 0]]
+    assert matching._own_best(cost.T.copy(), 0.8).tolist() == [[0, 1], [1, 0]]
     # Neither side: two rows share their cheapest column and so do two columns.
     conflict = np.array([[0.1, 0.2], [0.15, 0.3]])
-    assert _assign._own_best(conflict, 0.8) is None
-    assert _assign.solve_augment(conflict, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
+    assert matching._own_best(conflict, 0.8) is None
+    assert matching._solve_augment(conflict, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
     # A NaN is forbidden as the gate has it (NaN < max_cost is False), but min/argmin would
     # land on it: decline, and the edge-list route keeps the allowed pair of that row.
     nan_cost = np.array([[np.nan, 0.1], [0.2, inf]])
-    assert _assign._own_best(nan_cost, 0.8) is None
-    assert _assign.solve_augment(nan_cost, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
+    assert matching._own_best(nan_cost, 0.8) is None
+    assert matching._solve_augment(nan_cost, 0.8, "numpy").tolist() == [[0, 1], [1, 0]]
     nan_col = np.array([[np.nan], [0.1]])  # the column side (tried first here) as well
-    assert _assign._own_best(nan_col, 0.8) is None
-    assert _assign.solve_augment(nan_col, 0.8, "numpy").tolist() == [[1, 0]]
+    assert matching._own_best(nan_col, 0.8) is None
+    assert matching._solve_augment(nan_col, 0.8, "numpy").tolist() == [[1, 0]]
     # Ties go to the lowest index unless strict, which declines on them.
     tie = np.array([[0.3, 0.3], [inf, inf]])
-    assert _assign._own_best(tie, 0.8).tolist() == [[0, 0]]
-    assert _assign._own_best(tie, 0.8, strict=True) is None
+    assert matching._own_best(tie, 0.8).tolist() == [[0, 0]]
+    assert matching._own_best(tie, 0.8, strict=True) is None
 
 
 def test_own_best_leaves_the_scipy_answer_unchanged():
@@ -350,9 +350,9 @@ def test_own_best_leaves_the_scipy_answer_unchanged():
             near = np.nextafter(cost, 2.0)
             cost = np.where(np.isinf(cost) | (rng.random(cost.shape) < 0.5), cost, near)
         assert np.array_equal(
-            _assign.solve_augment(cost, 0.8, "scipy"), _assign._dense_augment(cost, 0.8, "scipy")
+            matching._solve_augment(cost, 0.8, "scipy"), matching._dense_augment(cost, 0.8, "scipy")
         )
-        spared += _assign._own_best(cost - 0.8, 0.0, strict=True) is not None
+        spared += matching._own_best(cost - 0.8, 0.0, strict=True) is not None
     assert spared > 200  # the check above is not vacuous
     # A tie only in the gains: the cheaper cost is column 1, SciPy (tied gains) takes
     # column 0, and so must solve_augment (a check on the costs alone would take 1).
@@ -360,25 +360,25 @@ def test_own_best_leaves_the_scipy_answer_unchanged():
     b = np.nextafter(a, 1.0)
     assert a != b and a - 0.8 == b - 0.8
     tied = np.array([[b, a]])
-    assert _assign._own_best(tied, 0.8, strict=True).tolist() == [[0, 1]]
-    assert _assign._own_best(tied - 0.8, 0.0, strict=True) is None
-    want = _assign._dense_augment(tied, 0.8, "scipy")
-    assert np.array_equal(_assign.solve_augment(tied, 0.8, "scipy"), want)
+    assert matching._own_best(tied, 0.8, strict=True).tolist() == [[0, 1]]
+    assert matching._own_best(tied - 0.8, 0.0, strict=True) is None
+    want = matching._dense_augment(tied, 0.8, "scipy")
+    assert np.array_equal(matching._solve_augment(tied, 0.8, "scipy"), want)
 
 
 def test_lap_and_lapx_always_solve_whole(monkeypatch):
     # lapx is handed costs (not gains) and settles one-ulp near-ties its own way, and lap is
     # the reference trackers' solver: neither takes the shortcut.
-    monkeypatch.setattr(_assign, "_own_best", lambda *a, **k: pytest.fail("shortcut taken"))
+    monkeypatch.setattr(matching, "_own_best", lambda *a, **k: pytest.fail("shortcut taken"))
     cost = np.array([[np.inf, np.inf, 0.32991573849274597], [np.inf, np.inf, 0.3299157384927459],
                      [np.inf, 0.3299157384927461, np.inf]])
     for solver in ("lap", "lapx"):
         try:
-            _assign.best_solver(solver)
+            matching._best_solver(solver)
         except ImportError:
             continue
         assert np.array_equal(
-            _assign.solve_augment(cost, 0.8, solver), _assign._dense_augment(cost, 0.8, solver)
+            matching._solve_augment(cost, 0.8, solver), matching._dense_augment(cost, 0.8, solver)
         )
 
 
@@ -393,11 +393,11 @@ def test_assign_max_weight_equals_the_full_assignment(solver):
             ref = hungarian(-w, solver="numpy").pairs
             ref = ref[w[ref[:, 0], ref[:, 1]] > 0]
             r, c = np.nonzero(w > 0)
-            got = _assign.assign_max_weight(r, c, w[r, c], 30, 25, solver)
+            got = matching._assign_max_weight(r, c, w[r, c], 30, 25, solver)
             assert w[got[:, 0], got[:, 1]].sum() == pytest.approx(w[ref[:, 0], ref[:, 1]].sum())
             assert (w[got[:, 0], got[:, 1]] > 0).all()
             assert (np.diff(got[:, 0]) > 0).all() and len(np.unique(got[:, 1])) == len(got)
-        assert _assign.solve_full(-w[:0], "numpy").shape == (0, 2)
+        assert matching._solve_full(-w[:0], "numpy").shape == (0, 2)
 
 
 def _greedy_by_column(cost, order):
@@ -429,15 +429,15 @@ def test_greedy_edges_and_greedy_ordered_equal_the_definition():
 
 
 def test_best_solver_resolves_auto_and_checks_named_solvers(monkeypatch):
-    assert _assign.best_solver("auto") in ("lapx", "scipy", "lap", "numpy")
-    assert _assign.best_solver("numpy") == "numpy"
-    monkeypatch.setattr(_assign, "_installed", lambda: pytest.fail("imports to check"))
-    assert _assign.best_solver("numpy") == "numpy"  # without importing SciPy or lap
-    monkeypatch.setattr(_assign, "_installed", lambda: (False, False, False))
-    assert _assign.best_solver("auto") == "numpy"
+    assert matching._best_solver("auto") in ("lapx", "scipy", "lap", "numpy")
+    assert matching._best_solver("numpy") == "numpy"
+    monkeypatch.setattr(matching, "_installed", lambda: pytest.fail("imports to check"))
+    assert matching._best_solver("numpy") == "numpy"  # without importing SciPy or lap
+    monkeypatch.setattr(matching, "_installed", lambda: (False, False, False))
+    assert matching._best_solver("auto") == "numpy"
     for name in ("lap", "scipy", "lapx"):
         with pytest.raises(ImportError, match=f"needs the optional package '{name}'"):
-            _assign.best_solver(name)
+            matching._best_solver(name)
 
 
 @pytest.mark.parametrize("k", [5, 300])

@@ -1,9 +1,9 @@
 """The sparse association path gives the dense path's results.
 
 Large frames use the list of overlapping pairs and split each assignment into its
-components (``trackers._assign``); small frames use dense matrices. Forcing the sparse
-path on every frame must keep exact parity with the reference trackers, and on a crowded
-synthetic stream both paths must agree frame by frame.
+components (the private kernels of ``utrack_core.matching``); small frames use dense
+matrices. Forcing the sparse path on every frame must keep exact parity with the reference
+trackers, and on a crowded synthetic stream both paths must agree frame by frame.
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ import pytest
 from utrack_core import Detections
 from utrack_core.config import ByteTrackConfig, OCSORTConfig
 from utrack_core.presets import uncertaintytrack
-from utrack_core.trackers import OCSORT, ByteTrack, _assign, _common
+from utrack_core.trackers import OCSORT, ByteTrack, _common
 
 from .test_parity import _frames, mot17_09  # noqa: F401  (fixture)
 
 
 @pytest.fixture
 def always_sparse(monkeypatch):
-    monkeypatch.setattr(_assign, "SPARSE_MIN_CELLS", 0)
+    monkeypatch.setattr(_common, "SPARSE_MIN_CELLS", 0)
     monkeypatch.setattr(_common, "RELAXATION_SPARSE_MIN_CELLS", 0)
 
 
@@ -82,7 +82,7 @@ def test_sparse_and_dense_paths_agree_on_a_crowd(monkeypatch, name):
         return [tracker.update(d) for d in stream]
 
     dense = run()
-    monkeypatch.setattr(_assign, "SPARSE_MIN_CELLS", 0)
+    monkeypatch.setattr(_common, "SPARSE_MIN_CELLS", 0)
     monkeypatch.setattr(_common, "RELAXATION_SPARSE_MIN_CELLS", 0)
     sparse = run()
     assert sum(len(t) for t in dense) > 1000

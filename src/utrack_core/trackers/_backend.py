@@ -3,7 +3,7 @@
 Two interchangeable sets of kernels compute the trackers' hot paths:
 
 ``"numpy"``
-    Array expressions (:mod:`._fastkf`, :mod:`._assign`, :mod:`._np_geom`,
+    Array expressions (:mod:`._fastkf`, :mod:`utrack_core.matching`, :mod:`._np_geom`,
     :mod:`._np_track`). Always available; the reference implementation.
 ``"numba"``
     The same computations as compiled loops (:mod:`._numba._jit_kf`, :mod:`._numba._jit_geom`,
@@ -39,11 +39,12 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ..boxes import _iou_trusted
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
 from ..matching import greedy_edges
-from . import _assign, _fastkf, _fastkf_block, _np_geom, _np_track
+from . import _fastkf, _fastkf_block, _np_geom, _np_track
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -79,9 +80,9 @@ class Kernels:
          FloatArray],
         None,
     ]
-    # association (_assign)
+    # association (matching)
     greedy_edges: Callable[..., IntArray]
-    # geometry (_assign, _np_geom)
+    # geometry (boxes, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
     giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
     ellipse_masks: Callable[
@@ -198,7 +199,7 @@ def _numpy_kernels() -> Kernels:
         update_xyah_dets=_fastkf.update_xyah_dets,
         replay_sort=_fastkf.replay_sort,
         greedy_edges=greedy_edges,
-        iou_dense=_assign.iou_dense,
+        iou_dense=_iou_trusted,
         giou_dense=_np_geom.giou_dense,
         ellipse_masks=_np_geom.ellipse_masks,
         relaxed=_np_geom.relaxed,

@@ -1,7 +1,7 @@
 """Pieces shared by the trackers: the input check of ``update`` and the relaxation stage.
 
 The numeric kernels live in modules of their own (:mod:`._np_geom`, :mod:`._np_track`,
-:mod:`._fastkf`, :mod:`._assign` and their numba twins); the trackers get them through
+:mod:`._fastkf`, :mod:`utrack_core.matching` and their numba twins); the trackers get them through
 their kernel set (:mod:`._backend`).
 """
 
@@ -15,8 +15,9 @@ from .._typing import FloatArray, IntArray
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
+from ..matching import _iou_pairs as iou_pairs
+from ..matching import _solve_full as solve_full
 from ..matching import greedy_edges
-from ._assign import iou_pairs, solve_full
 from ._np_geom import entropy, giou_dense, giou_pairs, relaxed
 
 if TYPE_CHECKING:
@@ -24,6 +25,9 @@ if TYPE_CHECKING:
 
 __all__ = ["check_frame", "relaxation_match"]
 
+#: Frames whose ``T * D`` exceeds this use the sparse overlaps (``matching._iou_pairs``)
+#: in the trackers' IoU rounds (read at call time, so tests can lower it).
+SPARSE_MIN_CELLS = 12000
 #: Above this many (track, detection) cells the relaxation stage uses overlapping pairs.
 RELAXATION_SPARSE_MIN_CELLS = 6400
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
@@ -58,7 +62,7 @@ def relaxation_match(
     columns the candidate detections ``det_idx``. A pair is allowed iff
     ``GIoU >= relaxation_min_giou`` (times the detection score when
     ``relaxation_score_weighted``). Returns local (row, col) pairs sorted by row.
-    `solver` is a resolved solver name (:func:`._assign.best_solver`); `kern` the
+    `solver` is a resolved solver name (``matching._best_solver``); `kern` the
     kernels to use (None: the NumPy ones of this module).
     """
     relax, giou_d, ent, greedy = (

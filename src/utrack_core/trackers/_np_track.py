@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
+from ..boxes import _iou_trusted as iou_dense
 from ..boxes import _jac_to_xyxy
-from ._assign import iou_dense
 
 __all__ = [
     "DIRECTION_EPS",

@@ -15,7 +15,7 @@ tracked and lost lists.
 
 Speed (docs/speed.md): one overlap computation per frame serves the three association
 rounds, as a dense IoU matrix for small frames or as the list of overlapping pairs for
-large ones (:mod:`._assign`); each round's assignment is split into the components of its
+large ones (:mod:`..matching`); each round's assignment is split into the components of its
 allowed pairs; the Kalman steps use the structure of the motion model (:mod:`._fastkf`);
 a frame without detections only predicts and ages the tracks. The numeric kernels come
 from the configured back-end (``config.backend``, :mod:`._backend`): NumPy, or their
@@ -31,9 +31,14 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import ByteTrackConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
+from ..matching import _assign_augment as assign_augment
+from ..matching import _best_solver as best_solver
+from ..matching import _iou_pairs as iou_pairs
+from ..matching import _Pairs as Pairs
+from ..matching import _round_cost, _round_pairs
+from ..matching import _solve_augment as solve_augment
 from ..tracks import Tracks
-from . import _assign, _cmc, _fastkf_block, _np_track
-from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
+from . import _cmc, _common, _fastkf_block, _np_track
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -235,8 +240,8 @@ class ByteTrack:
         gate = cfg.uncertainty.mahalanobis_gate if mahalanobis else None
         fused = scores if (fuse and cfg.fuse_score) else None
         if not cfg.class_aware and gate is None:
-            return _assign.round_pairs(rel, rows, cols, fused, max_cost, self._solver)
-        cost = _assign.round_cost(rel, rows, cols, fused)
+            return _round_pairs(rel, rows, cols, fused, max_cost, self._solver)
+        cost = _round_cost(rel, rows, cols, fused)
         if cfg.class_aware:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
             cost = np.where(same, cost, np.inf)
@@ -337,7 +342,7 @@ class ByteTrack:
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
         sparse = (
-            n_old * n_det > _assign.SPARSE_MIN_CELLS
+            n_old * n_det > _common.SPARSE_MIN_CELLS
             and unc.mahalanobis_gate is None
             and max(cfg.first_round_max_cost, cfg.second_round_max_cost,
                     cfg.unconfirmed_max_cost) <= 1.0
@@ -595,7 +600,7 @@ class ByteTrack:
         if boxes is None:
             boxes = _np_track.mean_to_xyxy(work.mean)
         tb, lb = boxes.take(tracked, 0), boxes.take(lost, 0)
-        if len(tracked) * len(lost) > _assign.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
+        if len(tracked) * len(lost) > _common.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
             hit = (1.0 - rel.iou) < cfg.duplicate_max_cost
             p, q = rel.rows[hit], rel.cols[hit]

@@ -17,7 +17,7 @@ order, last observation as box, KF state for tracks born this frame).
 Speed (docs/speed.md): the first association is a dense assignment by the reference's
 definition (its direction term gives every pair a cost), solved with the fastest
 installed solver; the OCR and BYTE rounds only gain from overlapping pairs and are solved
-on those (:mod:`._assign`); every matched track of a frame is observed in one batched
+on those (:mod:`..matching`); every matched track of a frame is observed in one batched
 Kalman update (:mod:`._fastkf`); the uncertainty kernels skip repeated validation. The
 numeric kernels come from the configured back-end (``config.backend``, :mod:`._backend`):
 NumPy, or their compiled numba twins.
@@ -33,9 +33,12 @@ from ..config import OCSORTConfig
 from ..detections import Detections
 from ..errors import UtrackError
 from ..kalman import Gaussian, SORTMotionModel, XYAHMotionModel, mahalanobis_sq, project
+from ..matching import _assign_max_weight as assign_max_weight
+from ..matching import _best_solver as best_solver
+from ..matching import _iou_pairs as iou_pairs
+from ..matching import _solve_full as solve_full
 from ..tracks import Tracks
-from . import _assign, _cmc, _np_track
-from ._assign import assign_max_weight, best_solver, iou_pairs, solve_full
+from . import _cmc, _common, _np_track
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -456,7 +459,7 @@ class OCSORT:
         n_l, n_t = len(left_boxes), len(trk_boxes)
         allowed = self._allowed(s, dets, det_idx, trk_rows)
         gate = self.config.uncertainty.mahalanobis_gate
-        if n_l * n_t > _assign.SPARSE_MIN_CELLS and gate is None:
+        if n_l * n_t > _common.SPARSE_MIN_CELLS and gate is None:
             rel = iou_pairs(left_boxes, trk_boxes, 0.0)
             r, c, iou = rel.rows, rel.cols, rel.iou
             if allowed is not None:

@@ -1,6 +1,6 @@
 """Numba twins of the trackers' geometry kernels (optional accelerator).
 
-Each public function here computes what its namesake computes (:func:`._assign.iou_dense`,
+Each public function here computes what its namesake computes (``boxes._iou_trusted``,
 :func:`._np_geom.giou_dense`, :func:`._np_geom.ellipse_masks`, :func:`._np_geom.relaxed`,
 :func:`._np_geom.entropy`, :func:`._np_geom.det_noise`, :func:`._np_geom.rel_uncertainty`)
 in one compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame
@@ -80,7 +80,7 @@ _columns_nb = _jit(_columns)
 
 
 def _iou_dense_impl(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
-    """IoU (T, D) with the arithmetic of ``_assign.iou_dense``."""
+    """IoU (T, D) with the arithmetic of ``boxes._iou_trusted``."""
     n_a, n_b = a.shape[0], b.shape[0]
     out = np.empty((n_a, n_b))
     cols = _columns_nb(b, offset)
@@ -363,7 +363,7 @@ _det_noise_nb = _jit(_det_noise_impl)
 def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
     """IoU of xyxy boxes, with ``offset`` added to widths and heights.
 
-    Twin of :func:`._assign.iou_dense`: the same arguments and results (to rounding).
+    Twin of ``boxes._iou_trusted``: the same arguments and results (to rounding).
     """
     # C order always: ByteTrack's reference boxes come per coordinate (Fortran order), and
     # another layout would be another compiled specialisation, compiled on its own first use.

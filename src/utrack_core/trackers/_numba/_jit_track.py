@@ -13,12 +13,12 @@ differ in the last bits (well within 1e-12 relative). NaN appears where the twin
 NaN; no floating-point warnings are raised (``error_model="numpy"``). The box conversions
 have no twin here: NumPy's take a few microseconds.
 
-Inputs are trusted, as in :mod:`._assign`: float arrays must be float64, integer arrays
-int64 and masks bool, with the documented shapes; any strides are accepted (store fields
-are strided views into packed blocks), although each distinct memory layout (C, F or
-any) compiles its own specialisation on first use. The module imports :mod:`numba`, so
-import it only when numba is installed; compiled code is cached on disk
-(:mod:`._jit_cache`: never in the package directory).
+Inputs are trusted, as in the kernels of :mod:`utrack_core.matching`: float arrays must be
+float64, integer arrays int64 and masks bool, with the documented shapes; any strides
+are accepted (store fields are strided views into packed blocks), although each distinct
+memory layout (C, F or any) compiles its own specialisation on first use. The module
+imports :mod:`numba`, so import it only when numba is installed; compiled code is cached
+on disk (:mod:`._jit_cache`: never in the package directory).
 """
 
 from __future__ import annotations
