@@ -164,6 +164,18 @@ class UncertaintyConfig:
         but starts a *tentative* one that must be matched on this many further frames in
         a row before it is reported (None: refused, as the plain gate). Confident births
         keep the base tracker's rule (one further match). ByteTrack only: OC-SORT raises.
+    covariance_scale : {"fixed", "online", "online_measurement"}
+        ``"fixed"``: the detector's R as given (times `measurement_noise_scale`).
+        ``"online"``: the tracker calibrates R's scale itself, without labels, from its
+        own innovations (:class:`utrack_core.consistency.OnlineNoiseScale`): the NIS of
+        confident matches (score > 0.6, IoU >= 0.5 with the prediction) under
+        ``H P H^T + c R`` is driven to its chi-square median by one causal, smoothed
+        factor ``c`` on R, applied to the Kalman updates, the births' initial covariance
+        and the Mahalanobis gate. ``"online_measurement"``: the same with the prior left
+        out of the statistic (``z^T (c R)^-1 z``), exactly scale-equivariant. For a
+        covariance model fitted on another detector, or an over- or under-confident
+        probabilistic detector (docs/calibration.md). ByteTrack with
+        ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
     """
 
     measurement_noise: TrackerMeasurementNoise = "fixed"
@@ -186,8 +198,14 @@ class UncertaintyConfig:
     birth_max_uncertainty: float | None = None
     uncertain_birth_hits: int | None = None
     measurement_noise_scale: float = 1.0
+    covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
 
     def __post_init__(self) -> None:
+        if self.covariance_scale not in ("fixed", "online", "online_measurement"):
+            raise UtrackError(
+                "covariance_scale must be 'fixed', 'online' or 'online_measurement', "
+                f"got {self.covariance_scale!r}"
+            )
         if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled", "nsa"):
             raise UtrackError(
                 "measurement_noise must be 'fixed', 'jacobian', 'released', 'scaled' or 'nsa', "
@@ -282,7 +300,7 @@ class UncertaintyConfig:
         Examples
         --------
         >>> sorted(UncertaintyConfig(relaxation=True).inactive_fields("bytetrack"))[:3]
-        ['ellipse_rule', 'greedy_order', 'measurement_noise_scale']
+        ['covariance_scale', 'ellipse_rule', 'greedy_order']
         """
         out: dict[str, str] = {}
         detector_r = self.measurement_noise in ("jacobian", "released")
@@ -303,7 +321,9 @@ class UncertaintyConfig:
             "birth_max_uncertainty=VALUE": (
                 ("uncertain_birth_hits",), self.birth_max_uncertainty is not None
             ),
-            "measurement_noise=jacobian (or released)": (("measurement_noise_scale",), detector_r),
+            "measurement_noise=jacobian (or released)": (
+                ("measurement_noise_scale", "covariance_scale"), detector_r
+            ),
         }
         for need, (names, used) in off.items():
             if not used:

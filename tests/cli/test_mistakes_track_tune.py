@@ -45,6 +45,7 @@ OTHER_VALUE: dict[str, Any] = {
     "uncertain_birth_hits": 2,
     "measurement_noise_scale": 0.5,
     "ocsort_motion_noise": "rescaled",
+    "covariance_scale": "online",
 }
 
 
@@ -121,7 +122,7 @@ def test_inactive_fields_change_no_output(cov_frames: Any, name: str, variant: s
     assert inactive or variant == "paper"
     want = _digest(cfg, cov_frames)
     for key in inactive:
-        if key == "uncertain_birth_hits" and name == "ocsort":
+        if key in ("uncertain_birth_hits", "covariance_scale") and name == "ocsort":
             continue  # OC-SORT refuses the field outright (ByteTrack only)
         changed = dataclasses.replace(cfg.uncertainty, **{key: OTHER_VALUE[key]})
         got = _digest(dataclasses.replace(cfg, uncertainty=changed), cov_frames)

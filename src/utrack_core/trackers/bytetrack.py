@@ -29,10 +29,11 @@ import numpy.typing as npt
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..config import ByteTrackConfig
+from ..consistency import OnlineNoiseScale, SelfCalibrationConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
 from ..tracks import Tracks
-from . import _assign, _cmc, _fastkf_block, _np_track
+from . import _assign, _cmc, _fastkf_block, _np_track, _selfcal
 from ._assign import Pairs, assign_augment, best_solver, iou_pairs, solve_augment
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
@@ -109,6 +110,7 @@ class ByteTrack:
     """
 
     _obs_cov_zero = False  # what a tracker unpickled from before the flag existed reads
+    _selfcal: OnlineNoiseScale | None = None  # (and before covariance_scale existed)
 
     def __init__(self, config: ByteTrackConfig | None = None) -> None:
         self.config = ByteTrackConfig() if config is None else config
@@ -138,6 +140,17 @@ class ByteTrack:
         # Every obs_cov is zero (no covariance has been written yet): updates without
         # covariances need not write zeros.
         self._obs_cov_zero = True
+        mode = self.config.uncertainty.covariance_scale
+        self._selfcal = None if mode == "fixed" else OnlineNoiseScale(
+            SelfCalibrationConfig(
+                statistic="measurement" if mode == "online_measurement" else "innovation"
+            )
+        )
+
+    @property
+    def covariance_scale(self) -> float:
+        """The factor on the detector's R (``covariance_scale="online"``; else 1)."""
+        return 1.0 if self._selfcal is None else self._selfcal.scale
 
     @property
     def num_tracks(self) -> int:
@@ -190,10 +203,11 @@ class ByteTrack:
         """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
         mode = self.config.uncertainty.measurement_noise
         if dets.covariances is not None:
-            return self._k.det_noise(
+            R = self._k.det_noise(
                 dets.boxes.take(det_idx, 0), dets.covariances.take(det_idx, 0), "cxcyah",
                 mode if mode in ("jacobian", "released") else "jacobian",
             )
+            return R if self._selfcal is None else R * self._selfcal.scale
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
         fake[:, :4] = _np_track.det_xyah(dets.boxes.take(det_idx, 0))
@@ -435,8 +449,16 @@ class ByteTrack:
             matched_boxes = boxes.take(dets_all, 0)  # (ndarray.take: a third of boxes[...])
             if unc.measurement_noise in ("jacobian", "released") and dets.covariances is not None:
                 self._obs_cov_zero = False
+                noise_scale = unc.measurement_noise_scale
+                if self._selfcal is not None:
+                    # This frame's confident first-round matches, before their update.
+                    noise_scale *= _selfcal.observe_matches(
+                        self._selfcal, s.mean, s.cov, m1_rows, boxes, scores,
+                        dets.covariances, m1_dets, unc.measurement_noise,
+                        unc.measurement_noise_scale,
+                    )
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
-                                   unc.measurement_noise, unc.measurement_noise_scale, s.obs_cov)
+                                   unc.measurement_noise, noise_scale, s.obs_cov)
             else:
                 diagonal = k.update_rows is _fastkf_block.update_rows
                 R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
@@ -532,6 +554,8 @@ class ByteTrack:
         R_birth = None
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R_birth = self._k.det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
+            if self._selfcal is not None:
+                R_birth *= self._selfcal.scale
         init = self.motion.initiate(_np_track.det_xyah(birth_boxes), R_birth)
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             # The baseline's initial position uncertainty, scaled as the detection's R.

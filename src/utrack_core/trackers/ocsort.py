@@ -110,6 +110,12 @@ class OCSORT:
                 "uncertainty.uncertain_birth_hits applies to ByteTrack only (OC-SORT's "
                 "min_hits already holds every new track back); set it to None"
             )
+        scale_mode = self.config.uncertainty.covariance_scale
+        if scale_mode != "fixed":
+            raise UtrackError(
+                f"uncertainty.covariance_scale={scale_mode!r} applies to ByteTrack only "
+                "(OC-SORT's calibrated filter uses SORT's fixed R); set it to 'fixed'"
+            )
         self.motion = SORTMotionModel()
         self.motion_xyah = XYAHMotionModel()  # noise weights of ocsort_motion_noise="box_size"
         self._q_diag = np.asarray(self.motion.process_noise_diag, dtype=np.float64)

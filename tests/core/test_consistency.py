@@ -1,0 +1,106 @@
+"""utrack_core.consistency: NIS, the per-pair noise scale and the online estimator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from utrack_core.consistency import (
+    CHI2_4DOF_MEDIAN,
+    OnlineNoiseScale,
+    SelfCalibrationConfig,
+    nis,
+    solve_noise_scale,
+)
+from utrack_core.errors import UtrackError
+
+
+def _spd(rng: np.random.Generator, k: int, scale: float = 1.0) -> np.ndarray:
+    a = rng.normal(size=(k, 4, 4))
+    return scale * (a @ a.swapaxes(1, 2) + 0.5 * np.eye(4))
+
+
+def test_chi2_median_constant_solves_its_equation() -> None:
+    x = CHI2_4DOF_MEDIAN  # P(chi2_4 <= x) = 1 - exp(-x/2)(1 + x/2)
+    assert math.isclose(1 - math.exp(-x / 2) * (1 + x / 2), 0.5, abs_tol=1e-12)
+
+
+def test_nis_equals_explicit_inverse() -> None:
+    rng = np.random.default_rng(0)
+    S, z = _spd(rng, 6), rng.normal(size=(6, 4))
+    want = [zk @ np.linalg.inv(Sk) @ zk for zk, Sk in zip(z, S, strict=True)]
+    np.testing.assert_allclose(nis(z, S), want, rtol=1e-10)
+
+
+def test_solve_noise_scale_hits_target_with_the_prior() -> None:
+    rng = np.random.default_rng(1)
+    prior, R = _spd(rng, 50, 0.1), _spd(rng, 50)
+    z = rng.normal(size=(50, 4)) * 3.0
+    c = solve_noise_scale(z, prior, R, target=2.0)
+    inside = (c > 1e-3 * 1.01) & (c < 1e3 / 1.01)
+    assert inside.sum() > 40
+    np.testing.assert_allclose(nis(z, prior + c[:, None, None] * R)[inside], 2.0, rtol=1e-8)
+
+
+def test_solve_noise_scale_clips_when_the_prior_explains_everything() -> None:
+    # the prior alone gives NIS 0.01 < target: no c > 0 reaches it, so the lower bound
+    z = np.array([[0.1, 0.0, 0.0, 0.0], [30.0, 0.0, 0.0, 0.0]])
+    c = solve_noise_scale(z, np.tile(np.eye(4), (2, 1, 1)), np.tile(np.eye(4), (2, 1, 1)),
+                          target=1.0, bounds=(0.01, 100.0))
+    np.testing.assert_allclose(c, [0.01, 100.0], rtol=1e-9)
+    assert solve_noise_scale(np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 4, 4))).shape \
+        == (0,)
+
+
+@pytest.mark.parametrize("statistic", ["innovation", "measurement"])
+def test_online_scale_recovers_a_misscaled_r(statistic: str) -> None:
+    """Innovations drawn from prior + 5 R: the R-only statistic over-counts, the other not."""
+    rng = np.random.default_rng(2)
+    est = OnlineNoiseScale(SelfCalibrationConfig(statistic=statistic))  # type: ignore[arg-type]
+    for _ in range(30):
+        prior, R = _spd(rng, 200, 0.5), _spd(rng, 200)
+        L = np.linalg.cholesky(prior + 5.0 * R)
+        z = np.einsum("kij,kj->ki", L, rng.normal(size=(200, 4)))
+        est.observe(z, prior, R)
+    assert est.matches == 6000
+    if statistic == "innovation":
+        assert 4.5 < est.scale < 5.5
+    else:  # the prior's share is read as R: larger than 5
+        assert est.scale > 5.5
+
+
+def test_measurement_statistic_is_scale_equivariant() -> None:
+    rng = np.random.default_rng(3)
+    z, prior, R = rng.normal(size=(40, 4)), _spd(rng, 40), _spd(rng, 40)
+    a = OnlineNoiseScale(SelfCalibrationConfig(statistic="measurement"))
+    b = OnlineNoiseScale(SelfCalibrationConfig(statistic="measurement"))
+    for _ in range(5):
+        a.observe(z, prior, R)
+        b.observe(z, prior, 10.0 * R)
+    # same start (1) and EWMA: log c differs by the log-ratio times the weight given so far
+    w = 1 - math.exp(-40 / 500) ** 5
+    assert math.isclose(math.log(a.scale) - math.log(b.scale), w * math.log(10.0), rel_tol=1e-9)
+
+
+def test_an_empty_frame_changes_nothing() -> None:
+    est = OnlineNoiseScale()
+    assert est.observe(np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 4, 4))) == 1.0
+    assert est.matches == 0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"bounds": (2.0, 3.0)}, "bounds must satisfy 0 < low <= 1 <= high, got (2.0, 3.0)"),
+        ({"memory": 0.0}, "memory must be a finite positive number, got 0.0"),
+        ({"target": math.inf}, "target must be a finite positive number, got inf"),
+        ({"min_iou": 1.5}, "min_iou must lie in [0, 1], got 1.5"),
+        ({"statistic": "nees"}, "statistic must be 'innovation' or 'measurement', got 'nees'"),
+    ],
+)
+def test_config_errors(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(UtrackError) as err:
+        SelfCalibrationConfig(**kwargs)  # type: ignore[arg-type]
+    assert str(err.value) == message
