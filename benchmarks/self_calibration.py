@@ -13,6 +13,9 @@ builds them:
             of MOT17: another detector (the transfer in which MOTA fell).
 ``mot15-indomain``  the same MOT15 detections, each sequence's model fitted on the other
             ten (labels): what the online scale should approach without labels.
+``pets09``  PETS09-S2L1 second half (gt frames 399-795) with a probabilistic detector's own
+            covariances (``--pets-detections``: the ``pets09-person`` file that
+            benchmarks/pets09_pipeline.py writes), renumbered from 1.
 
 ``--part nis``: per set, the NIS ``z^T S^-1 z`` (``S = H P H^T + R``, chi2(4): median
 3.357, mean 4) and ``z^T R^-1 z`` of the confident matches (score > 0.6, IoU >= 0.5 with
@@ -45,7 +48,7 @@ from calibrated_variant import (
 
 from utrack_core import consistency
 from utrack_core.consistency import OnlineNoiseScale, SelfCalibrationConfig, nis
-from utrack_core.io import read_detections, read_seqinfo
+from utrack_core.io import read_detections, read_seqinfo, write_detections
 from utrack_core.presets import uncertaintytrack
 from utrack_core.runner import build_tracker
 
@@ -105,6 +108,19 @@ def _nis_part(dets: Path, gt: Path, names: list[str], min_area: float) -> list[d
     return out
 
 
+def _pets09_data(dets_file: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
+    """PETS09-S2L1 second-half gt and `dets_file` (frames 399..795), both from frame 1."""
+    from pets09_pipeline import SEQ, build_gt
+
+    gt = tmp / "gt_pets09"
+    first, _, _ = build_gt(gt)
+    dets = tmp / "dets_pets09"
+    dets.mkdir()
+    write_detections(dets / f"{SEQ}.txt", [(f - first + 1, d)
+                                            for f, d in read_detections(dets_file)])
+    return dets, gt, [SEQ]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -113,11 +129,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--part", choices=["all", "nis", "track"], default="all")
     p.add_argument("--sets", default="mot17,mot15,mot15-indomain")
     p.add_argument("--workers", type=int, default=1, help="rows scored in parallel")
+    p.add_argument("--pets-detections", type=Path, default=None,
+                   help="the pets09-person detection file of frames 399-795 (set pets09)")
     args = p.parse_args(argv)
     for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):
         if not need.is_dir():
             print(f"needs {need} (the team's shared data)", file=sys.stderr)
             return 1
+    if "pets09" in args.sets.split(",") and args.pets_detections is None:
+        print("--sets pets09 needs --pets-detections FILE (benchmarks/pets09_pipeline.py "
+              "writes it)", file=sys.stderr)
+        return 2
     start = time.perf_counter()
     env = environment()
     print_environment(env)
@@ -125,7 +147,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.sets}; no randomness; data {args.data}; "
           f"CHI2_4DOF_MEDIAN {consistency.CHI2_4DOF_MEDIAN}")
     makers = {"mot17": (_mot17_data, 100.0, "MOT17"), "mot15": (_mot15_data, 0.0, "MOT15"),
-              "mot15-indomain": (_mot15_indomain_data, 0.0, "MOT15")}
+              "mot15-indomain": (_mot15_indomain_data, 0.0, "MOT15"),
+              "pets09": (lambda _data, tmp: _pets09_data(args.pets_detections, tmp), 0.0,
+                         "MOT15")}
     res: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp_s:
         for name in args.sets.split(","):

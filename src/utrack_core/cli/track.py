@@ -42,6 +42,9 @@ EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \
       --offline                      # files, not live streams: refine the finished tracks
   utrack track --tracker ut-ocsort --detections dets/ --output res/ --offline-steps stitch,smooth
+  utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \\
+      --set uncertainty.covariance_scale=online_measurement   # R's scale from the tracker's
+                                     # own innovations, no labels (docs/calibration.md)
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
