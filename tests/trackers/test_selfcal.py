@@ -32,7 +32,7 @@ def frames() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 def _run(mode: str, frames: Any, k: float = 1.0, covs: bool = True) -> tuple[Any, list[Any]]:
     cfg = uncertaintytrack("bytetrack", variant="calibrated")
     cfg = dataclasses.replace(
-        cfg, uncertainty=dataclasses.replace(cfg.uncertainty, covariance_scale=mode))
+        cfg, uncertainty=dataclasses.replace(cfg.uncertainty, covariance_scale=mode))  # type: ignore[arg-type]
     tracker = build_tracker(cfg)
     out = []
     for b, s, c in frames:
