@@ -15,7 +15,8 @@ HELP = (
     "camera-motion compensation: a GMC file (BoT-SORT's 'frame a11 a12 tx a21 a22 ty', "
     "one line per frame of the full sequence from frame 0; MOT frame f uses line f-1), a "
     "folder of GMC-<sequence>.txt (MOT17-09-SDP finds GMC-MOT17-09.txt), or 'innovations' "
-    "(estimated from the tracker's own matches, no images); default: none"
+    "(estimated from the tracker's own matches, no images); default: none. "
+    "`utrack camera-motion --video V --output GMC.txt` writes such a file from a video"
 )
 
 
