@@ -287,6 +287,22 @@ def test_bytetrack_single_track_follows_the_textbook_filter(
         np.testing.assert_allclose(tracks.covariances[0], cov, rtol=1e-8, atol=1e-10)
 
 
+def ocsort_filterpy(first_box: np.ndarray):  # type: ignore[no-untyped-def]
+    """filterpy's ``KalmanFilter`` as OC-SORT's ``KalmanBoxTracker.__init__`` builds it."""
+    kalman = pytest.importorskip("filterpy.kalman")
+    kf = kalman.KalmanFilter(dim_x=7, dim_z=4)
+    kf.F = np.eye(7)
+    kf.F[[0, 1, 2], [4, 5, 6]] = 1.0
+    kf.H = np.eye(4, 7)
+    kf.R[2:, 2:] *= 10.0
+    kf.P[4:, 4:] *= 1000.0
+    kf.P *= 10.0
+    kf.Q[-1, -1] *= 0.01
+    kf.Q[4:, 4:] *= 0.01
+    kf.x[:4, 0] = sr_of(first_box)
+    return kf
+
+
 OCSORT_CASES = [
     ("ocsort", "paper", "fixed"),
     ("ut-ocsort", "paper", "jacobian"),
@@ -297,19 +313,9 @@ OCSORT_CASES = [
 @pytest.mark.parametrize(("name", "variant", "mode"), OCSORT_CASES)
 def test_ocsort_single_track_follows_filterpy(name: str, variant: str, mode: str) -> None:
     """OC-SORT's ``KalmanBoxTracker`` built on filterpy, as the reference does."""
-    kalman = pytest.importorskip("filterpy.kalman")
     tracker = build_tracker(tracker_config(name, variant=variant))
     boxes, covs = _one_object()
-    kf = kalman.KalmanFilter(dim_x=7, dim_z=4)  # ocsort.py KalmanBoxTracker.__init__
-    kf.F = np.eye(7)
-    kf.F[[0, 1, 2], [4, 5, 6]] = 1.0
-    kf.H = np.eye(4, 7)
-    kf.R[2:, 2:] *= 10.0
-    kf.P[4:, 4:] *= 1000.0
-    kf.P *= 10.0
-    kf.Q[-1, -1] *= 0.01
-    kf.Q[4:, 4:] *= 0.01
-    kf.x[:4, 0] = sr_of(boxes[0])
+    kf = ocsort_filterpy(boxes[0])
     if mode == "jacobian":  # SPEC 5: the detector's R replaces the position block of P0
         kf.P[:4, :4] = measurement_noise(boxes[0], covs[0], "cxcysr", mode)
     for f in range(N_FRAMES):

@@ -25,6 +25,7 @@ from .test_independent_references import (
     _one_object,
     jac_sr_to_xyxy,
     map_cov,
+    ocsort_filterpy,
     sr_of,
 )
 
@@ -56,19 +57,9 @@ def test_bytetrack_nsa_follows_the_textbook_filter_with_scaled_r() -> None:
 
 
 def test_ocsort_nsa_follows_filterpy_with_scaled_r() -> None:
-    kalman = pytest.importorskip("filterpy.kalman")
     tracker = _nsa("ocsort")
     boxes, _ = _one_object()
-    kf = kalman.KalmanFilter(dim_x=7, dim_z=4)  # OC-SORT's KalmanBoxTracker
-    kf.F = np.eye(7)
-    kf.F[[0, 1, 2], [4, 5, 6]] = 1.0
-    kf.H = np.eye(4, 7)
-    kf.R[2:, 2:] *= 10.0
-    kf.P[4:, 4:] *= 1000.0
-    kf.P *= 10.0
-    kf.Q[-1, -1] *= 0.01
-    kf.Q[4:, 4:] *= 0.01
-    kf.x[:4, 0] = sr_of(boxes[0])
+    kf = ocsort_filterpy(boxes[0])
     for f in range(N_FRAMES):
         if f:
             if kf.x[6, 0] + kf.x[2, 0] <= 0:
