@@ -30,9 +30,9 @@ from _bench import environment, print_environment, save_csv, save_json, table
 
 from utrack_core.config import UncertaintyConfig, config_to_dict
 from utrack_core.costs import CHI2_4DOF_95
+from utrack_core.io.runner import track_sequence
 from utrack_core.parallel import ParallelConfig, Task, run_tasks
 from utrack_core.presets import baseline, uncertaintytrack
-from utrack_core.runner import track_sequence
 
 COLUMNS = ["MOTA", "IDF1", "HOTA", "FP", "FN", "IDs"]
 #: The paper's Table I rows (MOT17 val half, no interpolation), for side-by-side printing.

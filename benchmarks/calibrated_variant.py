@@ -181,7 +181,7 @@ def _significance(recs: list[dict[str, Any]], part: str) -> list[dict[str, Any]]
 
 def _track_and_score(job: tuple[str, str, Any, Path, Path, list[str], float, str]) -> dict[str, Any]:
     from utrack_core.eval import evaluate_mot_challenge
-    from utrack_core.runner import build_tracker, track_file
+    from utrack_core.io.runner import build_tracker, track_file
 
     group, label, cfg, dets, gt, names, min_area, bench = job
     with tempfile.TemporaryDirectory() as tmp:
@@ -295,8 +295,8 @@ def _switch_anatomy(cfg: Any, dets: Path, gt: Path, names: list[str]) -> dict[st
 
     from utrack_core.boxes import box_iou
     from utrack_core.io import read_mot_ground_truth
+    from utrack_core.io.runner import build_tracker, track_file
     from utrack_core.matching import linear_sum_assignment_numpy
-    from utrack_core.runner import build_tracker, track_file
 
     kinds: Counter[str] = Counter()
     with tempfile.TemporaryDirectory() as tmp:

@@ -35,8 +35,8 @@ from utrack_core.eval import evaluate_mot_challenge, write_half_split_gt
 from utrack_core.eval.half_split import half_split_range, slice_mot_file
 from utrack_core.io import read_seqinfo
 from utrack_core.io.gmc import find_gmc_file, read_gmc, write_gmc
+from utrack_core.io.runner import build_tracker, track_file
 from utrack_core.presets import baseline, uncertaintytrack
-from utrack_core.runner import build_tracker, track_file
 
 COLUMNS = ["HOTA", "AssA", "DetA", "IDF1", "MOTA", "IDs"]
 MODES = {  # label -> (camera motion source, dead-band px)

@@ -24,7 +24,7 @@ from _bench import SHARED, environment, print_environment, save_json, table
 
 from utrack_core.eval import evaluate_mot_challenge, half_split_range
 from utrack_core.io import read_seqinfo
-from utrack_core.runner import build_tracker, track_file, tracker_config
+from utrack_core.io.runner import build_tracker, track_file, tracker_config
 
 METRICS = ["HOTA", "DetA", "AssA", "MOTA", "IDF1", "FP", "FN", "IDs"]
 

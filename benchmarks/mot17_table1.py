@@ -76,9 +76,9 @@ def tune_loo(tracker: str, cov_dir: Path, gt: Path, out: Path, names: list[str],
     import dataclasses
 
     from utrack_core.eval import evaluate_mot_challenge
+    from utrack_core.io.runner import track_sequence
     from utrack_core.parallel import Task, run_tasks
     from utrack_core.presets import uncertaintytrack
-    from utrack_core.runner import track_sequence
 
     full = uncertaintytrack(tracker, "mot17")
     per_seq: dict[tuple[str, float], dict] = {}

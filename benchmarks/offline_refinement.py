@@ -43,9 +43,9 @@ from calibrated_variant import _mot15_data, _mot17_data
 
 from utrack_core.eval import evaluate_mot_challenge
 from utrack_core.io import iter_frames, read_detections, read_seqinfo, write_mot_results
+from utrack_core.io.runner import build_tracker, track_frames
 from utrack_core.presets import baseline, uncertaintytrack
 from utrack_core.refine import RefineConfig, TrackResults, refine_tracks
-from utrack_core.runner import build_tracker, track_frames
 
 COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
 STEP_ROWS: list[tuple[str, tuple[str, ...]]] = [

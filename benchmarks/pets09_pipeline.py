@@ -12,7 +12,7 @@ on 2 CPU cores):
    399..795 (``half_split_range(795, "second_half")``; the checkpoint was trained on the
    first half). Detections carry their 4x4 box covariances.
 2. The same detection file goes to ByteTrack, UncertaintyTrack-ByteTrack, OC-SORT and
-   UncertaintyTrack-OC-SORT (``utrack_core.runner.tracker_config``: the MOT17 presets of
+   UncertaintyTrack-OC-SORT (``utrack_core.io.runner.tracker_config``: the MOT17 presets of
    the paper, unchanged; no per-sequence tuning, no interpolation, no minimum box area),
    and to each UncertaintyTrack variant once more with its confidence-ellipse filter off
    (an ablation of that one extension).
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from probyolox.cli import main as probyolox_main
     from utrack_core.eval import evaluate_mot_challenge, relative_change
-    from utrack_core.runner import build_tracker, track_file, tracker_config
+    from utrack_core.io.runner import build_tracker, track_file, tracker_config
 
     torch.set_num_threads(args.threads)
     name = Path(args.checkpoint).stem

@@ -49,8 +49,8 @@ from calibrated_variant import (
 from utrack_core import consistency
 from utrack_core.consistency import OnlineNoiseScale, SelfCalibrationConfig, nis
 from utrack_core.io import read_detections, read_seqinfo, write_detections
+from utrack_core.io.runner import build_tracker
 from utrack_core.presets import uncertaintytrack
-from utrack_core.runner import build_tracker
 
 COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
 

@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _bench import environment, print_environment, save_json, table
 
 from utrack_core import Detections
-from utrack_core.runner import build_tracker, tracker_config
+from utrack_core.io.runner import build_tracker, tracker_config
 
 
 def stream(n_frames: int, n_objects: int, seed: int):

@@ -1,7 +1,7 @@
 """Track people in a video with UncertaintyTrack and draw them with supervision.
 
 video -> probyolox detections (boxes + 4x4 covariances) -> an UncertaintyTrack tracker
--> ``utrack_core.adapters.to_supervision`` -> supervision's annotators -> annotated video.
+-> ``utrack_core.io.adapters.to_supervision`` -> supervision's annotators -> annotated video.
 
 Run from the repository root (data in ../shared or $UTRACK_SHARED_DIR; needs ``pip install
 -e ".[draw]" -e packages/probyolox supervision``)::
@@ -10,7 +10,7 @@ Run from the repository root (data in ../shared or $UTRACK_SHARED_DIR; needs ``p
     python examples/supervision_video.py --tracker ut-ocsort --config tracker.toml
 
 Any other detector plugs in at the marked line: build ``utrack_core.Detections`` from its
-boxes with ``utrack_core.adapters`` (``from_supervision(sv.Detections.from_...)``,
+boxes with ``utrack_core.io.adapters`` (``from_supervision(sv.Detections.from_...)``,
 ``from_ultralytics(model(frame)[0])``, ``from_numpy(rows)``); without covariances the
 uncertainty extensions fall back to the base tracker's behaviour.
 
@@ -33,7 +33,7 @@ VIDEO = SHARED / "data" / "opencv-samples" / "vtest.avi"
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """Parse the command line (see ``--help``)."""
-    from utrack_core.runner import TRACKER_NAMES
+    from utrack_core.io.runner import TRACKER_NAMES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--video", type=Path, default=VIDEO, help="input video (default: vtest.avi)")
@@ -72,9 +72,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from probyolox import Detector
     from probyolox.sources import open_source
-    from utrack_core.adapters import to_supervision
-    from utrack_core.config_io import config_from_toml
-    from utrack_core.runner import build_tracker, tracker_config
+    from utrack_core.io.adapters import to_supervision
+    from utrack_core.io.config_toml import config_from_toml
+    from utrack_core.io.runner import build_tracker, tracker_config
     from utrack_core.viz import VideoWriter
 
     if args.config is not None:  # --tracker, when given, wins over the file's tracker key

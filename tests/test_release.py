@@ -81,7 +81,7 @@ def test_wheel_version_contents_and_entry_points(wheel: Path) -> None:
     assert meta["Version"] == utrack_core.__version__
     assert meta["License-Expression"] == "MIT"
     assert "utrack_core/py.typed" in names
-    assert "utrack_core/adapters.py" in names and "utrack_core/config_io.py" in names
+    assert "utrack_core/io/adapters.py" in names and "utrack_core/io/config_toml.py" in names
     # the core's wheel holds utrack_core alone: no detector, no weights
     assert all(n.startswith(("utrack_core/", "utrack_core-")) for n in names), [
         n for n in names if not n.startswith(("utrack_core/", "utrack_core-"))

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utrack_core import cmc_video
 from utrack_core.cli import main
 from utrack_core.cli.camera_motion import partial_paths, residuals_path
 from utrack_core.io.gmc import read_gmc
+from utrack_core.viz import camera_motion as cmc_video
 
 from ..conftest import write_video
 from .test_conventions import det_file

@@ -10,9 +10,9 @@ import pytest
 from utrack_core import Detections
 from utrack_core.cli import main
 from utrack_core.config import config_to_dict
-from utrack_core.config_io import config_from_toml
 from utrack_core.io import write_detections
-from utrack_core.runner import TRACKER_NAMES, tracker_config
+from utrack_core.io.config_toml import config_from_toml
+from utrack_core.io.runner import TRACKER_NAMES, tracker_config
 
 ISSUE_FILE = 'tracker = "ocsort"\nmax_age = 45\n\n[uncertainty]\nrelaxation = true\n'
 

@@ -377,7 +377,7 @@ def test_set_suggests_keys_and_accepts_official_names(
 
 
 def test_official_ocsort_names_are_aliases() -> None:
-    from utrack_core.runner import tracker_config
+    from utrack_core.io.runner import tracker_config
 
     cfg = tracker_config("ocsort", overrides=["det_thresh=0.5", "iou_thresh=0.2", "deltat=2"])
     assert (cfg.det_threshold, cfg.iou_threshold, cfg.delta_t) == (0.5, 0.2, 2)

@@ -133,7 +133,7 @@ def _two_people(k: int) -> Detections:
 
 def test_to_supervision_gives_newborn_ocsort_tracks_their_detection_score() -> None:
     pytest.importorskip("supervision", reason="to_supervision builds sv.Detections")
-    from utrack_core.adapters import to_supervision
+    from utrack_core.io.adapters import to_supervision
 
     tracker = OCSORT()
     dets = _two_people(0)
@@ -151,7 +151,7 @@ def test_to_supervision_gives_newborn_ocsort_tracks_their_detection_score() -> N
 
 def test_to_supervision_keeps_bytetrack_scores_and_checks_detections() -> None:
     pytest.importorskip("supervision", reason="to_supervision builds sv.Detections")
-    from utrack_core.adapters import to_supervision
+    from utrack_core.io.adapters import to_supervision
 
     dets = _two_people(0)
     tracks = ByteTrack().update(dets)

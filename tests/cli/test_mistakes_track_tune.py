@@ -21,8 +21,8 @@ from utrack_core.cli.conventions import without_errno
 from utrack_core.config import UncertaintyConfig
 from utrack_core.detections import Detections
 from utrack_core.io import read_detections, write_detections
+from utrack_core.io.runner import build_tracker, track_frames
 from utrack_core.presets import baseline, uncertaintytrack
-from utrack_core.runner import build_tracker, track_frames
 
 from .test_conventions import det_file, one_error_line, run
 from .test_tune import two_sequences  # noqa: F401 (a fixture)

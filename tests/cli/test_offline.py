@@ -26,8 +26,8 @@ def test_without_offline_the_output_is_unchanged(tmp_path, capsys):
     dets = gap_det_file(tmp_path / "MOT17-09.txt")
     args = ["track", "--tracker", "bytetrack", "--detections", dets, "--quiet"]
     assert run(capsys, *args, "--output", tmp_path / "a.txt")[0] == 0
+    from utrack_core.io.runner import build_tracker, track_file
     from utrack_core.presets import baseline
-    from utrack_core.runner import build_tracker, track_file
 
     track_file(build_tracker(baseline("bytetrack")), dets, tmp_path / "b.txt", decimals=1,
                score_decimals=2)

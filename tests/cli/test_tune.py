@@ -10,9 +10,9 @@ import pytest
 from utrack_core.calibration import apply_model, load_model
 from utrack_core.cli import main
 from utrack_core.cli.demo import sample_dir
-from utrack_core.config_io import config_from_toml
 from utrack_core.eval import slice_mot_file
 from utrack_core.io import read_seqinfo
+from utrack_core.io.config_toml import config_from_toml
 from utrack_core.tuning import calibrated_candidates
 
 pytest.importorskip("trackeval")

@@ -1,4 +1,4 @@
-"""utrack_core.adapters against the real supervision package and the ultralytics layout."""
+"""utrack_core.io.adapters against the real supervision package and the ultralytics layout."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from utrack_core import OCSORT, ByteTrack, Detections, Tracks, UtrackError
-from utrack_core.adapters import (
+from utrack_core.io.adapters import (
     COVARIANCE_KEY,
     from_numpy,
     from_supervision,

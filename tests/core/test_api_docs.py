@@ -87,7 +87,7 @@ def _covered(directives, collection, module_path: str, name: str) -> bool:
 
 def test_every_public_name_is_in_the_api_reference() -> None:
     directives = _directives()
-    assert "utrack_core.adapters" in directives and "probyolox" in directives
+    assert "utrack_core.io.adapters" in directives and "probyolox" in directives
     missing, undocumented, checked = [], [], 0
     for module in _public_modules():
         collection = module.modules_collection

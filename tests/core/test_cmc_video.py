@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from utrack_core.cmc_video import SparseFlowEstimator, estimate_camera_motion
 from utrack_core.errors import UtrackError
+from utrack_core.viz.camera_motion import SparseFlowEstimator, estimate_camera_motion
 
 from ..conftest import shared_path
 

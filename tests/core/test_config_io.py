@@ -1,4 +1,4 @@
-"""utrack_core.config_io: TOML configs read with exactly the keys and checks of --set."""
+"""utrack_core.io.config_toml: TOML configs read with exactly the keys and checks of --set."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ import pytest
 
 from utrack_core import UtrackError
 from utrack_core.config import OCSORTConfig
-from utrack_core.config_io import (
+from utrack_core.io.config_toml import (
     config_from_toml,
     config_to_toml,
     read_config_toml,
     write_config_toml,
 )
-from utrack_core.runner import TRACKER_NAMES, tracker_config
+from utrack_core.io.runner import TRACKER_NAMES, tracker_config
 
 ISSUE_FILE = 'tracker = "ocsort"\nmax_age = 45\n\n[uncertainty]\nrelaxation = true\n'
 

@@ -72,7 +72,7 @@ import utrack_core
 before = sorted(m for m in sys.modules if m.startswith("utrack_core."))
 from utrack_core import (ByteTrack, OCSORT, ByteTrackConfig, OCSORTConfig, UncertaintyConfig,
                          Detections, Tracks)
-import utrack_core.adapters, utrack_core.config_io
+import utrack_core.io.adapters, utrack_core.io.config_toml
 loaded = sorted({m.split(".")[0] for m, mod in sys.modules.items() if mod is not None})
 print(json.dumps({"before": before, "loaded": loaded}))
 """

@@ -7,6 +7,7 @@ import pytest
 
 from utrack_core.errors import FormatError, UtrackError
 from utrack_core.io import write_detections
+from utrack_core.io.runner import build_tracker, track_frames
 from utrack_core.presets import baseline
 from utrack_core.refine import (
     ORIGIN_FILLED,
@@ -17,7 +18,6 @@ from utrack_core.refine import (
     refine_tracks,
 )
 from utrack_core.refine.native import read_track_results, write_track_results
-from utrack_core.runner import build_tracker, track_frames
 
 
 def some_results(rng: np.random.Generator, with_covs: bool = True) -> TrackResults:

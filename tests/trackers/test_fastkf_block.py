@@ -1,7 +1,8 @@
 """The block-structured Kalman kernels give the reference kernels' bits.
 
-:mod:`utrack_core.trackers._fastkf_block` replaces :func:`._fastkf.predict_xyah` and
-:func:`._fastkf.update_rows` (the reference, on (K, 8, 8) matrices) for ByteTrack with
+:func:`utrack_core.kalman.predict_xyah_blocks` and :func:`~utrack_core.kalman.update_rows_blocks`
+replace :func:`~utrack_core.kalman.predict_xyah` and :func:`~utrack_core.kalman.update_rows`
+(the reference, on (K, 8, 8) matrices) for ByteTrack with
 fixed or scaled noise. Every comparison here is exact (``tobytes``: the signs of zeros
 included), on random block-structured states, on long filter runs with the tracker's own
 initial covariances and noises, and through the tracker on whole streams.
@@ -12,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from utrack_core import Detections
+from utrack_core import Detections, kalman
 from utrack_core.config import ByteTrackConfig, UncertaintyConfig
 from utrack_core.kalman import XYAHMotionModel
-from utrack_core.trackers import ByteTrack, _fastkf, _fastkf_block
+from utrack_core.trackers import ByteTrack
 from utrack_core.trackers._backend import kernels
 
 SINGLE_BACKEND = True  # the block kernels exist on the NumPy back-end only
@@ -59,7 +60,7 @@ def _fixed_r(prior_mean: np.ndarray, factor: np.ndarray | None = None) -> np.nda
 
 
 def test_block_index_names_the_block_entries():
-    idx = _fastkf_block.BLOCK_INDEX.reshape(2, 2, 4)
+    idx = kalman.BLOCK_INDEX.reshape(2, 2, 4)
     for bi in range(2):
         for bj in range(2):
             for k in range(4):
@@ -75,15 +76,15 @@ def test_update_rows_equals_the_reference_bit_for_bit(seed):
     z = mean[rows, :4] + rng.normal(size=(len(rows), 4)) * [5.0, 5.0, 0.05, 5.0]
     R = _fixed_r(mean[rows], rng.uniform(0.25, 4.0, len(rows)) if seed % 2 else None)
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.update_rows(want_m, want_c, rows, z, R)
+    kalman.update_rows(want_m, want_c, rows, z, R)
     got_m, got_c = mean.copy(), cov.copy()
-    _fastkf_block.update_rows(got_m, got_c, rows, z, R)
+    kalman.update_rows_blocks(got_m, got_c, rows, z, R)
     assert _same(got_m, want_m)
     assert _same(got_c, want_c)
     # R given as its diagonals (4, K), as ByteTrack builds it for these kernels
     got_m, got_c = mean.copy(), cov.copy()
     diag = np.ascontiguousarray(np.diagonal(R, axis1=1, axis2=2).T)
-    _fastkf_block.update_rows(got_m, got_c, rows, z, diag)
+    kalman.update_rows_blocks(got_m, got_c, rows, z, diag)
     assert _same(got_m, want_m)
     assert _same(got_c, want_c)
 
@@ -91,7 +92,7 @@ def test_update_rows_equals_the_reference_bit_for_bit(seed):
 def test_update_rows_of_no_row_changes_nothing():
     mean, cov = _block_state(np.random.default_rng(9), 4)
     m, c = mean.copy(), cov.copy()
-    _fastkf_block.update_rows(m, c, np.zeros(0, dtype=np.int64), np.zeros((0, 4)),
+    kalman.update_rows_blocks(m, c, np.zeros(0, dtype=np.int64), np.zeros((0, 4)),
                               np.zeros((0, 4, 4)))
     assert _same(m, mean) and _same(c, cov)
 
@@ -109,9 +110,9 @@ def test_predict_xyah_equals_the_reference_bit_for_bit(gap, mask_kind):
         "empty": np.zeros(T, dtype=bool),
     }[mask_kind]
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.predict_xyah(want_m, want_c, *Q_ARGS, gap, mask)
+    kalman.predict_xyah(want_m, want_c, *Q_ARGS, gap, mask)
     got_m, got_c = mean.copy(), cov.copy()
-    _fastkf_block.predict_xyah(got_m, got_c, *Q_ARGS, gap, mask)
+    kalman.predict_xyah_blocks(got_m, got_c, *Q_ARGS, gap, mask)
     assert _same(got_m, want_m)
     assert _same(got_c, want_c)
 
@@ -136,8 +137,8 @@ def test_a_long_filter_run_stays_bit_for_bit(seed):
             state[0][lost, 7] = 0.0  # the tracker zeroes a lost track's height velocity
         mask = None if step % 3 else rng.random(T) < 0.85
         gap = 2 if step % 17 == 5 else 1
-        _fastkf.predict_xyah(ref[0], ref[1], *Q_ARGS, gap, mask)
-        _fastkf_block.predict_xyah(blk[0], blk[1], *Q_ARGS, gap, mask)
+        kalman.predict_xyah(ref[0], ref[1], *Q_ARGS, gap, mask)
+        kalman.predict_xyah_blocks(blk[0], blk[1], *Q_ARGS, gap, mask)
         assert _same(blk[0], ref[0]) and _same(blk[1], ref[1]), step
         rows = rng.permutation(T)[: int(rng.integers(0, T + 1))]
         if len(rows) == 0:
@@ -145,8 +146,8 @@ def test_a_long_filter_run_stays_bit_for_bit(seed):
         z = truth[rows] + rng.normal(size=(len(rows), 4)) * [2.0, 2.0, 0.01, 2.0]
         factor = rng.uniform(0.25, 4.0, len(rows)) if seed == 2 else None
         R = _fixed_r(ref[0][rows], factor)
-        _fastkf.update_rows(ref[0], ref[1], rows, z, R)
-        _fastkf_block.update_rows(blk[0], blk[1], rows, z, R)
+        kalman.update_rows(ref[0], ref[1], rows, z, R)
+        kalman.update_rows_blocks(blk[0], blk[1], rows, z, R)
         assert _same(blk[0], ref[0]) and _same(blk[1], ref[1]), step
 
 
@@ -188,11 +189,11 @@ CONFIGS = {
 def test_bytetrack_on_the_block_kernels_equals_the_reference_kernels(name):
     cfg = CONFIGS[name]
     block = ByteTrack(cfg)
-    assert block._k.update_rows is _fastkf_block.update_rows
-    assert block._k.predict_xyah is _fastkf_block.predict_xyah
+    assert block._k.update_rows is kalman.update_rows_blocks
+    assert block._k.predict_xyah is kalman.predict_xyah_blocks
     ref = ByteTrack(cfg)
     ref._k = kernels("numpy")  # the reference kernel set
-    assert ref._k.update_rows is _fastkf.update_rows
+    assert ref._k.update_rows is kalman.update_rows
     for i, dets in enumerate(_stream(len(name))):
         gap = 2 if i % 25 == 24 else 1
         a, b = block.update(dets, frame_gap=gap), ref.update(dets, frame_gap=gap)
@@ -206,8 +207,8 @@ def test_bytetrack_on_the_block_kernels_equals_the_reference_kernels(name):
 def test_full_covariance_noise_keeps_the_reference_kernels(mode):
     cfg = ByteTrackConfig(uncertainty=UncertaintyConfig(measurement_noise=mode))
     k = ByteTrack(cfg)._k
-    assert k.update_rows is _fastkf.update_rows
-    assert k.predict_xyah is _fastkf.predict_xyah
+    assert k.update_rows is kalman.update_rows
+    assert k.predict_xyah is kalman.predict_xyah
 
 
 def test_block_cov_leaves_the_numba_kernels_alone():
@@ -221,9 +222,9 @@ def test_a_covariance_that_is_not_contiguous_is_refused():
     wide[:, :, :8] = cov
     view = wide[:, :, :8]  # same values, rows 128 bytes apart: no flat view of it
     with pytest.raises(ValueError, match="C-contiguous"):
-        _fastkf_block.predict_xyah(mean, view, *Q_ARGS, 1, None)
+        kalman.predict_xyah_blocks(mean, view, *Q_ARGS, 1, None)
     with pytest.raises(ValueError, match="C-contiguous"):
-        _fastkf_block.update_rows(mean, view, np.arange(2), mean[:2, :4], _fixed_r(mean[:2]))
+        kalman.update_rows_blocks(mean, view, np.arange(2), mean[:2, :4], _fixed_r(mean[:2]))
 
 
 @pytest.mark.parametrize("mode", ["fixed", "jacobian"])

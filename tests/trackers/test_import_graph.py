@@ -19,8 +19,8 @@ MODULES = sorted(
 TRACKERS = {"bytetrack", "ocsort"}
 #: Modules of numeric kernels: each may import other kernel modules and the rest of
 #: utrack_core, never the trackers, the shared tracker code or the backend.
-NUMBA = {f"_numba.{m}" for m in ("_jit_assign", "_jit_cache", "_jit_geom", "_jit_kf", "_jit_track")}
-KERNELS = {"_fastkf", "_fastkf_block", "_np_geom", "_np_track", *NUMBA}
+NUMBA = {f"_numba.{m}" for m in ("_jit_cache", "_jit_geom", "_jit_kf", "_jit_track")}
+KERNELS = {"_np_geom", "_np_track", *NUMBA}
 
 
 def _is_type_checking(node: ast.If) -> bool:
@@ -95,7 +95,7 @@ def test_trackers_import_the_backend_and_never_the_reverse():
 
 
 def test_the_backend_takes_every_numpy_kernel_from_a_kernel_module():
-    assert {"_fastkf", "_np_geom", "_np_track"} <= GRAPH["_backend"]
+    assert {"_np_geom", "_np_track"} <= GRAPH["_backend"]
 
 
 def test_only_the_backend_imports_the_numba_kernels():

@@ -18,8 +18,8 @@ import pytest
 
 from utrack_core import Detections
 from utrack_core.boxes import _iou_trusted
+from utrack_core.io.runner import build_tracker, tracker_config
 from utrack_core.kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
-from utrack_core.runner import build_tracker, tracker_config
 from utrack_core.trackers import _np_geom, _np_track
 
 from .test_preset_outputs import _frames
@@ -402,8 +402,8 @@ def test_iou_dense_against_brute_force() -> None:
 
 
 def test_kalman_kernels_against_the_textbook_filter() -> None:
-    """``_fastkf.predict_xyah``/``predict_sort``/``update_rows``: F P F^T + Q, P - K S K^T."""
-    from utrack_core.trackers import _fastkf
+    """``kalman.predict_xyah``/``predict_sort``/``update_rows``: F P F^T + Q, P - K S K^T."""
+    from utrack_core import kalman as kf
 
     rng = np.random.default_rng(8)
     mean, cov = _random_xyah_states(rng, 5)
@@ -416,7 +416,7 @@ def test_kalman_kernels_against_the_textbook_filter() -> None:
         q = np.square([WP * h, WP * h, 1e-2, WP * h, WV * h, WV * h, 1e-5, WV * h])
         want.append((F @ m, F @ P @ F.T + np.diag(q)))
     m2, c2 = mean.copy(), cov.copy()
-    _fastkf.predict_xyah(m2, c2, WP, WV, 1e-2, 1e-5, 1, None)
+    kf.predict_xyah(m2, c2, WP, WV, 1e-2, 1e-5, 1, None)
     np.testing.assert_allclose(m2, [w[0] for w in want], rtol=1e-12)
     np.testing.assert_allclose(c2, [w[1] for w in want], rtol=1e-10, atol=1e-9)
 
@@ -430,7 +430,7 @@ def test_kalman_kernels_against_the_textbook_filter() -> None:
     want_m[0, 6] = 0.0
     want_m = want_m @ Fs.T
     want_c = Fs @ cs @ Fs.T + np.diag(q_sort)
-    _fastkf.predict_sort(ms, cs, q_sort, 1)
+    kf.predict_sort(ms, cs, q_sort, 1)
     np.testing.assert_allclose(ms, want_m, rtol=1e-12)
     np.testing.assert_allclose(cs, want_c, rtol=1e-10, atol=1e-9)
 
@@ -439,7 +439,7 @@ def test_kalman_kernels_against_the_textbook_filter() -> None:
     a = rng.normal(size=(2, 4, 4))
     R = a @ a.swapaxes(1, 2) + np.eye(4)
     m3, c3 = mean.copy(), cov.copy()
-    _fastkf.update_rows(m3, c3, rows, z, R)
+    kf.update_rows(m3, c3, rows, z, R)
     for k, r in enumerate(rows):
         x, P = _textbook_update(mean[r], cov[r], z[k], R[k])
         np.testing.assert_allclose(m3[r], x, rtol=1e-10)

@@ -14,7 +14,6 @@ import pytest
 from utrack_core import Detections
 from utrack_core.boxes import _iou_trusted
 from utrack_core.config import UncertaintyConfig
-from utrack_core.ellipse import ENTROPY_JITTER, gaussian_entropy
 from utrack_core.trackers import _np_geom
 
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
@@ -220,59 +219,6 @@ def test_relaxed_equals_the_twin(kind):
         got = _jit_geom.relaxed(boxes, None, 0.9)
         np.testing.assert_array_equal(got, boxes)
         assert got is not boxes and got.dtype == np.float64
-
-
-# --------------------------------------------------------------------------- entropy
-@pytest.mark.parametrize("kind", COV_KINDS)
-def test_entropy_equals_the_twin(kind):
-    rng = np.random.default_rng(28)
-    for n in (200, 50, 1, 0):
-        covs = _covs(rng, n, kind)
-        want = _np_geom.entropy(covs, n)
-        got = _jit_geom.entropy(covs, n)
-        if kind in ("rank3", "rank2") and n:
-            # Singular only to rounding: the Cholesky kernel and LAPACK's LU may take
-            # different jitter decisions (documented). Each value is then the jittered
-            # entropy, or far below it (a pivot of rounding size, not jittered).
-            jittered = gaussian_entropy(covs + ENTROPY_JITTER * np.eye(4))
-            close = np.abs(got - jittered) <= 1e-9 * np.abs(jittered) + 1e-9
-            assert (close | (got < jittered - 5.0)).all()
-            assert close.any()
-            continue
-        # Cholesky vs LU: equal to rounding, which grows with the condition number (the
-        # "blocks" kind has ill-conditioned corner blocks).
-        assert got.dtype == np.float64 and got.shape == (n,)
-        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
-    np.testing.assert_array_equal(_jit_geom.entropy(None, 3), np.zeros(3))
-    assert _jit_geom.entropy(None, 0).shape == (0,)
-
-
-def _visiting_order(entropies):
-    return np.argsort(entropies, kind="stable")  # the greedy stage's order (ties: index)
-
-
-@pytest.mark.parametrize("kind", ["zero", "diag", "diag_zeros", "blocks", "full", "scaled"])
-def test_entropy_orders_detections_as_the_reference(kind):
-    """What the trackers use the entropies for: the greedy stage's visiting order."""
-    rng = np.random.default_rng(29)
-    for n in (2, 7, 40, 300):
-        covs = _covs(rng, n, kind)
-        want = _visiting_order(gaussian_entropy(covs))  # the public reference
-        np.testing.assert_array_equal(_visiting_order(_jit_geom.entropy(covs, n)), want)
-        np.testing.assert_array_equal(_visiting_order(_np_geom.entropy(covs, n)), want)
-
-
-def test_entropy_jitters_exactly_singular_covariances_as_the_reference():
-    rng = np.random.default_rng(30)
-    mixed = np.concatenate([_covs(rng, 30, k) for k in ("diag", "diag_zeros", "full", "zero")])
-    part = _covs(rng, 20, "full")
-    part[:, 0, :] = part[:, :, 0] = 0.0  # a zero row and column: singular in any arithmetic
-    mixed = np.concatenate([mixed, part, np.eye(4)[None] * 1e-300, np.eye(4)[None] * 1e300])
-    mixed = mixed[rng.permutation(len(mixed))]
-    got = _jit_geom.entropy(mixed, len(mixed))
-    want = gaussian_entropy(mixed)
-    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
-    np.testing.assert_array_equal(_visiting_order(got), _visiting_order(want))
 
 
 # --------------------------------------------------------------------------- noise

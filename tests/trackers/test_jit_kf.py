@@ -1,4 +1,4 @@
-"""The numba Kalman kernels (``_jit_kf``) against their NumPy twins (``_fastkf``).
+"""The numba Kalman kernels (``_jit_kf``) against their NumPy twins (``utrack_core.kalman``).
 
 Every kernel must give its twin's result to rounding, leave the rows it does not own
 bit-identical, and accept the strided store views the trackers pass.
@@ -11,8 +11,9 @@ import pytest
 
 numba = pytest.importorskip("numba", reason="numba (optional accelerator) is not installed")
 
+from utrack_core import kalman  # noqa: E402
 from utrack_core.kalman import SORTMotionModel, XYAHMotionModel  # noqa: E402
-from utrack_core.trackers import _fastkf, _np_track  # noqa: E402
+from utrack_core.trackers import _np_track  # noqa: E402
 from utrack_core.trackers._numba import _jit_kf as jk  # noqa: E402
 
 RTOL, ATOL = 1e-10, 1e-9
@@ -58,10 +59,10 @@ def _xyah_states(rng, k, full=True):
     g = XYAH.initiate(z, _full_R(rng, k, 2.0) if full else None)
     mean, cov = g.mean.copy(), g.cov.copy()
     for _ in range(3):
-        _fastkf.predict_xyah(mean, cov, *Q_ARGS, 1, None)
+        kalman.predict_xyah(mean, cov, *Q_ARGS, 1, None)
         z = z + rng.normal(size=z.shape) * [3.0, 3.0, 0.01, 2.0]
         R = _full_R(rng, k, 1.5) if full else _diag_R(rng, k, 1.5)
-        mean, cov = _fastkf.update_h(mean, cov, z, R)
+        mean, cov = kalman.update_h(mean, cov, z, R)
     return mean, cov
 
 
@@ -71,10 +72,10 @@ def _sort_states(rng, k, full=True):
     g = SORT.initiate(z, _full_R(rng, k, 2.0) if full else None)
     mean, cov = g.mean.copy(), g.cov.copy()
     for _ in range(3):
-        _fastkf.predict_sort(mean, cov, Q_SORT, 1)
+        kalman.predict_sort(mean, cov, Q_SORT, 1)
         z = z + rng.normal(size=z.shape) * [3.0, 3.0, 50.0, 0.01]
         R = _full_R(rng, k, 1.5) if full else _diag_R(rng, k, 1.5)
-        mean, cov = _fastkf.update_h(mean, cov, z, R)
+        mean, cov = kalman.update_h(mean, cov, z, R)
     return mean, cov
 
 
@@ -93,13 +94,13 @@ def _strided(mean, lead=3, trail=2):
 @pytest.mark.parametrize("k", SIZES)
 @pytest.mark.parametrize("d", [7, 8])
 @pytest.mark.parametrize("per_row", [False, True])
-def test_predict_cv_equals_fastkf(k, d, per_row):
+def test_predict_cv_equalskalman(k, d, per_row):
     rng = np.random.default_rng(10 + k + d)
     mean, cov = _states(rng, k, d)
     n_vel = 4 if d == 8 else 3
     q = rng.uniform(0.1, 3.0, size=(k, d)) if per_row else rng.uniform(0.1, 3.0, size=d)
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.predict_cv(want_m, want_c, n_vel, q)
+    kalman.predict_cv(want_m, want_c, n_vel, q)
     jk.predict_cv(mean, cov, n_vel, q)
     _close(mean, want_m, 1e-13, 1e-12)
     _close(cov, want_c, 1e-13, 1e-12)
@@ -109,7 +110,7 @@ def test_predict_cv_equals_fastkf(k, d, per_row):
 @pytest.mark.parametrize("k", SIZES)
 @pytest.mark.parametrize("gap", [1, 3])
 @pytest.mark.parametrize("mask_kind", ["none", "mixed", "few", "all", "nothing"])
-def test_predict_xyah_equals_fastkf(k, gap, mask_kind):
+def test_predict_xyah_equalskalman(k, gap, mask_kind):
     rng = np.random.default_rng(20 + k + gap)
     mean, cov = _xyah_states(rng, k)
     mask = {
@@ -120,7 +121,7 @@ def test_predict_xyah_equals_fastkf(k, gap, mask_kind):
         "nothing": np.zeros(k, dtype=bool),
     }[mask_kind]
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.predict_xyah(want_m, want_c, *Q_ARGS, gap, mask)
+    kalman.predict_xyah(want_m, want_c, *Q_ARGS, gap, mask)
     block, got_m = _strided(mean)
     got_c = cov.copy()
     jk.predict_xyah(got_m, got_c, *Q_ARGS, gap, mask)
@@ -142,7 +143,7 @@ def test_predict_xyah_equals_the_step_by_step_loop():
     idx = np.flatnonzero(mask)
     pm, pc = mean[idx], cov[idx]
     for _ in range(3):
-        _fastkf.predict_cv(pm, pc, 4, _fastkf.q_diag_xyah(pm, *Q_ARGS))
+        kalman.predict_cv(pm, pc, 4, kalman.q_diag_xyah(pm, *Q_ARGS))
     jk.predict_xyah(mean, cov, *Q_ARGS, 3, mask)
     _close(mean[idx], pm, 1e-13, 1e-12)
     _close(cov[idx], pc, 1e-13, 1e-12)
@@ -150,7 +151,7 @@ def test_predict_xyah_equals_the_step_by_step_loop():
 
 @pytest.mark.parametrize("k", SIZES)
 @pytest.mark.parametrize("gap", [1, 3])
-def test_predict_sort_equals_fastkf(k, gap):
+def test_predict_sort_equalskalman(k, gap):
     rng = np.random.default_rng(30 + k + gap)
     mean, cov = _sort_states(rng, k)
     # Some rows whose area velocity would make the area non-positive (the clamp), one on
@@ -161,7 +162,7 @@ def test_predict_sort_equals_fastkf(k, gap):
         mean[0, 6] = -mean[0, 2]
     mean[n:2 * n, 6] = -mean[n:2 * n, 2] * 0.45
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.predict_sort(want_m, want_c, Q_SORT, gap)
+    kalman.predict_sort(want_m, want_c, Q_SORT, gap)
     block, got_m = _strided(mean)
     got_c = cov.copy()
     jk.predict_sort(got_m, got_c, Q_SORT, gap)
@@ -176,7 +177,7 @@ def test_predict_sort_equals_fastkf(k, gap):
 @pytest.mark.parametrize("k", SIZES)
 @pytest.mark.parametrize("d", [7, 8])
 @pytest.mark.parametrize("r_kind", ["diag", "full", "diag_p"])
-def test_update_h_equals_fastkf(k, d, r_kind):
+def test_update_h_equalskalman(k, d, r_kind):
     rng = np.random.default_rng(40 + k + d)
     mean, cov = _states(rng, k, d, full=r_kind == "full")
     if r_kind == "diag_p":  # block-diagonal P and diagonal R: the division path
@@ -185,7 +186,7 @@ def test_update_h_equals_fastkf(k, d, r_kind):
     R = _full_R(rng, k, 2.0) if r_kind == "full" else _diag_R(rng, k, 2.0)
     z = mean[:, :4] + rng.normal(size=(k, 4)) * [4.0, 4.0, 0.05, 3.0][: 4]
     before = (mean.copy(), cov.copy(), z.copy(), R.copy())
-    want_m, want_c = _fastkf.update_h(mean, cov, z, R)
+    want_m, want_c = kalman.update_h(mean, cov, z, R)
     got_m, got_c = jk.update_h(mean, cov, z, R)
     assert got_m.shape == (k, d) and got_c.shape == (k, d, d)
     _close(got_m, want_m)
@@ -203,7 +204,7 @@ def test_update_h_strided_inputs():
     z = mean[:, :4] + rng.normal(size=(30, 4))
     R = _full_R(rng, 30, 1.0)
     _, view = _strided(mean)
-    want = _fastkf.update_h(mean, cov, z, R)
+    want = kalman.update_h(mean, cov, z, R)
     got = jk.update_h(view, cov, z[:, ::1], R)
     _close(got[0], want[0])
     _close(got[1], want[1])
@@ -219,7 +220,7 @@ def test_update_rows_equals_update_h_on_the_rows(k, d):
     z = mean[rows, :4] + rng.normal(size=(k, 4)) * 3.0
     R = _full_R(rng, k, 1.5)
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.update_rows(want_m, want_c, rows, z, R)
+    kalman.update_rows(want_m, want_c, rows, z, R)
     block, got_m = _strided(mean)
     got_c = cov.copy()
     jk.update_rows(got_m, got_c, rows, z, R)
@@ -267,7 +268,7 @@ def test_update_xyah_dets_is_the_composed_update(k, mode, scale):
     np.testing.assert_array_equal(block[:, :3], -7.0)
     # and the NumPy twin, to rounding
     np_m, np_c, np_obs = mean.copy(), cov.copy(), np.full((t, 4, 4), -3.0)
-    _fastkf.update_xyah_dets(np_m, np_c, rows, boxes, covs, det_idx, mode, scale, np_obs)
+    _np_track.update_xyah_dets(np_m, np_c, rows, boxes, covs, det_idx, mode, scale, np_obs)
     _close(got_m, np_m)
     _close(got_c, np_c)
     np.testing.assert_array_equal(np_obs, want_obs)
@@ -309,7 +310,7 @@ def test_update_h_indefinite_S_falls_back_to_lu(k, d):
     scale_c = np.abs(want[1]).max()
     _close(got[0], want[0], 1e-8, 1e-10 * scale_m)
     _close(got[1], want[1], 1e-8, 1e-10 * scale_c)
-    twin = _fastkf.update_h(mean, cov, z, R)  # the twin's LU path
+    twin = kalman.update_h(mean, cov, z, R)  # the twin's LU path
     _close(got[0], twin[0], 1e-8, 1e-10 * scale_m)
     _close(got[1], twin[1], 1e-8, 1e-10 * scale_c)
 
@@ -349,7 +350,7 @@ def test_update_h_singular_S_does_not_raise():
 
 # --------------------------------------------------------------------------- ORU replay
 def _replay_step_by_step(mean, cov, z1, z2, gaps, offset, r_diag, q_diag):
-    """A direct transcription of OCSORT's ORU, one row at a time, with _fastkf's steps."""
+    """A direct transcription of OCSORT's ORU, one row at a time, with kalman's steps."""
     mean, cov = mean.copy(), cov.copy()
     R = np.diag(r_diag)[None]
     for r in range(len(mean)):
@@ -362,9 +363,9 @@ def _replay_step_by_step(mean, cov, z1, z2, gaps, offset, r_diag, q_diag):
         for i in range(int(offset[r]) - 1, int(gaps[r])):
             w, h = w1 + (i + 1) * d[2], h1 + (i + 1) * d[3]
             zi = np.array([[a[0] + (i + 1) * d[0], a[1] + (i + 1) * d[1], w * h, w / h]])
-            m, c = _fastkf.update_h(m, c, zi, R)
+            m, c = kalman.update_h(m, c, zi, R)
             if i < gaps[r] - 1:
-                _fastkf.predict_cv(m, c, 3, q_diag)
+                kalman.predict_cv(m, c, 3, q_diag)
         mean[r], cov[r] = m[0], c[0]
     return mean, cov
 
@@ -394,7 +395,7 @@ def test_replay_sort_equals_fastkf_and_the_transcription(k, offsets):
     mean, cov, z1, z2, gaps, offset = _replay_inputs(rng, k, offsets)
     inputs = (z1.copy(), z2.copy(), gaps.copy(), offset.copy())
     want_m, want_c = mean.copy(), cov.copy()
-    _fastkf.replay_sort(want_m, want_c, z1, z2, gaps, offset, R_SORT, Q_SORT)
+    kalman.replay_sort(want_m, want_c, z1, z2, gaps, offset, R_SORT, Q_SORT)
     ref_m, ref_c = _replay_step_by_step(mean, cov, z1, z2, gaps, offset, R_SORT, Q_SORT)
     block, got_m = _strided(mean)
     got_c = cov.copy()

@@ -1,6 +1,6 @@
 """The trackers' fast kernels against the public functions they stand in for.
 
-Every trusted twin in ``trackers._np_geom`` / ``_fastkf`` and ``matching``, and
+Every trusted twin in ``trackers._np_geom`` / ``utrack_core.kalman`` and ``matching``, and
 the numba twins of the uncertainty kernels and GIoU (the ``numba`` runs), must give the
 result of its public counterpart (which validates its inputs on every call), so
 a change in one is caught here rather than by a drifting tracker.
@@ -13,7 +13,7 @@ import itertools
 import numpy as np
 import pytest
 
-from utrack_core import Detections, matching
+from utrack_core import Detections, kalman, matching
 from utrack_core.boxes import _iou_trusted, box_giou, box_iou
 from utrack_core.config import UncertaintyConfig
 from utrack_core.ellipse import ellipse_filter, gaussian_entropy, relax_boxes
@@ -25,7 +25,7 @@ from utrack_core.kalman import (
     update,
 )
 from utrack_core.matching import greedy_edges, greedy_ordered, hungarian
-from utrack_core.trackers import _fastkf, _np_geom
+from utrack_core.trackers import _np_geom
 from utrack_core.trackers._backend import kernels
 from utrack_core.trackers._relative import UncertaintyReference, relative_uncertainty
 
@@ -69,14 +69,9 @@ def test_relaxed_and_entropy_equal_the_public_functions(kind, kernel_backend):
     want = relax_boxes(boxes, covs, prob=0.9)
     np.testing.assert_array_equal(K.relaxed(boxes, covs, 0.9), want)
     np.testing.assert_array_equal(K.relaxed(boxes, None, 0.9), boxes)
-    want_h = gaussian_entropy(covs)
-    if kernel_backend == "numpy":
-        np.testing.assert_array_equal(K.entropy(covs, 50), want_h)
-    else:  # Cholesky instead of LU: equal to rounding, the same order (what is used)
-        np.testing.assert_allclose(K.entropy(covs, 50), want_h, rtol=1e-9, atol=1e-9)
-        np.testing.assert_array_equal(np.argsort(K.entropy(covs, 50), kind="stable"),
-                                      np.argsort(want_h, kind="stable"))
-    np.testing.assert_array_equal(K.entropy(None, 3), np.zeros(3))
+    # the entropies are NumPy on every back-end (no numba twin: it bought nothing)
+    np.testing.assert_array_equal(_np_geom.entropy(covs, 50), gaussian_entropy(covs))
+    np.testing.assert_array_equal(_np_geom.entropy(None, 3), np.zeros(3))
 
 
 @pytest.mark.parametrize("kind", ["zero", "diag", "full"])
@@ -148,14 +143,14 @@ def test_predict_cv_equals_the_motion_models():
     xyah, sort = XYAHMotionModel(), SORTMotionModel()
     mean, cov = _prior(rng, 30, 8)
     want = xyah.predict(Gaussian(mean, cov))
-    q = _fastkf.q_diag_xyah(mean, xyah.std_weight_position, xyah.std_weight_velocity,
+    q = kalman.q_diag_xyah(mean, xyah.std_weight_position, xyah.std_weight_velocity,
                             xyah.aspect_std, xyah.aspect_velocity_std)
-    _fastkf.predict_cv(mean, cov, 4, q)
+    kalman.predict_cv(mean, cov, 4, q)
     np.testing.assert_allclose(mean, want.mean, rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(cov, want.cov, rtol=1e-13, atol=1e-12)
     mean, cov = _prior(rng, 30, 7)
     want = sort.predict(Gaussian(mean, cov))
-    _fastkf.predict_cv(mean, cov, 3, np.asarray(sort.process_noise_diag))
+    kalman.predict_cv(mean, cov, 3, np.asarray(sort.process_noise_diag))
     np.testing.assert_allclose(mean, want.mean, rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(cov, want.cov, rtol=1e-13, atol=1e-12)
 
@@ -173,7 +168,7 @@ def test_update_h_equals_the_kalman_update(d, diagonal):
         R[:, range(4), range(4)] = rng.uniform(1, 5, size=(25, 4))
     z = rng.normal(size=(25, 4)) * 10.0
     want = update(Gaussian(mean, cov), z, R, np.eye(4, d))
-    got_mean, got_cov = _fastkf.update_h(mean, cov, z, R)
+    got_mean, got_cov = kalman.update_h(mean, cov, z, R)
     np.testing.assert_allclose(got_mean, want.mean, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(got_cov, want.cov, rtol=1e-10, atol=1e-10)
     np.testing.assert_array_equal(got_cov, got_cov.transpose(0, 2, 1))
@@ -446,8 +441,8 @@ def test_solve_spd4_equals_linalg_solve(k):
     a = rng.normal(size=(k, 4, 4))
     S = a @ a.transpose(0, 2, 1) + 0.1 * np.eye(4)
     B = rng.normal(size=(k, 4, 7))
-    np.testing.assert_allclose(_fastkf.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
+    np.testing.assert_allclose(kalman.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
                                atol=1e-9)
     S[0] = -np.eye(4)  # not positive definite: LU solves it all the same
-    np.testing.assert_allclose(_fastkf.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
+    np.testing.assert_allclose(kalman.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
                                atol=1e-9)

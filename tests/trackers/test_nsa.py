@@ -16,7 +16,7 @@ import pytest
 from utrack_core import Detections
 from utrack_core.config import UncertaintyConfig
 from utrack_core.errors import UtrackError
-from utrack_core.runner import build_tracker, tracker_config
+from utrack_core.io.runner import build_tracker, tracker_config
 
 from .test_independent_references import (
     MISSED,

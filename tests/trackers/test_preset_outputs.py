@@ -23,8 +23,8 @@ import pytest
 from utrack_core.calibration import apply_to_detections, load_model
 from utrack_core.cli.demo import sample_dir
 from utrack_core.io import iter_frames, read_detections, read_seqinfo
+from utrack_core.io.runner import build_tracker, track_frames, tracker_config
 from utrack_core.presets import VARIANTS
-from utrack_core.runner import build_tracker, track_frames, tracker_config
 
 SINGLE_BACKEND = True  # one backend: the digest pins the NumPy kernels' exact output
 

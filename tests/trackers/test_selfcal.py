@@ -14,8 +14,8 @@ from utrack_core.config import OCSORTConfig, UncertaintyConfig
 from utrack_core.detections import Detections
 from utrack_core.errors import UtrackError
 from utrack_core.io import read_detections
+from utrack_core.io.runner import build_tracker
 from utrack_core.presets import uncertaintytrack
-from utrack_core.runner import build_tracker
 from utrack_core.trackers import OCSORT
 
 SAMPLE = Path(__file__).resolve().parents[2] / "src/utrack_core/data/sample/MOT17-09-FRCNN"

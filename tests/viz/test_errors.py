@@ -138,7 +138,7 @@ def test_totals_equal_trackeval_on_the_bundled_sample(tmp_path: Path, sample_dir
     pytest.importorskip("trackeval", reason="needs TrackEval (pip install 'utrack-core[eval]')")
     pytest.importorskip("scipy", reason="TrackEval needs SciPy")
     from utrack_core.eval import evaluate_mot_challenge
-    from utrack_core.runner import build_tracker, track_file, tracker_config
+    from utrack_core.io.runner import build_tracker, track_file, tracker_config
 
     seq = sample_dir / "MOT17-09-FRCNN"
     out = tmp_path / "MOT17-09-FRCNN.txt"

@@ -2,7 +2,7 @@
 
 ``utrack track`` and ``utrack config show`` both resolve their configuration here: the
 preset of the named tracker, then the file's keys, then the ``--set`` items, all applied
-by :func:`utrack_core.runner.tracker_config` (so the file and ``--set`` accept exactly the
+by :func:`utrack_core.io.runner.tracker_config` (so the file and ``--set`` accept exactly the
 same keys and values).
 
 Nothing the user asks for is dropped in silence: the UncertaintyTrack preset options
@@ -17,9 +17,9 @@ import argparse
 import dataclasses
 from typing import Any
 
-from ..config_io import ConfigFile, apply_config_file, read_config_toml
 from ..errors import UtrackError
-from ..runner import tracker_config
+from ..io.config_toml import ConfigFile, apply_config_file, read_config_toml
+from ..io.runner import tracker_config
 from ._common import CommandError
 
 #: ``--variant`` when not given (what the ``ut-`` trackers use).

@@ -36,7 +36,7 @@ _PARTIAL_FIELDS = 9  # frame, a11 a12 tx a21 a22 ty, inliers, rms
 
 def add_parser(sub: Any) -> None:
     """Register the subcommand."""
-    from ..cmc_video import DOWNSCALE, MIN_INLIERS
+    from ..viz.camera_motion import DOWNSCALE, MIN_INLIERS
 
     p = sub.add_parser(
         "camera-motion",
@@ -197,7 +197,7 @@ def _partial_line(values: list[float]) -> str:
 # ------------------------------------------------------------------------------- run
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack camera-motion``."""
-    from ..cmc_video import SparseFlowEstimator
+    from ..viz.camera_motion import SparseFlowEstimator
 
     if not (np.isfinite(args.downscale) and args.downscale >= 1):
         raise CommandError(f"--downscale must be a number >= 1, got {args.downscale}", 2)

@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..config_io import config_to_toml
+from ..io.config_toml import config_to_toml
+from ..io.runner import TRACKER_NAMES
 from ..presets import VARIANTS
-from ..runner import TRACKER_NAMES
 from ._config import resolve_config
 
 EXAMPLES = """examples:

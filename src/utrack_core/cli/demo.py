@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, out_root: Path) -> int:
     from ..calibration import apply_to_detections, load_model
     from ..io import iter_frames, read_detections, read_seqinfo, write_mot_results
-    from ..runner import build_tracker, track_frames, tracker_config
+    from ..io.runner import build_tracker, track_frames, tracker_config
 
     src = sample_dir()
     if not (src / "det.txt").is_file():

@@ -12,8 +12,8 @@ import numpy as np
 
 from ..config import config_to_dict
 from ..errors import UtrackError
+from ..io.runner import TRACKER_NAMES, build_tracker, track_sequence
 from ..parallel import Task, TaskResult, run_tasks
-from ..runner import TRACKER_NAMES, build_tracker, track_sequence
 from ._camera_motion import add_camera_motion_argument, camera_motion_of, check_camera_motion_option
 from ._common import CommandError, Progress, emit_json, say
 from ._config import resolve_config
@@ -303,7 +303,7 @@ def run_bdd100k(args: argparse.Namespace, config: Any) -> int:
     """Track every video of a BDD100K (Scalabel) detection file, write Scalabel tracks."""
     from ..io import BDD100K_TRACKING_CLASSES, read_bdd100k, write_bdd100k
     from ..io.bdd100k import BDD100K_CLASS_IDS
-    from ..runner import track_frames
+    from ..io.runner import track_frames
 
     if args.detections.is_dir():
         raise CommandError("--format bdd100k takes one JSON file of detections", 2)

@@ -140,11 +140,11 @@ def _check_covariances(files: dict[str, Path], n_candidates: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``utrack tune``."""
-    from ..config_io import write_config_toml
     from ..eval import evaluate_mot_challenge, half_split_range, write_half_split_gt
     from ..io import read_seqinfo
+    from ..io.config_toml import write_config_toml
     from ..io.layout import summarize_detection_file
-    from ..runner import build_tracker, track_file
+    from ..io.runner import build_tracker, track_file
     from ..tuning import calibrated_candidates, cross_validate
     from .conventions import check_split_frames, prepare_output_file
 

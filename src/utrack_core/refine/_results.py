@@ -165,7 +165,7 @@ class TrackResults:
         Parameters
         ----------
         pairs : iterable of (int, Tracks or Annotations)
-            A tracker's output (e.g. :func:`~utrack_core.runner.track_frames`) or
+            A tracker's output (e.g. :func:`~utrack_core.io.runner.track_frames`) or
             :func:`~utrack_core.io.read_mot_results`. Covariances are kept when every
             frame has them (:class:`~utrack_core.Tracks` always does).
 

@@ -3,13 +3,13 @@
 Two interchangeable sets of kernels compute the trackers' hot paths:
 
 ``"numpy"``
-    Array expressions (:mod:`._fastkf`, :mod:`utrack_core.matching`, :mod:`._np_geom`,
-    :mod:`._np_track`). Always available; the reference implementation.
+    Array expressions (the batched steps of :mod:`utrack_core.kalman`,
+    :mod:`utrack_core.matching`, :mod:`._np_geom`, :mod:`._np_track`). Always available;
+    the reference implementation.
 ``"numba"``
     The same computations as compiled loops (:mod:`._numba._jit_kf`, :mod:`._numba._jit_geom`,
-    :mod:`._numba._jit_track`, :mod:`._numba._jit_assign`), one call per kernel instead of tens of
-    small NumPy calls; at tens of objects per frame NumPy's per-call overhead is most of
-    a frame's cost.
+    :mod:`._numba._jit_track`), one call per kernel instead of tens of small NumPy calls;
+    at tens of objects per frame NumPy's per-call overhead is most of a frame's cost.
     Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
     compile in the calling process, in the foreground, on their first call (about 30 s
     for every kernel, docs/speed.md; a tracker compiles only those its configuration
@@ -38,13 +38,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from .. import kalman
 from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import _iou_trusted
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
-from ..matching import greedy_edges
-from . import _fastkf, _fastkf_block, _np_geom, _np_track
+from . import _np_geom, _np_track
 
 __all__ = ["ENV_VAR", "Backend", "Kernels", "kernels", "resolve_backend"]
 
@@ -59,7 +59,7 @@ class Kernels:
     """One implementation of every kernel (see the NumPy twins for each contract)."""
 
     name: str
-    # Kalman filter (_fastkf)
+    # Kalman filter (utrack_core.kalman's batched steps)
     predict_xyah: Callable[
         [FloatArray, FloatArray, float, float, float, float, int, BoolArray | None], None
     ]
@@ -80,8 +80,6 @@ class Kernels:
          FloatArray],
         None,
     ]
-    # association (matching)
-    greedy_edges: Callable[..., IntArray]
     # geometry (boxes, _np_geom)
     iou_dense: Callable[[FloatArray, FloatArray, float], FloatArray]
     giou_dense: Callable[[FloatArray, FloatArray], FloatArray]
@@ -89,7 +87,6 @@ class Kernels:
         [Detections, UncertaintyConfig], tuple[BoolArray | None, BoolArray | None]
     ]
     relaxed: Callable[[FloatArray, FloatArray | None, float], FloatArray]
-    entropy: Callable[[FloatArray | None, int], FloatArray]
     det_noise: Callable[[FloatArray, FloatArray, Any, Any], FloatArray]
     rel_uncertainty: Callable[
         [FloatArray, FloatArray, BoolArray, BoolArray], tuple[FloatArray, FloatArray]
@@ -153,7 +150,8 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     With ``block_cov=True`` the caller promises that its 8x8 ``[cx, cy, a, h]`` state
     covariances keep the (position, velocity) block structure and its measurement noises
     are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
-    updates them with :mod:`._fastkf_block` (the same bits, from the 16 block entries of
+    updates them with :func:`utrack_core.kalman.predict_xyah_blocks` and
+    :func:`~utrack_core.kalman.update_rows_blocks` (the same bits, from the 16 block entries of
     each row instead of the (K, 8, 8) matrices; about 10 % of NumPy ByteTrack's time at
     N = 50). The numba set is unchanged (its loops gain nothing measurable from it).
 
@@ -167,7 +165,7 @@ def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     if not block_cov or k.name != "numpy":
         return k
     return dataclasses.replace(
-        k, predict_xyah=_fastkf_block.predict_xyah, update_rows=_fastkf_block.update_rows
+        k, predict_xyah=kalman.predict_xyah_blocks, update_rows=kalman.update_rows_blocks
     )
 
 
@@ -192,18 +190,16 @@ def _kernels_of(name: str) -> Kernels:
 def _numpy_kernels() -> Kernels:
     return Kernels(
         name="numpy",
-        predict_xyah=_fastkf.predict_xyah,
-        predict_sort=_fastkf.predict_sort,
-        update_h=_fastkf.update_h,
-        update_rows=_fastkf.update_rows,
-        update_xyah_dets=_fastkf.update_xyah_dets,
-        replay_sort=_fastkf.replay_sort,
-        greedy_edges=greedy_edges,
+        predict_xyah=kalman.predict_xyah,
+        predict_sort=kalman.predict_sort,
+        update_h=kalman.update_h,
+        update_rows=kalman.update_rows,
+        update_xyah_dets=_np_track.update_xyah_dets,
+        replay_sort=kalman.replay_sort,
         iou_dense=_iou_trusted,
         giou_dense=_np_geom.giou_dense,
         ellipse_masks=_np_geom.ellipse_masks,
         relaxed=_np_geom.relaxed,
-        entropy=_np_geom.entropy,
         det_noise=_np_geom.det_noise,
         rel_uncertainty=_np_geom.rel_uncertainty,
         xyah_cov_to_xyxy=_np_track.xyah_cov_to_xyxy,
@@ -214,7 +210,7 @@ def _numpy_kernels() -> Kernels:
 
 
 def _numba_kernels() -> Kernels:
-    from ._numba import _jit_assign, _jit_geom, _jit_kf, _jit_track
+    from ._numba import _jit_geom, _jit_kf, _jit_track
 
     return Kernels(
         name="numba",
@@ -224,12 +220,10 @@ def _numba_kernels() -> Kernels:
         update_rows=_jit_kf.update_rows,
         update_xyah_dets=_jit_kf.update_xyah_dets,
         replay_sort=_jit_kf.replay_sort,
-        greedy_edges=_jit_assign.greedy_edges,
         iou_dense=_jit_geom.iou_dense,
         giou_dense=_jit_geom.giou_dense,
         ellipse_masks=_jit_geom.ellipse_masks,
         relaxed=_jit_geom.relaxed,
-        entropy=_jit_geom.entropy,
         det_noise=_jit_geom.det_noise,
         rel_uncertainty=_jit_geom.rel_uncertainty,
         xyah_cov_to_xyxy=_jit_track.xyah_cov_to_xyxy,

@@ -1,8 +1,8 @@
 """Pieces shared by the trackers: the input check of ``update`` and the relaxation stage.
 
 The numeric kernels live in modules of their own (:mod:`._np_geom`, :mod:`._np_track`,
-:mod:`._fastkf`, :mod:`utrack_core.matching` and their numba twins); the trackers get them through
-their kernel set (:mod:`._backend`).
+:mod:`utrack_core.kalman`, :mod:`utrack_core.matching` and their numba twins); the trackers
+get them through their kernel set (:mod:`._backend`).
 """
 
 from __future__ import annotations
@@ -65,10 +65,10 @@ def relaxation_match(
     `solver` is a resolved solver name (``matching._best_solver``); `kern` the
     kernels to use (None: the NumPy ones of this module).
     """
-    relax, giou_d, ent, greedy = (
-        (relaxed, giou_dense, entropy, greedy_edges) if kern is None
-        else (kern.relaxed, kern.giou_dense, kern.entropy, kern.greedy_edges)
-    )
+    # The entropies and the greedy pass stay NumPy on every back-end: their numba twins
+    # bought nothing measurable (benchmarks/kernel_ablation.py, docs/speed.md).
+    relax, giou_d = (relaxed, giou_dense) if kern is None else (kern.relaxed, kern.giou_dense)
+    ent, greedy = entropy, greedy_edges
     n_t, n_d = len(track_obs_boxes), len(det_idx)
     dense_giou = not (unc.relaxation_min_giou > 0 and n_t * n_d > RELAXATION_SPARSE_MIN_CELLS)
     covs = None if dets.covariances is None else dets.covariances[det_idx]

@@ -3,18 +3,23 @@
 The reference implementation of each kernel of :mod:`._numba._jit_track` (the numba back-end):
 ByteTrack's ``[cx, cy, a, h]`` and OC-SORT's ``[cx, cy, s, r]`` conversions with the
 reference trackers' rounding, the state covariances mapped to xyxy for the output, and
-OC-SORT's ``k_previous_obs``, velocity directions and direction-consistency cost. The
+OC-SORT's ``k_previous_obs``, velocity directions and direction-consistency cost, and
+ByteTrack's Kalman update from detections with covariances. The
 trackers call them through their kernel set (:mod:`._backend`); this module imports
 neither. Inputs are trusted (float64, documented shapes); nothing here validates.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import _iou_trusted as iou_dense
 from ..boxes import _jac_to_xyxy
+from ..kalman import update_rows
+from ._np_geom import det_noise
 
 __all__ = [
     "DIRECTION_EPS",
@@ -24,6 +29,7 @@ __all__ = [
     "mean_to_xyxy",
     "previous_obs",
     "sort_cov_to_xyxy",
+    "update_xyah_dets",
     "x_to_xyxy",
     "xyah_cov_to_xyxy",
     "xyxy_to_z",
@@ -215,3 +221,29 @@ def first_round_cost(
     cost = angle.T * det_scores[:, None]  # (D, T)
     iou = iou_dense(det_boxes, trk_boxes, 0.0)
     return cost, iou
+
+
+def update_xyah_dets(
+    mean: FloatArray,
+    cov: FloatArray,
+    rows: IntArray,
+    boxes: FloatArray,
+    covs: FloatArray,
+    det_idx: IntArray,
+    mode: Literal["jacobian", "released"],
+    scale: float,
+    obs_cov: FloatArray,
+) -> None:
+    """ByteTrack's update of the distinct rows `rows` by detections `det_idx`, in place.
+
+    The measurements are ``[cx, cy, a, h]`` of ``boxes[det_idx]`` and their noise the
+    detector covariances ``covs[det_idx]`` mapped by :func:`._np_geom.det_noise`
+    (``"cxcyah"``, `mode`) times `scale`; then :func:`utrack_core.kalman.update_rows`, and
+    the covariances are kept as the rows' last observation (``obs_cov[rows] =
+    covs[det_idx]``). One call for what the numba back-end fuses
+    (:func:`._numba._jit_kf.update_xyah_dets`).
+    """
+    b, c = boxes.take(det_idx, 0), covs.take(det_idx, 0)
+    R = det_noise(b, c, "cxcyah", mode)
+    update_rows(mean, cov, rows, det_xyah(b), R if scale == 1.0 else R * scale)
+    obs_cov[rows] = c

@@ -16,7 +16,8 @@ tracked and lost lists.
 Speed (docs/speed.md): one overlap computation per frame serves the three association
 rounds, as a dense IoU matrix for small frames or as the list of overlapping pairs for
 large ones (:mod:`..matching`); each round's assignment is split into the components of its
-allowed pairs; the Kalman steps use the structure of the motion model (:mod:`._fastkf`);
+allowed pairs; the Kalman steps use the structure of the motion model (the batched steps of
+:mod:`utrack_core.kalman`);
 a frame without detections only predicts and ages the tracks. The numeric kernels come
 from the configured back-end (``config.backend``, :mod:`._backend`): NumPy, or their
 compiled numba twins.
@@ -31,7 +32,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import ByteTrackConfig
 from ..consistency import OnlineNoiseScale, SelfCalibrationConfig
 from ..detections import Detections
-from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project
+from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project, update_rows_blocks
 from ..matching import _assign_augment as assign_augment
 from ..matching import _best_solver as best_solver
 from ..matching import _iou_pairs as iou_pairs
@@ -39,7 +40,7 @@ from ..matching import _Pairs as Pairs
 from ..matching import _round_cost, _round_pairs
 from ..matching import _solve_augment as solve_augment
 from ..tracks import Tracks
-from . import _cmc, _common, _fastkf_block, _np_track, _selfcal
+from . import _cmc, _common, _np_track, _selfcal
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -465,7 +466,7 @@ class ByteTrack:
                 k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
                                    unc.measurement_noise, noise_scale, s.obs_cov)
             else:
-                diagonal = k.update_rows is _fastkf_block.update_rows
+                diagonal = k.update_rows is update_rows_blocks
                 R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
                 k.update_rows(s.mean, s.cov, rows_all, _np_track.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
@@ -534,7 +535,7 @@ class ByteTrack:
         A = _cmc.camera_warp_of(camera_motion, preview)
         if A is None:
             return
-        if self._k.update_rows is _fastkf_block.update_rows:
+        if self._k.update_rows is update_rows_blocks:
             # A rotation or shear couples cx and cy: the block kernels would be wrong.
             self._k = kernels(self.config.backend)
         _cmc.warp_bytetrack_store(s, A)

@@ -18,9 +18,9 @@ Speed (docs/speed.md): the first association is a dense assignment by the refere
 definition (its direction term gives every pair a cost), solved with the fastest
 installed solver; the OCR and BYTE rounds only gain from overlapping pairs and are solved
 on those (:mod:`..matching`); every matched track of a frame is observed in one batched
-Kalman update (:mod:`._fastkf`); the uncertainty kernels skip repeated validation. The
-numeric kernels come from the configured back-end (``config.backend``, :mod:`._backend`):
-NumPy, or their compiled numba twins.
+Kalman update (the batched steps of :mod:`utrack_core.kalman`); the uncertainty kernels skip
+repeated validation. The numeric kernels come from the configured back-end
+(``config.backend``, :mod:`._backend`): NumPy, or their compiled numba twins.
 """
 
 from __future__ import annotations
@@ -286,7 +286,7 @@ class OCSORT:
         self, s: TrackStore, rows: IntArray, z2: FloatArray, gaps_int: IntArray,
         R_new: FloatArray,
     ) -> None:
-        """ORU in ``[cx, cy, a, h]`` along the path of :func:`._fastkf.replay_sort`.
+        """ORU in ``[cx, cy, a, h]`` along the path of :func:`utrack_core.kalman.replay_sort`.
 
         Centre, width and height move linearly from the last observation to `z2`; every
         virtual observation has the new one's noise `R_new` (K, 4, 4); the motion model is

@@ -2,26 +2,22 @@
 
 Each public function here computes what its namesake computes (``boxes._iou_trusted``,
 :func:`._np_geom.giou_dense`, :func:`._np_geom.ellipse_masks`, :func:`._np_geom.relaxed`,
-:func:`._np_geom.entropy`, :func:`._np_geom.det_noise`, :func:`._np_geom.rel_uncertainty`)
+:func:`._np_geom.det_noise`, :func:`._np_geom.rel_uncertainty`)
 in one compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame
 the per-call overhead of NumPy dominates). The NumPy functions stay the reference and the
 default; ``tests/trackers/test_jit_geom.py`` compares every function with its twin.
 
 The overlaps, the ellipse masks, the relaxed boxes and the relative uncertainty do the
-twin's operations in the twin's order and are bit identical. :func:`entropy` uses a
-Cholesky factorisation where the twin uses LAPACK's LU (``slogdet``): the same values to
-rounding (an error that grows with the condition number), the same order of detections
-(all that the trackers use them for; tested), and the same jitter decision except on
-matrices that are singular only to rounding (see its notes). :func:`det_noise`
-forms the products of ``J C J^T`` in index order with separate multiplications and
-additions, where NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds):
-agreement to rounding, about 1e-13 relative to ``|J| |C| |J|^T``.
+twin's operations in the twin's order and are bit identical. :func:`det_noise` forms the
+products of ``J C J^T`` in index order with separate multiplications and additions, where
+NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds): agreement to rounding,
+about 1e-13 relative to ``|J| |C| |J|^T``.
 
 Inputs are trusted, as in the twins: float arrays must be float64 with the documented
 shapes; any strides are accepted, although each distinct memory layout (C, F or any)
 compiles its own specialisation on first use. Besides their outputs the kernels allocate
 one scratch per call: a (5, D) column copy of ``b`` in the overlaps (contiguous columns
-let the cell loop vectorise), a 4x4 matrix in :func:`entropy`. The module imports
+let the cell loop vectorise). The module imports
 :mod:`numba`, so import it only when numba is installed; compiled code is cached on disk
 (:mod:`._jit_cache`: never in the package directory).
 """
@@ -37,12 +33,12 @@ import numpy as np
 from ..._typing import BoolArray, FloatArray, IntArray
 from ...config import UncertaintyConfig
 from ...detections import Detections
-from ...ellipse import ENTROPY_JITTER, chi2_2dof_quantile
+from ...ellipse import chi2_2dof_quantile
 from ...kalman import MEASUREMENT_NOISE_RTOL, RELEASED_ASPECT_VARIANCE
 from ._jit_cache import jit as _jit
 
 __all__ = [
-    "det_noise", "ellipse_masks", "entropy", "giou_dense", "iou_dense",
+    "det_noise", "ellipse_masks", "giou_dense", "iou_dense",
     "rel_uncertainty", "relaxed",
 ]
 
@@ -50,8 +46,6 @@ __all__ = [
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 
 _TINY = float(np.finfo(np.float64).tiny)
-#: The constant of the entropy, evaluated as the twin evaluates it.
-_ENTROPY_CONST = float(2.0 * (1.0 + np.log(2.0 * np.pi)))
 _RULE_CODES = {"paper": 0, "released": 1, "axis_aligned": 2}
 _FMT_CODES = {"cxcyah": 0, "cxcysr": 1}
 _MODE_CODES = {"jacobian": 0, "released": 1}
@@ -220,43 +214,6 @@ def _relaxed_impl(
 _relaxed_nb = _jit(_relaxed_impl)
 
 
-# --------------------------------------------------------------------------- entropy
-def _entropy_impl(covs: FloatArray, jitter: float, const: float) -> FloatArray:
-    """Entropies (K,) from a Cholesky factorisation, retried with the jitter if it fails."""
-    k = covs.shape[0]
-    out = np.empty(k)
-    L = np.empty((4, 4))  # scratch for the whole call
-    for n in range(k):
-        ok = False
-        logdet = 0.0
-        for attempt in range(2):
-            add = jitter if attempt == 1 else 0.0
-            ok = True
-            logdet = 0.0
-            for j in range(4):
-                d = covs[n, j, j] + add
-                for m in range(j):
-                    d -= L[j, m] * L[j, m]
-                if not d > 0.0:  # not positive definite (NaN included)
-                    ok = False
-                    break
-                logdet += math.log(d)  # log of the pivot L_jj^2
-                root = math.sqrt(d)
-                L[j, j] = root
-                for i in range(j + 1, 4):
-                    t = covs[n, i, j]
-                    for m in range(j):
-                        t -= L[i, m] * L[j, m]
-                    L[i, j] = t / root
-            if ok:
-                break
-        out[n] = 0.5 * logdet + const if ok else -math.inf
-    return out
-
-
-_entropy_nb = _jit(_entropy_impl)
-
-
 # --------------------------------------------------------------------------- noise
 def _jrow_dot(kind: int, p: float, q: float, v0: float, v1: float, v2: float,
               v3: float) -> float:
@@ -412,26 +369,6 @@ def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArr
     if covs is None:
         return boxes.copy()
     out: FloatArray = _relaxed_nb(boxes, covs, _NO_ROWS, False, _quantile(prob))
-    return out
-
-
-def entropy(covs: FloatArray | None, n: int) -> FloatArray:
-    """Differential entropy of 4-D box Gaussians, jittered where singular.
-
-    Twin of :func:`._np_geom.entropy`: the same arguments and results (to rounding).
-
-    Notes
-    -----
-    The trackers only use these entropies to order the detections of the greedy stage.
-    :func:`._np_geom.entropy` (LAPACK's LU through ``slogdet``) agrees to rounding on
-    positive-definite matrices and takes the same jitter decision on exactly singular
-    ones (a zero pivot in both factorisations); on matrices singular only to rounding
-    the two may decide differently. ``tests/trackers/test_jit_geom.py`` checks the
-    values and that the order of detections is the reference's.
-    """
-    if covs is None:
-        return np.zeros(n)
-    out: FloatArray = _entropy_nb(covs, ENTROPY_JITTER, _ENTROPY_CONST)
     return out
 
 

@@ -1,13 +1,14 @@
 """Numba twins of the trackers' Kalman kernels (optional accelerator).
 
-Each public function here computes what its namesake in :mod:`._fastkf` computes, in one
-compiled loop over the rows instead of a sequence of small NumPy calls (at ~50 objects
-per frame the per-call overhead of NumPy dominates). The NumPy functions stay the
+Each public function here computes what its namesake among the batched steps of
+:mod:`utrack_core.kalman` computes (``update_xyah_dets``: :mod:`.._np_track`), in one
+compiled loop over the rows instead of a sequence of small NumPy calls (at ~50 objects per
+frame the per-call overhead of NumPy dominates). The NumPy functions stay the
 reference and the default; ``tests/trackers/test_jit_kf.py`` compares every function
 with its twin.
 
 The prediction does the twin's additions in the twin's order and is bit identical. The
-update forms the same products as :func:`._fastkf.update_h` (summed in index order,
+update forms the same products as :func:`utrack_core.kalman.update_h` (summed in index order,
 where NumPy hands them to BLAS) and solves each innovation covariance on its own: a
 division where the block is diagonal, else a Cholesky factorisation, falling back to LU
 with partial pivoting should the block not be numerically positive definite. Results
@@ -15,11 +16,11 @@ agree with the twin to rounding (about 1e-15 relative times the condition number
 ``S``). An exactly singular ``S``, for which LAPACK raises, gives inf or NaN here; no
 floating-point warnings are raised (``error_model="numpy"``).
 
-Inputs are trusted, as in :mod:`._fastkf`: float arrays must be float64, integer arrays
-int64 and masks bool, with the documented shapes; any strides are accepted (store fields
-are strided views into packed blocks), although each distinct memory layout (C, F or
-any) compiles its own specialisation on first use. The module imports :mod:`numba`, so
-import it only when numba is installed; compiled code is cached on disk
+Inputs are trusted, as in the batched steps of :mod:`utrack_core.kalman`: float arrays must
+be float64, integer arrays int64 and masks bool, with the documented shapes; any strides are
+accepted (store fields are strided views into packed blocks), although each distinct memory
+layout (C, F or any) compiles its own specialisation on first use. The module imports
+:mod:`numba`, so import it only when numba is installed; compiled code is cached on disk
 (:mod:`._jit_cache`: never in the package directory).
 """
 
@@ -357,7 +358,7 @@ _replay_sort_nb = _jit(_replay_sort_impl)
 
 # --------------------------------------------------------------------------- public API
 def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray) -> None:
-    """One-frame constant-velocity prediction, in place (:func:`._fastkf.predict_cv`)."""
+    """One-frame constant-velocity prediction, in place (:func:`utrack_core.kalman.predict_cv`)."""
     if q_diag.ndim == 1:
         _predict_cv_nb(mean, cov, n_vel, q_diag.reshape(1, -1), 0)
     else:
@@ -376,11 +377,11 @@ def predict_xyah(
 ) -> None:
     """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
 
-    Twin of :func:`._fastkf.predict_xyah`: the same arguments and results (to rounding).
+    Twin of :func:`utrack_core.kalman.predict_xyah`: the same arguments and results (to rounding).
 
     Notes
     -----
-    Each frame uses the process noise of :func:`._fastkf.q_diag_xyah` for the current
+    Each frame uses the process noise of :func:`utrack_core.kalman.q_diag_xyah` for the current
     state, then :func:`predict_cv` with ``n_vel = 4``.
     """
     if mask is None:
@@ -394,7 +395,7 @@ def predict_xyah(
 def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:
     """OC-SORT's prediction of every row, `gap` frames, in place.
 
-    Twin of :func:`._fastkf.predict_sort`: the same arguments and results (to rounding).
+    Twin of :func:`utrack_core.kalman.predict_sort`: the same arguments and results (to rounding).
 
     Notes
     -----
@@ -409,7 +410,7 @@ def update_h(
 ) -> tuple[FloatArray, FloatArray]:
     """Measurement update with ``H = [I_4 0]`` and a per-measurement noise (Joseph form).
 
-    Twin of :func:`._fastkf.update_h`: the same arguments and results (to rounding).
+    Twin of :func:`utrack_core.kalman.update_h`: the same arguments and results (to rounding).
     """
     new_mean = np.empty(mean.shape)
     new_cov = np.empty(cov.shape)
@@ -422,7 +423,7 @@ def update_rows(
 ) -> None:
     """:func:`update_h` of some rows, in place.
 
-    Twin of :func:`._fastkf.update_rows`: the same arguments and results (to rounding).
+    Twin of :func:`utrack_core.kalman.update_rows`: the same arguments and results (to rounding).
     """
     _update_rows_nb(mean, cov, rows, z, R)
 
@@ -440,7 +441,7 @@ def update_xyah_dets(
 ) -> None:
     """ByteTrack's update of rows `rows` by detections `det_idx`, with their own noise.
 
-    Twin of :func:`._fastkf.update_xyah_dets`: the measurements ``det_xyah(boxes[det_idx])``
+    Twin of :func:`.._np_track.update_xyah_dets`: the measurements ``det_xyah(boxes[det_idx])``
     (:mod:`._jit_track`), their noise ``det_noise(boxes[det_idx], covs[det_idx], "cxcyah",
     mode)`` (:mod:`._jit_geom`) times `scale`, :func:`update_rows`, and the covariances
     kept as the rows' last observation (``obs_cov[rows] = covs[det_idx]``), in one
@@ -466,7 +467,7 @@ def replay_sort(
 ) -> None:
     """OC-SORT's observation-centric re-update (ORU) along a virtual path, in place.
 
-    Twin of :func:`._fastkf.replay_sort`: the same arguments and results (to rounding).
+    Twin of :func:`utrack_core.kalman.replay_sort`: the same arguments and results (to rounding).
 
     Notes
     -----

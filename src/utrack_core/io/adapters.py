@@ -19,10 +19,10 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from ._typing import FloatArray, IntArray
-from .detections import Detections
-from .errors import UtrackError
-from .tracks import Tracks
+from .._typing import FloatArray, IntArray
+from ..detections import Detections
+from ..errors import UtrackError
+from ..tracks import Tracks
 
 __all__ = ["COVARIANCE_KEY", "from_numpy", "from_supervision", "from_ultralytics", "to_supervision"]
 

@@ -13,15 +13,15 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
-from .config import ByteTrackConfig, OCSORTConfig, apply_overrides
-from .detections import Detections
-from .errors import UtrackError
-from .presets import baseline, uncertaintytrack
-from .trackers import OCSORT, ByteTrack
-from .tracks import Tracks
+from ..config import ByteTrackConfig, OCSORTConfig, apply_overrides
+from ..detections import Detections
+from ..errors import UtrackError
+from ..presets import baseline, uncertaintytrack
+from ..trackers import OCSORT, ByteTrack
+from ..tracks import Tracks
 
 if TYPE_CHECKING:
-    from .io.mot import ScoreMode
+    from .mot import ScoreMode
 
 __all__ = [
     "TRACKER_NAMES",
@@ -219,7 +219,7 @@ def track_file(
     -------
     SequenceResult
     """
-    from .io import iter_frames, read_detections, write_mot_results
+    from . import iter_frames, read_detections, write_mot_results
 
     frames = None if last_frame is None else range(first_frame, last_frame + 1)
     counts = {"frames": 0, "dets": 0, "rows": 0}
@@ -263,11 +263,11 @@ def _camera_motion_source(
         return None
     if isinstance(camera_motion, str) and camera_motion == "innovations":
         return lambda frame: "innovations"
-    from .io.gmc import read_gmc, warp_into_frame
+    from .gmc import read_gmc, warp_into_frame
 
     warps = read_gmc(camera_motion)
     if min_shift > 0 and image_size is not None:
-        from .camera_motion import suppress_small_warps
+        from ..camera_motion import suppress_small_warps
 
         warps = suppress_small_warps(warps, *image_size, min_shift)
     return lambda frame: warp_into_frame(warps, frame, camera_motion)

@@ -16,8 +16,8 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from .errors import UtrackError
-from .parallel import (
+from ..errors import UtrackError
+from . import (
     RAY_INSTALL_HINT,
     Outcome,
     ParallelConfig,

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._typing import FloatArray, IntArray
-from .errors import UtrackError
+from .._typing import FloatArray, IntArray
+from ..errors import UtrackError
 
 __all__ = [
     "BORDER_FRACTION",
@@ -206,7 +206,7 @@ class SparseFlowEstimator:
 
     def _opencv(self) -> Any:
         if self._cv2 is None:
-            from .viz._deps import require_cv2
+            from ._deps import require_cv2
 
             self._cv2 = require_cv2("estimating camera motion")
         return self._cv2

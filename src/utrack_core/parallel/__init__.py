@@ -297,7 +297,7 @@ def run_tasks(
     if not tasks:
         return []
     if config.backend == "ray":
-        from ._ray_backend import run_on_ray
+        from ._ray import run_on_ray
 
         order = start_order(tasks)
         started = run_on_ray(func, [tasks[i] for i in order], config, setup, report)

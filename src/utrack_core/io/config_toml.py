@@ -10,7 +10,7 @@ prints::
     mahalanobis_gate = "none"     # TOML has no null: "none" means None, as in --set
 
 Every key is turned into the ``KEY=VALUE`` text of ``--set`` (tables give dotted keys:
-``uncertainty.relaxation=true``) and applied by :func:`utrack_core.runner.tracker_config`,
+``uncertainty.relaxation=true``) and applied by :func:`utrack_core.io.runner.tracker_config`,
 so a file accepts exactly the keys and values ``--set`` accepts, checked by the same code;
 options given on the command line are applied after the file's. Reading uses ``tomllib``
 (Python 3.11+) or the ``tomli`` package on Python 3.10.
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import UtrackError, os_error_reason
+from ..errors import UtrackError, os_error_reason
 
 __all__ = [
     "TRACKER_KEY",
@@ -165,7 +165,7 @@ def write_config_toml(
     config, tracker, comment
         As for :func:`config_to_toml`.
     """
-    from .io.atomic import atomic_write
+    from .atomic import atomic_write
 
     text = config_to_toml(config, tracker=tracker, comment=comment)
     with atomic_write(path) as fh:
@@ -312,7 +312,7 @@ def apply_config_file(
 
     The file's items are first applied alone, so that an error names the file, the line
     and the key; then the file's items followed by `overrides` are applied in one
-    :func:`~utrack_core.runner.tracker_config` call (`overrides` win).
+    :func:`~utrack_core.io.runner.tracker_config` call (`overrides` win).
 
     Parameters
     ----------
@@ -323,7 +323,7 @@ def apply_config_file(
     overrides : sequence of str, keyword-only
         ``--set`` items applied after the file's.
     **preset
-        Passed to :func:`~utrack_core.runner.tracker_config` (``dataset``, ``released``,
+        Passed to :func:`~utrack_core.io.runner.tracker_config` (``dataset``, ``released``,
         ``variant``).
 
     Returns
@@ -391,7 +391,7 @@ def config_from_toml(
     overrides : sequence of str, keyword-only
         ``key=value`` items applied after the file's.
     **preset
-        Passed to :func:`~utrack_core.runner.tracker_config`: ``dataset``, ``released``,
+        Passed to :func:`~utrack_core.io.runner.tracker_config`: ``dataset``, ``released``,
         ``variant``.
 
     Returns

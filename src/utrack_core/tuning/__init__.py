@@ -24,10 +24,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from .config import ByteTrackConfig, OCSORTConfig
-from .errors import UtrackError
-from .eval.results import TrackingScores
-from .presets import uncertaintytrack
+from ..config import ByteTrackConfig, OCSORTConfig
+from ..errors import UtrackError
+from ..eval.results import TrackingScores
+from ..presets import uncertaintytrack
 
 __all__ = [
     "OBJECTIVES",
