@@ -26,6 +26,13 @@ state in pairs with ``M`` (so a rotation mixes width and height); for a zoom
 (``a12 = a21 = 0``) both give the same state, and MOT17's warps have ``|a12|, |a21|`` of
 order 1e-3. Identity warps are skipped by the trackers, so their outputs are unchanged
 bit for bit.
+
+Warp uncertainty: an estimated similarity ``M = [[a, -b], [b, a]]``, ``t = (tx, ty)`` comes
+with the covariance ``C`` (4, 4) of ``(a, b, tx, ty)`` (:mod:`utrack_core.cmc_video`). A
+point ``p = (x, y)`` is mapped with the error covariance ``G(p) C G(p)^T``, where
+``G(p) = [[x, -y, 1, 0], [y, x, 0, 1]]`` is the exact Jacobian of ``M p + t`` in the
+parameters (:func:`warp_position_covariance`); trackers with
+``UncertaintyConfig.warp_uncertainty`` add it to each track's centre covariance.
 """
 
 from __future__ import annotations
@@ -43,14 +50,17 @@ __all__ = [
     "MIN_WARP_DETERMINANT",
     "MIN_WARP_SHIFT_PX",
     "as_camera_warp",
+    "as_warp_covariance",
     "estimate_shift_from_innovations",
     "is_identity_warp",
+    "similarity_parameter_jacobian",
     "suppress_small_warps",
     "warp_displacement",
     "warp_box_covariances",
     "warp_boxes",
     "warp_directions",
     "warp_points",
+    "warp_position_covariance",
     "warp_sort_state",
     "warp_xyah_state",
     "xyah_jacobian",
@@ -140,6 +150,69 @@ def warp_points(points: FloatArray, A: FloatArray) -> FloatArray:
     """
     out: FloatArray = points @ A[:, :2].T + A[:, 2]
     return out
+
+
+def similarity_parameter_jacobian(points: FloatArray) -> FloatArray:
+    """Jacobians (N, 2, 4) of ``M p + t`` in ``(a, b, tx, ty)`` at points (N, 2) ``(x, y)``.
+
+    Examples
+    --------
+    >>> similarity_parameter_jacobian(np.array([[2.0, 3.0]]))[0]
+    array([[ 2., -3.,  1.,  0.],
+           [ 3.,  2.,  0.,  1.]])
+    """
+    x, y = points[:, 0], points[:, 1]
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    G: FloatArray = np.stack([np.stack([x, -y, one, zero], axis=-1),
+                              np.stack([y, x, zero, one], axis=-1)], axis=1)
+    return G
+
+
+def warp_position_covariance(points: FloatArray, parameter_cov: FloatArray) -> FloatArray:
+    """Covariance (N, 2, 2), pixels², of warped points (N, 2) from the warp's own uncertainty.
+
+    Parameters
+    ----------
+    points : ndarray of float64, shape (N, 2)
+        ``(x, y)`` pixels of the previous frame.
+    parameter_cov : ndarray of float64, shape (4, 4)
+        Covariance of the similarity's ``(a, b, tx, ty)`` (``M = [[a, -b], [b, a]]``), e.g.
+        ``CameraMotionEstimate.covariances[k]``.
+
+    Returns
+    -------
+    ndarray of float64, shape (N, 2, 2)
+        ``G(p) C G(p)^T``, symmetric PSD (first-order exact: the warp is linear in its
+        parameters).
+
+    Examples
+    --------
+    >>> C = np.diag([0.0, 0.0, 0.25, 0.25])          # translation only, 0.5 px each axis
+    >>> warp_position_covariance(np.array([[100.0, 50.0]]), C)[0]
+    array([[0.25, 0.  ],
+           [0.  , 0.25]])
+    """
+    G = similarity_parameter_jacobian(points)
+    out: FloatArray = G @ parameter_cov @ G.swapaxes(-1, -2)
+    return 0.5 * (out + out.swapaxes(-1, -2))
+
+
+def as_warp_covariance(value: npt.ArrayLike, name: str = "camera_motion_covariance"
+                       ) -> FloatArray:
+    """Validate the (4, 4) covariance of a warp's ``(a, b, tx, ty)``: finite and symmetric.
+
+    Examples
+    --------
+    >>> as_warp_covariance(np.eye(4)).shape
+    (4, 4)
+    """
+    C = np.asarray(value, dtype=np.float64)
+    if C.shape != (4, 4) or not np.isfinite(C).all() or not np.allclose(C, C.T):
+        raise UtrackError(
+            f"{name} must be a finite symmetric (4, 4) covariance of the warp's (a, b, tx, "
+            f"ty), e.g. CameraMotionEstimate.covariances[k]; got shape {C.shape}"
+        )
+    return C
 
 
 def xyah_jacobian(A: FloatArray) -> FloatArray:

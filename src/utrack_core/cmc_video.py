@@ -16,9 +16,14 @@ so the warp needs no rescaling and its residuals are in full-frame pixels (BoT-S
 on the small frame and multiplies the translation by the scale, which is off by
 ``0.5 (1 - a11)`` px: 0.005 px for a 1 % zoom).
 
-Every warp carries its own uncertainty: the RMS of the RANSAC inliers' residuals (pixels)
-and their number. Too few tracked corners, or a fit OpenCV rejects, give the identity
-with 0 inliers and an RMS of NaN.
+Every warp carries its own uncertainty: the RMS of the RANSAC inliers' residuals (pixels),
+their number, and the least-squares covariance of the similarity's ``(a, b, tx, ty)``
+over the inliers, ``s^2 (G^T G)^-1`` with ``s^2`` the residuals' variance per coordinate
+(``|r|^2`` summed over ``2 n - 4`` degrees of freedom) and ``G`` the stacked Jacobians of
+:func:`~utrack_core.camera_motion.similarity_parameter_jacobian`. It assumes independent
+residuals, so it is a lower bound (docs/camera_motion.md measures how far). Too few
+tracked corners, or a fit OpenCV rejects, give the identity with 0 inliers, an RMS of NaN
+and a zero covariance.
 
 OpenCV is imported when the estimator first runs (the ``draw`` extra); importing this
 module needs only NumPy.
@@ -34,6 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import FloatArray, IntArray
+from .camera_motion import similarity_parameter_jacobian
 from .errors import UtrackError
 
 __all__ = [
@@ -60,6 +66,8 @@ BORDER_FRACTION = 0.02
 #: RANSAC inlier threshold in pixels of the *downscaled* frame (OpenCV's default, 3).
 RANSAC_THRESHOLD_PX = 3.0
 # goodFeaturesToTrack settings of BoT-SORT's sparseOptFlow.
+_Fit = tuple[FloatArray, float, int, FloatArray]  # warp, rms px, inliers, (4, 4) covariance
+_NO_FIT: _Fit = (np.eye(2, 3), float("nan"), 0, np.zeros((4, 4)))
 _FEATURES = {"maxCorners": 1000, "qualityLevel": 0.01, "minDistance": 1, "blockSize": 3,
              "useHarrisDetector": False, "k": 0.04}
 
@@ -79,11 +87,16 @@ class CameraMotionEstimate:
         no warp was fitted (frame 0, too few corners).
     inliers : ndarray of int64, shape (N,)
         Number of RANSAC inliers (0 where no warp was fitted).
+    covariances : ndarray of float64, shape (N, 4, 4)
+        Least-squares covariance of ``warps[k]``'s ``(a, b, tx, ty)``
+        (``M = [[a, -b], [b, a]]``; pixels² for the translation), zeros where no warp was
+        fitted; ``update(camera_motion=warps[k], camera_motion_covariance=covariances[k])``.
     """
 
     warps: FloatArray
     rms: FloatArray
     inliers: IntArray
+    covariances: FloatArray
 
 
 class SparseFlowEstimator:
@@ -101,6 +114,7 @@ class SparseFlowEstimator:
     >>> est = SparseFlowEstimator()            # doctest: +SKIP
     >>> est.step(frame0)                       # doctest: +SKIP
     (array([[1., 0., 0.], [0., 1., 0.]]), nan, 0)
+    >>> A, rms, n, cov = est.step_with_covariance(frame1)  # doctest: +SKIP
     """
 
     def __init__(self, *, downscale: float = DOWNSCALE, min_inliers: int = MIN_INLIERS) -> None:
@@ -138,16 +152,26 @@ class SparseFlowEstimator:
             The warp (the identity for the first frame, or too few inliers), the RMS of
             the inliers' residuals in pixels (NaN without a fit) and the inlier count.
         """
+        A, rms, n, _ = self.step_with_covariance(frame, boxes)
+        return A, rms, n
+
+    def step_with_covariance(
+        self, frame: npt.NDArray[np.uint8], boxes: FloatArray | None = None
+    ) -> tuple[FloatArray, float, int, FloatArray]:
+        """As :meth:`step`, plus the (4, 4) covariance of the warp's ``(a, b, tx, ty)``.
+
+        Zeros where no warp was fitted (see :class:`CameraMotionEstimate`).
+        """
         gray = self._small_gray(frame)
         if self._prev is not None and gray.shape != self._prev.shape:
             raise UtrackError(f"frame of size {frame.shape[1]}x{frame.shape[0]} after frames "
                               "of another size; every frame of a clip must have one size")
-        result: tuple[FloatArray, float, int] = (np.eye(2, 3), float("nan"), 0)
+        result = _NO_FIT
         if self._prev_points is not None and len(self._prev_points) >= self.min_inliers:
             result = self._fit(self._prev, gray, self._prev_points)
         self._prev = gray
         self._prev_points = self._corners(gray, boxes)
-        return result
+        return result[0].copy(), result[1], result[2], result[3].copy()
 
     def _small_gray(self, frame: npt.NDArray[np.uint8]) -> Any:
         cv2 = self._opencv()
@@ -176,27 +200,33 @@ class SparseFlowEstimator:
                 mask[y1:y2, x1:x2] = 0
         return self._opencv().goodFeaturesToTrack(gray, mask=mask, **_FEATURES)
 
-    def _fit(self, prev: Any, gray: Any, points: Any) -> tuple[FloatArray, float, int]:
+    def _fit(self, prev: Any, gray: Any, points: Any) -> _Fit:
         cv2 = self._opencv()
         moved, status, _ = cv2.calcOpticalFlowPyrLK(prev, gray, points, None)
         ok = status.reshape(-1) == 1
         src = self._full_res(points.reshape(-1, 2)[ok])
         dst = self._full_res(moved.reshape(-1, 2)[ok])
-        identity: tuple[FloatArray, float, int] = (np.eye(2, 3), float("nan"), 0)
         if len(src) < self.min_inliers:
-            return identity
+            return _NO_FIT
         A, inl = cv2.estimateAffinePartial2D(
             src, dst, method=cv2.RANSAC,
             ransacReprojThreshold=RANSAC_THRESHOLD_PX * self.downscale)
         if A is None or inl is None:
-            return identity
+            return _NO_FIT
         keep = inl.reshape(-1).astype(bool)
-        if int(keep.sum()) < self.min_inliers:
-            return identity
+        n = int(keep.sum())
+        if n < self.min_inliers:
+            return _NO_FIT
         warp = np.asarray(A, dtype=np.float64)
         residual = src[keep] @ warp[:, :2].T + warp[:, 2] - dst[keep]
         rms = float(np.sqrt((residual**2).sum(axis=1).mean()))
-        return warp, rms, int(keep.sum())
+        G = similarity_parameter_jacobian(src[keep]).reshape(-1, 4)  # (2n, 4)
+        variance = float((residual**2).sum()) / (2 * n - 4)  # per coordinate
+        try:
+            cov = variance * np.linalg.solve(G.T @ G, np.eye(4))
+        except np.linalg.LinAlgError:  # inliers on one point: the fit is not determined
+            return _NO_FIT
+        return warp, rms, n, 0.5 * (cov + cov.T)
 
     def _full_res(self, uv: Any) -> FloatArray:
         """Small-frame pixel coordinates to full-frame ones (pixel centres line up)."""
@@ -236,8 +266,8 @@ def estimate_camera_motion(
     Returns
     -------
     CameraMotionEstimate
-        ``warps`` (N, 2, 3) with ``warps[0]`` the identity, ``rms`` (N,) and
-        ``inliers`` (N,).
+        ``warps`` (N, 2, 3) with ``warps[0]`` the identity, ``rms`` (N,), ``inliers``
+        (N,) and ``covariances`` (N, 4, 4).
 
     Raises
     ------
@@ -257,16 +287,18 @@ def estimate_camera_motion(
     array([-4.,  0.])
     """
     est = SparseFlowEstimator(downscale=downscale, min_inliers=min_inliers)
-    warps, rms, inliers = [], [], []
+    warps, rms, inliers, covs = [], [], [], []
     for frame, frame_boxes in _paired(frames, boxes):
-        A, r, n = est.step(frame, frame_boxes)
+        A, r, n, cov = est.step_with_covariance(frame, frame_boxes)
         warps.append(A)
         rms.append(r)
         inliers.append(n)
+        covs.append(cov)
     return CameraMotionEstimate(
         warps=np.asarray(warps, dtype=np.float64).reshape(-1, 2, 3),
         rms=np.asarray(rms, dtype=np.float64),
         inliers=np.asarray(inliers, dtype=np.int64),
+        covariances=np.asarray(covs, dtype=np.float64).reshape(-1, 4, 4),
     )
 
 

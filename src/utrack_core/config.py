@@ -176,6 +176,10 @@ class UncertaintyConfig:
         covariance model fitted on another detector, or an over- or under-confident
         probabilistic detector (docs/calibration.md). ByteTrack with
         ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
+    warp_uncertainty : bool
+        Add the camera warp's own uncertainty at each track's centre, ``G C G^T`` from
+        ``update(camera_motion_covariance=C)``, to the warped state covariance
+        (:func:`utrack_core.camera_motion.warp_position_covariance`; docs/camera_motion.md).
     """
 
     measurement_noise: TrackerMeasurementNoise = "fixed"
@@ -199,6 +203,7 @@ class UncertaintyConfig:
     uncertain_birth_hits: int | None = None
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
+    warp_uncertainty: bool = False
 
     def __post_init__(self) -> None:
         if self.covariance_scale not in ("fixed", "online", "online_measurement"):
