@@ -22,6 +22,7 @@ from .tracks import Tracks
 
 if TYPE_CHECKING:
     from .io.mot import ScoreMode
+    from .refine import TrackResults
 
 __all__ = [
     "TRACKER_NAMES",
@@ -172,8 +173,10 @@ def track_file(
     camera_motion_min_shift: float = 0.0,
     image_size: tuple[float, float] | None = None,
     refine: Callable[[list[tuple[int, Tracks]]], Iterable[tuple[int, Tracks]]] | None = None,
+    offline_steps: Sequence[str] | None = None,
+    results_format: Literal["mot", "native"] = "mot",
 ) -> SequenceResult:
-    """Track one sequence from a detection file into a MOTChallenge result file.
+    """Track one sequence from a detection file into a MOTChallenge or native result file.
 
     Parameters
     ----------
@@ -182,7 +185,8 @@ def track_file(
     detections_path : str or PathLike
         ``utrack-detections`` or MOTChallenge ``det.txt`` file.
     output_path : str or PathLike
-        Result file ``frame,id,x,y,w,h,score,-1,-1,-1`` (written atomically).
+        Result file (written atomically): ``frame,id,x,y,w,h,score,-1,-1,-1``, or the
+        native results format with each box's covariance (`results_format`).
     first_frame, last_frame : int, keyword-only
         Frames to track (inclusive; ``last_frame=None``: to the last detection). Every
         frame in the range is fed to the tracker, empty ones included.
@@ -214,6 +218,14 @@ def track_file(
         ``functools.partial(utrack_core.refine.refine_frames, steps=...)``: it takes the
         list of ``(frame, Tracks)`` and returns the refined pairs. Default: none (the
         tracker's output is written frame by frame as it comes).
+    offline_steps : sequence of str, optional, keyword-only
+        Offline refinement by named steps (:func:`utrack_core.refine.refine_tracks`), the
+        command line's ``--offline``; unlike `refine` it keeps which rows refinement
+        added (the native format's ``extra:filled``). Not together with `refine`.
+    results_format : {"mot", "native"}, keyword-only
+        ``"native"``: the native track results (:mod:`utrack_core.refine.native`): exact
+        boxes, the tracker's (or the smoother's) covariance of every box, ids, raw
+        scores and ``extra:filled``; `decimals` do not apply.
 
     Returns
     -------
@@ -221,6 +233,10 @@ def track_file(
     """
     from .io import iter_frames, read_detections, write_mot_results
 
+    if results_format not in ("mot", "native"):
+        raise UtrackError(f"results_format must be 'mot' or 'native', got {results_format!r}")
+    if refine is not None and offline_steps is not None:
+        raise UtrackError("give refine or offline_steps, not both")
     frames = None if last_frame is None else range(first_frame, last_frame + 1)
     counts = {"frames": 0, "dets": 0, "rows": 0}
     start = time.perf_counter()
@@ -238,8 +254,7 @@ def track_file(
             )
             yield frame, out
 
-    def rows() -> Iterator[tuple[int, Tracks]]:
-        output = tracked() if refine is None else iter(refine(list(tracked())))
+    def rows(output: Iterable[tuple[int, Tracks]]) -> Iterator[tuple[int, Tracks]]:
         for frame, out in output:
             if min_box_area > 0 and len(out):
                 wh = out.boxes[:, 2:] - out.boxes[:, :2]
@@ -247,10 +262,46 @@ def track_file(
             counts["rows"] += len(out)
             yield (frame - first_frame + 1 if renumber else frame), out
 
-    write_mot_results(output_path, rows(), decimals=decimals, score_decimals=score_decimals)
+    if results_format == "mot" and offline_steps is None:  # streams, frame by frame
+        output = tracked() if refine is None else iter(refine(list(tracked())))
+        write_mot_results(output_path, rows(output), decimals=decimals,
+                          score_decimals=score_decimals)
+    else:
+        results = _refined_results(tracked(), refine, offline_steps)
+        if results_format == "mot":
+            write_mot_results(output_path, rows(results.to_frames()), decimals=decimals,
+                              score_decimals=score_decimals)
+        else:
+            from .refine.native import write_track_results
+
+            kept = _filtered_results(results, min_box_area, first_frame - 1 if renumber else 0)
+            counts["rows"] = len(kept)
+            write_track_results(output_path, kept)
     return SequenceResult(
         counts["frames"], counts["dets"], counts["rows"], time.perf_counter() - start
     )
+
+
+def _refined_results(
+    pairs: Iterable[tuple[int, Tracks]],
+    refine: Callable[[list[tuple[int, Tracks]]], Iterable[tuple[int, Tracks]]] | None,
+    steps: Sequence[str] | None,
+) -> TrackResults:
+    """The whole sequence's tracks, refined by `refine` or the named `steps` (or neither)."""
+    from .refine import TrackResults, refine_tracks
+
+    if refine is not None:
+        return TrackResults.from_frames(refine(list(pairs)))
+    results = TrackResults.from_frames(pairs)
+    return results if steps is None else refine_tracks(results, steps=steps)
+
+
+def _filtered_results(results: TrackResults, min_box_area: float, shift: int) -> TrackResults:
+    """Rows with ``w * h > min_box_area`` (0: all), frames moved back by `shift`."""
+    if min_box_area > 0:
+        wh = results.boxes[:, 2:] - results.boxes[:, :2]
+        results = results.take(wh[:, 0] * wh[:, 1] > min_box_area)
+    return results.replace_columns(frames=results.frames - shift) if shift else results
 
 
 def _camera_motion_source(

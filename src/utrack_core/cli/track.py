@@ -42,6 +42,8 @@ EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \
       --offline                      # files, not live streams: refine the finished tracks
   utrack track --tracker ut-ocsort --detections dets/ --output res/ --offline-steps stitch,smooth
+  utrack track --tracker ut-bytetrack --detections dets/ --output res/ --offline \\
+      --results-format native        # refined boxes with their (smoothed) covariances
   utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \\
       --set uncertainty.covariance_scale=online_measurement   # R's scale from the tracker's
                                      # own innovations, no labels (docs/calibration.md)
@@ -182,6 +184,15 @@ def add_parser(sub: Any) -> None:
         metavar="STEPS",
         help="the offline steps to run, comma-separated, in this order: "
         + ",".join(_refine_steps()[0]) + " (implies --offline)",
+    )
+    p.add_argument(
+        "--results-format",
+        choices=["mot", "native"],
+        default="mot",
+        help="mot: MOTChallenge results; native: the native track results with each box's "
+        "covariance (with --offline: the smoothed or interpolated covariances) and a "
+        "'filled' column, exact values (docs/formats.md#native-track-results); "
+        "`utrack refine --format mot` turns one into MOTChallenge results",
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
@@ -349,6 +360,7 @@ def _settings(args: argparse.Namespace, config: Any, decimals: tuple[Any, Any]) 
         "camera_motion": args.camera_motion,
         "camera_motion_min_shift": args.camera_motion_min_shift,
         **({} if offline_steps(args) is None else {"offline": list(offline_steps(args) or ())}),
+        **({} if args.results_format == "mot" else {"results_format": args.results_format}),
     }
 
 
@@ -361,6 +373,9 @@ def run(args: argparse.Namespace) -> int:
     steps = offline_steps(args)
     if steps is not None and args.format == "bdd100k":
         raise CommandError("--offline refines MOT result files; --format bdd100k has none", 2)
+    if args.results_format != "mot" and args.format == "bdd100k":
+        raise CommandError("--results-format native writes MOT sequences; --format bdd100k "
+                           "writes one Scalabel JSON", 2)
     src: Path = args.detections
     if not src.exists():
         raise CommandError(f"--detections {src}: no such file or folder")
@@ -477,13 +492,9 @@ def run(args: argparse.Namespace) -> int:
             "camera_motion": cmc[name],
             "camera_motion_min_shift": args.camera_motion_min_shift,
             "image_size": None if ini is None else _image_size(ini),
+            "offline_steps": steps,
+            "results_format": args.results_format,
         }
-        if steps is not None:
-            import functools
-
-            from ..refine import refine_frames
-
-            options["refine"] = functools.partial(refine_frames, steps=steps)
         # the frames to track are the cost: --workers starts the longest sequences first
         end = last if last is not None else (info.last_frame or first)
         tasks.append(Task(name, (cfg, det_path, out_path), options, cost=end - first + 1))
