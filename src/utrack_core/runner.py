@@ -287,7 +287,7 @@ def _refined_results(
     refine: Callable[[list[tuple[int, Tracks]]], Iterable[tuple[int, Tracks]]] | None,
     steps: Sequence[str] | None,
 ) -> TrackResults:
-    """The whole sequence's tracks, refined by `refine` or the named `steps` (or neither)."""
+    """Return the sequence's tracks, refined by `refine` or the named `steps` (or neither)."""
     from .refine import TrackResults, refine_tracks
 
     if refine is not None:
