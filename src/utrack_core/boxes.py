@@ -420,6 +420,28 @@ def _giou_trusted(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+def _giou_pairs_trusted(a: FloatArray, b: FloatArray) -> FloatArray:
+    """GIoU (E,) of trusted box pairs ``a[i], b[i]`` (E, 4), as :func:`_giou_trusted` per pair.
+
+    The trackers' relaxation stage uses it on the sparse pairs it allows.
+    """
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+    ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    union = (area_a + area_b) - inter
+    enclose = (np.maximum(a[:, 2], b[:, 2]) - np.minimum(a[:, 0], b[:, 0])) * (
+        np.maximum(a[:, 3], b[:, 3]) - np.minimum(a[:, 1], b[:, 1])
+    )
+    iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+    penalty = np.maximum(enclose - union, 0.0)
+    out: FloatArray = iou - np.where(
+        enclose > 0, penalty / np.where(enclose > 0, enclose, 1.0), 0.0
+    )
+    return out
+
+
 def box_iou(
     boxes1: npt.ArrayLike, boxes2: npt.ArrayLike, *, pixel_offset: float = 0.0
 ) -> FloatArray:

@@ -313,15 +313,29 @@ def relax_boxes(
     >>> relax_boxes([[10., 10., 20., 20.]], np.diag([1 / r2, 4 / r2, 0., 1 / r2])[None])
     array([[ 9.,  8., 20., 21.]])
     """
-    b = as_boxes(boxes).copy()
+    b = as_boxes(boxes)
     if covariances is None:
-        return b
-    ext = corner_extents(covariances, prob=prob)
-    if ext.shape[0] != b.shape[0]:
-        raise UtrackError(f"covariances must have {b.shape[0]} rows, got {ext.shape[0]}")
-    b[:, :2] -= ext[:, :2]
-    b[:, 2:] += ext[:, 2:]
-    return b
+        return b.copy()
+    cov = _as_box_covs(covariances)
+    chi2_2dof_quantile(prob)  # validates prob
+    if cov.shape[0] != b.shape[0]:
+        raise UtrackError(f"covariances must have {b.shape[0]} rows, got {cov.shape[0]}")
+    return _relaxed_trusted(b, cov, prob)
+
+
+def _relaxed_trusted(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArray:
+    """:func:`relax_boxes` of validated inputs (new array; None = the boxes as they are).
+
+    The one implementation: the trackers' NumPy kernel set uses it as is, and their numba
+    twin is tested against it.
+    """
+    out = boxes.copy()
+    if covs is None:
+        return out
+    ext = np.sqrt(chi2_2dof_quantile(prob) * np.diagonal(covs, axis1=1, axis2=2))
+    out[:, :2] -= ext[:, :2]
+    out[:, 2:] += ext[:, 2:]
+    return out
 
 
 def ellipse_filter(
@@ -395,28 +409,59 @@ def ellipse_filter(
         raise UtrackError(f"covariances must have {n} rows, got {cov.shape[0]}")
     w = b[:, 2] - b[:, 0]
     h = b[:, 3] - b[:, 1]
-    r2 = chi2_2dof_quantile(prob)
-    if rule == "axis_aligned":
-        ext = corner_extents(cov, prob=prob)
-        return (np.maximum(ext[:, 0], ext[:, 2]) <= tau * w) & (
-            np.maximum(ext[:, 1], ext[:, 3]) <= tau * h
-        )
-    tl = _semi_axes_2x2(cov[:, :2, :2], r2)
-    br = _semi_axes_2x2(cov[:, 2:, 2:], r2)
-    major = np.maximum(tl[:, 0], br[:, 0])
-    minor = np.maximum(tl[:, 1], br[:, 1])
-    if rule == "paper":
-        return (major <= tau * w) & (minor <= tau * h)
-    # released: integer full axes, strict comparison, box clipped to the image
-    if image_size is not None:
+    major, minor = _corner_axes_trusted(cov, chi2_2dof_quantile(prob), rule)
+    if rule == "released" and image_size is not None:  # the released code clips the box
         width, height = image_size
         cx = np.clip(b[:, [0, 2]], 0.0, width)
         cy = np.clip(b[:, [1, 3]], 0.0, height)
         w = cx[:, 1] - cx[:, 0]
         h = cy[:, 1] - cy[:, 0]
-    major_r = np.trunc(2.0 * major) / 2.0
-    minor_r = np.trunc(2.0 * minor) / 2.0
-    return (major_r < tau * w) & (minor_r < tau * h)
+    return _ellipse_keep(major, minor, w, h, tau, rule)
+
+
+#: Flat (4x4) positions of the corner blocks' entries: top-left then bottom-right.
+_CORNER_A, _CORNER_B, _CORNER_D = np.array([0, 10]), np.array([1, 11]), np.array([5, 15])
+
+
+def _corner_axes_trusted(
+    covs: FloatArray, r2: float, rule: str
+) -> tuple[FloatArray, FloatArray]:
+    """Return the larger major and minor half-axes (K,) of the two corner ellipses (trusted).
+
+    ``"axis_aligned"``: the half-extents of :func:`corner_extents` instead of the axes.
+    Both corner blocks at once with the arithmetic of :func:`_semi_axes_2x2`, laid out
+    (2, K) so that every operation runs along the K boxes; ``sqrt(r2 max(l_tl, l_br))``
+    equals ``max(sqrt(r2 l_tl), sqrt(r2 l_br))`` exactly (both monotone, correctly rounded).
+    The one implementation: :func:`ellipse_filter` and the trackers' kernels use it.
+    """
+    flat = covs.reshape(len(covs), 16)
+    if rule == "axis_aligned":
+        ext = np.sqrt(r2 * flat[:, ::5])
+        return np.maximum(ext[:, 0], ext[:, 2]), np.maximum(ext[:, 1], ext[:, 3])
+    flat_t = flat.T
+    a, b, d = flat_t[_CORNER_A], flat_t[_CORNER_B], flat_t[_CORNER_D]
+    lam_max = 0.5 * (a + d) + np.hypot(0.5 * (a - d), b)
+    pos = lam_max > 0
+    lam_min = np.where(pos, (a * d - b * b) / np.where(pos, lam_max, 1.0), 0.0)
+    np.maximum(lam_max, 0.0, out=lam_max)
+    np.maximum(lam_min, 0.0, out=lam_min)
+    return (np.sqrt(r2 * np.maximum(lam_max[0], lam_max[1])),
+            np.sqrt(r2 * np.maximum(lam_min[0], lam_min[1])))
+
+
+def _ellipse_keep(
+    major: FloatArray, minor: FloatArray, w: FloatArray, h: FloatArray, tau: float, rule: str
+) -> BoolArray:
+    """Return the filter's test, ``major <= tau w`` and ``minor <= tau h`` (K,).
+
+    ``"released"``: the full axes truncated to half pixels and strict comparisons (the
+    authors' code, SPEC section 2).
+    """
+    if rule == "released":
+        major = np.trunc(2.0 * major) / 2.0
+        minor = np.trunc(2.0 * minor) / 2.0
+        return (major < tau * w) & (minor < tau * h)
+    return (major <= tau * w) & (minor <= tau * h)
 
 
 def gaussian_entropy(covariances: npt.ArrayLike | None, n: int | None = None) -> FloatArray:
@@ -455,14 +500,16 @@ def gaussian_entropy(covariances: npt.ArrayLike | None, n: int | None = None) ->
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise UtrackError(f"n must be a non-negative int when covariances is None, got {n!r}")
         return np.zeros(int(n))
-    cov = _as_box_covs(covariances)
-    const = 2.0 * (1.0 + np.log(2.0 * np.pi))
-    sign, logdet = np.linalg.slogdet(cov)
+    return _entropy_trusted(_as_box_covs(covariances))
+
+
+def _entropy_trusted(covs: FloatArray) -> FloatArray:
+    """:func:`gaussian_entropy` of validated (N, 4, 4) covariances (the one implementation)."""
+    sign, logdet = np.linalg.slogdet(covs)
     singular = sign <= 0
     if singular.any():
-        jittered = cov[singular] + ENTROPY_JITTER * np.eye(4)
-        _, logdet_j = np.linalg.slogdet(jittered)
+        _, logdet_j = np.linalg.slogdet(covs[singular] + ENTROPY_JITTER * np.eye(4))
         logdet = logdet.copy()
         logdet[singular] = logdet_j
-    out: FloatArray = 0.5 * logdet + const
+    out: FloatArray = 0.5 * logdet + 2.0 * (1.0 + np.log(2.0 * np.pi))
     return out

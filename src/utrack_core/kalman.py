@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from ._typing import BoolArray, FloatArray, IntArray
 from ._validation import _as_float
-from .boxes import _from_xyxy, conversion_jacobian
+from .boxes import _as_generic, _check_aspect_domain
 from .errors import UtrackError
 
 __all__ = [
@@ -401,30 +401,65 @@ def detection_measurement_noise(
             f"need boxes (N, 4) and covariances (N, 4, 4), got {boxes.shape} and "
             f"{covariances.shape}"
         )
-    J = conversion_jacobian(boxes, "xyxy", fmt)
+    _check_aspect_domain(_as_generic(boxes, "boxes"), fmt, is_source=False, name="boxes")
+    return _measurement_noise_trusted(boxes, covariances, fmt, mode)
+
+
+#: Jacobian rows of the box centre, d(cx, cy) / d(x1, y1, x2, y2), over a zero 4x4.
+_JAC_CENTRE = np.array([[0.5, 0.0, 0.5, 0.0], [0.0, 0.5, 0.0, 0.5], [0.0] * 4, [0.0] * 4])
+_TINY = float(np.finfo(np.float64).tiny)
+
+
+def _measurement_noise_trusted(
+    boxes: FloatArray,
+    covs: FloatArray,
+    fmt: Literal["cxcyah", "cxcysr"],
+    mode: Literal["jacobian", "released"],
+) -> FloatArray:
+    """:func:`detection_measurement_noise` of validated inputs (the one implementation).
+
+    The Jacobian rows are written out (the centre rows are constant; the size rows follow
+    the format) instead of :func:`~utrack_core.boxes.conversion_jacobian`'s general form;
+    the trackers' NumPy kernel set uses this as is, and their numba twin is tested
+    against it.
+    """
+    k = len(boxes)
+    w = boxes[:, 2] - boxes[:, 0]
+    h = boxes[:, 3] - boxes[:, 1]
+    J = np.empty((k, 4, 4))
+    J[:] = _JAC_CENTRE  # rows cx, cy; the size rows are filled below
+    # a = w / h (cxcyah row 2, cxcysr row 3): d/d(x1, y1, x2, y2) = (-1/h, w/h^2, 1/h, -w/h^2)
     aspect = 2 if fmt == "cxcyah" else 3
+    inv_h, w_h2 = -1 / h, w / h**2
+    J[:, aspect, 0], J[:, aspect, 1] = inv_h, w_h2
+    J[:, aspect, 2], J[:, aspect, 3] = -inv_h, -w_h2
+    if fmt == "cxcyah":  # h: (0, -1, 0, 1)
+        J[:, 3] = (0.0, -1.0, 0.0, 1.0)
+    else:  # s = w h: (-h, -w, h, w)
+        J[:, 2, 0], J[:, 2, 1], J[:, 2, 2], J[:, 2, 3] = -h, -w, h, w
     if mode == "released":
-        J = J.copy()
         J[:, aspect, :] = 0.0
-    R = J @ covariances @ J.swapaxes(-1, -2)
+    R = J @ covs @ J.swapaxes(-1, -2)
     if mode == "released":
         R[:, aspect, aspect] = RELEASED_ASPECT_VARIANCE
         if fmt == "cxcyah":
-            h = 3
-            keep = R[:, h, h].copy()
-            R[:, h, :] = 0.0
-            R[:, :, h] = 0.0
-            R[:, h, h] = keep
+            keep = R[:, 3, 3].copy()
+            R[:, 3, :] = 0.0
+            R[:, :, 3] = 0.0
+            R[:, 3, 3] = keep
     # A detector may report a zero or singular covariance; a tiny relative floor keeps
-    # H P H^T + R invertible (it is far below any real localisation error). The centre's
-    # floor scales with the box height, not with |cx|, so that it is translation invariant
-    # (relative to |cx| it would be a 10 px standard deviation at x = 1e7 px).
-    z = _from_xyxy(boxes, fmt)
-    scale = np.abs(z)
-    scale[:, :2] = (boxes[:, 3] - boxes[:, 1])[:, None]
-    idx = np.arange(4)
-    R[:, idx, idx] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + np.finfo(np.float64).tiny
-    return _sym(R)
+    # H P H^T + R invertible (far below any real localisation error): |z| per coordinate,
+    # but the box height for cx and cy, so that it is translation invariant (relative to
+    # |cx| it would be a 10 px standard deviation at x = 1e7 px).
+    scale = np.empty((k, 4))
+    scale[:, 0] = scale[:, 1] = h
+    if fmt == "cxcyah":
+        scale[:, 2], scale[:, 3] = np.abs(w / h), np.abs(h)
+    else:
+        scale[:, 2], scale[:, 3] = np.abs(w * h), np.abs(w / h)
+    R.reshape(k, 16)[:, ::5] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + _TINY
+    out: FloatArray = 0.5 * (R + R.swapaxes(-1, -2))
+    return out
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
