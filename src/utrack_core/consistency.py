@@ -32,6 +32,7 @@ __all__ = [
     "CHI2_4DOF_MEDIAN",
     "OnlineNoiseScale",
     "SelfCalibrationConfig",
+    "nees",
     "nis",
     "solve_noise_scale",
 ]
@@ -65,6 +66,42 @@ def nis(z: FloatArray, S: FloatArray) -> FloatArray:
     sol = np.linalg.solve(S, z[..., None])[..., 0]
     out: FloatArray = np.einsum("ki,ki->k", z, sol)
     return out
+
+
+def nees(estimate: FloatArray, covariance: FloatArray, truth: FloatArray) -> FloatArray:
+    """Normalised estimation error squared ``e^T P^-1 e``, ``e = truth - estimate``, per pair.
+
+    With ground truth, the filter's *posterior* is consistent when the NEES of its state
+    estimates is chi2(m) (Bar-Shalom et al., sec. 5.4): for a tracked box, the track's
+    posterior box (xyxy, pixels) and its covariance (over ``x1, y1, x2, y2``, pixels²)
+    against the ground-truth box it matches, chi2(4).
+
+    Parameters
+    ----------
+    estimate : ndarray, shape (K, m)
+        Estimated states (e.g. :attr:`Tracks.boxes <utrack_core.tracks.Tracks.boxes>`).
+    covariance : ndarray, shape (K, m, m)
+        Their covariances, symmetric positive definite, in the squared units of `estimate`.
+    truth : ndarray, shape (K, m)
+        The true states, same units.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        ``e_k^T P_k^-1 e_k``, dimensionless.
+
+    Examples
+    --------
+    >>> nees(np.zeros((1, 2)), np.array([np.diag([1.0, 4.0])]), np.array([[1.0, 2.0]])).tolist()
+    [2.0]
+    """
+    estimate = np.asarray(estimate, dtype=np.float64)
+    truth = np.asarray(truth, dtype=np.float64)
+    if truth.shape != estimate.shape:
+        raise UtrackError(
+            f"truth must have the shape of estimate {estimate.shape}, got {truth.shape}"
+        )
+    return nis(truth - estimate, np.asarray(covariance, dtype=np.float64))
 
 
 def solve_noise_scale(

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._common import CommandError, emit_json, say
+from ._unlabelled import check_options, run_fit_unlabelled, unlabelled_args
 from .conventions import (
     RunRecord,
     check_split_frames,
@@ -43,6 +44,9 @@ EXAMPLES = """examples:
   # a whole folder (any layout: <seq>.txt, <seq>/det/det.txt, <seq>/det.txt), sizes from --gt
   utrack calibrate apply --model yolox_x.model.json --detections MOT17/dets \\
       --gt MOT17/train --output dets_cov/
+  # no labels: rescale a model to your detector's detections through the tracker
+  utrack calibrate fit --unlabelled --model yolox_x.model.json --detections my_dets/ \
+      --gt my_seqs/ --output my_dets.model.json
   # NLL, Energy Score and 95 % coverage on the held-out half
   utrack calibrate evaluate --model yolox_x.model.json --detections MOT17/dets \\
       --gt MOT17/train --split second-half
@@ -74,7 +78,7 @@ def add_parser(sub: Any) -> None:
             "(fit records its mode in the model's metadata)",
         )
 
-    def data_args(q: argparse.ArgumentParser) -> None:
+    def data_args(q: argparse.ArgumentParser, gt_required: bool = True) -> None:
         q.add_argument(
             "--detections",
             required=True,
@@ -85,11 +89,13 @@ def add_parser(sub: Any) -> None:
         )
         q.add_argument(
             "--gt",
-            required=True,
+            required=gt_required,
             type=Path,
             metavar="DIR",
             help="folder of <seq>/gt/gt.txt + <seq>/seqinfo.ini (the full sequences, e.g. "
-            "MOT17/train, when --split is a half)",
+            "MOT17/train, when --split is a half)"
+            + ("" if gt_required else "; required unless --unlabelled (then only the image "
+               "sizes are read from its seqinfo.ini files)"),
         )
         q.add_argument(
             "--split",
@@ -129,9 +135,14 @@ def add_parser(sub: Any) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    data_args(fit)
+    data_args(fit, gt_required=False)
     fit.add_argument(
-        "--output", required=True, type=Path, metavar="FILE", help="model file to write (JSON)"
+        "--output",
+        required=True,
+        type=Path,
+        metavar="PATH",
+        help="model file to write (JSON); with --unlabelled and no --model, the rescaled "
+        "detections (a utrack-detections file, or a folder for a folder input)",
     )
     fit.add_argument(
         "--kind",
@@ -147,6 +158,7 @@ def add_parser(sub: Any) -> None:
         help="ridge penalty of the heteroscedastic regressions (default 0.001)",
     )
     fit.add_argument("--overwrite", action="store_true", help="replace an existing --output")
+    unlabelled_args(fit)
     fit.set_defaults(func=run_fit)
 
     app = acts.add_parser(
@@ -291,6 +303,9 @@ def run_fit(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate fit``."""
     from ..calibration import ConstantCovarianceModel, SizeProportionalModel, fit_model
 
+    check_options(args)
+    if args.unlabelled:
+        return run_fit_unlabelled(args)
     prepare_output_file(args.output, overwrite=args.overwrite)
     data = _collect(args)[0]
     if args.kind == "heteroscedastic":
