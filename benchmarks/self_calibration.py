@@ -21,7 +21,19 @@ builds them:
 3.357, mean 4) and ``z^T R^-1 z`` of the confident matches (score > 0.6, IoU >= 0.5 with
 the prediction) the estimator sees, and the scale each sequence ends with.
 ``--part track``: HOTA / IDF1 / MOTA / FP / FN / IDs (TrackEval, rules as
-calibrated_variant.py). Nothing is random (no seed is used).
+calibrated_variant.py).
+``--part unlabelled``: the offline fit of ``utrack calibrate fit --unlabelled``
+(:func:`utrack_core.calibration.unlabelled.fit_unlabelled_scale`, both statistics) on each
+set's detections, against the scale the labelled fit implies (1 for the LOO and in-domain
+models; for MOT15 with the MOT17 model, the geometric-mean ratio ``(det R_in / det R_17)^(1/4)``
+of the in-domain to the MOT17 covariances over the confident detections), and tracking with
+the covariances times the unlabelled ``c`` (what ``calibrate apply`` gives with the rescaled
+model: the scaled model's covariances are the model's times ``c``).
+``--part nees``: NEES ``e^T P^-1 e`` (:func:`utrack_core.consistency.nees`) of the tracks
+updated in a frame (posterior xyxy box and covariance) against the ground-truth box they match
+(IoU >= 0.5, Hungarian; MOT17 pedestrians, MOT15 non-ignored rows), chi2(4), for the
+covariances as given, both online scales and the unlabelled scale.
+Parts combine with commas (``--part unlabelled,nees``). Nothing is random (no seed is used).
 """
 
 from __future__ import annotations
@@ -47,8 +59,18 @@ from calibrated_variant import (
 )
 
 from utrack_core import consistency
-from utrack_core.consistency import OnlineNoiseScale, SelfCalibrationConfig, nis
-from utrack_core.io import read_detections, read_seqinfo, write_detections
+from utrack_core.boxes import box_iou
+from utrack_core.calibration.unlabelled import fit_unlabelled_scale
+from utrack_core.consistency import OnlineNoiseScale, SelfCalibrationConfig, nees, nis
+from utrack_core.errors import UtrackError
+from utrack_core.io import (
+    iter_frames,
+    read_detections,
+    read_mot_ground_truth,
+    read_seqinfo,
+    write_detections,
+)
+from utrack_core.matching import linear_sum_assignment_numpy
 from utrack_core.presets import uncertaintytrack
 from utrack_core.runner import build_tracker
 
@@ -126,12 +148,18 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/results/self_calibration"))
-    p.add_argument("--part", choices=["all", "nis", "track"], default="all")
+    p.add_argument("--part", default="all",
+                   help="comma list of nis, track, unlabelled, nees (all: every part)")
     p.add_argument("--sets", default="mot17,mot15,mot15-indomain")
     p.add_argument("--workers", type=int, default=1, help="rows scored in parallel")
     p.add_argument("--pets-detections", type=Path, default=None,
                    help="the pets09-person detection file of frames 399-795 (set pets09)")
     args = p.parse_args(argv)
+    parts = set(args.part.split(","))
+    if parts - {"all", *PARTS}:
+        p.error(f"--part: unknown {sorted(parts - {'all', *PARTS})}; choose from {PARTS}")
+    if "all" in parts:
+        parts = set(PARTS)
     for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):
         if not need.is_dir():
             print(f"needs {need} (the team's shared data)", file=sys.stderr)
@@ -155,10 +183,10 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.sets.split(","):
             make, min_area, bench = makers[name]
             dets, gt, names = make(args.data, Path(tmp_s))
-            if args.part in ("all", "nis"):
+            if "nis" in parts:
                 print(f"\n{name}: NIS of the confident matches, calibrated ByteTrack")
                 res[f"{name} nis"] = _nis_part(dets, gt, names, min_area)
-            if args.part in ("all", "track"):
+            if "track" in parts:
                 print(f"\n{name}: tracking")
                 jobs = [("bytetrack", lab, cfg if sc is None else _with(cfg, sc), dets, gt,
                          names, min_area, bench) for lab, cfg, sc in _configs()]
@@ -169,10 +197,131 @@ def main(argv: list[str] | None = None) -> int:
                 res[f"{name} track"] = recs
                 print(table(["row", *COLUMNS], [[r["label"], *[r[k] for k in COLUMNS]]
                                                 for r in recs]))
+            if parts & {"unlabelled", "nees"}:
+                seqs = _load(dets, gt, names)
+                fits = _unlabelled_fits(seqs)
+                res[f"{name} unlabelled"] = fits
+                if name == "mot15":  # the labelled reference: MOT15's own (in-domain) models
+                    ind, _, _ = _mot15_indomain_data(args.data, Path(tmp_s) / "ref")
+                    fits["labelled scale"] = _labelled_ratio(dets, ind, names)
+                    print(f"  labelled (in-domain / MOT17 model) scale {fits['labelled scale']:.3f}")
+                    print("  the same fit on the in-domain covariances:")
+                    ind_seqs = _load(ind, gt, names)
+                    fits["in-domain"] = _unlabelled_fits(ind_seqs)
+                c = fits["measurement"]["scale"]
+            if "unlabelled" in parts:
+                scaled = _scaled_copy(dets, names, c, Path(tmp_s) / f"{name}_scaled")
+                cal = uncertaintytrack("bytetrack", variant="calibrated")
+                jobs = [("bytetrack", "fixed (as given)", cal, dets, gt, names, min_area, bench),
+                        ("bytetrack", f"unlabelled c = {c:.3g}", cal, scaled, gt, names,
+                         min_area, bench)]
+                if name == "mot15":
+                    jobs.append(("bytetrack", "in-domain labelled models", cal, ind, gt, names,
+                                 min_area, bench))
+                recs = _run(jobs, args.workers)
+                res[f"{name} unlabelled track"] = recs
+                print(table(["row", *COLUMNS], [[r["label"], *[r[k] for k in COLUMNS]]
+                                                for r in recs]))
+            if "nees" in parts:
+                print(f"\n{name}: NEES of the matched track states")
+                res[f"{name} nees"] = _nees_part(seqs, gt, names, c, ind_seqs if (
+                    name == "mot15") else None)  # fmt: skip
     save_json(args.output / "results.json", {"environment": env, "results": res,
                                              "seconds": time.perf_counter() - start})
     print(f"total {time.perf_counter() - start:.0f} s")
     return 0
+
+
+PARTS = ("nis", "track", "unlabelled", "nees")
+
+
+def _load(dets: Path, gt: Path, names: list[str]) -> list[list[tuple[int, Any]]]:
+    """Every sequence's frames 1..seqLength (empty ones included), as the fit reads them."""
+    return [list(iter_frames(read_detections(dets / f"{seq}.txt"), 1,
+                             read_seqinfo(gt / seq / "seqinfo.ini").seq_length,
+                             with_covariances=True)) for seq in names]
+
+
+def _unlabelled_fits(seqs: list[Any]) -> dict[str, Any]:
+    """`fit_unlabelled_scale` with both statistics (a statistic at its bound is recorded)."""
+    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    out: dict[str, Any] = {}
+    for stat in ("measurement", "innovation"):
+        t = time.perf_counter()
+        try:
+            fit = fit_unlabelled_scale(cal, seqs, selfcal=SelfCalibrationConfig(statistic=stat))
+            out[stat] = fit.to_dict()
+        except UtrackError as exc:
+            out[stat] = {"error": str(exc), "scale": None}
+        print(f"  unlabelled, {stat}: {out[stat]} ({time.perf_counter() - t:.0f} s)", flush=True)
+    return out
+
+
+def _labelled_ratio(dets: Path, reference: Path, names: list[str]) -> float:
+    """Geometric mean of ``(det R_ref / det R)^(1/4)`` over the detections scoring > 0.6."""
+    logs = []
+    for seq in names:
+        ref = dict(read_detections(reference / f"{seq}.txt"))
+        for f, d in read_detections(dets / f"{seq}.txt"):
+            keep = d.scores > 0.6
+            a, b = d.covariances[keep], ref[f].covariances[keep]
+            logs.append((np.linalg.slogdet(b)[1] - np.linalg.slogdet(a)[1]) / 4)
+    return float(np.exp(np.mean(np.concatenate(logs))))
+
+
+def _scaled_copy(dets: Path, names: list[str], c: float, out: Path) -> Path:
+    """`dets` with every covariance times `c` (as the rescaled model gives them)."""
+    out.mkdir(parents=True)
+    for seq in names:
+        write_detections(out / f"{seq}.txt", [(f, d.with_covariances(d.covariances * c))
+                                               for f, d in read_detections(dets / f"{seq}.txt")],
+                         covariances=True)
+    return out
+
+
+def _nees_part(seqs: list[Any], gt: Path, names: list[str], c: float,
+               reference: list[Any] | None) -> list[dict[str, Any]]:
+    """NEES of the updated tracks against their IoU >= 0.5 ground truth, per R scale."""
+    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    rows = [("fixed (as given)", cal, 1.0, seqs),
+            ("online, innovation NIS", _configs()[1][1], 1.0, seqs),
+            ("online, measurement NIS", _with(cal, SelfCalibrationConfig(
+                statistic="measurement")), 1.0, seqs),
+            (f"unlabelled c = {c:.3g}", cal, c, seqs)]
+    if reference is not None:
+        rows.append(("in-domain labelled models", cal, 1.0, reference))
+    out = []
+    for label, cfg, scale, sequences in rows:
+        values = []
+        for frames, seq in zip(sequences, names, strict=True):
+            truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+            tracker = build_tracker(cfg)
+            for f, d in frames:
+                tracks = tracker.update(d if scale == 1.0 or d.covariances is None
+                                        else d.with_covariances(d.covariances * scale))
+                values.append(_frame_nees(tracks, truth.get(f)))
+        e = np.concatenate(values)
+        row = {"row": label, "pairs": len(e), "NEES median": float(np.median(e)),
+               "NEES mean": float(e.mean()), "share NEES < 3.357": float((e < 3.357).mean())}
+        print("  " + " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                              for k, v in row.items()), flush=True)
+        out.append(row)
+    return out
+
+
+def _frame_nees(tracks: Any, truth: Any) -> Any:
+    """NEES of one frame's updated tracks matched to its targets at IoU >= 0.5."""
+    upd = tracks.detection_index >= 0
+    if truth is None or not upd.any():
+        return np.zeros(0)
+    target = (truth.scores > 0) & ((truth.labels == 1) | (truth.labels == -1))
+    gboxes, boxes, covs = truth.boxes[target], tracks.boxes[upd], tracks.covariances[upd]
+    if not len(gboxes):
+        return np.zeros(0)
+    iou = box_iou(boxes, gboxes)
+    r, k = linear_sum_assignment_numpy(-iou)
+    ok = iou[r, k] >= 0.5
+    return nees(boxes[r[ok]], covs[r[ok]], gboxes[k[ok]])
 
 
 def _with(cfg: Any, sc: SelfCalibrationConfig) -> Any:

@@ -79,7 +79,7 @@ def test_too_few_matches_and_missing_covariances_are_errors() -> None:
     with pytest.raises(UtrackError, match="measurement_noise 'jacobian' or 'released'"):
         fit_unlabelled_scale(baseline("bytetrack"), [stream(1.0)])
     with pytest.raises(UtrackError, match=r"runs ByteTrack .* got a OCSORTConfig"):
-        fit_unlabelled_scale(uncertaintytrack("ocsort"), [stream(1.0)])  # type: ignore[arg-type]
+        fit_unlabelled_scale(uncertaintytrack("ocsort"), [stream(1.0)])
 
 
 def test_scale_model_multiplies_every_covariance() -> None:

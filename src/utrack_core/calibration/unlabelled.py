@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .._typing import FloatArray
-from ..config import ByteTrackConfig
+from ..config import ByteTrackConfig, OCSORTConfig
 from ..consistency import OnlineNoiseScale, SelfCalibrationConfig, nis, solve_noise_scale
 from ..detections import Detections
 from ..errors import UtrackError
@@ -126,11 +126,6 @@ def _median_scale(
 
 
 def _check_inputs(config: ByteTrackConfig, sequences: Sequence[Frames]) -> None:
-    if not isinstance(config, ByteTrackConfig):
-        raise UtrackError(
-            f"the unlabelled fit runs ByteTrack (the tracker with the online scale), got a "
-            f"{type(config).__name__}"
-        )
     mode = config.uncertainty.measurement_noise
     if mode not in ("jacobian", "released"):
         raise UtrackError(
@@ -147,7 +142,7 @@ def _check_inputs(config: ByteTrackConfig, sequences: Sequence[Frames]) -> None:
 
 
 def fit_unlabelled_scale(
-    config: ByteTrackConfig,
+    config: ByteTrackConfig | OCSORTConfig,
     sequences: Sequence[Frames],
     *,
     selfcal: SelfCalibrationConfig | None = None,
@@ -160,7 +155,7 @@ def fit_unlabelled_scale(
     Parameters
     ----------
     config : ByteTrackConfig
-        The tracker, with ``uncertainty.measurement_noise`` ``"jacobian"`` or ``"released"``
+        The tracker (an OCSORTConfig is refused: OC-SORT has no covariance_scale hook), with ``uncertainty.measurement_noise`` ``"jacobian"`` or ``"released"``
         (e.g. ``uncertaintytrack("bytetrack", variant="calibrated")``); its
         ``covariance_scale`` is ignored (the fit probes the matches itself).
     sequences : sequence of sequences of (int, Detections)
@@ -169,7 +164,8 @@ def fit_unlabelled_scale(
     selfcal : SelfCalibrationConfig, keyword-only, optional
         Selection rule, target, bounds and statistic, as for the online estimator.
     max_passes : int, keyword-only
-        Tracker runs at most (each with the covariances times the current ``c``).
+        Tracker runs at most (each with the covariances times the current ``c``; with
+        ``"innovation"`` each pass takes half its step in ``log c``, as the prior moves too).
     tolerance : float, keyword-only
         Stop when a pass changes ``c`` by less than this factor (0.02: 2 %).
     min_matches : int, keyword-only
@@ -190,6 +186,11 @@ def fit_unlabelled_scale(
     cfg = SelfCalibrationConfig() if selfcal is None else selfcal
     if max_passes < 1 or not tolerance > 0:
         raise UtrackError(f"need max_passes >= 1 and tolerance > 0, got {max_passes}, {tolerance}")
+    if not isinstance(config, ByteTrackConfig):
+        raise UtrackError(
+            f"the unlabelled fit runs ByteTrack (the tracker with the online scale), got a "
+            f"{type(config).__name__}"
+        )
     _check_inputs(config, sequences)
     config = dataclasses.replace(
         config, uncertainty=dataclasses.replace(config.uncertainty, covariance_scale="fixed")

@@ -45,7 +45,7 @@ EXAMPLES = """examples:
   utrack calibrate apply --model yolox_x.model.json --detections MOT17/dets \\
       --gt MOT17/train --output dets_cov/
   # no labels: rescale a model to your detector's detections through the tracker
-  utrack calibrate fit --unlabelled --model yolox_x.model.json --detections my_dets/ \
+  utrack calibrate fit --unlabelled --model yolox_x.model.json --detections my_dets/ \\
       --gt my_seqs/ --output my_dets.model.json
   # NLL, Energy Score and 95 % coverage on the held-out half
   utrack calibrate evaluate --model yolox_x.model.json --detections MOT17/dets \\
