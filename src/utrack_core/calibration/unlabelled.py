@@ -155,8 +155,8 @@ def fit_unlabelled_scale(
     Parameters
     ----------
     config : ByteTrackConfig
-        The tracker (an OCSORTConfig is refused: OC-SORT has no covariance_scale hook), with ``uncertainty.measurement_noise`` ``"jacobian"`` or ``"released"``
-        (e.g. ``uncertaintytrack("bytetrack", variant="calibrated")``); its
+        The tracker, with ``uncertainty.measurement_noise`` ``"jacobian"`` or ``"released"``
+        (an OCSORTConfig is refused: OC-SORT has no covariance_scale hook; e.g. ``uncertaintytrack("bytetrack", variant="calibrated")``); its
         ``covariance_scale`` is ignored (the fit probes the matches itself).
     sequences : sequence of sequences of (int, Detections)
         Each sequence's frames in increasing order (as :func:`~utrack_core.io.iter_frames`

@@ -17,10 +17,14 @@ from ._common import CommandError, emit_json, say
 from .conventions import file_digest, prepare_output_dir, prepare_output_file
 
 #: Defaults of the labelled-only options of ``fit``, refused when changed with --unlabelled.
-LABELLED_ONLY: dict[str, Any] = {"split": "all", "iou": 0.5, "kind": "heteroscedastic", "ridge": 1e-3}
+LABELLED_ONLY: dict[str, Any] = {
+    "split": "all", "iou": 0.5, "kind": "heteroscedastic", "ridge": 1e-3
+}
 #: Defaults of the --unlabelled-only options, refused when changed without it.
-UNLABELLED_ONLY: dict[str, Any] = {"model": None, "image_size": None, "seqinfo": None, "tracker": "ut-bytetrack",
-                   "variant": "calibrated", "set": [], "statistic": "measurement"}  # fmt: skip
+UNLABELLED_ONLY: dict[str, Any] = {
+    "model": None, "image_size": None, "seqinfo": None, "tracker": "ut-bytetrack",
+    "variant": "calibrated", "set": [], "statistic": "measurement",
+}
 
 
 def unlabelled_args(q: argparse.ArgumentParser) -> None:
