@@ -156,7 +156,8 @@ def fit_unlabelled_scale(
     ----------
     config : ByteTrackConfig
         The tracker, with ``uncertainty.measurement_noise`` ``"jacobian"`` or ``"released"``
-        (an OCSORTConfig is refused: OC-SORT has no covariance_scale hook; e.g. ``uncertaintytrack("bytetrack", variant="calibrated")``); its
+        (e.g. ``uncertaintytrack("bytetrack", variant="calibrated")``; an OCSORTConfig is
+        refused: OC-SORT has no covariance_scale hook); its
         ``covariance_scale`` is ignored (the fit probes the matches itself).
     sequences : sequence of sequences of (int, Detections)
         Each sequence's frames in increasing order (as :func:`~utrack_core.io.iter_frames`
