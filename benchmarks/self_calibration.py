@@ -202,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                 fits = _unlabelled_fits(seqs)
                 res[f"{name} unlabelled"] = fits
                 if name == "mot15":  # the labelled reference: MOT15's own (in-domain) models
+                    (Path(tmp_s) / "ref").mkdir()
                     ind, _, _ = _mot15_indomain_data(args.data, Path(tmp_s) / "ref")
                     fits["labelled scale"] = _labelled_ratio(dets, ind, names)
                     print(f"  labelled (in-domain / MOT17 model) scale {fits['labelled scale']:.3f}")
