@@ -176,6 +176,25 @@ class UncertaintyConfig:
         covariance model fitted on another detector, or an over- or under-confident
         probabilistic detector (docs/calibration.md). ByteTrack with
         ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
+    refind_gate : float or None
+        Occlusion (docs/occlusion.md): a last association stage between the tracks left
+        unmatched and the high-score detections left over, by the squared Mahalanobis
+        distance under ``H P H^T + R_det`` of the track's *prediction*, whose ``P`` grows
+        with every unobserved frame; pairs above this gate (e.g. ``CHI2_4DOF_95``) are
+        forbidden. None: off.
+    birth_suppression_gate : float or None
+        Occlusion: a high-score detection left over inside some track's ellipse
+        (squared Mahalanobis distance at most this, same ``S`` as `refind_gate`) starts
+        no track in this frame. The tracks: tracked and lost (ByteTrack's pool), every
+        live track (OC-SORT). None: off.
+    unobserved_velocity_damping : float or None
+        Occlusion: before each prediction, the velocities of tracks not observed in the
+        previous frame are multiplied by this once per frame (0 freezes them; None: off).
+        The covariance is left to grow.
+    freeze_unobserved_size : bool
+        Occlusion: zero the size velocities (ByteTrack's aspect and height rates, which
+        already zeroes the height rate of lost tracks; SORT's area rate) of tracks not
+        observed in the previous frame.
     """
 
     measurement_noise: TrackerMeasurementNoise = "fixed"
@@ -199,6 +218,10 @@ class UncertaintyConfig:
     uncertain_birth_hits: int | None = None
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
+    refind_gate: float | None = None
+    birth_suppression_gate: float | None = None
+    unobserved_velocity_damping: float | None = None
+    freeze_unobserved_size: bool = False
 
     def __post_init__(self) -> None:
         if self.covariance_scale not in ("fixed", "online", "online_measurement"):
@@ -259,9 +282,18 @@ class UncertaintyConfig:
         gate = self.mahalanobis_gate
         if gate is not None and not (_is_number(gate) and gate > 0):
             raise UtrackError(f"mahalanobis_gate must be positive or None, got {gate!r}")
+        for name in ("refind_gate", "birth_suppression_gate"):
+            gate = getattr(self, name)
+            if gate is not None and not (_is_number(gate) and math.isfinite(gate) and gate > 0):
+                raise UtrackError(f"{name} must be a finite positive number or None, got {gate!r}")
+        damp = self.unobserved_velocity_damping
+        if damp is not None and not (_is_number(damp) and 0.0 <= damp <= 1.0):
+            raise UtrackError(
+                f"unobserved_velocity_damping must lie in [0, 1] or None, got {damp!r}"
+            )
         for name in (
             "ellipse_filter", "relaxation", "relaxation_score_weighted", "greedy_matching",
-            "births_from_relaxed_boxes",
+            "births_from_relaxed_boxes", "freeze_unobserved_size",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -277,6 +309,10 @@ class UncertaintyConfig:
             or self.births_from_relaxed_boxes
             or self.birth_max_uncertainty is not None
             or self.ocsort_motion_noise == "xyah"
+            or self.refind_gate is not None
+            or self.birth_suppression_gate is not None
+            or self.unobserved_velocity_damping is not None
+            or self.freeze_unobserved_size
         )
 
     def inactive_fields(self, tracker: Literal["bytetrack", "ocsort"]) -> dict[str, str]:

@@ -39,7 +39,7 @@ from ..matching import _Pairs as Pairs
 from ..matching import _round_cost, _round_pairs
 from ..matching import _solve_augment as solve_augment
 from ..tracks import Tracks
-from . import _cmc, _common, _fastkf_block, _np_track, _selfcal
+from . import _cmc, _common, _fastkf_block, _np_track, _occlusion, _selfcal
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -168,6 +168,11 @@ class ByteTrack:
     ) -> None:
         """Predict tracked-confirmed and lost rows (mask `pool`, None = all); lost with vh = 0."""
         s.mean[n_tracked:, 7] = 0.0
+        unc = self.config.uncertainty
+        if unc.unobserved_velocity_damping is not None or unc.freeze_unobserved_size:
+            _occlusion.damp_velocity(s.mean, slice(n_tracked, None),
+                                     unc.unobserved_velocity_damping,
+                                     unc.freeze_unobserved_size, gap)
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
     def _measurement_noise(
@@ -218,6 +223,14 @@ class ByteTrack:
         fake[:, :4] = _np_track.det_xyah(dets.boxes.take(det_idx, 0))
         return self.motion.fixed_measurement_noise(fake)
 
+    def _gate_terms(
+        self, rows: IntArray, dets: Detections, cols: IntArray
+    ) -> tuple[Gaussian, FloatArray, FloatArray]:
+        """Store `rows` projected (H P H^T), detections `cols` as ``[cx, cy, a, h]``, their R."""
+        s = self._store
+        proj = project(Gaussian(s.mean.take(rows, 0), s.cov.take(rows, 0)), self.motion.H)
+        return proj, _np_track.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
+
     def _round(
         self,
         rel: FloatArray | Pairs,
@@ -266,11 +279,7 @@ class ByteTrack:
             same = self._store.label[rows][:, None] == dets.labels[cols][None, :]
             cost = np.where(same, cost, np.inf)
         if gate is not None:
-            s = self._store
-            proj = project(Gaussian(s.mean.take(rows, 0), s.cov.take(rows, 0)), self.motion.H)
-            d2 = mahalanobis_sq(
-                proj, _np_track.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
-            )
+            d2 = mahalanobis_sq(*self._gate_terms(rows, dets, cols))
             cost = np.where(d2 <= gate, cost, np.inf)
         return solve_augment(cost, max_cost, self._solver)
 
@@ -444,6 +453,25 @@ class ByteTrack:
                 newly_lost = newly_lost[~rescued[newly_lost]]
                 refind_relaxed = rows[rows >= T_tr]
                 rem_high = rem_high[~_take(n_det, cols)[rem_high]]
+
+        # Occlusion (docs/occlusion.md): re-find by the grown covariance, hold births back.
+        if unc.refind_gate is not None and len(rem_high):
+            lost_now = still_lost[~_take(n_old, refind_relaxed)[still_lost]]
+            cand = np.concatenate([newly_lost, lost_now])  # ascending
+            same = None if not cfg.class_aware else (
+                s.label[cand][:, None] == dets.labels[rem_high][None, :])
+            m5 = _occlusion.refind(*self._gate_terms(cand, dets, rem_high), unc.refind_gate,
+                                   self._solver, same)
+            rows, cols = cand[m5[:, 0]], rem_high[m5[:, 1]]
+            upd_rows.append(rows)
+            upd_dets.append(cols)
+            newly_lost = newly_lost[~_take(n_old, rows)[newly_lost]]
+            refind_relaxed = np.concatenate([refind_relaxed, rows[rows >= T_tr]])
+            rem_high = rem_high[~_take(n_det, cols)[rem_high]]
+        if unc.birth_suppression_gate is not None and len(rem_high):
+            held = _occlusion.inside_any(*self._gate_terms(pool, dets, rem_high),
+                                         unc.birth_suppression_gate)
+            rem_high = rem_high[~held]
 
         # Batched Kalman update of every matched track.
         rows_all = np.concatenate(upd_rows)

@@ -38,7 +38,7 @@ from ..matching import _best_solver as best_solver
 from ..matching import _iou_pairs as iou_pairs
 from ..matching import _solve_full as solve_full
 from ..tracks import Tracks
-from . import _cmc, _common, _np_track
+from . import _cmc, _common, _np_track, _occlusion
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -355,6 +355,11 @@ class OCSORT:
 
     def _predict(self, s: TrackStore, gap: int) -> None:
         """Predict every row `gap` frames; per-row Q unless the motion noise is SORT's."""
+        unc = self.config.uncertainty
+        if unc.unobserved_velocity_damping is not None or unc.freeze_unobserved_size:
+            _occlusion.damp_velocity(s.mean, np.flatnonzero(s.time_since_update > 0),
+                                     unc.unobserved_velocity_damping,
+                                     unc.freeze_unobserved_size, gap)
         if self._xyah:
             self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, None)
             return
@@ -432,25 +437,32 @@ class OCSORT:
         if cfg.class_aware:
             mask = dets.labels[det_idx][:, None] == labels[None, :]
         if gate is not None and len(det_idx) and len(labels):
-            mean = s.mean if trk_rows is None else s.mean[trk_rows]
-            cov = s.cov if trk_rows is None else s.cov[trk_rows]
-            H = self.motion_xyah.H if self._xyah else self.motion.H
-            proj = project(Gaussian(mean, cov), H)
-            z = self._to_z(dets.boxes[det_idx])
-            if dets.covariances is not None:
-                mode = cfg.uncertainty.measurement_noise
-                R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx],
-                                      "cxcyah" if self._xyah else "cxcysr",
-                                      mode if mode in ("jacobian", "released") else "jacobian")
-            elif self._xyah:
-                fake = np.zeros((len(det_idx), 8))
-                fake[:, :4] = z
-                R = self.motion_xyah.fixed_measurement_noise(fake)
-            else:
-                R = self._fixed_R(len(det_idx))
-            g = (mahalanobis_sq(proj, z, R) <= gate).T
+            g = (mahalanobis_sq(*self._gate_terms(s, dets, det_idx, trk_rows)) <= gate).T
             mask = g if mask is None else (mask & g)
         return mask
+
+    def _gate_terms(
+        self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_rows: IntArray | None
+    ) -> tuple[Gaussian, FloatArray, FloatArray]:
+        """Tracks `trk_rows` (None: all) projected, detections `det_idx` as z, their R."""
+        cfg = self.config
+        mean = s.mean if trk_rows is None else s.mean[trk_rows]
+        cov = s.cov if trk_rows is None else s.cov[trk_rows]
+        H = self.motion_xyah.H if self._xyah else self.motion.H
+        proj = project(Gaussian(mean, cov), H)
+        z = self._to_z(dets.boxes[det_idx])
+        if dets.covariances is not None:
+            mode = cfg.uncertainty.measurement_noise
+            R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx],
+                                  "cxcyah" if self._xyah else "cxcysr",
+                                  mode if mode in ("jacobian", "released") else "jacobian")
+        elif self._xyah:
+            fake = np.zeros((len(det_idx), 8))
+            fake[:, :4] = z
+            R = self.motion_xyah.fixed_measurement_noise(fake)
+        else:
+            R = self._fixed_R(len(det_idx))
+        return proj, z, R
 
     def _iou_rematch(
         self,
@@ -628,6 +640,18 @@ class OCSORT:
                 um_t = um_t[~_mask(len(s), rows)[um_t]]
                 um_d = um_d[~_mask(len(dets), cols)[high[um_d]]]
 
+        # Occlusion (docs/occlusion.md): re-find by the grown covariance.
+        if unc.refind_gate is not None and len(um_t) and len(um_d):
+            left = high[um_d]
+            same = None if not cfg.class_aware else (
+                s.label[um_t][:, None] == dets.labels[left][None, :])
+            m5 = _occlusion.refind(*self._gate_terms(s, dets, left, um_t), unc.refind_gate,
+                                   self._solver, same)
+            obs_rows.append(um_t[m5[:, 0]])
+            obs_dets.append(left[m5[:, 1]])
+            um_t = um_t[~_mask(len(um_t), m5[:, 0])]
+            um_d = um_d[~_mask(len(um_d), m5[:, 1])]
+
         # Every match of the frame in one batch (the stages matched disjoint tracks).
         self._observe(s, np.concatenate(obs_rows), dets, np.concatenate(obs_dets))
         self._miss(s, um_t)
@@ -636,6 +660,9 @@ class OCSORT:
         births = high[um_d]
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
             births = births[self._ratio[births] <= unc.birth_max_uncertainty]
+        if unc.birth_suppression_gate is not None and len(births) and len(s):
+            births = births[~_occlusion.inside_any(*self._gate_terms(s, dets, births, None),
+                                                   unc.birth_suppression_gate)]
         if len(births):
             s = s.concat(self._births(s, dets, births))
 

@@ -1,0 +1,72 @@
+"""Occlusion handling with the track's grown covariance (issue #27; docs/occlusion.md).
+
+Three opt-in mechanisms shared by ByteTrack and OC-SORT, all driven by the squared
+Mahalanobis distance ``d2 = (z - H x)^T (H P H^T + R)^-1 (z - H x)`` between a track's
+prediction (whose ``P`` grows with every unobserved frame) and a detection:
+
+- :func:`refind`: a last association stage between unmatched tracks and unmatched
+  high-score detections, by ``d2`` under a chi-square gate: an occluded person walking
+  on is re-found by its own track even when the IoU with the prediction is zero.
+- :func:`inside_any`: which birth candidates lie inside some track's ellipse (held back:
+  the track, not a new id, should take them).
+- :func:`damp_velocity`: damp (or freeze) the velocities of unobserved tracks before the
+  prediction, so that a lost track does not drift away or grow with a stale velocity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._typing import BoolArray, FloatArray, IntArray
+from ..kalman import Gaussian, mahalanobis_sq
+from ..matching import _solve_augment as solve_augment
+
+__all__ = ["damp_velocity", "inside_any", "refind"]
+
+
+def refind(
+    proj: Gaussian,
+    z: FloatArray,
+    R: FloatArray,
+    gate: float,
+    solver: str,
+    same_label: BoolArray | None = None,
+) -> IntArray:
+    """(track, detection) pairs (K, 2) minimising ``d2``, every pair with ``d2 < gate``.
+
+    `proj` holds the tracks' predictions in measurement space (T, m) / (T, m, m), `z`
+    (D, m) the detections and `R` (D, m, m) their noise; `same_label` (T, D) forbids
+    pairs of different classes. Leaving a track or a detection unmatched costs half the
+    gate, so any pair inside it is taken unless a better assignment competes for it.
+    """
+    if len(z) == 0 or len(proj.mean) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    d2 = mahalanobis_sq(proj, z, R)
+    cost = np.where(d2 < gate, d2, np.inf)
+    if same_label is not None:
+        cost = np.where(same_label, cost, np.inf)
+    return solve_augment(cost, gate, solver)
+
+
+def inside_any(proj: Gaussian, z: FloatArray, R: FloatArray, gate: float) -> BoolArray:
+    """(D,) whether each detection lies within ``d2 <= gate`` of some track in `proj`."""
+    if len(z) == 0 or len(proj.mean) == 0:
+        return np.zeros(len(z), dtype=bool)
+    return np.asarray((mahalanobis_sq(proj, z, R) <= gate).any(axis=0))
+
+
+def damp_velocity(
+    mean: FloatArray, rows: IntArray | slice, factor: float | None, freeze_size: bool, gap: int
+) -> None:
+    """Damp the velocities of the unobserved `rows` of `mean` in place before a `gap`-frame step.
+
+    Both state layouts keep the velocities in columns 4 onwards and the size velocities
+    in columns 6 onwards (``[cx, cy, a, h, vx, vy, va, vh]``, SORT's
+    ``[cx, cy, s, r, vx, vy, vs]``). `factor` multiplies every velocity once per frame
+    (0: freeze; None: leave them); `freeze_size` zeroes the size velocities. Only the
+    mean changes: the covariance keeps growing, which is what :func:`refind` uses.
+    """
+    if factor is not None:
+        mean[rows, 4:] *= factor**gap
+    if freeze_size:
+        mean[rows, 6:] = 0.0

@@ -1,0 +1,212 @@
+"""The occlusion mechanisms (issue #27 part 2, docs/occlusion.md) on hand-built scenes."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from utrack_core import Detections
+from utrack_core.config import UncertaintyConfig
+from utrack_core.costs import CHI2_4DOF_95
+from utrack_core.errors import UtrackError
+from utrack_core.presets import baseline, uncertaintytrack
+from utrack_core.trackers import OCSORT, ByteTrack
+
+BOX = np.array([100.0, 100.0, 150.0, 250.0])  # w = 50, h = 150: the occluded person
+FAR = np.array([600.0, 100.0, 650.0, 250.0])  # a second person, always visible
+
+
+def tracker(kind: str, **unc: Any) -> ByteTrack | OCSORT:
+    cfg = dataclasses.replace(baseline(kind), uncertainty=UncertaintyConfig(**unc))  # type: ignore[call-overload]
+    if kind == "ocsort":
+        return OCSORT(dataclasses.replace(cfg, min_hits=1))
+    return ByteTrack(cfg)
+
+
+def frame(*boxes: np.ndarray) -> Detections:
+    return Detections(boxes=np.array(boxes), scores=np.full(len(boxes), 0.9))
+
+
+def occlusion_ids(tr: ByteTrack | OCSORT, n_occluded: int, dx: float) -> list[int]:
+    """Ids output two frames after a still person reappears `dx` px right of where it hid.
+
+    The person is seen on 10 frames, hidden for `n_occluded` (the other person stays in
+    view, so the frames are not empty), then seen twice at the new place.
+    """
+    for _ in range(10):
+        tr.update(frame(BOX, FAR))
+    for _ in range(n_occluded):
+        tr.update(frame(FAR))
+    back = BOX + np.array([dx, 0.0, dx, 0.0])
+    tr.update(frame(back, FAR))
+    return sorted(tr.update(frame(back, FAR)).ids.tolist())
+
+
+# ------------------------------------------------------------ re-find stage
+
+
+@pytest.mark.parametrize("n_occluded", [3, 8, 15])
+def test_bytetrack_refinds_an_occluded_track_with_its_own_id(n_occluded: int) -> None:
+    # 50 px: IoU 0 with the prediction, so BYTE's IoU rounds cannot re-find it
+    assert occlusion_ids(tracker("bytetrack"), n_occluded, 50.0) == [2, 3]  # a new id
+    refind = tracker("bytetrack", refind_gate=CHI2_4DOF_95)
+    assert occlusion_ids(refind, n_occluded, 50.0) == [1, 2]
+
+
+def test_refind_gate_still_rejects_what_lies_outside_the_ellipse() -> None:
+    # 3 frames hidden: 80 px is beyond the grown covariance's 95 % gate
+    refind = tracker("bytetrack", refind_gate=CHI2_4DOF_95)
+    assert occlusion_ids(refind, 3, 80.0) == [2, 3]
+
+
+def test_ocsort_refind_needs_a_covariance_in_pixels() -> None:
+    # SORT's filter (R = 1 px^2) grows its P slowly: 30 px is re-found only after long
+    assert occlusion_ids(tracker("ocsort", refind_gate=CHI2_4DOF_95), 8, 30.0) == [2, 3]
+    assert occlusion_ids(tracker("ocsort", refind_gate=CHI2_4DOF_95), 25, 30.0) == [1, 2]
+    assert occlusion_ids(tracker("ocsort"), 25, 30.0) == [2, 3]
+    # ByteTrack's motion model in OC-SORT: re-found after 8 frames as in ByteTrack
+    xyah = {"ocsort_motion_noise": "xyah"}
+    assert occlusion_ids(tracker("ocsort", **xyah), 8, 30.0) == [2, 3]
+    assert occlusion_ids(tracker("ocsort", refind_gate=CHI2_4DOF_95, **xyah), 8, 30.0) == [1, 2]
+
+
+# ------------------------------------------------------------ birth hold-back
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_a_birth_inside_a_live_tracks_ellipse_is_held_back(kind: str) -> None:
+    # A duplicate box, inside the ellipse: SORT's covariance (R = 1 px^2) is much tighter
+    shift = 8.0 if kind == "bytetrack" else 1.5
+    dup = BOX + np.array([shift, 0.0, shift, 0.0])
+    plain, held = tracker(kind), tracker(kind, birth_suppression_gate=CHI2_4DOF_95)
+    for tr in (plain, held):
+        for _ in range(5):
+            tr.update(frame(BOX, FAR))
+    for _ in range(3):
+        out_plain = plain.update(frame(BOX, FAR, dup))
+        out_held = held.update(frame(BOX, FAR, dup))
+    assert sorted(out_plain.ids.tolist()) == [1, 2, 3]  # the duplicate became a track
+    assert sorted(out_held.ids.tolist()) == [1, 2]
+    assert held.num_tracks == 2
+    # away from every track the same detection is born as usual
+    away = BOX + np.array([250.0, 0.0, 250.0, 0.0])
+    held.update(frame(BOX, FAR, away))
+    assert sorted(held.update(frame(BOX, FAR, away)).ids.tolist()) == [1, 2, 3]
+
+
+def test_a_reappearing_person_is_not_reborn_inside_a_lost_tracks_ellipse() -> None:
+    # Hidden 8 frames, back 50 px away: no IoU round re-finds it, and no new id is started
+    held = tracker("bytetrack", birth_suppression_gate=CHI2_4DOF_95)
+    assert occlusion_ids(held, 8, 50.0) == [2]
+
+
+# ------------------------------------------------------------ unobserved motion
+
+
+def moving_then_hidden(tr: ByteTrack | OCSORT, hidden: int) -> list[np.ndarray]:
+    """A person moving 5 px right and growing 2 px a frame, then hidden: states per frame."""
+    means = []
+    for f in range(10):
+        tr.update(frame(BOX + np.array([5.0 * f, -2.0 * f, 5.0 * f, 0.0]), FAR))
+    for _ in range(hidden):
+        tr.update(frame(FAR))
+        row = int(np.flatnonzero(tr._store.id == 1)[0])
+        means.append(tr._store.mean[row].copy())
+    return means
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_freezing_the_velocity_stops_an_unobserved_track(kind: str) -> None:
+    free = moving_then_hidden(tracker(kind), 4)
+    frozen = moving_then_hidden(tracker(kind, unobserved_velocity_damping=0.0), 4)
+    # the first missed frame predicts with the velocity; after it the track stands still
+    np.testing.assert_array_equal(free[0], frozen[0])
+    assert free[3][0] - free[0][0] == pytest.approx(3 * free[0][4], rel=1e-6)
+    assert free[0][4] > 4.0
+    assert [m[0] for m in frozen[1:]] == [frozen[0][0]] * 3
+    assert np.all(frozen[3][4:] == 0.0)
+
+
+def test_damping_shrinks_the_velocity_geometrically() -> None:
+    free = moving_then_hidden(tracker("bytetrack"), 3)
+    damped = moving_then_hidden(tracker("bytetrack", unobserved_velocity_damping=0.5), 3)
+    assert damped[1][4] == pytest.approx(0.5 * free[1][4])
+    assert damped[2][4] == pytest.approx(0.25 * free[2][4])
+
+
+def test_freezing_the_size_keeps_an_unobserved_ocsort_box_from_growing() -> None:
+    free = moving_then_hidden(tracker("ocsort"), 4)
+    frozen = moving_then_hidden(tracker("ocsort", freeze_unobserved_size=True), 4)
+    assert free[3][2] > free[1][2] + 150.0  # the area keeps growing (px^2)
+    assert frozen[3][2] == frozen[1][2]
+    assert frozen[3][0] == pytest.approx(free[3][0])  # the position still moves
+    bt = moving_then_hidden(tracker("bytetrack", freeze_unobserved_size=True), 3)
+    assert bt[2][6] == bt[2][7] == 0.0  # ByteTrack: aspect and height rates
+
+
+# ------------------------------------------------------------ off by default
+
+
+def random_scene(seed: int = 0, frames: int = 40) -> list[Detections]:
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(0, 800, (12, 2))
+    vel = rng.normal(0, 3, (12, 2))
+    out = []
+    for f in range(frames):
+        xy = start + f * vel
+        keep = rng.random(12) > 0.25  # frequent misses: lost tracks, re-finds, births
+        b = np.concatenate([xy, xy + np.array([40.0, 120.0])], axis=1)[keep]
+        b += rng.normal(0, 2, b.shape)
+        cov = np.tile(np.eye(4) * 9.0, (len(b), 1, 1))
+        out.append(Detections(boxes=b, scores=rng.uniform(0.2, 1.0, len(b)), covariances=cov))
+    return out
+
+
+def test_new_fields_default_off() -> None:
+    unc = UncertaintyConfig()
+    assert (unc.refind_gate, unc.birth_suppression_gate, unc.unobserved_velocity_damping,
+            unc.freeze_unobserved_size) == (None, None, None, False)
+    assert not unc.any_enabled
+    assert UncertaintyConfig(refind_gate=9.0).any_enabled
+    assert UncertaintyConfig(freeze_unobserved_size=True).any_enabled
+    for kind in ("bytetrack", "ocsort"):
+        assert uncertaintytrack(kind, variant="calibrated").uncertainty.refind_gate is None
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_inert_values_leave_the_outputs_bit_for_bit(kind: str) -> None:
+    # Gates no pair passes and a damping of 1 run every hook and change nothing.
+    plain = tracker(kind)
+    inert = tracker(kind, refind_gate=1e-12, birth_suppression_gate=1e-12,
+                    unobserved_velocity_damping=1.0)
+    live = tracker(kind, refind_gate=CHI2_4DOF_95, birth_suppression_gate=CHI2_4DOF_95)
+    differs = False
+    for d in random_scene():
+        a, b, c = plain.update(d), inert.update(d), live.update(d)
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_array_equal(a.boxes, b.boxes)
+        differs |= a.ids.tolist() != c.ids.tolist()
+    assert differs  # the scene does exercise the mechanisms
+
+
+# ------------------------------------------------------------ validation
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"refind_gate": 0.0}, "refind_gate must be a finite positive number or None, got 0.0"),
+        ({"refind_gate": float("inf")}, "refind_gate must be a finite positive number"),
+        ({"birth_suppression_gate": "9"}, "birth_suppression_gate must be a finite positive"),
+        ({"unobserved_velocity_damping": 1.5},
+         "unobserved_velocity_damping must lie in [0, 1] or None, got 1.5"),
+        ({"freeze_unobserved_size": 1}, "freeze_unobserved_size must be a bool, got 1"),
+    ],
+)
+def test_bad_values_are_refused_with_the_field_named(kwargs: dict[str, Any], message: str) -> None:
+    with pytest.raises(UtrackError) as err:
+        UncertaintyConfig(**kwargs)
+    assert message in str(err.value)
