@@ -289,6 +289,18 @@ def _filter_stats(dets: Path, gt: Path, names: list[str]) -> dict[str, float]:
 
 def _switch_anatomy(cfg: Any, dets: Path, gt: Path, names: list[str]) -> dict[str, int]:
     """Identity switches by kind (see the module notes), summed over `names`."""
+    from utrack_core.runner import build_tracker, track_file
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for seq in names:
+            n = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
+            track_file(build_tracker(cfg), dets / f"{seq}.txt", Path(tmp) / f"{seq}.txt",
+                       first_frame=1, last_frame=n, min_box_area=100.0)
+        return switch_kinds(Path(tmp), gt, names)
+
+
+def switch_kinds(results: Path, gt: Path, names: list[str]) -> dict[str, int]:
+    """Identity switches by kind of the tracker outputs ``results/<seq>.txt`` (module notes)."""
     from collections import Counter
 
     import numpy as np
@@ -296,57 +308,52 @@ def _switch_anatomy(cfg: Any, dets: Path, gt: Path, names: list[str]) -> dict[st
     from utrack_core.boxes import box_iou
     from utrack_core.io import read_mot_ground_truth
     from utrack_core.matching import linear_sum_assignment_numpy
-    from utrack_core.runner import build_tracker, track_file
 
     kinds: Counter[str] = Counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        for seq in names:
-            n = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
-            out = Path(tmp) / f"{seq}.txt"
-            track_file(build_tracker(cfg), dets / f"{seq}.txt", out, first_frame=1,
-                       last_frame=n, min_box_area=100.0)
-            rows = np.loadtxt(out, delimiter=",", ndmin=2)
-            frames = rows[:, 0].astype(int)
-            first_seen: dict[int, int] = {}
-            for f, i in zip(frames, rows[:, 1].astype(int), strict=True):
-                first_seen.setdefault(i, f)
-            truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
-            last_id: dict[int, int] = {}
-            last_frame: dict[int, int] = {}
-            prev: dict[int, int] = {}
-            for f in range(1, n + 1):
-                a, sel = truth.get(f), frames == f
-                if a is None or not sel.any():
-                    prev = {}
-                    continue
-                ped = (a.labels == 1) & (a.scores > 0)
-                gids, gboxes = a.ids[ped], a.boxes[ped]
-                tids = rows[sel, 1].astype(int)
-                tb = rows[sel, 2:6].copy()
-                tb[:, 2:] += tb[:, :2]
-                if not len(gids):
-                    prev = {}
-                    continue
-                iou = box_iou(gboxes, tb)
-                cost = 1.0 - iou
-                for g_i, gid in enumerate(gids):  # CLEAR: keep last frame's pair if valid
-                    j = np.flatnonzero(tids == prev.get(int(gid), -1))
-                    if len(j) and iou[g_i, j[0]] >= 0.5:
-                        cost[g_i, j[0]] = -1.0
-                r, c = linear_sum_assignment_numpy(cost)
-                cur = {int(gids[i]): int(tids[j]) for i, j in zip(r, c, strict=True)
-                       if iou[i, j] >= 0.5}
-                for gid, tid in cur.items():
-                    if gid in last_id and last_id[gid] != tid:
-                        kind = ("after the person went unmatched" if f - last_frame[gid] > 1
-                                else "while continuously matched")
-                        kind += (", to an id born <= 5 frames ago" if f - first_seen[tid] <= 5
-                                 else ", to an older id")
-                        kind += (", old id still output" if last_id[gid] in tids
-                                 else ", old id not output")
-                        kinds[kind] += 1
-                    last_id[gid], last_frame[gid] = tid, f
-                prev = cur
+    for seq in names:
+        n = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
+        rows = np.loadtxt(results / f"{seq}.txt", delimiter=",", ndmin=2)
+        frames = rows[:, 0].astype(int)
+        first_seen: dict[int, int] = {}
+        for f, i in zip(frames, rows[:, 1].astype(int), strict=True):
+            first_seen.setdefault(i, f)
+        truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+        last_id: dict[int, int] = {}
+        last_frame: dict[int, int] = {}
+        prev: dict[int, int] = {}
+        for f in range(1, n + 1):
+            a, sel = truth.get(f), frames == f
+            if a is None or not sel.any():
+                prev = {}
+                continue
+            ped = (a.labels == 1) & (a.scores > 0)
+            gids, gboxes = a.ids[ped], a.boxes[ped]
+            tids = rows[sel, 1].astype(int)
+            tb = rows[sel, 2:6].copy()
+            tb[:, 2:] += tb[:, :2]
+            if not len(gids):
+                prev = {}
+                continue
+            iou = box_iou(gboxes, tb)
+            cost = 1.0 - iou
+            for g_i, gid in enumerate(gids):  # CLEAR: keep last frame's pair if valid
+                j = np.flatnonzero(tids == prev.get(int(gid), -1))
+                if len(j) and iou[g_i, j[0]] >= 0.5:
+                    cost[g_i, j[0]] = -1.0
+            r, c = linear_sum_assignment_numpy(cost)
+            cur = {int(gids[i]): int(tids[j]) for i, j in zip(r, c, strict=True)
+                   if iou[i, j] >= 0.5}
+            for gid, tid in cur.items():
+                if gid in last_id and last_id[gid] != tid:
+                    kind = ("after the person went unmatched" if f - last_frame[gid] > 1
+                            else "while continuously matched")
+                    kind += (", to an id born <= 5 frames ago" if f - first_seen[tid] <= 5
+                             else ", to an older id")
+                    kind += (", old id still output" if last_id[gid] in tids
+                             else ", old id not output")
+                    kinds[kind] += 1
+                last_id[gid], last_frame[gid] = tid, f
+            prev = cur
     return dict(kinds)
 
 

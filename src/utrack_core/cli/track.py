@@ -45,6 +45,10 @@ EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \\
       --set uncertainty.covariance_scale=online_measurement   # R's scale from the tracker's
                                      # own innovations, no labels (docs/calibration.md)
+  utrack track --tracker bytetrack --detections dets/ --output res/ \\
+      --set uncertainty.refind_gate=9.4877   # occlusion options, off by default: re-find
+                                     # by the grown covariance, birth hold-back, velocity
+                                     # damping; measured, not adopted (docs/occlusion.md)
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}

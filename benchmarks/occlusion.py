@@ -1,0 +1,229 @@
+"""Occlusion with the track's grown covariance (issue #27 part 2): each mechanism, alone and combined.
+
+  python benchmarks/occlusion.py [--data ../shared/data] [--cache DIR] [--sets mot17,mot15,pets09]
+                                 [--pets-detections FILE] [--settings off,refind,...]
+
+Settings (``UncertaintyConfig`` fields, docs/occlusion.md), every value fixed a priori:
+``refind`` ``refind_gate=CHI2_4DOF_95`` (the 95 % quantile of chi-square(4), 9.4877);
+``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``freeze-size``
+``freeze_unobserved_size=True``; ``freeze-velocity`` ``unobserved_velocity_damping=0``;
+``damp-0.9`` ``unobserved_velocity_damping=0.9`` (a velocity half-life of 6.6 frames, 0.2 s
+at 30 fps); ``refind+hold-back`` and ``all`` (refind + hold-back + freeze-size).
+
+Sets, built as the existing benchmarks build them (their helpers are reused):
+
+``mot17``   MOT17 half-val (val halves, TrackEval ``MotChallenge2DBox``, minimum box area
+            100), YOLOX-X ablation detections, BoT-SORT's GMC files sliced to the val halves
+            with the command line's 1 px dead-band (benchmarks/camera_motion.py); the
+            calibrated rows use leave-one-sequence-out covariances
+            (benchmarks/calibrated_variant.py). Identity-switch anatomy of every row
+            (``calibrated_variant.switch_kinds``).
+``mot15``   MOT15 train, SORT's Faster R-CNN detections, covariance model fitted on all of
+            MOT17 (``calibrated_variant._mot15_data``); no camera motion (no GMC files).
+``pets09``  PETS09-S2L1 second half with the ``pets09-person`` detector's own covariances
+            (``--pets-detections``, the file benchmarks/pets09_pipeline.py writes); static
+            camera, no camera motion (``self_calibration._pets09_data``).
+
+Trackers: ByteTrack and OC-SORT baselines and their calibrated UncertaintyTrack presets.
+Nothing is random (no seed is used). ``--cache``: the built data sets are kept there and
+reused (they take most of the time on a small machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _bench import SHARED, environment, print_environment, save_json, table
+
+from utrack_core.camera_motion import MIN_WARP_SHIFT_PX
+from utrack_core.costs import CHI2_4DOF_95
+from utrack_core.eval import evaluate_mot_challenge
+from utrack_core.io import read_seqinfo
+from utrack_core.presets import baseline, uncertaintytrack
+from utrack_core.runner import build_tracker, track_file
+
+COLUMNS = ["HOTA", "AssA", "IDF1", "MOTA", "IDs"]
+SETTINGS: dict[str, dict[str, Any]] = {
+    "off": {},
+    "refind": {"refind_gate": CHI2_4DOF_95},
+    "hold-back": {"birth_suppression_gate": CHI2_4DOF_95},
+    "freeze-size": {"freeze_unobserved_size": True},
+    "freeze-velocity": {"unobserved_velocity_damping": 0.0},
+    "damp-0.9": {"unobserved_velocity_damping": 0.9},
+    "refind+hold-back": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95},
+    "all": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95,
+            "freeze_unobserved_size": True},
+}
+#: The switches of the issue: a person re-found by another id after going unmatched.
+REFOUND_BY_OTHER = "after the person went unmatched"
+
+
+def _trackers() -> list[tuple[str, Any, bool]]:
+    """(label, config, uses the covariance detections)."""
+    return [
+        ("ByteTrack", baseline("bytetrack"), False),
+        ("OC-SORT", baseline("ocsort"), False),
+        ("UT-ByteTrack (calibrated)", uncertaintytrack("bytetrack", variant="calibrated"), True),
+        ("UT-OC-SORT (calibrated)", uncertaintytrack("ocsort", variant="calibrated"), True),
+    ]
+
+
+def _with(cfg: Any, fields: dict[str, Any]) -> Any:
+    return dataclasses.replace(cfg, uncertainty=dataclasses.replace(cfg.uncertainty, **fields))
+
+
+def _mot17(data: Path, cache: Path) -> dict[str, Any]:
+    """Val-half gt, plain and LOO-covariance detections, sliced GMC files (cached)."""
+    from calibrated_variant import _mot17_data
+    from camera_motion import _sliced_gmc
+
+    from utrack_core.eval.half_split import slice_mot_file
+
+    mot = data / "MOT17"
+    names = sorted(p.name for p in (mot / "train").iterdir() if p.name.startswith("MOT17"))
+    root = cache / "mot17"
+    if not (root / "done").is_file():
+        root.mkdir(parents=True, exist_ok=True)
+        _mot17_data(data, root / "loo")
+        _sliced_gmc(mot / "gmc", mot / "train", names, root / "gmc_val")
+        (root / "plain").mkdir()
+        for seq in names:
+            n = read_seqinfo(mot / "train" / seq / "seqinfo.ini").seq_length
+            det = mot / "detections" / "yolox_x_ablation" / f"{seq.replace('-FRCNN', '-SDP')}.txt"
+            slice_mot_file(det, root / "plain" / f"{seq}.txt", num_frames=n, split="second_half")
+        (root / "done").write_text("ok\n")
+    return {"plain": root / "plain", "cov": root / "loo" / "dets17",
+            "gt": root / "loo" / "gt_val_half", "names": names, "gmc": root / "gmc_val",
+            "info": mot / "train", "min_area": 100.0, "bench": "MOT17"}
+
+
+def _mot15(data: Path, cache: Path) -> dict[str, Any]:
+    from calibrated_variant import _mot15_data
+
+    root = cache / "mot15"
+    gt = data / "MOT15" / "train"
+    names = sorted(p.name for p in gt.iterdir() if (p / "seqinfo.ini").is_file())
+    if not (root / "done").is_file():
+        root.mkdir(parents=True, exist_ok=True)
+        _mot15_data(data, root)
+        (root / "done").write_text("ok\n")
+    return {"plain": _plain(root / "dets15", root / "plain", names), "cov": root / "dets15", "gt": gt, "names": names, "gmc": None,
+            "info": gt, "min_area": 0.0, "bench": "MOT15"}
+
+
+def _pets09(dets_file: Path, cache: Path) -> dict[str, Any]:
+    from self_calibration import _pets09_data
+
+    root = cache / "pets09"
+    if not (root / "done").is_file():
+        root.mkdir(parents=True, exist_ok=True)
+        _pets09_data(dets_file, root)
+        (root / "done").write_text("ok\n")
+    dets = root / "dets_pets09"
+    return {"plain": _plain(dets, root / "plain", ["PETS09-S2L1"]), "cov": dets, "gt": root / "gt_pets09", "names": ["PETS09-S2L1"],
+            "gmc": None, "info": root / "gt_pets09", "min_area": 0.0, "bench": "MOT15"}
+
+
+def _plain(dets: Path, out: Path, names: list[str]) -> Path:
+    """The detections of `dets` without covariances (what the baselines get), cached."""
+    from utrack_core.io import read_detections, write_detections
+
+    out.mkdir(exist_ok=True)
+    for seq in names:
+        if not (out / f"{seq}.txt").is_file():
+            write_detections(out / f"{seq}.txt", read_detections(dets / f"{seq}.txt"),
+                             covariances=False)
+    return out
+
+
+def _run_row(cfg: Any, dets: Path, ds: dict[str, Any], switches: bool) -> dict[str, Any]:
+    """Track every sequence of data set `ds` with `cfg`, score it, and (MOT17) count switches."""
+    from calibrated_variant import switch_kinds
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        for seq in ds["names"]:
+            info = read_seqinfo(ds["info"] / seq / "seqinfo.ini")
+            n = read_seqinfo(ds["gt"] / seq / "seqinfo.ini").seq_length
+            cam = None if ds["gmc"] is None else ds["gmc"] / f"GMC-{seq}.txt"
+            track_file(build_tracker(cfg), dets / f"{seq}.txt", out / f"{seq}.txt",
+                       first_frame=1, last_frame=n, min_box_area=ds["min_area"],
+                       camera_motion=cam, camera_motion_min_shift=MIN_WARP_SHIFT_PX,
+                       image_size=(float(info.im_width), float(info.im_height)))
+        ev = evaluate_mot_challenge(ds["gt"], out, sequences=ds["names"], benchmark=ds["bench"])
+        kinds = switch_kinds(out, ds["gt"], ds["names"]) if switches else {}
+    c = ev.combined
+    rec: dict[str, Any] = {k: getattr(c, k) for k in COLUMNS}
+    if switches:
+        rec["switches"] = sum(kinds.values())
+        rec["after unmatched"] = sum(v for k, v in kinds.items() if k.startswith(REFOUND_BY_OTHER))
+        rec["kinds"] = kinds
+    rec["sequences"] = {n: {k: getattr(s, k) for k in COLUMNS} for n, s in ev.sequences.items()}
+    return rec
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, default=SHARED / "data")
+    p.add_argument("--output", type=Path, default=Path("benchmarks/results/occlusion"))
+    p.add_argument("--cache", type=Path, default=None, help="keep the built data sets here")
+    p.add_argument("--sets", default="mot17,mot15,pets09")
+    p.add_argument("--settings", default=",".join(SETTINGS))
+    p.add_argument("--trackers", default="all", help="comma-separated labels, or all")
+    p.add_argument("--pets-detections", type=Path, default=None,
+                   help="the pets09-person detection file of frames 399-795 (set pets09)")
+    args = p.parse_args(argv)
+    sets = args.sets.split(",")
+    if "pets09" in sets and args.pets_detections is None:
+        print("--sets pets09 needs --pets-detections FILE (benchmarks/pets09_pipeline.py "
+              "writes it)", file=sys.stderr)
+        return 2
+    env = environment()
+    print_environment(env)
+    print("# command: python benchmarks/occlusion.py " + " ".join(argv or sys.argv[1:])
+          + f"; no randomness; data {args.data}; CHI2_4DOF_95 {CHI2_4DOF_95}")
+    start = time.perf_counter()
+    records = []
+    with tempfile.TemporaryDirectory() as tmp_s:
+        cache = args.cache or Path(tmp_s)
+        makers = {"mot17": lambda: _mot17(args.data, cache),
+                  "mot15": lambda: _mot15(args.data, cache),
+                  "pets09": lambda: _pets09(args.pets_detections, cache)}
+        for name in sets:
+            ds = makers[name]()
+            for label, cfg, cov in _trackers():
+                if args.trackers != "all" and label not in args.trackers.split(","):
+                    continue
+                for setting in args.settings.split(","):
+                    rec = {"set": name, "tracker": label, "setting": setting,
+                           **_run_row(_with(cfg, SETTINGS[setting]),
+                                      ds["cov"] if cov else ds["plain"], ds, name == "mot17")}
+                    records.append(rec)
+                    extra = (f" switches {rec['switches']} after-unmatched "
+                             f"{rec['after unmatched']}" if "switches" in rec else "")
+                    print(f"  {name:6s} {label:26s} {setting:17s} " + " ".join(
+                        f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
+                        for k in COLUMNS) + extra, flush=True)
+    header = ["set", "tracker", "setting", *COLUMNS, "switches", "after unmatched"]
+    rows = [[r["set"], r["tracker"], r["setting"], *[r[k] for k in COLUMNS],
+             r.get("switches", ""), r.get("after unmatched", "")] for r in records]
+    print(table(header, rows))
+    args.output.mkdir(parents=True, exist_ok=True)
+    save_json(args.output / "occlusion.json",
+              {"environment": env, "seconds": time.perf_counter() - start,
+               "settings": SETTINGS, "rows": records})
+    print(f"total {time.perf_counter() - start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
