@@ -43,6 +43,7 @@ nav:
   - Guides:
       - Trackers: trackers.md
       - Camera motion: camera_motion.md
+      - Occlusion: occlusion.md
       - Specification: spec.md
       - Conventions: conventions.md
       - Input policy: input_policy.md
