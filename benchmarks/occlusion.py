@@ -5,10 +5,11 @@
 
 Settings (``UncertaintyConfig`` fields, docs/occlusion.md), every value fixed a priori:
 ``refind`` ``refind_gate=CHI2_4DOF_95`` (the 95 % quantile of chi-square(4), 9.4877);
-``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``freeze-size``
-``freeze_unobserved_size=True``; ``freeze-velocity`` ``unobserved_velocity_damping=0``;
-``damp-0.9`` ``unobserved_velocity_damping=0.9`` (a velocity half-life of 6.6 frames, 0.2 s
-at 30 fps); ``refind+hold-back`` and ``all`` (refind + hold-back + freeze-size).
+``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``. The rows
+``freeze-size``, ``freeze-velocity``, ``damp-0.9`` and ``all`` (refind + hold-back +
+freeze-size) of docs/occlusion.md were measured with git 8f8ba98, whose
+``UncertaintyConfig`` still had ``freeze_unobserved_size`` and
+``unobserved_velocity_damping``: they paid on no set and were removed.
 
 Sets, built as the existing benchmarks build them (their helpers are reused):
 
@@ -55,12 +56,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "off": {},
     "refind": {"refind_gate": CHI2_4DOF_95},
     "hold-back": {"birth_suppression_gate": CHI2_4DOF_95},
-    "freeze-size": {"freeze_unobserved_size": True},
-    "freeze-velocity": {"unobserved_velocity_damping": 0.0},
-    "damp-0.9": {"unobserved_velocity_damping": 0.9},
     "refind+hold-back": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95},
-    "all": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95,
-            "freeze_unobserved_size": True},
 }
 #: The switches of the issue: a person re-found by another id after going unmatched.
 REFOUND_BY_OTHER = "after the person went unmatched"

@@ -527,7 +527,7 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("utrack_core.matching", "_assign_augment"),
         ("utrack_core.matching", "_solve_full"),
         ("utrack_core.matching", "_assign_max_weight"),
-        ("kernels", "greedy_edges"),
+        ("utrack_core.matching", "greedy_edges"),
     ),
     "update": (
         ("kernels", "update_rows"),
@@ -535,7 +535,8 @@ STAGE_FUNCTIONS: dict[str, tuple[tuple[str, str], ...]] = {
         ("kernels", "replay_sort"),
         ("kernels", "det_noise"),
     ),
-    "ellipses": (("kernels", "ellipse_masks"), ("kernels", "relaxed"), ("kernels", "entropy"),
+    "ellipses": (("kernels", "ellipse_masks"), ("kernels", "relaxed"),
+                 ("utrack_core.trackers._np_geom", "entropy"),
                  ("kernels", "rel_uncertainty")),
 }
 STAGES = tuple(STAGE_FUNCTIONS)

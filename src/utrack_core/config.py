@@ -191,14 +191,6 @@ class UncertaintyConfig:
         (squared Mahalanobis distance at most this, same ``S`` as `refind_gate`) starts
         no track in this frame. The tracks: tracked and lost (ByteTrack's pool), every
         live track (OC-SORT). None: off.
-    unobserved_velocity_damping : float or None
-        Occlusion: before each prediction, the velocities of tracks not observed in the
-        previous frame are multiplied by this once per frame (0 freezes them; None: off).
-        The covariance is left to grow.
-    freeze_unobserved_size : bool
-        Occlusion: zero the size velocities (ByteTrack's aspect and height rates, which
-        already zeroes the height rate of lost tracks; SORT's area rate) of tracks not
-        observed in the previous frame.
     """
 
     measurement_noise: TrackerMeasurementNoise = "fixed"
@@ -225,8 +217,6 @@ class UncertaintyConfig:
     warp_uncertainty: bool = False
     refind_gate: float | None = None
     birth_suppression_gate: float | None = None
-    unobserved_velocity_damping: float | None = None
-    freeze_unobserved_size: bool = False
 
     def __post_init__(self) -> None:
         if self.covariance_scale not in ("fixed", "online", "online_measurement"):
@@ -291,14 +281,9 @@ class UncertaintyConfig:
             gate = getattr(self, name)
             if gate is not None and not (_is_number(gate) and math.isfinite(gate) and gate > 0):
                 raise UtrackError(f"{name} must be a finite positive number or None, got {gate!r}")
-        damp = self.unobserved_velocity_damping
-        if damp is not None and not (_is_number(damp) and 0.0 <= damp <= 1.0):
-            raise UtrackError(
-                f"unobserved_velocity_damping must lie in [0, 1] or None, got {damp!r}"
-            )
         for name in (
             "ellipse_filter", "relaxation", "relaxation_score_weighted", "greedy_matching",
-            "births_from_relaxed_boxes", "freeze_unobserved_size",
+            "births_from_relaxed_boxes",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise UtrackError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -316,8 +301,6 @@ class UncertaintyConfig:
             or self.ocsort_motion_noise == "xyah"
             or self.refind_gate is not None
             or self.birth_suppression_gate is not None
-            or self.unobserved_velocity_damping is not None
-            or self.freeze_unobserved_size
         )
 
     def inactive_fields(self, tracker: Literal["bytetrack", "ocsort"]) -> dict[str, str]:

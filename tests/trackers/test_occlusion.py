@@ -103,50 +103,6 @@ def test_a_reappearing_person_is_not_reborn_inside_a_lost_tracks_ellipse() -> No
     assert occlusion_ids(held, 8, 50.0) == [2]
 
 
-# ------------------------------------------------------------ unobserved motion
-
-
-def moving_then_hidden(tr: ByteTrack | OCSORT, hidden: int) -> list[np.ndarray]:
-    """A person moving 5 px right and growing 2 px a frame, then hidden: states per frame."""
-    means = []
-    for f in range(10):
-        tr.update(frame(BOX + np.array([5.0 * f, -2.0 * f, 5.0 * f, 0.0]), FAR))
-    for _ in range(hidden):
-        tr.update(frame(FAR))
-        row = int(np.flatnonzero(tr._store.id == 1)[0])
-        means.append(tr._store.mean[row].copy())
-    return means
-
-
-@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
-def test_freezing_the_velocity_stops_an_unobserved_track(kind: str) -> None:
-    free = moving_then_hidden(tracker(kind), 4)
-    frozen = moving_then_hidden(tracker(kind, unobserved_velocity_damping=0.0), 4)
-    # the first missed frame predicts with the velocity; after it the track stands still
-    np.testing.assert_array_equal(free[0], frozen[0])
-    assert free[3][0] - free[0][0] == pytest.approx(3 * free[0][4], rel=1e-6)
-    assert free[0][4] > 4.0
-    assert [m[0] for m in frozen[1:]] == [frozen[0][0]] * 3
-    assert np.all(frozen[3][4:] == 0.0)
-
-
-def test_damping_shrinks_the_velocity_geometrically() -> None:
-    free = moving_then_hidden(tracker("bytetrack"), 3)
-    damped = moving_then_hidden(tracker("bytetrack", unobserved_velocity_damping=0.5), 3)
-    assert damped[1][4] == pytest.approx(0.5 * free[1][4])
-    assert damped[2][4] == pytest.approx(0.25 * free[2][4])
-
-
-def test_freezing_the_size_keeps_an_unobserved_ocsort_box_from_growing() -> None:
-    free = moving_then_hidden(tracker("ocsort"), 4)
-    frozen = moving_then_hidden(tracker("ocsort", freeze_unobserved_size=True), 4)
-    assert free[3][2] > free[1][2] + 150.0  # the area keeps growing (px^2)
-    assert frozen[3][2] == frozen[1][2]
-    assert frozen[3][0] == pytest.approx(free[3][0])  # the position still moves
-    bt = moving_then_hidden(tracker("bytetrack", freeze_unobserved_size=True), 3)
-    assert bt[2][6] == bt[2][7] == 0.0  # ByteTrack: aspect and height rates
-
-
 # ------------------------------------------------------------ off by default
 
 
@@ -167,21 +123,19 @@ def random_scene(seed: int = 0, frames: int = 40) -> list[Detections]:
 
 def test_new_fields_default_off() -> None:
     unc = UncertaintyConfig()
-    assert (unc.refind_gate, unc.birth_suppression_gate, unc.unobserved_velocity_damping,
-            unc.freeze_unobserved_size) == (None, None, None, False)
+    assert (unc.refind_gate, unc.birth_suppression_gate) == (None, None)
     assert not unc.any_enabled
     assert UncertaintyConfig(refind_gate=9.0).any_enabled
-    assert UncertaintyConfig(freeze_unobserved_size=True).any_enabled
+    assert UncertaintyConfig(birth_suppression_gate=9.0).any_enabled
     for kind in ("bytetrack", "ocsort"):
         assert uncertaintytrack(kind, variant="calibrated").uncertainty.refind_gate is None
 
 
 @pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
 def test_inert_values_leave_the_outputs_bit_for_bit(kind: str) -> None:
-    # Gates no pair passes and a damping of 1 run every hook and change nothing.
+    # Gates no pair passes run every hook and change nothing.
     plain = tracker(kind)
-    inert = tracker(kind, refind_gate=1e-12, birth_suppression_gate=1e-12,
-                    unobserved_velocity_damping=1.0)
+    inert = tracker(kind, refind_gate=1e-12, birth_suppression_gate=1e-12)
     live = tracker(kind, refind_gate=CHI2_4DOF_95, birth_suppression_gate=CHI2_4DOF_95)
     differs = False
     for d in random_scene():
@@ -201,9 +155,6 @@ def test_inert_values_leave_the_outputs_bit_for_bit(kind: str) -> None:
         ({"refind_gate": 0.0}, "refind_gate must be a finite positive number or None, got 0.0"),
         ({"refind_gate": float("inf")}, "refind_gate must be a finite positive number"),
         ({"birth_suppression_gate": "9"}, "birth_suppression_gate must be a finite positive"),
-        ({"unobserved_velocity_damping": 1.5},
-         "unobserved_velocity_damping must lie in [0, 1] or None, got 1.5"),
-        ({"freeze_unobserved_size": 1}, "freeze_unobserved_size must be a bool, got 1"),
     ],
 )
 def test_bad_values_are_refused_with_the_field_named(kwargs: dict[str, Any], message: str) -> None:

@@ -1,6 +1,6 @@
 """Occlusion handling with the track's grown covariance (issue #27; docs/occlusion.md).
 
-Three opt-in mechanisms shared by ByteTrack and OC-SORT, all driven by the squared
+Two opt-in mechanisms shared by ByteTrack and OC-SORT, all driven by the squared
 Mahalanobis distance ``d2 = (z - H x)^T (H P H^T + R)^-1 (z - H x)`` between a track's
 prediction (whose ``P`` grows with every unobserved frame) and a detection:
 
@@ -9,8 +9,9 @@ prediction (whose ``P`` grows with every unobserved frame) and a detection:
   on is re-found by its own track even when the IoU with the prediction is zero.
 - :func:`inside_any`: which birth candidates lie inside some track's ellipse (held back:
   the track, not a new id, should take them).
-- :func:`damp_velocity`: damp (or freeze) the velocities of unobserved tracks before the
-  prediction, so that a lost track does not drift away or grow with a stale velocity.
+
+A third hypothesis, damping or freezing the velocity and size of unobserved tracks, was
+measured and removed: it paid on no data set (docs/occlusion.md).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..kalman import Gaussian, mahalanobis_sq
 from ..matching import _solve_augment as solve_augment
 
-__all__ = ["damp_velocity", "inside_any", "refind"]
+__all__ = ["inside_any", "refind"]
 
 
 def refind(
@@ -54,19 +55,3 @@ def inside_any(proj: Gaussian, z: FloatArray, R: FloatArray, gate: float) -> Boo
         return np.zeros(len(z), dtype=bool)
     return np.asarray((mahalanobis_sq(proj, z, R) <= gate).any(axis=0))
 
-
-def damp_velocity(
-    mean: FloatArray, rows: IntArray | slice, factor: float | None, freeze_size: bool, gap: int
-) -> None:
-    """Damp the velocities of the unobserved `rows` of `mean` in place before a `gap`-frame step.
-
-    Both state layouts keep the velocities in columns 4 onwards and the size velocities
-    in columns 6 onwards (``[cx, cy, a, h, vx, vy, va, vh]``, SORT's
-    ``[cx, cy, s, r, vx, vy, vs]``). `factor` multiplies every velocity once per frame
-    (0: freeze; None: leave them); `freeze_size` zeroes the size velocities. Only the
-    mean changes: the covariance keeps growing, which is what :func:`refind` uses.
-    """
-    if factor is not None:
-        mean[rows, 4:] *= factor**gap
-    if freeze_size:
-        mean[rows, 6:] = 0.0

@@ -169,11 +169,6 @@ class ByteTrack:
     ) -> None:
         """Predict tracked-confirmed and lost rows (mask `pool`, None = all); lost with vh = 0."""
         s.mean[n_tracked:, 7] = 0.0
-        unc = self.config.uncertainty
-        if unc.unobserved_velocity_damping is not None or unc.freeze_unobserved_size:
-            _occlusion.damp_velocity(s.mean, slice(n_tracked, None),
-                                     unc.unobserved_velocity_damping,
-                                     unc.freeze_unobserved_size, gap)
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
     def _measurement_noise(

@@ -355,11 +355,6 @@ class OCSORT:
 
     def _predict(self, s: TrackStore, gap: int) -> None:
         """Predict every row `gap` frames; per-row Q unless the motion noise is SORT's."""
-        unc = self.config.uncertainty
-        if unc.unobserved_velocity_damping is not None or unc.freeze_unobserved_size:
-            _occlusion.damp_velocity(s.mean, np.flatnonzero(s.time_since_update > 0),
-                                     unc.unobserved_velocity_damping,
-                                     unc.freeze_unobserved_size, gap)
         if self._xyah:
             self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, None)
             return
