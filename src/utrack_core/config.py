@@ -152,6 +152,13 @@ class UncertaintyConfig:
         one (None: off). Scale-free: the reference is the geometric mean over the
         sequence's high-score detections so far, so one value transfers between
         detectors whose covariances are calibrated.
+    birth_occlusion_exempt : float or None
+        With `birth_max_uncertainty`: an uncertain detection is born anyway when at least
+        this share of its own area (intersection over its area, in (0, 1]) lies inside
+        another detection of the frame or a track's predicted box: its uncertainty is
+        explained by occlusion (a person partly hidden in a crowd), not by a false box.
+        Isolated uncertain detections stay refused. None: off (the plain gate).
+        Scale-free, like the gate. docs/results_mot17.md ("Births in crowds").
     measurement_noise_scale : float
         Multiplies the detector's measurement noise (``"jacobian"``/``"released"``) in
         every Kalman update; births' initial covariance and the gates keep it unscaled.
@@ -197,6 +204,7 @@ class UncertaintyConfig:
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
     birth_max_uncertainty: float | None = None
     uncertain_birth_hits: int | None = None
+    birth_occlusion_exempt: float | None = None
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
 
@@ -232,6 +240,9 @@ class UncertaintyConfig:
         bmu = self.birth_max_uncertainty
         if bmu is not None and not (_is_number(bmu) and math.isfinite(bmu) and bmu > 0):
             raise UtrackError(f"birth_max_uncertainty must be positive or None, got {bmu!r}")
+        boe = self.birth_occlusion_exempt
+        if boe is not None and not (_is_number(boe) and 0.0 < boe <= 1.0):
+            raise UtrackError(f"birth_occlusion_exempt must lie in (0, 1] or be None, got {boe!r}")
         mns = self.measurement_noise_scale
         if not (_is_number(mns) and math.isfinite(mns) and mns > 0):
             raise UtrackError(
@@ -319,7 +330,8 @@ class UncertaintyConfig:
                 ("greedy_order",), self.relaxation and self.greedy_matching
             ),
             "birth_max_uncertainty=VALUE": (
-                ("uncertain_birth_hits",), self.birth_max_uncertainty is not None
+                ("uncertain_birth_hits", "birth_occlusion_exempt"),
+                self.birth_max_uncertainty is not None,
             ),
             "measurement_noise=jacobian (or released)": (
                 ("measurement_noise_scale", "covariance_scale"), detector_r

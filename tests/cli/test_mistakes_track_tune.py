@@ -43,6 +43,7 @@ OTHER_VALUE: dict[str, Any] = {
     "relaxation_max_age": 5,
     "relaxation_track_box": "prediction",
     "uncertain_birth_hits": 2,
+    "birth_occlusion_exempt": 0.5,
     "measurement_noise_scale": 0.5,
     "ocsort_motion_noise": "rescaled",
     "covariance_scale": "online",

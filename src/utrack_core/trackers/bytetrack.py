@@ -39,7 +39,7 @@ from ..matching import _Pairs as Pairs
 from ..matching import _round_cost, _round_pairs
 from ..matching import _solve_augment as solve_augment
 from ..tracks import Tracks
-from . import _cmc, _common, _fastkf_block, _np_track, _selfcal
+from . import _birth_gate, _cmc, _common, _fastkf_block, _np_track, _selfcal
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -488,7 +488,8 @@ class ByteTrack:
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
         tentative = None
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            sure = self._ratio[births] <= unc.birth_max_uncertainty
+            sure = _birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
+                                           unc.birth_occlusion_exempt, boxes, track_boxes)
             if unc.uncertain_birth_hits is None:
                 births = births[sure]
             else:

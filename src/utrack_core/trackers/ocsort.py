@@ -38,7 +38,7 @@ from ..matching import _best_solver as best_solver
 from ..matching import _iou_pairs as iou_pairs
 from ..matching import _solve_full as solve_full
 from ..tracks import Tracks
-from . import _cmc, _common, _np_track
+from . import _birth_gate, _cmc, _common, _np_track
 from ._backend import kernels
 from ._common import check_frame, relaxation_match
 from ._relative import UncertaintyReference, noise_factor
@@ -635,7 +635,9 @@ class OCSORT:
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            births = births[self._ratio[births] <= unc.birth_max_uncertainty]
+            births = births[_birth_gate.sure_births(
+                births, self._ratio, unc.birth_max_uncertainty, unc.birth_occlusion_exempt,
+                boxes, pred)]
         if len(births):
             s = s.concat(self._births(s, dets, births))
 
