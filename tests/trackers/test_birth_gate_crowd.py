@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +25,8 @@ def cov_rel(u: float, box: np.ndarray = BOX) -> np.ndarray:
 
 
 def at(dx: float, dy: float = 0.0) -> np.ndarray:
-    return BOX + np.array([dx, dy, dx, dy])
+    out: np.ndarray = BOX + np.array([dx, dy, dx, dy])
+    return out
 
 
 def tracker(kind: str, **unc: object) -> ByteTrack | OCSORT:
@@ -126,3 +128,41 @@ def test_exemption_without_gate_is_an_inactive_field() -> None:
     assert need == "birth_max_uncertainty=VALUE"
     assert "birth_occlusion_exempt" not in UncertaintyConfig(
         birth_max_uncertainty=2.0).inactive_fields("ocsort")
+
+
+# ------------------------------------------------------------ through the command line
+
+
+def _cli_detections(tmp_path: Path) -> Path:
+    """Three frames: a tracked person and, from frame 2, an uncertain box half inside it."""
+    from utrack_core.io import write_detections
+
+    frames = [(1, frame([BOX], [0.03]))] + [
+        (f, frame([at(2 * f), at(25 + 2 * f)], [0.03, 0.09])) for f in (2, 3, 4)
+    ]
+    path = tmp_path / "dets.txt"
+    write_detections(path, frames)
+    return path
+
+
+def test_cli_runs_the_exemption_and_refuses_a_bad_value(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from utrack_core.cli import main
+
+    dets = _cli_detections(tmp_path)
+    base = ["track", "--tracker", "ut-ocsort", "--variant", "calibrated", "--detections",
+            str(dets), "--set", "min_hits=1"]
+    assert main([*base, "--output", str(tmp_path / "plain.txt")]) == 0
+    assert main([*base, "--output", str(tmp_path / "exempt.txt"),
+                 "--set", "uncertainty.birth_occlusion_exempt=0.5"]) == 0
+    ids = {p: {line.split(",")[1] for line in (tmp_path / p).read_text().splitlines()}
+           for p in ("plain.txt", "exempt.txt")}
+    assert len(ids["plain.txt"]) == 1 and len(ids["exempt.txt"]) == 2
+    capsys.readouterr()
+    assert main([*base, "--output", str(tmp_path / "bad.txt"),
+                 "--set", "uncertainty.birth_occlusion_exempt=1.5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["utrack track: error: birth_occlusion_exempt must lie in (0, 1] or be None, "
+                   "got 1.5"]
+    assert not (tmp_path / "bad.txt").exists()

@@ -45,6 +45,9 @@ EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \\
       --set uncertainty.covariance_scale=online_measurement   # R's scale from the tracker's
                                      # own innovations, no labels (docs/calibration.md)
+  utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
+      --set uncertainty.birth_occlusion_exempt=0.5   # an uncertain box at least half inside
+                                     # another box may start a track (opt-in; docs/trackers.md)
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
