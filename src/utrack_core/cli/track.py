@@ -49,8 +49,11 @@ EXAMPLES = """examples:
                                      # own innovations, no labels (docs/calibration.md)
   utrack track --tracker bytetrack --detections dets/ --output res/ \\
       --set uncertainty.refind_gate=9.4877   # occlusion options, off by default: re-find
-                                     # by the grown covariance, birth hold-back, velocity
-                                     # damping; measured, not adopted (docs/occlusion.md)
+                                     # by the grown covariance, birth hold-back;
+                                     # measured, not adopted (docs/occlusion.md)
+  utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
+      --set uncertainty.birth_occlusion_exempt=0.5   # an uncertain box at least half inside
+                                     # another box may start a track (opt-in; docs/trackers.md)
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
