@@ -166,9 +166,8 @@ class _GateSpy:
 
     def __init__(self, cfg: Any, seq_dir: Path, bench: str,
                  counts: Counter[tuple[str, str, str]], gate: Any) -> None:
-        from utrack_core.io.runner import build_tracker
-
         from utrack_core.io import read_mot_ground_truth
+        from utrack_core.io.runner import build_tracker
 
         info = read_seqinfo(seq_dir / "seqinfo.ini")
         self.size = (float(info.im_width), float(info.im_height))
@@ -210,7 +209,6 @@ class _GateSpy:
 
     def run(self, det_file: Path, min_area: float) -> None:
         from utrack_core.io.runner import track_file
-
         from utrack_core.trackers import _birth_gate
 
         self.tracker.update = self.update  # type: ignore[method-assign,assignment]
