@@ -10,7 +10,9 @@ tracker gets the same detections; the camera motion comes from the clip's frames
 
 - ours: ByteTrack / OC-SORT and their calibrated UncertaintyTrack variants, with no CMC,
   the true warps, and the warps ``utrack_core.viz.camera_motion`` estimates from the frames
-  (detection boxes masked), the latter with and without ``warp_uncertainty``;
+  (detection boxes masked); the rows "estimated + warp_uncertainty" of docs/camera_motion.md
+  were run with git 556d8f5, whose trackers could add the warp's own covariance (it changed
+  nothing and was removed);
 - roboflow ``BoTSORTTracker`` (``trackers`` 2.6.1: IoU association, no appearance model)
   with its own CMC from the frames (``cmc_method="sparseOptFlow"``, its default) and with
   ``enable_cmc=False``; its constructor defaults otherwise, except ``frame_rate=30`` so its
@@ -37,14 +39,12 @@ from camera_motion_video import FRAMES, HEIGHT, WIDTH, build
 
 ROW_ORDER = [
     ("bytetrack", "none"), ("bytetrack", "true"), ("bytetrack", "est"),
-    ("bytetrack", "est+unc"), ("ut-bytetrack-calibrated", "none"),
-    ("ut-bytetrack-calibrated", "est"), ("ut-bytetrack-calibrated", "est+unc"),
-    ("ocsort", "none"), ("ocsort", "true"), ("ocsort", "est"), ("ocsort", "est+unc"),
-    ("ut-ocsort-calibrated", "est"), ("ut-ocsort-calibrated", "est+unc"),
+    ("ut-bytetrack-calibrated", "none"), ("ut-bytetrack-calibrated", "est"),
+    ("ocsort", "none"), ("ocsort", "true"), ("ocsort", "est"), ("ut-ocsort-calibrated", "est"),
     ("botsort", "none"), ("botsort", "own"),
 ]
 CMC_NAMES = {"none": "none", "true": "true warps", "est": "estimated (utrack_core.viz.camera_motion)",
-             "est+unc": "estimated + warp_uncertainty", "own": "its own (sparseOptFlow)"}
+             "own": "its own (sparseOptFlow)"}
 
 
 def _frames(root: Path) -> list[Path]:
@@ -139,15 +139,11 @@ def _calibrated_detections(data: Path, root: Path) -> Path:
     return out
 
 
-def _config(name: str, unc: bool) -> object:
-    import dataclasses
-
+def _config(name: str) -> object:
     from utrack_core.presets import baseline, uncertaintytrack
 
     base = name.split("-")[1] if name.startswith("ut-") else name
-    cfg = uncertaintytrack(base, variant="calibrated") if name.startswith("ut-") else baseline(base)
-    u = dataclasses.replace(cfg.uncertainty, warp_uncertainty=unc)
-    return dataclasses.replace(cfg, uncertainty=u)
+    return uncertaintytrack(base, variant="calibrated") if name.startswith("ut-") else baseline(base)
 
 
 def run_ours(data: Path, root: Path) -> None:
@@ -155,21 +151,20 @@ def run_ours(data: Path, root: Path) -> None:
     from utrack_core.io.gmc import read_gmc
     from utrack_core.io.runner import build_tracker
 
-    warps, covs = _estimate(root)
+    warps, _ = _estimate(root)
     true = read_gmc(root / "true" / "GMC-SYN.txt")
     for name, cmc in ROW_ORDER:
         if name == "botsort":
             continue
         dets = (_calibrated_detections(data, root) if name.startswith("ut-")
                 else root / "dets" / "SYN.txt")
-        tracker = build_tracker(_config(name, cmc == "est+unc"))
+        tracker = build_tracker(_config(name))
 
         def tracked(tracker=tracker, dets=dets, cmc=cmc):
             pairs = iter_frames(read_detections(dets, scores="rescale"), 1, FRAMES)
             for f, d in pairs:
                 A = {"none": None, "true": true[f - 1]}.get(cmc, warps[f - 1])
-                C = covs[f - 1] if cmc == "est+unc" else None
-                yield f, tracker.update(d, camera_motion=A, camera_motion_covariance=C)
+                yield f, tracker.update(d, camera_motion=A)
 
         out = root / f"out_{name}_{cmc}" / "SYN.txt"
         out.parent.mkdir(parents=True, exist_ok=True)

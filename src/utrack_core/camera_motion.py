@@ -31,8 +31,9 @@ Warp uncertainty: an estimated similarity ``M = [[a, -b], [b, a]]``, ``t = (tx, 
 with the covariance ``C`` (4, 4) of ``(a, b, tx, ty)`` (:mod:`utrack_core.viz.camera_motion`). A
 point ``p = (x, y)`` is mapped with the error covariance ``G(p) C G(p)^T``, where
 ``G(p) = [[x, -y, 1, 0], [y, x, 0, 1]]`` is the exact Jacobian of ``M p + t`` in the
-parameters (:func:`warp_position_covariance`); trackers with
-``UncertaintyConfig.warp_uncertainty`` add it to each track's centre covariance.
+parameters (:func:`warp_position_covariance`). Adding it to the tracks' covariances was
+measured and changed nothing (about 0.03 px against a track's few px; docs/camera_motion.md),
+so the trackers do not take it.
 """
 
 from __future__ import annotations
@@ -193,12 +194,11 @@ def warp_position_covariance(points: FloatArray, parameter_cov: FloatArray) -> F
            [0.  , 0.25]])
     """
     G = similarity_parameter_jacobian(points)
-    out: FloatArray = G @ parameter_cov @ G.swapaxes(-1, -2)
+    out: FloatArray = G @ as_warp_covariance(parameter_cov) @ G.swapaxes(-1, -2)
     return 0.5 * (out + out.swapaxes(-1, -2))
 
 
-def as_warp_covariance(value: npt.ArrayLike, name: str = "camera_motion_covariance"
-                       ) -> FloatArray:
+def as_warp_covariance(value: npt.ArrayLike, name: str = "parameter_cov") -> FloatArray:
     """Validate the (4, 4) covariance of a warp's ``(a, b, tx, ty)``: finite and symmetric.
 
     Examples

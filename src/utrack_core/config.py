@@ -183,10 +183,6 @@ class UncertaintyConfig:
         covariance model fitted on another detector, or an over- or under-confident
         probabilistic detector (docs/calibration.md). ByteTrack with
         ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
-    warp_uncertainty : bool
-        Add the camera warp's own uncertainty at each track's centre, ``G C G^T`` from
-        ``update(camera_motion_covariance=C)``, to the warped state covariance
-        (:func:`utrack_core.camera_motion.warp_position_covariance`; docs/camera_motion.md).
     refind_gate : float or None
         Occlusion (docs/occlusion.md): a last association stage between the tracks left
         unmatched and the high-score detections left over, by the squared Mahalanobis
@@ -222,7 +218,6 @@ class UncertaintyConfig:
     birth_occlusion_exempt: float | None = None
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
-    warp_uncertainty: bool = False
     refind_gate: float | None = None
     birth_suppression_gate: float | None = None
 

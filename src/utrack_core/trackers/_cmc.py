@@ -6,9 +6,6 @@ state and covariance and everything kept for later steps (ByteTrack's last obser
 and covariance; OC-SORT's last observation, the observation history its velocity
 direction comes from, the direction itself, the last measurement and the saved prior of
 its observation-centric re-update). Inputs are trusted (the tracker validates the warp).
-With ``UncertaintyConfig.warp_uncertainty``, the warp's own uncertainty at each track's
-centre (:func:`~utrack_core.camera_motion.warp_position_covariance`) is added to the
-centre block of the filter covariance (and of OC-SORT's saved prior).
 """
 
 from __future__ import annotations
@@ -21,13 +18,11 @@ import numpy.typing as npt
 from .._typing import FloatArray
 from ..camera_motion import (
     as_camera_warp,
-    as_warp_covariance,
     estimate_shift_from_innovations,
     is_identity_warp,
     warp_box_covariances,
     warp_boxes,
     warp_directions,
-    warp_position_covariance,
     warp_sort_state,
     warp_xyah_state,
 )
@@ -40,7 +35,6 @@ __all__ = [
     "camera_warp_of",
     "predicted_boxes",
     "warp_bytetrack_store",
-    "warp_noise_of",
     "warp_ocsort_store",
 ]
 
@@ -71,25 +65,6 @@ def camera_warp_of(
     return None if is_identity_warp(A) else A
 
 
-def warp_noise_of(enabled: bool, cov: npt.ArrayLike | None) -> FloatArray | None:
-    """Return the validated (4, 4) warp covariance to add, or None (`enabled` off)."""
-    if not enabled:
-        return None
-    if cov is None:
-        raise UtrackError(
-            "uncertainty.warp_uncertainty needs update(camera_motion_covariance=C) with every "
-            "warp (C = CameraMotionEstimate.covariances[k]); GMC files and 'innovations' have "
-            "no covariance: turn warp_uncertainty off for them"
-        )
-    return as_warp_covariance(cov)
-
-
-def _add_warp_noise(mean: FloatArray, cov: FloatArray | None, noise: FloatArray | None) -> None:
-    """Add the warp's error at the (previous-frame) centres ``mean[:, :2]`` to ``cov``."""
-    if noise is not None and cov is not None and len(mean):
-        cov[:, :2, :2] += warp_position_covariance(mean[:, :2], noise)
-
-
 def predicted_boxes(mean: FloatArray, gap: int, xyah: bool) -> FloatArray:
     """Return xyxy boxes (T, 4) of constant-velocity predictions `gap` frames on."""
     z = mean[:, :4] + gap * (mean[:, 4:8] if xyah else np.pad(mean[:, 4:7], ((0, 0), (0, 1))))
@@ -99,36 +74,28 @@ def predicted_boxes(mean: FloatArray, gap: int, xyah: bool) -> FloatArray:
     return x_to_xyxy(z)
 
 
-def warp_bytetrack_store(s: TrackStore, A: FloatArray, noise: FloatArray | None = None) -> None:
-    """Warp ByteTrack's rows in place: state, covariance, last observed box and covariance.
-
-    `noise`: the warp's (4, 4) parameter covariance, added at each centre (None: none).
-    """
+def warp_bytetrack_store(s: TrackStore, A: FloatArray) -> None:
+    """Warp ByteTrack's rows in place: state, covariance, last observed box and covariance."""
     if len(s) == 0:
         return
     mean, cov = warp_xyah_state(s.mean, s.cov, A)
-    _add_warp_noise(s.mean, cov, noise)
     s.mean[...] = mean
     s.cov[...] = cov
     s.obs_box[...] = warp_boxes(s.obs_box, A)
     s.obs_cov[...] = warp_box_covariances(s.obs_cov, A)
 
 
-def warp_ocsort_store(
-    s: TrackStore, A: FloatArray, xyah: bool, noise: FloatArray | None = None
-) -> None:
+def warp_ocsort_store(s: TrackStore, A: FloatArray, xyah: bool) -> None:
     """Warp OC-SORT's rows in place (`xyah`: the filter state is ``[cx, cy, a, h]``)."""
     if len(s) == 0:
         return
     warp = warp_xyah_state if xyah else warp_sort_state
     mean, cov = warp(s.mean, s.cov, A)
-    _add_warp_noise(s.mean, cov, noise)
     s.mean[...] = mean
     s.cov[...] = cov
     frozen = np.flatnonzero(s.frozen)
     if len(frozen):  # the saved prior that ORU replays from
         m, c = warp(s.saved_mean[frozen], s.saved_cov[frozen], A)
-        _add_warp_noise(s.saved_mean[frozen], c, noise)
         s.saved_mean[frozen] = m
         s.saved_cov[frozen] = c
     seen = np.flatnonzero(s.last_obs.sum(axis=1) >= 0)  # the reference's "has an observation"

@@ -286,7 +286,6 @@ class ByteTrack:
         *,
         frame_gap: int = 1,
         camera_motion: npt.ArrayLike | str | None = None,
-        camera_motion_covariance: npt.ArrayLike | None = None,
     ) -> Tracks:
         """Advance one frame.
 
@@ -304,10 +303,6 @@ class ByteTrack:
             (:mod:`utrack_core.camera_motion`). ``"innovations"``: estimate a translation
             from the tracks' predicted boxes and the high-score detections. None or the
             identity: no compensation (outputs unchanged bit for bit).
-        camera_motion_covariance : array_like (4, 4) or None, keyword-only
-            Covariance of the warp's ``(a, b, tx, ty)``
-            (``CameraMotionEstimate.covariances[k]``); used, and then required with every
-            warp, only with ``uncertainty.warp_uncertainty`` (docs/camera_motion.md).
 
         Returns
         -------
@@ -316,7 +311,7 @@ class ByteTrack:
         """
         dets = check_frame(detections, frame_gap)
         gap = int(frame_gap)
-        self._compensate_camera(camera_motion, dets, gap, camera_motion_covariance)
+        self._compensate_camera(camera_motion, dets, gap)
         self.frame_id += gap
         if len(dets) == 0:
             return self._coast(gap)
@@ -549,8 +544,7 @@ class ByteTrack:
         return self._output(work, tracked_list, post)
 
     def _compensate_camera(
-        self, camera_motion: npt.ArrayLike | str | None, dets: Detections, gap: int,
-        camera_motion_covariance: npt.ArrayLike | None = None,
+        self, camera_motion: npt.ArrayLike | str | None, dets: Detections, gap: int
     ) -> None:
         """Move every track into this frame's pixels (docs/camera_motion.md)."""
         if camera_motion is None:
@@ -568,8 +562,7 @@ class ByteTrack:
         if self._k.update_rows is update_rows_blocks:
             # A rotation or shear couples cx and cy: the block kernels would be wrong.
             self._k = kernels(self.config.backend)
-        _cmc.warp_bytetrack_store(s, A, _cmc.warp_noise_of(
-            self.config.uncertainty.warp_uncertainty, camera_motion_covariance))
+        _cmc.warp_bytetrack_store(s, A)
 
     def _births(
         self, dets: Detections, births: IntArray, frame_id: int,

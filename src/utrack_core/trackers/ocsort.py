@@ -508,7 +508,6 @@ class OCSORT:
         *,
         frame_gap: int = 1,
         camera_motion: npt.ArrayLike | str | None = None,
-        camera_motion_covariance: npt.ArrayLike | None = None,
     ) -> Tracks:
         """Advance one frame.
 
@@ -525,10 +524,6 @@ class OCSORT:
             before the prediction (:mod:`utrack_core.camera_motion`). ``"innovations"``:
             a translation estimated from the tracks' predictions and the high-score
             detections. None or the identity: outputs unchanged bit for bit.
-        camera_motion_covariance : array_like (4, 4) or None, keyword-only
-            Covariance of the warp's ``(a, b, tx, ty)``
-            (``CameraMotionEstimate.covariances[k]``); used, and then required with every
-            warp, only with ``uncertainty.warp_uncertainty`` (docs/camera_motion.md).
 
         Returns
         -------
@@ -539,7 +534,7 @@ class OCSORT:
         cfg = self.config
         unc = cfg.uncertainty
         gap = int(frame_gap)
-        self._compensate_camera(camera_motion, dets, gap, camera_motion_covariance)
+        self._compensate_camera(camera_motion, dets, gap)
         self.frame_count += gap
         self._prev_all = None
         boxes, scores = dets.boxes, dets.scores
@@ -674,8 +669,7 @@ class OCSORT:
         return out
 
     def _compensate_camera(
-        self, camera_motion: npt.ArrayLike | str | None, dets: Detections, gap: int,
-        camera_motion_covariance: npt.ArrayLike | None = None,
+        self, camera_motion: npt.ArrayLike | str | None, dets: Detections, gap: int
     ) -> None:
         """Move every track into this frame's pixels (docs/camera_motion.md)."""
         if camera_motion is None:
@@ -689,8 +683,7 @@ class OCSORT:
 
         A = _cmc.camera_warp_of(camera_motion, preview)
         if A is not None:
-            _cmc.warp_ocsort_store(s, A, self._xyah, _cmc.warp_noise_of(
-                self.config.uncertainty.warp_uncertainty, camera_motion_covariance))
+            _cmc.warp_ocsort_store(s, A, self._xyah)
 
     def _births(self, s: TrackStore, dets: Detections, births: IntArray) -> TrackStore:
         unc = self.config.uncertainty

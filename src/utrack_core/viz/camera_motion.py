@@ -90,7 +90,7 @@ class CameraMotionEstimate:
     covariances : ndarray of float64, shape (N, 4, 4)
         Least-squares covariance of ``warps[k]``'s ``(a, b, tx, ty)``
         (``M = [[a, -b], [b, a]]``; pixels² for the translation), zeros where no warp was
-        fitted; ``update(camera_motion=warps[k], camera_motion_covariance=covariances[k])``.
+        fitted (:func:`utrack_core.camera_motion.warp_position_covariance` maps it to points).
     """
 
     warps: FloatArray

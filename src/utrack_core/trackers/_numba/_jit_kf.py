@@ -10,8 +10,7 @@ with its twin.
 The prediction does the twin's additions in the twin's order and is bit identical. The
 update forms the same products as :func:`utrack_core.kalman.update_h` (summed in index order,
 where NumPy hands them to BLAS) and solves each innovation covariance on its own: a
-division where the block is diagonal, else a Cholesky factorisation, falling back to LU
-with partial pivoting should the block not be numerically positive definite. Results
+division where the block is diagonal, else LU with partial pivoting (LAPACK's method). Results
 agree with the twin to rounding (about 1e-15 relative times the condition number of
 ``S``). An exactly singular ``S``, for which LAPACK raises, gives inf or NaN here; no
 floating-point warnings are raised (``error_model="numpy"``).
@@ -98,9 +97,9 @@ def _solve4_impl(work: FloatArray, d: int) -> None:
 
     ``work`` rows 0-3 hold S (columns 0-3), rows 8-11 hold B and rows 4-7 receive X.
 
-    A division when S is diagonal (bit identical to the twin's division path), else a
-    Cholesky solve (to rounding the twin's LU solve on positive-definite blocks), else LU
-    with partial pivoting (rows 0-3 are then overwritten by the factors).
+    A division when S is diagonal (bit identical to the twin's division path), else LU
+    with partial pivoting, as the twin's ``numpy.linalg.solve`` (to rounding; rows 0-3 are
+    overwritten by the factors).
     """
     s00, s11, s22, s33 = work[0, 0], work[1, 1], work[2, 2], work[3, 3]
     diagonal = True
@@ -115,37 +114,7 @@ def _solve4_impl(work: FloatArray, d: int) -> None:
             work[6, j] = work[10, j] / s22
             work[7, j] = work[11, j] / s33
         return
-    s10, s20, s30 = work[1, 0], work[2, 0], work[3, 0]
-    s21, s31, s32 = work[2, 1], work[3, 1], work[3, 2]
-    if s00 > 0.0:
-        l00 = math.sqrt(s00)
-        l10, l20, l30 = s10 / l00, s20 / l00, s30 / l00
-        a11 = s11 - l10 * l10
-        if a11 > 0.0:
-            l11 = math.sqrt(a11)
-            l21, l31 = (s21 - l20 * l10) / l11, (s31 - l30 * l10) / l11
-            a22 = s22 - l20 * l20 - l21 * l21
-            if a22 > 0.0:
-                l22 = math.sqrt(a22)
-                l32 = (s32 - l30 * l20 - l31 * l21) / l22
-                a33 = s33 - l30 * l30 - l31 * l31 - l32 * l32
-                if a33 > 0.0:
-                    l33 = math.sqrt(a33)
-                    for j in range(d):
-                        y0 = work[8, j] / l00  # forward: L y = b
-                        y1 = (work[9, j] - l10 * y0) / l11
-                        y2 = (work[10, j] - l20 * y0 - l21 * y1) / l22
-                        y3 = (work[11, j] - l30 * y0 - l31 * y1 - l32 * y2) / l33
-                        x3 = y3 / l33  # backward: L^T x = y
-                        x2 = (y2 - l32 * x3) / l22
-                        x1 = (y1 - l21 * x2 - l31 * x3) / l11
-                        x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00
-                        work[4, j] = x0
-                        work[5, j] = x1
-                        work[6, j] = x2
-                        work[7, j] = x3
-                    return
-    # Not numerically positive definite: LU with partial pivoting (as LAPACK's gesv).
+    # LU with partial pivoting, the method of the twin (LAPACK's gesv).
     for k in range(4):
         for j in range(d):
             work[4 + k, j] = work[8 + k, j]
