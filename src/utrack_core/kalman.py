@@ -692,8 +692,24 @@ def q_diag_xyah(
     mean: FloatArray, weight_position: float, weight_velocity: float, aspect_std: float,
     aspect_velocity_std: float,
 ) -> FloatArray:
-    """ByteTrack's height-proportional process-noise variances (K, 8) for states (K, 8)."""
-    weights, offsets = q_weights(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
+    """ByteTrack's height-proportional process-noise variances: the diagonal of ``Q``.
+
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 8)
+        ``[cx, cy, a, h, vcx, vcy, va, vh]`` states (pixels, unitless aspect, per frame).
+    weight_position, weight_velocity : float
+        Standard deviations per pixel of height (ByteTrack: 1/20, 1/160).
+    aspect_std, aspect_velocity_std : float
+        Constant standard deviations of ``a`` and ``va`` (ByteTrack: 1e-2, 1e-5).
+
+    Returns
+    -------
+    ndarray of float64, shape (K, 8)
+        Variances ``(w_p h)^2`` for ``cx, cy, h``, ``(w_v h)^2`` for their velocities, the
+        aspect ones constant (pixels² and pixels² per frame²).
+    """
+    weights, offsets = _q_weights(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
     # reference's w * h, and h * 0 + c == c exactly.
     std = mean[:, 3:4] * weights
@@ -703,7 +719,7 @@ def q_diag_xyah(
 
 
 @functools.lru_cache(maxsize=16)
-def q_weights(
+def _q_weights(
     wp: float, wv: float, aspect_std: float, aspect_velocity_std: float
 ) -> tuple[FloatArray, FloatArray]:
     """Return the height weights and constant stds (8,) of :func:`q_diag_xyah` (read-only).
@@ -747,7 +763,7 @@ def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray
     _symmetrise_(cov)
 
 
-def solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
+def _solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
     """Solve ``S X = B`` for symmetric positive-definite 4x4 blocks.
 
     Parameters
@@ -802,7 +818,7 @@ def update_h(
         ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
     """
     S = cov[:, :4, :4] + R  # exactly symmetric: both terms are
-    gain_t = solve_spd4(S, cov[:, :4, :])  # (K, 4, d) = S^-1 H P = (P H^T S^-1)^T
+    gain_t = _solve_spd4(S, cov[:, :4, :])  # (K, 4, d) = S^-1 H P = (P H^T S^-1)^T
     gain = gain_t.swapaxes(1, 2)  # (K, d, 4)
     innovation = z - mean[:, :4]
     new_mean = mean + (gain @ innovation[:, :, None])[:, :, 0]
@@ -815,7 +831,7 @@ def update_h(
     return new_mean, new_cov
 
 
-def predict_masked(
+def _predict_masked(
     mean: FloatArray,
     cov: FloatArray,
     gap: int,
@@ -860,22 +876,51 @@ def predict_xyah(
 ) -> None:
     """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
 
-    Each frame uses :func:`q_diag_xyah` of the current state, then :func:`predict_cv`
-    (through :func:`predict_masked`).
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 8)
+        ``[cx, cy, a, h, vcx, vcy, va, vh]`` states, updated in place.
+    cov : ndarray of float64, shape (K, 8, 8)
+        Their covariances, updated in place.
+    weight_position, weight_velocity, aspect_std, aspect_velocity_std : float
+        The process noise of :func:`q_diag_xyah`.
+    gap : int
+        Frames to predict (>= 1); each frame recomputes ``Q`` from the current state.
+    mask : ndarray of bool, shape (K,), or None
+        Rows to predict; the others are left as they are.
+
+    Notes
+    -----
+    Each frame is :func:`q_diag_xyah` then :func:`predict_cv` with ``n_vel = 4``: the
+    same numbers as :meth:`XYAHMotionModel.predict`. Inputs are trusted (not validated).
     """
     args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
 
     def step(m: FloatArray, c: FloatArray) -> None:
         predict_cv(m, c, 4, q_diag_xyah(m, *args))
 
-    predict_masked(mean, cov, gap, mask, step)
+    _predict_masked(mean, cov, gap, mask, step)
 
 
 def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:
     """OC-SORT's prediction of every row, `gap` frames, in place.
 
+    Parameters
+    ----------
+    mean : ndarray of float64, shape (K, 7)
+        ``[cx, cy, s, r, vcx, vcy, vs]`` states (pixels, pixels² area, unitless ratio).
+    cov : ndarray of float64, shape (K, 7, 7)
+        Their covariances.
+    q_diag : ndarray of float64, shape (7,)
+        Diagonal of the constant process noise (SORT's ``Q``).
+    gap : int
+        Frames to predict (>= 1).
+
+    Notes
+    -----
     Each frame first zeroes the area velocity where it would make the area non-positive
-    (the reference's clamp), then applies :func:`predict_cv` with the constant `q_diag` (7,).
+    (the reference's clamp), then applies :func:`predict_cv` with ``n_vel = 3``. Inputs are
+    trusted (not validated).
     """
     for _ in range(gap):
         mean[(mean[:, 6] + mean[:, 2]) <= 0, 6] = 0.0
@@ -885,7 +930,19 @@ def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int
 def update_rows(
     mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
 ) -> None:
-    """:func:`update_h` of the distinct rows `rows` of `mean` (T, d) / `cov` (T, d, d), in place."""
+    """:func:`update_h` of some rows, in place.
+
+    Parameters
+    ----------
+    mean, cov : ndarray of float64, shapes (T, d) and (T, d, d)
+        States and covariances; the rows `rows` are replaced by their posteriors.
+    rows : ndarray of int64, shape (K,)
+        Distinct row indices.
+    z : ndarray of float64, shape (K, 4)
+        Their measurements (the first four state coordinates).
+    R : ndarray of float64, shape (K, 4, 4)
+        Their measurement noises.
+    """
     m, c = update_h(mean.take(rows, 0), cov.take(rows, 0), z, R)
     mean[rows] = m
     cov[rows] = c
@@ -1009,7 +1066,7 @@ def replay_sort(
 
 #: Flat indices into a (8, 8) covariance of the block entries, in (2, 2, 4) order:
 #: ``[row is velocity, column is velocity, k]`` -> ``P[4 * bi + k, 4 * bj + k]``.
-BLOCK_INDEX = (
+_BLOCK_INDEX = (
     32 * np.arange(2)[:, None, None] + 4 * np.arange(2)[None, :, None] + 9 * np.arange(4)
 ).reshape(16)
 
@@ -1032,13 +1089,13 @@ def _predict_all(mean: FloatArray, cov: FloatArray, q_args: tuple[float, float, 
     """
     # q_diag_xyah(mean).T built as (8, T) rows (contiguous): the same products, from the
     # state before the step as the reference
-    weights, offsets = q_weights(*q_args)
+    weights, offsets = _q_weights(*q_args)
     q = weights[:, None] * mean[:, 3]
     q += offsets[:, None]
     np.square(q, out=q)
     mean[:, :4] += mean[:, 4:]
     flat = _flat(cov)
-    b = flat.T[BLOCK_INDEX]  # (16, T): one row per block entry, contiguous
+    b = flat.T[_BLOCK_INDEX]  # (16, T): one row per block entry, contiguous
     pp, pv, vp, vv = b[0:4], b[4:8], b[8:12], b[12:16]
     np.add(pv, vv, out=vp)  # the new cross term
     pp += pv
@@ -1046,7 +1103,7 @@ def _predict_all(mean: FloatArray, cov: FloatArray, q_args: tuple[float, float, 
     pp += q[:4]
     vv += q[4:]
     pv[...] = vp
-    flat.T[BLOCK_INDEX] = b
+    flat.T[_BLOCK_INDEX] = b
 
 
 def predict_xyah_blocks(
@@ -1061,7 +1118,7 @@ def predict_xyah_blocks(
 ) -> None:
     """:func:`predict_xyah` of block-structured covariances (same bits, in place)."""
     args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
-    predict_masked(mean, cov, gap, mask, lambda m, c: _predict_all(m, c, args))
+    _predict_masked(mean, cov, gap, mask, lambda m, c: _predict_all(m, c, args))
 
 
 def update_rows_blocks(
@@ -1083,7 +1140,7 @@ def update_rows_blocks(
         return
     flat = _flat(cov).reshape(-1)
     idx = rows * 64
-    idx = idx + BLOCK_INDEX[:, None]  # (16, K): flat positions of the block entries
+    idx = idx + _BLOCK_INDEX[:, None]  # (16, K): flat positions of the block entries
     b = flat.take(idx).reshape(2, 2, 4, k)  # [row block, column block, coordinate, row]
     hp = b[0]
     r = R if R.ndim == 2 else R.reshape(k, 16)[:, ::5].T  # (4, K)

@@ -60,7 +60,7 @@ def _fixed_r(prior_mean: np.ndarray, factor: np.ndarray | None = None) -> np.nda
 
 
 def test_block_index_names_the_block_entries():
-    idx = kalman.BLOCK_INDEX.reshape(2, 2, 4)
+    idx = kalman._BLOCK_INDEX.reshape(2, 2, 4)
     for bi in range(2):
         for bj in range(2):
             for k in range(4):

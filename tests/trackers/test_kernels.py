@@ -441,8 +441,8 @@ def test_solve_spd4_equals_linalg_solve(k):
     a = rng.normal(size=(k, 4, 4))
     S = a @ a.transpose(0, 2, 1) + 0.1 * np.eye(4)
     B = rng.normal(size=(k, 4, 7))
-    np.testing.assert_allclose(kalman.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
+    np.testing.assert_allclose(kalman._solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
                                atol=1e-9)
     S[0] = -np.eye(4)  # not positive definite: LU solves it all the same
-    np.testing.assert_allclose(kalman.solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
+    np.testing.assert_allclose(kalman._solve_spd4(S, B), np.linalg.solve(S, B), rtol=1e-9,
                                atol=1e-9)
