@@ -5,7 +5,9 @@
 
 Settings (``UncertaintyConfig`` fields, docs/occlusion.md), every value fixed a priori:
 ``refind`` ``refind_gate=CHI2_4DOF_95`` (the 95 % quantile of chi-square(4), 9.4877);
-``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``. The rows
+``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``;
+``refind-unique`` / ``refind-exclusive``: ``refind`` with ``refind_mode="unique"`` /
+``"exclusive"`` (only unambiguous pairs, issue #27 part 2 continued). The rows
 ``freeze-size``, ``freeze-velocity``, ``damp-0.9`` and ``all`` (refind + hold-back +
 freeze-size) of docs/occlusion.md were measured with git 8f8ba98, whose
 ``UncertaintyConfig`` still had ``freeze_unobserved_size`` and
@@ -19,6 +21,8 @@ Sets, built as the existing benchmarks build them (their helpers are reused):
             calibrated rows use leave-one-sequence-out covariances
             (benchmarks/calibrated_variant.py). Identity-switch anatomy of every row
             (``calibrated_variant.switch_kinds``).
+``mot17-nocmc``  the same without camera motion: the data of issue #29's checks
+            (benchmarks/birth_gate.py ``--part protocol``), with the switch anatomy.
 ``mot15``   MOT15 train, SORT's Faster R-CNN detections, covariance model fitted on all of
             MOT17 (``calibrated_variant._mot15_data``); no camera motion (no GMC files).
 ``pets09``  PETS09-S2L1 second half with the ``pets09-person`` detector's own covariances
@@ -57,6 +61,8 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "refind": {"refind_gate": CHI2_4DOF_95},
     "hold-back": {"birth_suppression_gate": CHI2_4DOF_95},
     "refind+hold-back": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95},
+    "refind-unique": {"refind_gate": CHI2_4DOF_95, "refind_mode": "unique"},
+    "refind-exclusive": {"refind_gate": CHI2_4DOF_95, "refind_mode": "exclusive"},
 }
 #: The switches of the issue: a person re-found by another id after going unmatched.
 REFOUND_BY_OTHER = "after the person went unmatched"
@@ -192,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp_s:
         cache = args.cache or Path(tmp_s)
         makers = {"mot17": lambda: _mot17(args.data, cache),
+                  "mot17-nocmc": lambda: {**_mot17(args.data, cache), "gmc": None},
                   "mot15": lambda: _mot15(args.data, cache),
                   "pets09": lambda: _pets09(args.pets_detections, cache)}
         for name in sets:
@@ -202,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
                 for setting in args.settings.split(","):
                     rec = {"set": name, "tracker": label, "setting": setting,
                            **_run_row(_with(cfg, SETTINGS[setting]),
-                                      ds["cov"] if cov else ds["plain"], ds, name == "mot17")}
+                                      ds["cov"] if cov else ds["plain"], ds,
+                                      name.startswith("mot17"))}
                     records.append(rec)
                     extra = (f" switches {rec['switches']} after-unmatched "
                              f"{rec['after unmatched']}" if "switches" in rec else "")
