@@ -59,7 +59,7 @@ def refind(
         return solve_augment(cost, gate, solver)
     inside = cost < np.inf
     claims = inside.sum(axis=0)
-    if matched is not None and len(matched.mean):
+    if mode == "exclusive" and matched is not None and len(matched.mean):
         claims += (mahalanobis_sq(matched, z, R) < gate).sum(axis=0)
     keep = inside & (inside.sum(axis=1, keepdims=True) == 1) & (claims == 1)
     return np.argwhere(keep).astype(np.int64)
