@@ -20,7 +20,7 @@ Sets, built as the existing benchmarks build them (their helpers are reused):
             with the command line's 1 px dead-band (benchmarks/camera_motion.py); the
             calibrated rows use leave-one-sequence-out covariances
             (benchmarks/calibrated_variant.py). Identity-switch anatomy of every row
-            (``calibrated_variant.switch_kinds``).
+            (``calibrated_variant.switch_kinds``) and its re-finds (:func:`_refinds`).
 ``mot17-nocmc``  the same without camera motion: the data of issue #29's checks
             (benchmarks/birth_gate.py ``--part protocol``), with the switch anatomy.
 ``mot15``   MOT15 train, SORT's Faster R-CNN detections, covariance model fitted on all of
@@ -146,6 +146,44 @@ def _plain(dets: Path, out: Path, names: list[str]) -> Path:
     return out
 
 
+def _refinds(results: Path, gt: Path, names: list[str]) -> dict[str, int]:
+    """Every output track's re-finds (absent for a frame or more, then back), by person.
+
+    The ground-truth pedestrian of best IoU (>= 0.5) with the last box before the gap and
+    with the first after it: ``same`` person, ``other`` person, or ``unlabelled`` (one of
+    the two boxes covers nobody).
+    """
+    import numpy as np
+
+    from utrack_core.io import read_mot_ground_truth
+
+    out = dict.fromkeys(("same", "other", "unlabelled"), 0)
+    for seq in names:
+        truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+        rows = np.loadtxt(results / f"{seq}.txt", delimiter=",", ndmin=2)
+        rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]  # by id, then frame
+        back = (np.diff(rows[:, 1]) == 0) & (np.diff(rows[:, 0]) > 1)
+        for i in np.flatnonzero(back):
+            a, b = _person(truth, rows[i]), _person(truth, rows[i + 1])
+            out["unlabelled" if min(a, b) < 0 else "same" if a == b else "other"] += 1
+    return out
+
+
+def _person(truth: dict[int, Any], row: Any) -> int:
+    """The pedestrian id of best IoU >= 0.5 with the output `row` (MOT line), else -1."""
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+
+    a = truth.get(int(row[0]))
+    if a is None:
+        return -1
+    ped = (a.labels == 1) & (a.scores > 0)
+    box = np.concatenate([row[2:4], row[2:4] + row[4:6]])[None]
+    iou = box_iou(a.boxes[ped], box)[:, 0]
+    return int(a.ids[ped][iou.argmax()]) if len(iou) and iou.max() >= 0.5 else -1
+
+
 def _run_row(cfg: Any, dets: Path, ds: dict[str, Any], switches: bool) -> dict[str, Any]:
     """Track every sequence of data set `ds` with `cfg`, score it, and (MOT17) count switches."""
     from calibrated_variant import switch_kinds
@@ -162,12 +200,14 @@ def _run_row(cfg: Any, dets: Path, ds: dict[str, Any], switches: bool) -> dict[s
                        image_size=(float(info.im_width), float(info.im_height)))
         ev = evaluate_mot_challenge(ds["gt"], out, sequences=ds["names"], benchmark=ds["bench"])
         kinds = switch_kinds(out, ds["gt"], ds["names"]) if switches else {}
+        refinds = _refinds(out, ds["gt"], ds["names"]) if switches else {}
     c = ev.combined
     rec: dict[str, Any] = {k: getattr(c, k) for k in COLUMNS}
     if switches:
         rec["switches"] = sum(kinds.values())
         rec["after unmatched"] = sum(v for k, v in kinds.items() if k.startswith(REFOUND_BY_OTHER))
         rec["kinds"] = kinds
+        rec["refinds"] = refinds
     rec["sequences"] = {n: {k: getattr(s, k) for k in COLUMNS} for n, s in ev.sequences.items()}
     return rec
 
@@ -213,7 +253,8 @@ def main(argv: list[str] | None = None) -> int:
                                       name.startswith("mot17"))}
                     records.append(rec)
                     extra = (f" switches {rec['switches']} after-unmatched "
-                             f"{rec['after unmatched']}" if "switches" in rec else "")
+                             f"{rec['after unmatched']} re-finds {rec['refinds']}"
+                             if "switches" in rec else "")
                     print(f"  {name:6s} {label:26s} {setting:17s} " + " ".join(
                         f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
                         for k in COLUMNS) + extra, flush=True)
