@@ -107,6 +107,11 @@ def _mot17(data: Path, cache: Path) -> dict[str, Any]:
             "info": mot / "train", "min_area": 100.0, "bench": "MOT17"}
 
 
+def _mot17_nocmc(data: Path, cache: Path) -> dict[str, Any]:
+    """The set ``mot17`` without camera motion (issue #29's checks)."""
+    return {**_mot17(data, cache), "gmc": None}
+
+
 def _mot15(data: Path, cache: Path) -> dict[str, Any]:
     from calibrated_variant import _mot15_data
 
@@ -238,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp_s:
         cache = args.cache or Path(tmp_s)
         makers = {"mot17": lambda: _mot17(args.data, cache),
-                  "mot17-nocmc": lambda: {**_mot17(args.data, cache), "gmc": None},
+                  "mot17-nocmc": lambda: _mot17_nocmc(args.data, cache),
                   "mot15": lambda: _mot15(args.data, cache),
                   "pets09": lambda: _pets09(args.pets_detections, cache)}
         for name in sets:

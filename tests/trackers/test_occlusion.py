@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pytest
@@ -226,8 +226,10 @@ def test_refind_modes_on_a_hand_built_gate() -> None:
 
 
 @pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
-def test_refind_mode_default_and_off_leave_the_outputs_bit_for_bit(kind: str) -> None:
-    gate = {"refind_gate": CHI2_4DOF_95}
+def test_refind_mode_default_and_off_leave_the_outputs_bit_for_bit(
+    kind: Literal["bytetrack", "ocsort"],
+) -> None:
+    gate: dict[str, Any] = {"refind_gate": CHI2_4DOF_95}
     pairs = [
         (tracker(kind), tracker(kind, refind_mode="exclusive")),  # no gate: never read
         (tracker(kind, **gate), tracker(kind, refind_mode="assignment", **gate)),
