@@ -5,7 +5,9 @@
 
 Settings (``UncertaintyConfig`` fields, docs/occlusion.md), every value fixed a priori:
 ``refind`` ``refind_gate=CHI2_4DOF_95`` (the 95 % quantile of chi-square(4), 9.4877);
-``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``. The rows
+``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``;
+``refind-unique`` / ``refind-exclusive``: ``refind`` with ``refind_mode="unique"`` /
+``"exclusive"`` (only unambiguous pairs, issue #27 part 2 continued). The rows
 ``freeze-size``, ``freeze-velocity``, ``damp-0.9`` and ``all`` (refind + hold-back +
 freeze-size) of docs/occlusion.md were measured with git 8f8ba98, whose
 ``UncertaintyConfig`` still had ``freeze_unobserved_size`` and
@@ -18,7 +20,9 @@ Sets, built as the existing benchmarks build them (their helpers are reused):
             with the command line's 1 px dead-band (benchmarks/camera_motion.py); the
             calibrated rows use leave-one-sequence-out covariances
             (benchmarks/calibrated_variant.py). Identity-switch anatomy of every row
-            (``calibrated_variant.switch_kinds``).
+            (``calibrated_variant.switch_kinds``) and its re-finds (:func:`_refinds`).
+``mot17-nocmc``  the same without camera motion: the data of issue #29's checks
+            (benchmarks/birth_gate.py ``--part protocol``), with the switch anatomy.
 ``mot15``   MOT15 train, SORT's Faster R-CNN detections, covariance model fitted on all of
             MOT17 (``calibrated_variant._mot15_data``); no camera motion (no GMC files).
 ``pets09``  PETS09-S2L1 second half with the ``pets09-person`` detector's own covariances
@@ -57,6 +61,8 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "refind": {"refind_gate": CHI2_4DOF_95},
     "hold-back": {"birth_suppression_gate": CHI2_4DOF_95},
     "refind+hold-back": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95},
+    "refind-unique": {"refind_gate": CHI2_4DOF_95, "refind_mode": "unique"},
+    "refind-exclusive": {"refind_gate": CHI2_4DOF_95, "refind_mode": "exclusive"},
 }
 #: The switches of the issue: a person re-found by another id after going unmatched.
 REFOUND_BY_OTHER = "after the person went unmatched"
@@ -101,6 +107,11 @@ def _mot17(data: Path, cache: Path) -> dict[str, Any]:
             "info": mot / "train", "min_area": 100.0, "bench": "MOT17"}
 
 
+def _mot17_nocmc(data: Path, cache: Path) -> dict[str, Any]:
+    """The set ``mot17`` without camera motion (issue #29's checks)."""
+    return {**_mot17(data, cache), "gmc": None}
+
+
 def _mot15(data: Path, cache: Path) -> dict[str, Any]:
     from calibrated_variant import _mot15_data
 
@@ -140,6 +151,44 @@ def _plain(dets: Path, out: Path, names: list[str]) -> Path:
     return out
 
 
+def _refinds(results: Path, gt: Path, names: list[str]) -> dict[str, int]:
+    """Every output track's re-finds (absent for a frame or more, then back), by person.
+
+    The ground-truth pedestrian of best IoU (>= 0.5) with the last box before the gap and
+    with the first after it: ``same`` person, ``other`` person, or ``unlabelled`` (one of
+    the two boxes covers nobody).
+    """
+    import numpy as np
+
+    from utrack_core.io import read_mot_ground_truth
+
+    out = dict.fromkeys(("same", "other", "unlabelled"), 0)
+    for seq in names:
+        truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+        rows = np.loadtxt(results / f"{seq}.txt", delimiter=",", ndmin=2)
+        rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]  # by id, then frame
+        back = (np.diff(rows[:, 1]) == 0) & (np.diff(rows[:, 0]) > 1)
+        for i in np.flatnonzero(back):
+            a, b = _person(truth, rows[i]), _person(truth, rows[i + 1])
+            out["unlabelled" if min(a, b) < 0 else "same" if a == b else "other"] += 1
+    return out
+
+
+def _person(truth: dict[int, Any], row: Any) -> int:
+    """The pedestrian id of best IoU >= 0.5 with the output `row` (MOT line), else -1."""
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+
+    a = truth.get(int(row[0]))
+    if a is None:
+        return -1
+    ped = (a.labels == 1) & (a.scores > 0)
+    box = np.concatenate([row[2:4], row[2:4] + row[4:6]])[None]
+    iou = box_iou(a.boxes[ped], box)[:, 0]
+    return int(a.ids[ped][iou.argmax()]) if len(iou) and iou.max() >= 0.5 else -1
+
+
 def _run_row(cfg: Any, dets: Path, ds: dict[str, Any], switches: bool) -> dict[str, Any]:
     """Track every sequence of data set `ds` with `cfg`, score it, and (MOT17) count switches."""
     from calibrated_variant import switch_kinds
@@ -156,12 +205,14 @@ def _run_row(cfg: Any, dets: Path, ds: dict[str, Any], switches: bool) -> dict[s
                        image_size=(float(info.im_width), float(info.im_height)))
         ev = evaluate_mot_challenge(ds["gt"], out, sequences=ds["names"], benchmark=ds["bench"])
         kinds = switch_kinds(out, ds["gt"], ds["names"]) if switches else {}
+        refinds = _refinds(out, ds["gt"], ds["names"]) if switches else {}
     c = ev.combined
     rec: dict[str, Any] = {k: getattr(c, k) for k in COLUMNS}
     if switches:
         rec["switches"] = sum(kinds.values())
         rec["after unmatched"] = sum(v for k, v in kinds.items() if k.startswith(REFOUND_BY_OTHER))
         rec["kinds"] = kinds
+        rec["refinds"] = refinds
     rec["sequences"] = {n: {k: getattr(s, k) for k in COLUMNS} for n, s in ev.sequences.items()}
     return rec
 
@@ -192,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp_s:
         cache = args.cache or Path(tmp_s)
         makers = {"mot17": lambda: _mot17(args.data, cache),
+                  "mot17-nocmc": lambda: _mot17_nocmc(args.data, cache),
                   "mot15": lambda: _mot15(args.data, cache),
                   "pets09": lambda: _pets09(args.pets_detections, cache)}
         for name in sets:
@@ -202,10 +254,12 @@ def main(argv: list[str] | None = None) -> int:
                 for setting in args.settings.split(","):
                     rec = {"set": name, "tracker": label, "setting": setting,
                            **_run_row(_with(cfg, SETTINGS[setting]),
-                                      ds["cov"] if cov else ds["plain"], ds, name == "mot17")}
+                                      ds["cov"] if cov else ds["plain"], ds,
+                                      name.startswith("mot17"))}
                     records.append(rec)
                     extra = (f" switches {rec['switches']} after-unmatched "
-                             f"{rec['after unmatched']}" if "switches" in rec else "")
+                             f"{rec['after unmatched']} re-finds {rec['refinds']}"
+                             if "switches" in rec else "")
                     print(f"  {name:6s} {label:26s} {setting:17s} " + " ".join(
                         f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
                         for k in COLUMNS) + extra, flush=True)
