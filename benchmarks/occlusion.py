@@ -6,12 +6,12 @@
 Settings (``UncertaintyConfig`` fields, docs/occlusion.md), every value fixed a priori:
 ``refind`` ``refind_gate=CHI2_4DOF_95`` (the 95 % quantile of chi-square(4), 9.4877);
 ``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``;
-``refind-unique`` / ``refind-exclusive``: ``refind`` with ``refind_mode="unique"`` /
-``"exclusive"`` (only unambiguous pairs, issue #27 part 2 continued). The rows
-``freeze-size``, ``freeze-velocity``, ``damp-0.9`` and ``all`` (refind + hold-back +
-freeze-size) of docs/occlusion.md were measured with git 8f8ba98, whose
+The rows ``freeze-size``, ``freeze-velocity``, ``damp-0.9`` and ``all`` (refind + hold-back
++ freeze-size) of docs/occlusion.md were measured with git 8f8ba98, whose
 ``UncertaintyConfig`` still had ``freeze_unobserved_size`` and
-``unobserved_velocity_damping``: they paid on no set and were removed.
+``unobserved_velocity_damping``; the rows ``refind-unique`` / ``refind-exclusive`` with git
+ef81354, whose ``UncertaintyConfig`` had ``refind_mode="unique"`` / ``"exclusive"`` (only
+unambiguous pairs). None of them paid, and the options were removed.
 
 Sets, built as the existing benchmarks build them (their helpers are reused):
 
@@ -61,8 +61,6 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "refind": {"refind_gate": CHI2_4DOF_95},
     "hold-back": {"birth_suppression_gate": CHI2_4DOF_95},
     "refind+hold-back": {"refind_gate": CHI2_4DOF_95, "birth_suppression_gate": CHI2_4DOF_95},
-    "refind-unique": {"refind_gate": CHI2_4DOF_95, "refind_mode": "unique"},
-    "refind-exclusive": {"refind_gate": CHI2_4DOF_95, "refind_mode": "exclusive"},
 }
 #: The switches of the issue: a person re-found by another id after going unmatched.
 REFOUND_BY_OTHER = "after the person went unmatched"

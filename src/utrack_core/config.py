@@ -189,12 +189,6 @@ class UncertaintyConfig:
         distance under ``H P H^T + R_det`` of the track's *prediction*, whose ``P`` grows
         with every unobserved frame; pairs above this gate (e.g. ``CHI2_4DOF_95``) are
         forbidden. None: off.
-    refind_mode : {"assignment", "unique", "exclusive"}
-        Which gated pairs the re-find stage takes. ``"assignment"``: the minimum total
-        ``d2``. ``"unique"``: only a track whose gate holds one leftover detection, lying
-        in no other unmatched track's gate (in a crowd a grown ellipse holds the
-        neighbours too; the ambiguous choice is left undone). ``"exclusive"``: as
-        ``"unique"``, and the detection lies in the gate of no track matched this frame.
     birth_suppression_gate : float or None
         Occlusion: a high-score detection left over inside some track's ellipse
         (squared Mahalanobis distance at most this, same ``S`` as `refind_gate`) starts
@@ -225,7 +219,6 @@ class UncertaintyConfig:
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
     refind_gate: float | None = None
-    refind_mode: Literal["assignment", "unique", "exclusive"] = "assignment"
     birth_suppression_gate: float | None = None
 
     def __post_init__(self) -> None:
@@ -253,11 +246,6 @@ class UncertaintyConfig:
             raise UtrackError(
                 "relaxation_track_box must be 'observation' or 'prediction', "
                 f"got {self.relaxation_track_box!r}"
-            )
-        if self.refind_mode not in ("assignment", "unique", "exclusive"):
-            raise UtrackError(
-                "refind_mode must be 'assignment', 'unique' or 'exclusive', "
-                f"got {self.refind_mode!r}"
             )
         age = self.relaxation_max_age
         if age is not None and not (_is_int(age) and age >= 1):
@@ -364,7 +352,6 @@ class UncertaintyConfig:
                 ("uncertain_birth_hits", "birth_occlusion_exempt"),
                 self.birth_max_uncertainty is not None,
             ),
-            "refind_gate=VALUE": (("refind_mode",), self.refind_gate is not None),
             "measurement_noise=jacobian (or released)": (
                 ("measurement_noise_scale", "covariance_scale"), detector_r
             ),

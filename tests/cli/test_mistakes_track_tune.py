@@ -47,7 +47,6 @@ OTHER_VALUE: dict[str, Any] = {
     "measurement_noise_scale": 0.5,
     "ocsort_motion_noise": "rescaled",
     "covariance_scale": "online",
-    "refind_mode": "unique",
 }
 
 

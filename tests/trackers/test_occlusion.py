@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pytest
@@ -161,96 +161,3 @@ def test_bad_values_are_refused_with_the_field_named(kwargs: dict[str, Any], mes
     with pytest.raises(UtrackError) as err:
         UncertaintyConfig(**kwargs)
     assert message in str(err.value)
-
-
-# ------------------------------------------------------------ unambiguous re-find (refind_mode)
-
-
-def reappear_ids(tr: ByteTrack | OCSORT, n_occluded: int, *shifts: float) -> list[int]:
-    """As :func:`occlusion_ids`, with one reappearing box per shift (px right of BOX)."""
-    for _ in range(10):
-        tr.update(frame(BOX, FAR))
-    for _ in range(n_occluded):
-        tr.update(frame(FAR))
-    back = [BOX + np.array([dx, 0.0, dx, 0.0]) for dx in shifts]
-    tr.update(frame(*back, FAR))
-    return sorted(tr.update(frame(*back, FAR)).ids.tolist())
-
-
-@pytest.mark.parametrize("mode", ["unique", "exclusive"])
-def test_two_candidates_in_the_gate_are_not_guessed_between(mode: str) -> None:
-    # Hidden 8 frames; two boxes back, 50 px right and 60 px left, both inside the gate
-    plain = tracker("bytetrack", refind_gate=CHI2_4DOF_95)
-    assert reappear_ids(plain, 8, 50.0, -60.0) == [1, 2, 3]  # the nearer one is taken
-    unique = tracker("bytetrack", refind_gate=CHI2_4DOF_95, refind_mode=mode)
-    assert reappear_ids(unique, 8, 50.0, -60.0) == [2, 3, 4]  # both born, track 1 stays lost
-
-
-@pytest.mark.parametrize("mode", ["unique", "exclusive"])
-@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
-def test_a_single_unambiguous_candidate_is_refound(kind: str, mode: str) -> None:
-    # the scenes of the plain stage's tests above: one box back, one track that gates it
-    n, dx = (8, 50.0) if kind == "bytetrack" else (25, 30.0)
-    assert occlusion_ids(tracker(kind, refind_gate=CHI2_4DOF_95, refind_mode=mode), n, dx) == [1, 2]
-    assert occlusion_ids(tracker(kind, refind_mode=mode), n, dx) == [2, 3]  # no gate: off
-
-
-def gaussians(means: list[list[float]], var: float) -> Any:
-    from utrack_core.kalman import Gaussian
-
-    m = np.array(means, dtype=float)
-    return Gaussian(m, np.tile(np.eye(2) * var, (len(m), 1, 1)))
-
-
-def test_refind_modes_on_a_hand_built_gate() -> None:
-    from utrack_core.trackers._occlusion import refind
-
-    # d2 = distance^2 / 2 (S = I + I): gate 8 is a radius of 4. Track 0 gates detections
-    # 0 and 1; track 1 only detection 2; track 2 only detection 3, which track 3 gates too.
-    proj = gaussians([[0, 0], [20, 0], [40, 0], [42, 0]], 1.0)
-    z = np.array([[1.0, 0], [-1.0, 0], [20.5, 0], [41.0, 0], [100.0, 0]])
-    R = np.tile(np.eye(2), (len(z), 1, 1))
-    plain = refind(proj, z, R, 8.0, "numpy")
-    assert plain.tolist() == [[0, 0], [1, 2], [2, 3]]  # track 0 takes the nearer (tie: first)
-    assert refind(proj, z, R, 8.0, "numpy", mode="unique").tolist() == [[1, 2]]
-    # a matched track whose gate holds detection 2 as well: nothing is left unambiguous
-    matched = gaussians([[22, 0]], 1.0)
-    assert refind(proj, z, R, 8.0, "numpy", mode="exclusive", matched=matched).tolist() == []
-    far = gaussians([[200, 0]], 1.0)
-    assert refind(proj, z, R, 8.0, "numpy", mode="exclusive", matched=far).tolist() == [[1, 2]]
-    # "unique" ignores the matched tracks; labels still forbid a pair
-    assert refind(proj, z, R, 8.0, "numpy", mode="unique", matched=matched).tolist() == [[1, 2]]
-    other = np.ones((4, 5), dtype=bool)
-    other[1, 2] = False
-    assert refind(proj, z, R, 8.0, "numpy", other, mode="unique").tolist() == []
-
-
-@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
-def test_refind_mode_default_and_off_leave_the_outputs_bit_for_bit(
-    kind: Literal["bytetrack", "ocsort"],
-) -> None:
-    gate: dict[str, Any] = {"refind_gate": CHI2_4DOF_95}
-    pairs = [
-        (tracker(kind), tracker(kind, refind_mode="exclusive")),  # no gate: never read
-        (tracker(kind, **gate), tracker(kind, refind_mode="assignment", **gate)),
-    ]
-    differs = False
-    for d in random_scene():
-        outs = []
-        for a, b in pairs:
-            x, y = a.update(d), b.update(d)
-            np.testing.assert_array_equal(x.ids, y.ids)
-            np.testing.assert_array_equal(x.boxes, y.boxes)
-            outs.append(x.ids.tolist())
-        differs |= outs[0] != outs[1]
-    assert differs  # the scene does exercise the re-find stage
-    assert UncertaintyConfig().refind_mode == "assignment"
-    assert "refind_mode" in UncertaintyConfig().inactive_fields(kind)
-    assert "refind_mode" not in UncertaintyConfig(**gate).inactive_fields(kind)
-
-
-def test_bad_refind_mode_is_refused() -> None:
-    with pytest.raises(UtrackError) as err:
-        UncertaintyConfig(refind_gate=9.0, refind_mode="unambiguous")  # type: ignore[arg-type]
-    assert str(err.value) == (
-        "refind_mode must be 'assignment', 'unique' or 'exclusive', got 'unambiguous'")

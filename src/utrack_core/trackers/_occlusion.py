@@ -6,9 +6,7 @@ prediction (whose ``P`` grows with every unobserved frame) and a detection:
 
 - :func:`refind`: a last association stage between unmatched tracks and unmatched
   high-score detections, by ``d2`` under a chi-square gate: an occluded person walking
-  on is re-found by its own track even when the IoU with the prediction is zero. Its
-  ``"unique"`` / ``"exclusive"`` modes take only unambiguous pairs (a crowd makes a grown
-  ellipse hold the neighbours too).
+  on is re-found by its own track even when the IoU with the prediction is zero.
 - :func:`inside_any`: which birth candidates lie inside some track's ellipse (held back:
   the track, not a new id, should take them).
 
@@ -34,20 +32,13 @@ def refind(
     gate: float,
     solver: str,
     same_label: BoolArray | None = None,
-    mode: str = "assignment",
-    matched: Gaussian | None = None,
 ) -> IntArray:
-    """(track, detection) pairs (K, 2), sorted by row, every pair with ``d2 < gate``.
+    """(track, detection) pairs (K, 2) minimising ``d2``, every pair with ``d2 < gate``.
 
     `proj` holds the tracks' predictions in measurement space (T, m) / (T, m, m), `z`
     (D, m) the detections and `R` (D, m, m) their noise; `same_label` (T, D) forbids
-    pairs of different classes. ``mode="assignment"``: minimum total ``d2``; leaving a
-    track or a detection unmatched costs half the gate, so any pair inside it is taken
-    unless a better assignment competes for it. ``"unique"``: only pairs whose track's
-    gate holds no other of the detections and whose detection lies in no other track's
-    gate (a choice between neighbours is left undone, not guessed). ``"exclusive"``: as
-    ``"unique"``, and the detection also lies in the gate of none of the tracks `matched`
-    (the predictions of the tracks matched this frame, any class).
+    pairs of different classes. Leaving a track or a detection unmatched costs half the
+    gate, so any pair inside it is taken unless a better assignment competes for it.
     """
     if len(z) == 0 or len(proj.mean) == 0:
         return np.zeros((0, 2), dtype=np.int64)
@@ -55,14 +46,7 @@ def refind(
     cost = np.where(d2 < gate, d2, np.inf)
     if same_label is not None:
         cost = np.where(same_label, cost, np.inf)
-    if mode == "assignment":
-        return solve_augment(cost, gate, solver)
-    inside = cost < np.inf
-    claims = inside.sum(axis=0)
-    if mode == "exclusive" and matched is not None and len(matched.mean):
-        claims += (mahalanobis_sq(matched, z, R) < gate).sum(axis=0)
-    keep = inside & (inside.sum(axis=1, keepdims=True) == 1) & (claims == 1)
-    return np.argwhere(keep).astype(np.int64)
+    return solve_augment(cost, gate, solver)
 
 
 def inside_any(proj: Gaussian, z: FloatArray, R: FloatArray, gate: float) -> BoolArray:

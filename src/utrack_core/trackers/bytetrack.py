@@ -456,10 +456,8 @@ class ByteTrack:
             cand = np.concatenate([newly_lost, lost_now])  # ascending
             same = None if not cfg.class_aware else (
                 s.label[cand][:, None] == dets.labels[rem_high][None, :])
-            live = pool[~_take(n_old, cand)[pool]] if unc.refind_mode == "exclusive" else cand[:0]
             m5 = _occlusion.refind(*self._gate_terms(cand, dets, rem_high), unc.refind_gate,
-                                   self._solver, same, unc.refind_mode,
-                                   self._gate_terms(live, dets, rem_high[:0])[0])
+                                   self._solver, same)
             rows, cols = cand[m5[:, 0]], rem_high[m5[:, 1]]
             upd_rows.append(rows)
             upd_dets.append(cols)

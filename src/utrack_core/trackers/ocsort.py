@@ -640,10 +640,8 @@ class OCSORT:
             left = high[um_d]
             same = None if not cfg.class_aware else (
                 s.label[um_t][:, None] == dets.labels[left][None, :])
-            live = np.concatenate(obs_rows) if unc.refind_mode == "exclusive" else um_t[:0]
             m5 = _occlusion.refind(*self._gate_terms(s, dets, left, um_t), unc.refind_gate,
-                                   self._solver, same, unc.refind_mode,
-                                   self._gate_terms(s, dets, left[:0], live)[0])
+                                   self._solver, same)
             obs_rows.append(um_t[m5[:, 0]])
             obs_dets.append(left[m5[:, 1]])
             um_t = um_t[~_mask(len(um_t), m5[:, 0])]
