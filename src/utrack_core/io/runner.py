@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
+from .._typing import FloatArray
 from ..config import ByteTrackConfig, OCSORTConfig, apply_overrides
 from ..detections import Detections
 from ..errors import UtrackError
@@ -221,7 +222,10 @@ def track_file(
     offline_steps : sequence of str, optional, keyword-only
         Offline refinement by named steps (:func:`utrack_core.refine.refine_tracks`), the
         command line's ``--offline``; unlike `refine` it keeps which rows refinement
-        added (the native format's ``extra:filled``). Not together with `refine`.
+        added (the native format's ``extra:filled``). Not together with `refine`. With a
+        `camera_motion` file the steps move with the same warps the tracker was given
+        (docs/offline.md); ``"innovations"`` leaves them in image pixels (no warps are
+        kept).
     results_format : {"mot", "native"}, keyword-only
         ``"native"``: the native track results (:mod:`utrack_core.refine.native`): exact
         boxes, the tracker's (or the smoother's) covariance of every box, ids, raw
@@ -241,7 +245,8 @@ def track_file(
     counts = {"frames": 0, "dets": 0, "rows": 0}
     start = time.perf_counter()
 
-    warp_of = _camera_motion_source(camera_motion, camera_motion_min_shift, image_size)
+    warps = _camera_motion_warps(camera_motion, camera_motion_min_shift, image_size)
+    warp_of = _camera_motion_source(camera_motion, warps)
 
     def tracked() -> Iterator[tuple[int, Tracks]]:
         pairs = read_detections(detections_path, frames=frames, scores=scores)
@@ -267,7 +272,7 @@ def track_file(
         write_mot_results(output_path, rows(output), decimals=decimals,
                           score_decimals=score_decimals)
     else:
-        results = _refined_results(tracked(), refine, offline_steps)
+        results = _refined_results(tracked(), refine, offline_steps, warps)
         if results_format == "mot":
             write_mot_results(output_path, rows(results.to_frames()), decimals=decimals,
                               score_decimals=score_decimals)
@@ -286,14 +291,20 @@ def _refined_results(
     pairs: Iterable[tuple[int, Tracks]],
     refine: Callable[[list[tuple[int, Tracks]]], Iterable[tuple[int, Tracks]]] | None,
     steps: Sequence[str] | None,
+    warps: FloatArray | None = None,
 ) -> TrackResults:
-    """Return the sequence's tracks, refined by `refine` or the named `steps` (or neither)."""
+    """Return the sequence's tracks, refined by `refine` or the named `steps` (or neither).
+
+    The steps move with the camera's `warps` (those the tracker was given).
+    """
     from ..refine import TrackResults, refine_tracks
 
     if refine is not None:
         return TrackResults.from_frames(refine(list(pairs)))
     results = TrackResults.from_frames(pairs)
-    return results if steps is None else refine_tracks(results, steps=steps)
+    if steps is None:
+        return results
+    return refine_tracks(results, steps=steps, camera_motion=warps)
 
 
 def _filtered_results(results: TrackResults, min_box_area: float, shift: int) -> TrackResults:
@@ -304,23 +315,35 @@ def _filtered_results(results: TrackResults, min_box_area: float, shift: int) ->
     return results.replace_columns(frames=results.frames - shift) if shift else results
 
 
-def _camera_motion_source(
+def _camera_motion_warps(
     camera_motion: str | os.PathLike[str] | None,
     min_shift: float = 0.0,
     image_size: tuple[float, float] | None = None,
-) -> Callable[[int], Any] | None:
-    """Map a MOT frame to the ``camera_motion`` argument of its update (None: no CMC)."""
-    if camera_motion is None:
+) -> FloatArray | None:
+    """Read the warps (N, 2, 3) of a GMC file, small ones as the identity; None: no file."""
+    if camera_motion is None or (isinstance(camera_motion, str)
+                                 and camera_motion == "innovations"):
         return None
-    if isinstance(camera_motion, str) and camera_motion == "innovations":
-        return lambda frame: "innovations"
-    from .gmc import read_gmc, warp_into_frame
+    from .gmc import read_gmc
 
     warps = read_gmc(camera_motion)
     if min_shift > 0 and image_size is not None:
         from ..camera_motion import suppress_small_warps
 
         warps = suppress_small_warps(warps, *image_size, min_shift)
+    return warps
+
+
+def _camera_motion_source(
+    camera_motion: str | os.PathLike[str] | None, warps: FloatArray | None
+) -> Callable[[int], Any] | None:
+    """Map a MOT frame to the ``camera_motion`` argument of its update (None: no CMC)."""
+    if camera_motion is None:
+        return None
+    if warps is None:
+        return lambda frame: "innovations"
+    from .gmc import warp_into_frame
+
     return lambda frame: warp_into_frame(warps, frame, camera_motion)
 
 

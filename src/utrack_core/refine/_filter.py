@@ -15,6 +15,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import convert_box_covariances, convert_boxes
 from ..kalman import Gaussian, XYAHMotionModel, update
 from ._results import ORIGIN_TRACKER, TrackResults
+from ._warps import FrameWarps
 from .config import MeasurementSource
 
 __all__ = ["TrackGrid", "forward_filter", "rts_smooth", "track_grid"]
@@ -98,12 +99,16 @@ class Filtered:
     prior_cov: FloatArray
 
 
-def forward_filter(grid: TrackGrid, model: XYAHMotionModel) -> Filtered:
+def forward_filter(
+    grid: TrackGrid, model: XYAHMotionModel, warps: FrameWarps | None = None
+) -> Filtered:
     """Run the Kalman filter along every track of `grid` (one batched step per column).
 
     Column 0 is initiated as the tracker does (``model.initiate``); each later column is a
     one-frame prediction, updated where the track was observed. Where no row covariance
-    is given, R is ByteTrack's height-proportional noise of the prior.
+    is given, R is ByteTrack's height-proportional noise of the prior. With `warps`, each
+    state is first moved into the next column's frame by the camera's warp (backwards in
+    time for a reversed grid), as the trackers do before they predict.
     """
     n, width = grid.observed.shape
     mean = np.zeros((n, width, 8))
@@ -115,8 +120,12 @@ def forward_filter(grid: TrackGrid, model: XYAHMotionModel) -> Filtered:
     mean[:, 0], cov[:, 0] = start.mean, start.cov
     prior_mean[:, 0], prior_cov[:, 0] = start.mean, start.cov
     H = model.H
+    frames = grid.frames() if warps is not None else None
     for k in range(1, width):
-        prior = model.predict(Gaussian(mean[:, k - 1], cov[:, k - 1]))
+        prev = Gaussian(mean[:, k - 1], cov[:, k - 1])
+        if frames is not None and warps is not None:
+            prev = warps.step(frames[:, k], grid.reverse).xyah(prev)
+        prior = model.predict(prev)
         obs = grid.observed[:, k]
         R = model.fixed_measurement_noise(prior.mean) if grid.R is None else grid.R[:, k]
         R = np.where(obs[:, None, None], R, np.eye(4))  # finite stand-ins where unobserved
@@ -128,19 +137,25 @@ def forward_filter(grid: TrackGrid, model: XYAHMotionModel) -> Filtered:
     return Filtered(mean, cov, prior_mean, prior_cov)
 
 
-def rts_smooth(grid: TrackGrid, filtered: Filtered, model: XYAHMotionModel) -> Gaussian:
+def rts_smooth(
+    grid: TrackGrid, filtered: Filtered, model: XYAHMotionModel, warps: FrameWarps | None = None
+) -> Gaussian:
     """Rauch-Tung-Striebel backward pass: smoothed means (T, L, 8) and covariances.
 
     ``C_k = P_k F^T (P_{k+1}^-)^-1`` (by a solve), ``x_k^s = x_k + C_k (x_{k+1}^s -
     x_{k+1}^-)``, ``P_k^s = P_k + C_k (P_{k+1}^s - P_{k+1}^-) C_k^T``; each track starts
-    from its filtered state at its last column.
+    from its filtered state at its last column. With `warps` the transition is ``F J_{k+1}``
+    (``J``: the warp's Jacobian; it commutes with ``F``), the model `forward_filter` ran.
     """
     mean, cov = filtered.mean.copy(), filtered.cov.copy()
     F = model.transition(1.0)
+    frames = grid.frames() if warps is not None else None
     for k in range(grid.observed.shape[1] - 2, -1, -1):
         inside = (k < grid.length - 1)[:, None]
         pf = filtered.cov[:, k]
-        gain = np.linalg.solve(filtered.prior_cov[:, k + 1], F @ pf).swapaxes(-1, -2)
+        Fk = F if frames is None or warps is None else (
+            F @ warps.step(frames[:, k + 1], grid.reverse).xyah_jacobian())
+        gain = np.linalg.solve(filtered.prior_cov[:, k + 1], Fk @ pf).swapaxes(-1, -2)
         m = filtered.mean[:, k] + np.einsum(
             "tij,tj->ti", gain, mean[:, k + 1] - filtered.prior_mean[:, k + 1]
         )

@@ -13,9 +13,11 @@ score of the input rows is kept (the reference's writer prints ``-1`` for every 
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from .._typing import FloatArray, IntArray
 from ._results import ORIGIN_FILLED, TrackResults
+from ._warps import FrameWarps, as_frame_warps
 from .config import RefineConfig
 
 __all__ = ["interpolate_tracks"]
@@ -38,7 +40,10 @@ def _fill_spans(
 
 
 def interpolate_tracks(
-    results: TrackResults, *, config: RefineConfig | None = None
+    results: TrackResults,
+    *,
+    config: RefineConfig | None = None,
+    camera_motion: npt.ArrayLike | FrameWarps | None = None,
 ) -> TrackResults:
     """Fill the short gaps of long tracks by linear interpolation (ByteTrack's rules).
 
@@ -49,6 +54,12 @@ def interpolate_tracks(
     config : RefineConfig, optional
         ``interpolate_min_rows`` (``n_min``), ``interpolate_max_step`` (``n_dti``) and
         ``filled_score``.
+    camera_motion : array_like, shape (N, 2, 3), optional
+        Per-frame camera warps (as :func:`~utrack_core.refine.smooth_tracks`). Each filled
+        frame interpolates the two end rows carried into its own pixels by the camera's
+        warps (the earlier forward, the later backward; covariances through the warps'
+        Jacobians): a straight line in the scene, not in the image. None or identities:
+        the reference's output, bit for bit.
 
     Returns
     -------
@@ -74,20 +85,35 @@ def interpolate_tracks(
     li, ri = order[left[gap_of]], order[left[gap_of] + 1]
     f1 = results.frames[li].astype(np.float64)
     f2 = results.frames[ri].astype(np.float64)
-    b1, b2 = _xywh(results.boxes[li]), _xywh(results.boxes[ri])
     cur = offset + f1
+    warps = as_frame_warps(camera_motion, int(results.frames.max()) if len(results) else 0)
+    ends = _ends_at(results, li, ri, cur.astype(np.int64), warps)
+    b1, b2 = _xywh(ends[0]), _xywh(ends[1])
     xywh = (cur - f1)[:, None] * (b2 - b1) / (f2 - f1)[:, None] + b1  # the reference's order
     boxes = np.column_stack([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]])
     covs = None
-    if results.covariances is not None:
+    if ends[2] is not None and ends[3] is not None:
         t = ((cur - f1) / (f2 - f1))[:, None, None]
-        covs = (1 - t) ** 2 * results.covariances[li] + t**2 * results.covariances[ri]
+        covs = (1 - t) ** 2 * ends[2] + t**2 * ends[3]
     filled = TrackResults.from_arrays(
         cur.astype(np.int64), results.ids[li], boxes, scores=np.full(len(li), cfg.filled_score),
         labels=results.labels[li], covariances=covs,
         origin=np.full(len(li), ORIGIN_FILLED), detection_index=np.full(len(li), -1),
     )  # fmt: skip
     return _reference_order(results, order, filled, results.ids[li])
+
+
+def _ends_at(
+    results: TrackResults, li: IntArray, ri: IntArray, cur: IntArray, warps: FrameWarps | None
+) -> tuple[FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+    """Return the gap's end boxes (and covariances) in the pixels of frames `cur`."""
+    covs = results.covariances
+    c1, c2 = (None, None) if covs is None else (covs[li], covs[ri])
+    if warps is None:
+        return results.boxes[li], results.boxes[ri], c1, c2
+    b1, c1 = warps.between(results.frames[li], cur).boxes(results.boxes[li], c1)
+    b2, c2 = warps.between(results.frames[ri], cur).boxes(results.boxes[ri], c2)
+    return b1, b2, c1, c2
 
 
 def _xywh(boxes: FloatArray) -> FloatArray:

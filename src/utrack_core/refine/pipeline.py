@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 
+import numpy.typing as npt
+
 from ..errors import UtrackError
 from ..tracks import Tracks
 from ._results import TrackResults
+from ._warps import as_frame_warps
 from .config import RECOMMENDED_STEPS, STEPS, RefineConfig, Step
 from .interpolate import interpolate_tracks
 from .smooth import smooth_tracks
@@ -75,6 +78,7 @@ def refine_tracks(
     *,
     steps: str | Sequence[str] = RECOMMENDED_STEPS,
     config: RefineConfig | None = None,
+    camera_motion: npt.ArrayLike | None = None,
 ) -> TrackResults:
     """Refine one sequence's finished tracks.
 
@@ -86,6 +90,11 @@ def refine_tracks(
         Steps to apply, in this order (default :data:`RECOMMENDED_STEPS`).
     config : RefineConfig, optional, keyword-only
         Settings; defaults name their source.
+    camera_motion : array_like, shape (N, 2, 3), optional, keyword-only
+        Per-frame camera warps, ``camera_motion[f - 1]`` from MOT frame ``f - 1`` into
+        ``f`` (a GMC file's lines, :func:`utrack_core.io.gmc.read_gmc`): every step then
+        moves with the camera (docs/offline.md). None, or identities only: the output
+        without camera motion, bit for bit.
 
     Returns
     -------
@@ -94,7 +103,8 @@ def refine_tracks(
     Raises
     ------
     UtrackError
-        For unknown, repeated or out-of-order steps.
+        For unknown, repeated or out-of-order steps, or camera warps of the wrong shape,
+        too few for the tracks' frames, or not invertible.
 
     Examples
     --------
@@ -106,8 +116,11 @@ def refine_tracks(
     (True, [16.0])
     """
     cfg = RefineConfig() if config is None else config
-    for step in parse_steps(steps):
-        results = _STEP_FUNCTIONS[step](results, config=cfg)
+    names = parse_steps(steps)
+    last = int(results.frames.max()) if len(results) else 0
+    warps = as_frame_warps(camera_motion, last)  # checked once, before any step
+    for step in names:
+        results = _STEP_FUNCTIONS[step](results, config=cfg, camera_motion=warps)
     return results
 
 
@@ -116,6 +129,7 @@ def refine_frames(
     *,
     steps: str | Sequence[str] = RECOMMENDED_STEPS,
     config: RefineConfig | None = None,
+    camera_motion: npt.ArrayLike | None = None,
 ) -> list[tuple[int, Tracks]]:
     """:func:`refine_tracks` on ``(frame, Tracks)`` pairs, e.g. a tracker's whole output.
 
@@ -123,7 +137,7 @@ def refine_frames(
     ----------
     pairs : iterable of (int, Tracks)
         Frames of one sequence.
-    steps, config
+    steps, config, camera_motion
         As for :func:`refine_tracks`.
 
     Returns
@@ -131,5 +145,6 @@ def refine_frames(
     list of (int, Tracks)
         Non-empty frames in increasing order (a filled row has ``detection_index`` -1).
     """
-    refined = refine_tracks(TrackResults.from_frames(pairs), steps=steps, config=config)
+    refined = refine_tracks(TrackResults.from_frames(pairs), steps=steps, config=config,
+                            camera_motion=camera_motion)
     return list(refined.to_frames())

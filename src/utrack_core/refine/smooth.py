@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..boxes import convert_box_covariances, convert_boxes
 from ._filter import forward_filter, rts_smooth, track_grid
 from ._results import ORIGIN_FILLED, ORIGIN_TRACKER, TrackResults
+from ._warps import FrameWarps, as_frame_warps
 from .config import RefineConfig
 from .interpolate import _concat
 
@@ -35,7 +37,12 @@ def _to_boxes(mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray
     )
 
 
-def smooth_tracks(results: TrackResults, *, config: RefineConfig | None = None) -> TrackResults:
+def smooth_tracks(
+    results: TrackResults,
+    *,
+    config: RefineConfig | None = None,
+    camera_motion: npt.ArrayLike | FrameWarps | None = None,
+) -> TrackResults:
     """Smooth every track with an RTS smoother and fill its short gaps.
 
     Parameters
@@ -46,6 +53,12 @@ def smooth_tracks(results: TrackResults, *, config: RefineConfig | None = None) 
     config : RefineConfig, optional
         ``motion`` (ByteTrack's ``[cx, cy, a, h]`` constant-velocity model and noise),
         ``smooth_measurement_noise`` and ``smooth_max_gap``.
+    camera_motion : array_like, shape (N, 2, 3), optional
+        Per-frame camera warps, ``camera_motion[f - 1]`` from MOT frame ``f - 1`` into
+        ``f`` (a GMC file's lines, :func:`utrack_core.io.gmc.read_gmc`). The filter moves
+        each state into the next frame's pixels before predicting, as the trackers do, so
+        a gap is bridged by the object's motion plus the camera's. None, or identities
+        only: the output without camera motion, bit for bit.
 
     Returns
     -------
@@ -76,7 +89,8 @@ def smooth_tracks(results: TrackResults, *, config: RefineConfig | None = None) 
     grid = track_grid(tracker_rows, noise=cfg.smooth_measurement_noise)
     if not len(grid.ids):
         return tracker_rows
-    smoothed = rts_smooth(grid, forward_filter(grid, cfg.motion), cfg.motion)
+    warps = as_frame_warps(camera_motion, int(grid.last.max()))
+    smoothed = rts_smooth(grid, forward_filter(grid, cfg.motion, warps), cfg.motion, warps)
     obs = grid.observed
     boxes, covs = _to_boxes(smoothed.mean[obs], smoothed.cov[obs])
     new_boxes = tracker_rows.boxes.copy()

@@ -9,36 +9,52 @@ must agree in the Mahalanobis sense, with both covariances.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from .._typing import FloatArray, IntArray
 from ..kalman import Gaussian, XYAHMotionModel
 from ..matching import hungarian
 from ._filter import forward_filter, track_grid
 from ._results import TrackResults
+from ._warps import FrameWarps, as_frame_warps
 from .config import RefineConfig
 
 __all__ = ["stitch_cost", "stitch_tracks"]
 
 
-def _end_states(results: TrackResults, ids: IntArray, config: RefineConfig) -> tuple[
-    Gaussian, Gaussian, IntArray, IntArray
-]:
+def _end_states(
+    results: TrackResults, ids: IntArray, config: RefineConfig, warps: FrameWarps | None
+) -> tuple[Gaussian, Gaussian, IntArray, IntArray]:
     """Return the filtered state at each track's last row (forward) and first row (backward)."""
     noise = config.smooth_measurement_noise
     fwd = track_grid(results, select=ids, noise=noise)
     bwd = track_grid(results, select=ids, noise=noise, reverse=True)
-    f, b = forward_filter(fwd, config.motion), forward_filter(bwd, config.motion)
+    f = forward_filter(fwd, config.motion, warps)
+    b = forward_filter(bwd, config.motion, warps)
     t = np.arange(len(fwd.ids))
     end = Gaussian(f.mean[t, fwd.length - 1], f.cov[t, fwd.length - 1])
     start = Gaussian(b.mean[t, bwd.length - 1], b.cov[t, bwd.length - 1])
     return end, start, fwd.first, fwd.last
 
 
-def _predict_steps(state: Gaussian, steps: IntArray, model: XYAHMotionModel) -> Gaussian:
-    """Predict each state its own number of frames ahead (steps >= 0)."""
+def _predict_steps(
+    state: Gaussian,
+    steps: IntArray,
+    model: XYAHMotionModel,
+    moves: tuple[FrameWarps, IntArray, bool] | None = None,
+) -> Gaussian:
+    """Predict each state its own number of frames ahead (steps >= 0).
+
+    `moves`: the camera's warps, each state's frame and the direction (reverse: back in
+    time); each step first warps the state into the next frame, as the filter does.
+    """
     mean, cov = state.mean, state.cov
     for k in range(int(steps.max()) if len(steps) else 0):
-        nxt = model.predict(Gaussian(mean, cov))
+        prev = Gaussian(mean, cov)
+        if moves is not None:
+            warps, at, reverse = moves
+            prev = warps.step(at - k - 1 if reverse else at + k + 1, reverse).xyah(prev)
+        nxt = model.predict(prev)
         go = k < steps
         mean = np.where(go[:, None], nxt.mean, mean)
         cov = np.where(go[:, None, None], nxt.cov, cov)
@@ -54,7 +70,10 @@ def _pair_mahalanobis_sq(a: Gaussian, b: Gaussian, H: FloatArray) -> FloatArray:
 
 
 def stitch_cost(
-    results: TrackResults, *, config: RefineConfig | None = None
+    results: TrackResults,
+    *,
+    config: RefineConfig | None = None,
+    camera_motion: npt.ArrayLike | FrameWarps | None = None,
 ) -> tuple[IntArray, FloatArray]:
     """Squared Mahalanobis distance of every candidate link (end of one track, start of another).
 
@@ -64,6 +83,10 @@ def stitch_cost(
         One sequence's rows.
     config : RefineConfig, optional
         ``stitch_max_gap``, ``stitch_min_rows`` and ``motion``.
+    camera_motion : array_like, shape (N, 2, 3), optional
+        Per-frame camera warps (as :func:`~utrack_core.refine.smooth_tracks`): the
+        filters and both predictions move with the camera, so the two meet in the pixels
+        of the gap's middle frame. None or identities: the cost without camera motion.
 
     Returns
     -------
@@ -82,7 +105,8 @@ def stitch_cost(
     cost = np.full((len(ids), len(ids)), np.inf)
     if len(ids) < 2:
         return ids, cost
-    end, start, first, last = _end_states(results, ids, cfg)
+    warps = as_frame_warps(camera_motion, int(results.frames.max()))
+    end, start, first, last = _end_states(results, ids, cfg, warps)
     label = np.zeros(len(ids), np.int64)
     label[np.searchsorted(ids, results.ids[np.isin(results.ids, ids)])] = results.labels[
         np.isin(results.ids, ids)
@@ -93,8 +117,11 @@ def stitch_cost(
     if not len(i):
         return ids, cost
     ahead = (step[i, j] + 1) // 2
-    a = _predict_steps(Gaussian(end.mean[i], end.cov[i]), ahead, cfg.motion)
-    b = _predict_steps(Gaussian(start.mean[j], start.cov[j]), step[i, j] - ahead, cfg.motion)
+    fwd = None if warps is None else (warps, last[i], False)
+    bwd = None if warps is None else (warps, first[j], True)
+    a = _predict_steps(Gaussian(end.mean[i], end.cov[i]), ahead, cfg.motion, fwd)
+    b = _predict_steps(Gaussian(start.mean[j], start.cov[j]), step[i, j] - ahead, cfg.motion,
+                       bwd)
     # the backward filter runs in reversed time: flip its velocities to compare states
     flip = np.diag([1.0, 1, 1, 1, -1, -1, -1, -1])
     b = Gaussian(b.mean @ flip, flip @ b.cov @ flip)
@@ -102,7 +129,12 @@ def stitch_cost(
     return ids, cost
 
 
-def stitch_tracks(results: TrackResults, *, config: RefineConfig | None = None) -> TrackResults:
+def stitch_tracks(
+    results: TrackResults,
+    *,
+    config: RefineConfig | None = None,
+    camera_motion: npt.ArrayLike | FrameWarps | None = None,
+) -> TrackResults:
     """Give a later track the id of an earlier one it continues (one-to-one, Hungarian).
 
     Parameters
@@ -111,6 +143,8 @@ def stitch_tracks(results: TrackResults, *, config: RefineConfig | None = None) 
         One sequence's rows.
     config : RefineConfig, optional
         ``stitch_gate`` (chi-square quantile), ``stitch_max_gap``, ``stitch_min_rows``.
+    camera_motion : array_like, shape (N, 2, 3), optional
+        Per-frame camera warps, as for :func:`stitch_cost`.
 
     Returns
     -------
@@ -134,7 +168,7 @@ def stitch_tracks(results: TrackResults, *, config: RefineConfig | None = None) 
     [1, 1, 1, 1, 1, 1, 1, 1]
     """
     cfg = RefineConfig() if config is None else config
-    ids, cost = stitch_cost(results, config=cfg)
+    ids, cost = stitch_cost(results, config=cfg, camera_motion=camera_motion)
     if not np.isfinite(cost).any():
         return results
     # "augment": leaving a track unlinked costs gate / 2, so no pair above the gate is taken
