@@ -20,11 +20,21 @@ HELP = (
 )
 
 
-def add_camera_motion_argument(parser: Any) -> None:
-    """Register ``--camera-motion`` on a subcommand's parser."""
+REFINE_HELP = (
+    "move every step with the camera: the GMC file the tracks were tracked with (one line "
+    "per frame of the full sequence from frame 0; MOT frame f uses line f-1; with --split "
+    "the result files' frame 1 is the split's first frame, as `utrack track --split` writes "
+    "them), or a folder of GMC-<sequence>.txt named after each result file; default: none "
+    "(the steps work in image pixels)"
+)
+
+
+def add_camera_motion_argument(parser: Any, *, refine: bool = False) -> None:
+    """Register ``--camera-motion`` on a subcommand's parser (`refine`: files only)."""
     from ..camera_motion import MIN_WARP_SHIFT_PX
 
-    parser.add_argument("--camera-motion", metavar="FILE|DIR|innovations", help=HELP)
+    parser.add_argument("--camera-motion", metavar="FILE|DIR" if refine else
+                        "FILE|DIR|innovations", help=REFINE_HELP if refine else HELP)
     parser.add_argument(
         "--camera-motion-min-shift", type=float, default=MIN_WARP_SHIFT_PX, metavar="PX",
         help="use warps of a --camera-motion file that move no image corner (seqinfo.ini's "
@@ -85,3 +95,29 @@ def camera_motion_of(
     except (UtrackError, OSError) as exc:
         raise CommandError(f"--camera-motion: {exc}") from None
     return os.fspath(path)
+
+
+def refine_warps(
+    value: str, result: Path, min_shift: float, ini: Path | None, split: str, last_frame: int
+) -> Any:
+    """Return the warps (N, 2, 3) of one ``utrack refine`` result file (frame 1: its first).
+
+    `split` is a ``half_split_range`` name; with it (and `ini`, the sequence's seqinfo.ini)
+    the result's frame 1 is the split's first frame, so its warps start at line
+    ``first - 1`` of the full sequence's file, as ``utrack track --split`` enters them.
+    """
+    from ..eval.half_split import half_split_range
+    from ..io import read_seqinfo
+    from ..io.runner import _camera_motion_warps
+
+    info = None if ini is None else read_seqinfo(ini)
+    first = 1 if info is None else half_split_range(info.seq_length, split)[0]  # type: ignore[arg-type]
+    name = result.stem
+    path = camera_motion_of(value, name, name, None if info is None else info.seq_length,
+                            last_frame + first - 1)
+    size = None if info is None else (float(info.im_width), float(info.im_height))
+    try:
+        warps = _camera_motion_warps(path, min_shift, size)
+    except (UtrackError, OSError) as exc:
+        raise CommandError(f"--camera-motion: {exc}") from None
+    return None if warps is None else warps[first - 1:]

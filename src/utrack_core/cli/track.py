@@ -183,7 +183,8 @@ def add_parser(sub: Any) -> None:
         "--offline",
         action="store_true",
         help="refine each finished sequence before writing it (for files, not live "
-        "streams): the recommended steps, " + ",".join(_refine_steps()[1]) + " "
+        "streams): the recommended steps, " + ",".join(_refine_steps()[1]) + "; with a "
+        "--camera-motion file the steps move with the same warps as the tracker "
         "(docs/offline.md)",
     )
     p.add_argument(
@@ -400,6 +401,9 @@ def run(args: argparse.Namespace) -> int:
     if not (args.min_box_area >= 0):
         raise CommandError(f"--min-box-area must be >= 0, got {args.min_box_area}", 2)
     check_camera_motion_option(args.camera_motion, args.camera_motion_min_shift, src, args.format)
+    if steps is not None and args.camera_motion == "innovations":
+        warn("--offline with --camera-motion innovations: the offline steps work in image "
+             "pixels (the estimate is not kept); give a GMC file to refine with the camera")
     if args.format == "bdd100k":
         if args.workers not in (None, 1) or args.ray is not None:
             raise CommandError(
