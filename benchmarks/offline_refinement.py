@@ -2,7 +2,7 @@
 calibrated variants, with and without refinement.
 
   python benchmarks/offline_refinement.py [--data ../shared/data] [--output DIR]
-      [--part reference|mot17|mot15|all]
+      [--part reference|mot17|mot15|mot17-cmc|all] [--cache DIR]
 
 ``mot17``
     MOT17 half-val (val halves of the 7 train sequences) with leave-one-sequence-out
@@ -21,6 +21,15 @@ calibrated variants, with and without refinement.
 ``mot15``
     MOT15 train (11 sequences, SORT's Faster R-CNN detections) with covariances from a model
     fitted on all of MOT17; MOT15 rules, no area filter. Nothing is chosen here.
+``mot17-cmc``
+    Issue #27's check of ``--offline`` on the camera-motion-compensated trackers: MOT17
+    half-val as ``mot17``, every tracker given BoT-SORT's GMC files sliced to the val halves
+    with the command line's 1 px dead-band (``utrack track --split second-half
+    --camera-motion ../shared/data/MOT17/gmc``); no ``--offline``, then each step refined in
+    image pixels and camera-aware (the same warps given to the refinement); how well the
+    filled rows cover a ground-truth pedestrian (best IoU in their frame); and the switch
+    anatomy of the finished tracks (as ``reference``). ``--cache DIR``: built data sets and
+    finished tracks are kept there and reused (by ``benchmarks/occlusion.py``'s builder).
 
 Every refinement setting is ``RefineConfig()``'s default (docs/offline.md says where each
 comes from); nothing is tuned on these data. The tracker runs once per sequence; each row
@@ -45,9 +54,16 @@ from utrack_core.eval import evaluate_mot_challenge
 from utrack_core.io import iter_frames, read_detections, read_seqinfo, write_mot_results
 from utrack_core.io.runner import build_tracker, track_frames
 from utrack_core.presets import baseline, uncertaintytrack
-from utrack_core.refine import RefineConfig, TrackResults, refine_tracks
+from utrack_core.refine import ORIGIN_FILLED, RefineConfig, TrackResults, refine_tracks
 
 COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
+#: mot17-cmc: (row, steps, camera-aware) after the tracker's own row
+CMC_ROWS: list[tuple[str, tuple[str, ...], bool]] = [
+    (f"{name}{' (--offline)' if steps == ('smooth',) else ''}, {where}", steps, aware)
+    for name, steps in (("smooth", ("smooth",)), ("stitch", ("stitch",)),
+                        ("interpolate", ("interpolate",)))
+    for where, aware in (("pixels", False), ("camera-aware", True))
+]
 STEP_ROWS: list[tuple[str, tuple[str, ...]]] = [
     ("no --offline", ()),
     ("stitch", ("stitch",)),
@@ -121,51 +137,162 @@ def _person(res: TrackResults, truth: dict[int, Any], tid: int, last: bool) -> i
     return int(gt.ids[keep][np.argmax(iou)]) if iou.max() >= 0.5 else -1
 
 
-def reference_part(ref: Path, config: RefineConfig) -> list[dict[str, Any]]:
+def _anatomy(res: TrackResults, truth: dict[int, Any], config: RefineConfig,
+             kinds: dict[str, int], links: dict[str, int], camera_motion: Any = None) -> None:
+    """Add one sequence's switch kinds and stitch links (see ``reference``) to the counts."""
     import numpy as np
 
     from utrack_core.boxes import box_iou
-    from utrack_core.io import read_mot_ground_truth, read_mot_results
     from utrack_core.matching import linear_sum_assignment_numpy
     from utrack_core.refine import stitch_tracks
 
+    first = {int(t): int(res.frames[res.ids == t].min()) for t in res.track_ids()}
+    last = {int(t): int(res.frames[res.ids == t].max()) for t in res.track_ids()}
+    prev: dict[int, int] = {}
+    for f in sorted(truth):
+        gt, sel = truth[f], res.frames == f
+        keep = (gt.labels == 1) & (gt.scores > 0)
+        if not keep.any() or not sel.any():
+            continue
+        iou = box_iou(gt.boxes[keep], res.boxes[sel])
+        for a, b in zip(*linear_sum_assignment_numpy(-iou), strict=True):
+            if iou[a, b] < 0.5:
+                continue
+            g, t = int(gt.ids[keep][a]), int(res.ids[sel][b])
+            if g in prev and prev[g] != t:
+                gap = first[t] - last[prev[g]]
+                kind = ("overlapping" if gap < 1 else "disjoint, gap <= max_gap + 1"
+                        if gap <= config.stitch_max_gap + 1 else "disjoint, longer gap")
+                kinds[kind] += 1
+            prev[g] = t
+    out = stitch_tracks(res, config=config, camera_motion=camera_motion)
+    for root in np.unique(out.ids):
+        members = sorted(np.unique(res.ids[out.ids == root]).tolist(), key=first.get)
+        for a, b in itertools.pairwise(members):
+            pa, pb = _person(res, truth, a, True), _person(res, truth, b, False)
+            key = "unknown" if -1 in (pa, pb) else (
+                "same person" if pa == pb else "different people")
+            links[key] += 1
+
+
+def _new_counts() -> tuple[dict[str, int], dict[str, int]]:
+    return ({"disjoint, gap <= max_gap + 1": 0, "disjoint, longer gap": 0, "overlapping": 0},
+            {"same person": 0, "different people": 0, "unknown": 0})
+
+
+def reference_part(ref: Path, config: RefineConfig) -> list[dict[str, Any]]:
+    from utrack_core.io import read_mot_ground_truth, read_mot_results
+
     recs = []
     for variant in ("bytetrack_plain", "ocsort_plain"):
-        kinds = {"disjoint, gap <= max_gap + 1": 0, "disjoint, longer gap": 0, "overlapping": 0}
-        links = {"same person": 0, "different people": 0, "unknown": 0}
+        kinds, links = _new_counts()
         for gt_dir in sorted(p for p in (ref / "gt_val_half").iterdir() if p.is_dir()):
             res = TrackResults.from_frames(read_mot_results(ref / variant / f"{gt_dir.name}.txt"))
             truth = dict(read_mot_ground_truth(gt_dir / "gt" / "gt.txt"))
-            first = {int(t): int(res.frames[res.ids == t].min()) for t in res.track_ids()}
-            last = {int(t): int(res.frames[res.ids == t].max()) for t in res.track_ids()}
-            prev: dict[int, int] = {}
-            for f in sorted(truth):
-                gt, sel = truth[f], res.frames == f
-                keep = (gt.labels == 1) & (gt.scores > 0)
-                if not keep.any() or not sel.any():
-                    continue
-                iou = box_iou(gt.boxes[keep], res.boxes[sel])
-                for a, b in zip(*linear_sum_assignment_numpy(-iou), strict=True):
-                    if iou[a, b] < 0.5:
-                        continue
-                    g, t = int(gt.ids[keep][a]), int(res.ids[sel][b])
-                    if g in prev and prev[g] != t:
-                        gap = first[t] - last[prev[g]]
-                        kind = ("overlapping" if gap < 1 else "disjoint, gap <= max_gap + 1"
-                                if gap <= config.stitch_max_gap + 1 else "disjoint, longer gap")
-                        kinds[kind] += 1
-                    prev[g] = t
-            out = stitch_tracks(res, config=config)
-            for root in np.unique(out.ids):
-                members = sorted(np.unique(res.ids[out.ids == root]).tolist(), key=first.get)
-                for a, b in itertools.pairwise(members):
-                    pa, pb = _person(res, truth, a, True), _person(res, truth, b, False)
-                    key = "unknown" if -1 in (pa, pb) else (
-                        "same person" if pa == pb else "different people")
-                    links[key] += 1
+            _anatomy(res, truth, config, kinds, links)
         rec = {"variant": variant, "switches": kinds, "links": links}
         print(f"  {variant}: switches {kinds}; stitch links {links}", flush=True)
         recs.append(rec)
+    return recs
+
+
+def _cmc_finished(cfg: Any, dets: Path, warps: Any, cache: Path) -> TrackResults:
+    """The tracker's output over one sequence with camera-motion compensation (cached)."""
+    import numpy as np
+
+    from utrack_core.io.gmc import warp_into_frame
+
+    if cache.is_file():
+        with np.load(cache) as z:
+            return TrackResults.from_arrays(z["frames"], z["ids"], z["boxes"], scores=z["scores"],
+                                            covariances=z["covariances"])
+    tracker = build_tracker(cfg)
+    n = len(warps)
+    pairs = ((f, tracker.update(d, camera_motion=warp_into_frame(warps, f)))
+             for f, d in iter_frames(read_detections(dets, frames=range(1, n + 1)), 1, n))
+    res = TrackResults.from_frames(pairs)
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, frames=res.frames, ids=res.ids, boxes=res.boxes, scores=res.scores,
+             covariances=res.covariances)
+    return res
+
+
+def _filled_on_truth(out: TrackResults, truth: dict[int, Any]) -> list[float]:
+    """Best IoU of every filled row with a ground-truth pedestrian of its frame (0: none)."""
+    import numpy as np
+
+    from utrack_core.boxes import box_iou
+
+    ious = []
+    for i in np.flatnonzero(out.origin == ORIGIN_FILLED):
+        gt = truth.get(int(out.frames[i]))
+        keep = None if gt is None else (gt.labels == 1) & (gt.scores > 0)
+        ious.append(float(box_iou(out.boxes[i : i + 1], gt.boxes[keep]).max())
+                    if gt is not None and keep is not None and keep.any() else 0.0)
+    return ious
+
+
+def cmc_part(data: Path, cache: Path, config: RefineConfig) -> list[dict[str, Any]]:
+    """MOT17 half-val with CMC: no --offline, each step in pixels and camera-aware, anatomy."""
+    from occlusion import _mot17
+
+    from utrack_core.camera_motion import MIN_WARP_SHIFT_PX, suppress_small_warps
+    from utrack_core.io import read_mot_ground_truth
+    from utrack_core.io.gmc import read_gmc
+
+    ds = _mot17(data, cache)
+    gt, names = ds["gt"], ds["names"]
+    warps = {}
+    for s in names:
+        info = read_seqinfo(ds["info"] / s / "seqinfo.ini")
+        warps[s] = suppress_small_warps(read_gmc(ds["gmc"] / f"GMC-{s}.txt"),  # CLI default
+                                        float(info.im_width), float(info.im_height),
+                                        MIN_WARP_SHIFT_PX)
+    truth = {s: dict(read_mot_ground_truth(gt / s / "gt" / "gt.txt")) for s in names}
+    recs: list[dict[str, Any]] = []
+    for label, cfg in _trackers():
+        dets = ds["cov"] if label.startswith("ut-") else ds["plain"]
+        finished = {s: _cmc_finished(cfg, dets / f"{s}.txt", warps[s],
+                                     cache / "cmcoff" / label.replace(" ", "_") / f"{s}.npz")
+                    for s in names}
+        rows = [("no --offline", (), False), *CMC_ROWS]
+        for row, steps, aware in rows:
+            with tempfile.TemporaryDirectory() as tmp:
+                for s, r in finished.items():
+                    out = refine_tracks(r, steps=steps, config=config,
+                                        camera_motion=warps[s] if aware else None) if steps else r
+                    write_mot_results(Path(tmp) / f"{s}.txt", _area_filter(out, 100.0).to_frames())
+                ev = evaluate_mot_challenge(gt, tmp, sequences=names, benchmark="MOT17")
+            c = ev.combined
+            rec = {"tracker": label, "steps": row, **{k: getattr(c, k) for k in COLUMNS},
+                   "sequences": {n: {k: getattr(v, k) for k in COLUMNS}
+                                 for n, v in ev.sequences.items()}}
+            recs.append(rec)
+            print(f"  {label:24s} {row:36s} " + " ".join(
+                f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
+                for k in COLUMNS), flush=True)
+        for steps, aware in itertools.product((("interpolate",), ("smooth",)), (False, True)):
+            ious = [v for s in names for v in _filled_on_truth(refine_tracks(
+                finished[s], steps=steps, config=config,
+                camera_motion=warps[s] if aware else None), truth[s])]
+            where = "camera-aware" if aware else "pixels"
+            rec = {"tracker": label, "filled": f"{steps[0]}, {where}", "rows": len(ious),
+                   "mean IoU": sum(ious) / max(len(ious), 1),
+                   "IoU >= 0.5": sum(v >= 0.5 for v in ious) / max(len(ious), 1)}
+            recs.append(rec)
+            print(f"  {label}: filled rows ({rec['filled']}) {rec['rows']}, mean best IoU with "
+                  f"the ground truth {rec['mean IoU']:.3f}, IoU >= 0.5: {rec['IoU >= 0.5']:.3f}",
+                  flush=True)
+        for aware in (False, True):
+            kinds, links = _new_counts()
+            for s in names:
+                _anatomy(_area_filter(finished[s], 100.0), truth[s], config, kinds, links,
+                         warps[s] if aware else None)
+            rec = {"tracker": label, "anatomy": "camera-aware" if aware else "pixels",
+                   "switches": kinds, "links": links}
+            recs.append(rec)
+            print(f"  {label}: switches {kinds}; stitch links ({rec['anatomy']}) {links}",
+                  flush=True)
     return recs
 
 
@@ -173,7 +300,10 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/logs/offline_refinement"))
-    p.add_argument("--part", choices=["all", "reference", "mot17", "mot15"], default="mot17")
+    p.add_argument("--part", choices=["all", "reference", "mot17", "mot15", "mot17-cmc"],
+                   default="mot17")
+    p.add_argument("--cache", type=Path, default=None,
+                   help="mot17-cmc: keep the built data and finished tracks here and reuse them")
     args = p.parse_args()
     env = environment()
     print_environment(env)
@@ -194,12 +324,15 @@ def main() -> None:
             print("\nMOT15 train, covariances fitted on MOT17")
             dets, gt, names = _mot15_data(args.data, tmp)
             results["mot15"] = run_part(dets, gt, names, "MOT15", 0.0, config)
-    for part in ("mot17", "mot15"):
+        if args.part in ("all", "mot17-cmc"):
+            print("\nMOT17 half-val with CMC (GMC files, 1 px dead-band), LOO covariances")
+            results["mot17-cmc"] = cmc_part(args.data, args.cache or tmp, config)
+    for part in ("mot17", "mot15", "mot17-cmc"):
         if part in results:
             print(f"\n{part}")
             print(table(["tracker", "steps", *COLUMNS],
                         [[r["tracker"], r["steps"], *(r[k] for k in COLUMNS)]
-                         for r in results[part]]))
+                         for r in results[part] if "steps" in r]))
     args.output.mkdir(parents=True, exist_ok=True)
     save_json(args.output / f"{args.part}.json", results)
 
