@@ -47,7 +47,7 @@ class BoxWarps:
 
     def inverse(self) -> BoxWarps:
         """Invert: ``M^-1``, ``-M^-1 t``, ``1 / s``."""
-        inv = np.linalg.inv(self.M)
+        inv = np.linalg.inv(self.M).astype(np.float64, copy=False)
         return BoxWarps(inv, -np.einsum("kij,kj->ki", inv, self.t), 1.0 / self.s)
 
     def where(self, mask: npt.NDArray[np.bool_], other: BoxWarps) -> BoxWarps:
