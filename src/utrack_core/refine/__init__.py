@@ -14,6 +14,9 @@ For users who track files rather than live streams (``utrack track --offline``,
 * :func:`refine_tracks` applies the chosen steps in order;
 * :mod:`utrack_core.refine.native` reads and writes track results with covariances.
 
+Each step takes the camera's per-frame warps (``camera_motion=``, a GMC file's lines) to
+move with a moving camera; without them (or with identities) it works in image pixels.
+
 NumPy only; the Hungarian method comes from :func:`utrack_core.matching.hungarian`.
 """
 
