@@ -330,7 +330,7 @@ class UncertaintyConfig:
         Examples
         --------
         >>> sorted(UncertaintyConfig(relaxation=True).inactive_fields("bytetrack"))[:3]
-        ['covariance_scale', 'ellipse_rule', 'greedy_order']
+        ['birth_occlusion_exempt', 'covariance_scale', 'ellipse_rule']
         """
         out: dict[str, str] = {}
         detector_r = self.measurement_noise in ("jacobian", "released")
