@@ -74,6 +74,16 @@ STEP_ROWS: list[tuple[str, tuple[str, ...]]] = [
 ]
 
 
+def _record(label: str, row: str, ev: Any, width: int) -> dict[str, Any]:
+    """Return one table row of scores (combined and per sequence), printed as it is made."""
+    c = ev.combined
+    rec = {"tracker": label, "steps": row, **{k: getattr(c, k) for k in COLUMNS},
+           "sequences": {n: {k: getattr(v, k) for k in COLUMNS} for n, v in ev.sequences.items()}}
+    print(f"  {label:24s} {row:{width}s} " + " ".join(
+        f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
+        for k in COLUMNS), flush=True)
+    return rec
+
 def _trackers() -> list[tuple[str, Any]]:
     return [
         ("bytetrack", baseline("bytetrack")),
@@ -108,14 +118,7 @@ def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float
                     write_mot_results(Path(tmp) / f"{s}.txt",
                                       _area_filter(out, min_area).to_frames())
                 ev = evaluate_mot_challenge(gt, tmp, sequences=names, benchmark=bench)  # type: ignore[arg-type]
-            c = ev.combined
-            rec = {"tracker": label, "steps": row, **{k: getattr(c, k) for k in COLUMNS},
-                   "sequences": {n: {k: getattr(v, k) for k in COLUMNS}
-                                 for n, v in ev.sequences.items()}}
-            recs.append(rec)
-            print(f"  {label:24s} {row:32s} " + " ".join(
-                f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
-                for k in COLUMNS), flush=True)
+            recs.append(_record(label, row, ev, 32))
     return recs
 
 
@@ -263,14 +266,7 @@ def cmc_part(data: Path, cache: Path, config: RefineConfig) -> list[dict[str, An
                                         camera_motion=warps[s] if aware else None) if steps else r
                     write_mot_results(Path(tmp) / f"{s}.txt", _area_filter(out, 100.0).to_frames())
                 ev = evaluate_mot_challenge(gt, tmp, sequences=names, benchmark="MOT17")
-            c = ev.combined
-            rec = {"tracker": label, "steps": row, **{k: getattr(c, k) for k in COLUMNS},
-                   "sequences": {n: {k: getattr(v, k) for k in COLUMNS}
-                                 for n, v in ev.sequences.items()}}
-            recs.append(rec)
-            print(f"  {label:24s} {row:36s} " + " ".join(
-                f"{k} {rec[k]:.2f}" if isinstance(rec[k], float) else f"{k} {rec[k]}"
-                for k in COLUMNS), flush=True)
+            recs.append(_record(label, row, ev, 36))
         for steps, aware in itertools.product((("interpolate",), ("smooth",)), (False, True)):
             ious = [v for s in names for v in _filled_on_truth(refine_tracks(
                 finished[s], steps=steps, config=config,

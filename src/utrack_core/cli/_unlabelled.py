@@ -75,20 +75,15 @@ def check_options(args: argparse.Namespace) -> None:
 
 
 def _sources(args: argparse.Namespace) -> list[tuple[str, Path]]:
-    from ..errors import UtrackError
-    from ..io import find_detection_files, sequence_name
+    from ..io import sequence_name
+    from .calibrate import detection_folder  # (calibrate imports this module at its top)
 
     src: Path = args.detections
     if not src.exists():
         raise CommandError(f"--detections {src}: no such file or folder")
     if not src.is_dir():
         return [(sequence_name(src), src)]
-    if args.seqinfo is not None:
-        raise CommandError("--seqinfo describes one sequence; for a folder give --gt", 2)
-    try:
-        found = find_detection_files(src)
-    except UtrackError as exc:
-        raise CommandError(str(exc)) from None
+    found = detection_folder(src, args)
     unknown = sorted(set(args.exclude) - {n for n, _ in found})
     if unknown:
         raise CommandError(f"--exclude names {unknown} are not sequences of {src}", 2)

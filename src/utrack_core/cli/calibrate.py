@@ -485,8 +485,7 @@ def run_apply(args: argparse.Namespace) -> int:
     """Execute ``utrack calibrate apply``."""
     from .. import __version__
     from ..calibration import DomainCheck, DomainShiftWarning, apply_model, load_model
-    from ..errors import UtrackError
-    from ..io import find_detection_files, sequence_name
+    from ..io import sequence_name
 
     src: Path = args.detections
     if not src.exists():
@@ -496,13 +495,7 @@ def run_apply(args: argparse.Namespace) -> int:
     min_score, min_score_from = _resolve_min_score(args)
     record: RunRecord | None = None
     if src.is_dir():
-        if args.seqinfo is not None:
-            raise CommandError("--seqinfo describes one sequence; for a folder give --gt", 2)
-        try:
-            found = find_detection_files(src)
-        except UtrackError as exc:
-            raise CommandError(str(exc)) from None
-        jobs = [(n, p, args.output / f"{n}.txt") for n, p in found]
+        jobs = [(n, p, args.output / f"{n}.txt") for n, p in detection_folder(src, args)]
         sizes = [_image_size(args, det, name, False) for name, det, _ in jobs]
         for (_, det, _), (size, origin) in zip(jobs, sizes, strict=True):
             _check_extent(det, size, origin, scores=args.scores)
@@ -570,6 +563,19 @@ def run_apply(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(report[jobs[0][0]] if record is None else report)
     return 0
+
+
+def detection_folder(src: Path, args: argparse.Namespace) -> list[tuple[str, Path]]:
+    """Return the (sequence, file) pairs of a detection folder (``--seqinfo`` is refused)."""
+    from ..errors import UtrackError
+    from ..io import find_detection_files
+
+    if args.seqinfo is not None:
+        raise CommandError("--seqinfo describes one sequence; for a folder give --gt", 2)
+    try:
+        return find_detection_files(src)
+    except UtrackError as exc:
+        raise CommandError(str(exc)) from None
 
 
 def _check_model_path(path: Path) -> None:
