@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from collections.abc import Sequence
 
@@ -50,6 +51,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    # The words of this invocation, for the records a command writes (sys.argv is someone
+    # else's when main(argv) is called in-process).
+    args.invocation = "utrack " + shlex.join(sys.argv[1:] if argv is None else list(argv))
     try:
         return int(args.func(args))
     except CommandError as exc:

@@ -183,7 +183,8 @@ def _write_model(
     from ..calibration.unlabelled import scale_model
 
     meta = dict(_read_document(os.fspath(args.model)).get("metadata") or {})
-    meta["unlabelled_fit"] = {**record, "source_model": os.fspath(args.model),
+    meta["unlabelled_fit"] = {**record, "command": args.invocation,
+                              "source_model": os.fspath(args.model),
                               "source_model_sha256": file_digest(args.model)}  # fmt: skip
     scale_model(model, scale).save(args.output, metadata=meta)
 

@@ -315,7 +315,7 @@ def run_fit(args: argparse.Namespace) -> int:
     else:
         model = SizeProportionalModel.fit(data.errors, data.boxes)
     meta = {
-        "command": "utrack calibrate fit " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "",
+        "command": args.invocation,
         "detections": os.fspath(args.detections),
         "gt": os.fspath(args.gt),
         "split": args.split,

@@ -11,8 +11,6 @@ the best candidate).
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -206,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
         f"({POOLED_HOTA})"
     )
     why = _reason(cv, args.write, args.objective, len(names))
-    command = "utrack " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
+    command = args.invocation
     write_config_toml(
         args.output,
         chosen.config,
