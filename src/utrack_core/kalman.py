@@ -708,6 +708,9 @@ def q_diag_xyah(
     ndarray of float64, shape (K, 8)
         Variances ``(w_p h)^2`` for ``cx, cy, h``, ``(w_v h)^2`` for their velocities, the
         aspect ones constant (pixels² and pixels² per frame²).
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
     """
     weights, offsets = _q_weights(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
@@ -752,6 +755,9 @@ def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray
     ``x <- F x`` and ``P <- F P F^T + Q`` with ``F = I + E`` where ``E`` copies velocity
     ``4 + k`` onto position ``k``: ``F P`` adds rows, ``(F P) F^T`` adds columns. The sums
     are those of the dense product (its other terms are exact zeros).
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
     """
     pos, vel = slice(0, n_vel), slice(4, 4 + n_vel)
     mean[:, pos] += mean[:, vel]
@@ -816,6 +822,9 @@ def update_h(
     mean, cov : ndarray of float64, shapes (K, d) and (K, d, d)
         Posteriors (new arrays). ``S = P[:4, :4] + R``, ``K = P[:, :4] S^-1`` (solved),
         ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
     """
     S = cov[:, :4, :4] + R  # exactly symmetric: both terms are
     gain_t = _solve_spd4(S, cov[:, :4, :])  # (K, 4, d) = S^-1 H P = (P H^T S^-1)^T
@@ -942,6 +951,9 @@ def update_rows(
         Their measurements (the first four state coordinates).
     R : ndarray of float64, shape (K, 4, 4)
         Their measurement noises.
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
     """
     m, c = update_h(mean.take(rows, 0), cov.take(rows, 0), z, R)
     mean[rows] = m
@@ -982,6 +994,9 @@ def replay_sort(
     Width and height move linearly from `z1` to `z2`; step ``i`` (``offset - 1 <= i <
     gaps``) updates with the virtual box of frame ``i + 1`` and, unless it is the last
     step, predicts one frame. Rows are independent; all rows at a step run as one batch.
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
     """
     k = len(mean)
     if k == 0:
@@ -1116,7 +1131,11 @@ def predict_xyah_blocks(
     gap: int,
     mask: BoolArray | None,
 ) -> None:
-    """:func:`predict_xyah` of block-structured covariances (same bits, in place)."""
+    """:func:`predict_xyah` of block-structured covariances (same bits, in place).
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
+    """
     args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     _predict_masked(mean, cov, gap, mask, lambda m, c: _predict_all(m, c, args))
 
@@ -1134,6 +1153,9 @@ def update_rows_blocks(
     left_bi,p g_bj + (g_bi r) g_bj``, symmetrised; the mean gains ``g y`` with the
     innovation ``y = z - H x``. Those are the reference's operations entry by entry
     (:func:`update_rows_blocks`' section notes above).
+
+    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
+    and :func:`update` check theirs).
     """
     k = len(rows)
     if k == 0:
