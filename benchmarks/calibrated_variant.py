@@ -113,11 +113,6 @@ def _rows() -> list[tuple[str, str, Any]]:
                                uncertain_birth_hits=hits)),
         ))
     o = baseline("ocsort")
-    for motion in ("rescaled", "box_size"):
-        rows.append((
-            "ocsort", f"KF jacobian + {motion} Q/P0",
-            R(o, uncertainty=U(measurement_noise="jacobian", ocsort_motion_noise=motion)),
-        ))
     rows += [
         ("ocsort", "KF in [cx, cy, a, h] (xyah), ByteTrack's fixed R",
          R(o, uncertainty=U(ocsort_motion_noise="xyah"))),

@@ -117,22 +117,15 @@ class UncertaintyConfig:
         every IoU round of OC-SORT (first association, BYTE, OCR).
     births_from_relaxed_boxes : bool
         Released OC-SORT MOT17 behaviour: new tracks start from enlarged boxes.
-    ocsort_motion_noise : {"sort", "rescaled", "box_size", "xyah"}
-        OC-SORT only: its process noise ``Q`` and initial covariance ``P0`` when the
-        measurement noise comes from the detector (``"jacobian"``/``"released"``). SORT
-        tuned ``Q`` and ``P0`` in ``[cx, cy, s, r]`` for ``R = diag(1, 1, 10, 10)``; a
-        calibrated detector's area variance is ~1e6 times that, and with SORT's ``Q``
-        (``"sort"``, the literal reading of SPEC 5) the area state becomes sluggish
-        (docs/results_mot17.md). ``"rescaled"``: ``Q`` and ``P0`` scaled per track and
-        coordinate by ``diag(R_det) / diag(R_SORT)`` of the latest observation (the gain
-        of a constant-noise detector is then SORT's). ``"box_size"``: ByteTrack's
-        size-proportional motion noise (std ``h / 20`` of position, ``h / 160`` of
-        velocity, area terms ``2 s / 20`` and ``2 s / 160`` since ``ds / s = 2 dh / h``)
-        expressed in ``[cx, cy, s, r]``, in the units of ``R = J S J^T``. ``"xyah"``:
-        OC-SORT's filter runs in ByteTrack's ``[cx, cy, a, h]`` state with ByteTrack's
-        motion model and its fixed ``R`` unless the detector's is used (as the released
-        UT-OC-SORT, built on mmtracking's filter); ORU replays its virtual path in that
-        state. Unlike the other values this one applies with any `measurement_noise`.
+    ocsort_motion_noise : {"sort", "xyah"}
+        OC-SORT only: its motion model. ``"sort"``: SORT's ``[cx, cy, s, r]`` filter with
+        SORT's ``Q`` and ``P0`` (with the detector's R, the literal reading of SPEC 5; its
+        area state is then sluggish, docs/results_mot17.md). ``"xyah"``: OC-SORT's filter
+        runs in ByteTrack's ``[cx, cy, a, h]`` state with ByteTrack's motion model and its
+        fixed ``R`` unless the detector's is used (as the released UT-OC-SORT, built on
+        mmtracking's filter); ORU replays its virtual path in that state. (``"rescaled"``
+        and ``"box_size"``, SORT's noise in the units of the detector's R, were measured
+        and removed: docs/trackers.md.)
     relaxation_detections : {"all", "high"}
         Which remaining detections enter the relaxation stage: the high- and low-score
         ones (``"all"``, SPEC 6) or the high-score ones only (``"high"``: BYTE never lets
@@ -209,7 +202,7 @@ class UncertaintyConfig:
     greedy_order: Literal["entropy", "input"] = "entropy"
     mahalanobis_gate: float | None = None
     births_from_relaxed_boxes: bool = False
-    ocsort_motion_noise: Literal["sort", "rescaled", "box_size", "xyah"] = "sort"
+    ocsort_motion_noise: Literal["sort", "xyah"] = "sort"
     relaxation_detections: Literal["all", "high"] = "all"
     relaxation_max_age: int | None = None
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
@@ -232,10 +225,9 @@ class UncertaintyConfig:
                 "measurement_noise must be 'fixed', 'jacobian', 'released', 'scaled' or 'nsa', "
                 f"got {self.measurement_noise!r}"
             )
-        if self.ocsort_motion_noise not in ("sort", "rescaled", "box_size", "xyah"):
+        if self.ocsort_motion_noise not in ("sort", "xyah"):
             raise UtrackError(
-                "ocsort_motion_noise must be 'sort', 'rescaled', 'box_size' or 'xyah', "
-                f"got {self.ocsort_motion_noise!r}"
+                f"ocsort_motion_noise must be 'sort' or 'xyah', got {self.ocsort_motion_noise!r}"
             )
         if self.relaxation_detections not in ("all", "high"):
             raise UtrackError(
@@ -361,8 +353,6 @@ class UncertaintyConfig:
                 out.update(dict.fromkeys(names, need))
         if tracker == "bytetrack":
             out["ocsort_motion_noise"] = "the tracker is OC-SORT (it is OC-SORT's motion model)"
-        elif not (detector_r or self.ocsort_motion_noise == "xyah"):
-            out["ocsort_motion_noise"] = "measurement_noise=jacobian (or released), or it is 'xyah'"
         return out
 
 

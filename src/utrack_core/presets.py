@@ -135,7 +135,7 @@ def uncertaintytrack(
         filter (``measurement_noise="jacobian"``) and births gated by relative
         uncertainty (``birth_max_uncertainty=2.0``); no ellipse filter, no relaxation.
         OC-SORT: SORT's own Kalman filter (in ``[cx, cy, s, r]`` the detector covariance
-        costs identities, measured with and without rescaled motion noise) and the birth
+        costs identities, with SORT's or size-scaled motion noise) and the birth
         gate at 1.5.
 
     Returns

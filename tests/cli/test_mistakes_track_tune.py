@@ -45,7 +45,7 @@ OTHER_VALUE: dict[str, Any] = {
     "uncertain_birth_hits": 2,
     "birth_occlusion_exempt": 0.5,
     "measurement_noise_scale": 0.5,
-    "ocsort_motion_noise": "rescaled",
+    "ocsort_motion_noise": "xyah",
     "covariance_scale": "online",
 }
 
@@ -108,7 +108,8 @@ def test_baseline_refuses_ut_preset_options(
 @pytest.mark.parametrize("name", ["bytetrack", "ocsort"])
 def test_baseline_inactive_fields_are_the_listed_ones(name: str) -> None:
     cfg = baseline(name)  # type: ignore[call-overload]
-    assert set(cfg.uncertainty.inactive_fields(name)) == set(OTHER_VALUE)
+    read = {"ocsort_motion_noise"} if name == "ocsort" else set()  # OC-SORT's filter state
+    assert set(cfg.uncertainty.inactive_fields(name)) == set(OTHER_VALUE) - read
 
 
 @pytest.mark.parametrize(
@@ -135,8 +136,12 @@ def test_inactive_fields_change_no_output(cov_frames: Any, name: str, variant: s
     assert _digest(dataclasses.replace(cfg, uncertainty=on), cov_frames) != want
 
 
-@pytest.mark.parametrize("name", ["bytetrack", "ocsort"])
-@pytest.mark.parametrize("key", sorted(OTHER_VALUE))
+@pytest.mark.parametrize(
+    ("name", "key"),
+    # OC-SORT reads ocsort_motion_noise (its filter's state) whatever the measurement noise
+    [(n, k) for n in ("bytetrack", "ocsort") for k in sorted(OTHER_VALUE)
+     if (n, k) != ("ocsort", "ocsort_motion_noise")],
+)
 def test_baseline_refuses_unread_uncertainty_keys(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], cov_file: Path, name: str, key: str
 ) -> None:

@@ -182,39 +182,6 @@ def test_scaled_noise_moves_the_state_less_for_uncertain_detections(kind):
     assert 0 < moved[0.2] < moved[0.02]
 
 
-def test_rescaled_motion_noise_is_invariant_to_a_common_noise_scale():
-    """R = c * R_SORT with Q and P0 scaled by c is the baseline filter, for any c."""
-    from utrack_core.trackers._backend import kernels
-
-    boxes = [at(3 * i, i) for i in range(8)]
-    out = {}
-    for c in (1.0, 1e3):
-        cfg = dataclasses.replace(
-            baseline("ocsort"),
-            uncertainty=UncertaintyConfig(
-                measurement_noise="jacobian", ocsort_motion_noise="rescaled"
-            ),
-        )
-        t = OCSORT(cfg)
-        r_sort = np.diag(t.motion.measurement_noise_diag)
-
-        def fake_noise(b, covs, fmt, mode, c=c, r_sort=r_sort):
-            return np.broadcast_to(c * r_sort, (len(b), 4, 4)).copy()
-
-        t._k = dataclasses.replace(kernels("numpy"), det_noise=fake_noise)
-        for i, b in enumerate(boxes):
-            if i == 5:  # a missed frame, then ORU on re-observation
-                t.update(Detections.empty())
-                continue
-            t.update(dets([b], [0.9], [cov_rel(0.05, b)]))
-        out[c] = t._store.mean.copy()
-    base = OCSORT(baseline("ocsort"))
-    for i, b in enumerate(boxes):
-        base.update(Detections.empty() if i == 5 else dets([b], [0.9], [cov_rel(0.05, b)]))
-    np.testing.assert_allclose(out[1.0], base._store.mean, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(out[1e3], base._store.mean, rtol=1e-7, atol=1e-6)
-
-
 # ------------------------------------------------------------ tau2 on an empty tracker
 
 
@@ -265,7 +232,7 @@ def test_calibrated_presets():
         ({"relaxation_track_box": "kf"}, "relaxation_track_box must be 'observation' or"),
         ({"birth_max_uncertainty": -1.0}, "birth_max_uncertainty must be positive"),
         ({"birth_max_uncertainty": float("inf")}, "birth_max_uncertainty must be positive"),
-        ({"ocsort_motion_noise": "cxcyah"}, "ocsort_motion_noise must be 'sort', 'rescaled',"),
+        ({"ocsort_motion_noise": "rescaled"}, "ocsort_motion_noise must be 'sort' or 'xyah'"),
         ({"uncertain_birth_hits": 0}, "uncertain_birth_hits must be an integer >= 1"),
         ({"uncertain_birth_hits": 1.5}, "uncertain_birth_hits must be an integer >= 1"),
     ],

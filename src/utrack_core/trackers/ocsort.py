@@ -74,7 +74,6 @@ def _spec(delta_t: int, dim: int = 7) -> dict[str, tuple[tuple[int, ...], object
         "saved_cov": ((dim, dim), np.float64),
         "saved_offset": ((), np.int64),  # frames from the last observation to the saved prior
         "det_index": ((), np.int64),
-        "noise_scale": ((4,), np.float64),  # "rescaled" motion noise: diag(R_det) / diag(R_SORT)
     }
 
 
@@ -120,7 +119,7 @@ class OCSORT:
                 "(OC-SORT's calibrated filter uses SORT's fixed R); set it to 'fixed'"
             )
         self.motion = SORTMotionModel()
-        self.motion_xyah = XYAHMotionModel()  # noise weights of ocsort_motion_noise="box_size"
+        self.motion_xyah = XYAHMotionModel()  # the model of ocsort_motion_noise="xyah"
         self._q_diag = np.asarray(self.motion.process_noise_diag, dtype=np.float64)
         self._r_diag = np.asarray(self.motion.measurement_noise_diag, dtype=np.float64)
         m = self.motion_xyah
@@ -236,48 +235,27 @@ class OCSORT:
             R = self._xyah_R(s.mean[rows], dets, idx)
         else:
             R = self._det_R(dets, idx)
-            r_diag = np.diagonal(R, axis1=1, axis2=2)
-            if self._motion_noise() == "rescaled":
-                s.noise_scale[rows] = r_diag / self._r_diag
         # ORU: tracks re-found after a gap replay a linear virtual trajectory first.
         oru = ~s.observed[rows] & s.frozen[rows]
         if oru.any():
             if self._xyah:
                 self._replay_xyah(s, rows[oru], z[oru], gaps[oru], R[oru])
             else:
-                self._replay(s, rows[oru], z[oru], gaps[oru], r_diag[oru])
+                self._replay(s, rows[oru], z[oru], gaps[oru])
         k.update_rows(s.mean, s.cov, rows, z, R)
         s.observed[rows] = True
         s.last_z[rows] = z
 
-    def _replay(
-        self, s: TrackStore, rows: IntArray, z2: FloatArray, gaps_int: IntArray,
-        r_new: FloatArray,
-    ) -> None:
+    def _replay(self, s: TrackStore, rows: IntArray, z2: FloatArray, gaps_int: IntArray) -> None:
         """Observation-centric re-update along a constant-velocity virtual path.
 
-        `gaps_int` (K,) are the frames between the last observation and `z2` (K, 4);
-        `r_new` (K, 4) the diagonal of the new observation's R.
+        `gaps_int` (K,) are the frames between the last observation and `z2` (K, 4); the
+        virtual observations have SORT's R and the motion noise SORT's Q.
         """
         mean = s.saved_mean[rows]
         cov = s.saved_cov[rows]
-        motion = self._motion_noise()
-        if motion == "sort":
-            self._k.replay_sort(
-                mean, cov, s.last_z[rows], z2, gaps_int, s.saved_offset[rows],
-                self._r_diag, self._q_diag,
-            )
-        else:
-            # Virtual observations with the new one's noise and the motion noise of the
-            # saved state; ORU is rare (tracks re-found after a gap): a row at a time.
-            q = self._row_q(s.noise_scale[rows], mean)
-            r = s.noise_scale[rows] * self._r_diag if motion == "rescaled" else r_new
-            for i in range(len(rows)):
-                one = slice(i, i + 1)
-                self._k.replay_sort(
-                    mean[one], cov[one], s.last_z[rows[one]], z2[one], gaps_int[one],
-                    s.saved_offset[rows[one]], r[i], q[i],
-                )
+        self._k.replay_sort(mean, cov, s.last_z[rows], z2, gaps_int, s.saved_offset[rows],
+                            self._r_diag, self._q_diag)
         s.mean[rows] = mean
         s.cov[rows] = cov
         s.frozen[rows] = False
@@ -319,54 +297,12 @@ class OCSORT:
         s.cov[rows] = cov
         s.frozen[rows] = False
 
-    def _motion_noise(self) -> str:
-        """``ocsort_motion_noise`` in force: anything but "sort" needs a detector R."""
-        unc = self.config.uncertainty
-        if unc.measurement_noise in ("jacobian", "released"):
-            return unc.ocsort_motion_noise
-        return "sort"
-
-    def _row_q(self, noise_scale: FloatArray, mean: FloatArray) -> FloatArray:
-        """Diagonal process noise (K, 7) of rows under the current motion-noise mode."""
-        if self._motion_noise() == "rescaled":
-            f = np.concatenate([noise_scale, noise_scale[:, :3]], axis=1)
-            out: FloatArray = f * self._q_diag
-            return out
-        return self._box_size_diag(mean, 1.0, 1.0)
-
-    def _box_size_diag(self, mean: FloatArray, pos: float, vel: float) -> FloatArray:
-        """ByteTrack's size-proportional stds in ``[cx, cy, s, r, vcx, vcy, vs]``, squared.
-
-        Position stds ``pos * h / 20`` (area ``pos * 2 s / 20``), velocity stds
-        ``vel * h / 160`` (area ``vel * 2 s / 160``), aspect ``1e-2`` (K, 7).
-        """
-        m = self.motion_xyah
-        s_ = np.maximum(mean[:, 2], 1e-12)
-        r_ = np.maximum(mean[:, 3], 1e-12)
-        h = s_ / np.sqrt(s_ * r_)
-        sp, sv = pos * m.std_weight_position, vel * m.std_weight_velocity
-        std = np.stack(
-            [sp * h, sp * h, 2 * sp * s_, np.full(len(mean), m.aspect_std),
-             sv * h, sv * h, 2 * sv * s_],
-            axis=1,
-        )
-        out: FloatArray = std**2
-        return out
-
     def _predict(self, s: TrackStore, gap: int) -> None:
-        """Predict every row `gap` frames; per-row Q unless the motion noise is SORT's."""
+        """Predict every row `gap` frames (ByteTrack's model with "xyah", else SORT's)."""
         if self._xyah:
             self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, None)
-            return
-        if self._motion_noise() == "sort":
+        else:
             self._k.predict_sort(s.mean, s.cov, self._q_diag, gap)
-            return
-        diag = np.arange(7)
-        zero_q = np.zeros(7)
-        for _ in range(gap):
-            q = self._row_q(s.noise_scale, s.mean)
-            self._k.predict_sort(s.mean, s.cov, zero_q, 1)
-            s.cov[:, diag, diag] += q
 
     def _miss(self, s: TrackStore, rows: IntArray) -> None:
         """``kf.update(None)``: freeze the prior of the first missed frame for ORU."""
@@ -687,7 +623,6 @@ class OCSORT:
 
     def _births(self, s: TrackStore, dets: Detections, births: IntArray) -> TrackStore:
         unc = self.config.uncertainty
-        nb = len(births)
         covs = None if dets.covariances is None else dets.covariances[births]
         bboxes = dets.boxes[births]
         if unc.births_from_relaxed_boxes and covs is not None:
@@ -697,33 +632,18 @@ class OCSORT:
             z = self._to_z(bboxes)
             if unc.measurement_noise in ("jacobian", "released") and covs is not None:
                 R0 = self._k.det_noise(bboxes, covs, "cxcyah", unc.measurement_noise)
-            return self._born(s, dets, births, covs, z, self.motion_xyah.initiate(z, R0),
-                              np.ones((nb, 4)))
+            return self._born(s, dets, births, covs, z, self.motion_xyah.initiate(z, R0))
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
             R0 = self._k.det_noise(bboxes, covs, "cxcysr", unc.measurement_noise)
         z = _np_track.xyxy_to_z(bboxes)
         init = self.motion.initiate(z, R0)
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
-        scale = np.ones((nb, 4))
-        motion = self._motion_noise()
-        if R0 is not None and motion == "rescaled":
-            # SORT's P0 in the units of this detection's R (instead of R itself).
-            scale = np.diagonal(R0, axis1=1, axis2=2) / self._r_diag
-            init = self.motion.initiate(z)
-            d = np.concatenate([scale, scale[:, :3]], axis=1)
-            init.cov[:] *= np.sqrt(d[:, :, None] * d[:, None, :])
-        elif R0 is not None and motion == "box_size":
-            # Position block R (SPEC 5), velocity prior ByteTrack's (std 10 h / 160).
-            vel = self._box_size_diag(init.mean, 2.0, 10.0)[:, 4:]
-            init.cov[:, 4:, :] = 0.0
-            init.cov[:, :, 4:] = 0.0
-            init.cov[:, [4, 5, 6], [4, 5, 6]] = vel
-        return self._born(s, dets, births, covs, z, init, scale)
+        return self._born(s, dets, births, covs, z, init)
 
     def _born(
         self, s: TrackStore, dets: Detections, births: IntArray, covs: FloatArray | None,
-        z: FloatArray, init: Gaussian, scale: FloatArray,
+        z: FloatArray, init: Gaussian,
     ) -> TrackStore:
         """Build the new rows for detection rows `births` with initial states `init`."""
         nb = len(births)
@@ -739,7 +659,6 @@ class OCSORT:
         born["ring_age"] = -(10**9)
         born["last_z"] = z
         born["det_index"] = births
-        born["noise_scale"] = scale
         self._next_id += nb
         return born
 
