@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from utrack_core.boxes import box_iou
+
 __all__ = ["APResult", "average_precision"]
 
 FloatArray = npt.NDArray[np.float64]
@@ -42,17 +44,6 @@ class APResult:
     num_det: int
     precision: FloatArray
     recall: FloatArray
-
-
-def _iou(a: FloatArray, b: FloatArray) -> FloatArray:
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.clip(rb - lt, 0, None).prod(axis=-1)
-    area_a = (a[:, 2:] - a[:, :2]).prod(axis=1)
-    area_b = (b[:, 2:] - b[:, :2]).prod(axis=1)
-    union = area_a[:, None] + area_b[None, :] - inter
-    out: FloatArray = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-    return out
 
 
 def average_precision(
@@ -99,7 +90,7 @@ def average_precision(
     flat = [(s, i, f, k) for i, (f, b, sc) in enumerate(frames) for k, s in enumerate(sc)]
     flat.sort(key=lambda t: (-t[0], t[1], t[3]))
     ious = {
-        i: _iou(b, ground_truth[f]) if f in ground_truth and len(ground_truth[f]) else None
+        i: box_iou(b, ground_truth[f]) if f in ground_truth and len(ground_truth[f]) else None
         for i, (f, b, _) in enumerate(frames)
     }
     num_gt = 0

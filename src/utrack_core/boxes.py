@@ -420,6 +420,21 @@ def _giou_trusted(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+def _iou_pairs_trusted(a: FloatArray, b: FloatArray, offset: float = 0.0) -> FloatArray:
+    """IoU (E,) of trusted box pairs ``a[i], b[i]`` (E, 4), as :func:`_iou_trusted` per pair.
+
+    The trackers' sparse overlaps (``matching._iou_pairs``) and self-calibration use it.
+    """
+    iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]) + offset
+    ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]) + offset
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    area_a = (a[:, 2] - a[:, 0] + offset) * (a[:, 3] - a[:, 1] + offset)
+    area_b = (b[:, 2] - b[:, 0] + offset) * (b[:, 3] - b[:, 1] + offset)
+    union = (area_a + area_b) - inter
+    out: FloatArray = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+    return out
+
+
 def _giou_pairs_trusted(a: FloatArray, b: FloatArray) -> FloatArray:
     """GIoU (E,) of trusted box pairs ``a[i], b[i]`` (E, 4), as :func:`_giou_trusted` per pair.
 

@@ -709,8 +709,7 @@ def q_diag_xyah(
         Variances ``(w_p h)^2`` for ``cx, cy, h``, ``(w_v h)^2`` for their velocities, the
         aspect ones constant (pixels² and pixels² per frame²).
 
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     weights, offsets = _q_weights(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
@@ -756,8 +755,7 @@ def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray
     ``4 + k`` onto position ``k``: ``F P`` adds rows, ``(F P) F^T`` adds columns. The sums
     are those of the dense product (its other terms are exact zeros).
 
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     pos, vel = slice(0, n_vel), slice(4, 4 + n_vel)
     mean[:, pos] += mean[:, vel]
@@ -823,8 +821,7 @@ def update_h(
         Posteriors (new arrays). ``S = P[:4, :4] + R``, ``K = P[:, :4] S^-1`` (solved),
         ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
 
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     S = cov[:, :4, :4] + R  # exactly symmetric: both terms are
     gain_t = _solve_spd4(S, cov[:, :4, :])  # (K, 4, d) = S^-1 H P = (P H^T S^-1)^T
@@ -952,8 +949,7 @@ def update_rows(
     R : ndarray of float64, shape (K, 4, 4)
         Their measurement noises.
 
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     m, c = update_h(mean.take(rows, 0), cov.take(rows, 0), z, R)
     mean[rows] = m
@@ -995,8 +991,7 @@ def replay_sort(
     gaps``) updates with the virtual box of frame ``i + 1`` and, unless it is the last
     step, predicts one frame. Rows are independent; all rows at a step run as one batch.
 
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     k = len(mean)
     if k == 0:
@@ -1063,21 +1058,15 @@ def replay_sort(
             mean[more], cov[more] = pm, pc
 
 
-# Block-structured covariances (ByteTrack with diagonal noise: fixed or "scaled" R).
-#
-# Then P0, Q and R are diagonal, F = [[I, I], [0, I]] and H = [I 0] for a track's whole
-# life, so its 8x8 covariance is four independent symmetric 2x2 blocks, one per measured
-# coordinate k (entries P[k, k], P[k, 4 + k] = P[4 + k, k], P[4 + k, 4 + k]; all others
-# are zero) and S = H P H^T + R is diagonal. predict_xyah_blocks and update_rows_blocks do
-# the steps of predict_xyah and update_rows on those 16 entries alone, gathered as (16, K)
-# contiguous rows, instead of on (K, 8, 8) matrices (about 10 % of NumPy ByteTrack's time
-# at N = 50, docs/speed.md). Same bits by construction (tests/trackers/test_fastkf_block.py):
-# each entry of the reference's products is one nonzero product, formed from the same
-# operands in the same order; the solve with a diagonal S is the same division; (x + x) / 2
-# == x on the diagonal blocks, so only the update's cross term is symmetrised; entries off
-# the blocks are never written and stay +0.0, as in the reference. Valid only while the
-# structure holds (the trackers ask for them through _backend.kernels(block_cov=True));
-# covariances must be C-contiguous (K, 8, 8) arrays, else ValueError.
+# Block-structured covariances (ByteTrack with diagonal noise: fixed, NSA or "scaled" R).
+# P0, Q and R are diagonal, F = [[I, I], [0, I]] and H = [I 0], so the 8x8 covariance stays
+# four independent symmetric 2x2 blocks (P[k, k], P[k, 4 + k], P[4 + k, 4 + k]; all else
+# +0.0) and S is diagonal. The two functions below do predict_xyah's and update_rows' steps
+# on those 16 entries alone, as (16, K) contiguous rows (about 10 % of NumPy ByteTrack's
+# time at N = 50, docs/speed.md), with the same bits (tests/trackers/test_fastkf_block.py):
+# each entry is the one nonzero product of the dense step, same operands, same order.
+# Valid only while the structure holds (_backend.kernels(block_cov=True)); covariances must
+# be C-contiguous (K, 8, 8), else ValueError.
 
 #: Flat indices into a (8, 8) covariance of the block entries, in (2, 2, 4) order:
 #: ``[row is velocity, column is velocity, k]`` -> ``P[4 * bi + k, 4 * bj + k]``.
@@ -1133,8 +1122,7 @@ def predict_xyah_blocks(
 ) -> None:
     """:func:`predict_xyah` of block-structured covariances (same bits, in place).
 
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     args = (weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     _predict_masked(mean, cov, gap, mask, lambda m, c: _predict_all(m, c, args))
@@ -1143,19 +1131,13 @@ def predict_xyah_blocks(
 def update_rows_blocks(
     mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
 ) -> None:
-    """:func:`update_rows` of block-structured covariances and diagonal `R`.
+    """:func:`update_rows` of block-structured covariances and diagonal `R` (same bits).
 
-    `R` is (K, 4, 4), or its diagonals as a (4, K) array (what ByteTrack builds).
-
-    In block form (``b[bi, bj]`` the (4, K) entries ``P[4 bi + k, 4 bj + k]``, so ``b[0]``
-    is ``H P``; ``r`` the diagonal of `R`): ``S = b_pp + r``, the gain ``g = b[0] / S``
-    ((2, 4, K): ``[K_pk; K_vk]``), ``left = b - g_bi (H P)_bj``, the Joseph form ``left -
-    left_bi,p g_bj + (g_bi r) g_bj``, symmetrised; the mean gains ``g y`` with the
-    innovation ``y = z - H x``. Those are the reference's operations entry by entry
-    (:func:`update_rows_blocks`' section notes above).
-
-    Inputs are trusted: nothing is validated (the trackers' hot path; :func:`predict`
-    and :func:`update` check theirs).
+    `R` is (K, 4, 4), or its diagonals as a (4, K) array (what ByteTrack builds). With
+    ``b[bi, bj]`` the (4, K) entries ``P[4 bi + k, 4 bj + k]`` (``b[0]`` is ``H P``) and
+    ``r`` the diagonal of `R`: ``g = b[0] / (b_pp + r)``, then the Joseph form entry by
+    entry. Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check
+    theirs).
     """
     k = len(rows)
     if k == 0:

@@ -19,30 +19,18 @@ Solvers: ``lap`` when installed (bit-compatible with ByteTrack/OC-SORT), else Sc
 ``linear_sum_assignment``, else a pure-NumPy shortest-augmenting-path solver (the
 Jonker-Volgenant/Crouse algorithm SciPy also uses) with the same optimal cost.
 
-The trackers' association kernels live here too, as private functions (inputs trusted,
-nothing validated; :func:`hungarian` and the greedy matchers are the checked entry points):
-
-overlaps
-    A frame's track-detection IoU, dense (``boxes._iou_trusted``, cheapest for small
-    frames) or sparse (:func:`_iou_pairs`): only the pairs whose boxes overlap, found by a
-    sort-and-sweep over ``x1`` (``O((T + D) log D + pairs)``). Pairs that do not overlap
-    have IoU 0, so every stage whose gate rejects IoU 0 (all ByteTrack rounds, OC-SORT's
-    OCR and BYTE rounds, the relaxation stage) sees exactly the same allowed pairs.
-assignments
-    The problems :func:`hungarian` solves. With the NumPy and SciPy solvers, most rounds of
-    a tracking frame need no solver at all: when the rows with an allowed pair all have
-    different cheapest columns (or the columns different cheapest rows), those cheapest
-    pairs are the optimum (:func:`_own_best`; for SciPy only when that optimum is unique,
-    so its answers stay the same). Otherwise the problem is split along the allowed-pair
-    graph (:func:`_stars`): a pair whose row and column have no other allowed pair is
-    matched directly, a row or column whose allowed pairs share nothing with another takes
-    its cheapest one, and what is left is solved as one dense problem. The optimum of the
-    whole is the union of the optima of its components (ties aside: equal-cost optima may
-    be broken differently, as between solvers, and so may costs a rounding apart).
-
-The trackers' solvers, by name (:func:`_best_solver`): those of :data:`Solver` and
-``"lapx"`` (``lap.lapjvr`` of the ``lapx`` distribution); their ``"auto"`` takes the
-fastest one installed.
+The trackers' association kernels live here too, as private functions (inputs trusted;
+:func:`hungarian` and the greedy matchers are the checked entry points): the frame's IoU,
+dense (``boxes._iou_trusted``) or sparse (:func:`_iou_pairs`: only overlapping pairs, by a
+sort-and-sweep over ``x1``; every stage whose gate rejects IoU 0 sees the same allowed
+pairs), and the assignments. Most rounds need no solver: when the rows with an allowed pair
+all have different cheapest columns (or the columns different cheapest rows), those pairs
+are the optimum (:func:`_own_best`; for SciPy only when unique, so its answers stay the
+same). The NumPy solver's other problems are split along the allowed-pair graph
+(:func:`_stars`) and the rest solved densely; the optimum of the whole is the union of the
+components' optima (equal-cost ties may be broken differently, as between solvers).
+The trackers' solvers (:func:`_best_solver`) are those of :data:`Solver` and ``"lapx"``
+(``lap.lapjvr`` of the ``lapx`` distribution); their ``"auto"`` takes the fastest installed.
 """
 
 from __future__ import annotations
@@ -55,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._typing import BoolArray, FloatArray, IntArray
+from .boxes import _iou_pairs_trusted
 from .errors import UtrackError
 
 __all__ = [
@@ -605,15 +594,10 @@ def _pairs_from(rows: IntArray, cols: IntArray) -> IntArray:
 def _solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
     """Pairs (K, 2), sorted by row, of the "augment" problem on a dense cost (T, D).
 
-    Leaving a row or a column unmatched costs ``max_cost / 2``; ``+inf`` is forbidden;
-    only pairs with ``cost < max_cost`` are returned. `solver` is a resolved name; costs
-    are finite or ``+inf`` (trusted: SciPy rejects ``-inf``). With the NumPy and SciPy
-    solvers, a problem where every row (or column) has its own cheapest partner is
-    answered from the minima alone (:func:`_own_best`); for SciPy only when that optimum is
-    unique in what SciPy would be handed, so its answer is unchanged. lap and lapx always
-    solve the whole problem (lapx is handed costs, not gains, and resolves one-ulp
-    near-ties its own way). The rest of the NumPy solver's problems are split into their
-    components first (:func:`_assign_augment`).
+    Unmatched rows and columns cost ``max_cost / 2``; ``+inf`` is forbidden; only pairs with
+    ``cost < max_cost`` are returned; `solver` is resolved. NumPy and SciPy first try
+    :func:`_own_best` (SciPy: only a unique optimum of what SciPy would be handed); lap and
+    lapx always solve the whole problem (lapx resolves one-ulp near-ties its own way).
     """
     if solver == "numpy":
         if cost.size:
@@ -636,22 +620,12 @@ def _solve_augment(cost: FloatArray, max_cost: float, solver: str) -> IntArray:
 def _own_best(cost: FloatArray, max_cost: float, strict: bool = False) -> IntArray | None:
     """Return the optimum of :func:`_solve_augment` if each row has its own cheapest column.
 
-    If the rows that have an allowed pair all have different cheapest columns, giving each
-    its cheapest is optimal: no assignment can give any row less (matching a pair changes
-    the total by ``cost - max_cost < 0``, so every row with a pair is matched), and this
-    one gives each row its least. The same holds with rows and columns swapped; the side
-    with fewer cheapest choices to collide (columns when there are more rows) is tried
-    first. Returns None when neither side certifies, or when a NaN makes the minima
-    unreliable. Most association rounds of a tracking frame end here: each track's best
-    detection is nobody else's best, or each detection's best track is nobody else's.
-
-    `strict`: also None when some row's least cost is tied, so that the pairs are the unique
-    optimum, what an exact dense solver returns on its own (SciPy is handed the gains
-    ``cost - max_cost`` it would see, where costs a rounding apart may tie). SciPy's own
-    rounding could only differ at dynamic ranges no IoU cost has (finite costs near 1e16
-    beside units), and there the pairs here are the exact optimum. Otherwise a tie goes to
-    the lowest index, as the NumPy solver's stars.
-
+    Then giving each row its cheapest is optimal (a pair changes the total by ``cost -
+    max_cost < 0``, so every row with one is matched, and each gets its least); the same
+    with rows and columns swapped, trying first the side with fewer collisions. None when
+    neither side certifies or a NaN makes the minima unreliable. `strict`: None also when a
+    least cost is tied, so that the pairs are the unique optimum an exact dense solver
+    returns (SciPy); otherwise a tie goes to the lowest index, as in :func:`_stars`.
     `cost` (T, D) with T, D > 0; returns (K, 2) pairs sorted by row, or None.
     """
     n_rows, n_cols = cost.shape
@@ -718,27 +692,11 @@ def _round_pairs(
     max_cost: float,
     solver: str,
 ) -> IntArray:
-    """Local (row, col) pairs, sorted by row, of one ByteTrack association round.
+    """Local (row, col) pairs (K, 2), sorted by row, of one ByteTrack association round.
 
-    Parameters
-    ----------
-    rel : ndarray of float64, shape (T_all, D_all)
-        This frame's track x detection IoU (dense).
-    rows, cols : ndarray of int64, shapes (R,) and (C,)
-        The round's tracks and detections; ``len(rows) == T_all`` means every row in
-        order.
-    scores : ndarray of float64, shape (C,), or None
-        Detection scores fused into the cost, ``1 - (1 - (1 - IoU)) * score`` (the
-        reference's order of operations), or None for ``1 - IoU``.
-    max_cost : float
-        Gate of the "augment" problem (:func:`_solve_augment`).
-    solver : str
-        Resolved solver name.
-
-    Returns
-    -------
-    ndarray of int64, shape (K, 2)
-        Indices into `rows` and `cols`.
+    `rel` (T_all, D_all) is the frame's IoU; `rows` (R,) and `cols` (C,) the round's tracks
+    and detections (``len(rows) == T_all``: every row in order); `scores` (C,) fused into
+    the cost as :func:`_round_cost` does, or None; `max_cost` the "augment" gate.
     """
     if len(rows) == 0 or len(cols) == 0:
         return _EMPTY_PAIRS
@@ -821,7 +779,7 @@ def _sweep(a: FloatArray, b: FloatArray, offset: float) -> tuple[IntArray, IntAr
 
 
 def _iou_pairs(a: FloatArray, b: FloatArray, offset: float) -> _Pairs:
-    """Pairs of xyxy boxes with a positive intersection, and their IoU.
+    """Pairs of xyxy boxes with a positive IoU, and their IoU.
 
     `a` (T, 4), `b` (D, 4) and `offset` as in ``boxes._iou_trusted``, which gives the same
     IoU values at those pairs; every other pair has IoU 0.
@@ -829,17 +787,9 @@ def _iou_pairs(a: FloatArray, b: FloatArray, offset: float) -> _Pairs:
     if len(a) == 0 or len(b) == 0:
         return _Pairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
     rows, cols = _sweep(a, b, offset)
-    ar, bc = a[rows], b[cols]
-    iw = np.minimum(ar[:, 2], bc[:, 2]) - np.maximum(ar[:, 0], bc[:, 0]) + offset
-    ih = np.minimum(ar[:, 3], bc[:, 3]) - np.maximum(ar[:, 1], bc[:, 1]) + offset
-    keep = (iw > 0) & (ih > 0)
-    rows, cols, ar, bc = rows[keep], cols[keep], ar[keep], bc[keep]
-    inter = iw[keep] * ih[keep]
-    area_a = (ar[:, 2] - ar[:, 0] + offset) * (ar[:, 3] - ar[:, 1] + offset)
-    area_b = (bc[:, 2] - bc[:, 0] + offset) * (bc[:, 3] - bc[:, 1] + offset)
-    union = (area_a + area_b) - inter
-    iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-    return _Pairs(rows, cols, iou)
+    iou = _iou_pairs_trusted(a[rows], b[cols], offset)
+    keep = iou > 0
+    return _Pairs(rows[keep], cols[keep], iou[keep])
 
 
 # --------------------------------------------------------------------------- sparse assignment
@@ -895,25 +845,9 @@ def _assign_augment(
 ) -> IntArray:
     """Solve the "augment" assignment over allowed edges (every ``cost < max_cost``).
 
-    Parameters
-    ----------
-    rows, cols : ndarray of int64, shape (E,)
-        Allowed (row, column) pairs, each at most once, rows ascending (as
-        ``np.nonzero`` gives them).
-    cost : ndarray of float64, shape (E,)
-        Their costs, all ``< max_cost``; every other pair is forbidden.
-    n_rows, n_cols : int
-        Problem size.
-    max_cost : float
-        Gate; an unmatched row or column costs ``max_cost / 2``.
-    solver : str
-        A resolved solver name.
-
-    Returns
-    -------
-    ndarray of int64, shape (K, 2)
-        Matched pairs sorted by row: the optimum of the dense problem whose other
-        entries are ``+inf``.
+    `rows`, `cols` (E,): the allowed pairs, each once, rows ascending (as ``np.nonzero``
+    gives them); `cost` (E,) theirs. Returns the matched pairs (K, 2) sorted by row: the
+    optimum of the dense problem whose other entries are ``+inf``.
     """
     if len(rows) == 0:
         return _EMPTY_PAIRS

@@ -41,6 +41,7 @@ import numpy.typing as npt
 
 from .._typing import BoolArray, FloatArray, IntArray
 from .._validation import as_boxes, as_covariances, as_labels
+from ..boxes import _iou_trusted
 from ..errors import UtrackError
 
 __all__ = [
@@ -63,19 +64,6 @@ DEFAULT_ENERGY_SAMPLES = 1000
 _ENERGY_CHUNK = 1 << 18
 #: Dimension of a box.
 _D = 4
-
-
-def _box_iou(a: FloatArray, b: FloatArray) -> FloatArray:
-    """(N, 4) x (M, 4) xyxy -> (N, M) IoU, 0 where the union has zero area."""
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    wh = np.clip(rb - lt, 0.0, None)
-    inter = wh[..., 0] * wh[..., 1]
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - inter
-    iou: FloatArray = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-    return iou
 
 
 def match_boxes_by_iou(
@@ -139,7 +127,7 @@ def match_boxes_by_iou(
         raise UtrackError(f"iou_threshold must lie in (0, 1], got {iou_threshold!r}")
     if method not in ("greedy", "hungarian"):
         raise UtrackError(f"method must be 'greedy' or 'hungarian', got {method!r}")
-    iou = _box_iou(pred, gt)
+    iou = _iou_trusted(pred, gt)
     eligible = iou >= threshold
     if (pred_labels is None) != (gt_labels is None):
         raise UtrackError("give both pred_labels and gt_labels, or neither")

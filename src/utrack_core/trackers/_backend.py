@@ -40,7 +40,6 @@ from typing import Any, Literal
 
 from .. import kalman
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _iou_trusted
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..errors import UtrackError
@@ -188,46 +187,19 @@ def _kernels_of(name: str) -> Kernels:
 
 
 def _numpy_kernels() -> Kernels:
-    return Kernels(
-        name="numpy",
-        predict_xyah=kalman.predict_xyah,
-        predict_sort=kalman.predict_sort,
-        update_h=kalman.update_h,
-        update_rows=kalman.update_rows,
-        update_xyah_dets=_np_track.update_xyah_dets,
-        replay_sort=kalman.replay_sort,
-        iou_dense=_iou_trusted,
-        giou_dense=_np_geom.giou_dense,
-        ellipse_masks=_np_geom.ellipse_masks,
-        relaxed=_np_geom.relaxed,
-        det_noise=_np_geom.det_noise,
-        rel_uncertainty=_np_geom.rel_uncertainty,
-        xyah_cov_to_xyxy=_np_track.xyah_cov_to_xyxy,
-        sort_cov_to_xyxy=_np_track.sort_cov_to_xyxy,
-        previous_obs=_np_track.previous_obs,
-        first_round_cost=_np_track.first_round_cost,
-    )
+    return _kernel_set("numpy", kalman, _np_track, _np_geom)
 
 
 def _numba_kernels() -> Kernels:
     from ._numba import _jit_geom, _jit_kf, _jit_track
 
-    return Kernels(
-        name="numba",
-        predict_xyah=_jit_kf.predict_xyah,
-        predict_sort=_jit_kf.predict_sort,
-        update_h=_jit_kf.update_h,
-        update_rows=_jit_kf.update_rows,
-        update_xyah_dets=_jit_kf.update_xyah_dets,
-        replay_sort=_jit_kf.replay_sort,
-        iou_dense=_jit_geom.iou_dense,
-        giou_dense=_jit_geom.giou_dense,
-        ellipse_masks=_jit_geom.ellipse_masks,
-        relaxed=_jit_geom.relaxed,
-        det_noise=_jit_geom.det_noise,
-        rel_uncertainty=_jit_geom.rel_uncertainty,
-        xyah_cov_to_xyxy=_jit_track.xyah_cov_to_xyxy,
-        sort_cov_to_xyxy=_jit_track.sort_cov_to_xyxy,
-        previous_obs=_jit_track.previous_obs,
-        first_round_cost=_jit_track.first_round_cost,
-    )
+    return _kernel_set("numba", _jit_kf, _jit_track, _jit_geom)
+
+
+def _kernel_set(name: str, *modules: Any) -> Kernels:
+    """Build the set `name`: each field from the one of `modules` that exports (``__all__``) it."""
+    funcs = {}
+    for f in dataclasses.fields(Kernels)[1:]:
+        (home,) = (m for m in modules if f.name in m.__all__)  # one home per kernel
+        funcs[f.name] = getattr(home, f.name)
+    return Kernels(name=name, **funcs)

@@ -20,6 +20,7 @@ import numpy as np
 from .._typing import BoolArray, FloatArray
 from ..boxes import _giou_pairs_trusted as giou_pairs
 from ..boxes import _giou_trusted as giou_dense  # GIoU's one home
+from ..boxes import _iou_trusted as iou_dense
 from ..config import UncertaintyConfig
 from ..detections import Detections
 from ..ellipse import _corner_axes_trusted, _ellipse_keep, _entropy_trusted, chi2_2dof_quantile
@@ -28,8 +29,8 @@ from ..kalman import _measurement_noise_trusted as det_noise
 from ._relative import relative_uncertainty
 
 __all__ = [
-    "det_noise", "ellipse_masks", "entropy", "giou_dense", "giou_pairs", "rel_uncertainty",
-    "relaxed",
+    "det_noise", "ellipse_masks", "entropy", "giou_dense", "giou_pairs", "iou_dense",
+    "rel_uncertainty", "relaxed",
 ]
 
 

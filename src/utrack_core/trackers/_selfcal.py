@@ -9,25 +9,11 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numpy as np
-
 from .._typing import FloatArray, IntArray
+from ..boxes import _iou_pairs_trusted
 from ..consistency import OnlineNoiseScale
 from . import _np_track
 from ._np_geom import det_noise
-
-
-def _paired_iou(a: FloatArray, b: FloatArray) -> FloatArray:
-    """IoU of row k of `a` with row k of `b` (both (K, 4) xyxy)."""
-    iw = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0.0, None)
-    ih = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0.0, None)
-    inter = iw * ih
-    union = (
-        (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]) + (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-        - inter
-    )
-    iou: FloatArray = inter / np.maximum(union, 1e-12)
-    return iou
 
 
 def observe_matches(
@@ -54,7 +40,7 @@ def observe_matches(
     rows, det_idx = rows[conf], det_idx[conf]
     b = boxes.take(det_idx, 0)
     m = mean.take(rows, 0)
-    overlap = _paired_iou(_np_track.mean_to_xyxy(m), b) >= cfg.min_iou
+    overlap = _iou_pairs_trusted(_np_track.mean_to_xyxy(m), b) >= cfg.min_iou
     rows, det_idx, b, m = rows[overlap], det_idx[overlap], b[overlap], m[overlap]
     if len(rows) == 0:
         return est.scale

@@ -1,25 +1,11 @@
-"""Numba twins of the trackers' geometry kernels (optional accelerator).
-
-Each public function here computes what its namesake computes (``boxes._iou_trusted``,
-:func:`._np_geom.giou_dense`, :func:`._np_geom.ellipse_masks`, :func:`._np_geom.relaxed`,
-:func:`._np_geom.det_noise`, :func:`._np_geom.rel_uncertainty`)
-in one compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame
-the per-call overhead of NumPy dominates). The NumPy functions stay the reference and the
-default; ``tests/trackers/test_jit_geom.py`` compares every function with its twin.
+"""Numba twins of the geometry kernels of :mod:`.._np_geom` (and ``boxes._iou_trusted``).
 
 The overlaps, the ellipse masks, the relaxed boxes and the relative uncertainty do the
-twin's operations in the twin's order and are bit identical. :func:`det_noise` forms the
-products of ``J C J^T`` in index order with separate multiplications and additions, where
-NumPy hands them to BLAS (fused multiply-adds on most x86-64 builds): agreement to rounding,
-about 1e-13 relative to ``|J| |C| |J|^T``.
-
-Inputs are trusted, as in the twins: float arrays must be float64 with the documented
-shapes; any strides are accepted, although each distinct memory layout (C, F or any)
-compiles its own specialisation on first use. Besides their outputs the kernels allocate
-one scratch per call: a (5, D) column copy of ``b`` in the overlaps (contiguous columns
-let the cell loop vectorise). The module imports
-:mod:`numba`, so import it only when numba is installed; compiled code is cached on disk
-(:mod:`._jit_cache`: never in the package directory).
+twin's operations in the twin's order: bit identical. :func:`det_noise` forms the products
+of ``J C J^T`` in index order with separate multiplications and additions, where NumPy
+hands them to BLAS (fused multiply-adds on most x86-64 builds): agreement to rounding,
+about 1e-13 relative to ``|J| |C| |J|^T``. The overlaps allocate one scratch, a (5, D)
+column copy of ``b`` (contiguous columns let the cell loop vectorise).
 """
 
 from __future__ import annotations
@@ -318,10 +304,7 @@ _det_noise_nb = _jit(_det_noise_impl)
 
 # --------------------------------------------------------------------------- public
 def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
-    """IoU of xyxy boxes, with ``offset`` added to widths and heights.
-
-    Twin of ``boxes._iou_trusted``: the same arguments and results (to rounding).
-    """
+    """Twin of ``boxes._iou_trusted`` (same contract, results to rounding)."""
     # C order always: ByteTrack's reference boxes come per coordinate (Fortran order), and
     # another layout would be another compiled specialisation, compiled on its own first use.
     out: FloatArray = _iou_dense_nb(
@@ -331,10 +314,7 @@ def iou_dense(a: FloatArray, b: FloatArray, offset: float) -> FloatArray:
 
 
 def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
-    """GIoU of xyxy boxes with the arithmetic of ``box_giou``.
-
-    Twin of :func:`._np_geom.giou_dense`: the same arguments and results (to rounding).
-    """
+    """Twin of :func:`._np_geom.giou_dense` (same contract, results to rounding)."""
     out: FloatArray = _giou_dense_nb(a, b)
     return out
 
@@ -342,10 +322,7 @@ def giou_dense(a: FloatArray, b: FloatArray) -> FloatArray:
 def ellipse_masks(
     dets: Detections, unc: UncertaintyConfig
 ) -> tuple[BoolArray | None, BoolArray | None]:
-    """Ellipse filter of every detection at ``tau1`` and ``tau2``, in one pass.
-
-    Twin of :func:`._np_geom.ellipse_masks`: the same arguments and results (to rounding).
-    """
+    """Twin of :func:`._np_geom.ellipse_masks` (same contract, results to rounding)."""
     covs = dets.covariances
     if not unc.ellipse_filter or covs is None:
         return None, None
@@ -362,10 +339,7 @@ def ellipse_masks(
 
 
 def relaxed(boxes: FloatArray, covs: FloatArray | None, prob: float) -> FloatArray:
-    """Boxes enlarged to their corner-ellipse extremities.
-
-    Twin of :func:`._np_geom.relaxed`: the same arguments and results (to rounding).
-    """
+    """Twin of :func:`._np_geom.relaxed` (same contract, results to rounding)."""
     if covs is None:
         return boxes.copy()
     out: FloatArray = _relaxed_nb(boxes, covs, _NO_ROWS, False, _quantile(prob))
@@ -378,10 +352,7 @@ def det_noise(
     fmt: Literal["cxcyah", "cxcysr"],
     mode: Literal["jacobian", "released"],
 ) -> FloatArray:
-    """Detector covariances mapped to the filter's measurement noise R.
-
-    Twin of :func:`._np_geom.det_noise`: the same arguments and results (to rounding).
-    """
+    """Twin of :func:`._np_geom.det_noise` (same contract, results to rounding)."""
     out: FloatArray = _det_noise_nb(
         boxes, covs, _NO_ROWS, False, _FMT_CODES[fmt], _MODE_CODES[mode],
         MEASUREMENT_NOISE_RTOL, _TINY, RELEASED_ASPECT_VARIANCE,

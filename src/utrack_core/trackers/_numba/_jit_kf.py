@@ -1,26 +1,11 @@
-"""Numba twins of the trackers' Kalman kernels (optional accelerator).
+"""Numba twins of :mod:`utrack_core.kalman`'s batched steps (and ``update_xyah_dets``).
 
-Each public function here computes what its namesake among the batched steps of
-:mod:`utrack_core.kalman` computes (``update_xyah_dets``: :mod:`.._np_track`), in one
-compiled loop over the rows instead of a sequence of small NumPy calls (at ~50 objects per
-frame the per-call overhead of NumPy dominates). The NumPy functions stay the
-reference and the default; ``tests/trackers/test_jit_kf.py`` compares every function
-with its twin.
-
-The prediction does the twin's additions in the twin's order and is bit identical. The
-update forms the same products as :func:`utrack_core.kalman.update_h` (summed in index order,
-where NumPy hands them to BLAS) and solves each innovation covariance on its own: a
-division where the block is diagonal, else LU with partial pivoting (LAPACK's method). Results
-agree with the twin to rounding (about 1e-15 relative times the condition number of
-``S``). An exactly singular ``S``, for which LAPACK raises, gives inf or NaN here; no
-floating-point warnings are raised (``error_model="numpy"``).
-
-Inputs are trusted, as in the batched steps of :mod:`utrack_core.kalman`: float arrays must
-be float64, integer arrays int64 and masks bool, with the documented shapes; any strides are
-accepted (store fields are strided views into packed blocks), although each distinct memory
-layout (C, F or any) compiles its own specialisation on first use. The module imports
-:mod:`numba`, so import it only when numba is installed; compiled code is cached on disk
-(:mod:`._jit_cache`: never in the package directory).
+The prediction does the twin's additions in the twin's order: bit identical. The update
+forms the products of :func:`utrack_core.kalman.update_h` in index order (where NumPy hands
+them to BLAS) and solves each innovation covariance on its own: a division where it is
+diagonal, else LU with partial pivoting (LAPACK's method); results agree to rounding (about
+1e-15 relative times the condition number of ``S``). An exactly singular ``S``, for which
+LAPACK raises, gives inf or NaN here.
 """
 
 from __future__ import annotations
@@ -344,15 +329,7 @@ def predict_xyah(
     gap: int,
     mask: BoolArray | None,
 ) -> None:
-    """ByteTrack's prediction of the rows in `mask` (None = all), `gap` frames, in place.
-
-    Twin of :func:`utrack_core.kalman.predict_xyah`: the same arguments and results (to rounding).
-
-    Notes
-    -----
-    Each frame uses the process noise of :func:`utrack_core.kalman.q_diag_xyah` for the current
-    state, then :func:`predict_cv` with ``n_vel = 4``.
-    """
+    """Twin of ``kalman.predict_xyah`` (same contract, results to rounding)."""
     if mask is None:
         _predict_xyah_nb(mean, cov, weight_position, weight_velocity, aspect_std,
                          aspect_velocity_std, gap, _NO_MASK, False)
@@ -362,25 +339,14 @@ def predict_xyah(
 
 
 def predict_sort(mean: FloatArray, cov: FloatArray, q_diag: FloatArray, gap: int) -> None:
-    """OC-SORT's prediction of every row, `gap` frames, in place.
-
-    Twin of :func:`utrack_core.kalman.predict_sort`: the same arguments and results (to rounding).
-
-    Notes
-    -----
-    Each frame first zeroes the area velocity where ``vs + s <= 0`` (the reference's
-    clamp), then applies :func:`predict_cv` with ``n_vel = 3``.
-    """
+    """Twin of ``kalman.predict_sort`` (same contract, results to rounding)."""
     _predict_sort_nb(mean, cov, q_diag, gap)
 
 
 def update_h(
     mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Measurement update with ``H = [I_4 0]`` and a per-measurement noise (Joseph form).
-
-    Twin of :func:`utrack_core.kalman.update_h`: the same arguments and results (to rounding).
-    """
+    """Twin of ``kalman.update_h`` (same contract, results to rounding)."""
     new_mean = np.empty(mean.shape)
     new_cov = np.empty(cov.shape)
     _update_h_nb(mean, cov, z, R, new_mean, new_cov)
@@ -390,10 +356,7 @@ def update_h(
 def update_rows(
     mean: FloatArray, cov: FloatArray, rows: IntArray, z: FloatArray, R: FloatArray
 ) -> None:
-    """:func:`update_h` of some rows, in place.
-
-    Twin of :func:`utrack_core.kalman.update_rows`: the same arguments and results (to rounding).
-    """
+    """Twin of ``kalman.update_rows`` (same contract, results to rounding)."""
     _update_rows_nb(mean, cov, rows, z, R)
 
 
@@ -434,14 +397,5 @@ def replay_sort(
     r_diag: FloatArray,
     q_diag: FloatArray,
 ) -> None:
-    """OC-SORT's observation-centric re-update (ORU) along a virtual path, in place.
-
-    Twin of :func:`utrack_core.kalman.replay_sort`: the same arguments and results (to rounding).
-
-    Notes
-    -----
-    Width and height move linearly from `z1` to `z2`; step ``i`` (``offset - 1 <= i <
-    gaps``) updates with the virtual box of frame ``i + 1`` and, unless it is the last
-    step, predicts one frame (without the area clamp). Rows are independent.
-    """
+    """Twin of ``kalman.replay_sort`` (same contract, results to rounding)."""
     _replay_sort_nb(mean, cov, z1, z2, gaps, offset, r_diag, q_diag)

@@ -1,24 +1,9 @@
-"""Numba twins of the trackers' small per-frame array kernels (optional accelerator).
+"""Numba twins of the trackers' small per-frame array kernels of :mod:`.._np_track`.
 
-Each public function here computes exactly what a NumPy helper of
-:mod:`._np_track` computes, in one
-compiled loop instead of a sequence of small NumPy calls (at ~50 objects per frame the
-per-call overhead of NumPy dominates). The NumPy helpers stay the reference and the
-default; ``tests/trackers/test_jit_track.py`` compares every function with its twin.
-
-The arithmetic is done in the twin's order: :func:`previous_obs` and the IoU of
-:func:`first_round_cost` are bit identical to their twins; the covariance products
-(``J P J^T``, which NumPy hands to BLAS) and the ``arccos`` of the direction cost may
-differ in the last bits (well within 1e-12 relative). NaN appears where the twin gives
-NaN; no floating-point warnings are raised (``error_model="numpy"``). The box conversions
-have no twin here: NumPy's take a few microseconds.
-
-Inputs are trusted, as in the kernels of :mod:`utrack_core.matching`: float arrays must be
-float64, integer arrays int64 and masks bool, with the documented shapes; any strides
-are accepted (store fields are strided views into packed blocks), although each distinct
-memory layout (C, F or any) compiles its own specialisation on first use. The module
-imports :mod:`numba`, so import it only when numba is installed; compiled code is cached
-on disk (:mod:`._jit_cache`: never in the package directory).
+:func:`previous_obs` and the IoU of :func:`first_round_cost` are bit identical to their
+twins; the covariance products (``J P J^T``, which NumPy hands to BLAS) and the ``arccos``
+of the direction cost may differ in the last bits (well within 1e-12 relative); NaN where
+the twin gives NaN. The box conversions have no twin: NumPy's take a few microseconds.
 """
 
 from __future__ import annotations
@@ -281,26 +266,13 @@ _first_round_nb = _jit(_first_round_impl)
 
 
 def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
-    """ByteTrack's output covariances: the state covariance of `rows` mapped to xyxy.
-
-    ``0.5 (C + C^T)`` with ``C = J P[:4, :4] J^T`` and ``J = d(x1, y1, x2, y2) /
-    d(cx, cy, a, h)`` at each row's state, as ``ByteTrack._output`` computes them.
-
-    Twin of :func:`._np_track.xyah_cov_to_xyxy`: the same arguments and results (to rounding).
-    """
+    """Twin of :func:`._np_track.xyah_cov_to_xyxy` (same contract, results to rounding)."""
     out: FloatArray = _xyah_cov_nb(mean, cov, rows)
     return out
 
 
 def sort_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
-    """OC-SORT's output covariances: the state covariance of `rows` mapped to xyxy.
-
-    ``0.5 (C + C^T)`` with ``C = J P[:4, :4] J^T`` and ``J`` the ``"cxcysr"`` Jacobian of
-    ``boxes._jac_to_xyxy`` at each row's ``[cx, cy, s, r]``, s and r clamped to at least
-    1e-12, as ``OCSORT._output`` computes them.
-
-    Twin of :func:`._np_track.sort_cov_to_xyxy`: the same arguments and results (to rounding).
-    """
+    """Twin of :func:`._np_track.sort_cov_to_xyxy` (same contract, results to rounding)."""
     out: FloatArray = _sort_cov_nb(mean, cov, rows)
     return out
 
