@@ -8,6 +8,7 @@ output covariance ``J P J^T`` with the xywh -> xyxy Jacobian written out.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +17,11 @@ from utrack_core.camera_motion import warp_xywh_state
 from utrack_core.config import ByteTrackConfig, UncertaintyConfig
 from utrack_core.detections import Detections
 from utrack_core.errors import UtrackError
+from utrack_core.io import read_mot_results
 from utrack_core.io.config_toml import config_from_toml, config_to_toml
 from utrack_core.trackers import ByteTrack
+
+from ..cli.test_conventions import one_error_line, run
 
 SINGLE_BACKEND = True  # the xywh state runs on the NumPy kernels only
 WP, WV = 1.0 / 20, 1.0 / 160
@@ -213,3 +217,27 @@ def test_numba_chosen_by_the_environment_is_refused(monkeypatch: pytest.MonkeyPa
     cfg = ByteTrackConfig(kalman_state="xywh")
     with pytest.raises(UtrackError, match="kalman_state='xywh' runs on the NumPy kernels only"):
         ByteTrack(cfg)
+
+
+def test_cli_sets_the_state_and_refuses_numba_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    dets = tmp_path / "det.txt"  # one person, width and height jittering apart
+    dets.write_text("".join(f"{f},-1,{100 + 2 * f},50,{40 + 4 * np.sin(f):.2f},"
+                            f"{100 + 5 * np.cos(f):.2f},0.9\n" for f in range(1, 21)))
+    common = ["track", "--tracker", "ut-bytetrack", "--detections", dets, "--quiet"]
+    outs = {}
+    for state in ("xyah", "xywh"):
+        outs[state] = tmp_path / f"{state}.txt"
+        code, _, err = run(capsys, *common, "--output", outs[state], "--set",
+                           f"kalman_state={state}")
+        assert code == 0, err
+    xyah, xywh = (read_mot_results(outs[s]) for s in ("xyah", "xywh"))
+    assert len(xyah) == len(xywh) > 0  # same tracks, boxes from another filter
+    assert outs["xyah"].read_bytes() != outs["xywh"].read_bytes()
+    bad = tmp_path / "bad.txt"
+    code, _, err = run(capsys, *common, "--output", bad, "--set", "kalman_state=xywh",
+                       "--set", "backend=numba")
+    line = one_error_line(err, "track")
+    assert code == 2 and "kalman_state='xywh' runs on backend='numpy' only" in line
+    assert "set backend='numpy'" in line and not bad.exists()
