@@ -27,6 +27,10 @@ benchmarks/botsort_thresholds.py):
 Trackers: ByteTrack and UT-ByteTrack (calibrated), each with ``xyah`` (the ``ours`` rows of
 docs/camera_motion.md) and ``xywh``. Nothing is random or tuned: the values are BoT-SORT's
 published ones.
+
+The option did not meet the issue's rule (a gain on MOT17 + CMC in HOTA and IDF1, no loss
+on MOT15) and was removed from the tracker again (docs/camera_motion.md, "BoT-SORT's Kalman state"): run this script
+at commit 830202f (``git checkout 830202f -- src``), where ``kalman_state`` exists.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from _bench import SHARED, environment, print_environment, save_json, table
 from botsort_thresholds import COLUMNS, _run_row
 from occlusion import _mot15, _mot17, _pets09
 
+from utrack_core.config import ByteTrackConfig
 from utrack_core.presets import baseline, uncertaintytrack
 
 STATES = ("xyah", "xywh")
@@ -60,6 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pets-detections", type=Path, default=None,
                    help="the pets09-person detection file of frames 399-795 (set pets09)")
     args = p.parse_args(argv)
+    if "kalman_state" not in {f.name for f in dataclasses.fields(ByteTrackConfig)}:
+        print("ByteTrackConfig has no kalman_state here (removed after it was measured): "
+              "run this script at commit 830202f (git checkout 830202f -- src)", file=sys.stderr)
+        return 2
     env = environment()
     print_environment(env)
     rev = env.get("git", "unknown")

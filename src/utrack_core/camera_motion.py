@@ -64,7 +64,6 @@ __all__ = [
     "warp_position_covariance",
     "warp_sort_state",
     "warp_xyah_state",
-    "warp_xywh_state",
     "xyah_jacobian",
 ]
 
@@ -307,23 +306,6 @@ def warp_sort_state(mean: FloatArray, cov: FloatArray | None, A: FloatArray
         J = np.zeros((7, 7))
         J[:4, :4] = J4
         J[4:, 4:] = J4[:3, :3]
-    return _warp_state(mean, cov, J, A)
-
-
-def warp_xywh_state(mean: FloatArray, cov: FloatArray | None, A: FloatArray
-                    ) -> tuple[FloatArray, FloatArray | None]:
-    """Warp ``[cx, cy, w, h, vcx, vcy, vw, vh]`` states (T, 8) (or (T, 4)) and covariances.
-
-    BoT-SORT's ``STrack.multi_gmc``: the 2x2 part ``M`` of `A` applied to ``(cx, cy)``,
-    ``(w, h)`` and both velocity pairs (``kron(I_4, M)``), the translation to the centre.
-
-    Examples
-    --------
-    >>> zoom = np.array([[2.0, 0.0, 1.0], [0.0, 3.0, 0.0]])
-    >>> warp_xywh_state(np.array([[10., 20., 4., 8., 1., 0., 0., 2.]]), None, zoom)[0]
-    array([[21., 60.,  8., 24.,  2.,  0.,  0.,  6.]])
-    """
-    J = np.kron(np.eye(mean.shape[1] // 2), A[:, :2]).astype(np.float64)
     return _warp_state(mean, cov, J, A)
 
 

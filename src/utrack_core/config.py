@@ -49,24 +49,6 @@ def _check_backend(backend: str) -> None:
         raise UtrackError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
 
 
-def _check_kalman_state(state: str, backend: str, unc: Any) -> None:
-    """``kalman_state``: a known state, and for ``"xywh"`` the options it is built for."""
-    if state not in ("xyah", "xywh"):
-        raise UtrackError(f"kalman_state must be 'xyah' or 'xywh', got {state!r}")
-    if state == "xyah":
-        return
-    # The numba kernels, the released noise and the online scale are xyah-only code.
-    if backend == "numba":
-        raise UtrackError("kalman_state='xywh' runs on backend='numpy' only; set "
-                          "backend='numpy' (or 'auto' without UTRACK_BACKEND=numba)")
-    if unc.measurement_noise == "released":
-        raise UtrackError("kalman_state='xywh' has no 'released' measurement noise (an "
-                          "aspect-ratio rule); use 'jacobian', 'fixed', 'scaled' or 'nsa'")
-    if unc.covariance_scale != "fixed":
-        raise UtrackError(f"kalman_state='xywh' needs covariance_scale='fixed', got "
-                          f"{unc.covariance_scale!r}")
-
-
 def _is_number(value: object) -> bool:
     """Tell whether `value` is a real int or float (a bool is not: it would hide a typo)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -432,15 +414,6 @@ class ByteTrackConfig:
         rounding on both (docs/speed.md).
     uncertainty : UncertaintyConfig
         The UncertaintyTrack extensions (all off by default).
-    kalman_state : {"xyah", "xywh"}
-        The Kalman state. ``"xyah"`` (ByteTrack's): ``[cx, cy, a, h]`` and velocities,
-        every noise term proportional to the height, the aspect's constant. ``"xywh"``
-        (BoT-SORT's, not in ByteTrack): ``[cx, cy, w, h]`` and velocities, the noise of
-        ``cx``, ``w`` proportional to the width and of ``cy``, ``h`` to the height (the
-        same weights 1/20, 1/160 in ``Q``, ``R`` and the initial covariance), lost tracks
-        with zero width and height velocity. ``"xywh"`` needs the NumPy backend, and
-        ``measurement_noise`` other than ``"released"``, and ``covariance_scale="fixed"``
-        (docs/camera_motion.md, "BoT-SORT's Kalman state").
     """
 
     high_score_threshold: float = 0.6
@@ -458,12 +431,10 @@ class ByteTrackConfig:
     solver: Literal["auto", "lap", "scipy", "numpy"] = "auto"
     backend: Literal["auto", "numpy", "numba"] = "auto"
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
-    kalman_state: Literal["xyah", "xywh"] = "xyah"
 
     def __post_init__(self) -> None:
         _check_solver(self.solver)
         _check_backend(self.backend)
-        _check_kalman_state(self.kalman_state, self.backend, self.uncertainty)
         for name in ("low_score_threshold", "high_score_threshold"):
             if not _is_number(getattr(self, name)):
                 raise UtrackError(f"{name} must be a number, got {getattr(self, name)!r}")

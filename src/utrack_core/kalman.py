@@ -35,7 +35,6 @@ __all__ = [
     "MeasurementNoise",
     "SORTMotionModel",
     "XYAHMotionModel",
-    "XYWHMotionModel",
     "detection_measurement_noise",
     "mahalanobis_sq",
     "predict",
@@ -43,10 +42,8 @@ __all__ = [
     "predict_sort",
     "predict_xyah",
     "predict_xyah_blocks",
-    "predict_xywh",
     "project",
     "q_diag_xyah",
-    "q_diag_xywh",
     "replay_sort",
     "update",
     "update_h",
@@ -416,7 +413,7 @@ _TINY = float(np.finfo(np.float64).tiny)
 def _measurement_noise_trusted(
     boxes: FloatArray,
     covs: FloatArray,
-    fmt: Literal["cxcyah", "cxcysr", "cxcywh"],
+    fmt: Literal["cxcyah", "cxcysr"],
     mode: Literal["jacobian", "released"],
 ) -> FloatArray:
     """:func:`detection_measurement_noise` of validated inputs (the one implementation).
@@ -424,8 +421,7 @@ def _measurement_noise_trusted(
     The Jacobian rows are written out (the centre rows are constant; the size rows follow
     the format) instead of :func:`~utrack_core.boxes.conversion_jacobian`'s general form;
     the trackers' NumPy kernel set uses this as is, and their numba twin is tested
-    against it. ``"cxcywh"`` (ByteTrack's ``kalman_state="xywh"``, NumPy only, not
-    ``"released"``) is the linear ``J S J^T``.
+    against it.
     """
     k = len(boxes)
     w = boxes[:, 2] - boxes[:, 0]
@@ -437,11 +433,9 @@ def _measurement_noise_trusted(
     inv_h, w_h2 = -1 / h, w / h**2
     J[:, aspect, 0], J[:, aspect, 1] = inv_h, w_h2
     J[:, aspect, 2], J[:, aspect, 3] = -inv_h, -w_h2
-    if fmt != "cxcysr":  # h: (0, -1, 0, 1)
+    if fmt == "cxcyah":  # h: (0, -1, 0, 1)
         J[:, 3] = (0.0, -1.0, 0.0, 1.0)
-    if fmt == "cxcywh":  # w: (-1, 0, 1, 0) (BoT-SORT's state: the map is linear)
-        J[:, 2] = (-1.0, 0.0, 1.0, 0.0)
-    elif fmt == "cxcysr":  # s = w h: (-h, -w, h, w)
+    else:  # s = w h: (-h, -w, h, w)
         J[:, 2, 0], J[:, 2, 1], J[:, 2, 2], J[:, 2, 3] = -h, -w, h, w
     if mode == "released":
         J[:, aspect, :] = 0.0
@@ -459,8 +453,8 @@ def _measurement_noise_trusted(
     # |cx| it would be a 10 px standard deviation at x = 1e7 px).
     scale = np.empty((k, 4))
     scale[:, 0] = scale[:, 1] = h
-    if fmt != "cxcysr":
-        scale[:, 2], scale[:, 3] = np.abs(w if fmt == "cxcywh" else w / h), np.abs(h)
+    if fmt == "cxcyah":
+        scale[:, 2], scale[:, 3] = np.abs(w / h), np.abs(h)
     else:
         scale[:, 2], scale[:, 3] = np.abs(w * h), np.abs(w / h)
     R.reshape(k, 16)[:, ::5] += (MEASUREMENT_NOISE_RTOL * scale) ** 2 + _TINY
@@ -601,45 +595,6 @@ class XYAHMotionModel:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class XYWHMotionModel(XYAHMotionModel):
-    """Constant-velocity model over ``[cx, cy, w, h, vcx, vcy, vw, vh]`` (BoT-SORT).
-
-    As :class:`XYAHMotionModel` with the width in place of the aspect ratio: the noise
-    of ``cx``, ``w`` and their velocities is proportional to the width, of ``cy``, ``h``
-    and theirs to the height, with the same weights (NirAharon/BoT-SORT
-    ``tracker/kalman_filter.py``, Ultralytics ``KalmanFilterXYWH``). The aspect fields
-    are unused.
-    """
-
-    def initiate(self, z: FloatArray, R: FloatArray | None = None) -> Gaussian:
-        """Build initial states from ``[cx, cy, w, h]`` (N, 4); `R` (N, 4, 4): position block.
-
-        Without `R`: position stds ``2 w_p (w, h, w, h)``, velocity ``10 w_v (w, h, w, h)``.
-        """
-        wh = z[:, [2, 3, 2, 3]]
-        std = np.concatenate([2 * self.std_weight_position * wh,
-                              10 * self.std_weight_velocity * wh], axis=1)
-        cov = np.zeros((len(z), 8, 8))
-        cov.reshape(len(z), 64)[:, ::9] = std**2
-        if R is not None:
-            cov[:, :4, :4] = R
-        return Gaussian(np.concatenate([z, np.zeros_like(z)], axis=1), cov)
-
-    def process_noise(self, mean: FloatArray) -> FloatArray:
-        """Process noise Q (N, 8, 8): the diagonal :func:`q_diag_xywh`."""
-        Q = np.zeros((len(mean), 8, 8))
-        Q.reshape(len(mean), 64)[:, ::9] = q_diag_xywh(
-            mean, self.std_weight_position, self.std_weight_velocity)
-        return Q
-
-    def fixed_measurement_noise(self, mean: FloatArray) -> FloatArray:
-        """BoT-SORT's R (N, 4, 4): stds ``w_p (w, h, w, h)`` of states (N, 8)."""
-        R = np.zeros((len(mean), 4, 4))
-        R.reshape(len(mean), 16)[:, ::5] = (self.std_weight_position * mean[:, [2, 3, 2, 3]])**2
-        return R
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
 class SORTMotionModel:
     """Constant-velocity model over ``[cx, cy, s, r, vcx, vcy, vs]`` (SORT, OC-SORT).
 
@@ -763,18 +718,6 @@ def q_diag_xyah(
     std = mean[:, 3:4] * weights
     std += offsets
     out: FloatArray = std**2
-    return out
-
-
-def q_diag_xywh(mean: FloatArray, weight_position: float, weight_velocity: float
-                ) -> FloatArray:
-    """BoT-SORT's process-noise variances (K, 8) of ``[cx, cy, w, h, vcx, vcy, vw, vh]``.
-
-    ``(w_p w, w_p h, w_p w, w_p h, w_v w, w_v h, w_v w, w_v h)^2`` of each row's width
-    ``w`` and height ``h`` (pixels², pixels² per frame²). Inputs are trusted.
-    """
-    wh = mean[:, [2, 3, 2, 3]]
-    out: FloatArray = np.concatenate([weight_position * wh, weight_velocity * wh], axis=1)**2
     return out
 
 
@@ -964,15 +907,6 @@ def predict_xyah(
 
     def step(m: FloatArray, c: FloatArray) -> None:
         predict_cv(m, c, 4, q_diag_xyah(m, *args))
-
-    _predict_masked(mean, cov, gap, mask, step)
-
-
-def predict_xywh(mean: FloatArray, cov: FloatArray, weight_position: float,
-                 weight_velocity: float, gap: int, mask: BoolArray | None) -> None:
-    """:func:`predict_xyah` for ``[cx, cy, w, h]`` states: :func:`q_diag_xywh`, in place."""
-    def step(m: FloatArray, c: FloatArray) -> None:
-        predict_cv(m, c, 4, q_diag_xywh(m, weight_position, weight_velocity))
 
     _predict_masked(mean, cov, gap, mask, step)
 

@@ -25,7 +25,6 @@ from ..camera_motion import (
     warp_directions,
     warp_sort_state,
     warp_xyah_state,
-    warp_xywh_state,
 )
 from ..errors import UtrackError
 from ._np_track import mean_to_xyxy, x_to_xyxy
@@ -75,14 +74,11 @@ def predicted_boxes(mean: FloatArray, gap: int, xyah: bool) -> FloatArray:
     return x_to_xyxy(z)
 
 
-def warp_bytetrack_store(s: TrackStore, A: FloatArray, xywh: bool = False) -> None:
-    """Warp ByteTrack's rows in place: state, covariance, last observed box and covariance.
-
-    `xywh`: the state is ``[cx, cy, w, h]`` (``kalman_state="xywh"``, BoT-SORT's warp).
-    """
+def warp_bytetrack_store(s: TrackStore, A: FloatArray) -> None:
+    """Warp ByteTrack's rows in place: state, covariance, last observed box and covariance."""
     if len(s) == 0:
         return
-    mean, cov = (warp_xywh_state if xywh else warp_xyah_state)(s.mean, s.cov, A)
+    mean, cov = warp_xyah_state(s.mean, s.cov, A)
     s.mean[...] = mean
     s.cov[...] = cov
     s.obs_box[...] = warp_boxes(s.obs_box, A)

@@ -16,14 +16,13 @@ from typing import Literal
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _from_xyxy, _jac_to_xyxy, _to_xyxy
 from ..boxes import _iou_trusted as iou_dense
+from ..boxes import _jac_to_xyxy
 from ..kalman import update_rows
 from ._np_geom import det_noise
 
 __all__ = [
     "DIRECTION_EPS",
-    "det_cxcywh",
     "det_xyah",
     "direction",
     "first_round_cost",
@@ -33,8 +32,6 @@ __all__ = [
     "update_xyah_dets",
     "x_to_xyxy",
     "xyah_cov_to_xyxy",
-    "xywh_cov_to_xyxy",
-    "xywh_to_xyxy",
     "xyxy_to_z",
 ]
 
@@ -90,26 +87,6 @@ def xyah_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> Float
     covs = covs + covs.swapaxes(1, 2)  # not in place: cheaper with a transposed operand
     covs *= 0.5
     return covs
-
-
-def det_cxcywh(boxes: FloatArray) -> FloatArray:
-    """``[cx, cy, w, h]`` (K, 4) of xyxy boxes (BoT-SORT's measurement)."""
-    out: FloatArray = _from_xyxy(boxes, "cxcywh")
-    return out
-
-
-def xywh_to_xyxy(mean: FloatArray) -> FloatArray:
-    """Return xyxy boxes (T, 4) of ``[cx, cy, w, h, ...]`` states (T, >= 4)."""
-    out: FloatArray = _to_xyxy(mean[:, :4], "cxcywh")
-    return out
-
-
-def xywh_cov_to_xyxy(mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
-    """:func:`xyah_cov_to_xyxy` of ``[cx, cy, w, h]`` states: the constant (linear) ``J``."""
-    J = _jac_to_xyxy(mean[rows, :4], "cxcywh")
-    covs = J @ cov[rows, :4, :4] @ J.swapaxes(1, 2)
-    out: FloatArray = 0.5 * (covs + covs.swapaxes(1, 2))
-    return out
 
 
 def xyxy_to_z(b: FloatArray) -> FloatArray:
@@ -256,7 +233,6 @@ def update_xyah_dets(
     mode: Literal["jacobian", "released"],
     scale: float,
     obs_cov: FloatArray,
-    xywh: bool = False,
 ) -> None:
     """ByteTrack's update of the distinct rows `rows` by detections `det_idx`, in place.
 
@@ -265,11 +241,9 @@ def update_xyah_dets(
     (``"cxcyah"``, `mode`) times `scale`; then :func:`utrack_core.kalman.update_rows`, and
     the covariances are kept as the rows' last observation (``obs_cov[rows] =
     covs[det_idx]``). One call for what the numba back-end fuses
-    (:func:`._numba._jit_kf.update_xyah_dets`). `xywh`: ``[cx, cy, w, h]`` states
-    (``kalman_state="xywh"``, NumPy only).
+    (:func:`._numba._jit_kf.update_xyah_dets`).
     """
     b, c = boxes.take(det_idx, 0), covs.take(det_idx, 0)
-    R = det_noise(b, c, "cxcywh" if xywh else "cxcyah", mode)
-    z = det_cxcywh(b) if xywh else det_xyah(b)
-    update_rows(mean, cov, rows, z, R if scale == 1.0 else R * scale)
+    R = det_noise(b, c, "cxcyah", mode)
+    update_rows(mean, cov, rows, det_xyah(b), R if scale == 1.0 else R * scale)
     obs_cov[rows] = c

@@ -25,8 +25,6 @@ compiled numba twins.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 import numpy.typing as npt
 
@@ -34,16 +32,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..config import ByteTrackConfig
 from ..consistency import OnlineNoiseScale, SelfCalibrationConfig
 from ..detections import Detections
-from ..errors import UtrackError
-from ..kalman import (
-    Gaussian,
-    XYAHMotionModel,
-    XYWHMotionModel,
-    mahalanobis_sq,
-    predict_xywh,
-    project,
-    update_rows_blocks,
-)
+from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project, update_rows_blocks
 from ..matching import _assign_augment as assign_augment
 from ..matching import _best_solver as best_solver
 from ..matching import _iou_pairs as iou_pairs
@@ -128,14 +117,12 @@ class ByteTrack:
 
     _obs_cov_zero = False  # what a tracker unpickled from before the flag existed reads
     _selfcal: OnlineNoiseScale | None = None  # (and before covariance_scale existed)
-    _xywh = False  # config.kalman_state == "xywh" (and before kalman_state existed)
 
     def __init__(self, config: ByteTrackConfig | None = None) -> None:
         self.config = ByteTrackConfig() if config is None else config
         if not isinstance(self.config, ByteTrackConfig):
             raise TypeError(f"config must be a ByteTrackConfig, got {type(self.config).__name__}")
-        self._xywh = self.config.kalman_state == "xywh"
-        self.motion = XYWHMotionModel() if self._xywh else XYAHMotionModel()
+        self.motion = XYAHMotionModel()
         m = self.motion
         self._q_args = (
             m.std_weight_position, m.std_weight_velocity, m.aspect_std, m.aspect_velocity_std
@@ -144,10 +131,7 @@ class ByteTrack:
         # Fixed, scaled or NSA noise: diagonal R and P0, so P stays in (position, velocity)
         # blocks.
         block = self.config.uncertainty.measurement_noise in ("fixed", "scaled", "nsa")
-        self._k = kernels(self.config.backend, block_cov=block and not self._xywh)
-        if self._xywh and self._k.name != "numpy":  # (backend "auto" with UTRACK_BACKEND)
-            raise UtrackError("kalman_state='xywh' runs on the NumPy kernels only; unset "
-                              "UTRACK_BACKEND or set backend='numpy'")
+        self._k = kernels(self.config.backend, block_cov=block)
         self.reset()
 
     def reset(self) -> None:
@@ -180,48 +164,24 @@ class ByteTrack:
         return len(self._store)
 
     # ------------------------------------------------------------------ helpers
-    def _z(self, boxes: FloatArray) -> FloatArray:
-        """Measurements (K, 4) of xyxy boxes in the state's box format."""
-        return (_np_track.det_cxcywh if self._xywh else _np_track.det_xyah)(boxes)
-
-    def _boxes(self, mean: FloatArray) -> FloatArray:
-        """Return xyxy boxes (T, 4) of states (T, >= 4)."""
-        return (_np_track.xywh_to_xyxy if self._xywh else _np_track.mean_to_xyxy)(mean)
-
-    def _state_cov(self, mean: FloatArray, cov: FloatArray, rows: IntArray) -> FloatArray:
-        """State covariances of `rows` mapped to xyxy (K, 4, 4)."""
-        f = _np_track.xywh_cov_to_xyxy if self._xywh else self._k.xyah_cov_to_xyxy
-        return f(mean, cov, rows)
-
-    @property
-    def _fmt(self) -> Literal["cxcyah", "cxcywh"]:
-        """The measurement format of the state (what ``det_noise`` maps covariances to)."""
-        return "cxcywh" if self._xywh else "cxcyah"
-
     def _predict_pool(
         self, s: TrackStore, n_tracked: int, pool: BoolArray | None, gap: int
     ) -> None:
         """Predict tracked-confirmed and lost rows (mask `pool`, None = all); lost with vh = 0."""
         s.mean[n_tracked:, 7] = 0.0
-        if self._xywh:  # BoT-SORT's multi_predict: lost tracks with vw = vh = 0
-            s.mean[n_tracked:, 6] = 0.0
-            predict_xywh(s.mean, s.cov, *self._q_args[:2], gap, pool)
-            return
         self._k.predict_xyah(s.mean, s.cov, *self._q_args, gap, pool)
 
     def _measurement_noise(
-        self, rows: IntArray, det_idx: IntArray, diagonal: bool = False
+        self, h: FloatArray, det_idx: IntArray, diagonal: bool = False
     ) -> FloatArray:
         """R (K, 4, 4) of the fixed, scaled and NSA noise (detector: ``update_xyah_dets``).
 
-        Of the prior boxes of store rows `rows` (BoT-SORT's with ``kalman_state="xywh"``:
-        std ``w_p (w, h, w, h)``), matched to detections `det_idx`. `diagonal`: the diagonals as a
+        `h` (K,) is the prior height of each updated track. `diagonal`: the diagonals as a
         (4, K) array instead (what the block kernels take: no matrices to build).
         "jacobian" and "released" without detector covariances land here too, as fixed.
         """
         mode = self.config.uncertainty.measurement_noise
         # ByteTrack's R: std (w_p h, w_p h, 1e-1, w_p h) of the prior height h.
-        h = self._store.mean[:, 3][rows]
         k = len(h)
         if diagonal:  # the same squares as below, row by row
             diag = np.empty((4, k))
@@ -234,11 +194,8 @@ class ByteTrack:
                 diag *= self._nsa.take(det_idx)
             return diag
         std = np.empty((k, 4))
-        if self._xywh:
-            std[:] = self.motion.std_weight_position * self._store.mean[rows][:, [2, 3, 2, 3]]
-        else:
-            std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
-            std[:, 2] = self.motion.measurement_aspect_std
+        std[:, 0] = std[:, 1] = std[:, 3] = self.motion.std_weight_position * h
+        std[:, 2] = self.motion.measurement_aspect_std
         var = std**2
         if self._ratio is not None and mode == "scaled":
             var *= noise_factor(self._ratio[det_idx])[:, None]
@@ -253,22 +210,22 @@ class ByteTrack:
         mode = self.config.uncertainty.measurement_noise
         if dets.covariances is not None:
             R = self._k.det_noise(
-                dets.boxes.take(det_idx, 0), dets.covariances.take(det_idx, 0), self._fmt,
+                dets.boxes.take(det_idx, 0), dets.covariances.take(det_idx, 0), "cxcyah",
                 mode if mode in ("jacobian", "released") else "jacobian",
             )
             return R if self._selfcal is None else R * self._selfcal.scale
         # Fixed noise depends on the track's height; use each detection's own height instead.
         fake = np.zeros((len(det_idx), 8))
-        fake[:, :4] = self._z(dets.boxes.take(det_idx, 0))
+        fake[:, :4] = _np_track.det_xyah(dets.boxes.take(det_idx, 0))
         return self.motion.fixed_measurement_noise(fake)
 
     def _gate_terms(
         self, rows: IntArray, dets: Detections, cols: IntArray
     ) -> tuple[Gaussian, FloatArray, FloatArray]:
-        """Store `rows` projected (H P H^T), detections `cols` as measurements, their R."""
+        """Store `rows` projected (H P H^T), detections `cols` as ``[cx, cy, a, h]``, their R."""
         s = self._store
         proj = project(Gaussian(s.mean.take(rows, 0), s.cov.take(rows, 0)), self.motion.H)
-        return proj, self._z(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
+        return proj, _np_track.det_xyah(dets.boxes.take(cols, 0)), self._gating_noise(dets, cols)
 
     def _round(
         self,
@@ -408,7 +365,7 @@ class ByteTrack:
                 self._predict_pool(s, T_tr, pred_m, gap)
             else:
                 self._predict_pool(s, T_tr, pool_m, gap)
-        track_boxes = self._boxes(s.mean)
+        track_boxes = _np_track.mean_to_xyxy(s.mean)
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
         sparse = (
@@ -471,7 +428,7 @@ class ByteTrack:
             if len(cand_tracks) and len(cand_dets):
                 if unc.relaxation_track_box == "prediction":
                     t_box = track_boxes.take(cand_tracks, 0)
-                    t_cov = self._state_cov(s.mean, s.cov, cand_tracks)
+                    t_cov = k.xyah_cov_to_xyxy(s.mean, s.cov, cand_tracks)
                 else:
                     t_box, t_cov = s.obs_box.take(cand_tracks, 0), s.obs_cov.take(cand_tracks, 0)
                 m4 = relaxation_match(
@@ -529,16 +486,12 @@ class ByteTrack:
                         dets.covariances, m1_dets, unc.measurement_noise,
                         unc.measurement_noise_scale,
                     )
-                args = (s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
-                        unc.measurement_noise, noise_scale, s.obs_cov)
-                if self._xywh:  # (NumPy only)
-                    _np_track.update_xyah_dets(*args, xywh=True)
-                else:
-                    k.update_xyah_dets(*args)
+                k.update_xyah_dets(s.mean, s.cov, rows_all, boxes, dets.covariances, dets_all,
+                                   unc.measurement_noise, noise_scale, s.obs_cov)
             else:
                 diagonal = k.update_rows is update_rows_blocks
-                R = self._measurement_noise(rows_all, dets_all, diagonal)
-                k.update_rows(s.mean, s.cov, rows_all, self._z(matched_boxes), R)
+                R = self._measurement_noise(s.mean[:, 3][rows_all], dets_all, diagonal)
+                k.update_rows(s.mean, s.cov, rows_all, _np_track.det_xyah(matched_boxes), R)
                 if dets.covariances is not None:
                     s.obs_cov[rows_all] = dets.covariances.take(dets_all, 0)
                     self._obs_cov_zero = False
@@ -583,7 +536,7 @@ class ByteTrack:
         lost_list = np.concatenate([old_lost[~expired], newly_lost])
 
         work = s if born is None else s.concat(born)
-        post = self._boxes(work.mean)  # posterior boxes: duplicates and output
+        post = _np_track.mean_to_xyxy(work.mean)  # posterior boxes: duplicates and output
         tracked_list, lost_list = self._remove_duplicates(work, tracked_list, lost_list, post)
         order = np.concatenate([tracked_list, lost_list])
         self._store = work.take(order)
@@ -601,8 +554,7 @@ class ByteTrack:
         def preview() -> tuple[FloatArray, FloatArray]:
             rows = np.flatnonzero(s.activated[: self._n_tracked])
             high = dets.boxes[dets.scores > self.config.high_score_threshold]
-            m = s.mean[rows]  # constant-velocity predictions gap frames on
-            return self._boxes(m[:, :4] + gap * m[:, 4:8]), high
+            return _cmc.predicted_boxes(s.mean[rows], gap, xyah=True), high
 
         A = _cmc.camera_warp_of(camera_motion, preview)
         if A is None:
@@ -610,7 +562,7 @@ class ByteTrack:
         if self._k.update_rows is update_rows_blocks:
             # A rotation or shear couples cx and cy: the block kernels would be wrong.
             self._k = kernels(self.config.backend)
-        _cmc.warp_bytetrack_store(s, A, self._xywh)
+        _cmc.warp_bytetrack_store(s, A)
 
     def _births(
         self, dets: Detections, births: IntArray, frame_id: int,
@@ -631,10 +583,10 @@ class ByteTrack:
             birth_boxes = self._k.relaxed(boxes, covs, unc.ellipse_prob)
         R_birth = None
         if unc.measurement_noise in ("jacobian", "released") and covs is not None:
-            R_birth = self._k.det_noise(birth_boxes, covs, self._fmt, unc.measurement_noise)
+            R_birth = self._k.det_noise(birth_boxes, covs, "cxcyah", unc.measurement_noise)
             if self._selfcal is not None:
                 R_birth *= self._selfcal.scale
-        init = self.motion.initiate(self._z(birth_boxes), R_birth)
+        init = self.motion.initiate(_np_track.det_xyah(birth_boxes), R_birth)
         if unc.measurement_noise == "scaled" and self._ratio is not None:
             # The baseline's initial position uncertainty, scaled as the detection's R.
             init.cov[:, :4, :4] *= noise_factor(self._ratio[births])[:, None, None]
@@ -703,7 +655,7 @@ class ByteTrack:
             return tracked, lost
         cfg = self.config
         if boxes is None:
-            boxes = self._boxes(work.mean)
+            boxes = _np_track.mean_to_xyxy(work.mean)
         tb, lb = boxes.take(tracked, 0), boxes.take(lost, 0)
         if len(tracked) * len(lost) > _common.SPARSE_MIN_CELLS and cfg.duplicate_max_cost <= 1.0:
             rel = iou_pairs(tb, lb, cfg.iou_pixel_offset)
@@ -739,9 +691,10 @@ class ByteTrack:
         `tracked` the tracked list's rows in it and `post` (T, 4) its posterior boxes.
         """
         rows = tracked[work.activated[tracked]]
+        k = self._k
         boxes = post.take(rows, 0)
         ids, scores, labels, det_index = (
             work.id[rows], work.score[rows], work.label[rows], work.det_index[rows]
         )
-        covs = self._state_cov(work.mean, work.cov, rows)
+        covs = k.xyah_cov_to_xyxy(work.mean, work.cov, rows)
         return Tracks._trusted(ids, boxes, covs, scores, labels, det_index)
