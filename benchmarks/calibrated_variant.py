@@ -106,12 +106,6 @@ def _rows() -> list[tuple[str, str, Any]]:
             rows.append((tr, f"KF {kf} + birth gate {gate}",
                          R(b, uncertainty=U(measurement_noise=kf, birth_max_uncertainty=gate))))
     b = baseline("bytetrack")
-    for hits in (2, 3):
-        rows.append((
-            "bytetrack", f"KF jacobian + birth gate 1.5, uncertain births tentative ({hits} hits)",
-            R(b, uncertainty=U(measurement_noise="jacobian", birth_max_uncertainty=1.5,
-                               uncertain_birth_hits=hits)),
-        ))
     o = baseline("ocsort")
     rows += [
         ("ocsort", "KF in [cx, cy, a, h] (xyah), ByteTrack's fixed R",

@@ -159,11 +159,6 @@ class UncertaintyConfig:
         persists from frame to frame (MOT17: lag-1 correlation 0.87, only 13 % of the error
         variance is new in each frame; docs/results_mot17.md), while the filter treats R as
         white noise: a value below 1 keeps only that share.
-    uncertain_birth_hits : int or None
-        With `birth_max_uncertainty`: a detection above the limit is not refused a track
-        but starts a *tentative* one that must be matched on this many further frames in
-        a row before it is reported (None: refused, as the plain gate). Confident births
-        keep the base tracker's rule (one further match). ByteTrack only: OC-SORT raises.
     covariance_scale : {"fixed", "online", "online_measurement"}
         ``"fixed"``: the detector's R as given (times `measurement_noise_scale`).
         ``"online"``: the tracker calibrates R's scale itself, without labels, from its
@@ -207,7 +202,6 @@ class UncertaintyConfig:
     relaxation_max_age: int | None = None
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
     birth_max_uncertainty: float | None = None
-    uncertain_birth_hits: int | None = None
     birth_occlusion_exempt: float | None = None
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
@@ -253,9 +247,6 @@ class UncertaintyConfig:
             raise UtrackError(
                 f"measurement_noise_scale must be a finite positive number, got {mns!r}"
             )
-        ubh = self.uncertain_birth_hits
-        if ubh is not None and not (_is_int(ubh) and ubh >= 1):
-            raise UtrackError(f"uncertain_birth_hits must be an integer >= 1 or None, got {ubh!r}")
         if self.ellipse_rule not in ("paper", "released", "axis_aligned"):
             raise UtrackError(
                 "ellipse_rule must be 'paper', 'released' or 'axis_aligned', "
@@ -341,7 +332,7 @@ class UncertaintyConfig:
                 ("greedy_order",), self.relaxation and self.greedy_matching
             ),
             "birth_max_uncertainty=VALUE": (
-                ("uncertain_birth_hits", "birth_occlusion_exempt"),
+                ("birth_occlusion_exempt",),
                 self.birth_max_uncertainty is not None,
             ),
             "measurement_noise=jacobian (or released)": (

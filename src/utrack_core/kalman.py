@@ -768,24 +768,10 @@ def predict_cv(mean: FloatArray, cov: FloatArray, n_vel: int, q_diag: FloatArray
 
 
 def _solve_spd4(S: FloatArray, B: FloatArray) -> FloatArray:
-    """Solve ``S X = B`` for symmetric positive-definite 4x4 blocks.
+    """Solve ``S X = B`` (K, 4, m) for SPD 4x4 blocks `S` (K, 4, 4).
 
-    Parameters
-    ----------
-    S : ndarray of float64, shape (K, 4, 4)
-        Innovation covariances.
-    B : ndarray of float64, shape (K, 4, m)
-        Right-hand sides.
-
-    Returns
-    -------
-    ndarray of float64, shape (K, 4, m)
-
-    Notes
-    -----
-    When every ``S`` is diagonal (the baselines: diagonal ``R`` and a block-diagonal
-    state covariance) the solve is a division, else a batched LU solve
-    (``numpy.linalg.solve``).
+    A division when every ``S`` is diagonal (the baselines: diagonal ``R`` and block-diagonal
+    state covariances), else a batched LU solve (``numpy.linalg.solve``).
     """
     K = len(S)
     flat = S.reshape(K, 16)

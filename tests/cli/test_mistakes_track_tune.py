@@ -42,7 +42,6 @@ OTHER_VALUE: dict[str, Any] = {
     "relaxation_detections": "high",
     "relaxation_max_age": 5,
     "relaxation_track_box": "prediction",
-    "uncertain_birth_hits": 2,
     "birth_occlusion_exempt": 0.5,
     "measurement_noise_scale": 0.5,
     "ocsort_motion_noise": "xyah",
@@ -124,7 +123,7 @@ def test_inactive_fields_change_no_output(cov_frames: Any, name: str, variant: s
     assert inactive or variant == "paper"
     want = _digest(cfg, cov_frames)
     for key in inactive:
-        if key in ("uncertain_birth_hits", "covariance_scale") and name == "ocsort":
+        if key == "covariance_scale" and name == "ocsort":
             continue  # OC-SORT refuses the field outright (ByteTrack only)
         changed = dataclasses.replace(cfg.uncertainty, **{key: OTHER_VALUE[key]})
         got = _digest(dataclasses.replace(cfg, uncertainty=changed), cov_frames)

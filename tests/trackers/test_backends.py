@@ -49,8 +49,8 @@ def _configs():
         )
         out[f"ut-{tracker}-calibrated"] = uncertaintytrack(tracker, variant="calibrated")
     # the measured, not adopted, options of issue #14
-    out["bytetrack-tentative-births"] = ByteTrackConfig(uncertainty=UncertaintyConfig(
-        measurement_noise="jacobian", birth_max_uncertainty=1.5, uncertain_birth_hits=3))
+    out["bytetrack-birth-gate-1.5"] = ByteTrackConfig(uncertainty=UncertaintyConfig(
+        measurement_noise="jacobian", birth_max_uncertainty=1.5))
     out["ocsort-xyah"] = OCSORTConfig(uncertainty=UncertaintyConfig(
         measurement_noise="jacobian", ocsort_motion_noise="xyah", birth_max_uncertainty=1.5))
     return out

@@ -233,8 +233,6 @@ def test_calibrated_presets():
         ({"birth_max_uncertainty": -1.0}, "birth_max_uncertainty must be positive"),
         ({"birth_max_uncertainty": float("inf")}, "birth_max_uncertainty must be positive"),
         ({"ocsort_motion_noise": "rescaled"}, "ocsort_motion_noise must be 'sort' or 'xyah'"),
-        ({"uncertain_birth_hits": 0}, "uncertain_birth_hits must be an integer >= 1"),
-        ({"uncertain_birth_hits": 1.5}, "uncertain_birth_hits must be an integer >= 1"),
     ],
 )
 def test_new_fields_are_validated(kwargs, pattern):
@@ -242,58 +240,30 @@ def test_new_fields_are_validated(kwargs, pattern):
         UncertaintyConfig(**kwargs)
 
 
-# ------------------------------------------------------------ tentative uncertain births
+# ------------------------------------------------------------ the birth gate
 
 
-def _scene(i: int, uncertain: bool = True, step: float = 1.0) -> Detections:
+def _scene(i: int, uncertain: bool = True) -> Detections:
     """Frame `i`: four confident people (they hold the reference), and from frame 1 on
     one 3x as uncertain far away (its ratio to the reference stays above 2)."""
     boxes = [at(200 * k + 2 * i) for k in range(4)]
     covs = [cov_rel(0.03)] * 4
     if uncertain and i >= 1:
-        boxes.append(at(1000 + step * i))
+        boxes.append(at(1000 + i))
         covs.append(cov_rel(0.09))
     return dets(boxes, [0.9] * len(boxes), np.stack(covs))
 
 
-def _reported(t: ByteTrack, n: int = 6, **kw) -> list[int]:
+def _reported(t: ByteTrack, n: int = 6) -> list[int]:
     """How many tracks are reported on each of frames 0..n-1."""
-    return [len(t.update(_scene(i, **kw))) for i in range(n)]
+    return [len(t.update(_scene(i))) for i in range(n)]
 
 
-def test_uncertain_birth_starts_a_tentative_track_that_needs_more_hits():
+def test_the_gate_refuses_an_uncertain_birth():
     # plain gate: the uncertain person never gets a track
     assert _reported(tracker("bytetrack", birth_max_uncertainty=2.0)) == [4] * 6
     # without the gate: born on frame 1, reported from frame 2 (one further match)
     assert _reported(tracker("bytetrack")) == [4, 4, 5, 5, 5, 5]
-    # one hit is the reference's rule
-    one = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=1)
-    assert _reported(one) == [4, 4, 5, 5, 5, 5]
-    # three hits: matched on frames 2, 3, 4, reported from frame 4
-    t = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=3)
-    assert _reported(t) == [4, 4, 4, 4, 5, 5]
-
-
-def test_tentative_track_missed_once_is_dropped():
-    t = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=3)
-    for i in range(3):
-        t.update(_scene(i))
-    assert t.num_tracks == 5
-    t.update(_scene(3, uncertain=False))  # the tentative one is not seen
-    assert t.num_tracks == 4
-
-
-def test_tentative_track_moves_with_the_motion_model():
-    # A tentative track matched after its birth is predicted like a confirmed one: a
-    # person moving 20 px per frame stays matched (the IoU with a frozen box would
-    # fall below the unconfirmed round's 0.3 within a few frames).
-    t = tracker("bytetrack", birth_max_uncertainty=2.0, uncertain_birth_hits=8)
-    assert _reported(t, n=11, step=20.0)[-2:] == [5, 5]
-
-
-def test_ocsort_refuses_uncertain_birth_hits():
-    with pytest.raises(UtrackError, match="uncertain_birth_hits applies to ByteTrack only"):
-        tracker("ocsort", birth_max_uncertainty=2.0, uncertain_birth_hits=2)
 
 
 # ------------------------------------------------------------ OC-SORT in [cx, cy, a, h]

@@ -1,32 +1,19 @@
 """Which implementation of the per-frame numeric kernels a tracker uses.
 
-Two interchangeable sets of kernels compute the trackers' hot paths:
+``"numpy"``: array expressions (the batched steps of :mod:`utrack_core.kalman`,
+:mod:`._np_track`, :mod:`._np_geom`); always available; the reference. ``"numba"``: the
+same computations as compiled loops (:mod:`._numba`), one call per kernel instead of tens of
+small NumPy calls; needs the optional ``numba`` (``utrack-core[fast]``). Kernels compile in
+the calling process, in the foreground, on their first call (about 30 s for all of them,
+docs/speed.md) and are cached for the next process in ``NUMBA_CACHE_DIR`` when set, else in
+the user cache directory (``~/.cache/utrack_core/numba`` on Linux), never in the package.
 
-``"numpy"``
-    Array expressions (the batched steps of :mod:`utrack_core.kalman`,
-    :mod:`utrack_core.matching`, :mod:`._np_geom`, :mod:`._np_track`). Always available;
-    the reference implementation.
-``"numba"``
-    The same computations as compiled loops (:mod:`._numba._jit_kf`, :mod:`._numba._jit_geom`,
-    :mod:`._numba._jit_track`), one call per kernel instead of tens of small NumPy calls;
-    at tens of objects per frame NumPy's per-call overhead is most of a frame's cost.
-    Needs the optional ``numba`` package (``pip install utrack-core[fast]``). Kernels
-    compile in the calling process, in the foreground, on their first call (about 30 s
-    for every kernel, docs/speed.md; a tracker compiles only those its configuration
-    calls) and are cached on disk for the next process: in
-    ``NUMBA_CACHE_DIR`` when set, else in the user cache directory
-    (``~/.cache/utrack_core/numba`` on Linux), never in the package directory; where
-    neither can be written they compile in every process (:mod:`._numba._jit_cache`).
-
-``"auto"`` (the configs' default) is ``"numpy"`` unless the environment variable
-``UTRACK_BACKEND`` (``numpy`` or ``numba``) names one: never numba merely because it is
-installed or cached, so that the default is the same in every run and on every
-installation. Constructing or running a tracker starts no process and writes no file
-(the numba backend writes only its compilation cache, above). A tracker keeps the kernels
-it was built with for its whole life. Both sets return the same output type
-(:class:`~utrack_core.tracks.Tracks`) and the same results to rounding (each numba kernel
-is tested against its NumPy twin to 1e-10 relative or better, most bit for bit); the life
-cycle, the association rounds and the relaxation stage are the same Python code for both.
+``"auto"`` (the configs' default) is ``"numpy"`` unless ``UTRACK_BACKEND`` names one: never
+numba merely because it is installed or cached, so the default is the same on every run and
+installation. Constructing or running a tracker starts no process and writes no file (but
+numba's cache, above). Both sets return the same output type and the same results to
+rounding (each numba kernel is tested against its NumPy twin); the rounds, the relaxation
+stage and the life cycle are the same Python code for both.
 """
 
 from __future__ import annotations
@@ -146,13 +133,10 @@ def resolve_backend(backend: str) -> str:
 def kernels(backend: str, *, block_cov: bool = False) -> Kernels:
     """Return the kernels of `backend` (``"auto"``, ``"numpy"`` or ``"numba"``).
 
-    With ``block_cov=True`` the caller promises that its 8x8 ``[cx, cy, a, h]`` state
-    covariances keep the (position, velocity) block structure and its measurement noises
-    are diagonal (ByteTrack with fixed or scaled noise); the NumPy set then predicts and
-    updates them with :func:`utrack_core.kalman.predict_xyah_blocks` and
-    :func:`~utrack_core.kalman.update_rows_blocks` (the same bits, from the 16 block entries of
-    each row instead of the (K, 8, 8) matrices; about 10 % of NumPy ByteTrack's time at
-    N = 50). The numba set is unchanged (its loops gain nothing measurable from it).
+    ``block_cov=True``: the caller's 8x8 ``[cx, cy, a, h]`` covariances keep their (position,
+    velocity) block structure and its measurement noises are diagonal (ByteTrack with fixed,
+    NSA or scaled noise); the NumPy set then uses :func:`utrack_core.kalman.predict_xyah_blocks`
+    and :func:`~utrack_core.kalman.update_rows_blocks` (same bits; numba's loops gain nothing).
 
     Raises
     ------

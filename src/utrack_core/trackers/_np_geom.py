@@ -1,16 +1,11 @@
 """NumPy kernels of the uncertainty extensions: the public primitives, for trusted inputs.
 
-Each kernel is the implementation behind a public, validating function, called on inputs
-that a ``Detections`` has validated once (finite, xyxy-ordered boxes; exactly symmetric
-PSD covariances): :func:`relaxed` is :func:`utrack_core.ellipse.relax_boxes`'s,
-:func:`entropy` :func:`utrack_core.ellipse.gaussian_entropy`'s, :func:`det_noise`
-:func:`utrack_core.kalman.detection_measurement_noise`'s, ``giou_dense``/:func:`giou_pairs`
-:func:`utrack_core.boxes.box_giou`'s; :func:`ellipse_masks` applies
-:func:`utrack_core.ellipse.ellipse_filter`'s axes and test at both thresholds in one pass,
+Each is the implementation behind a public, validating function (``relaxed``:
+:func:`utrack_core.ellipse.relax_boxes`; ``entropy``: ``ellipse.gaussian_entropy``;
+``det_noise``: ``kalman.detection_measurement_noise``; ``giou_dense``/``giou_pairs``/
+``iou_dense``: ``boxes.box_giou``/``box_iou``), called on inputs a ``Detections`` validated
+once; :func:`ellipse_masks` applies ``ellipse.ellipse_filter`` at both thresholds in one pass
 and :func:`rel_uncertainty` :func:`._relative.relative_uncertainty` to the valid rows.
-``tests/trackers/test_kernels.py`` checks them against the public functions and
-``tests/trackers/test_jit_geom.py`` each numba twin (:mod:`._numba._jit_geom`) against
-them. The trackers call them through :mod:`._backend`; this module imports neither.
 """
 
 from __future__ import annotations

@@ -1,17 +1,11 @@
 """Occlusion handling with the track's grown covariance (issue #27; docs/occlusion.md).
 
-Two opt-in mechanisms shared by ByteTrack and OC-SORT, all driven by the squared
-Mahalanobis distance ``d2 = (z - H x)^T (H P H^T + R)^-1 (z - H x)`` between a track's
-prediction (whose ``P`` grows with every unobserved frame) and a detection:
-
-- :func:`refind`: a last association stage between unmatched tracks and unmatched
-  high-score detections, by ``d2`` under a chi-square gate: an occluded person walking
-  on is re-found by its own track even when the IoU with the prediction is zero.
-- :func:`inside_any`: which birth candidates lie inside some track's ellipse (held back:
-  the track, not a new id, should take them).
-
-A third hypothesis, damping or freezing the velocity and size of unobserved tracks, was
-measured and removed: it paid on no data set (docs/occlusion.md).
+Two opt-in mechanisms of both trackers, driven by the squared Mahalanobis distance ``d2``
+between a track's prediction (whose ``P`` grows while unobserved) and a detection, under
+``H P H^T + R``: :func:`refind`, a last association stage between unmatched tracks and
+unmatched high-score detections under a chi-square gate (an occluded person walking on is
+re-found by its own track even at IoU 0), and :func:`inside_any`, the birth candidates
+inside some track's ellipse (held back: the track, not a new id, should take them).
 """
 
 from __future__ import annotations

@@ -60,7 +60,6 @@ _SPEC = {
     "obs_box": ((4,), np.float64),
     "obs_cov": ((4, 4), np.float64),
     "det_index": ((), np.int64),
-    "pending": ((), np.int64),  # matches a tentative track still needs before reporting
 }
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
 
@@ -355,16 +354,8 @@ class ByteTrack:
             pool_m = np.ones(n_old, dtype=bool)
             pool_m[:T_tr] = confirmed_m
             pool = pool_m.nonzero()[0]
-            unconfirmed = (~confirmed_m).nonzero()[0]
-            # A tentative track already matched after its birth moves with the model (the
-            # reference's unconfirmed tracks live one frame and are never predicted).
-            moving = unconfirmed[s.end_frame[unconfirmed] > s.start_frame[unconfirmed]]
-            if len(moving):
-                pred_m = pool_m.copy()
-                pred_m[moving] = True
-                self._predict_pool(s, T_tr, pred_m, gap)
-            else:
-                self._predict_pool(s, T_tr, pool_m, gap)
+            unconfirmed = (~confirmed_m).nonzero()[0]  # born last frame: never predicted
+            self._predict_pool(s, T_tr, pool_m, gap)
         track_boxes = _np_track.mean_to_xyxy(s.mean)
 
         # One overlap relation serves the three rounds (their gates reject IoU = 0).
@@ -501,25 +492,16 @@ class ByteTrack:
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = matched_boxes
             det_index[rows_all] = dets_all
-            waiting = None if unc.uncertain_birth_hits is None else s.pending[rows_all] > 0
-            if waiting is not None and waiting.any():  # (pending is 0 without tentative births)
-                s.pending[rows_all[waiting]] -= 1
-                s.activated[rows_all[~waiting]] = True
-            else:
-                s.activated[rows_all] = True
+            s.activated[rows_all] = True
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
-        tentative = None
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            sure = _birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
-                                           unc.birth_occlusion_exempt, boxes, track_boxes)
-            if unc.uncertain_birth_hits is None:
-                births = births[sure]
-            else:
-                tentative = ~sure
+            births = births[_birth_gate.sure_births(
+                births, self._ratio, unc.birth_max_uncertainty, unc.birth_occlusion_exempt,
+                boxes, track_boxes)]
         nb = len(births)
-        born = self._births(dets, births, frame_id, tentative) if nb else None
+        born = self._births(dets, births, frame_id) if nb else None
 
         # Step 5: list bookkeeping in the reference's order.
         drop = np.zeros(T_tr, dtype=bool)
@@ -564,14 +546,8 @@ class ByteTrack:
             self._k = kernels(self.config.backend)
         _cmc.warp_bytetrack_store(s, A)
 
-    def _births(
-        self, dets: Detections, births: IntArray, frame_id: int,
-        tentative: BoolArray | None = None,
-    ) -> TrackStore:
-        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`.
-
-        `tentative` marks births that need ``uncertain_birth_hits`` further matches.
-        """
+    def _births(self, dets: Detections, births: IntArray, frame_id: int) -> TrackStore:
+        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`."""
         unc = self.config.uncertainty
         nb = len(births)
         boxes = dets.boxes.take(births, 0)
@@ -598,10 +574,7 @@ class ByteTrack:
                 "id": new_ids,
                 "mean": init.mean,
                 "cov": init.cov,
-                "activated": (
-                    np.full(nb, frame_id == 1, dtype=bool) if tentative is None
-                    else (frame_id == 1) & ~tentative
-                ),
+                "activated": np.full(nb, frame_id == 1, dtype=bool),
                 "score": dets.scores[births],
                 "label": dets.labels[births],
                 "start_frame": np.full(nb, frame_id, dtype=np.int64),
@@ -609,10 +582,6 @@ class ByteTrack:
                 "obs_box": boxes,
                 "obs_cov": np.zeros((nb, 4, 4)) if covs is None else covs,
                 "det_index": births,
-                "pending": (
-                    0 if tentative is None
-                    else np.where(tentative, int(unc.uncertain_birth_hits or 1) - 1, 0)
-                ),
             },
         )
 

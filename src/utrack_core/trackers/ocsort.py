@@ -107,11 +107,6 @@ class OCSORT:
         self.config = OCSORTConfig() if config is None else config
         if not isinstance(self.config, OCSORTConfig):
             raise TypeError(f"config must be an OCSORTConfig, got {type(self.config).__name__}")
-        if self.config.uncertainty.uncertain_birth_hits is not None:
-            raise UtrackError(
-                "uncertainty.uncertain_birth_hits applies to ByteTrack only (OC-SORT's "
-                "min_hits already holds every new track back); set it to None"
-            )
         scale_mode = self.config.uncertainty.covariance_scale
         if scale_mode != "fixed":
             raise UtrackError(
