@@ -4,6 +4,7 @@ Run from the repository root (numba installed)::
 
     python benchmarks/kernel_ablation.py                 # N = 50, 300 frames, 5 repeats
     python benchmarks/kernel_ablation.py --n 200 --repeats 3
+    python benchmarks/kernel_ablation.py --part block --repeats 9   # needs roboflow trackers
 
 For every tracker of ``benchmarks/speed.py`` (ByteTrack, UT-ByteTrack paper and calibrated,
 OC-SORT, UT-OC-SORT) on the numba back-end, and for every kernel of
@@ -13,6 +14,10 @@ interleaved, garbage collection off, the first 20 frames untimed) and the best C
 ms/frame over the repeats is printed next to the all-numba and the all-NumPy runs. A
 kernel whose swap costs no more than the noise does not pay for its lines (issue #28);
 docs/speed.md keeps the table this printed.
+
+``--part block``: NumPy ByteTrack with and without the block Kalman kernels
+(``kalman.predict_xyah_blocks``/``update_rows_blocks``) against roboflow ``trackers``'
+ByteTrack, the three interleaved per repeat; the median of the paired ratios.
 """
 
 from __future__ import annotations
@@ -79,12 +84,53 @@ def _run(make: Callable[[], Any], frames: list[Any], covs: bool) -> float:
     return 1e3 * total / max(1, len(frames) - WARMUP)
 
 
+def _block_part(frames: list[Any], repeats: int) -> int:
+    """Peer / NumPy ByteTrack with and without the block Kalman kernels (paired repeats)."""
+    try:
+        import supervision as sv
+        import trackers
+    except Exception as exc:  # ImportError or a broken install
+        print(f"skipped: roboflow trackers not importable ({type(exc).__name__}: {exc})")
+        return 2
+    plain = _backend.kernels("numpy")
+
+    def ours(block: bool) -> Callable[[], Any]:
+        def make() -> Any:
+            t = ByteTrack(ByteTrackConfig(backend="numpy"))
+            if not block:
+                t._k = plain
+            return t
+        return make
+
+    class _Peer:  # the peer with speed.py's input conversion inside the clock
+        def __init__(self) -> None:
+            self.t = trackers.ByteTrackTracker()
+
+        def update(self, d: Detections) -> Any:
+            return self.t.update(sv.Detections(
+                xyxy=d.boxes.astype(np.float32), confidence=d.scores.astype(np.float32),
+                class_id=np.zeros(len(d.boxes), dtype=int)))
+
+    cases = {"peer": _Peer, "block": ours(True), "no block": ours(False)}
+    ms: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(repeats):
+        for name, make in cases.items():
+            ms[name].append(_run(make, frames, False))
+    for name, v in ms.items():
+        print(f"{name:9s} CPU ms/frame median {np.median(v):.3f} (min {min(v):.3f})")
+    for name in ("block", "no block"):
+        r = [p / o for p, o in zip(ms["peer"], ms[name], strict=True)]
+        print(f"peer / NumPy ByteTrack, {name}: {np.median(r):.2f}x (repeats {min(r):.2f}-{max(r):.2f}x)")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=50)
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--part", choices=("kernels", "block"), default="kernels")
     args = ap.parse_args(argv)
     print("command: python " + " ".join([sys.argv[0], *(argv or sys.argv[1:])]))
     import numba
@@ -92,6 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
           f"seed {args.seed}, N = {args.n}, {args.frames} frames, best of {args.repeats}")
     frames = speed.make_stream(args.n, args.frames, args.seed)
+    if args.part == "block":
+        return _block_part(frames, args.repeats)
     fast, slow = _backend.kernels("numba"), _backend.kernels("numpy")
     names = [f.name for f in dataclasses.fields(fast) if f.name != "name"]
     variants: dict[str, str | None] = {"all numba": None, "all numpy": "*", **{k: k for k in names}}
