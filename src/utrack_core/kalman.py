@@ -694,6 +694,8 @@ def q_diag_xyah(
 ) -> FloatArray:
     """ByteTrack's height-proportional process-noise variances: the diagonal of ``Q``.
 
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
+
     Parameters
     ----------
     mean : ndarray of float64, shape (K, 8)
@@ -708,8 +710,6 @@ def q_diag_xyah(
     ndarray of float64, shape (K, 8)
         Variances ``(w_p h)^2`` for ``cx, cy, h``, ``(w_v h)^2`` for their velocities, the
         aspect ones constant (pixels² and pixels² per frame²).
-
-    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     weights, offsets = _q_weights(weight_position, weight_velocity, aspect_std, aspect_velocity_std)
     # std = w_i * h (+ the constant aspect stds, where w_i = 0): same products as the
@@ -790,6 +790,8 @@ def update_h(
 ) -> tuple[FloatArray, FloatArray]:
     """Measurement update with ``H = [I_4 0]`` and a per-measurement noise (Joseph form).
 
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
+
     Parameters
     ----------
     mean : ndarray of float64, shape (K, d)
@@ -806,8 +808,6 @@ def update_h(
     mean, cov : ndarray of float64, shapes (K, d) and (K, d, d)
         Posteriors (new arrays). ``S = P[:4, :4] + R``, ``K = P[:, :4] S^-1`` (solved),
         ``P' = (I - K H) P (I - K H)^T + K R K^T``, symmetrised.
-
-    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     S = cov[:, :4, :4] + R  # exactly symmetric: both terms are
     gain_t = _solve_spd4(S, cov[:, :4, :])  # (K, 4, d) = S^-1 H P = (P H^T S^-1)^T
@@ -924,6 +924,8 @@ def update_rows(
 ) -> None:
     """:func:`update_h` of some rows, in place.
 
+    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
+
     Parameters
     ----------
     mean, cov : ndarray of float64, shapes (T, d) and (T, d, d)
@@ -934,8 +936,6 @@ def update_rows(
         Their measurements (the first four state coordinates).
     R : ndarray of float64, shape (K, 4, 4)
         Their measurement noises.
-
-    Inputs are trusted: nothing is validated (:func:`predict`, :func:`update` check theirs).
     """
     m, c = update_h(mean.take(rows, 0), cov.take(rows, 0), z, R)
     mean[rows] = m
