@@ -169,7 +169,8 @@ def _person_at(res: TrackResults, truth: dict[int, Any], row: int) -> int:
     from utrack_core.boxes import box_iou
 
     gt = truth.get(int(res.frames[row]))
-    keep = None if gt is None else (gt.labels == 1) & (gt.scores > 0)
+    # MOTChallenge pedestrians: class 1 (MOT17) or -1 (MOT15's files have no class)
+    keep = None if gt is None else ((gt.labels == 1) | (gt.labels == -1)) & (gt.scores > 0)
     if gt is None or keep is None or not keep.any():
         return -1
     iou = box_iou(res.boxes[row : row + 1], gt.boxes[keep])[0]
