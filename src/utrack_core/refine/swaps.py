@@ -82,6 +82,8 @@ def _meetings(pf: IntArray, cfg: RefineConfig) -> IntArray:
 
     Runs of at most ``swap_max_overlap`` frames, ordered by first frame.
     """
+    if not len(pf):
+        return np.zeros((0, 4), np.int64)
     new = np.ones(len(pf), dtype=np.bool_)
     new[1:] = (pf[1:, 0] != pf[:-1, 0]) | (pf[1:, 1] != pf[:-1, 1]) | (
         pf[1:, 2] != pf[:-1, 2] + 1)
