@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,7 +132,7 @@ def test_step_order():
         parse_steps("smooth,resolve_swaps")
 
 
-def write_swapped(path):
+def write_swapped(path: Path) -> Path:
     boxes = TALL[:20] + SHORT[20:] + SHORT[:20] + TALL[20:]
     lines = [f"{f},{i},{b[0]},{b[1]},{b[2] - b[0]},{b[3] - b[1]},0.9,-1,-1,-1"
              for f, i, b in zip(FRAMES * 2, [1] * 40 + [2] * 40, boxes, strict=True)]

@@ -66,15 +66,16 @@ def _overlaps(results: TrackResults, cfg: RefineConfig) -> IntArray:
     bounds = np.flatnonzero(np.diff(frames, prepend=-1, append=-1))
     found = [np.zeros((0, 3), np.int64)]
     for a, b in itertools.pairwise(bounds):  # a few tens of boxes a frame
-        i, j = np.triu_indices(b - a, 1)
+        i, j = np.triu_indices(int(b - a), 1)
         rows = order[a:b]
         iou = _iou_pairs_trusted(results.boxes[rows[i]], results.boxes[rows[j]])
         hit = iou >= cfg.swap_min_iou
         ia, ib = results.ids[rows[i[hit]]], results.ids[rows[j[hit]]]
         found.append(np.stack([np.minimum(ia, ib), np.maximum(ia, ib),
                                np.full(len(ia), frames[a])], axis=1))
-    pf = np.concatenate(found)
-    return pf[np.lexsort((pf[:, 2], pf[:, 1], pf[:, 0]))]
+    pf: IntArray = np.concatenate(found)
+    out: IntArray = pf[np.lexsort((pf[:, 2], pf[:, 1], pf[:, 0]))]
+    return out
 
 
 def _meetings(pf: IntArray, cfg: RefineConfig) -> IntArray:
@@ -91,7 +92,8 @@ def _meetings(pf: IntArray, cfg: RefineConfig) -> IntArray:
     end = np.append(start[1:], len(pf)) - 1
     runs = np.stack([pf[start, 0], pf[start, 1], pf[start, 2], pf[end, 2]], axis=1)
     runs = runs[runs[:, 3] - runs[:, 2] + 1 <= cfg.swap_max_overlap]
-    return runs[np.lexsort((runs[:, 1], runs[:, 0], runs[:, 2]))]
+    out: IntArray = runs[np.lexsort((runs[:, 1], runs[:, 0], runs[:, 2]))]
+    return out
 
 
 def _rows(ids: IntArray, frames: IntArray, tracker: BoolArray, tid: int, lo: int,
@@ -176,11 +178,11 @@ def swap_events(
                 _rows(ids, results.frames, tracker, t, f1 + 1, f1 + cfg.swap_context))]
             if min(len(r) for r in rows) < max(cfg.swap_min_rows, 1):
                 continue
-            gain = _gain(results, rows, _KEEP, _EXCHANGE, cfg, warps)
+            better = _gain(results, rows, _KEEP, _EXCHANGE, cfg, warps)
             ends = [int(rows[0][-1]), int(rows[1][0]), int(rows[2][-1]), int(rows[3][0])]
             meet = (int(results.frames[ends[0]]) + int(results.frames[ends[1]]) + 1) // 2
-            found.append(([meet + 1, last_frame], pair, ends, gain))
-            if gain > cfg.swap_margin:
+            found.append(([meet + 1, last_frame], pair, ends, better))
+            if better > cfg.swap_margin:
                 later = results.frames > meet
                 a, b = later & (ids == pair[0]), later & (ids == pair[1])
                 ids[a], ids[b] = pair[1], pair[0]
