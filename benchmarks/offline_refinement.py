@@ -20,7 +20,9 @@ calibrated variants, with and without refinement.
     when either matches none.
 ``mot15``
     MOT15 train (11 sequences, SORT's Faster R-CNN detections) with covariances from a model
-    fitted on all of MOT17; MOT15 rules, no area filter. Nothing is chosen here.
+    fitted on all of MOT17; MOT15 rules, no area filter. Nothing is chosen here. With
+    ``--cache DIR`` the data set (``benchmarks/occlusion.py``'s builder) and the finished
+    tracks are kept there and reused (``mot17``: the finished tracks).
 ``mot17-cmc``
     Issue #27's check of ``--offline`` on the camera-motion-compensated trackers: MOT17
     half-val as ``mot17``, every tracker given BoT-SORT's GMC files sliced to the val halves
@@ -51,13 +53,7 @@ from _bench import SHARED, environment, print_environment, save_json, table
 from calibrated_variant import _mot15_data, _mot17_data
 
 from utrack_core.eval import evaluate_mot_challenge
-from utrack_core.io import (
-    iter_frames,
-    read_detections,
-    read_mot_ground_truth,
-    read_seqinfo,
-    write_mot_results,
-)
+from utrack_core.io import iter_frames, read_detections, read_seqinfo, write_mot_results
 from utrack_core.io.runner import build_tracker, track_frames
 from utrack_core.presets import baseline, uncertaintytrack
 from utrack_core.refine import ORIGIN_FILLED, RefineConfig, TrackResults, refine_tracks
@@ -67,12 +63,9 @@ COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
 CMC_ROWS: list[tuple[str, tuple[str, ...], bool]] = [
     (f"{name}{' (--offline)' if steps == ('smooth',) else ''}, {where}", steps, aware)
     for name, steps in (("smooth", ("smooth",)), ("stitch", ("stitch",)),
-                        ("interpolate", ("interpolate",)), ("resolve_swaps", ("resolve_swaps",)),
-                        ("resolve_swaps,smooth", ("resolve_swaps", "smooth")))
+                        ("interpolate", ("interpolate",)))
     for where, aware in (("pixels", False), ("camera-aware", True))
 ]
-#: ``--rows swaps``: the rows issue #27's swap step is judged by (the rest are unchanged)
-SWAP_ROWS = {"no --offline", "smooth (--offline)", "resolve_swaps", "resolve_swaps,smooth"}
 STEP_ROWS: list[tuple[str, tuple[str, ...]]] = [
     ("no --offline", ()),
     ("stitch", ("stitch",)),
@@ -80,14 +73,7 @@ STEP_ROWS: list[tuple[str, tuple[str, ...]]] = [
     ("smooth (--offline)", ("smooth",)),
     ("stitch,interpolate", ("stitch", "interpolate")),
     ("stitch,smooth", ("stitch", "smooth")),
-    ("resolve_swaps", ("resolve_swaps",)),
-    ("resolve_swaps,smooth", ("resolve_swaps", "smooth")),
 ]
-
-
-def _wanted(row: str, only_swaps: bool) -> bool:
-    return not only_swaps or row.split(", ")[0].removesuffix(" (--offline)") in {
-        r.removesuffix(" (--offline)") for r in SWAP_ROWS}
 
 
 def _record(label: str, row: str, ev: Any, width: int) -> dict[str, Any]:
@@ -138,8 +124,7 @@ def _cached(path: Path | None, build: Any) -> TrackResults:
 
 
 def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float,
-             config: RefineConfig, cache: Path | None = None,
-             only_swaps: bool = False) -> list[dict[str, Any]]:
+             config: RefineConfig, cache: Path | None = None) -> list[dict[str, Any]]:
     recs = []
     for label, cfg in _trackers():
         finished = {s: _cached(
@@ -147,11 +132,7 @@ def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float
             lambda s=s, cfg=cfg: _finished(cfg, dets / f"{s}.txt",
                                            read_seqinfo(gt / s / "seqinfo.ini").seq_length))
             for s in names}
-        truth = {s: dict(read_mot_ground_truth(gt / s / "gt" / "gt.txt")) for s in names}
-        recs.append(_swap_check(label, finished, truth, config, dict.fromkeys(names)))
         for row, steps in STEP_ROWS:
-            if not _wanted(row, only_swaps):
-                continue
             with tempfile.TemporaryDirectory() as tmp:
                 for s, r in finished.items():
                     out = refine_tracks(r, steps=steps, config=config) if steps else r
@@ -160,47 +141,6 @@ def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float
                 ev = evaluate_mot_challenge(gt, tmp, sequences=names, benchmark=bench)  # type: ignore[arg-type]
             recs.append(_record(label, row, ev, 32))
     return recs
-
-
-def _person_at(res: TrackResults, truth: dict[int, Any], row: int) -> int:
-    """Ground-truth person a row's box covers (IoU >= 0.5, the best), -1 when none."""
-    import numpy as np
-
-    from utrack_core.boxes import box_iou
-
-    gt = truth.get(int(res.frames[row]))
-    # MOTChallenge pedestrians: class 1 (MOT17) or -1 (MOT15's files have no class)
-    keep = None if gt is None else ((gt.labels == 1) | (gt.labels == -1)) & (gt.scores > 0)
-    if gt is None or keep is None or not keep.any():
-        return -1
-    iou = box_iou(res.boxes[row : row + 1], gt.boxes[keep])[0]
-    return int(gt.ids[keep][np.argmax(iou)]) if iou.max() >= 0.5 else -1
-
-
-def _swap_check(label: str, finished: dict[str, TrackResults], truth: dict[str, Any],
-                config: RefineConfig, warps: dict[str, Any]) -> dict[str, Any]:
-    """Count resolve_swaps' decisions against the ground truth (one tracker, all sequences).
-
-    A meeting was a swap when the first track's last box before it and the second track's
-    first box after it cover the same person (and the other two as well); it was no swap
-    when each track keeps its person; "unknown" when a box covers no person or the four
-    boxes fit neither.
-    """
-    from utrack_core.refine import swap_events
-
-    counts = {f"{d}, {k}": 0 for d in ("exchanged", "kept")
-              for k in ("was a swap", "was no swap", "unknown")}
-    for s, res in finished.items():
-        _, ev = swap_events(res, config=config, camera_motion=warps[s])
-        for rows, done in zip(ev.rows.tolist(), ev.exchanged.tolist(), strict=True):
-            pa, qa, pb, qb = (_person_at(res, truth[s], r) for r in rows)
-            kind = "unknown" if -1 in (pa, qa, pb, qb) else (
-                "was a swap" if (pa, pb) == (qb, qa) else
-                "was no swap" if (pa, pb) == (qa, qb) else "unknown")
-            counts[f"{'exchanged' if done else 'kept'}, {kind}"] += 1
-    where = "pixels" if all(w is None for w in warps.values()) else "camera-aware"
-    print(f"  {label}: resolve_swaps meetings ({where}) {counts}", flush=True)
-    return {"tracker": label, "swap meetings": where, **counts}
 
 
 def _person(res: TrackResults, truth: dict[int, Any], tid: int, last: bool) -> int:
@@ -265,7 +205,7 @@ def _new_counts() -> tuple[dict[str, int], dict[str, int]]:
 
 
 def reference_part(ref: Path, config: RefineConfig) -> list[dict[str, Any]]:
-    from utrack_core.io import read_mot_results
+    from utrack_core.io import read_mot_ground_truth, read_mot_results
 
     recs = []
     for variant in ("bytetrack_plain", "ocsort_plain"):
@@ -282,23 +222,16 @@ def reference_part(ref: Path, config: RefineConfig) -> list[dict[str, Any]]:
 
 def _cmc_finished(cfg: Any, dets: Path, warps: Any, cache: Path) -> TrackResults:
     """The tracker's output over one sequence with camera-motion compensation (cached)."""
-    import numpy as np
-
     from utrack_core.io.gmc import warp_into_frame
 
-    if cache.is_file():
-        with np.load(cache) as z:
-            return TrackResults.from_arrays(z["frames"], z["ids"], z["boxes"], scores=z["scores"],
-                                            covariances=z["covariances"])
-    tracker = build_tracker(cfg)
-    n = len(warps)
-    pairs = ((f, tracker.update(d, camera_motion=warp_into_frame(warps, f)))
-             for f, d in iter_frames(read_detections(dets, frames=range(1, n + 1)), 1, n))
-    res = TrackResults.from_frames(pairs)
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(cache, frames=res.frames, ids=res.ids, boxes=res.boxes, scores=res.scores,
-             covariances=res.covariances)
-    return res
+    def build() -> TrackResults:
+        tracker = build_tracker(cfg)
+        n = len(warps)
+        pairs = ((f, tracker.update(d, camera_motion=warp_into_frame(warps, f)))
+                 for f, d in iter_frames(read_detections(dets, frames=range(1, n + 1)), 1, n))
+        return TrackResults.from_frames(pairs)
+
+    return _cached(cache, build)
 
 
 def _filled_on_truth(out: TrackResults, truth: dict[int, Any]) -> list[float]:
@@ -316,12 +249,12 @@ def _filled_on_truth(out: TrackResults, truth: dict[int, Any]) -> list[float]:
     return ious
 
 
-def cmc_part(data: Path, cache: Path, config: RefineConfig,
-             only_swaps: bool = False) -> list[dict[str, Any]]:
+def cmc_part(data: Path, cache: Path, config: RefineConfig) -> list[dict[str, Any]]:
     """MOT17 half-val with CMC: no --offline, each step in pixels and camera-aware, anatomy."""
     from occlusion import _mot17
 
     from utrack_core.camera_motion import MIN_WARP_SHIFT_PX, suppress_small_warps
+    from utrack_core.io import read_mot_ground_truth
     from utrack_core.io.gmc import read_gmc
 
     ds = _mot17(data, cache)
@@ -339,13 +272,8 @@ def cmc_part(data: Path, cache: Path, config: RefineConfig,
         finished = {s: _cmc_finished(cfg, dets / f"{s}.txt", warps[s],
                                      cache / "cmcoff" / label.replace(" ", "_") / f"{s}.npz")
                     for s in names}
-        for aware in (False, True):
-            recs.append(_swap_check(label, finished, truth, config,
-                                    {s: warps[s] if aware else None for s in names}))
         rows = [("no --offline", (), False), *CMC_ROWS]
         for row, steps, aware in rows:
-            if not _wanted(row, only_swaps):
-                continue
             with tempfile.TemporaryDirectory() as tmp:
                 for s, r in finished.items():
                     out = refine_tracks(r, steps=steps, config=config,
@@ -353,8 +281,6 @@ def cmc_part(data: Path, cache: Path, config: RefineConfig,
                     write_mot_results(Path(tmp) / f"{s}.txt", _area_filter(out, 100.0).to_frames())
                 ev = evaluate_mot_challenge(gt, tmp, sequences=names, benchmark="MOT17")
             recs.append(_record(label, row, ev, 36))
-        if only_swaps:
-            continue
         for steps, aware in itertools.product((("interpolate",), ("smooth",)), (False, True)):
             ious = [v for s in names for v in _filled_on_truth(refine_tracks(
                 finished[s], steps=steps, config=config,
@@ -389,9 +315,6 @@ def main() -> None:
     p.add_argument("--cache", type=Path, default=None,
                    help="keep the built data (mot17-cmc, mot15) and finished tracks here and "
                    "reuse them")
-    p.add_argument("--rows", choices=["all", "swaps"], default="all",
-                   help="swaps: only the rows resolve_swaps is judged by (no --offline, "
-                   "smooth, resolve_swaps, resolve_swaps,smooth) and its decision counts")
     args = p.parse_args()
     env = environment()
     print_environment(env)
@@ -407,8 +330,7 @@ def main() -> None:
         if args.part in ("all", "mot17"):
             print("\nMOT17 half-val, leave-one-sequence-out covariances, min box area 100")
             dets, gt, names = _mot17_data(args.data, tmp)
-            results["mot17"] = run_part(dets, gt, names, "MOT17", 100.0, config, args.cache,
-                                        args.rows == "swaps")
+            results["mot17"] = run_part(dets, gt, names, "MOT17", 100.0, config, args.cache)
         if args.part in ("all", "mot15"):
             print("\nMOT15 train, covariances fitted on MOT17")
             if args.cache is None:
@@ -418,12 +340,10 @@ def main() -> None:
 
                 ds = _mot15(args.data, args.cache)
                 dets, gt, names = ds["cov"], ds["gt"], ds["names"]
-            results["mot15"] = run_part(dets, gt, names, "MOT15", 0.0, config, args.cache,
-                                        args.rows == "swaps")
+            results["mot15"] = run_part(dets, gt, names, "MOT15", 0.0, config, args.cache)
         if args.part in ("all", "mot17-cmc"):
             print("\nMOT17 half-val with CMC (GMC files, 1 px dead-band), LOO covariances")
-            results["mot17-cmc"] = cmc_part(args.data, args.cache or tmp, config,
-                                            args.rows == "swaps")
+            results["mot17-cmc"] = cmc_part(args.data, args.cache or tmp, config)
     for part in ("mot17", "mot15", "mot17-cmc"):
         if part in results:
             print(f"\n{part}")

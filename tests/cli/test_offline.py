@@ -58,7 +58,7 @@ def test_offline_fills_the_missed_frames(tmp_path, capsys, flags):
     [
         ("stich", r"--offline-steps: unknown offline step 'stich'; did you mean 'stitch'\?"),
         ("smooth,stitch", r"--offline-steps: offline steps 'smooth,stitch' out of order: they "
-                          r"run as stitch,resolve_swaps,interpolate,smooth"),
+                          r"run as stitch,interpolate,smooth"),
         ("stitch,stitch", r"--offline-steps: offline step listed twice in 'stitch,stitch'"),
         ("", r"--offline-steps: unknown offline step ''"),
     ],

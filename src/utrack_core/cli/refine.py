@@ -27,8 +27,7 @@ def add_parser(sub: Any) -> None:
 
     p = sub.add_parser(
         "refine",
-        help="refine finished tracks (stitch, resolve_swaps, interpolate, smooth) of written "
-        "result files",
+        help="refine finished tracks (stitch, interpolate, smooth) of written result files",
         description="Apply the offline refinement of `utrack track --offline` to result files "
         "already written: MOTChallenge results or native results with covariances "
         "(docs/offline.md). A MOTChallenge file has no covariances; the steps then use "

@@ -7,8 +7,6 @@ For users who track files rather than live streams (``utrack track --offline``,
 * :func:`stitch_tracks` links a track that ends to one born later when the first's forward
   prediction and the second's backward prediction agree (Mahalanobis distance with both
   covariances, one-to-one by the Hungarian method);
-* :func:`resolve_swaps` gives back the people two coexisting tracks exchanged where they
-  met, when the forward and backward predictions around the meeting say so;
 * :func:`interpolate_tracks` fills short gaps linearly with the rules of ByteTrack's
   ``tools/interpolation.py``;
 * :func:`smooth_tracks` runs a Kalman (Rauch-Tung-Striebel) smoother with ByteTrack's motion
@@ -25,15 +23,13 @@ NumPy only; the Hungarian method comes from :func:`utrack_core.matching.hungaria
 from __future__ import annotations
 
 from ._results import ORIGIN_FILLED, ORIGIN_TRACKER, TrackResults
-from .config import CHI2_8DOF_95, RECOMMENDED_STEPS, STEPS, MeasurementSource, RefineConfig, Step
+from .config import RECOMMENDED_STEPS, STEPS, MeasurementSource, RefineConfig, Step
 from .interpolate import interpolate_tracks
 from .pipeline import parse_steps, refine_frames, refine_tracks
 from .smooth import smooth_tracks
 from .stitch import stitch_cost, stitch_tracks
-from .swaps import SwapEvents, resolve_swaps, swap_events
 
 __all__ = [
-    "CHI2_8DOF_95",
     "ORIGIN_FILLED",
     "ORIGIN_TRACKER",
     "RECOMMENDED_STEPS",
@@ -41,15 +37,12 @@ __all__ = [
     "MeasurementSource",
     "RefineConfig",
     "Step",
-    "SwapEvents",
     "TrackResults",
     "interpolate_tracks",
     "parse_steps",
     "refine_frames",
     "refine_tracks",
-    "resolve_swaps",
     "smooth_tracks",
     "stitch_cost",
     "stitch_tracks",
-    "swap_events",
 ]

@@ -8,18 +8,12 @@ from typing import Literal
 from ..costs import CHI2_4DOF_95
 from ..kalman import XYAHMotionModel
 
-__all__ = ["CHI2_8DOF_95", "STEPS", "RECOMMENDED_STEPS", "MeasurementSource", "RefineConfig",
-           "Step"]
-
-#: ``chi2.ppf(0.95, 8)``: the 95 % quantile of a squared Mahalanobis distance in 8-D (a
-#: whole ``[cx, cy, a, h]`` state with its velocities); for even degrees of freedom the
-#: survival function is ``exp(-x / 2) sum_{i < 4} (x / 2)^i / i!`` (tests/refine/test_swaps.py).
-CHI2_8DOF_95 = 15.507313055865453
+__all__ = ["STEPS", "RECOMMENDED_STEPS", "MeasurementSource", "RefineConfig", "Step"]
 
 #: A refinement step, applied in the order given.
-Step = Literal["stitch", "resolve_swaps", "interpolate", "smooth"]
+Step = Literal["stitch", "interpolate", "smooth"]
 #: Every step, in the order :func:`~utrack_core.refine.refine_tracks` expects them.
-STEPS: tuple[Step, ...] = ("stitch", "resolve_swaps", "interpolate", "smooth")
+STEPS: tuple[Step, ...] = ("stitch", "interpolate", "smooth")
 #: What ``utrack track --offline`` runs: the smoother alone, the best of the steps on MOT17
 #: half-val for both trackers; stitching lowers IDF1 there (docs/offline.md, measurements).
 RECOMMENDED_STEPS: tuple[Step, ...] = ("smooth",)
@@ -60,26 +54,6 @@ class RefineConfig:
         Tracks with fewer rows take no part in stitching: a velocity from fewer rows is
         too uncertain to predict 30 frames (3 rows: the shortest track for which the
         constant-velocity filter has seen two velocity differences).
-    swap_min_iou : float
-        Two tracks whose boxes overlap at least this much (IoU) in a frame meet there, and
-        ``resolve_swaps`` asks whether they exchanged people: 0.2, ``1 - match_thresh``
-        of ByteTrack's first association (``match_thresh = 0.8``), the least overlap at
-        which a track can take the detection of the other.
-    swap_max_overlap : int
-        Meetings (runs of consecutive overlapping frames) longer than this are left alone:
-        30 frames, ByteTrack's ``track_buffer``, as ``stitch_max_gap`` (the predictions
-        across a longer meeting are too wide to decide).
-    swap_context : int
-        Each fragment before and after a meeting is filtered over at most this many
-        frames next to it: 30 (``track_buffer``; the track's motion at the meeting, not
-        its whole history).
-    swap_min_rows : int
-        Each of the four fragments needs this many rows (as ``stitch_min_rows``: 3).
-    swap_margin : float
-        The exchanged pairing must beat the kept one by more than this in ``-2 ln``
-        likelihood (the sum over both pairs of the squared Mahalanobis distance of the full
-        8-D states plus ``ln det`` of their summed covariances): :data:`CHI2_8DOF_95`,
-        the 95 % quantile of a whole state's squared deviation; nothing tuned on data.
     smooth_max_gap : int
         The smoother fills a gap of up to this many missing frames between two rows of a
         track (default as interpolation: ``n_dti - 2 = 18``); longer gaps are left empty.
@@ -97,29 +71,18 @@ class RefineConfig:
     stitch_max_gap: int = 30  # ByteTrack --track_buffer
     stitch_gate: float = CHI2_4DOF_95
     stitch_min_rows: int = 3
-    swap_min_iou: float = 0.2  # 1 - ByteTrack's match_thresh
-    swap_max_overlap: int = 30  # ByteTrack --track_buffer
-    swap_context: int = 30  # ByteTrack --track_buffer
-    swap_min_rows: int = 3  # as stitch_min_rows
-    swap_margin: float = CHI2_8DOF_95
     smooth_max_gap: int = 18  # n_dti - 2, as interpolation
     smooth_measurement_noise: MeasurementSource = "fixed"
     motion: XYAHMotionModel = field(default_factory=XYAHMotionModel)
 
     def __post_init__(self) -> None:
         for name in ("interpolate_min_rows", "stitch_max_gap", "stitch_min_rows",
-                     "smooth_max_gap", "interpolate_max_step", "swap_max_overlap",
-                     "swap_context", "swap_min_rows"):  # fmt: skip
+                     "smooth_max_gap", "interpolate_max_step"):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"RefineConfig.{name} must be an int >= 0, got {value!r}")
         if not self.stitch_gate > 0:
             raise ValueError(f"RefineConfig.stitch_gate must be > 0, got {self.stitch_gate!r}")
-        if not 0 < self.swap_min_iou <= 1:
-            raise ValueError(f"RefineConfig.swap_min_iou must be in (0, 1], got "
-                             f"{self.swap_min_iou!r}")
-        if not self.swap_margin >= 0:
-            raise ValueError(f"RefineConfig.swap_margin must be >= 0, got {self.swap_margin!r}")
         if self.smooth_measurement_noise not in ("fixed", "covariance"):
             raise ValueError(
                 "RefineConfig.smooth_measurement_noise must be 'fixed' or 'covariance', got "

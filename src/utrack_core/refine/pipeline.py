@@ -14,13 +14,11 @@ from .config import RECOMMENDED_STEPS, STEPS, RefineConfig, Step
 from .interpolate import interpolate_tracks
 from .smooth import smooth_tracks
 from .stitch import stitch_tracks
-from .swaps import resolve_swaps
 
 __all__ = ["parse_steps", "refine_frames", "refine_tracks"]
 
 _STEP_FUNCTIONS: dict[str, Callable[..., TrackResults]] = {
     "stitch": stitch_tracks,
-    "resolve_swaps": resolve_swaps,
     "interpolate": interpolate_tracks,
     "smooth": smooth_tracks,
 }
@@ -88,8 +86,7 @@ def refine_tracks(
     ----------
     results : TrackResults
         All rows of one sequence (e.g. ``TrackResults.from_frames(track_frames(...))``).
-    steps : str or sequence of {"stitch", "resolve_swaps", "interpolate", "smooth"}, \
-keyword-only
+    steps : str or sequence of {"stitch", "interpolate", "smooth"}, keyword-only
         Steps to apply, in this order (default :data:`RECOMMENDED_STEPS`).
     config : RefineConfig, optional, keyword-only
         Settings; defaults name their source.

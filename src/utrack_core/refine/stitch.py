@@ -61,24 +61,6 @@ def _predict_steps(
     return Gaussian(mean, cov)
 
 
-def _meet(
-    end: Gaussian, last: IntArray, ahead: IntArray, start: Gaussian, first: IntArray,
-    back: IntArray, model: XYAHMotionModel, warps: FrameWarps | None,
-) -> tuple[Gaussian, Gaussian]:
-    """Predict forward and backward states into the frames where they meet.
-
-    `end` states go `ahead` frames on from `last`, `start` states (of a backward filter)
-    `back` frames before `first`; the backward ones come with forward-time velocities.
-    """
-    fwd = None if warps is None else (warps, last, False)
-    bwd = None if warps is None else (warps, first, True)
-    a = _predict_steps(end, ahead, model, fwd)
-    b = _predict_steps(start, back, model, bwd)
-    # the backward filter runs in reversed time: flip its velocities to compare states
-    flip = np.diag([1.0, 1, 1, 1, -1, -1, -1, -1])
-    return a, Gaussian(b.mean @ flip, flip @ b.cov @ flip)
-
-
 def _pair_mahalanobis_sq(a: Gaussian, b: Gaussian, H: FloatArray) -> FloatArray:
     """``(Ha - Hb)^T (H Pa H^T + H Pb H^T)^-1 (Ha - Hb)`` per pair, (P,)."""
     diff = (a.mean - b.mean) @ H.T
@@ -135,9 +117,14 @@ def stitch_cost(
     if not len(i):
         return ids, cost
     ahead = (step[i, j] + 1) // 2
-    a, b = _meet(Gaussian(end.mean[i], end.cov[i]), last[i], ahead,
-                 Gaussian(start.mean[j], start.cov[j]), first[j], step[i, j] - ahead,
-                 cfg.motion, warps)
+    fwd = None if warps is None else (warps, last[i], False)
+    bwd = None if warps is None else (warps, first[j], True)
+    a = _predict_steps(Gaussian(end.mean[i], end.cov[i]), ahead, cfg.motion, fwd)
+    b = _predict_steps(Gaussian(start.mean[j], start.cov[j]), step[i, j] - ahead, cfg.motion,
+                       bwd)
+    # the backward filter runs in reversed time: flip its velocities to compare states
+    flip = np.diag([1.0, 1, 1, 1, -1, -1, -1, -1])
+    b = Gaussian(b.mean @ flip, flip @ b.cov @ flip)
     cost[i, j] = _pair_mahalanobis_sq(a, b, cfg.motion.H)
     return ids, cost
 
