@@ -20,7 +20,9 @@ calibrated variants, with and without refinement.
     when either matches none.
 ``mot15``
     MOT15 train (11 sequences, SORT's Faster R-CNN detections) with covariances from a model
-    fitted on all of MOT17; MOT15 rules, no area filter. Nothing is chosen here.
+    fitted on all of MOT17; MOT15 rules, no area filter. Nothing is chosen here. With
+    ``--cache DIR`` the data set (``benchmarks/occlusion.py``'s builder) and the finished
+    tracks are kept there and reused (``mot17``: the finished tracks).
 ``mot17-cmc``
     Issue #27's check of ``--offline`` on the camera-motion-compensated trackers: MOT17
     half-val as ``mot17``, every tracker given BoT-SORT's GMC files sliced to the val halves
@@ -105,12 +107,31 @@ def _area_filter(r: TrackResults, min_area: float) -> TrackResults:
     return r.take(wh[:, 0] * wh[:, 1] > min_area)
 
 
+def _cached(path: Path | None, build: Any) -> TrackResults:
+    """`build()`'s finished tracks, kept in `path` (an ``.npz``) and reused when given."""
+    import numpy as np
+
+    if path is not None and path.is_file():
+        with np.load(path) as z:
+            return TrackResults.from_arrays(z["frames"], z["ids"], z["boxes"], scores=z["scores"],
+                                            covariances=z["covariances"])
+    res: TrackResults = build()
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, frames=res.frames, ids=res.ids, boxes=res.boxes, scores=res.scores,
+                 covariances=res.covariances)
+    return res
+
+
 def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float,
-             config: RefineConfig) -> list[dict[str, Any]]:
+             config: RefineConfig, cache: Path | None = None) -> list[dict[str, Any]]:
     recs = []
     for label, cfg in _trackers():
-        finished = {s: _finished(cfg, dets / f"{s}.txt",
-                                 read_seqinfo(gt / s / "seqinfo.ini").seq_length) for s in names}
+        finished = {s: _cached(
+            None if cache is None else cache / bench / label.replace(" ", "_") / f"{s}.npz",
+            lambda s=s, cfg=cfg: _finished(cfg, dets / f"{s}.txt",
+                                           read_seqinfo(gt / s / "seqinfo.ini").seq_length))
+            for s in names}
         for row, steps in STEP_ROWS:
             with tempfile.TemporaryDirectory() as tmp:
                 for s, r in finished.items():
@@ -201,23 +222,16 @@ def reference_part(ref: Path, config: RefineConfig) -> list[dict[str, Any]]:
 
 def _cmc_finished(cfg: Any, dets: Path, warps: Any, cache: Path) -> TrackResults:
     """The tracker's output over one sequence with camera-motion compensation (cached)."""
-    import numpy as np
-
     from utrack_core.io.gmc import warp_into_frame
 
-    if cache.is_file():
-        with np.load(cache) as z:
-            return TrackResults.from_arrays(z["frames"], z["ids"], z["boxes"], scores=z["scores"],
-                                            covariances=z["covariances"])
-    tracker = build_tracker(cfg)
-    n = len(warps)
-    pairs = ((f, tracker.update(d, camera_motion=warp_into_frame(warps, f)))
-             for f, d in iter_frames(read_detections(dets, frames=range(1, n + 1)), 1, n))
-    res = TrackResults.from_frames(pairs)
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(cache, frames=res.frames, ids=res.ids, boxes=res.boxes, scores=res.scores,
-             covariances=res.covariances)
-    return res
+    def build() -> TrackResults:
+        tracker = build_tracker(cfg)
+        n = len(warps)
+        pairs = ((f, tracker.update(d, camera_motion=warp_into_frame(warps, f)))
+                 for f, d in iter_frames(read_detections(dets, frames=range(1, n + 1)), 1, n))
+        return TrackResults.from_frames(pairs)
+
+    return _cached(cache, build)
 
 
 def _filled_on_truth(out: TrackResults, truth: dict[int, Any]) -> list[float]:
@@ -299,7 +313,8 @@ def main() -> None:
     p.add_argument("--part", choices=["all", "reference", "mot17", "mot15", "mot17-cmc"],
                    default="mot17")
     p.add_argument("--cache", type=Path, default=None,
-                   help="mot17-cmc: keep the built data and finished tracks here and reuse them")
+                   help="keep the built data (mot17-cmc, mot15) and finished tracks here and "
+                   "reuse them")
     args = p.parse_args()
     env = environment()
     print_environment(env)
@@ -315,11 +330,17 @@ def main() -> None:
         if args.part in ("all", "mot17"):
             print("\nMOT17 half-val, leave-one-sequence-out covariances, min box area 100")
             dets, gt, names = _mot17_data(args.data, tmp)
-            results["mot17"] = run_part(dets, gt, names, "MOT17", 100.0, config)
+            results["mot17"] = run_part(dets, gt, names, "MOT17", 100.0, config, args.cache)
         if args.part in ("all", "mot15"):
             print("\nMOT15 train, covariances fitted on MOT17")
-            dets, gt, names = _mot15_data(args.data, tmp)
-            results["mot15"] = run_part(dets, gt, names, "MOT15", 0.0, config)
+            if args.cache is None:
+                dets, gt, names = _mot15_data(args.data, tmp)
+            else:  # the same data set, built once (benchmarks/occlusion.py's cache)
+                from occlusion import _mot15
+
+                ds = _mot15(args.data, args.cache)
+                dets, gt, names = ds["cov"], ds["gt"], ds["names"]
+            results["mot15"] = run_part(dets, gt, names, "MOT15", 0.0, config, args.cache)
         if args.part in ("all", "mot17-cmc"):
             print("\nMOT17 half-val with CMC (GMC files, 1 px dead-band), LOO covariances")
             results["mot17-cmc"] = cmc_part(args.data, args.cache or tmp, config)
