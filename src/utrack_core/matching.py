@@ -540,19 +540,22 @@ def greedy_edges(
     if len(rows) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     shared_row = np.bincount(rows, minlength=n_rows) > 1
-    contested_col = np.zeros(n_cols, dtype=bool)
-    contested_col[cols[shared_row[rows]]] = True
-    easy = ~contested_col[cols]
+    if not np.logical_or.reduce(shared_row):  # the usual case: every column is easy
+        easy = None
+    else:
+        contested_col = np.zeros(n_cols, dtype=bool)
+        contested_col[cols[shared_row[rows]]] = True
+        easy = ~contested_col[cols]
     chunks = []
-    if easy.any():
-        r, c, w = rows[easy], cols[easy], cost[easy]
+    if easy is None or np.logical_or.reduce(easy):
+        r, c, w = (rows, cols, cost) if easy is None else (rows[easy], cols[easy], cost[easy])
         o = np.lexsort((r, w, c))  # by column, then cost, then row
         r, c = r[o], c[o]
         first = np.ones(len(c), dtype=bool)
         first[1:] = c[1:] != c[:-1]
-        chunks.append(np.column_stack([r[first], c[first]]))
-    hard = ~easy
-    if hard.any():
+        chunks.append(_pairs_from(r[first], c[first]))
+    if easy is not None and not np.logical_and.reduce(easy):
+        hard = ~easy
         r, c, w = rows[hard], cols[hard], cost[hard]
         contested = np.flatnonzero(contested_col)
         rank = np.zeros(n_cols, dtype=np.int64)
@@ -571,7 +574,7 @@ def greedy_edges(
             done_col = ci
             picked.append((ri, ci))
         chunks.append(np.array(picked, dtype=np.int64).reshape(-1, 2))
-    pairs = np.concatenate(chunks).astype(np.int64, copy=False)
+    pairs = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
     return pairs[np.argsort(pairs[:, 0], kind="stable")]
 
 

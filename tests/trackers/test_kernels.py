@@ -409,10 +409,11 @@ def _greedy_by_column(cost, order):
     return np.array(pairs, dtype=np.int64).reshape(-1, 2)
 
 
-def test_greedy_edges_and_greedy_ordered_equal_the_definition():
+@pytest.mark.parametrize("density", [0.03, 0.2, 0.6])  # no shared row / mixed / most contested
+def test_greedy_edges_and_greedy_ordered_equal_the_definition(density):
     rng = np.random.default_rng(10)
     for _ in range(50):
-        cost = np.where(rng.random((12, 15)) < 0.2, rng.integers(0, 4, (12, 15)) / 4, np.inf)
+        cost = np.where(rng.random((12, 15)) < density, rng.integers(0, 4, (12, 15)) / 4, np.inf)
         order = rng.permutation(15)
         want = _greedy_by_column(cost, order.tolist())
         np.testing.assert_array_equal(greedy_ordered(cost, order).pairs, want)
