@@ -7,6 +7,7 @@ import os
 import platform
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +78,13 @@ def save_json(path: Path, data: Any) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
     os.replace(tmp, path)
+
+
+def save_run(path: Path, env: dict[str, Any], start: float, **fields: Any) -> None:
+    """Write a run's JSON (environment, seconds since `start`, `fields`) and print its total."""
+    seconds = time.perf_counter() - start
+    save_json(path, {"environment": env, "seconds": seconds, **fields})
+    print(f"total {seconds:.0f} s")
 
 
 def save_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:

@@ -74,7 +74,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _bench import SHARED, environment, print_environment, save_json, table
+from _bench import SHARED, environment, print_environment, save_run, table
 from occlusion import _mot15, _mot17
 
 from utrack_core.camera_motion import MIN_WARP_SHIFT_PX
@@ -234,12 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     print(table(header, [[r["set"], r["tracker"], r["setting"], r["output"],
                           *[r[k] for k in COLUMNS], r["unconfirmed rows"],
                           r["aspect-dropped rows"]] for r in records]))
-    args.output.mkdir(parents=True, exist_ok=True)
     name = "botsort_thresholds" if args.part == "thresholds" else "botsort_outputs"
-    save_json(args.output / f"{name}.json",
-              {"environment": env, "seconds": time.perf_counter() - start,
-               "per_sequence_buffer": BOTSORT_BUFFER, "rows": records})
-    print(f"total {time.perf_counter() - start:.0f} s")
+    save_run(args.output / f"{name}.json", env, start, per_sequence_buffer=BOTSORT_BUFFER,
+             rows=records)
     return 0
 
 

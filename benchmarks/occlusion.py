@@ -46,7 +46,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _bench import SHARED, environment, print_environment, save_json, table
+from _bench import SHARED, environment, print_environment, save_run, table
 
 from utrack_core.camera_motion import MIN_WARP_SHIFT_PX
 from utrack_core.costs import CHI2_4DOF_95
@@ -265,11 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [[r["set"], r["tracker"], r["setting"], *[r[k] for k in COLUMNS],
              r.get("switches", ""), r.get("after unmatched", "")] for r in records]
     print(table(header, rows))
-    args.output.mkdir(parents=True, exist_ok=True)
-    save_json(args.output / "occlusion.json",
-              {"environment": env, "seconds": time.perf_counter() - start,
-               "settings": SETTINGS, "rows": records})
-    print(f"total {time.perf_counter() - start:.0f} s")
+    save_run(args.output / "occlusion.json", env, start, settings=SETTINGS, rows=records)
     return 0
 
 
