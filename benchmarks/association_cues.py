@@ -2,7 +2,9 @@
 
   python benchmarks/association_cues.py [--data ../shared/data] [--cache DIR]
       [--sets mot17,mot17-nocmc,mot15,mot15-indomain,pets09] [--pets-detections FILE]
-      [--settings off,dcm-val,dcm-test,hmiou,hmiou-rank,hmiou-cov1,hmiou-cov1.96]
+      [--settings off,dcm-val,dcm-test,hmiou,hmiou-rank,hmiou-cov1,hmiou-cov1.96,tcm]
+      (each of mot17, mot15 and pets09 also prints how well each cue tells one person's
+      next detection from another's: continuation_hiou)
       [--trackers LABEL,...]
 
 Most identity switches left after camera-motion compensation are swaps between two tracks
@@ -36,6 +38,18 @@ trackers answer that case without appearance, each from a cue that is not motion
     before the height overlap is taken (:func:`height_iou_within`): the cue discounted by
     the detector's own vertical uncertainty. The calibrated ByteTrack preset only (the rows
     with covariances).
+
+``tcm``  Hybrid-SORT's *tracklet confidence modelling* on ByteTrack, as that repository's
+    "TCM on other trackers" (``trackers/byte_tracker/byte_tracker_score.py``, ``matching.py``
+    ``add_score_kalman``; its MOT17-val command ``run_byte.py ... --TCM_first_step
+    --TCM_first_step_weight 0.6``): each track keeps a Kalman estimate of its detection
+    score (state ``[score, d score]``, initial and process standard deviations 1e-2 and
+    1e-5, measurement 1e-1: ``KalmanFilter_score``), predicted with the pool and updated on
+    every match with the score the track held *before* the match (the reference's order);
+    the first round adds ``0.6 * |clip(predicted score, high threshold, 1) - detection
+    score|`` to its fused cost under the same gate. The low-score round is unchanged (the
+    command leaves ``--TCM_byte_step`` off). OC-SORT: Hybrid-SORT's own confidence cue
+    (:class:`TCMOCSORT`: the score in its box filter, first and BYTE rounds, weights 1).
 
 Nothing is tuned: each cue runs with its published values; the trackers are the presets of
 benchmarks/occlusion.py. Sets: those of benchmarks/occlusion.py (``mot17`` with BoT-SORT's
@@ -77,7 +91,9 @@ from utrack_core.trackers.ocsort import OCSORT
 DCM_LEVELS = {"dcm-val": (1, 8), "dcm-test": (3, 3)}
 #: Standard deviations each detection edge may move before the height overlap (ours).
 EDGE_SIGMAS = {"hmiou-cov1": 1.0, "hmiou-cov1.96": 1.96}
-SETTINGS = ["off", *DCM_LEVELS, "hmiou", "hmiou-rank", *EDGE_SIGMAS]
+#: Hybrid-SORT's first-step TCM weight for ByteTrack on MOT17 val (its README command).
+TCM_WEIGHT = 0.6
+SETTINGS = ["off", *DCM_LEVELS, "hmiou", "hmiou-rank", *EDGE_SIGMAS, "tcm"]
 BYTETRACK_ONLY = {*DCM_LEVELS, "hmiou-rank", *EDGE_SIGMAS}
 COVARIANCE_ONLY = set(EDGE_SIGMAS)
 
@@ -197,6 +213,177 @@ class HMIoUByteTrack(ByteTrack):
         return _solve_augment(cost, 1.0, self._solver)
 
 
+class ScoreKalman:
+    """A constant-velocity Kalman filter of each track's detection score, ``[score, d score]``.
+
+    Variances: `p0` initial and `q` process (score, rate), `r` measurement. The defaults
+    are Hybrid-SORT's ByteTrack ``KalmanFilter_score`` (standard deviations 1e-2 / 1e-5
+    initial and process, 1e-1 measurement): in effect a slow exponential smoothing of the
+    scores (steady gain about 0.095). Indexed by track id.
+    """
+
+    def __init__(self, q: tuple[float, float] = (1e-4, 1e-10), r: float = 1e-2,
+                 p0: tuple[float, float] = (1e-4, 1e-10)) -> None:
+        self.Q, self.R, self.P0 = np.diag(q), r, np.diag(p0)
+        self.mean = np.zeros((0, 2))
+        self.cov = np.zeros((0, 2, 2))
+
+    def grow(self, n: int) -> None:
+        """Room for track ids below `n`."""
+        if n > len(self.mean):
+            extra = n - len(self.mean) + 64
+            self.mean = np.concatenate([self.mean, np.zeros((extra, 2))])
+            self.cov = np.concatenate([self.cov, np.zeros((extra, 2, 2))])
+
+    def initiate(self, ids: np.ndarray, scores: np.ndarray) -> None:
+        self.mean[ids] = np.column_stack([scores, np.zeros(len(ids))])
+        self.cov[ids] = self.P0
+
+    def predict(self, ids: np.ndarray, steps: int = 1) -> None:
+        F = np.array([[1.0, 1.0], [0.0, 1.0]])
+        for _ in range(steps):
+            self.mean[ids] = self.mean[ids] @ F.T
+            self.cov[ids] = F @ self.cov[ids] @ F.T + self.Q
+
+    def update(self, ids: np.ndarray, z: np.ndarray) -> None:
+        P = self.cov[ids]
+        S = P[:, 0, 0] + self.R
+        K = P[:, :, 0] / S[:, None]  # (n, 2)
+        self.mean[ids] += K * (z - self.mean[ids, 0])[:, None]
+        self.cov[ids] = P - K[:, :, None] * K[:, None, :] * S[:, None, None]
+
+
+class TCMByteTrack(ByteTrack):
+    """ByteTrack whose first round adds Hybrid-SORT's track-confidence term to its cost."""
+
+    def __init__(self, config: Any, weight: float = TCM_WEIGHT) -> None:
+        super().__init__(config)
+        self._weight = weight
+        self._scores = ScoreKalman()
+
+    def reset(self) -> None:
+        super().reset()
+        self._scores = ScoreKalman()
+
+    def update(self, detections, *, frame_gap=1, camera_motion=None):  # type: ignore[no-untyped-def]
+        s = self._store
+        first_new = self._next_id
+        # The reference predicts the pool: confirmed tracked and lost tracks.
+        self._scores.predict(s.id[s.activated], int(frame_gap))
+        before = dict(zip(s.id.tolist(), s.score.tolist(), strict=True))
+        out = super().update(detections, frame_gap=frame_gap, camera_motion=camera_motion)
+        if len(detections):
+            s = self._store
+            self._scores.grow(self._next_id)
+            born = s.id >= first_new
+            self._scores.initiate(s.id[born], s.score[born])
+            matched = (s.det_index >= 0) & ~born
+            ids = s.id[matched]
+            # Updated with the score the track held before this match (the reference's order).
+            self._scores.update(ids, np.array([before[i] for i in ids.tolist()]))
+        return out
+
+    def _round(self, rel, rows, cols, dets, *, fuse, max_cost, mahalanobis=True):  # type: ignore[no-untyped-def]
+        first = fuse and mahalanobis  # the unconfirmed round fuses too, but has no gate
+        if not first or self._weight == 0 or len(rows) == 0 or len(cols) == 0:
+            return super()._round(rel, rows, cols, dets, fuse=fuse, max_cost=max_cost,
+                                  mahalanobis=mahalanobis)
+        from utrack_core.matching import _Pairs, _round_cost, _solve_augment
+
+        if self.config.class_aware or self.config.uncertainty.mahalanobis_gate is not None:
+            raise NotImplementedError("tcm: the presets measured have neither option")
+        if isinstance(rel, _Pairs):
+            dense = np.zeros((len(self._store), len(dets)))
+            dense[rel.rows, rel.cols] = rel.iou
+            rel = dense
+        fused = dets.scores[cols] if self.config.fuse_score else None
+        cost = _round_cost(rel, rows, cols, fused)
+        pred = np.clip(self._scores.mean[self._store.id[rows], 0],
+                       self.config.high_score_threshold, 1.0)
+        cost += self._weight * np.abs(pred[:, None] - dets.scores[cols][None, :])
+        return _solve_augment(cost, max_cost, self._solver)
+
+
+class TCMOCSORT(OCSORT):
+    """OC-SORT with Hybrid-SORT's tracklet confidence modelling in its first and BYTE rounds.
+
+    Hybrid-SORT (an OC-SORT) keeps the score in its box filter's state (``[.., c, ..,
+    dc]``: initial variances 10 and 1e4, process 1 and 1e-4, measurement 10,
+    ``hybrid_sort.py``); the first round subtracts ``w1 * |clip(predicted c, det
+    threshold, 1) - detection score|`` from its IoU + direction score (the IoU gate and the
+    one-to-one shortcut unchanged), the BYTE round subtracts ``w2 * |clip(2 c_t - c_{t-1},
+    0.1, det threshold) - score|`` from the IoU (``c_{t-1}`` only when the track was also
+    matched the frame before, else ``c_t``) and gates on the result; ``w1 = w2 = 1``
+    (``yolox_x_ablation_hybrid_sort.py``; OC-SORT's MOT17 presets run without BYTE, so
+    there only the first round's term acts). One deviation: the score is not replayed by
+    OC-SORT's re-update (ORU) after a gap, only predicted through it.
+    """
+
+    def __init__(self, config: Any, weights: tuple[float, float] = (1.0, 1.0)) -> None:
+        super().__init__(config)
+        self._weights = weights
+        self._scores = ScoreKalman(q=(1.0, 1e-4), r=10.0, p0=(10.0, 1e4))
+        self._conf = np.zeros(0)  # by id: last matched score, and the one before (NaN: none)
+        self._pre = np.zeros(0)
+        self._first = self._byte = np.zeros(0)  # this frame's predicted score per store row
+        k, first = self._k, self._k.first_round_cost
+
+        def first_round_cost(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia):  # type: ignore[no-untyped-def]
+            cost, iou = first(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia)
+            if len(self._first) != len(trk_boxes):
+                raise RuntimeError("tcm: a track was dropped before the first round")
+            dif = np.abs(det_scores[:, None] - self._first[None, :])
+            return cost - self._weights[0] * dif, iou
+
+        self._k = dataclasses.replace(k, first_round_cost=first_round_cost)
+
+    def update(self, detections, *, frame_gap=1, camera_motion=None):  # type: ignore[no-untyped-def]
+        cfg, s = self.config, self._store
+        first_new = self._next_id
+        self._scores.predict(s.id, int(frame_gap))  # every track is predicted
+        self._first = np.clip(self._scores.mean[s.id, 0], cfg.det_threshold, 1.0)
+        conf, pre = self._conf[s.id], self._pre[s.id]
+        self._byte = np.clip(np.where(np.isnan(pre), conf, 2.0 * conf - pre),
+                             cfg.low_score_threshold, cfg.det_threshold)
+        out = super().update(detections, frame_gap=frame_gap, camera_motion=camera_motion)
+        s = self._store
+        n = self._next_id + 64
+        if n > len(self._conf):
+            self._scores.grow(n)
+            self._conf = np.concatenate([self._conf, np.zeros(n - len(self._conf))])
+            self._pre = np.concatenate([self._pre, np.full(n - len(self._pre), np.nan)])
+        hit = s.det_index >= 0
+        born = s.id >= first_new
+        score = detections.scores[np.where(hit, s.det_index, 0)] if len(detections) else None
+        if score is not None:
+            self._scores.initiate(s.id[born], score[born])
+            self._conf[s.id[born]] = score[born]
+            self._pre[s.id[born]] = np.nan
+            again = hit & ~born
+            self._scores.update(s.id[again], score[again])
+            self._pre[s.id[again]] = self._conf[s.id[again]]
+            self._conf[s.id[again]] = score[again]
+        self._pre[s.id[~hit]] = np.nan
+        return out
+
+    def _iou_rematch(self, left_boxes, trk_boxes, s, dets, det_idx, trk_rows):  # type: ignore[no-untyped-def]
+        byte_round = len(det_idx) and dets.scores[det_idx].max() < self.config.det_threshold
+        if not byte_round or self._weights[1] == 0:
+            return super()._iou_rematch(left_boxes, trk_boxes, s, dets, det_idx, trk_rows)
+        if self.config.class_aware or self.config.uncertainty.mahalanobis_gate is not None:
+            raise NotImplementedError("tcm: the presets measured have neither option")
+        from utrack_core.matching import _solve_full as solve_full
+
+        thr = self.config.iou_threshold
+        iou_m = self._k.iou_dense(left_boxes, trk_boxes, 0.0)
+        if iou_m.size == 0 or not iou_m.max() > thr:
+            return np.zeros((0, 2), dtype=np.int64), False
+        iou_m = iou_m - self._weights[1] * np.abs(
+            dets.scores[det_idx][:, None] - self._byte[trk_rows][None, :])
+        pairs = solve_full(-iou_m, self._solver)
+        return pairs[iou_m[pairs[:, 0], pairs[:, 1]] >= thr], True
+
+
 class HMIoUOCSORT(OCSORT):
     """OC-SORT whose IoU rounds (first, BYTE, OCR) use ``IoU x HIoU``."""
 
@@ -242,6 +429,8 @@ def maker(setting: str) -> tuple[Callable[[Any], Any], contextlib.AbstractContex
             return HMIoUByteTrack(cfg, rank_only=setting == "hmiou-rank")
         if setting in EDGE_SIGMAS and bytetrack:
             return HMIoUByteTrack(cfg, rank_only=False, edge_sigmas=EDGE_SIGMAS[setting])
+        if setting == "tcm":
+            return TCMByteTrack(cfg) if bytetrack else TCMOCSORT(cfg)
         if setting == "hmiou":
             return HMIoUOCSORT(cfg)
         raise ValueError(f"setting {setting!r} is ByteTrack only")
@@ -254,37 +443,61 @@ def continuation_hiou(ds: dict[str, Any], min_score: float = 0.6) -> dict[str, f
     Each ground-truth target (``ignore`` rows and, in MOT17, classes other than pedestrian
     left out) takes the high-score detection (``score > min_score``, ByteTrack's first
     round) of best IoU >= 0.5 with it; over the targets matched in two consecutive frames,
-    the HIoU and IoU of their two detections. HMIoU assumes HIoU near 1 for them.
+    the HIoU and IoU of their two detections (HMIoU assumes HIoU near 1 for them), and the
+    absolute change of their scores (TCM assumes it small). *Confusers*: another target's
+    detection in frame f + 1 that overlaps the person's frame-f detection at IoU > 0.3 (a
+    candidate an IoU round could hand the person's track); ``*_right`` is the share of
+    such (continuation, confuser) pairs in which the cue prefers the continuation
+    (continuation's HIoU larger, its score change smaller; ties count half).
     """
     from utrack_core.boxes import box_iou
     from utrack_core.io import read_detections, read_mot_ground_truth
 
-    hious, ious = [], []
+    hious, ious, dscore = [], [], []
+    hiou_right: list[float] = []
+    score_right: list[float] = []
     for seq in ds["names"]:
         frames = dict(read_detections(ds["plain"] / f"{seq}.txt"))
-        matched: dict[tuple[int, int], np.ndarray] = {}
+        matched: dict[tuple[int, int], tuple[np.ndarray, float]] = {}
         for f, ann in read_mot_ground_truth(ds["gt"] / seq / "gt" / "gt.txt"):
             det = frames.get(f)
             keep = ~ann.ignore & ((ann.labels == 1) | (ann.labels == -1))
             if det is None or not keep.any():
                 continue
-            boxes = det.boxes[det.scores > min_score]
+            high = det.scores > min_score
+            boxes, scores = det.boxes[high], det.scores[high]
             if len(boxes) == 0:
                 continue
             overlap = box_iou(ann.boxes[keep], boxes)
             best = overlap.argmax(1)
             for pid, j, o in zip(ann.ids[keep], best, overlap.max(1), strict=True):
                 if o >= 0.5:
-                    matched[(int(pid), f)] = boxes[j]
-        for (pid, f), box in matched.items():
+                    matched[(int(pid), f)] = (boxes[j], float(scores[j]))
+        by_frame: dict[int, list[tuple[int, np.ndarray, float]]] = {}
+        for (pid, f), (box, score) in matched.items():
+            by_frame.setdefault(f, []).append((pid, box, score))
+        for (pid, f), (box, score) in matched.items():
             nxt = matched.get((pid, f + 1))
-            if nxt is not None:
-                hious.append(height_iou(box[None], nxt[None])[0, 0])
-                ious.append(box_iou(box[None], nxt[None])[0, 0])
-    h, i = np.array(hious), np.array(ious)
+            if nxt is None:
+                continue
+            h_true = height_iou(box[None], nxt[0][None])[0, 0]
+            hious.append(h_true)
+            ious.append(box_iou(box[None], nxt[0][None])[0, 0])
+            dscore.append(abs(nxt[1] - score))
+            for q, qbox, qscore in by_frame.get(f + 1, []):
+                if q != pid and box_iou(box[None], qbox[None])[0, 0] > 0.3:
+                    h_q = height_iou(box[None], qbox[None])[0, 0]
+                    hiou_right.append(0.5 if h_q == h_true else float(h_true > h_q))
+                    d_q = abs(qscore - score)
+                    score_right.append(0.5 if d_q == dscore[-1] else float(dscore[-1] < d_q))
+    h, i, d = np.array(hious), np.array(ious), np.array(dscore)
     return {"pairs": float(len(h)), "hiou_median": float(np.median(h)),
             "hiou_p10": float(np.percentile(h, 10)), "iou_median": float(np.median(i)),
-            "hmiou_below_0.2": float(np.mean(h * i < 0.2)), "iou_below_0.2": float(np.mean(i < 0.2))}
+            "hmiou_below_0.2": float(np.mean(h * i < 0.2)), "iou_below_0.2": float(np.mean(i < 0.2)),
+            "score_change_median": float(np.median(d)), "score_change_p90": float(np.percentile(d, 90)),
+            "confusers": float(len(score_right)),
+            "hiou_right": float(np.mean(hiou_right)) if hiou_right else float("nan"),
+            "score_right": float(np.mean(score_right)) if score_right else float("nan")}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -301,11 +514,11 @@ def main(argv: list[str] | None = None) -> int:
         cache = args.cache or Path(tmp_s)
         for name in sets:
             ds = occ.DATA_SETS[name](args, cache)
-            if name in ("mot17", "pets09"):
+            if name in ("mot17", "mot15", "pets09"):
                 cont = continuation_hiou(ds)
                 records.append({"set": name, "continuation": cont})
                 print(f"  {name}: consecutive detections of one person: " + ", ".join(
-                    f"{k} {v:.0f}" if k == "pairs" else f"{k} {v:.3f}"
+                    f"{k} {v:.0f}" if k in ("pairs", "confusers") else f"{k} {v:.3f}"
                     for k, v in cont.items()), flush=True)
             for label, cfg, cov in occ._trackers():
                 if args.trackers != "all" and label not in args.trackers.split(","):

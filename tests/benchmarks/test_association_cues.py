@@ -150,8 +150,8 @@ def test_continuation_hiou_measures_one_persons_consecutive_detections(tmp_path:
     person = [[100.0, 100.0, 140.0, 200.0], [100.0, 102.0, 140.0, 202.0],
               [100.0, 102.0, 140.0, 202.0]]
     other = np.array([[500.0, 110.0, 540.0, 210.0], [800.0, 130.0, 840.0, 230.0]])
-    frames = [(f, Detections(boxes=np.vstack([[b], other]), scores=np.array([0.9, 0.9, 0.9])))
-              for f, b in zip((1, 2, 3), person, strict=True)]
+    frames = [(f, Detections(boxes=np.vstack([[b], other]), scores=np.array([s, 0.9, 0.9])))
+              for f, b, s in zip((1, 2, 3), person, (0.9, 0.8, 0.75), strict=True)]
     (tmp_path / "dets").mkdir()
     write_detections(tmp_path / "dets" / "SEQ.txt", frames)
     out = cues.continuation_hiou({"names": ["SEQ"], "plain": tmp_path / "dets",
@@ -159,3 +159,129 @@ def test_continuation_hiou_measures_one_persons_consecutive_detections(tmp_path:
     # frames 1 -> 2 and 2 -> 3 of the pedestrian only (the others' boxes overlap theirs)
     assert out["pairs"] == 2
     assert out["hiou_median"] == pytest.approx((98 / 102 + 1.0) / 2)  # 2 px down, then level
+    assert out["score_change_median"] == pytest.approx((0.1 + 0.05) / 2)
+    assert out["confusers"] == 0  # nobody else stands near the pedestrian
+
+
+def test_the_score_kalman_is_hybrid_sorts_slow_smoother() -> None:
+    cues = _bench()
+    kf = cues.ScoreKalman()
+    kf.grow(3)
+    ids = np.array([1, 2])
+    kf.initiate(ids, np.array([0.9, 0.8]))
+    for _ in range(200):
+        kf.predict(ids)
+        kf.update(ids, np.array([0.9, 0.3]))
+    assert kf.mean[1, 0] == pytest.approx(0.9)  # a constant score stays put
+    assert kf.mean[2, 0] == pytest.approx(0.3, abs=1e-3)  # and a changed one is followed
+    # Steady-state gain of the score: q / r = 0.01 gives K = 0.095 (scalar Riccati), and
+    # one step from the steady state moves the estimate by that share of the innovation.
+    before = kf.mean[2, 0]
+    kf.predict(ids[1:])
+    kf.update(ids[1:], np.array([before + 1.0]))
+    assert kf.mean[2, 0] - before == pytest.approx(0.095, abs=0.003)
+
+
+def test_tcm_prefers_the_detection_whose_score_continues_the_tracks() -> None:
+    """A track of score 0.72, then two candidates: B (2 px left, IoU 0.692 with ByteTrack's
+    +1 px boxes, score 0.97) and A (1 px right, IoU 0.833, score 0.72). The fused cost
+    prefers B (1 - 0.692 * 0.97 = 0.328 < 1 - 0.833 * 0.72 = 0.400); the confidence term
+    adds 0.6 * 0.25 to B's and keeps A."""
+    cues = _bench()
+    cfg = baseline("bytetrack")
+    still = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.72]))
+    a, b = [101.0, 100.0, 111.0, 120.0], [98.0, 100.0, 108.0, 120.0]
+    pair = Detections(boxes=np.array([b, a]), scores=np.array([0.97, 0.72]))
+
+    def kept(tracker) -> np.ndarray:  # type: ignore[no-untyped-def]
+        for d in (still, still, still, pair):
+            out = tracker.update(d)
+        return out.boxes[out.ids == 1][0]
+
+    assert kept(ByteTrack(cfg))[0] < 100.0
+    assert kept(cues.TCMByteTrack(cfg))[0] > 100.0
+
+
+def test_tcm_on_ocsort_prefers_the_detection_whose_score_continues_the_tracks() -> None:
+    """OC-SORT (no pixel offset): B 1 px left (IoU 0.818, score 0.97), A 2 px right (IoU
+    0.667, score 0.72) after a track of score 0.72: IoU takes B; the confidence term (weight
+    1) lowers B's to 0.818 - 0.25 = 0.568 and keeps A."""
+    cues = _bench()
+    cfg = baseline("ocsort")
+    still = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.72]))
+    a, b = [102.0, 100.0, 112.0, 120.0], [99.0, 100.0, 109.0, 120.0]
+    pair = Detections(boxes=np.array([b, a]), scores=np.array([0.97, 0.72]))
+
+    def kept(tracker) -> np.ndarray:  # type: ignore[no-untyped-def]
+        for d in (still, still, still, pair):
+            out = tracker.update(d)
+        return out.boxes[out.ids == 1][0]
+
+    assert kept(OCSORT(cfg))[0] == 99.0
+    assert kept(cues.TCMOCSORT(cfg))[0] == 102.0
+
+
+def test_tcm_on_ocsorts_byte_round_prefers_the_continued_low_score() -> None:
+    """The BYTE round: a track last matched with 0.5 after 0.5 (predicted 0.5), then two
+    low-score candidates, B (IoU 0.818, score 0.15) and A (IoU 0.667, score 0.5): IoU
+    takes B; with the term, B's 0.818 - 0.35 falls below A's 0.667. (The MOT17 presets
+    run without BYTE: ``use_byte=True`` here.)"""
+    import dataclasses
+
+    cues = _bench()
+    cfg = dataclasses.replace(baseline("ocsort"), use_byte=True)
+    high = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.9]))
+    low = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.5]))
+    a, b = [102.0, 100.0, 112.0, 120.0], [99.0, 100.0, 109.0, 120.0]
+    pair = Detections(boxes=np.array([b, a]), scores=np.array([0.15, 0.5]))
+
+    def last_box(tracker) -> np.ndarray:  # type: ignore[no-untyped-def]
+        for d in (high, high, high, low, low, pair):
+            tracker.update(d)
+        return tracker._store.last_obs[0, :4]
+
+    assert last_box(OCSORT(cfg))[0] == 99.0
+    assert last_box(cues.TCMOCSORT(cfg))[0] == 102.0
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_tcm_with_one_score_for_everybody_changes_nothing(kind: str) -> None:
+    cues = _bench()
+    for cfg in (baseline(kind), uncertaintytrack(kind, variant="calibrated")):
+        plain = ByteTrack(cfg) if kind == "bytetrack" else OCSORT(cfg)
+        cue = cues.maker("tcm")[0](cfg)
+        for d in _walkers():
+            d = Detections(boxes=d.boxes, scores=np.full(len(d), 0.85), covariances=d.covariances)
+            x, y = plain.update(d), cue.update(d)
+            np.testing.assert_array_equal(x.ids, y.ids)
+            np.testing.assert_array_equal(x.boxes, y.boxes)
+
+
+def test_continuation_hiou_scores_the_cues_on_a_confuser(tmp_path: Path) -> None:
+    """Two pedestrians side by side; in frame 2 the second one's detection overlaps the
+    first one's frame-1 box (IoU 0.6), is level with it (HIoU 1 against the continuation's
+    90 / 110) and has a closer score (0.88 against the continuation's 0.7, from 0.9)."""
+    from utrack_core.io import write_detections
+
+    cues = _bench()
+    seq = tmp_path / "gt" / "SEQ" / "gt"
+    seq.mkdir(parents=True)
+    p1 = [[100, 100, 40, 100], [100, 110, 40, 100]]   # person 1 (x, y, w, h), frames 1-2
+    p2 = [[300, 100, 40, 100], [110, 100, 40, 100]]   # person 2 walks next to person 1
+    rows = [f"{f},{pid},{x},{y},{w},{h},1,1,1.0" for pid, track in ((1, p1), (2, p2))
+            for f, (x, y, w, h) in zip((1, 2), track, strict=True)]
+    (seq / "gt.txt").write_text("\n".join(rows) + "\n")
+
+    def xyxy(b: list[int]) -> list[float]:
+        return [b[0], b[1], b[0] + b[2], b[1] + b[3]]
+
+    frames = [(1, Detections(boxes=np.array([xyxy(p1[0]), xyxy(p2[0])], dtype=float),
+                             scores=np.array([0.9, 0.9]))),
+              (2, Detections(boxes=np.array([xyxy(p1[1]), xyxy(p2[1])], dtype=float),
+                             scores=np.array([0.7, 0.88])))]
+    (tmp_path / "dets").mkdir()
+    write_detections(tmp_path / "dets" / "SEQ.txt", frames)
+    out = cues.continuation_hiou({"names": ["SEQ"], "plain": tmp_path / "dets",
+                                  "gt": tmp_path / "gt"})
+    assert out["pairs"] == 2 and out["confusers"] == 1
+    assert out["hiou_right"] == 0.0 and out["score_right"] == 0.0
