@@ -276,8 +276,9 @@ def begin(script: str, argv: list[str] | None, args: argparse.Namespace,
     """Print the environment and the exact command; return the environment and the start."""
     env = environment()
     print_environment(env)
-    print(f"# command: python benchmarks/{script} " + " ".join(argv or sys.argv[1:])
-          + f"; no randomness; data {args.data}{extra}")
+    # print_environment printed the process's command line; a call from Python names its own
+    called = "" if argv is None else f"; called with {' '.join(argv)}"
+    print(f"# run: benchmarks/{script}{called}; no randomness; data {args.data}{extra}")
     return env, time.perf_counter()
 
 
