@@ -182,43 +182,35 @@ def test_the_score_kalman_is_hybrid_sorts_slow_smoother() -> None:
     assert kf.mean[2, 0] - before == pytest.approx(0.095, abs=0.003)
 
 
+def _kept_after_pair(tracker, a: list[float], b: list[float]) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Track id 1's box after three frames of one box of score 0.72, then B (score 0.97) and
+    A (score 0.72)."""
+    still = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.72]))
+    pair = Detections(boxes=np.array([b, a]), scores=np.array([0.97, 0.72]))
+    for d in (still, still, still, pair):
+        out = tracker.update(d)
+    return out.boxes[out.ids == 1][0]
+
+
 def test_tcm_prefers_the_detection_whose_score_continues_the_tracks() -> None:
-    """A track of score 0.72, then two candidates: B (2 px left, IoU 0.692 with ByteTrack's
-    +1 px boxes, score 0.97) and A (1 px right, IoU 0.833, score 0.72). The fused cost
-    prefers B (1 - 0.692 * 0.97 = 0.328 < 1 - 0.833 * 0.72 = 0.400); the confidence term
-    adds 0.6 * 0.25 to B's and keeps A."""
+    """ByteTrack: B 2 px left (IoU 0.692 with ByteTrack's +1 px boxes), A 1 px right (IoU
+    0.833). The fused cost prefers B (1 - 0.692 * 0.97 = 0.328 < 1 - 0.833 * 0.72 = 0.400);
+    the confidence term adds 0.6 * 0.25 to B's and keeps A."""
     cues = _bench()
     cfg = baseline("bytetrack")
-    still = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.72]))
     a, b = [101.0, 100.0, 111.0, 120.0], [98.0, 100.0, 108.0, 120.0]
-    pair = Detections(boxes=np.array([b, a]), scores=np.array([0.97, 0.72]))
-
-    def kept(tracker) -> np.ndarray:  # type: ignore[no-untyped-def]
-        for d in (still, still, still, pair):
-            out = tracker.update(d)
-        return out.boxes[out.ids == 1][0]
-
-    assert kept(ByteTrack(cfg))[0] < 100.0
-    assert kept(cues.TCMByteTrack(cfg))[0] > 100.0
+    assert _kept_after_pair(ByteTrack(cfg), a, b)[0] < 100.0
+    assert _kept_after_pair(cues.TCMByteTrack(cfg), a, b)[0] > 100.0
 
 
 def test_tcm_on_ocsort_prefers_the_detection_whose_score_continues_the_tracks() -> None:
-    """OC-SORT (no pixel offset): B 1 px left (IoU 0.818, score 0.97), A 2 px right (IoU
-    0.667, score 0.72) after a track of score 0.72: IoU takes B; the confidence term (weight
-    1) lowers B's to 0.818 - 0.25 = 0.568 and keeps A."""
+    """OC-SORT (no pixel offset): B 1 px left (IoU 0.818), A 2 px right (IoU 0.667): IoU
+    takes B; the confidence term (weight 1) lowers B's to 0.818 - 0.25 = 0.568 and keeps A."""
     cues = _bench()
     cfg = baseline("ocsort")
-    still = Detections(boxes=np.array([[100.0, 100.0, 110.0, 120.0]]), scores=np.array([0.72]))
     a, b = [102.0, 100.0, 112.0, 120.0], [99.0, 100.0, 109.0, 120.0]
-    pair = Detections(boxes=np.array([b, a]), scores=np.array([0.97, 0.72]))
-
-    def kept(tracker) -> np.ndarray:  # type: ignore[no-untyped-def]
-        for d in (still, still, still, pair):
-            out = tracker.update(d)
-        return out.boxes[out.ids == 1][0]
-
-    assert kept(OCSORT(cfg))[0] == 99.0
-    assert kept(cues.TCMOCSORT(cfg))[0] == 102.0
+    assert _kept_after_pair(OCSORT(cfg), a, b)[0] == 99.0
+    assert _kept_after_pair(cues.TCMOCSORT(cfg), a, b)[0] == 102.0
 
 
 def test_tcm_on_ocsorts_byte_round_prefers_the_continued_low_score() -> None:
