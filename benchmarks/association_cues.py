@@ -2,7 +2,7 @@
 
   python benchmarks/association_cues.py [--data ../shared/data] [--cache DIR]
       [--sets mot17,mot17-nocmc,mot15,mot15-indomain,pets09] [--pets-detections FILE]
-      [--settings off,dcm-val,dcm-test,hmiou,hmiou-rank,hmiou-cov1,hmiou-cov1.96,tcm]
+      [--settings off,dcm-val,dcm-test,hmiou,hmiou-rank,hmiou-cov1,hmiou-cov1.96,tcm,hmiou+tcm]
       (each of mot17, mot15 and pets09 also prints how well each cue tells one person's
       next detection from another's: continuation_hiou)
       [--trackers LABEL,...]
@@ -50,6 +50,11 @@ trackers answer that case without appearance, each from a cue that is not motion
     score|`` to its fused cost under the same gate. The low-score round is unchanged (the
     command leaves ``--TCM_byte_step`` off). OC-SORT: Hybrid-SORT's own confidence cue
     (:class:`TCMOCSORT`: the score in its box filter, first and BYTE rounds, weights 1).
+``hmiou+tcm``  both of Hybrid-SORT's weak cues, as Hybrid-SORT runs them together: ByteTrack
+    with ``hmiou`` in every round and ``tcm``'s term in the first
+    (:class:`HybridCuesByteTrack`); OC-SORT with ``hmiou``'s IoU rounds and ``tcm``'s
+    terms (:class:`HybridCuesOCSORT`; Hybrid-SORT's robust four-corner direction term is
+    not included).
 
 Nothing is tuned: each cue runs with its published values; the trackers are the presets of
 benchmarks/occlusion.py. Sets: those of benchmarks/occlusion.py (``mot17`` with BoT-SORT's
@@ -93,7 +98,7 @@ DCM_LEVELS = {"dcm-val": (1, 8), "dcm-test": (3, 3)}
 EDGE_SIGMAS = {"hmiou-cov1": 1.0, "hmiou-cov1.96": 1.96}
 #: Hybrid-SORT's first-step TCM weight for ByteTrack on MOT17 val (its README command).
 TCM_WEIGHT = 0.6
-SETTINGS = ["off", *DCM_LEVELS, "hmiou", "hmiou-rank", *EDGE_SIGMAS, "tcm"]
+SETTINGS = ["off", *DCM_LEVELS, "hmiou", "hmiou-rank", *EDGE_SIGMAS, "tcm", "hmiou+tcm"]
 BYTETRACK_ONLY = {*DCM_LEVELS, "hmiou-rank", *EDGE_SIGMAS}
 COVARIANCE_ONLY = set(EDGE_SIGMAS)
 
@@ -297,11 +302,28 @@ class TCMByteTrack(ByteTrack):
             dense[rel.rows, rel.cols] = rel.iou
             rel = dense
         fused = dets.scores[cols] if self.config.fuse_score else None
-        cost = _round_cost(rel, rows, cols, fused)
+        cost = _round_cost(self._first_round_overlap(rel, dets), rows, cols, fused)
         pred = np.clip(self._scores.mean[self._store.id[rows], 0],
                        self.config.high_score_threshold, 1.0)
         cost += self._weight * np.abs(pred[:, None] - dets.scores[cols][None, :])
         return _solve_augment(cost, max_cost, self._solver)
+
+    def _first_round_overlap(self, iou: np.ndarray, dets: Any) -> np.ndarray:
+        """The first round's (T_all, D_all) overlap before the score terms: the IoU."""
+        return iou
+
+
+class HybridCuesByteTrack(TCMByteTrack, HMIoUByteTrack):
+    """ByteTrack with both of Hybrid-SORT's weak cues: ``IoU x HIoU`` in every round and
+    the confidence term in the first (``hmiou+tcm``)."""
+
+    def __init__(self, config: Any) -> None:
+        ByteTrack.__init__(self, config)  # (each parent's __init__ takes its own arguments)
+        self._rank_only, self._edge_sigmas = False, 0.0
+        self._weight, self._scores = TCM_WEIGHT, ScoreKalman()
+
+    def _first_round_overlap(self, iou: np.ndarray, dets: Any) -> np.ndarray:
+        return iou * height_iou(mean_to_xyxy(self._store.mean), dets.boxes)
 
 
 class TCMOCSORT(OCSORT):
@@ -389,17 +411,30 @@ class HMIoUOCSORT(OCSORT):
 
     def __init__(self, config: Any) -> None:
         super().__init__(config)
-        k = self._k
-        dense, first = k.iou_dense, k.first_round_cost
+        self._k = _with_height_iou(self._k)
 
-        def iou_dense(a, b, offset):  # type: ignore[no-untyped-def]
-            return dense(a, b, offset) * height_iou(a, b)
 
-        def first_round_cost(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia):  # type: ignore[no-untyped-def]
-            cost, iou = first(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia)
-            return cost, iou * height_iou(det_boxes, trk_boxes)
+class HybridCuesOCSORT(TCMOCSORT):
+    """OC-SORT with both of Hybrid-SORT's weak cues (``hmiou+tcm``): ``IoU x HIoU`` in its
+    IoU rounds (:class:`HMIoUOCSORT`) and the confidence terms (:class:`TCMOCSORT`)."""
 
-        self._k = dataclasses.replace(k, iou_dense=iou_dense, first_round_cost=first_round_cost)
+    def __init__(self, config: Any) -> None:
+        super().__init__(config)
+        self._k = _with_height_iou(self._k)
+
+
+def _with_height_iou(k: Any) -> Any:
+    """OC-SORT kernels `k` whose dense IoU and first-round IoU carry the height factor."""
+    dense, first = k.iou_dense, k.first_round_cost
+
+    def iou_dense(a, b, offset):  # type: ignore[no-untyped-def]
+        return dense(a, b, offset) * height_iou(a, b)
+
+    def first_round_cost(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia):  # type: ignore[no-untyped-def]
+        cost, iou = first(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia)
+        return cost, iou * height_iou(det_boxes, trk_boxes)
+
+    return dataclasses.replace(k, iou_dense=iou_dense, first_round_cost=first_round_cost)
 
 
 @contextlib.contextmanager
@@ -431,10 +466,13 @@ def maker(setting: str) -> tuple[Callable[[Any], Any], contextlib.AbstractContex
             return HMIoUByteTrack(cfg, rank_only=False, edge_sigmas=EDGE_SIGMAS[setting])
         if setting == "tcm":
             return TCMByteTrack(cfg) if bytetrack else TCMOCSORT(cfg)
+        if setting == "hmiou+tcm":
+            return HybridCuesByteTrack(cfg) if bytetrack else HybridCuesOCSORT(cfg)
         if setting == "hmiou":
             return HMIoUOCSORT(cfg)
         raise ValueError(f"setting {setting!r} is ByteTrack only")
-    return make, (_hmiou_pairs() if setting == "hmiou" else contextlib.nullcontext())
+    return make, (_hmiou_pairs() if setting in ("hmiou", "hmiou+tcm")
+                  else contextlib.nullcontext())
 
 
 def continuation_hiou(ds: dict[str, Any], min_score: float = 0.6) -> dict[str, float]:

@@ -79,9 +79,11 @@ def test_hmiou_keeps_the_candidate_on_the_same_rows() -> None:
     assert plain[1] > 100.5  # IoU alone follows B down
     for rank_only in (False, True):
         assert _kept_box(cues.HMIoUByteTrack(cfg, rank_only=rank_only))[1] < 100.01
-    make, context = cues.maker("hmiou")
-    with context:
-        assert _kept_box(make(baseline("ocsort")))[1] < 100.01
+    for setting in ("hmiou", "hmiou+tcm"):  # (one score for all: the combination as hmiou)
+        make, context = cues.maker(setting)
+        with context:
+            assert _kept_box(make(baseline("ocsort")))[1] < 100.01
+    assert _kept_box(cues.HybridCuesByteTrack(cfg))[1] < 100.01
     assert _kept_box(OCSORT(baseline("ocsort")))[1] > 100.5
 
 
@@ -201,6 +203,8 @@ def test_tcm_prefers_the_detection_whose_score_continues_the_tracks() -> None:
     a, b = [101.0, 100.0, 111.0, 120.0], [98.0, 100.0, 108.0, 120.0]
     assert _kept_after_pair(ByteTrack(cfg), a, b)[0] < 100.0
     assert _kept_after_pair(cues.TCMByteTrack(cfg), a, b)[0] > 100.0
+    # (all on the same rows: the height factor is 1 and the combination decides as TCM)
+    assert _kept_after_pair(cues.HybridCuesByteTrack(cfg), a, b)[0] > 100.0
 
 
 def test_tcm_on_ocsort_prefers_the_detection_whose_score_continues_the_tracks() -> None:
@@ -211,6 +215,7 @@ def test_tcm_on_ocsort_prefers_the_detection_whose_score_continues_the_tracks() 
     a, b = [102.0, 100.0, 112.0, 120.0], [99.0, 100.0, 109.0, 120.0]
     assert _kept_after_pair(OCSORT(cfg), a, b)[0] == 99.0
     assert _kept_after_pair(cues.TCMOCSORT(cfg), a, b)[0] == 102.0
+    assert _kept_after_pair(cues.HybridCuesOCSORT(cfg), a, b)[0] == 102.0  # (same rows)
 
 
 def test_tcm_on_ocsorts_byte_round_prefers_the_continued_low_score() -> None:
@@ -236,17 +241,22 @@ def test_tcm_on_ocsorts_byte_round_prefers_the_continued_low_score() -> None:
     assert last_box(cues.TCMOCSORT(cfg))[0] == 102.0
 
 
+@pytest.mark.parametrize("setting", ["tcm", "hmiou+tcm"])
 @pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
-def test_tcm_with_one_score_for_everybody_changes_nothing(kind: str) -> None:
+def test_tcm_with_one_score_for_everybody_changes_nothing(kind: str, setting: str) -> None:
+    # (_walkers stand on one row: the height factor cannot tell them apart either)
     cues = _bench()
     for cfg in (baseline(kind), uncertaintytrack(kind, variant="calibrated")):
         plain = ByteTrack(cfg) if kind == "bytetrack" else OCSORT(cfg)
-        cue = cues.maker("tcm")[0](cfg)
-        for d in _walkers():
-            d = Detections(boxes=d.boxes, scores=np.full(len(d), 0.85), covariances=d.covariances)
-            x, y = plain.update(d), cue.update(d)
-            np.testing.assert_array_equal(x.ids, y.ids)
-            np.testing.assert_array_equal(x.boxes, y.boxes)
+        make, context = cues.maker(setting)
+        with context:
+            cue = make(cfg)
+            for d in _walkers():
+                d = Detections(boxes=d.boxes, scores=np.full(len(d), 0.85),
+                               covariances=d.covariances)
+                x, y = plain.update(d), cue.update(d)
+                np.testing.assert_array_equal(x.ids, y.ids)
+                np.testing.assert_array_equal(x.boxes, y.boxes)
 
 
 def test_continuation_hiou_scores_the_cues_on_a_confuser(tmp_path: Path) -> None:
