@@ -50,11 +50,11 @@ trackers answer that case without appearance, each from a cue that is not motion
     score|`` to its fused cost under the same gate. The low-score round is unchanged (the
     command leaves ``--TCM_byte_step`` off). OC-SORT: Hybrid-SORT's own confidence cue
     (:class:`TCMOCSORT`: the score in its box filter, first and BYTE rounds, weights 1).
-``hmiou+tcm``  both of Hybrid-SORT's weak cues, as Hybrid-SORT runs them together: ByteTrack
-    with ``hmiou`` in every round and ``tcm``'s term in the first
-    (:class:`HybridCuesByteTrack`); OC-SORT with ``hmiou``'s IoU rounds and ``tcm``'s
-    terms (:class:`HybridCuesOCSORT`; Hybrid-SORT's robust four-corner direction term is
-    not included).
+``hmiou+tcm``  both of Hybrid-SORT's weak cues at once. OC-SORT: ``hmiou``'s IoU rounds and
+    ``tcm``'s terms (:class:`HybridCuesOCSORT`), Hybrid-SORT's own pair (its robust
+    four-corner direction term not included). ByteTrack: ``hmiou`` in every round and
+    ``tcm``'s term in the first (:class:`HybridCuesByteTrack`), our combination (the
+    repository publishes TCM alone for ByteTrack).
 
 Nothing is tuned: each cue runs with its published values; the trackers are the presets of
 benchmarks/occlusion.py. Sets: those of benchmarks/occlusion.py (``mot17`` with BoT-SORT's
