@@ -181,7 +181,7 @@ class DepthCascadeByteTrack(ByteTrack):
 class HMIoUByteTrack(ByteTrack):
     """ByteTrack whose rounds use Hybrid-SORT's ``IoU x HIoU`` (``rank``: only to choose)."""
 
-    def __init__(self, config: Any, rank_only: bool, edge_sigmas: float = 0.0) -> None:
+    def __init__(self, config: Any, rank_only: bool = False, edge_sigmas: float = 0.0) -> None:
         super().__init__(config)
         self._rank_only = rank_only
         self._edge_sigmas = edge_sigmas  # > 0: height_iou_within the detections' covariance
@@ -275,17 +275,17 @@ class TCMByteTrack(ByteTrack):
         first_new = self._next_id
         # The reference predicts the pool: confirmed tracked and lost tracks.
         self._scores.predict(s.id[s.activated], int(frame_gap))
-        before = dict(zip(s.id.tolist(), s.score.tolist(), strict=True))
+        before = np.zeros(first_new)  # by id: the score each track held before this frame
+        before[s.id] = s.score
         out = super().update(detections, frame_gap=frame_gap, camera_motion=camera_motion)
         if len(detections):
             s = self._store
             self._scores.grow(self._next_id)
             born = s.id >= first_new
             self._scores.initiate(s.id[born], s.score[born])
-            matched = (s.det_index >= 0) & ~born
-            ids = s.id[matched]
+            ids = s.id[(s.det_index >= 0) & ~born]
             # Updated with the score the track held before this match (the reference's order).
-            self._scores.update(ids, np.array([before[i] for i in ids.tolist()]))
+            self._scores.update(ids, before[ids])
         return out
 
     def _round(self, rel, rows, cols, dets, *, fuse, max_cost, mahalanobis=True):  # type: ignore[no-untyped-def]
@@ -316,11 +316,6 @@ class TCMByteTrack(ByteTrack):
 class HybridCuesByteTrack(TCMByteTrack, HMIoUByteTrack):
     """ByteTrack with both of Hybrid-SORT's weak cues: ``IoU x HIoU`` in every round and
     the confidence term in the first (``hmiou+tcm``)."""
-
-    def __init__(self, config: Any) -> None:
-        ByteTrack.__init__(self, config)  # (each parent's __init__ takes its own arguments)
-        self._rank_only, self._edge_sigmas = False, 0.0
-        self._weight, self._scores = TCM_WEIGHT, ScoreKalman()
 
     def _first_round_overlap(self, iou: np.ndarray, dets: Any) -> np.ndarray:
         return iou * height_iou(mean_to_xyxy(self._store.mean), dets.boxes)
