@@ -168,16 +168,19 @@ def _significance(recs: list[dict[str, Any]], part: str) -> list[dict[str, Any]]
     return out
 
 
-def _track_and_score(job: tuple[str, str, Any, Path, Path, list[str], float, str]) -> dict[str, Any]:
+def _track_and_score(job: tuple[Any, ...]) -> dict[str, Any]:
+    """Track and score one row: ``(group, label, cfg, dets, gt, names, min_area, bench[,
+    make])``; `make(cfg)` builds each sequence's tracker (default ``build_tracker``)."""
     from utrack_core.eval import evaluate_mot_challenge
     from utrack_core.io.runner import build_tracker, track_file
 
-    group, label, cfg, dets, gt, names, min_area, bench = job
+    group, label, cfg, dets, gt, names, min_area, bench, *more = job
+    make = more[0] if more else build_tracker
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         for seq in names:
             n = read_seqinfo(gt / seq / "seqinfo.ini").seq_length
-            track_file(build_tracker(cfg), dets / f"{seq}.txt", out / f"{seq}.txt",
+            track_file(make(cfg), dets / f"{seq}.txt", out / f"{seq}.txt",
                        first_frame=1, last_frame=n, min_box_area=min_area)
         ev = evaluate_mot_challenge(gt, out, sequences=names, benchmark=bench)  # type: ignore[arg-type]
     c = ev.combined

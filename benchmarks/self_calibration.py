@@ -33,6 +33,13 @@ model: the scaled model's covariances are the model's times ``c``).
 updated in a frame (posterior xyxy box and covariance) against the ground-truth box they match
 (IoU >= 0.5, Hungarian; MOT17 pedestrians, MOT15 non-ignored rows), chi2(4), for the
 covariances as given, both online scales and the unlabelled scale.
+``--part scale``: a covariance model of the wrong scale, isolated from one of the wrong shape:
+every covariance of a set times k in ``SCALES`` (powers of two, so the products are exact),
+tracked by the calibrated ByteTrack with the R as given, with ``"online_measurement"``
+(equivariant once its average has forgotten its start at 1, so its rows move little with k)
+and with ``"guarded"`` (that estimate used only to shrink R), and by the calibrated OC-SORT
+(whose birth gate compares relative spreads, so its rows must not move at all), beside both
+baselines (which ignore covariances).
 Parts combine with commas (``--part unlabelled,nees``). Nothing is random (no seed is used).
 """
 
@@ -72,7 +79,7 @@ from utrack_core.io import (
 )
 from utrack_core.io.runner import build_tracker
 from utrack_core.matching import linear_sum_assignment_numpy
-from utrack_core.presets import uncertaintytrack
+from utrack_core.presets import baseline, uncertaintytrack
 
 COLUMNS = ["HOTA", "IDF1", "MOTA", "FP", "FN", "IDs"]
 
@@ -149,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", type=Path, default=SHARED / "data")
     p.add_argument("--output", type=Path, default=Path("benchmarks/results/self_calibration"))
     p.add_argument("--part", default="all",
-                   help="comma list of nis, track, unlabelled, nees (all: every part)")
+                   help="comma list of nis, track, unlabelled, nees, scale (all: every part)")
     p.add_argument("--sets", default="mot17,mot15,mot15-indomain")
     p.add_argument("--workers", type=int, default=1, help="rows scored in parallel")
     p.add_argument("--pets-detections", type=Path, default=None,
@@ -197,6 +204,10 @@ def main(argv: list[str] | None = None) -> int:
                 res[f"{name} track"] = recs
                 print(table(["row", *COLUMNS], [[r["label"], *[r[k] for k in COLUMNS]]
                                                 for r in recs]))
+            if "scale" in parts:
+                print(f"\n{name}: the covariances times k")
+                res[f"{name} scale"] = _scale_part(dets, gt, names, min_area, bench,
+                                                   Path(tmp_s) / f"{name}_k", args.workers)
             if parts & {"unlabelled", "nees"}:
                 seqs = _load(dets, gt, names)
                 fits = _unlabelled_fits(seqs)
@@ -233,7 +244,34 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-PARTS = ("nis", "track", "unlabelled", "nees")
+PARTS = ("nis", "track", "unlabelled", "nees", "scale")
+
+#: Factors on every covariance in ``--part scale`` (powers of two: exact in floating point).
+SCALES = (1 / 16, 1 / 4, 1.0, 4.0, 16.0)
+
+
+def _scale_part(dets: Path, gt: Path, names: list[str], min_area: float, bench: str,
+                tmp: Path, workers: int) -> list[dict[str, Any]]:
+    """Both baselines once, then per k the calibrated rows on the covariances times k."""
+    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    rows: list[tuple[str, Any, Any]] = [("ByteTrack baseline", baseline("bytetrack"), None),
+                                        ("OC-SORT baseline", baseline("ocsort"), None)]
+    for k in SCALES:
+        rows += [("calibrated ByteTrack, R as given", cal, k),
+                 ("calibrated ByteTrack, online_measurement",
+                  _with(cal, SelfCalibrationConfig(statistic="measurement")), k),
+                 ("calibrated ByteTrack, guarded", dataclasses.replace(
+                     cal, uncertainty=dataclasses.replace(cal.uncertainty,
+                                                          covariance_scale="guarded")), k),
+                 ("calibrated OC-SORT", uncertaintytrack("ocsort", variant="calibrated"), k)]
+    folders = {k: dets if k == 1.0 else _scaled_copy(dets, names, k, tmp / f"{k:g}")
+               for k in SCALES}
+    jobs = [("-" if k is None else f"{k:g}", label, cfg, dets if k is None else folders[k],
+             gt, names, min_area, bench) for label, cfg, k in rows]
+    recs = _run(jobs, workers)
+    print(table(["k", "row", *COLUMNS], [[r["group"], r["label"], *[r[c] for c in COLUMNS]]
+                                         for r in recs]))
+    return recs
 
 
 def _load(dets: Path, gt: Path, names: list[str]) -> list[list[tuple[int, Any]]]:

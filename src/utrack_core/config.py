@@ -159,7 +159,7 @@ class UncertaintyConfig:
         persists from frame to frame (MOT17: lag-1 correlation 0.87, only 13 % of the error
         variance is new in each frame; docs/results_mot17.md), while the filter treats R as
         white noise: a value below 1 keeps only that share.
-    covariance_scale : {"fixed", "online", "online_measurement"}
+    covariance_scale : {"fixed", "online", "online_measurement", "guarded"}
         ``"fixed"``: the detector's R as given (times `measurement_noise_scale`).
         ``"online"``: the tracker calibrates R's scale itself, without labels, from its
         own innovations (:class:`utrack_core.consistency.OnlineNoiseScale`): the NIS of
@@ -169,8 +169,12 @@ class UncertaintyConfig:
         and the Mahalanobis gate. ``"online_measurement"``: the same with the prior left
         out of the statistic (``z^T (c R)^-1 z``), exactly scale-equivariant. For a
         covariance model fitted on another detector, or an over- or under-confident
-        probabilistic detector (docs/calibration.md). ByteTrack with
-        ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
+        probabilistic detector (docs/calibration.md). ``"guarded"``: the measurement
+        statistic's estimate used only to *shrink* R, by ``min(1, c / 0.25)``
+        (``SelfCalibrationConfig.guard``): R as given wherever the innovations are
+        consistent with a calibrated R, a smaller one where they say it is several times
+        too large (an under-confident model, which costs the fixed filter most). ByteTrack
+        with ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
     refind_gate : float or None
         Occlusion (docs/occlusion.md): a last association stage between the tracks left
         unmatched and the high-score detections left over, by the squared Mahalanobis
@@ -204,15 +208,15 @@ class UncertaintyConfig:
     birth_max_uncertainty: float | None = None
     birth_occlusion_exempt: float | None = None
     measurement_noise_scale: float = 1.0
-    covariance_scale: Literal["fixed", "online", "online_measurement"] = "fixed"
+    covariance_scale: Literal["fixed", "online", "online_measurement", "guarded"] = "fixed"
     refind_gate: float | None = None
     birth_suppression_gate: float | None = None
 
     def __post_init__(self) -> None:
-        if self.covariance_scale not in ("fixed", "online", "online_measurement"):
+        if self.covariance_scale not in ("fixed", "online", "online_measurement", "guarded"):
             raise UtrackError(
-                "covariance_scale must be 'fixed', 'online' or 'online_measurement', "
-                f"got {self.covariance_scale!r}"
+                "covariance_scale must be 'fixed', 'online', 'online_measurement' or "
+                f"'guarded', got {self.covariance_scale!r}"
             )
         if self.measurement_noise not in ("fixed", "jacobian", "released", "scaled", "nsa"):
             raise UtrackError(

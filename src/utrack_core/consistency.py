@@ -30,6 +30,7 @@ from .errors import UtrackError
 
 __all__ = [
     "CHI2_4DOF_MEDIAN",
+    "GUARD",
     "OnlineNoiseScale",
     "SelfCalibrationConfig",
     "nees",
@@ -40,6 +41,11 @@ __all__ = [
 #: Median of chi-square with 4 degrees of freedom, the solution ``x`` of
 #: ``exp(-x/2) (1 + x/2) = 1/2`` (scipy.stats.chi2.ppf(0.5, 4) = 3.356694).
 CHI2_4DOF_MEDIAN = 3.3566939800333224
+
+#: ``covariance_scale="guarded"``'s :attr:`SelfCalibrationConfig.guard`: the reading a
+#: calibrated R may give, ``2 (1 - rho)`` for MOT17's box-error persistence rho = 0.87
+#: (0.26; the in-domain estimate there is 0.257), rounded to 1/4. Chosen on MOT17 only.
+GUARD = 0.25
 
 
 def nis(z: FloatArray, S: FloatArray) -> FloatArray:
@@ -194,6 +200,16 @@ class SelfCalibrationConfig:
         ``c`` is exactly equivariant (R times k gives c over k) even where the prior
         alone already explains the innovations (ByteTrack's process noise: then no
         ``c > 0`` reaches `target` and ``"innovation"`` sits at the lower bound).
+    guard : float or None
+        None: the estimate ``c`` is the factor applied. A value ``b`` in (0, 1]: the factor
+        applied is ``min(1, c / b)``, so R is never enlarged and is shrunk only when the
+        estimate lies below ``b``, the reading a *calibrated* R may give. The measurement
+        statistic reads a calibrated R low, because a box error persists from frame to
+        frame and the prediction carries most of it (``~2 (1 - rho)`` for lag-1
+        correlation ``rho``; MOT17: rho = 0.87, 0.26), and it reads any R high where the
+        motion model errs (fast motion), so only a reading far below 1 is evidence, and it
+        is evidence of an under-confident R, the direction that costs (docs/calibration.md,
+        "A covariance model of the wrong scale"). ``covariance_scale="guarded"`` uses 1/4.
     """
 
     min_score: float = 0.6
@@ -202,8 +218,11 @@ class SelfCalibrationConfig:
     bounds: tuple[float, float] = (1e-3, 1e3)
     target: float = CHI2_4DOF_MEDIAN
     statistic: Literal["innovation", "measurement"] = "innovation"
+    guard: float | None = None
 
     def __post_init__(self) -> None:
+        if self.guard is not None and not (0.0 < self.guard <= 1.0):
+            raise UtrackError(f"guard must lie in (0, 1] or be None, got {self.guard!r}")
         lo, hi = self.bounds
         if not (0.0 < lo <= 1.0 <= hi < math.inf):
             raise UtrackError(f"bounds must satisfy 0 < low <= 1 <= high, got {self.bounds!r}")
@@ -248,9 +267,16 @@ class OnlineNoiseScale:
         self.matches = 0  # confident matches seen
 
     @property
-    def scale(self) -> float:
-        """The current factor for R (1 before any match)."""
+    def estimate(self) -> float:
+        """The current estimate ``c`` (1 before any match), before the `guard`."""
         return math.exp(self._log_scale)
+
+    @property
+    def scale(self) -> float:
+        """The current factor for R: :attr:`estimate`, or ``min(1, c / guard)``."""
+        c = math.exp(self._log_scale)
+        guard = self.config.guard
+        return c if guard is None else min(1.0, c / guard)
 
     def observe(self, z: FloatArray, prior: FloatArray, R: FloatArray) -> float:
         """Fold one frame's confident matches in; return the new scale.

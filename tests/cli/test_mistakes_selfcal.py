@@ -21,7 +21,7 @@ def test_unknown_covariance_scale_is_one_line(
     line = one_error_line(err, "track")
     assert code == 2
     assert line.endswith("uncertainty.covariance_scale must be one of "
-                         "['fixed', 'online', 'online_measurement'], got 'auto'")
+                         "['fixed', 'online', 'online_measurement', 'guarded'], got 'auto'")
     assert not out.exists()
 
 
@@ -40,14 +40,15 @@ def test_ocsort_with_online_scale_is_one_line(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("mode", ["online_measurement", "guarded"])
 def test_online_scale_runs_and_changes_the_tracks(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], cov_file: Path  # noqa: F811
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], cov_file: Path, mode: str  # noqa: F811
 ) -> None:
     fixed, online = tmp_path / "fixed.txt", tmp_path / "online.txt"
     common = ["track", *UT, "--detections", cov_file, "--quiet"]
     assert run(capsys, *common, "--output", fixed)[0] == 0
     code, _, err = run(capsys, *common, "--output", online,
-                       "--set", "uncertainty.covariance_scale=online_measurement")
+                       "--set", f"uncertainty.covariance_scale={mode}")
     assert code == 0, err
     a, b = fixed.read_text().splitlines(), online.read_text().splitlines()
     assert len(a) > 100 and a != b

@@ -84,6 +84,27 @@ def test_measurement_statistic_is_scale_equivariant() -> None:
     assert math.isclose(math.log(a.scale) - math.log(b.scale), w * math.log(10.0), rel_tol=1e-9)
 
 
+@pytest.mark.parametrize("stated", [0.1, 3.0])
+def test_the_guard_only_ever_shrinks_r(stated: float) -> None:
+    """Innovations `1 / stated` times R's std: the estimate follows them either way; with
+    the guard (1/4) the applied factor is 1 for an R too small and estimate / (1/4) for one
+    too large, never above 1."""
+    rng = np.random.default_rng(4)
+    free = OnlineNoiseScale(SelfCalibrationConfig(statistic="measurement"))
+    guarded = OnlineNoiseScale(SelfCalibrationConfig(statistic="measurement", guard=0.25))
+    eye = np.tile(np.eye(4), (300, 1, 1))
+    for _ in range(40):
+        z = rng.normal(size=(300, 4)) / stated
+        assert guarded.observe(z, 0 * eye, eye) == guarded.scale <= 1.0
+        free.observe(z, 0 * eye, eye)
+    assert guarded.estimate == free.estimate == free.scale  # the estimate is unguarded
+    if stated > 1.0:  # R 9 times too large: estimate ~1/9, applied 4/9
+        assert 0.09 < free.estimate < 0.13
+        assert guarded.scale == pytest.approx(free.estimate / 0.25, rel=1e-12)
+    else:  # R 100 times too small: estimate ~100, applied 1 (R as given)
+        assert free.estimate > 50.0 and guarded.scale == 1.0
+
+
 def test_an_empty_frame_changes_nothing() -> None:
     est = OnlineNoiseScale()
     assert est.observe(np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 4, 4))) == 1.0
@@ -98,6 +119,8 @@ def test_an_empty_frame_changes_nothing() -> None:
         ({"target": math.inf}, "target must be a finite positive number, got inf"),
         ({"min_iou": 1.5}, "min_iou must lie in [0, 1], got 1.5"),
         ({"statistic": "nees"}, "statistic must be 'innovation' or 'measurement', got 'nees'"),
+        ({"guard": 0.0}, "guard must lie in (0, 1] or be None, got 0.0"),
+        ({"guard": 2.0}, "guard must lie in (0, 1] or be None, got 2.0"),
     ],
 )
 def test_config_errors(kwargs: dict[str, object], message: str) -> None:

@@ -1,4 +1,4 @@
-"""ByteTrack with covariance_scale="online"/"online_measurement" (issue #29 part 2)."""
+"""ByteTrack with covariance_scale="online"/"online_measurement"/"guarded" (issue #29 part 2)."""
 
 from __future__ import annotations
 
@@ -87,7 +87,38 @@ def test_reset_forgets_the_scale(frames: Any) -> None:
     assert tracker.covariance_scale == 1.0
 
 
-@pytest.mark.parametrize("mode", ["online", "online_measurement"])
+def test_guard_leaves_an_over_confident_model_as_given(frames: Any) -> None:
+    """R a 16th of the model's: the estimate rises above 1, so the guard applies R as
+    given and the tracker is the fixed one, bit for bit."""
+    tracker, out = _run("guarded", frames, k=1 / 16)
+    assert tracker._selfcal is not None and tracker._selfcal.estimate > 1.0
+    assert tracker.covariance_scale == 1.0
+    assert out == _run("fixed", frames, k=1 / 16)[1]
+
+
+def test_guard_shrinks_an_under_confident_model(frames: Any) -> None:
+    """R 16 times the model's: the guard shrinks it (on the sample the estimate reads 0.018,
+    so R ends about 1.1 times the model's), and the boxes move back towards those of the
+    model as given (measured: 1.12 px from them against 2.04 px unguarded)."""
+    tracker, out = _run("guarded", frames, k=16.0)
+    est = tracker._selfcal.estimate  # type: ignore[union-attr]
+    assert tracker.covariance_scale == pytest.approx(est / 0.25) and 0.1 < 16 * est / 0.25 < 10
+    given = _run("fixed", frames)[1]
+    fixed16 = _run("fixed", frames, k=16.0)[1]
+    assert _box_gap_any(out, given) < 0.7 * _box_gap_any(fixed16, given)
+
+
+def _box_gap_any(a: list[Any], b: list[Any]) -> float:
+    """Mean |box difference| (px) over the ids two runs output in the same frame."""
+    gaps = []
+    for (ia, ba), (ib, bb) in zip(a, b, strict=True):
+        where = {i: k for k, i in enumerate(ib)}
+        gaps += [np.abs(np.subtract(ba[k], bb[where[i]])).mean()
+                 for k, i in enumerate(ia) if i in where]
+    return float(np.mean(gaps))
+
+
+@pytest.mark.parametrize("mode", ["online", "online_measurement", "guarded"])
 def test_ocsort_refuses_online_scale(mode: str) -> None:
     cfg = OCSORTConfig(uncertainty=UncertaintyConfig(measurement_noise="jacobian",
                                                      covariance_scale=mode))  # type: ignore[arg-type]
@@ -103,5 +134,6 @@ def test_unknown_mode_is_refused() -> None:
     with pytest.raises(UtrackError) as err:
         UncertaintyConfig(covariance_scale="auto")  # type: ignore[arg-type]
     assert str(err.value) == (
-        "covariance_scale must be 'fixed', 'online' or 'online_measurement', got 'auto'"
+        "covariance_scale must be 'fixed', 'online', 'online_measurement' or 'guarded', "
+        "got 'auto'"
     )

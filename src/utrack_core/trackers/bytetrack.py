@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from .._typing import BoolArray, FloatArray, IntArray
 from ..config import ByteTrackConfig
-from ..consistency import OnlineNoiseScale, SelfCalibrationConfig
+from ..consistency import GUARD, OnlineNoiseScale, SelfCalibrationConfig
 from ..detections import Detections
 from ..kalman import Gaussian, XYAHMotionModel, mahalanobis_sq, project, update_rows_blocks
 from ..matching import _assign_augment as assign_augment
@@ -148,7 +148,8 @@ class ByteTrack:
         mode = self.config.uncertainty.covariance_scale
         self._selfcal = None if mode == "fixed" else OnlineNoiseScale(
             SelfCalibrationConfig(
-                statistic="measurement" if mode == "online_measurement" else "innovation"
+                statistic="innovation" if mode == "online" else "measurement",
+                guard=GUARD if mode == "guarded" else None,
             )
         )
 
