@@ -39,7 +39,8 @@ tracked by the calibrated ByteTrack with the R as given, with ``"online_measurem
 (equivariant once its average has forgotten its start at 1, so its rows move little with k)
 and with ``"guarded"`` (that estimate used only to shrink R), and by the calibrated OC-SORT
 (whose birth gate compares relative spreads, so its rows must not move at all), beside both
-baselines (which ignore covariances).
+baselines (which ignore covariances); then the NEES of each calibrated ByteTrack row (as
+``--part nees``: is the posterior consistent again?).
 Parts combine with commas (``--part unlabelled,nees``). Nothing is random (no seed is used).
 """
 
@@ -271,6 +272,12 @@ def _scale_part(dets: Path, gt: Path, names: list[str], min_area: float, bench: 
     recs = _run(jobs, workers)
     print(table(["k", "row", *COLUMNS], [[r["group"], r["label"], *[r[c] for c in COLUMNS]]
                                          for r in recs]))
+    print("  NEES of the calibrated ByteTrack's updated tracks (chi2(4): median 3.357)")
+    seqs = _load(dets, gt, names)
+    for rec, (label, cfg, k) in zip(recs, rows, strict=True):
+        if k is not None and label.startswith("calibrated ByteTrack"):
+            print(f"  k {k:g}:", end="")
+            rec["nees"] = _nees_row(label, cfg, k, seqs, gt, names)
     return recs
 
 
@@ -329,23 +336,27 @@ def _nees_part(seqs: list[Any], gt: Path, names: list[str], c: float,
             (f"unlabelled c = {c:.3g}", cal, c, seqs)]
     if reference is not None:
         rows.append(("in-domain labelled models", cal, 1.0, reference))
-    out = []
-    for label, cfg, scale, sequences in rows:
-        values = []
-        for frames, seq in zip(sequences, names, strict=True):
-            truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
-            tracker = build_tracker(cfg)
-            for f, d in frames:
-                tracks = tracker.update(d if scale == 1.0 or d.covariances is None
-                                        else d.with_covariances(d.covariances * scale))
-                values.append(_frame_nees(tracks, truth.get(f)))
-        e = np.concatenate(values)
-        row = {"row": label, "pairs": len(e), "NEES median": float(np.median(e)),
-               "NEES mean": float(e.mean()), "share NEES < 3.357": float((e < 3.357).mean())}
-        print("  " + " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
-                              for k, v in row.items()), flush=True)
-        out.append(row)
-    return out
+    return [_nees_row(label, cfg, scale, sequences, gt, names)
+            for label, cfg, scale, sequences in rows]
+
+
+def _nees_row(label: str, cfg: Any, scale: float, sequences: list[Any], gt: Path,
+              names: list[str]) -> dict[str, Any]:
+    """NEES of `cfg`'s updated tracks on `sequences` with every covariance times `scale`."""
+    values = []
+    for frames, seq in zip(sequences, names, strict=True):
+        truth = dict(read_mot_ground_truth(gt / seq / "gt" / "gt.txt"))
+        tracker = build_tracker(cfg)
+        for f, d in frames:
+            tracks = tracker.update(d if scale == 1.0 or d.covariances is None
+                                    else d.with_covariances(d.covariances * scale))
+            values.append(_frame_nees(tracks, truth.get(f)))
+    e = np.concatenate(values)
+    row = {"row": label, "pairs": len(e), "NEES median": float(np.median(e)),
+           "NEES mean": float(e.mean()), "share NEES < 3.357": float((e < 3.357).mean())}
+    print("  " + " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                          for k, v in row.items()), flush=True)
+    return row
 
 
 def _frame_nees(tracks: Any, truth: Any) -> Any:

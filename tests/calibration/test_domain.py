@@ -84,6 +84,7 @@ def test_report_counts_per_feature_and_adds_up_over_frames():
     msg = whole.message()
     assert f"{FEATURE_NAMES[0]} 15.0 % (> 1)" in msg and f"{FEATURE_NAMES[2]} 10.0 % (< 0)" in msg
     assert "utrack calibrate fit" in msg
+    assert "--unlabelled" in msg and "covariance_scale=guarded" in msg  # the label-free fixes
     assert domain_report(fr, x, threshold=0.2).flagged == ()
     assert domain_report(fr, x, threshold=0.2).message() == ""
     table = whole.to_dict()

@@ -200,7 +200,9 @@ class DomainReport:
             f"model's fit range: {', '.join(parts)} (warning above "
             f"{100 * self.threshold:g} %); their covariances "
             "are extrapolated. The model is fitted per detector and domain: utrack calibrate "
-            "fit on labelled sequences of this detector (docs/calibration.md)"
+            "fit on labelled sequences of this detector; without labels, rescale it (utrack "
+            "calibrate fit --unlabelled) or track with --set "
+            "uncertainty.covariance_scale=guarded (docs/calibration.md)"
         )
 
     def to_dict(self) -> dict[str, Any]:
