@@ -189,7 +189,12 @@ class SelfCalibrationConfig:
     memory : float
         Matches over which the log-scale forgets (``1 - exp(-n / memory)`` per frame of
         ``n`` matches): 500, about 20 MOT17 frames, long against the frame-to-frame noise
-        of a median of ~25 values, short against a sequence.
+        of a median of ~25 values, short against a sequence. Until that many matches have
+        been seen the weight is ``n / matches`` instead when larger (a running mean of the
+        frames' medians): the start value 1 gets no weight, so a model k times off is
+        corrected from its first matches on (the tracks are scale-equivariant from then,
+        not only once a slow average has forgotten its start; on PETS09, ~5 matches a
+        frame, that took ~100 frames).
     bounds : (float, float)
         Clip of the scale (1e-3, 1e3): six decades around the given covariance.
     target : float
@@ -303,7 +308,7 @@ class OnlineNoiseScale:
             c = np.clip(nis(z, R) / cfg.target, *cfg.bounds)
         else:
             c = solve_noise_scale(z, prior, R, cfg.target, cfg.bounds)
-        alpha = 1.0 - math.exp(-n / cfg.memory)
-        self._log_scale += alpha * (math.log(float(np.median(c))) - self._log_scale)
         self.matches += n
+        alpha = max(1.0 - math.exp(-n / cfg.memory), n / self.matches)  # (warm start)
+        self._log_scale += alpha * (math.log(float(np.median(c))) - self._log_scale)
         return self.scale

@@ -79,9 +79,28 @@ def test_measurement_statistic_is_scale_equivariant() -> None:
     for _ in range(5):
         a.observe(z, prior, R)
         b.observe(z, prior, 10.0 * R)
-    # same start (1) and EWMA: log c differs by the log-ratio times the weight given so far
-    w = 1 - math.exp(-40 / 500) ** 5
-    assert math.isclose(math.log(a.scale) - math.log(b.scale), w * math.log(10.0), rel_tol=1e-9)
+        # the start value 1 gets no weight (warm start): c differs by the factor from the
+        # first matches on, not only once an average has forgotten its start
+        assert math.isclose(math.log(a.scale) - math.log(b.scale), math.log(10.0),
+                            rel_tol=1e-9)
+
+
+def test_the_warm_start_is_a_running_mean_then_the_moving_average() -> None:
+    """Frame medians 2, 8, then 8 again: the log-scale is their match-weighted mean while
+    fewer than `memory` matches were seen, then moves by ``1 - exp(-n / memory)``."""
+    est = OnlineNoiseScale(SelfCalibrationConfig(statistic="measurement", memory=100.0))
+    eye = np.tile(np.eye(4), (60, 1, 1))
+
+    def frame(c: float) -> float:  # innovations whose z^T R^-1 z is c times the target
+        z = np.zeros((60, 4))
+        z[:, 0] = math.sqrt(c * CHI2_4DOF_MEDIAN)
+        return est.observe(z, 0 * eye, eye)
+
+    assert math.isclose(frame(2.0), 2.0, rel_tol=1e-12)  # 60 of 60 matches: weight 1
+    assert math.isclose(frame(8.0), 4.0, rel_tol=1e-12)  # weight 1/2: geometric mean
+    # 180 matches > memory: weight max(1 - exp(-0.6), 60 / 180) = 0.4512
+    w = 1 - math.exp(-0.6)
+    assert math.isclose(frame(8.0), math.exp(math.log(4.0) + w * math.log(2.0)), rel_tol=1e-12)
 
 
 @pytest.mark.parametrize("stated", [0.1, 3.0])

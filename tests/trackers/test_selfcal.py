@@ -51,10 +51,11 @@ def test_measurement_statistic_undoes_a_misscaled_model(frames: Any) -> None:
     a, out_a = _run("online_measurement", frames)
     b, out_b = _run("online_measurement", frames, k=10.0)
     assert a.covariance_scale < 1.0  # MOT17 errors persist: innovations are smaller than R
-    assert 6.0 < a.covariance_scale / b.covariance_scale < 14.0
+    assert 9.0 < a.covariance_scale / b.covariance_scale < 11.0  # (measured: 9.95)
     fixed_a, fixed_b = _run("fixed", frames)[1], _run("fixed", frames, k=10.0)[1]
-    # online the two models give closer boxes than fixed (measured: 0.62 px against 1.67)
-    assert _box_gap(out_a, out_b) < 0.5 * _box_gap(fixed_a, fixed_b)
+    # online the two models give nearly the same boxes, fixed not (measured: 0.017 px
+    # against 1.67; the estimate's warm start corrects the scale from the first matches)
+    assert _box_gap(out_a, out_b) < 0.1 * _box_gap(fixed_a, fixed_b)
 
 
 def _box_gap(a: list[Any], b: list[Any]) -> float:
@@ -97,15 +98,15 @@ def test_guard_leaves_an_over_confident_model_as_given(frames: Any) -> None:
 
 
 def test_guard_shrinks_an_under_confident_model(frames: Any) -> None:
-    """R 16 times the model's: the guard shrinks it (on the sample the estimate reads 0.018,
-    so R ends about 1.1 times the model's), and the boxes move back towards those of the
-    model as given (measured: 1.12 px from them against 2.04 px unguarded)."""
+    """R 16 times the model's: the guard shrinks it (on the sample the estimate reads 0.012,
+    so R ends about 0.77 times the model's), and the boxes move back to those of the model
+    as given (measured: 0.14 px from them against 2.04 px unguarded)."""
     tracker, out = _run("guarded", frames, k=16.0)
     est = tracker._selfcal.estimate  # type: ignore[union-attr]
     assert tracker.covariance_scale == pytest.approx(est / 0.25) and 0.1 < 16 * est / 0.25 < 10
     given = _run("fixed", frames)[1]
     fixed16 = _run("fixed", frames, k=16.0)[1]
-    assert _box_gap_any(out, given) < 0.7 * _box_gap_any(fixed16, given)
+    assert _box_gap_any(out, given) < 0.2 * _box_gap_any(fixed16, given)
 
 
 def _box_gap_any(a: list[Any], b: list[Any]) -> float:
