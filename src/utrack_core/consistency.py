@@ -44,7 +44,7 @@ CHI2_4DOF_MEDIAN = 3.3566939800333224
 
 #: ``covariance_scale="guarded"``'s :attr:`SelfCalibrationConfig.guard`: the reading a
 #: calibrated R may give, ``2 (1 - rho)`` for MOT17's box-error persistence rho = 0.87
-#: (0.26; the in-domain estimate there is 0.257), rounded to 1/4. Chosen on MOT17 only.
+#: (0.26; the in-domain estimate there is 0.255), rounded to 1/4. Chosen on MOT17 only.
 GUARD = 0.25
 
 
