@@ -124,6 +124,9 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
     return rows
 
 
+_GATE = _birth_gate.sure_births  # the library's gate, which the subclass below wraps
+
+
 class PersistentBirthsOCSORT(OCSORT):
     """OC-SORT whose birth gate lets an uncertain detection through once it persists.
 
@@ -160,9 +163,6 @@ class PersistentBirthsOCSORT(OCSORT):
         sure[doubt[release]] = True
         self._held, self._runs = held[~release], runs[~release]
         return sure
-
-
-_GATE = _birth_gate.sure_births
 
 
 def _made_rows(tr: str) -> list[tuple[str, Any, Any]]:

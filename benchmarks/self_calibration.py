@@ -36,7 +36,7 @@ covariances as given, both online scales and the unlabelled scale.
 ``--part scale``: a covariance model of the wrong scale, isolated from one of the wrong shape:
 every covariance of a set times k in ``SCALES`` (powers of two, so the products are exact),
 tracked by the calibrated ByteTrack with the R as given, with ``"online_measurement"``
-(equivariant once its average has forgotten its start at 1, so its rows move little with k)
+(scale-equivariant from its first confident matches, so its rows barely move with k)
 and with ``"guarded"`` (that estimate used only to shrink R), and by the calibrated OC-SORT
 (whose birth gate compares relative spreads, so its rows must not move at all), beside both
 baselines (which ignore covariances); then the NEES of each calibrated ByteTrack row (as
@@ -261,9 +261,7 @@ def _scale_part(dets: Path, gt: Path, names: list[str], min_area: float, bench: 
         rows += [("calibrated ByteTrack, R as given", cal, k),
                  ("calibrated ByteTrack, online_measurement",
                   _with(cal, SelfCalibrationConfig(statistic="measurement")), k),
-                 ("calibrated ByteTrack, guarded", dataclasses.replace(
-                     cal, uncertainty=dataclasses.replace(cal.uncertainty,
-                                                          covariance_scale="guarded")), k),
+                 ("calibrated ByteTrack, guarded", _mode(cal, "guarded"), k),
                  ("calibrated OC-SORT", uncertaintytrack("ocsort", variant="calibrated"), k)]
     folders = {k: dets if k == 1.0 else _scaled_copy(dets, names, k, tmp / f"{k:g}")
                for k in SCALES}
@@ -376,9 +374,13 @@ def _frame_nees(tracks: Any, truth: Any) -> Any:
 
 def _with(cfg: Any, sc: SelfCalibrationConfig) -> Any:
     """`cfg` whose online estimator uses `sc` (the statistic is not an UncertaintyConfig field)."""
+    return _mode(cfg, "online" if sc.statistic == "innovation" else "online_measurement")
+
+
+def _mode(cfg: Any, mode: str) -> Any:
+    """`cfg` with ``uncertainty.covariance_scale = mode``."""
     return dataclasses.replace(cfg, uncertainty=dataclasses.replace(
-        cfg.uncertainty, covariance_scale="online" if sc.statistic == "innovation"
-        else "online_measurement"))
+        cfg.uncertainty, covariance_scale=mode))
 
 
 if __name__ == "__main__":

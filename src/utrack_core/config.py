@@ -167,9 +167,9 @@ class UncertaintyConfig:
         ``H P H^T + c R`` is driven to its chi-square median by one causal, smoothed
         factor ``c`` on R, applied to the Kalman updates, the births' initial covariance
         and the Mahalanobis gate. ``"online_measurement"``: the same with the prior left
-        out of the statistic (``z^T (c R)^-1 z``), whose estimate is exactly
-        scale-equivariant once it has forgotten its start at 1 (~500 matches; the tracks
-        of those first frames, and what follows from them, still differ). For a
+        out of the statistic (``z^T (c R)^-1 z``): its estimate is scale-equivariant from
+        the first confident matches on (a warm start; only the tracks born before them see
+        R unscaled). For a
         covariance model fitted on another detector, or an over- or under-confident
         probabilistic detector (docs/calibration.md). ``"guarded"``: the measurement
         statistic's estimate used only to *shrink* R, by ``min(1, c / 0.25)``

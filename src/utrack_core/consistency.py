@@ -279,9 +279,8 @@ class OnlineNoiseScale:
     @property
     def scale(self) -> float:
         """The current factor for R: :attr:`estimate`, or ``min(1, c / guard)``."""
-        c = math.exp(self._log_scale)
         guard = self.config.guard
-        return c if guard is None else min(1.0, c / guard)
+        return self.estimate if guard is None else min(1.0, self.estimate / guard)
 
     def observe(self, z: FloatArray, prior: FloatArray, R: FloatArray) -> float:
         """Fold one frame's confident matches in; return the new scale.
