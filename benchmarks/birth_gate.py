@@ -51,7 +51,15 @@ import numpy as np
 from _bench import SHARED, environment, print_environment, table
 
 from utrack_core.boxes import box_iou
+from utrack_core.calibration import (
+    apply_model,
+    collect_matches,
+    find_sequences,
+    fit_model,
+    split_frames,
+)
 from utrack_core.config import OCSORTConfig, UncertaintyConfig
+from utrack_core.eval import slice_mot_file, write_half_split_gt
 from utrack_core.io import read_seqinfo
 from utrack_core.matching import linear_sum_assignment_numpy
 from utrack_core.presets import baseline, uncertaintytrack
@@ -92,9 +100,43 @@ def _pets09(folder: Path, detections: Path) -> tuple[Path, Path, list[str]]:
     return dets, folder / "gt", [pp.SEQ]
 
 
+def _in_sequence(folder: Path, detections: Path, train: Path) -> tuple[Path, Path, list[str]]:
+    """Second halves, each sequence's covariance model fitted on its *own* first half.
+
+    The protocol of issue #29's held-out crowded sequence ("covariances fitted on its own
+    first half"): in domain and in scene, the most favourable case for the covariance
+    model, and the one where the calibrated presets lost there.
+    """
+    sources = find_sequences(detections, train)
+    names = [s.name for s in sources]
+    gt = folder / "gt_second_half"
+    write_half_split_gt(train, gt, split="second_half", sequences=names)
+    dets = folder / "dets"
+    dets.mkdir()
+    for s in sources:
+        fit = collect_matches(s, split_frames(s.gt_dir, "first_half"))
+        model = fit_model(fit.features, fit.errors, fit.boxes)
+        info = read_seqinfo(s.gt_dir / "seqinfo.ini")
+        raw = folder / f"{s.name}.raw.txt"
+        slice_mot_file(s.detections, raw, num_frames=info.seq_length, split="second_half")
+        apply_model(model, raw, dets / f"{s.name}.txt",
+                    (float(info.im_width), float(info.im_height)), min_score=0.1)
+    return dets, gt, names
+
+
 def _datasets(args: argparse.Namespace) -> dict[str, tuple[Path, Path, list[str], float, str]]:
     """name -> (detections, gt, sequences, min box area, benchmark)."""
     c, data = args.cache, args.data
+    if args.in_sequence:
+        m17, m15 = data / "MOT17", data / "MOT15"
+        return {
+            "MOT17 half-val, in-sequence covariances": (*_cached(c, "mot17_inseq", lambda f: (
+                _in_sequence(f, m17 / "detections" / "yolox_x_ablation", m17 / "train"))),
+                100.0, "MOT17"),
+            "MOT15 second halves, in-sequence covariances": (*_cached(c, "mot15_inseq", lambda f: (
+                _in_sequence(f, m15 / "detections" / "sort_frcnn", m15 / "train"))),
+                0.0, "MOT15"),
+        }
     out = {
         "MOT17 half-val, LOO covariances": (*_cached(c, "mot17", lambda f: cv._mot17_data(data, f)),
                                             100.0, "MOT17"),
@@ -121,6 +163,13 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
     for e in EXEMPT:
         unc = dataclasses.replace(cal.uncertainty, birth_occlusion_exempt=e)
         rows.append((f"calibrated + occlusion exempt {e}", dataclasses.replace(cal, uncertainty=unc)))
+    if tr == "bytetrack":  # the preset's two parts apart, and its scale guard
+        rows += [
+            ("calibrated without the birth gate", dataclasses.replace(
+                cal, uncertainty=dataclasses.replace(cal.uncertainty, birth_max_uncertainty=None))),
+            ("calibrated + guarded scale", dataclasses.replace(
+                cal, uncertainty=dataclasses.replace(cal.uncertainty, covariance_scale="guarded"))),
+        ]
     return rows
 
 
@@ -389,6 +438,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pets09-detections", type=Path, default=None)
     p.add_argument("--part", choices=["all", "anatomy", "protocol"], default="all")
     p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
+    p.add_argument("--in-sequence", action="store_true",
+                   help="instead of the four sets: MOT17 and MOT15 second halves, each "
+                        "sequence's covariances fitted on its own first half")
     args = p.parse_args(argv)
     for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):
         if not need.is_dir():

@@ -201,6 +201,15 @@ class HeteroscedasticModel(CovarianceModel):
         Central range of each feature over the fit data, for the domain check of
         :func:`~.apply.apply_model` (:mod:`.domain`); None for a model file written before
         fit ranges were stored (no check). Never used by the covariances.
+    bias_range, log_std_range : ndarray of float64, shape (2, 4), or None
+        Lowest (row 0) and highest (row 1) bias and log standard deviation per coordinate
+        that the regressions give on the fit data. Predictions are clipped to them: the
+        log-linear regressions are not extrapolated beyond what the model saw. Without
+        the clip, a box unlike any fitted one (say at an image border that no fitted box
+        touched) can get standard deviations at both ends of :data:`LOG_STD_RANGE` at
+        once, i.e. a nearly singular covariance that makes a Kalman update jump by
+        hundreds of pixels (docs/calibration.md, "Extrapolation"). None (a model file
+        written before they were stored): no clip, the earlier predictions.
     """
 
     feature_names: tuple[str, ...]
@@ -210,6 +219,8 @@ class HeteroscedasticModel(CovarianceModel):
     beta: FloatArray
     correlation: FloatArray
     fit_range: FitRange | None = None
+    bias_range: FloatArray | None = None
+    log_std_range: FloatArray | None = None
     kind: ClassVar[str] = "heteroscedastic"
 
     def design(self, features: FloatArray) -> FloatArray:
@@ -221,7 +232,12 @@ class HeteroscedasticModel(CovarianceModel):
         """Bias (N, 4) and standard deviations (N, 4) in box-size units."""
         X = self.design(features)
         mu = X @ self.alpha
-        std = np.exp(np.clip(X @ self.beta, *LOG_STD_RANGE))
+        log_std = X @ self.beta
+        if self.bias_range is not None:
+            mu = np.clip(mu, self.bias_range[0], self.bias_range[1])
+        if self.log_std_range is not None:
+            log_std = np.clip(log_std, self.log_std_range[0], self.log_std_range[1])
+        std = np.exp(np.clip(log_std, *LOG_STD_RANGE))
         return mu, std
 
     def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
@@ -243,6 +259,9 @@ class HeteroscedasticModel(CovarianceModel):
             "beta": self.beta.tolist(),
             "correlation": self.correlation.tolist(),
             **({"fit_range": self.fit_range.to_dict()} if self.fit_range is not None else {}),
+            **({"bias_range": self.bias_range.tolist()} if self.bias_range is not None else {}),
+            **({"log_std_range": self.log_std_range.tolist()}
+               if self.log_std_range is not None else {}),
         }
 
 
@@ -338,6 +357,7 @@ def fit_model(
     corr = (evecs * np.maximum(evals, 1e-6)) @ evecs.T  # keep it positive definite
     dn = np.sqrt(np.diag(corr))
     corr = corr / dn[:, None] / dn[None, :]
+    fitted_mu, fitted_log_std = X @ alpha, X @ beta
     return HeteroscedasticModel(
         feature_names=FEATURE_NAMES,
         feature_mean=mean,
@@ -346,6 +366,8 @@ def fit_model(
         beta=beta,
         correlation=corr,
         fit_range=FitRange.from_features(features),
+        bias_range=np.stack([fitted_mu.min(axis=0), fitted_mu.max(axis=0)]),
+        log_std_range=np.stack([fitted_log_std.min(axis=0), fitted_log_std.max(axis=0)]),
     )
 
 
@@ -393,8 +415,20 @@ def load_model(path: str | os.PathLike[str]) -> CovarianceModel:
             beta=read_array(doc, "beta", (f + 1, 4), p),
             correlation=_read_psd(doc, "correlation", p),
             fit_range=FitRange.from_dict(doc["fit_range"], p) if "fit_range" in doc else None,
+            bias_range=_read_range(doc, "bias_range", p),
+            log_std_range=_read_range(doc, "log_std_range", p),
         )
     raise UtrackError(f"{p}: unknown model kind {kind!r}")
+
+
+def _read_range(doc: dict[str, Any], key: str, path: str) -> FloatArray | None:
+    """Read an optional (2, 4) ``[low; high]`` entry; None when the file has none."""
+    if key not in doc:
+        return None
+    arr = read_array(doc, key, (2, 4), path)
+    if not (arr[0] <= arr[1]).all():
+        raise UtrackError(f"{path}: {key!r} must have row 0 (low) <= row 1 (high)")
+    return arr
 
 
 def fitted_min_score(path: str | os.PathLike[str]) -> float | None:
