@@ -2,7 +2,7 @@
 occlusion-aware gate (``uncertainty.birth_occlusion_exempt``).
 
   python benchmarks/birth_gate.py [--part anatomy|protocol|all] [--cache DIR]
-      [--pets09-detections FILE] [--workers 2]
+      [--pets09-detections FILE] [--workers 2] [--in-sequence]
 
 Parts (``--part``):
 
@@ -20,12 +20,18 @@ Parts (``--part``):
 ``protocol``
     The checks of issue #29 for both trackers, each row against its own baseline:
     baseline, its NSA control (``measurement_noise="nsa"``), the calibrated preset and the
-    preset with ``birth_occlusion_exempt`` 0.25 / 0.5, and (OC-SORT) the preset whose gate
-    releases *persistent* uncertain detections (:class:`PersistentBirthsOCSORT`), on MOT17 half-val (LOO
-    covariances), MOT15 with the MOT17 model, MOT15 in domain and PETS09-S2L1's second half
-    (``--pets09-detections``: the ``pets09-person`` file of benchmarks/pets09_pipeline.py;
-    the part is skipped without it). 0.5 ("half the box hidden") is the candidate fixed
-    before the run; 0.25 shows the sensitivity.
+    preset with ``birth_occlusion_exempt`` 0.25 / 0.5; for ByteTrack also the preset
+    without its birth gate and with ``covariance_scale="guarded"``; for OC-SORT also the
+    preset before session 16 (``birth_persistence=None``: an uncertain detection held back
+    for as long as it stays uncertain). On MOT17 half-val (LOO covariances), MOT15 with the
+    MOT17 model, MOT15 in domain and PETS09-S2L1's second half (``--pets09-detections``:
+    the ``pets09-person`` file of benchmarks/pets09_pipeline.py; the set is skipped
+    without it). 0.5 ("half the box hidden") is the exemption fixed before the run; 0.25
+    shows the sensitivity.
+``--in-sequence``
+    Instead of those four sets: MOT17's val halves and MOT15's second halves, each
+    sequence's covariance model fitted on its *own* first half (its ground truth) and
+    applied to its second half: the protocol of issue #29's held-out crowded sequence.
 
 Detections with covariances are built once into ``--cache`` (default: a temporary folder)
 and reused. Nothing is random; no seed is needed.
@@ -42,7 +48,6 @@ import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
-from unittest import mock
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -50,7 +55,6 @@ import calibrated_variant as cv
 import numpy as np
 from _bench import SHARED, environment, print_environment, table
 
-from utrack_core.boxes import box_iou
 from utrack_core.calibration import (
     apply_model,
     collect_matches,
@@ -58,12 +62,10 @@ from utrack_core.calibration import (
     fit_model,
     split_frames,
 )
-from utrack_core.config import OCSORTConfig, UncertaintyConfig
+from utrack_core.config import UncertaintyConfig
 from utrack_core.eval import slice_mot_file, write_half_split_gt
 from utrack_core.io import read_seqinfo
-from utrack_core.matching import linear_sum_assignment_numpy
 from utrack_core.presets import baseline, uncertaintytrack
-from utrack_core.trackers import OCSORT, _birth_gate
 
 #: Values of ``birth_occlusion_exempt`` measured; 0.5 is the candidate.
 EXEMPT = (0.25, 0.5)
@@ -163,6 +165,9 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
     for e in EXEMPT:
         unc = dataclasses.replace(cal.uncertainty, birth_occlusion_exempt=e)
         rows.append((f"calibrated + occlusion exempt {e}", dataclasses.replace(cal, uncertainty=unc)))
+    if tr == "ocsort":  # the preset before session 16: held back for as long as uncertain
+        rows.append(("calibrated, gate without persistence", dataclasses.replace(
+            cal, uncertainty=dataclasses.replace(cal.uncertainty, birth_persistence=None))))
     if tr == "bytetrack":  # the preset's two parts apart, and its scale guard
         rows += [
             ("calibrated without the birth gate", dataclasses.replace(
@@ -171,55 +176,6 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
                 cal, uncertainty=dataclasses.replace(cal.uncertainty, covariance_scale="guarded"))),
         ]
     return rows
-
-
-_GATE = _birth_gate.sure_births  # the library's gate, which the subclass below wraps
-
-
-class PersistentBirthsOCSORT(OCSORT):
-    """OC-SORT whose birth gate lets an uncertain detection through once it persists.
-
-    Hypothesis of issue #29 part 3 (not adopted: docs/results_mot17.md, "Births in
-    crowds"): a real person who stays uncertain because a crowd keeps them partly hidden is
-    detected frame after frame, while the false boxes the gate is for come and go. A
-    detection the gate holds back is remembered; one held back on ``min_hits`` consecutive
-    frames (OC-SORT's own confirmation count, 3; each overlapping the previous one at IoU >=
-    ``iou_threshold``, OC-SORT's association threshold, matched one to one) is born. No new
-    parameter. Benchmark-only: it wraps the tracker's gate for the duration of each update.
-    """
-
-    def __init__(self, config: OCSORTConfig) -> None:
-        super().__init__(config)
-        self._held = np.zeros((0, 4))  # the previous frame's held-back boxes
-        self._runs = np.zeros(0, np.int64)  # consecutive frames each has been held back
-
-    def update(self, *args: Any, **kwargs: Any) -> Any:
-        with mock.patch.object(_birth_gate, "sure_births", self._sure_births):
-            return super().update(*args, **kwargs)
-
-    def _sure_births(self, births: Any, ratio: Any, limit: float, exempt: float | None,
-                     boxes: Any, track_boxes: Any) -> Any:
-        sure = _GATE(births, ratio, limit, exempt, boxes, track_boxes)
-        doubt = np.flatnonzero(~sure)
-        held = boxes[births[doubt]]
-        runs = np.ones(len(doubt), np.int64)
-        if len(doubt) and len(self._held):
-            iou = box_iou(held, self._held)
-            r, c = linear_sum_assignment_numpy(-iou)
-            ok = iou[r, c] >= self.config.iou_threshold
-            runs[r[ok]] = self._runs[c[ok]] + 1
-        release = runs >= self.config.min_hits
-        sure[doubt[release]] = True
-        self._held, self._runs = held[~release], runs[~release]
-        return sure
-
-
-def _made_rows(tr: str) -> list[tuple[str, Any, Any]]:
-    """(label, config, tracker factory) of the rows that need a benchmark tracker."""
-    if tr != "ocsort":
-        return []
-    return [("calibrated + persistent births", uncertaintytrack("ocsort", variant="calibrated"),
-             PersistentBirthsOCSORT)]
 
 
 # --- anatomy -------------------------------------------------------------------------
@@ -418,8 +374,6 @@ def _protocol(sets: dict[str, Any], workers: int) -> None:
         print(f"\n{name} ({len(names)} sequences)")
         jobs = [(tr, lab, cfg, dets, gt, names, area, bench)
                 for tr in ("bytetrack", "ocsort") for lab, cfg in _configs(tr)]
-        jobs += [(tr, lab, cfg, dets, gt, names, area, bench, make)
-                 for tr in ("bytetrack", "ocsort") for lab, cfg, make in _made_rows(tr)]
         recs = cv._run(jobs, workers)
         print(table(["tracker", "row", *COLUMNS],
                     [[r["group"], r["label"], *[r[k] for k in COLUMNS]] for r in recs]))

@@ -152,6 +152,15 @@ class UncertaintyConfig:
         explained by occlusion (a person partly hidden in a crowd), not by a false box.
         Isolated uncertain detections stay refused. None: off (the plain gate).
         Scale-free, like the gate. docs/results_mot17.md ("Births in crowds").
+    birth_persistence : int or None
+        With `birth_max_uncertainty`: a detection the gate holds back on this many
+        consecutive frames starts a track (each held-back box continuing the previous
+        frame's that it overlaps at the tracker's association IoU, OC-SORT's
+        ``iou_threshold`` 0.3 or ByteTrack's ``1 - unconfirmed_max_cost`` 0.3, matched one
+        to one). A person a crowd keeps partly hidden stays uncertain and is detected frame
+        after frame; the false boxes the gate is for come and go. None: off (held back for
+        as long as uncertain). The calibrated OC-SORT uses OC-SORT's ``min_hits``, 3
+        (docs/results_mot17.md, "Births in crowds").
     measurement_noise_scale : float
         Multiplies the detector's measurement noise (``"jacobian"``/``"released"``) in
         every Kalman update; births' initial covariance and the gates keep it unscaled.
@@ -209,6 +218,7 @@ class UncertaintyConfig:
     relaxation_track_box: Literal["observation", "prediction"] = "observation"
     birth_max_uncertainty: float | None = None
     birth_occlusion_exempt: float | None = None
+    birth_persistence: int | None = None
     measurement_noise_scale: float = 1.0
     covariance_scale: Literal["fixed", "online", "online_measurement", "guarded"] = "fixed"
     refind_gate: float | None = None
@@ -248,6 +258,9 @@ class UncertaintyConfig:
         boe = self.birth_occlusion_exempt
         if boe is not None and not (_is_number(boe) and 0.0 < boe <= 1.0):
             raise UtrackError(f"birth_occlusion_exempt must lie in (0, 1] or be None, got {boe!r}")
+        bp = self.birth_persistence
+        if bp is not None and not (_is_int(bp) and bp >= 1):
+            raise UtrackError(f"birth_persistence must be an integer >= 1 or None, got {bp!r}")
         mns = self.measurement_noise_scale
         if not (_is_number(mns) and math.isfinite(mns) and mns > 0):
             raise UtrackError(
@@ -338,7 +351,7 @@ class UncertaintyConfig:
                 ("greedy_order",), self.relaxation and self.greedy_matching
             ),
             "birth_max_uncertainty=VALUE": (
-                ("birth_occlusion_exempt",),
+                ("birth_occlusion_exempt", "birth_persistence"),
                 self.birth_max_uncertainty is not None,
             ),
             "measurement_noise=jacobian (or released)": (

@@ -182,5 +182,7 @@ def _calibrated(tracker: str) -> UncertaintyConfig:
     """Return the calibrated variant's extensions (see :func:`uncertaintytrack`)."""
     gate = CALIBRATED_BIRTH_MAX_UNCERTAINTY[tracker]
     if tracker == "ocsort":
-        return UncertaintyConfig(birth_max_uncertainty=gate)
+        # An uncertain detection held back on min_hits (3) frames is born (session 16).
+        return UncertaintyConfig(birth_max_uncertainty=gate,
+                                 birth_persistence=OCSORTConfig().min_hits)
     return UncertaintyConfig(measurement_noise="jacobian", birth_max_uncertainty=gate)

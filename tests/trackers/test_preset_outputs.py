@@ -59,7 +59,7 @@ EXPECTED = {
     "ut-ocsort/mot17/paper":
         "0c0765c947811c2e6409f5a948de1884bee19103ca511cc97a877195a96ce0a9",
     "ut-ocsort/mot17/calibrated":
-        "f71a13685c359701b40ae9332f30d8cb79065359e3eb9fae885ac6566bc92be9",
+        "e3f63f83ba110904fa6cb4e85349b6b8563e43fbfcf36ff312c2ff1f5ccd9531",
     "ut-ocsort/mot17/paper-released":
         "c4050ae36953876b9854767563341252ab2431c58551f774fd4adeeefb2a9242",
     "ocsort/bdd100k":
@@ -67,7 +67,7 @@ EXPECTED = {
     "ut-ocsort/bdd100k/paper":
         "339769029004f93ade6e071fe3c9152cdb8f77381b8fc383cb44f778a2af8b58",
     "ut-ocsort/bdd100k/calibrated":
-        "f71a13685c359701b40ae9332f30d8cb79065359e3eb9fae885ac6566bc92be9",
+        "e3f63f83ba110904fa6cb4e85349b6b8563e43fbfcf36ff312c2ff1f5ccd9531",
     "ut-ocsort/bdd100k/paper-released":
         "6570cb80b3750cfb2fe0ceb56f54b81fc4d757752fb7e266082dacfad99313d0",
 }

@@ -141,6 +141,7 @@ class ByteTrack:
         self.frame_id = 0
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
+        self._gate = _birth_gate.BirthGate()
         self._nsa: FloatArray | None = None  # this frame's (1 - score)^2, with "nsa"
         # Every obs_cov is zero (no covariance has been written yet): updates without
         # covariances need not write zeros.
@@ -498,9 +499,8 @@ class ByteTrack:
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            births = births[_birth_gate.sure_births(
-                births, self._ratio, unc.birth_max_uncertainty, unc.birth_occlusion_exempt,
-                boxes, track_boxes)]
+            births = births[self._gate.sure(births, self._ratio, unc, boxes, track_boxes,
+                                            1.0 - cfg.unconfirmed_max_cost)]
         nb = len(births)
         born = self._births(dets, births, frame_id) if nb else None
 

@@ -135,6 +135,7 @@ class OCSORT:
         self._prev_all: tuple[TrackStore, FloatArray] | None = None
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
+        self._gate = _birth_gate.BirthGate()
 
     @property
     def num_tracks(self) -> int:
@@ -585,9 +586,8 @@ class OCSORT:
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            births = births[_birth_gate.sure_births(
-                births, self._ratio, unc.birth_max_uncertainty, unc.birth_occlusion_exempt,
-                boxes, pred)]
+            births = births[self._gate.sure(births, self._ratio, unc, boxes, pred,
+                                            cfg.iou_threshold)]
         if unc.birth_suppression_gate is not None and len(births) and len(s):
             births = births[~_occlusion.inside_any(*self._gate_terms(s, dets, births, None),
                                                    unc.birth_suppression_gate)]
