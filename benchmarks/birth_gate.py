@@ -1,7 +1,7 @@
 """Births that survive crowds (issue #29 part 3): what the birth gate refuses, and an
 occlusion-aware gate (``uncertainty.birth_occlusion_exempt``).
 
-  python benchmarks/birth_gate.py [--part anatomy|protocol|all] [--cache DIR]
+  python benchmarks/birth_gate.py [--part anatomy|protocol|gates|all] [--cache DIR]
       [--pets09-detections FILE] [--workers 2] [--in-sequence]
 
 Parts (``--part``):
@@ -28,6 +28,10 @@ Parts (``--part``):
     the ``pets09-person`` file of benchmarks/pets09_pipeline.py; the set is skipped
     without it). 0.5 ("half the box hidden") is the exemption fixed before the run; 0.25
     shows the sensitivity.
+``gates``
+    OC-SORT's birth gate at each ``birth_max_uncertainty`` of :data:`GATES`, with and
+    without ``birth_persistence`` (OC-SORT's ``min_hits``), against the baseline, on every
+    set (with ``--in-sequence``: on the in-sequence sets).
 ``--in-sequence``
     Instead of those four sets: MOT17's val halves and MOT15's second halves, each
     sequence's covariance model fitted on its *own* first half (its ground truth) and
@@ -383,6 +387,29 @@ def _protocol(sets: dict[str, Any], workers: int) -> None:
     print(table(["data", "tracker", "row", "dHOTA", "dIDF1", "dMOTA", "dIDs", "check"], checks))
 
 
+#: ``birth_max_uncertainty`` values of the ``gates`` part: the calibrated variant's grid
+#: (benchmarks/calibrated_variant.py), and 3.0, where the gate hardly fires.
+GATES = (1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
+
+
+def _gates(sets: dict[str, Any], workers: int) -> None:
+    """OC-SORT's birth gate at each of GATES, held back while uncertain or released after
+    ``min_hits`` frames (``birth_persistence``), on every set; the baseline for reference."""
+    cal = uncertaintytrack("ocsort", variant="calibrated")
+    for name, (dets, gt, names, area, bench) in sets.items():
+        print(f"\n{name} ({len(names)} sequences)")
+        jobs = [("ocsort", "baseline", baseline("ocsort"), dets, gt, names, area, bench)]
+        for gate in GATES:
+            for pers in (None, cal.min_hits):
+                unc = dataclasses.replace(cal.uncertainty, birth_max_uncertainty=gate,
+                                          birth_persistence=pers)
+                jobs.append(("ocsort", f"gate {gate}, persistence {pers}",
+                             dataclasses.replace(cal, uncertainty=unc), dets, gt, names, area,
+                             bench))
+        recs = cv._run(jobs, workers)
+        print(table(["row", *COLUMNS], [[r["label"], *[r[k] for k in COLUMNS]] for r in recs]))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -390,7 +417,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cache", type=Path, default=None,
                    help="folder for the detection sets (default: temporary)")
     p.add_argument("--pets09-detections", type=Path, default=None)
-    p.add_argument("--part", choices=["all", "anatomy", "protocol"], default="all")
+    p.add_argument("--part", choices=["all", "anatomy", "protocol", "gates"], default="all")
     p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
     p.add_argument("--in-sequence", action="store_true",
                    help="instead of the four sets: MOT17 and MOT15 second halves, each "
@@ -410,6 +437,8 @@ def main(argv: list[str] | None = None) -> int:
             _anatomy(sets)
         if args.part in ("all", "protocol"):
             _protocol(sets, args.workers)
+        if args.part in ("all", "gates"):
+            _gates(sets, args.workers)
     print(f"total {time.perf_counter() - start:.0f} s")
     return 0
 

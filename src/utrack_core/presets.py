@@ -12,8 +12,10 @@ to their nominal rate). With such covariances the paper's ellipse filter drops t
 detections and its relaxation stage re-finds lost tracks on low-score boxes
 (docs/results_mot17.md); the calibrated variant keeps what pays and uses the uncertainty
 where it does not cost detections: an uncertain detection may update a track but does not
-start one. Its settings were chosen on MOT17 half-val with leave-one-sequence-out
-covariances only; MOT15 and PETS09 check that they transfer (docs/results_mot17.md).
+start one (OC-SORT's: not before it has persisted for ``min_hits`` frames). Its settings were
+chosen on MOT17 half-val, with leave-one-sequence-out covariances and (the persistence) with
+covariances fitted on each sequence's own first half; MOT15 and PETS09 check that they
+transfer (docs/results_mot17.md).
 """
 
 from __future__ import annotations
@@ -136,7 +138,8 @@ def uncertaintytrack(
         uncertainty (``birth_max_uncertainty=2.0``); no ellipse filter, no relaxation.
         OC-SORT: SORT's own Kalman filter (in ``[cx, cy, s, r]`` the detector covariance
         costs identities, with SORT's or size-scaled motion noise) and the birth
-        gate at 1.5.
+        gate at 1.5, which lets a detection through once it has held it back on
+        ``min_hits`` (3) consecutive frames (``birth_persistence``).
 
     Returns
     -------
