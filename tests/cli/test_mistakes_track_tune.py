@@ -43,6 +43,7 @@ OTHER_VALUE: dict[str, Any] = {
     "relaxation_max_age": 5,
     "relaxation_track_box": "prediction",
     "birth_occlusion_exempt": 0.5,
+    "birth_persistence": 2,
     "measurement_noise_scale": 0.5,
     "ocsort_motion_noise": "xyah",
     "covariance_scale": "online",
