@@ -10,15 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utrack_core.calibration import (
-    apply_model,
-    collect_matches,
-    detection_features,
-    find_sequences,
-    fit_model,
-    load_model,
-    split_frames,
-)
+from utrack_core import calibration as cal
 from utrack_core.errors import UtrackError
 
 SIZE = (640.0, 480.0)
@@ -33,12 +25,11 @@ def _fitted_away_from_the_left_border() -> tuple:
     wh = np.column_stack([rng.uniform(20, 60, n), rng.uniform(60, 120, n)])
     boxes = np.column_stack([xy, xy + wh])
     scores = rng.uniform(0.3, 1.0, n)
-    feats = np.concatenate(
-        [detection_features(boxes[i : i + 20], scores[i : i + 20], SIZE) for i in range(0, n, 20)]
-    )
+    feats = np.concatenate([cal.detection_features(boxes[i : i + 20], scores[i : i + 20], SIZE)
+                            for i in range(0, n, 20)])
     std = 0.02 + 0.08 * (1 - scores)  # box-size units
     errors = rng.normal(size=(n, 4)) * std[:, None] * np.column_stack([wh, wh])
-    return fit_model(feats, errors, boxes), feats
+    return cal.fit_model(feats, errors, boxes), feats
 
 
 def test_fit_data_predictions_unchanged_and_new_boxes_kept_inside_the_fitted_range():
@@ -50,7 +41,7 @@ def test_fit_data_predictions_unchanged_and_new_boxes_kept_inside_the_fitted_ran
         np.testing.assert_array_equal(a, b)
     # a box across the left border, which no fitted box touched
     test = np.array([[-30.0, 150.0, 20.0, 250.0]])
-    f = detection_features(test, np.array([0.9]), SIZE)
+    f = cal.detection_features(test, np.array([0.9]), SIZE)
     assert f[0, 4] > 10 * feats[:, 4].max()
     mu, std = model.normalised_moments(f)
     mu0, std0 = unclipped.normalised_moments(f)
@@ -70,7 +61,7 @@ def test_ranges_round_trip_and_an_older_file_predicts_as_before(tmp_path):
     model.save(path)
     doc = json.loads(path.read_text())
     assert np.shape(doc["bias_range"]) == (2, 4) and np.shape(doc["log_std_range"]) == (2, 4)
-    again = load_model(path)
+    again = cal.load_model(path)
     np.testing.assert_array_equal(again.log_std_range, model.log_std_range)
     np.testing.assert_array_equal(again.bias_range, model.bias_range)
     test = np.array([[-30.0, 150.0, 20.0, 250.0], [200.0, 150.0, 240.0, 250.0]])
@@ -80,7 +71,7 @@ def test_ranges_round_trip_and_an_older_file_predicts_as_before(tmp_path):
     # a file written before the ranges were stored: no clip, its earlier covariances
     del doc["bias_range"], doc["log_std_range"]
     path.write_text(json.dumps(doc))
-    old = load_model(path)
+    old = cal.load_model(path)
     assert old.bias_range is None and old.log_std_range is None
     unclipped = dataclasses.replace(model, bias_range=None, log_std_range=None)
     np.testing.assert_array_equal(old.predict(test, scores, SIZE),
@@ -96,11 +87,11 @@ def test_a_malformed_range_is_refused_with_its_name(tmp_path, key):
     doc[key] = doc[key][::-1]  # high above low
     path.write_text(json.dumps(doc))
     with pytest.raises(UtrackError, match=f"{key}.*low.*<= row 1"):
-        load_model(path)
+        cal.load_model(path)
     doc[key] = [[0.0] * 4]
     path.write_text(json.dumps(doc))
     with pytest.raises(UtrackError, match=f"'{key}' must be a finite array of shape"):
-        load_model(path)
+        cal.load_model(path)
 
 
 @pytest.mark.skipif(not (SHARED / "MOT17" / "train").is_dir(),
@@ -114,10 +105,10 @@ def test_a_first_half_model_on_the_second_half_keeps_every_kalman_box_positive(t
     from utrack_core.io import iter_frames, read_detections, read_seqinfo
     from utrack_core.trackers import ByteTrack
 
-    (src,) = [s for s in find_sequences(SHARED / "MOT17" / "detections" / "yolox_x_ablation",
+    (src,) = [s for s in cal.find_sequences(SHARED / "MOT17" / "detections" / "yolox_x_ablation",
                                         SHARED / "MOT17" / "train") if s.name == "MOT17-02-FRCNN"]
-    fit = collect_matches(src, split_frames(src.gt_dir, "first_half"))
-    model = fit_model(fit.features, fit.errors, fit.boxes)
+    fit = cal.collect_matches(src, cal.split_frames(src.gt_dir, "first_half"))
+    model = cal.fit_model(fit.features, fit.errors, fit.boxes)
     info = read_seqinfo(src.gt_dir / "seqinfo.ini")
     raw = tmp_path / "raw.txt"
     slice_mot_file(src.detections, raw, num_frames=info.seq_length, split="second_half")
@@ -126,7 +117,7 @@ def test_a_first_half_model_on_the_second_half_keeps_every_kalman_box_positive(t
         dets = tmp_path / "dets.txt"
         with warnings.catch_warnings():  # the domain check may or may not speak (< 5 % out)
             warnings.simplefilter("ignore")
-            apply_model(m, raw, dets, (float(info.im_width), float(info.im_height)),
+            cal.apply_model(m, raw, dets, (float(info.im_width), float(info.im_height)),
                         min_score=0.1)
         tracker = ByteTrack(ByteTrackConfig(uncertainty=UncertaintyConfig(
             measurement_noise="jacobian")))
