@@ -332,7 +332,7 @@ class UncertaintyConfig:
         Examples
         --------
         >>> sorted(UncertaintyConfig(relaxation=True).inactive_fields("bytetrack"))[:3]
-        ['birth_occlusion_exempt', 'covariance_scale', 'ellipse_rule']
+        ['birth_occlusion_exempt', 'birth_persistence', 'covariance_scale']
         """
         out: dict[str, str] = {}
         detector_r = self.measurement_noise in ("jacobian", "released")
