@@ -55,6 +55,9 @@ EXAMPLES = """examples:
   utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
       --set uncertainty.birth_occlusion_exempt=0.5   # an uncertain box at least half inside
                                      # another box may start a track (opt-in; docs/trackers.md)
+  utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
+      --set uncertainty.birth_persistence=5   # the preset releases a held-back birth after
+                                     # 3 consecutive frames; here after 5 (docs/trackers.md)
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}
