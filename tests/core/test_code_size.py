@@ -23,7 +23,10 @@ def _tracker_code() -> list[Path]:
 def test_tracker_code_is_within_its_line_budget() -> None:
     files = _tracker_code()
     assert any(p.parent.name == "_numba" for p in files)  # the kernels are counted
-    sizes = {p.name: len(p.read_bytes().splitlines()) for p in files}
+    # keyed by path: two files may share a name (trackers/ and _numba/ both have __init__.py)
+    sizes = {str(p): len(p.read_bytes().splitlines()) for p in files}
+    assert len(sizes) == len(files)
     total = sum(sizes.values())
-    largest = ", ".join(f"{n} {k}" for n, k in sorted(sizes.items(), key=lambda x: -x[1])[:4])
+    largest = ", ".join(f"{Path(n).name} {k}"
+                        for n, k in sorted(sizes.items(), key=lambda x: -x[1])[:4])
     assert total <= BUDGET, f"tracker code is {total} lines (> {BUDGET}); largest: {largest}"

@@ -1,14 +1,11 @@
 """The birth gate of the calibrated variant: which unmatched detections may start a track.
 
 A detection whose relative uncertainty ``u / u_ref`` exceeds ``birth_max_uncertainty`` is
-held back (:mod:`._relative`). In a crowd that also holds back real people whose box is
-uncertain *because* they are partly hidden: ``birth_occlusion_exempt`` lets such a box be
-born when its uncertainty is explained by overlap, i.e. when at least that share of its own
-area lies inside another detection of the frame or a track's predicted box. Both the ratio
-and the overlap share are unitless, so the gate stays scale-free. ``birth_persistence``
-(:class:`BirthGate`) lets a held-back detection through once it has been held back on that
-many consecutive frames: a person a crowd keeps partly hidden is detected frame after frame,
-the false boxes the gate is for come and go.
+held back (:mod:`._relative`). In a crowd that also holds back real people, uncertain
+*because* partly hidden: ``birth_occlusion_exempt`` lets a box through when at least that
+share of its area lies inside another detection or a track's prediction, and
+``birth_persistence`` (:class:`BirthGate`) once held back on that many consecutive frames (a
+hidden person is detected frame after frame, false boxes come and go). All scale-free.
 """
 
 from __future__ import annotations
@@ -24,12 +21,7 @@ __all__ = ["BirthGate", "max_overlap_share", "sure_births"]
 
 
 def max_overlap_share(boxes: FloatArray, rows: IntArray, others: FloatArray) -> FloatArray:
-    """Largest share ``intersection / own area`` (B,) of each candidate ``boxes[rows]``.
-
-    `boxes` (N, 4) are the frame's detections, `rows` (B,) the candidates' rows (never
-    compared with themselves), `others` (T, 4) further boxes (the tracks' predictions), all
-    xyxy pixels. In [0, 1]; 0 without any other box.
-    """
+    """Largest share (B,) of each ``boxes[rows]`` inside another row (not itself) or `others`."""
     if not len(rows):
         return np.zeros(0)
     inter, _, area, _ = _iou_parts(boxes[rows], np.concatenate([boxes, others]), 0.0)
@@ -65,11 +57,7 @@ class BirthGate:
 
     def sure(self, births: IntArray, ratio: FloatArray, unc: UncertaintyConfig,
              boxes: FloatArray, track_boxes: FloatArray, min_iou: float) -> BoolArray:
-        """:func:`sure_births`, then release the boxes held back ``birth_persistence`` times.
-
-        A held-back box continues the run of the previous frame's held-back box it overlaps
-        at IoU >= `min_iou` (the tracker's association threshold), matched one to one.
-        """
+        """:func:`sure_births`, releasing boxes held back ``birth_persistence`` frames in a row."""
         sure = sure_births(births, ratio, unc.birth_max_uncertainty,  # type: ignore[arg-type]
                            unc.birth_occlusion_exempt, boxes, track_boxes)
         if unc.birth_persistence is None:
@@ -80,7 +68,7 @@ class BirthGate:
         if len(doubt) and len(self._held):
             iou = _iou_trusted(held, self._held)
             r, c = linear_sum_assignment_numpy(-iou)
-            ok = iou[r, c] >= min_iou
+            ok = iou[r, c] >= min_iou  # one to one, at the tracker's association IoU
             runs[r[ok]] = self._runs[c[ok]] + 1
         release = runs >= unc.birth_persistence
         sure[doubt[release]] = True
