@@ -3,8 +3,9 @@ consecutive, overlapping frames starts a track (the calibrated OC-SORT's births,
 
 A person a crowd keeps partly hidden is detected frame after frame; the false boxes the gate
 is for come and go. These tests pin the rule: held back ``birth_persistence - 1`` times and
-born on the next overlapping frame; a transient or jumping box never; a certain box exactly
-as without the field; the memory forgotten with the tracker.
+born on the next overlapping frame; a transient or jumping box never; a frame without
+detections breaks the run; a certain box exactly as without the field; the memory forgotten
+with the tracker.
 """
 
 from __future__ import annotations
@@ -80,6 +81,14 @@ def test_certain_boxes_are_born_as_without_the_field() -> None:
         assert a.ids.tolist() == b.ids.tolist()
         np.testing.assert_array_equal(a.boxes, b.boxes)
     assert plain.num_tracks == persistent.num_tracks == 2
+
+
+def test_a_frame_without_detections_breaks_the_run() -> None:
+    tracker = OCSORT(uncertaintytrack("ocsort", variant="calibrated"))
+    _tracks_after(tracker, [None, WOBBLE[0], WOBBLE[1]])  # held back twice
+    tracker.update(Detections.empty())  # no detection at all (no covariances either)
+    assert _tracks_after(tracker, [WOBBLE[2], WOBBLE[3]]) == [1, 1]  # a new run: 1, 2
+    assert _tracks_after(tracker, [WOBBLE[4]]) == [2]  # ... born on its third frame
 
 
 def test_reset_forgets_the_held_back_runs() -> None:

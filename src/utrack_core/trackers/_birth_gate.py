@@ -50,13 +50,14 @@ def sure_births(
 class BirthGate:
     """:func:`sure_births` with the memory ``birth_persistence`` needs (one per tracker)."""
 
-    __slots__ = ("_held", "_runs")
+    __slots__ = ("_frame", "_held", "_runs")
 
     def __init__(self) -> None:
         self._held, self._runs = np.zeros((0, 4)), np.zeros(0, np.int64)  # last frame, runs
+        self._frame = -1  # the frame of the last call: runs hold only across consecutive ones
 
-    def sure(self, births: IntArray, ratio: FloatArray, unc: UncertaintyConfig,
-             boxes: FloatArray, track_boxes: FloatArray, min_iou: float) -> BoolArray:
+    def sure(self, births: IntArray, ratio: FloatArray, unc: UncertaintyConfig, boxes: FloatArray,
+             track_boxes: FloatArray, min_iou: float, frame: int) -> BoolArray:
         """:func:`sure_births`, releasing boxes held back ``birth_persistence`` frames in a row."""
         sure = sure_births(births, ratio, unc.birth_max_uncertainty,  # type: ignore[arg-type]
                            unc.birth_occlusion_exempt, boxes, track_boxes)
@@ -65,12 +66,12 @@ class BirthGate:
         doubt = np.flatnonzero(~sure)
         held = boxes[births[doubt]]
         runs = np.ones(len(doubt), np.int64)
-        if len(doubt) and len(self._held):
+        if len(doubt) and len(self._held) and frame == self._frame + 1:
             iou = _iou_trusted(held, self._held)
             r, c = linear_sum_assignment_numpy(-iou)
             ok = iou[r, c] >= min_iou  # one to one, at the tracker's association IoU
             runs[r[ok]] = self._runs[c[ok]] + 1
         release = runs >= unc.birth_persistence
         sure[doubt[release]] = True
-        self._held, self._runs = held[~release], runs[~release]
+        self._held, self._runs, self._frame = held[~release], runs[~release], frame
         return sure

@@ -500,7 +500,7 @@ class ByteTrack:
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
             births = births[self._gate.sure(births, self._ratio, unc, boxes, track_boxes,
-                                            1.0 - cfg.unconfirmed_max_cost)]
+                                            1.0 - cfg.unconfirmed_max_cost, frame_id)]
         nb = len(births)
         born = self._births(dets, births, frame_id) if nb else None
 

@@ -587,7 +587,7 @@ class OCSORT:
         births = high[um_d]
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
             births = births[self._gate.sure(births, self._ratio, unc, boxes, pred,
-                                            cfg.iou_threshold)]
+                                            cfg.iou_threshold, self.frame_count)]
         if unc.birth_suppression_gate is not None and len(births) and len(s):
             births = births[~_occlusion.inside_any(*self._gate_terms(s, dets, births, None),
                                                    unc.birth_suppression_gate)]
