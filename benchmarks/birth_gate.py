@@ -23,7 +23,8 @@ Parts (``--part``):
     preset with ``birth_occlusion_exempt`` 0.25 / 0.5; for ByteTrack also the preset
     without its birth gate and with ``covariance_scale="guarded"``; for OC-SORT also the
     preset before session 16 (``birth_persistence=None``: an uncertain detection held back
-    for as long as it stays uncertain). On MOT17 half-val (LOO covariances), MOT15 with the
+    for as long as it stays uncertain) and the preset with docs/occlusion.md's
+    ``refind_gate`` and ``birth_suppression_gate`` (chi-square(4) 95 %). On MOT17 half-val (LOO covariances), MOT15 with the
     MOT17 model, MOT15 in domain and PETS09-S2L1's second half (``--pets09-detections``:
     the ``pets09-person`` file of benchmarks/pets09_pipeline.py; the set is skipped
     without it). 0.5 ("half the box hidden") is the exemption fixed before the run; 0.25
@@ -67,6 +68,7 @@ from utrack_core.calibration import (
     split_frames,
 )
 from utrack_core.config import UncertaintyConfig
+from utrack_core.costs import CHI2_4DOF_95
 from utrack_core.eval import slice_mot_file, write_half_split_gt
 from utrack_core.io import read_seqinfo
 from utrack_core.presets import baseline, uncertaintytrack
@@ -172,6 +174,11 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
     if tr == "ocsort":  # the preset before session 16: held back for as long as uncertain
         rows.append(("calibrated, gate without persistence", dataclasses.replace(
             cal, uncertainty=dataclasses.replace(cal.uncertainty, birth_persistence=None))))
+        # occlusion.md's candidate: re-find by the grown covariance, births held back inside
+        # a track's ellipse (both at the chi-square(4) 95 % gate)
+        rows.append(("calibrated + refind + hold-back", dataclasses.replace(
+            cal, uncertainty=dataclasses.replace(cal.uncertainty, refind_gate=CHI2_4DOF_95,
+                                                 birth_suppression_gate=CHI2_4DOF_95))))
     if tr == "bytetrack":  # the preset's two parts apart, and its scale guard
         rows += [
             ("calibrated without the birth gate", dataclasses.replace(
