@@ -60,16 +60,10 @@ import calibrated_variant as cv
 import numpy as np
 from _bench import SHARED, environment, print_environment, table
 
-from utrack_core.calibration import (
-    apply_model,
-    collect_matches,
-    find_sequences,
-    fit_model,
-    split_frames,
-)
+from utrack_core.calibration import collect_matches, find_sequences, split_frames
 from utrack_core.config import UncertaintyConfig
 from utrack_core.costs import CHI2_4DOF_95
-from utrack_core.eval import slice_mot_file, write_half_split_gt
+from utrack_core.eval import write_half_split_gt
 from utrack_core.io import read_seqinfo
 from utrack_core.presets import baseline, uncertaintytrack
 
@@ -119,16 +113,9 @@ def _in_sequence(folder: Path, detections: Path, train: Path) -> tuple[Path, Pat
     names = [s.name for s in sources]
     gt = folder / "gt_second_half"
     write_half_split_gt(train, gt, split="second_half", sequences=names)
-    dets = folder / "dets"
-    dets.mkdir()
-    for s in sources:
-        fit = collect_matches(s, split_frames(s.gt_dir, "first_half"))
-        model = fit_model(fit.features, fit.errors, fit.boxes)
-        info = read_seqinfo(s.gt_dir / "seqinfo.ini")
-        raw = folder / f"{s.name}.raw.txt"
-        slice_mot_file(s.detections, raw, num_frames=info.seq_length, split="second_half")
-        apply_model(model, raw, dets / f"{s.name}.txt",
-                    (float(info.im_width), float(info.im_height)), min_score=0.1)
+    dets = cv.covariances_per_sequence(
+        sources, folder / "dets", lambda s: cv.second_half_detections(s, folder),
+        lambda s: collect_matches(s, split_frames(s.gt_dir, "first_half")))
     return dets, gt, names
 
 

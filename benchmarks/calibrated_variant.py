@@ -209,29 +209,41 @@ def _mot17_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     gt = tmp / "gt_val_half"
     write_half_split_gt(data / "MOT17" / "train", gt, split="second_half", sequences=names)
 
-    def val_half(s: Any) -> Path:
-        raw = tmp / f"{s.name}.raw.txt"
-        slice_mot_file(s.detections, raw, num_frames=read_seqinfo(s.gt_dir / "seqinfo.ini")
-                       .seq_length, split="second_half")
-        return raw
-
-    dets = _leave_one_out_covariances(sources, second, tmp / "dets17", val_half)
+    dets = _leave_one_out_covariances(sources, second, tmp / "dets17",
+                                      lambda s: second_half_detections(s, tmp))
     return dets, gt, names
 
 
-def _leave_one_out_covariances(
-    sources: list[Any], matched: dict[str, Any], dets: Path, detections_of: Any
+def second_half_detections(source: Any, folder: Path) -> Path:
+    """The second half of `source`'s detection file, frames renumbered, written into `folder`."""
+    raw = folder / f"{source.name}.raw.txt"
+    slice_mot_file(source.detections, raw, num_frames=read_seqinfo(
+        source.gt_dir / "seqinfo.ini").seq_length, split="second_half")
+    return raw
+
+
+def covariances_per_sequence(
+    sources: list[Any], dets: Path, detections_of: Any, fit_of: Any
 ) -> Path:
     """Write each sequence's detections (``detections_of(source)``) into `dets` with
-    covariances from a model fitted on the `matched` detections of every *other* sequence."""
+    covariances from a model fitted on ``fit_of(source)`` (MatchedDetections)."""
     dets.mkdir()
     for s in sources:
-        fit = MatchedDetections.concatenate([m for n, m in matched.items() if n != s.name])
+        fit = fit_of(s)
         model = fit_model(fit.features, fit.errors, fit.boxes)
         info = read_seqinfo(s.gt_dir / "seqinfo.ini")
         apply_model(model, detections_of(s), dets / f"{s.name}.txt",
                     (float(info.im_width), float(info.im_height)), min_score=0.1)
     return dets
+
+
+def _leave_one_out_covariances(
+    sources: list[Any], matched: dict[str, Any], dets: Path, detections_of: Any
+) -> Path:
+    """:func:`covariances_per_sequence` with each model fitted on the `matched` detections
+    of every *other* sequence."""
+    return covariances_per_sequence(sources, dets, detections_of, lambda s: (
+        MatchedDetections.concatenate([m for n, m in matched.items() if n != s.name])))
 
 
 def _filter_stats(dets: Path, gt: Path, names: list[str]) -> dict[str, float]:

@@ -347,9 +347,11 @@ def fit_model(
     pen = np.full(f + 1, ridge * k)
     pen[0] = 0.0
     alpha = np.linalg.solve(X.T @ X + np.diag(pen) + 1e-9 * np.eye(f + 1), X.T @ r)
-    resid = r - X @ alpha
+    fitted_mu = X @ alpha
+    resid = r - fitted_mu
     beta = np.column_stack([_fit_log_std(X, resid[:, j], ridge) for j in range(4)])
-    zs = resid / np.exp(X @ beta)
+    fitted_log_std = X @ beta  # also the range predictions are clipped to
+    zs = resid / np.exp(fitted_log_std)
     corr = np.corrcoef(zs.T)
     corr = 0.5 * (corr + corr.T)
     np.fill_diagonal(corr, 1.0)
@@ -357,7 +359,6 @@ def fit_model(
     corr = (evecs * np.maximum(evals, 1e-6)) @ evecs.T  # keep it positive definite
     dn = np.sqrt(np.diag(corr))
     corr = corr / dn[:, None] / dn[None, :]
-    fitted_mu, fitted_log_std = X @ alpha, X @ beta
     return HeteroscedasticModel(
         feature_names=FEATURE_NAMES,
         feature_mean=mean,
