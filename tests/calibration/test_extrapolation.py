@@ -131,3 +131,42 @@ def test_a_first_half_model_on_the_second_half_keeps_every_kalman_box_positive(t
     assert smallest_side(model) > 0
     # the same model extrapolated, as before the clip: a box of negative width
     assert smallest_side(dataclasses.replace(model, bias_range=None, log_std_range=None)) < 0
+
+
+def test_the_domain_check_reports_the_share_of_clipped_predictions(tmp_path, capsys):
+    """The clip bounds what a few extreme boxes get, and the report says how many there were
+    (fewer than the 5 % that flag a feature, so no warning)."""
+    from utrack_core.cli import main
+    from utrack_core.detections import Detections
+    from utrack_core.io import write_detections
+
+    model, feats = _fitted_away_from_the_left_border()
+    assert not model.clipped(feats).any()  # its own fit data: nothing clipped
+    rng = np.random.default_rng(5)
+    frames = []
+    for f in range(1, 41):  # 40 frames of 10 ordinary boxes, one crossing the left border
+        xy = np.column_stack([rng.uniform(160, 440, 10), rng.uniform(110, 290, 10)])
+        boxes = np.hstack([xy, xy + np.array([40.0, 90.0])])
+        if f == 7:
+            boxes[0] = [-30.0, 150.0, 20.0, 250.0]
+        frames.append((f, Detections(boxes=boxes, scores=rng.uniform(0.35, 0.95, 10))))
+    dets, mpath = tmp_path / "dets.txt", tmp_path / "m.json"
+    write_detections(dets, frames)
+    model.save(mpath)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # not flagged: 1 of 400 boxes is out
+        rep = cal.file_domain_report(model, dets, SIZE)
+        cal.apply_model(model, dets, tmp_path / "out.txt", SIZE)
+    assert rep is not None and not rep.flagged
+    assert rep.clipped == pytest.approx(1 / 400)
+    assert rep.to_dict()["clipped"] == pytest.approx(1 / 400)
+    # a kind without a clip never reports one
+    plain = cal.ConstantCovarianceModel(np.eye(4))
+    assert not plain.clipped(feats).any()
+    # the command line says it in one note
+    code = main(["calibrate", "apply", "--model", str(mpath), "--detections", str(dets),
+                 "--output", str(tmp_path / "cli.txt"), "--image-size", "640", "480", "--json"])
+    assert code == 0
+    out = capsys.readouterr()
+    assert "0.2 % of the detections got a clipped covariance" in out.err
+    assert json.loads(out.out)["domain_check"]["clipped"] == pytest.approx(1 / 400)

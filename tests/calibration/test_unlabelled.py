@@ -104,6 +104,37 @@ def test_scale_model_multiplies_every_covariance() -> None:
         scale_model(models[0], 0.0)
 
 
+def test_scale_model_moves_the_clip_ranges_with_the_predictions() -> None:
+    # A fitted model clips its predictions to what it gave on its fit data; the scaled
+    # model must clip to the scaled ranges, or the clip would undo part of the scale
+    # (before the fix: at scale 4 a median factor of 2.8 on the fit data, some boxes 1.0).
+    from utrack_core.calibration import detection_features, fit_model
+
+    rng = np.random.default_rng(3)
+    n, size = 2000, (640.0, 480.0)
+    xy = np.column_stack([rng.uniform(150, 450, n), rng.uniform(100, 300, n)])
+    wh = np.column_stack([rng.uniform(20, 60, n), rng.uniform(60, 120, n)])
+    boxes = np.column_stack([xy, xy + wh])
+    scores = rng.uniform(0.3, 1.0, n)
+    feats = np.concatenate([detection_features(boxes[i : i + 20], scores[i : i + 20], size)
+                            for i in range(0, n, 20)])
+    std = 0.02 + 0.08 * (1 - scores)
+    model = fit_model(feats, rng.normal(size=(n, 4)) * std[:, None] * np.hstack([wh, wh]), boxes)
+    assert model.bias_range is not None and model.log_std_range is not None
+    # the fit data, and a box across the left border that the clip binds on
+    border = np.array([[-30.0, 150.0, 20.0, 250.0]])
+    f_all = np.vstack([feats, detection_features(border, np.array([0.9]), size)])
+    b_all = np.vstack([boxes, border])
+    assert model.clipped(f_all)[-1] and not model.clipped(feats).any()
+    floor = np.eye(4) * 1e-4
+    base = model.covariance_from_features(f_all, b_all) - floor
+    for s in (0.25, 4.0):
+        scaled = scale_model(model, s)
+        got = scaled.covariance_from_features(f_all, b_all) - floor
+        np.testing.assert_allclose(got, s * base, rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(scaled.clipped(f_all), model.clipped(f_all))
+
+
 def write_stream(path: Path, factor: float) -> Path:
     write_detections(path, stream(factor), covariances=True)
     return path

@@ -210,7 +210,7 @@ def apply_model(
         for frame, dets in read_detections(detections_path, frames=frames, scores=scores):
             kept = dets[dets.scores >= min_score] if min_score > 0 else dets
             feats = detection_features(kept.boxes, kept.scores, image_size)
-            check.add(feats)
+            check.add(feats, model.clipped(feats))
             covs = model.covariance_from_features(feats, kept.boxes) if len(kept) else _NONE
             writer.write(frame, kept.with_covariances(covs))
             count += len(kept)
@@ -258,7 +258,8 @@ def file_domain_report(
         return None
     for _, dets in read_detections(detections_path, frames=frames, scores=scores):
         kept = dets[dets.scores >= min_score] if min_score > 0 else dets
-        check.add(detection_features(kept.boxes, kept.scores, image_size))
+        feats = detection_features(kept.boxes, kept.scores, image_size)
+        check.add(feats, model.clipped(feats))
     return check.report()
 
 

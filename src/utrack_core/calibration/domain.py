@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .._typing import FloatArray
+from .._typing import BoolArray, FloatArray
 from ..errors import UtrackError
 from .features import FEATURE_NAMES
 
@@ -163,6 +163,12 @@ class DomainReport:
         Number of detections checked.
     threshold : float
         A feature is flagged when ``below + above`` exceeds this.
+    clipped : float or None
+        Fraction of the checked detections whose prediction the model clipped to the range
+        it gave on its fit data (:meth:`~.model.CovarianceModel.clipped`): boxes it would
+        otherwise extrapolate to. Reported, never flagged: in domain it is not 0 either
+        (10 % of MOT17-04's detections with the other six sequences' model). None when the
+        check was not given it.
     """
 
     fit_range: FitRange
@@ -171,6 +177,7 @@ class DomainReport:
     outside_quantiles: FloatArray
     num_detections: int
     threshold: float
+    clipped: float | None = None
 
     @property
     def outside(self) -> FloatArray:
@@ -195,10 +202,12 @@ class DomainReport:
                 lo, hi = self.below[i], self.above[i]
                 side = f"< {fr.minimum[i]:.3g}" if lo >= hi else f"> {fr.maximum[i]:.3g}"
                 parts.append(f"{name} {100 * (lo + hi):.1f} % ({side})")
+        clip = "" if self.clipped is None else (
+            f"; {100 * self.clipped:.1f} % got a clipped covariance")
         return (
             f"of {self.num_detections} detections, these fractions lie beyond the covariance "
             f"model's fit range: {', '.join(parts)} (warning above "
-            f"{100 * self.threshold:g} %); their covariances "
+            f"{100 * self.threshold:g} %){clip}; their covariances "
             "are extrapolated (within the spread the model fitted). The model is fitted per "
             "detector and domain: utrack calibrate "
             "fit on labelled sequences of this detector; without labels, rescale it (utrack "
@@ -213,6 +222,7 @@ class DomainReport:
             "num_detections": self.num_detections,
             "threshold": self.threshold,
             "flagged": list(self.flagged),
+            "clipped": self.clipped,
             "features": {
                 name: {
                     "below_min": float(self.below[i]),
@@ -263,11 +273,18 @@ class DomainCheck:
         self._above = np.zeros(f, dtype=np.int64)
         self._outside_q = np.zeros(f, dtype=np.int64)
         self._count = 0
+        self._clipped: int | None = None
 
-    def add(self, features: FloatArray) -> None:
-        """Count one frame's (or any batch's) features, shape (N, F)."""
+    def add(self, features: FloatArray, clipped: BoolArray | None = None) -> None:
+        """Count one frame's (or any batch's) features, shape (N, F).
+
+        `clipped` (N,): which of them the model clipped (:meth:`~.model.CovarianceModel.
+        clipped`); give it on every call or on none.
+        """
         if self.fit_range is None or len(features) == 0:
             return
+        if clipped is not None:
+            self._clipped = (self._clipped or 0) + int(np.count_nonzero(clipped))
         fr = self.fit_range
         self._below += (features < fr.minimum).sum(axis=0)
         self._above += (features > fr.maximum).sum(axis=0)
@@ -285,6 +302,7 @@ class DomainCheck:
             outside_quantiles=self._outside_q / self._count,
             num_detections=self._count,
             threshold=self.threshold,
+            clipped=None if self._clipped is None else self._clipped / self._count,
         )
 
     def warn(self, stacklevel: int = 3) -> DomainReport | None:
@@ -296,9 +314,13 @@ class DomainCheck:
 
 
 def domain_report(
-    fit_range: FitRange | None, features: FloatArray, *, threshold: float = DEFAULT_THRESHOLD
+    fit_range: FitRange | None, features: FloatArray, *, threshold: float = DEFAULT_THRESHOLD,
+    clipped: BoolArray | None = None,
 ) -> DomainReport | None:
-    """Per-feature fraction of `features` (N, F) outside `fit_range` (None: no check)."""
+    """Per-feature fraction of `features` (N, F) outside `fit_range` (None: no check).
+
+    `clipped` (N,), optional: which of them the model clipped (``model.clipped(features)``).
+    """
     check = DomainCheck(fit_range, threshold)
-    check.add(features)
+    check.add(features, clipped)
     return check.report()

@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._typing import FloatArray
+from .._typing import BoolArray, FloatArray
 from ..errors import UtrackError, os_error_reason
 from .domain import FitRange, read_array
 from .features import FEATURE_NAMES, detection_features
@@ -100,6 +100,10 @@ class CovarianceModel:
     def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
         """Covariances (N, 4, 4) from precomputed features (N, F) and boxes (N, 4)."""
         raise NotImplementedError
+
+    def clipped(self, features: FloatArray) -> BoolArray:
+        """Which detections (N,) of `features` (N, F) get a clipped prediction: none here."""
+        return np.zeros(len(features), dtype=bool)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (without the format header)."""
@@ -239,6 +243,37 @@ class HeteroscedasticModel(CovarianceModel):
             log_std = np.clip(log_std, self.log_std_range[0], self.log_std_range[1])
         std = np.exp(np.clip(log_std, *LOG_STD_RANGE))
         return mu, std
+
+    def clipped(self, features: FloatArray) -> BoolArray:
+        """Which detections the clip binds on, i.e. where the regressions would extrapolate.
+
+        Parameters
+        ----------
+        features : ndarray of float64, shape (N, F)
+            As for :meth:`covariance_from_features`.
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            True where the unclipped bias or log standard deviation of some coordinate lies
+            outside :attr:`bias_range` / :attr:`log_std_range` (or :data:`LOG_STD_RANGE`,
+            which binds on every model) by more than 1e-9. The domain check counts them
+            (:class:`~.domain.DomainReport.clipped`).
+        """
+        X = self.design(features)
+        mu, log_std = X @ self.alpha, X @ self.beta
+        tol = 1e-9  # the fit data's extremes lie on the bounds, up to rounding
+
+        def beyond(x: FloatArray, lo: Any, hi: Any) -> BoolArray:
+            out: BoolArray = ((x < lo - tol) | (x > hi + tol)).any(axis=1)
+            return out
+
+        out = beyond(log_std, *LOG_STD_RANGE)
+        if self.bias_range is not None:
+            out |= beyond(mu, *self.bias_range)
+        if self.log_std_range is not None:
+            out |= beyond(log_std, *self.log_std_range)
+        return out
 
     def covariance_from_features(self, features: FloatArray, boxes: FloatArray) -> FloatArray:
         """See :meth:`CovarianceModel.covariance_from_features`."""

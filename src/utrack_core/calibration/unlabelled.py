@@ -239,8 +239,9 @@ def scale_model(model: CovarianceModel, scale: float) -> CovarianceModel:
 
     Exact for the two baselines; for :class:`HeteroscedasticModel` the log-standard
     deviations move by ``log(scale) / 2`` and the bias by ``sqrt(scale)`` (the covariance
-    is the second moment ``D C D + mu mu^T``), exact except where the standard deviation
-    meets its clip (:data:`~.model.LOG_STD_RANGE`) and for the 1e-4 px² variance floor.
+    is the second moment ``D C D + mu mu^T``), and so do the ranges their predictions are
+    clipped to (``bias_range``, ``log_std_range``); exact except where the standard
+    deviation meets :data:`~.model.LOG_STD_RANGE` and for the 1e-4 px² variance floor.
 
     Parameters
     ----------
@@ -261,7 +262,12 @@ def scale_model(model: CovarianceModel, scale: float) -> CovarianceModel:
     if isinstance(model, SizeProportionalModel):
         return SizeProportionalModel(model.normalised_covariance * scale)
     if isinstance(model, HeteroscedasticModel):
+        shift, root = 0.5 * math.log(scale), math.sqrt(scale)
         beta = model.beta.copy()
-        beta[0] += 0.5 * math.log(scale)  # the intercept row: every coordinate's log-std
-        return dataclasses.replace(model, alpha=model.alpha * math.sqrt(scale), beta=beta)
+        beta[0] += shift  # the intercept row: every coordinate's log-std
+        # the clip's ranges move with the predictions, or they would undo part of the scale
+        bias = None if model.bias_range is None else model.bias_range * root
+        log_std = None if model.log_std_range is None else model.log_std_range + shift
+        return dataclasses.replace(model, alpha=model.alpha * root, beta=beta,
+                                   bias_range=bias, log_std_range=log_std)
     raise UtrackError(f"cannot rescale a {type(model).__name__}")

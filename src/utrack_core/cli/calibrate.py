@@ -549,6 +549,10 @@ def run_apply(args: argparse.Namespace) -> int:
         domain = check.report()
         if domain is not None and domain.flagged:
             print(f"warning: {det}: {domain.message()}", file=sys.stderr)  # even with --quiet
+        elif domain is not None and domain.clipped:
+            say(f"note: {det}: {100 * domain.clipped:.1f} % of the detections got a clipped "
+                "covariance (boxes unlike any the model was fitted on; docs/calibration.md, "
+                "Extrapolation)", quiet=args.quiet)
         report[name] = {
             "output": os.fspath(out),
             "detections": n,
