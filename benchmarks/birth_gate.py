@@ -22,17 +22,18 @@ Parts (``--part``):
     baseline, its NSA control (``measurement_noise="nsa"``), the calibrated preset and the
     preset with ``birth_occlusion_exempt`` 0.25 / 0.5; for ByteTrack also the preset
     without its birth gate and with ``covariance_scale="guarded"``; for OC-SORT also the
-    preset before session 16 (``birth_persistence=None``: an uncertain detection held back
-    for as long as it stays uncertain) and the preset with docs/occlusion.md's
-    ``refind_gate`` and ``birth_suppression_gate`` (chi-square(4) 95 %). On MOT17 half-val (LOO covariances), MOT15 with the
+    preset's parts apart: without its occlusion stages (``refind_gate``,
+    ``birth_suppression_gate``), without its tentative births (``birth_persistence=None``:
+    an uncertain detection held back for as long as it stays uncertain), and the gate alone
+    (the preset before session 16). On MOT17 half-val (LOO covariances), MOT15 with the
     MOT17 model, MOT15 in domain and PETS09-S2L1's second half (``--pets09-detections``:
     the ``pets09-person`` file of benchmarks/pets09_pipeline.py; the set is skipped
     without it). 0.5 ("half the box hidden") is the exemption fixed before the run; 0.25
     shows the sensitivity.
 ``gates``
-    OC-SORT's birth gate at each ``birth_max_uncertainty`` of :data:`GATES`, with and
-    without ``birth_persistence`` (OC-SORT's ``min_hits``), against the baseline, on every
-    set (with ``--in-sequence``: on the in-sequence sets).
+    The calibrated OC-SORT preset with its birth gate at each ``birth_max_uncertainty`` of
+    :data:`GATES`, with and without ``birth_persistence`` (OC-SORT's ``min_hits``), against
+    the baseline, on every set (with ``--in-sequence``: on the in-sequence sets).
 ``--in-sequence``
     Instead of those four sets: MOT17's val halves and MOT15's second halves, each
     sequence's covariance model fitted on its *own* first half (its ground truth) and
@@ -62,7 +63,6 @@ from _bench import SHARED, environment, print_environment, table
 
 from utrack_core.calibration import collect_matches, find_sequences, split_frames
 from utrack_core.config import UncertaintyConfig
-from utrack_core.costs import CHI2_4DOF_95
 from utrack_core.eval import write_half_split_gt
 from utrack_core.io import read_seqinfo
 from utrack_core.presets import baseline, uncertaintytrack
@@ -158,14 +158,17 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
     for e in EXEMPT:
         unc = dataclasses.replace(cal.uncertainty, birth_occlusion_exempt=e)
         rows.append((f"calibrated + occlusion exempt {e}", dataclasses.replace(cal, uncertainty=unc)))
-    if tr == "ocsort":  # the preset before session 16: held back for as long as uncertain
-        rows.append(("calibrated, gate without persistence", dataclasses.replace(
-            cal, uncertainty=dataclasses.replace(cal.uncertainty, birth_persistence=None))))
-        # occlusion.md's candidate: re-find by the grown covariance, births held back inside
-        # a track's ellipse (both at the chi-square(4) 95 % gate)
-        rows.append(("calibrated + refind + hold-back", dataclasses.replace(
-            cal, uncertainty=dataclasses.replace(cal.uncertainty, refind_gate=CHI2_4DOF_95,
-                                                 birth_suppression_gate=CHI2_4DOF_95))))
+    if tr == "ocsort":  # the preset's parts apart (session 17): tentative births, and
+        # occlusion.md's re-find and birth hold-back by the grown covariance
+        def part(label: str, **fields: Any) -> tuple[str, Any]:
+            return label, dataclasses.replace(
+                cal, uncertainty=dataclasses.replace(cal.uncertainty, **fields))
+
+        rows += [part("calibrated without the occlusion stages", refind_gate=None,
+                      birth_suppression_gate=None),
+                 part("calibrated without tentative births", birth_persistence=None),
+                 part("calibrated, the gate alone (before session 16)", birth_persistence=None,
+                      refind_gate=None, birth_suppression_gate=None)]
     if tr == "bytetrack":  # the preset's two parts apart, and its scale guard
         rows += [
             ("calibrated without the birth gate", dataclasses.replace(
@@ -387,8 +390,9 @@ GATES = (1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
 
 
 def _gates(sets: dict[str, Any], workers: int) -> None:
-    """OC-SORT's birth gate at each of GATES, held back while uncertain or released after
-    ``min_hits`` frames (``birth_persistence``), on every set; the baseline for reference."""
+    """The calibrated OC-SORT's birth gate at each of GATES, held back while uncertain or
+    started as a tentative track (``birth_persistence``, ``min_hits``), on every set; the
+    baseline for reference."""
     cal = uncertaintytrack("ocsort", variant="calibrated")
     for name, (dets, gt, names, area, bench) in sets.items():
         print(f"\n{name} ({len(names)} sequences)")

@@ -153,14 +153,14 @@ class UncertaintyConfig:
         Isolated uncertain detections stay refused. None: off (the plain gate).
         Scale-free, like the gate. docs/results_mot17.md ("Births in crowds").
     birth_persistence : int or None
-        With `birth_max_uncertainty`: a detection the gate holds back on this many
-        consecutive frames starts a track (each held-back box continuing the previous
-        frame's that it overlaps at the tracker's association IoU, OC-SORT's
-        ``iou_threshold`` 0.3 or ByteTrack's ``1 - unconfirmed_max_cost`` 0.3, matched one
-        to one). A person a crowd keeps partly hidden stays uncertain and is detected frame
-        after frame; the false boxes the gate is for come and go. None: off (held back for
-        as long as uncertain). The calibrated OC-SORT uses OC-SORT's ``min_hits``, 3
-        (docs/results_mot17.md, "Births in crowds").
+        With `birth_max_uncertainty`: a detection the gate holds back starts a *tentative*
+        track instead, as ByteTrack starts every track: matched only after the confirmed
+        tracks (by IoU, in a last stage), never output, removed at its first miss, and
+        confirmed once matched this many times after its birth frame. A person a crowd
+        keeps partly hidden stays uncertain and is detected frame after frame; the false
+        boxes the gate is for come and go, and take no detection from a confirmed track
+        meanwhile. None: off (held back for as long as uncertain). The calibrated OC-SORT
+        uses OC-SORT's ``min_hits``, 3 (docs/results_mot17.md, "Births in crowds").
     measurement_noise_scale : float
         Multiplies the detector's measurement noise (``"jacobian"``/``"released"``) in
         every Kalman update; births' initial covariance and the gates keep it unscaled.
@@ -197,6 +197,14 @@ class UncertaintyConfig:
         (squared Mahalanobis distance at most this, same ``S`` as `refind_gate`) starts
         no track in this frame. The tracks: tracked and lost (ByteTrack's pool), every
         live track (OC-SORT). None: off.
+    gate_noise : {"detector", "tracker"}
+        The ``R_det`` that `mahalanobis_gate`, `refind_gate` and `birth_suppression_gate`
+        add to the track's ``H P H^T``: ``"detector"`` (default), the detection's own
+        covariance in the filter's measurement space when it has one, else the tracker's
+        fixed R; ``"tracker"``, the tracker's fixed R always. The gates are then
+        scale-free: a covariance model of the wrong absolute scale (fitted on another
+        detector) does not widen or narrow them (docs/calibration.md, "A covariance model
+        of the wrong scale"). The calibrated OC-SORT preset uses ``"tracker"``.
     """
 
     measurement_noise: TrackerMeasurementNoise = "fixed"
@@ -223,6 +231,7 @@ class UncertaintyConfig:
     covariance_scale: Literal["fixed", "online", "online_measurement", "guarded"] = "fixed"
     refind_gate: float | None = None
     birth_suppression_gate: float | None = None
+    gate_noise: Literal["detector", "tracker"] = "detector"
 
     def __post_init__(self) -> None:
         if self.covariance_scale not in ("fixed", "online", "online_measurement", "guarded"):
@@ -234,6 +243,10 @@ class UncertaintyConfig:
             raise UtrackError(
                 "measurement_noise must be 'fixed', 'jacobian', 'released', 'scaled' or 'nsa', "
                 f"got {self.measurement_noise!r}"
+            )
+        if self.gate_noise not in ("detector", "tracker"):
+            raise UtrackError(
+                f"gate_noise must be 'detector' or 'tracker', got {self.gate_noise!r}"
             )
         if self.ocsort_motion_noise not in ("sort", "xyah"):
             raise UtrackError(
@@ -356,6 +369,10 @@ class UncertaintyConfig:
             ),
             "measurement_noise=jacobian (or released)": (
                 ("measurement_noise_scale", "covariance_scale"), detector_r
+            ),
+            "mahalanobis_gate, refind_gate or birth_suppression_gate=VALUE": (
+                ("gate_noise",), any(g is not None for g in (
+                    self.mahalanobis_gate, self.refind_gate, self.birth_suppression_gate)),
             ),
         }
         for need, (names, used) in off.items():

@@ -1,11 +1,13 @@
-"""``birth_persistence``: an uncertain detection the birth gate holds back on that many
-consecutive, overlapping frames starts a track (the calibrated OC-SORT's births, session 16).
+"""``birth_persistence``: a detection the birth gate holds back starts a *tentative* track
+(the calibrated OC-SORT's births, session 17; session 16 held the box back instead).
 
-A person a crowd keeps partly hidden is detected frame after frame; the false boxes the gate
-is for come and go. These tests pin the rule: held back ``birth_persistence - 1`` times and
-born on the next overlapping frame; a transient or jumping box never; a frame without
-detections breaks the run; a certain box exactly as without the field; the memory forgotten
-with the tracker.
+A tentative track is what ByteTrack makes of every birth, an unconfirmed track: matched
+only after the confirmed tracks (a last IoU stage), never output, removed at its first miss,
+and confirmed once matched ``birth_persistence`` times after its birth frame. These tests pin
+that: an uncertain person is shown on the frame a certain one would be; a transient box
+never, and its track is gone at its first miss (a frame without detections included); a
+confirmed track keeps a detection a tentative one overlaps more; certain boxes as without
+the field; ByteTrack's unconfirmed round needs the extra matches.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from utrack_core.trackers import OCSORT, ByteTrack
 
 PERSON = np.array([100.0, 100.0, 150.0, 250.0])  # w 50, h 150
 FAR = PERSON + np.array([600.0, 0.0, 600.0, 0.0])  # no overlap with PERSON
-WOBBLE = [FAR + np.array([2.0 * i, 0.0, 2.0 * i, 0.0]) for i in range(5)]  # IoU > 0.3
+WOBBLE = [FAR + np.array([2.0 * i, 0.0, 2.0 * i, 0.0]) for i in range(6)]  # IoU > 0.3
+WARM = [None] * 3  # OC-SORT shows every track while frame_count <= min_hits (3)
 
 
 def _cov(u: float, box: np.ndarray) -> np.ndarray:
@@ -32,22 +35,21 @@ def _cov(u: float, box: np.ndarray) -> np.ndarray:
     return np.diag([(u * w) ** 2, (u * h) ** 2, (u * w) ** 2, (u * h) ** 2])
 
 
-def _frame(far: np.ndarray | None, u_far: float = 0.09) -> Detections:
-    """The confident PERSON (u 0.03: the reference), and an uncertain box at `far`."""
-    boxes, covs = [PERSON], [_cov(0.03, PERSON)]
-    if far is not None:
-        boxes.append(far)
-        covs.append(_cov(u_far, far))
-    return Detections(boxes=np.array(boxes), scores=np.full(len(boxes), 0.9),
-                      covariances=np.array(covs))
+def _frame(others: list[np.ndarray], u: float = 0.09, person: bool = True) -> Detections:
+    """The confident PERSON (u 0.03: the reference) and boxes `others` of uncertainty `u`."""
+    boxes = ([PERSON] if person else []) + list(others)
+    covs = ([_cov(0.03, PERSON)] if person else []) + [_cov(u, b) for b in others]
+    return Detections(boxes=np.array(boxes).reshape(-1, 4), scores=np.full(len(boxes), 0.9),
+                      covariances=np.array(covs).reshape(-1, 4, 4))
 
 
-def _tracks_after(tracker, frames: list[np.ndarray | None], u_far: float = 0.09) -> list[int]:
-    counts = []
+def _run(tracker, frames: list[np.ndarray | None], u: float = 0.09):
+    """Per frame: (ids output, live tracks)."""
+    out = []
     for f in frames:
-        tracker.update(_frame(f, u_far))
-        counts.append(tracker.num_tracks)
-    return counts
+        t = tracker.update(_frame([] if f is None else [f], u))
+        out.append((sorted(t.ids.tolist()), tracker.num_tracks))
+    return out
 
 
 def _without(cfg):
@@ -55,60 +57,81 @@ def _without(cfg):
         cfg.uncertainty, birth_persistence=None))
 
 
-def test_the_calibrated_ocsort_releases_after_min_hits_frames() -> None:
+def _calibrated_ocsort():
     cfg = uncertaintytrack("ocsort", variant="calibrated")  # gate 1.5: u 0.09 is 3x
     assert cfg.uncertainty.birth_persistence == cfg.min_hits == 3
-    frames = [None, *WOBBLE]
-    assert _tracks_after(OCSORT(_without(cfg)), frames) == [1, 1, 1, 1, 1, 1]  # never born
-    assert _tracks_after(OCSORT(cfg), frames) == [1, 1, 1, 2, 2, 2]  # born on the third
+    return cfg
 
 
-def test_a_transient_or_jumping_uncertain_box_is_never_born() -> None:
-    cfg = uncertaintytrack("ocsort", variant="calibrated")
-    # held back twice, gone for a frame (the run restarts), twice again; then three times,
-    # but each far from the last (no overlap): never three consecutive overlapping frames
-    jumps = [FAR + np.array([0.0, 400.0 * (i % 2), 0.0, 400.0 * (i % 2)]) for i in range(3)]
-    frames = [None, FAR, FAR, None, FAR, FAR, None, *jumps]
-    assert _tracks_after(OCSORT(cfg), frames) == [1] * len(frames)
+def test_an_uncertain_person_is_shown_when_a_certain_one_would_be() -> None:
+    cfg = _calibrated_ocsort()
+    frames = [*WARM, *WOBBLE]
+    certain = [ids for ids, _ in _run(OCSORT(cfg), frames, u=0.03)]
+    tentative = _run(OCSORT(cfg), frames)
+    assert [ids for ids, _ in tentative] == certain  # the same ids on the same frames
+    assert certain[-1] == [1, 2] and certain[3] == [1]  # born on WOBBLE[0], shown later
+    assert [n for _, n in tentative][3:] == [2] * len(WOBBLE)  # a live track from its birth
+    # without persistence the gate holds it back for as long as it is uncertain
+    assert _run(OCSORT(_without(cfg)), frames) == [([1], 1)] * len(frames)
+
+
+def test_a_transient_uncertain_box_is_never_shown_and_removed_at_its_first_miss() -> None:
+    cfg = _calibrated_ocsort()
+    tracker = OCSORT(cfg)
+    got = _run(tracker, [*WARM, FAR, FAR, None, FAR, FAR])
+    assert [ids for ids, _ in got] == [[1]] * 8  # never output
+    assert [n for _, n in got] == [1, 1, 1, 2, 2, 1, 2, 2]  # gone at the miss, born again
+    # a frame without any detection is a miss too; reset forgets what is left
+    tracker.update(Detections.empty())
+    assert tracker.num_tracks == 1  # PERSON (lost, kept); the tentative track removed
+    tracker.reset()
+    assert tracker.num_tracks == 0
+
+
+def test_a_confirmed_track_keeps_a_detection_a_tentative_one_overlaps_more() -> None:
+    cfg = _calibrated_ocsort()
+    tracker = OCSORT(cfg)
+    _run(tracker, WARM)  # PERSON: track 1, confirmed
+    beside = PERSON + np.array([25.0, 0.0, 25.0, 0.0])  # IoU 1/3 with PERSON
+    tracker.update(_frame([beside]))  # PERSON matched; `beside` starts tentative track 2
+    assert tracker.num_tracks == 2
+    # only `beside` is detected: IoU 1 with track 2's box, 1/3 with track 1's. A tentative
+    # track takes what the confirmed ones leave, so track 1 keeps it and track 2 goes.
+    out = tracker.update(_frame([beside], u=0.03, person=False))
+    assert out.ids.tolist() == [1] and tracker.num_tracks == 1
+    np.testing.assert_allclose(out.boxes[0], beside)
 
 
 def test_certain_boxes_are_born_as_without_the_field() -> None:
-    cfg = uncertaintytrack("ocsort", variant="calibrated")
+    cfg = _calibrated_ocsort()
     plain, persistent = OCSORT(_without(cfg)), OCSORT(cfg)
     for f in [None, FAR, FAR, None, FAR]:
-        d = _frame(f, u_far=0.03)  # as certain as the reference
+        d = _frame([] if f is None else [f], u=0.03)  # as certain as the reference
         a, b = plain.update(d), persistent.update(d)
         assert a.ids.tolist() == b.ids.tolist()
         np.testing.assert_array_equal(a.boxes, b.boxes)
     assert plain.num_tracks == persistent.num_tracks == 2
 
 
-def test_a_frame_without_detections_breaks_the_run() -> None:
-    tracker = OCSORT(uncertaintytrack("ocsort", variant="calibrated"))
-    _tracks_after(tracker, [None, WOBBLE[0], WOBBLE[1]])  # held back twice
-    tracker.update(Detections.empty())  # no detection at all (no covariances either)
-    assert _tracks_after(tracker, [WOBBLE[2], WOBBLE[3]]) == [1, 1]  # a new run: 1, 2
-    assert _tracks_after(tracker, [WOBBLE[4]]) == [2]  # ... born on its third frame
-
-
-def test_reset_forgets_the_held_back_runs() -> None:
-    tracker = OCSORT(uncertaintytrack("ocsort", variant="calibrated"))
-    _tracks_after(tracker, [None, WOBBLE[0], WOBBLE[1]])  # held back twice
-    tracker.reset()
-    # a third overlapping frame right after the reset starts a new run, not a birth
-    assert _tracks_after(tracker, [None, WOBBLE[2]]) == [1, 1]
-    assert _tracks_after(tracker, [WOBBLE[3], WOBBLE[4]]) == [1, 2]
-
-
-@pytest.mark.parametrize("persistence", [1, 2])
-def test_bytetrack_takes_the_field_too(persistence: int) -> None:
+@pytest.mark.parametrize("persistence", [1, 2, 3])
+def test_bytetrack_needs_the_extra_matches_in_its_unconfirmed_round(persistence: int) -> None:
     unc = UncertaintyConfig(birth_max_uncertainty=2.0, birth_persistence=persistence)
+    frames = [None, *WOBBLE[:4]]
     tracker = ByteTrack(ByteTrackConfig(uncertainty=unc))  # fixed R, the gate only
-    counts = _tracks_after(tracker, [None, *WOBBLE[:3]], u_far=0.3)  # far above 2x
-    assert counts == [1, *[1] * (persistence - 1), *[2] * (4 - persistence)]
+    shown = [ids for ids, _ in _run(tracker, frames, u=0.3)]  # far above 2x
+    # a certain birth is confirmed by its first match (frame 3), an uncertain one by its
+    # `persistence`-th
+    certain = [ids for ids, _ in _run(ByteTrack(ByteTrackConfig(uncertainty=unc)), frames,
+                                      u=0.03)]
+    assert certain == [[1], [1], [1, 2], [1, 2], [1, 2]]
+    assert shown == [[1]] * (1 + persistence) + [[1, 2]] * (4 - persistence)
     plain = ByteTrack(ByteTrackConfig(uncertainty=dataclasses.replace(
         unc, birth_persistence=None)))
-    assert _tracks_after(plain, [None, *WOBBLE[:3]], u_far=0.3) == [1, 1, 1, 1]
+    assert [ids for ids, _ in _run(plain, frames, u=0.3)] == [[1]] * 5
+    # a miss before it is confirmed removes it, as ByteTrack removes unconfirmed tracks
+    late = ByteTrack(ByteTrackConfig(uncertainty=unc))
+    got = _run(late, [None, FAR, None], u=0.3)
+    assert [n for _, n in got] == [1, 2, 1]
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "3"])

@@ -127,8 +127,38 @@ def test_new_fields_default_off() -> None:
     assert not unc.any_enabled
     assert UncertaintyConfig(refind_gate=9.0).any_enabled
     assert UncertaintyConfig(birth_suppression_gate=9.0).any_enabled
-    for kind in ("bytetrack", "ocsort"):
-        assert uncertaintytrack(kind, variant="calibrated").uncertainty.refind_gate is None
+    assert uncertaintytrack("bytetrack", variant="calibrated").uncertainty.refind_gate is None
+    # the calibrated OC-SORT has both stages since session 17, with SORT's own R
+    oc = uncertaintytrack("ocsort", variant="calibrated").uncertainty
+    assert (oc.refind_gate, oc.birth_suppression_gate, oc.gate_noise) == (
+        CHI2_4DOF_95, CHI2_4DOF_95, "tracker")
+
+
+def _with_covariances(dets: Detections, k: float) -> Detections:
+    """`dets` with diagonal covariances of relative size 0.05 times sqrt(k)."""
+    w = dets.boxes[:, 2] - dets.boxes[:, 0]
+    h = dets.boxes[:, 3] - dets.boxes[:, 1]
+    var = k * 0.05**2 * np.stack([w * w, h * h, w * w, h * h], axis=1)
+    covs = np.zeros((len(dets), 4, 4))
+    covs[:, np.arange(4), np.arange(4)] = var
+    return dets.with_covariances(covs)
+
+
+@pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
+def test_gate_noise_tracker_ignores_the_covariances_absolute_scale(kind: str) -> None:
+    # gate_noise="tracker": the gates add the tracker's own R, so multiplying every
+    # covariance by a constant changes nothing; with the detector's R (the default) it does.
+    def run(gate_noise: str, k: float) -> list[list[int]]:
+        tr = tracker(kind, refind_gate=CHI2_4DOF_95, birth_suppression_gate=CHI2_4DOF_95,
+                     gate_noise=gate_noise)
+        return [tr.update(_with_covariances(d, k)).ids.tolist() for d in random_scene()]
+
+    assert run("tracker", 1 / 16) == run("tracker", 1.0) == run("tracker", 64.0)
+    plain = tracker(kind, refind_gate=CHI2_4DOF_95, birth_suppression_gate=CHI2_4DOF_95)
+    without = [plain.update(Detections(boxes=d.boxes, scores=d.scores)).ids.tolist()
+               for d in random_scene()]  # no covariances: the tracker's R
+    assert run("tracker", 1.0) == without  # the tracker's R, as without covariances
+    assert run("detector", 1 / 16) != run("detector", 64.0)
 
 
 @pytest.mark.parametrize("kind", ["bytetrack", "ocsort"])
@@ -155,9 +185,28 @@ def test_inert_values_leave_the_outputs_bit_for_bit(kind: str) -> None:
         ({"refind_gate": 0.0}, "refind_gate must be a finite positive number or None, got 0.0"),
         ({"refind_gate": float("inf")}, "refind_gate must be a finite positive number"),
         ({"birth_suppression_gate": "9"}, "birth_suppression_gate must be a finite positive"),
+        ({"gate_noise": "det"}, "gate_noise must be 'detector' or 'tracker', got 'det'"),
     ],
 )
 def test_bad_values_are_refused_with_the_field_named(kwargs: dict[str, Any], message: str) -> None:
     with pytest.raises(UtrackError) as err:
         UncertaintyConfig(**kwargs)
     assert message in str(err.value)
+
+
+def test_the_calibrated_ocsort_preset_does_not_depend_on_the_covariances_scale() -> None:
+    # Its birth gate compares each box's spread with the running mean of the others', its
+    # filter is SORT's and its occlusion gates add SORT's R: a common factor cancels.
+    rng = np.random.default_rng(4)
+    scene = [d.with_covariances(d.covariances * rng.uniform(0.2, 5.0, len(d))[:, None, None])
+             for d in random_scene(seed=2)]  # relative spreads that vary, so the gate fires
+
+    def run(k: float) -> list[tuple[list[int], list[list[float]]]]:
+        tr = OCSORT(uncertaintytrack("ocsort", variant="calibrated"))
+        out = [tr.update(d.with_covariances(d.covariances * k)) for d in scene]
+        return [(o.ids.tolist(), o.boxes.tolist()) for o in out]
+
+    base = run(1.0)
+    assert run(1 / 16) == base == run(64.0)
+    plain = OCSORT(baseline("ocsort"))
+    assert [plain.update(d).ids.tolist() for d in scene] != [ids for ids, _ in base]

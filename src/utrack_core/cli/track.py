@@ -50,14 +50,14 @@ EXAMPLES = """examples:
                                      # innovations say it is too large (docs/calibration.md)
   utrack track --tracker bytetrack --detections dets/ --output res/ \\
       --set uncertainty.refind_gate=9.4877   # occlusion options, off by default: re-find
-                                     # by the grown covariance, birth hold-back;
-                                     # measured, not adopted (docs/occlusion.md)
+                                     # by the grown covariance, birth hold-back; in the
+                                     # calibrated OC-SORT preset (docs/occlusion.md)
   utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
       --set uncertainty.birth_occlusion_exempt=0.5   # an uncertain box at least half inside
                                      # another box may start a track (opt-in; docs/trackers.md)
   utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
-      --set uncertainty.birth_persistence=5   # the preset releases a held-back birth after
-                                     # 3 consecutive frames; here after 5 (docs/trackers.md)
+      --set uncertainty.birth_persistence=5   # a held-back birth starts a tentative track,
+                                     # confirmed by 3 matches; here by 5 (docs/trackers.md)
 """
 
 SPLITS = {"all": "all", "first-half": "first_half", "second-half": "second_half"}

@@ -3,9 +3,10 @@
 A detection whose relative uncertainty ``u / u_ref`` exceeds ``birth_max_uncertainty`` is
 held back (:mod:`._relative`). In a crowd that also holds back real people, uncertain
 *because* partly hidden: ``birth_occlusion_exempt`` lets a box through when at least that
-share of its area lies inside another detection or a track's prediction, and
-``birth_persistence`` (:class:`BirthGate`) once held back on that many consecutive frames (a
-hidden person is detected frame after frame, false boxes come and go). All scale-free.
+share of its area lies inside another detection or a track's prediction. With
+``birth_persistence`` a held-back box starts a *tentative* track instead, confirmed once matched
+that many times (a hidden person is detected frame after frame, false boxes come and go; the
+trackers keep the state). All scale-free.
 """
 
 from __future__ import annotations
@@ -13,11 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from .._typing import BoolArray, FloatArray, IntArray
-from ..boxes import _iou_parts, _iou_trusted
-from ..config import UncertaintyConfig
-from ..matching import linear_sum_assignment_numpy
+from ..boxes import _iou_parts
 
-__all__ = ["BirthGate", "max_overlap_share", "sure_births"]
+__all__ = ["max_overlap_share", "sure_births"]
 
 
 def max_overlap_share(boxes: FloatArray, rows: IntArray, others: FloatArray) -> FloatArray:
@@ -45,33 +44,3 @@ def sure_births(
         doubt = births[~sure]
         sure[~sure] = max_overlap_share(boxes, doubt, track_boxes) >= exempt
     return sure
-
-
-class BirthGate:
-    """:func:`sure_births` with the memory ``birth_persistence`` needs (one per tracker)."""
-
-    __slots__ = ("_frame", "_held", "_runs")
-
-    def __init__(self) -> None:
-        self._held, self._runs = np.zeros((0, 4)), np.zeros(0, np.int64)  # last frame, runs
-        self._frame = -1  # the frame of the last call: runs hold only across consecutive ones
-
-    def sure(self, births: IntArray, ratio: FloatArray, unc: UncertaintyConfig, boxes: FloatArray,
-             track_boxes: FloatArray, min_iou: float, frame: int) -> BoolArray:
-        """:func:`sure_births`, releasing boxes held back ``birth_persistence`` frames in a row."""
-        sure = sure_births(births, ratio, unc.birth_max_uncertainty,  # type: ignore[arg-type]
-                           unc.birth_occlusion_exempt, boxes, track_boxes)
-        if unc.birth_persistence is None:
-            return sure
-        doubt = np.flatnonzero(~sure)
-        held = boxes[births[doubt]]
-        runs = np.ones(len(doubt), np.int64)
-        if len(doubt) and len(self._held) and frame == self._frame + 1:
-            iou = _iou_trusted(held, self._held)
-            r, c = linear_sum_assignment_numpy(-iou)
-            ok = iou[r, c] >= min_iou  # one to one, at the tracker's association IoU
-            runs[r[ok]] = self._runs[c[ok]] + 1
-        release = runs >= unc.birth_persistence
-        sure[doubt[release]] = True
-        self._held, self._runs, self._frame = held[~release], runs[~release], frame
-        return sure

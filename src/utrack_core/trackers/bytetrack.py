@@ -60,6 +60,7 @@ _SPEC = {
     "obs_box": ((4,), np.float64),
     "obs_cov": ((4, 4), np.float64),
     "det_index": ((), np.int64),
+    "pending": ((), np.int64),  # matches an uncertain birth needs beyond the usual one
 }
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
 
@@ -141,7 +142,6 @@ class ByteTrack:
         self.frame_id = 0
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
-        self._gate = _birth_gate.BirthGate()
         self._nsa: FloatArray | None = None  # this frame's (1 - score)^2, with "nsa"
         # Every obs_cov is zero (no covariance has been written yet): updates without
         # covariances need not write zeros.
@@ -207,9 +207,9 @@ class ByteTrack:
         return R
 
     def _gating_noise(self, dets: Detections, det_idx: IntArray) -> FloatArray:
-        """Per-detection R (D, 4, 4) for gating: detector covariance if any, else fixed."""
+        """Per-detection R (D, 4, 4) for gating: the detector's covariance, else fixed."""
         mode = self.config.uncertainty.measurement_noise
-        if dets.covariances is not None:
+        if dets.covariances is not None and self.config.uncertainty.gate_noise == "detector":
             R = self._k.det_noise(
                 dets.boxes.take(det_idx, 0), dets.covariances.take(det_idx, 0), "cxcyah",
                 mode if mode in ("jacobian", "released") else "jacobian",
@@ -494,15 +494,21 @@ class ByteTrack:
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = matched_boxes
             det_index[rows_all] = dets_all
-            s.activated[rows_all] = True
+            s.activated[rows_all] = s.pending[rows_all] <= 0
+            s.pending[rows_all] -= 1
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
+        pending = np.zeros(len(births), dtype=np.int64)
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            births = births[self._gate.sure(births, self._ratio, unc, boxes, track_boxes,
-                                            1.0 - cfg.unconfirmed_max_cost, frame_id)]
+            sure = _birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
+                                           unc.birth_occlusion_exempt, boxes, track_boxes)
+            if unc.birth_persistence is None:
+                births, pending = births[sure], pending[sure]
+            else:  # an unconfirmed track that must be matched birth_persistence times
+                pending[~sure] = unc.birth_persistence - 1
         nb = len(births)
-        born = self._births(dets, births, frame_id) if nb else None
+        born = self._births(dets, births, frame_id, pending) if nb else None
 
         # Step 5: list bookkeeping in the reference's order.
         drop = np.zeros(T_tr, dtype=bool)
@@ -547,8 +553,10 @@ class ByteTrack:
             self._k = kernels(self.config.backend)
         _cmc.warp_bytetrack_store(s, A)
 
-    def _births(self, dets: Detections, births: IntArray, frame_id: int) -> TrackStore:
-        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`."""
+    def _births(
+        self, dets: Detections, births: IntArray, frame_id: int, pending: IntArray
+    ) -> TrackStore:
+        """Start tracks (unconfirmed unless on frame 1 and not `pending`) for rows `births`."""
         unc = self.config.uncertainty
         nb = len(births)
         boxes = dets.boxes.take(births, 0)
@@ -575,7 +583,8 @@ class ByteTrack:
                 "id": new_ids,
                 "mean": init.mean,
                 "cov": init.cov,
-                "activated": np.full(nb, frame_id == 1, dtype=bool),
+                "activated": (pending == 0) & (frame_id == 1),
+                "pending": pending,
                 "score": dets.scores[births],
                 "label": dets.labels[births],
                 "start_frame": np.full(nb, frame_id, dtype=np.int64),

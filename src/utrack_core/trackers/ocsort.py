@@ -74,6 +74,7 @@ def _spec(delta_t: int, dim: int = 7) -> dict[str, tuple[tuple[int, ...], object
         "saved_cov": ((dim, dim), np.float64),
         "saved_offset": ((), np.int64),  # frames from the last observation to the saved prior
         "det_index": ((), np.int64),
+        "tentative": ((), np.bool_),  # born uncertain, not yet matched birth_persistence times
     }
 
 
@@ -135,7 +136,6 @@ class OCSORT:
         self._prev_all: tuple[TrackStore, FloatArray] | None = None
         self._reference = UncertaintyReference()
         self._ratio: FloatArray | None = None  # this frame's u / u_ref, when used
-        self._gate = _birth_gate.BirthGate()
 
     @property
     def num_tracks(self) -> int:
@@ -378,7 +378,7 @@ class OCSORT:
         H = self.motion_xyah.H if self._xyah else self.motion.H
         proj = project(Gaussian(mean, cov), H)
         z = self._to_z(dets.boxes[det_idx])
-        if dets.covariances is not None:
+        if dets.covariances is not None and cfg.uncertainty.gate_noise == "detector":
             mode = cfg.uncertainty.measurement_noise
             R = self._k.det_noise(dets.boxes[det_idx], dets.covariances[det_idx],
                                   "cxcyah" if self._xyah else "cxcysr",
@@ -503,7 +503,13 @@ class OCSORT:
         else:
             pred = np.zeros((0, 4))
 
-        matched, um_d, um_t = self._first_association(s, dets, high, pred)
+        tent = np.flatnonzero(s.tentative)
+        if len(tent):  # tentative tracks take what the confirmed ones leave (last stage)
+            conf = np.flatnonzero(~s.tentative)
+            matched, um_d, um_t = self._first_association(s.take(conf), dets, high, pred[conf])
+            matched[:, 1], um_t = conf[matched[:, 1]], conf[um_t]
+        else:
+            matched, um_d, um_t = self._first_association(s, dets, high, pred)
         obs_rows = [matched[:, 1]]
         obs_dets = [high[matched[:, 0]]]
 
@@ -579,23 +585,40 @@ class OCSORT:
             um_t = um_t[~_mask(len(um_t), m5[:, 0])]
             um_d = um_d[~_mask(len(um_d), m5[:, 1])]
 
+        if len(tent) and len(um_d):  # as ByteTrack's unconfirmed round: plain IoU
+            left = high[um_d]
+            pairs, _ = self._iou_rematch(boxes[left], pred[tent], s, dets, left, tent)
+            obs_rows.append(tent[pairs[:, 1]])
+            obs_dets.append(left[pairs[:, 0]])
+            um_d = np.flatnonzero(_mask(len(high), um_d) & ~_mask(len(high), um_d[pairs[:, 0]]))
+            tent = tent[~_mask(len(tent), pairs[:, 1])]
+        um_t = np.concatenate([um_t, tent])  # an unmatched tentative track is removed below
         # Every match of the frame in one batch (the stages matched disjoint tracks).
         self._observe(s, np.concatenate(obs_rows), dets, np.concatenate(obs_dets))
         self._miss(s, um_t)
+        if unc.birth_persistence is not None:
+            s.tentative[s.hit_streak >= unc.birth_persistence] = False
 
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
+        doubt = np.zeros(len(births), dtype=bool)
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            births = births[self._gate.sure(births, self._ratio, unc, boxes, pred,
-                                            cfg.iou_threshold, self.frame_count)]
+            doubt = ~_birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
+                                             unc.birth_occlusion_exempt, boxes, pred)
+            if unc.birth_persistence is None:
+                births, doubt = births[~doubt], doubt[~doubt]
         if unc.birth_suppression_gate is not None and len(births) and len(s):
-            births = births[~_occlusion.inside_any(*self._gate_terms(s, dets, births, None),
-                                                   unc.birth_suppression_gate)]
+            keep = ~_occlusion.inside_any(*self._gate_terms(s, dets, births, None),
+                                          unc.birth_suppression_gate)
+            births, doubt = births[keep], doubt[keep]
         if len(births):
-            s = s.concat(self._births(s, dets, births))
+            born = self._births(s, dets, births)
+            born["tentative"] = doubt
+            s = s.concat(born)
 
         out = self._output(s)
-        alive = s.time_since_update <= cfg.effective_max_age
+        alive = (s.time_since_update <= cfg.effective_max_age) & ~(
+            s.tentative & (s.time_since_update > 0))
         self._store = s if alive.all() else s.take(alive)
         return out
 
@@ -659,7 +682,7 @@ class OCSORT:
 
     def _output(self, s: TrackStore) -> Tracks:
         cfg = self.config
-        show = (s.time_since_update < 1) & (
+        show = (s.time_since_update < 1) & ~s.tentative & (
             (s.hit_streak >= cfg.min_hits) | (self.frame_count <= cfg.min_hits)
         )
         rows = np.flatnonzero(show)[::-1]
