@@ -47,6 +47,7 @@ OTHER_VALUE: dict[str, Any] = {
     "measurement_noise_scale": 0.5,
     "ocsort_motion_noise": "xyah",
     "covariance_scale": "online",
+    "gate_noise": "tracker",
 }
 
 

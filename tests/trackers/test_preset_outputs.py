@@ -36,7 +36,10 @@ BOX_DECIMALS, COV_DECIMALS = 4, 3
 #: "tracker/dataset[/variant]" -> digest; ``variant="paper"`` is the published preset, and
 #: "paper-released" the same with ``released=True``. Baselines have no variant. On this
 #: one-class sample the bdd100k baselines and calibrated variants (class-aware, MOT17's
-#: thresholds) equal their mot17 digests.
+#: thresholds) equal their mot17 digests. Since session 17 the calibrated OC-SORT equals
+#: the OC-SORT baseline here: its gate's 18 tentative track-frames are confirmed on the
+#: frames an ordinary birth would be shown, and its occlusion gates pass no pair on these
+#: 262 frames (tests/trackers/test_birth_persistence.py and test_occlusion.py pin both).
 EXPECTED = {
     "bytetrack/mot17":
         "617d66c923a6430e0b7a08a38755a9874b20069689267e21ee4002b4d4fa3cf8",
@@ -59,7 +62,7 @@ EXPECTED = {
     "ut-ocsort/mot17/paper":
         "0c0765c947811c2e6409f5a948de1884bee19103ca511cc97a877195a96ce0a9",
     "ut-ocsort/mot17/calibrated":
-        "e3f63f83ba110904fa6cb4e85349b6b8563e43fbfcf36ff312c2ff1f5ccd9531",
+        "f60e944b512228accf5131f192a208dfe2e69b35db66ba3d5a624f77f846f573",
     "ut-ocsort/mot17/paper-released":
         "c4050ae36953876b9854767563341252ab2431c58551f774fd4adeeefb2a9242",
     "ocsort/bdd100k":
@@ -67,7 +70,7 @@ EXPECTED = {
     "ut-ocsort/bdd100k/paper":
         "339769029004f93ade6e071fe3c9152cdb8f77381b8fc383cb44f778a2af8b58",
     "ut-ocsort/bdd100k/calibrated":
-        "e3f63f83ba110904fa6cb4e85349b6b8563e43fbfcf36ff312c2ff1f5ccd9531",
+        "f60e944b512228accf5131f192a208dfe2e69b35db66ba3d5a624f77f846f573",
     "ut-ocsort/bdd100k/paper-released":
         "6570cb80b3750cfb2fe0ceb56f54b81fc4d757752fb7e266082dacfad99313d0",
 }
