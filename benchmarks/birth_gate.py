@@ -22,10 +22,11 @@ Parts (``--part``):
     baseline, its NSA control (``measurement_noise="nsa"``), the calibrated preset and the
     preset with ``birth_occlusion_exempt`` 0.25 / 0.5; for ByteTrack also the preset
     without its birth gate and with ``covariance_scale="guarded"``; for OC-SORT also the
-    preset's parts apart: without its occlusion stages (``refind_gate``,
-    ``birth_suppression_gate``), without its tentative births (``birth_persistence=None``:
-    an uncertain detection held back for as long as it stays uncertain), and the gate alone
-    (the preset before session 16). On MOT17 half-val (LOO covariances), MOT15 with the
+    preset's parts apart: without its re-find stage (``refind_gate``), without its tentative
+    births (``birth_persistence=None``: an uncertain detection held back for as long as it
+    stays uncertain), the gate alone (the preset before session 16), and with
+    docs/occlusion.md's birth hold-back added (``birth_suppression_gate``, chi-square(4)
+    95 %, with the preset's ``gate_noise``). On MOT17 half-val (LOO covariances), MOT15 with the
     MOT17 model, MOT15 in domain and PETS09-S2L1's second half (``--pets09-detections``:
     the ``pets09-person`` file of benchmarks/pets09_pipeline.py; the set is skipped
     without it). 0.5 ("half the box hidden") is the exemption fixed before the run; 0.25
@@ -63,6 +64,7 @@ from _bench import SHARED, environment, print_environment, table
 
 from utrack_core.calibration import collect_matches, find_sequences, split_frames
 from utrack_core.config import UncertaintyConfig
+from utrack_core.costs import CHI2_4DOF_95
 from utrack_core.eval import write_half_split_gt
 from utrack_core.io import read_seqinfo
 from utrack_core.presets import baseline, uncertaintytrack
@@ -159,16 +161,16 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
         unc = dataclasses.replace(cal.uncertainty, birth_occlusion_exempt=e)
         rows.append((f"calibrated + occlusion exempt {e}", dataclasses.replace(cal, uncertainty=unc)))
     if tr == "ocsort":  # the preset's parts apart (session 17): tentative births, and
-        # occlusion.md's re-find and birth hold-back by the grown covariance
+        # occlusion.md's re-find by the grown covariance; its birth hold-back, not kept
         def part(label: str, **fields: Any) -> tuple[str, Any]:
             return label, dataclasses.replace(
                 cal, uncertainty=dataclasses.replace(cal.uncertainty, **fields))
 
-        rows += [part("calibrated without the occlusion stages", refind_gate=None,
-                      birth_suppression_gate=None),
+        rows += [part("calibrated without the re-find stage", refind_gate=None),
                  part("calibrated without tentative births", birth_persistence=None),
                  part("calibrated, the gate alone (before session 16)", birth_persistence=None,
-                      refind_gate=None, birth_suppression_gate=None)]
+                      refind_gate=None),
+                 part("calibrated + birth hold-back", birth_suppression_gate=CHI2_4DOF_95)]
     if tr == "bytetrack":  # the preset's two parts apart, and its scale guard
         rows += [
             ("calibrated without the birth gate", dataclasses.replace(

@@ -6,8 +6,8 @@
 Settings (``UncertaintyConfig`` fields, docs/occlusion.md), every value fixed a priori:
 ``refind`` ``refind_gate=CHI2_4DOF_95`` (the 95 % quantile of chi-square(4), 9.4877);
 ``hold-back`` ``birth_suppression_gate=CHI2_4DOF_95``; ``refind+hold-back``. The tracker
-``UT-OC-SORT (calibrated)`` is the calibrated preset without these two stages, which it has
-since session 17: its ``refind+hold-back`` row is the preset.
+``UT-OC-SORT (calibrated)`` is the calibrated preset without its re-find stage, which it has
+since session 17: its ``refind`` row is the preset (both gates with SORT's R there).
 The rows ``freeze-size``, ``freeze-velocity``, ``damp-0.9`` and ``all`` (refind + hold-back
 + freeze-size) of docs/occlusion.md were measured with git 8f8ba98, whose
 ``UncertaintyConfig`` still had ``freeze_unobserved_size`` and
@@ -76,11 +76,10 @@ def _trackers() -> list[tuple[str, Any, bool]]:
         ("ByteTrack", baseline("bytetrack"), False),
         ("OC-SORT", baseline("ocsort"), False),
         ("UT-ByteTrack (calibrated)", uncertaintytrack("bytetrack", variant="calibrated"), True),
-        # the calibrated OC-SORT preset without its occlusion stages (since session 17 it
-        # has both: its `refind+hold-back` row is the preset)
+        # the calibrated OC-SORT preset without its re-find stage (since session 17 it has
+        # it: its `refind` row is the preset)
         ("UT-OC-SORT (calibrated)", _with(uncertaintytrack("ocsort", variant="calibrated"),
-                                          {"refind_gate": None, "birth_suppression_gate": None}),
-         True),
+                                          {"refind_gate": None}), True),
     ]
 
 

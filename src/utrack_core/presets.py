@@ -13,9 +13,9 @@ detections and its relaxation stage re-finds lost tracks on low-score boxes
 (docs/results_mot17.md); the calibrated variant keeps what pays and uses the uncertainty
 where it does not cost detections: an uncertain detection may update a track but does not
 start one (OC-SORT's starts a tentative track, shown once confirmed by ``min_hits`` matches;
-OC-SORT also re-finds lost tracks and holds births back by their grown covariance). Its
+OC-SORT also re-finds lost tracks by their grown covariance). Its
 settings were chosen on MOT17 half-val, with leave-one-sequence-out covariances and (OC-SORT's
-births and occlusion stages) with covariances fitted on each sequence's own first half too;
+births and re-find stage) with covariances fitted on each sequence's own first half too;
 MOT15 and PETS09 check that they transfer (docs/results_mot17.md; session 17 compared its
 OC-SORT candidates on MOT15 as well, so MOT15 is no clean hold-out for that choice).
 """
@@ -143,8 +143,7 @@ def uncertaintytrack(
         costs identities, with SORT's or size-scaled motion noise) and the birth
         gate at 1.5, whose held-back detections start tentative tracks, confirmed by
         ``min_hits`` (3) matches (``birth_persistence``); lost tracks re-found by the
-        Mahalanobis distance under their grown covariance, and births held back inside a
-        live track's ellipse (``refind_gate``, ``birth_suppression_gate``: the
+        Mahalanobis distance under their grown covariance (``refind_gate``: the
         chi-square(4) 95 % quantile, with SORT's R: ``gate_noise="tracker"``).
 
     Returns
@@ -192,11 +191,10 @@ def _calibrated(tracker: str) -> UncertaintyConfig:
     gate = CALIBRATED_BIRTH_MAX_UNCERTAINTY[tracker]
     if tracker == "ocsort":
         # An uncertain detection starts a tentative track, confirmed by min_hits (3)
-        # matches; lost tracks are re-found, and births held back, inside the grown
-        # covariance at the chi-square(4) 95 % gate, with SORT's own R: nothing depends
-        # on the covariances' absolute scale (session 17, docs/occlusion.md).
+        # matches; lost tracks are re-found inside their grown covariance at the
+        # chi-square(4) 95 % gate, with SORT's own R: nothing depends on the covariances'
+        # absolute scale (session 17, docs/occlusion.md).
         return UncertaintyConfig(birth_max_uncertainty=gate,
                                  birth_persistence=OCSORTConfig().min_hits,
-                                 refind_gate=CHI2_4DOF_95, birth_suppression_gate=CHI2_4DOF_95,
-                                 gate_noise="tracker")
+                                 refind_gate=CHI2_4DOF_95, gate_noise="tracker")
     return UncertaintyConfig(measurement_noise="jacobian", birth_max_uncertainty=gate)

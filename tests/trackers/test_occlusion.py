@@ -128,10 +128,10 @@ def test_new_fields_default_off() -> None:
     assert UncertaintyConfig(refind_gate=9.0).any_enabled
     assert UncertaintyConfig(birth_suppression_gate=9.0).any_enabled
     assert uncertaintytrack("bytetrack", variant="calibrated").uncertainty.refind_gate is None
-    # the calibrated OC-SORT has both stages since session 17, with SORT's own R
+    # the calibrated OC-SORT re-finds since session 17, with SORT's own R
     oc = uncertaintytrack("ocsort", variant="calibrated").uncertainty
     assert (oc.refind_gate, oc.birth_suppression_gate, oc.gate_noise) == (
-        CHI2_4DOF_95, CHI2_4DOF_95, "tracker")
+        CHI2_4DOF_95, None, "tracker")
 
 
 def _with_covariances(dets: Detections, k: float) -> Detections:
