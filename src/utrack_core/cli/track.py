@@ -50,8 +50,8 @@ EXAMPLES = """examples:
                                      # innovations say it is too large (docs/calibration.md)
   utrack track --tracker bytetrack --detections dets/ --output res/ \\
       --set uncertainty.refind_gate=9.4877   # occlusion options, off by default: re-find
-                                     # by the grown covariance, birth hold-back; in the
-                                     # calibrated OC-SORT preset (docs/occlusion.md)
+                                     # by the grown covariance (in the calibrated OC-SORT
+                                     # preset), birth hold-back (docs/occlusion.md)
   utrack track --tracker ut-ocsort --variant calibrated --detections dets/ --output res/ \\
       --set uncertainty.birth_occlusion_exempt=0.5   # an uncertain box at least half inside
                                      # another box may start a track (opt-in; docs/trackers.md)
