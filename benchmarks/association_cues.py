@@ -347,9 +347,12 @@ class TCMOCSORT(OCSORT):
 
         def first_round_cost(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia):  # type: ignore[no-untyped-def]
             cost, iou = first(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia)
-            if len(self._first) != len(trk_boxes):
+            pred = self._first
+            if len(pred) != len(trk_boxes) and len(pred) == len(self._store):
+                pred = pred[~self._store.tentative]  # the first round sees confirmed tracks only
+            if len(pred) != len(trk_boxes):
                 raise RuntimeError("tcm: a track was dropped before the first round")
-            dif = np.abs(det_scores[:, None] - self._first[None, :])
+            dif = np.abs(det_scores[:, None] - pred[None, :])
             return cost - self._weights[0] * dif, iou
 
         self._k = dataclasses.replace(k, first_round_cost=first_round_cost)

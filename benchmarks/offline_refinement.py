@@ -107,6 +107,14 @@ def _area_filter(r: TrackResults, min_area: float) -> TrackResults:
     return r.take(wh[:, 0] * wh[:, 1] > min_area)
 
 
+def _cache_name(label: str, cfg: Any) -> str:
+    """Folder of a tracker's cached tracks: its label and a digest of its configuration, so
+    a preset that changes (session 17's calibrated OC-SORT) is not read from an older run."""
+    import hashlib
+
+    return f"{label.replace(' ', '_')}_{hashlib.sha256(repr(cfg).encode()).hexdigest()[:12]}"
+
+
 def _cached(path: Path | None, build: Any) -> TrackResults:
     """`build()`'s finished tracks, kept in `path` (an ``.npz``) and reused when given."""
     import numpy as np
@@ -128,7 +136,7 @@ def run_part(dets: Path, gt: Path, names: list[str], bench: str, min_area: float
     recs = []
     for label, cfg in _trackers():
         finished = {s: _cached(
-            None if cache is None else cache / bench / label.replace(" ", "_") / f"{s}.npz",
+            None if cache is None else cache / bench / _cache_name(label, cfg) / f"{s}.npz",
             lambda s=s, cfg=cfg: _finished(cfg, dets / f"{s}.txt",
                                            read_seqinfo(gt / s / "seqinfo.ini").seq_length))
             for s in names}
@@ -270,7 +278,7 @@ def cmc_part(data: Path, cache: Path, config: RefineConfig) -> list[dict[str, An
     for label, cfg in _trackers():
         dets = ds["cov"] if label.startswith("ut-") else ds["plain"]
         finished = {s: _cmc_finished(cfg, dets / f"{s}.txt", warps[s],
-                                     cache / "cmcoff" / label.replace(" ", "_") / f"{s}.npz")
+                                     cache / "cmcoff" / _cache_name(label, cfg) / f"{s}.npz")
                     for s in names}
         rows = [("no --offline", (), False), *CMC_ROWS]
         for row, steps, aware in rows:

@@ -153,14 +153,16 @@ class UncertaintyConfig:
         Isolated uncertain detections stay refused. None: off (the plain gate).
         Scale-free, like the gate. docs/results_mot17.md ("Births in crowds").
     birth_persistence : int or None
-        With `birth_max_uncertainty`: a detection the gate holds back starts a *tentative*
-        track instead, as ByteTrack starts every track: matched only after the confirmed
-        tracks (by IoU, in a last stage), never output, removed at its first miss, and
-        confirmed once matched this many times after its birth frame. A person a crowd
+        OC-SORT, with `birth_max_uncertainty`: a detection the gate holds back starts a
+        *tentative* track instead, as ByteTrack starts every track: matched only after the
+        confirmed tracks (by IoU, in a last stage), never output, removed at its first miss,
+        and confirmed once matched this many times after its birth frame. A person a crowd
         keeps partly hidden stays uncertain and is detected frame after frame; the false
         boxes the gate is for come and go, and take no detection from a confirmed track
         meanwhile. None: off (held back for as long as uncertain). The calibrated OC-SORT
         uses OC-SORT's ``min_hits``, 3 (docs/results_mot17.md, "Births in crowds").
+        ByteTrack does not read it (its births are unconfirmed tracks already; longer
+        confirmation paid nowhere there, docs/trackers.md).
     measurement_noise_scale : float
         Multiplies the detector's measurement noise (``"jacobian"``/``"released"``) in
         every Kalman update; births' initial covariance and the gates keep it unscaled.
@@ -187,11 +189,12 @@ class UncertaintyConfig:
         too large (an under-confident model, which costs the fixed filter most). ByteTrack
         with ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
     refind_gate : float or None
-        Occlusion (docs/occlusion.md): a last association stage between the tracks left
-        unmatched and the high-score detections left over, by the squared Mahalanobis
-        distance under ``H P H^T + R_det`` of the track's *prediction*, whose ``P`` grows
-        with every unobserved frame; pairs above this gate (e.g. ``CHI2_4DOF_95``) are
-        forbidden. None: off.
+        Occlusion (docs/occlusion.md): an association stage (the last but OC-SORT's one for
+        tentative tracks) between the confirmed tracks left unmatched and the high-score
+        detections left over, by the squared Mahalanobis distance under ``H P H^T + R_det``
+        of the track's *prediction*, whose ``P`` grows with every unobserved frame (``R_det``:
+        see `gate_noise`); pairs above this gate (e.g. ``CHI2_4DOF_95``) are forbidden.
+        None: off.
     birth_suppression_gate : float or None
         Occlusion: a high-score detection left over inside some track's ellipse
         (squared Mahalanobis distance at most this, same ``S`` as `refind_gate`) starts
@@ -380,6 +383,7 @@ class UncertaintyConfig:
                 out.update(dict.fromkeys(names, need))
         if tracker == "bytetrack":
             out["ocsort_motion_noise"] = "the tracker is OC-SORT (it is OC-SORT's motion model)"
+            out["birth_persistence"] = "the tracker is OC-SORT (ByteTrack's births are unconfirmed)"
         return out
 
 

@@ -152,7 +152,7 @@ def test_baseline_refuses_unread_uncertainty_keys(
     code, _, err = run(capsys, *common, "--set", item)
     line = one_error_line(err, "track")
     assert code == 2 and f"--set {item}: {name} does not read uncertainty.{key} unless" in line
-    if key == "ocsort_motion_noise" and name == "bytetrack":
+    if key in ("ocsort_motion_noise", "birth_persistence") and name == "bytetrack":
         assert "use --tracker ocsort or ut-ocsort" in line
     else:
         assert f"or use --tracker ut-{name}" in line

@@ -4,10 +4,11 @@
 A tentative track is what ByteTrack makes of every birth, an unconfirmed track: matched
 only after the confirmed tracks (a last IoU stage), never output, removed at its first miss,
 and confirmed once matched ``birth_persistence`` times after its birth frame. These tests pin
-that: an uncertain person is shown on the frame a certain one would be; a transient box
+that: an uncertain person is shown on the frame a certain one would be (after the first
+``min_hits`` frames, in which OC-SORT shows every confirmed track at once); a transient box
 never, and its track is gone at its first miss (a frame without detections included); a
 confirmed track keeps a detection a tentative one overlaps more; certain boxes as without
-the field; ByteTrack's unconfirmed round needs the extra matches.
+the field; OC-SORT only (ByteTrack's births are unconfirmed tracks already).
 """
 
 from __future__ import annotations
@@ -113,25 +114,36 @@ def test_certain_boxes_are_born_as_without_the_field() -> None:
     assert plain.num_tracks == persistent.num_tracks == 2
 
 
-@pytest.mark.parametrize("persistence", [1, 2, 3])
-def test_bytetrack_needs_the_extra_matches_in_its_unconfirmed_round(persistence: int) -> None:
-    unc = UncertaintyConfig(birth_max_uncertainty=2.0, birth_persistence=persistence)
+def test_bytetrack_does_not_read_the_field() -> None:
+    # ByteTrack's births are unconfirmed tracks already; longer confirmation paid nowhere
+    # there (issue #28's uncertain_birth_hits, docs/trackers.md), so only OC-SORT takes it.
+    unc = UncertaintyConfig(birth_max_uncertainty=2.0, birth_persistence=3)
+    assert "birth_persistence" in unc.inactive_fields("bytetrack")
+    assert "birth_persistence" not in unc.inactive_fields("ocsort")
     frames = [None, *WOBBLE[:4]]
-    tracker = ByteTrack(ByteTrackConfig(uncertainty=unc))  # fixed R, the gate only
-    shown = [ids for ids, _ in _run(tracker, frames, u=0.3)]  # far above 2x
-    # a certain birth is confirmed by its first match (frame 3), an uncertain one by its
-    # `persistence`-th
-    certain = [ids for ids, _ in _run(ByteTrack(ByteTrackConfig(uncertainty=unc)), frames,
-                                      u=0.03)]
-    assert certain == [[1], [1], [1, 2], [1, 2], [1, 2]]
-    assert shown == [[1]] * (1 + persistence) + [[1, 2]] * (4 - persistence)
+    with_field = _run(ByteTrack(ByteTrackConfig(uncertainty=unc)), frames, u=0.3)
     plain = ByteTrack(ByteTrackConfig(uncertainty=dataclasses.replace(
         unc, birth_persistence=None)))
-    assert [ids for ids, _ in _run(plain, frames, u=0.3)] == [[1]] * 5
-    # a miss before it is confirmed removes it, as ByteTrack removes unconfirmed tracks
-    late = ByteTrack(ByteTrackConfig(uncertainty=unc))
-    got = _run(late, [None, FAR, None], u=0.3)
-    assert [n for _, n in got] == [1, 2, 1]
+    assert with_field == _run(plain, frames, u=0.3) == [([1], 1)] * 5  # held back
+
+
+def test_tentative_tracks_are_not_shown_while_every_track_is() -> None:
+    # OC-SORT shows every track while frame_count <= min_hits; not a tentative one.
+    cfg = _calibrated_ocsort()
+    got = _run(OCSORT(cfg), [FAR, FAR, FAR])
+    certain = _run(OCSORT(cfg), [FAR, FAR, FAR], u=0.03)
+    assert [ids for ids, _ in certain] == [[1, 2]] * 3
+    assert [ids for ids, _ in got] == [[1]] * 3 and [n for _, n in got] == [2] * 3
+
+
+def test_the_count_is_the_fields_not_min_hits() -> None:
+    cfg = _calibrated_ocsort()
+    five = dataclasses.replace(cfg, uncertainty=dataclasses.replace(
+        cfg.uncertainty, birth_persistence=5))
+    frames = [*WARM, *WOBBLE]  # the uncertain box on 6 frames: born, then 5 matches
+    shown = [ids for ids, _ in _run(OCSORT(five), frames)]
+    assert shown[3:] == [[1]] * 5 + [[1, 2]]  # confirmed by its 5th match, not its 3rd
+    assert [ids for ids, _ in _run(OCSORT(cfg), frames)][3:] == [[1]] * 3 + [[1, 2]] * 3
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "3"])

@@ -198,15 +198,21 @@ def test_the_calibrated_ocsort_preset_does_not_depend_on_the_covariances_scale()
     # Its birth gate compares each box's spread with the running mean of the others', its
     # filter is SORT's and its occlusion gates add SORT's R: a common factor cancels.
     rng = np.random.default_rng(4)
-    scene = [d.with_covariances(d.covariances * rng.uniform(0.2, 5.0, len(d))[:, None, None])
+    scene = [d.with_covariances(d.covariances * np.exp(rng.uniform(-3, 3, len(d)))[:, None, None])
              for d in random_scene(seed=2)]  # relative spreads that vary, so the gate fires
+    tentative = 0
 
     def run(k: float) -> list[tuple[list[int], list[list[float]]]]:
+        nonlocal tentative
         tr = OCSORT(uncertaintytrack("ocsort", variant="calibrated"))
-        out = [tr.update(d.with_covariances(d.covariances * k)) for d in scene]
+        out = []
+        for d in scene:
+            out.append(tr.update(d.with_covariances(d.covariances * k)))
+            tentative += int(tr._store.tentative.sum())
         return [(o.ids.tolist(), o.boxes.tolist()) for o in out]
 
     base = run(1.0)
+    assert tentative > 0  # the gate's tentative births are exercised
     assert run(1 / 16) == base == run(64.0)
     plain = OCSORT(baseline("ocsort"))
     assert [plain.update(d).ids.tolist() for d in scene] != [ids for ids, _ in base]

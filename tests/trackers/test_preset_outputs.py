@@ -38,8 +38,9 @@ BOX_DECIMALS, COV_DECIMALS = 4, 3
 #: one-class sample the bdd100k baselines and calibrated variants (class-aware, MOT17's
 #: thresholds) equal their mot17 digests. Since session 17 the calibrated OC-SORT equals
 #: the OC-SORT baseline here: its gate's 18 tentative track-frames are confirmed on the
-#: frames an ordinary birth would be shown, and its occlusion gates pass no pair on these
-#: 262 frames (tests/trackers/test_birth_persistence.py and test_occlusion.py pin both).
+#: frames an ordinary birth would be shown, and its re-find gate passes no pair on these
+#: 262 frames (test_the_calibrated_ocsort_uses_its_gate_on_the_sample pins the tentative
+#: tracks; tests/trackers/test_birth_persistence.py and test_occlusion.py the mechanisms).
 EXPECTED = {
     "bytetrack/mot17":
         "617d66c923a6430e0b7a08a38755a9874b20069689267e21ee4002b4d4fa3cf8",
@@ -127,6 +128,20 @@ def test_every_preset_is_pinned() -> None:
 @pytest.mark.parametrize("key", list(EXPECTED))
 def test_preset_output_is_pinned(key: str) -> None:
     assert digest(key) == EXPECTED[key]
+
+
+def test_the_calibrated_ocsort_uses_its_gate_on_the_sample() -> None:
+    """Its digest equals the baseline's here, so pin what tells the two apart: the birth
+    gate's tentative tracks (track-frames) and the re-find stage's gate, both live."""
+    cfg = tracker_config("ut-ocsort", dataset="mot17", variant="calibrated",
+                         overrides=["solver=numpy", "backend=numpy"])
+    tracker = build_tracker(cfg)
+    tentative = 0
+    for _, d in _frames():
+        tracker.update(d)
+        tentative += int(tracker._store.tentative.sum())
+    assert tentative == 18
+    assert cfg.uncertainty.refind_gate is not None
 
 
 if __name__ == "__main__":  # regenerate EXPECTED (see the module docstring)

@@ -60,7 +60,6 @@ _SPEC = {
     "obs_box": ((4,), np.float64),
     "obs_cov": ((4, 4), np.float64),
     "det_index": ((), np.int64),
-    "pending": ((), np.int64),  # matches an uncertain birth needs beyond the usual one
 }
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
 
@@ -494,21 +493,15 @@ class ByteTrack:
             s.end_frame[rows_all] = frame_id
             s.obs_box[rows_all] = matched_boxes
             det_index[rows_all] = dets_all
-            s.activated[rows_all] = s.pending[rows_all] <= 0
-            s.pending[rows_all] -= 1
+            s.activated[rows_all] = True
 
         # Births: remaining high detections with score >= det_thresh.
         births = rem_high[scores[rem_high] >= cfg.new_track_threshold]
-        pending = np.zeros(len(births), dtype=np.int64)
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
-            sure = _birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
-                                           unc.birth_occlusion_exempt, boxes, track_boxes)
-            if unc.birth_persistence is None:
-                births, pending = births[sure], pending[sure]
-            else:  # an unconfirmed track that must be matched birth_persistence times
-                pending[~sure] = unc.birth_persistence - 1
+            births = births[_birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
+                                                    unc.birth_occlusion_exempt, boxes, track_boxes)]
         nb = len(births)
-        born = self._births(dets, births, frame_id, pending) if nb else None
+        born = self._births(dets, births, frame_id) if nb else None
 
         # Step 5: list bookkeeping in the reference's order.
         drop = np.zeros(T_tr, dtype=bool)
@@ -553,10 +546,8 @@ class ByteTrack:
             self._k = kernels(self.config.backend)
         _cmc.warp_bytetrack_store(s, A)
 
-    def _births(
-        self, dets: Detections, births: IntArray, frame_id: int, pending: IntArray
-    ) -> TrackStore:
-        """Start tracks (unconfirmed unless on frame 1 and not `pending`) for rows `births`."""
+    def _births(self, dets: Detections, births: IntArray, frame_id: int) -> TrackStore:
+        """Start tracks (unconfirmed unless on frame 1) for detection rows `births`."""
         unc = self.config.uncertainty
         nb = len(births)
         boxes = dets.boxes.take(births, 0)
@@ -583,8 +574,7 @@ class ByteTrack:
                 "id": new_ids,
                 "mean": init.mean,
                 "cov": init.cov,
-                "activated": (pending == 0) & (frame_id == 1),
-                "pending": pending,
+                "activated": np.full(nb, frame_id == 1, dtype=bool),
                 "score": dets.scores[births],
                 "label": dets.labels[births],
                 "start_frame": np.full(nb, frame_id, dtype=np.int64),

@@ -590,8 +590,9 @@ class OCSORT:
             pairs, _ = self._iou_rematch(boxes[left], pred[tent], s, dets, left, tent)
             obs_rows.append(tent[pairs[:, 1]])
             obs_dets.append(left[pairs[:, 0]])
-            um_d = np.flatnonzero(_mask(len(high), um_d) & ~_mask(len(high), um_d[pairs[:, 0]]))
-            tent = tent[~_mask(len(tent), pairs[:, 1])]
+            if len(pairs):  # (the reference's order of um_d is kept when nothing matched)
+                um_d = np.flatnonzero(_mask(len(high), um_d) & ~_mask(len(high), um_d[pairs[:, 0]]))
+                tent = tent[~_mask(len(tent), pairs[:, 1])]
         um_t = np.concatenate([um_t, tent])  # an unmatched tentative track is removed below
         # Every match of the frame in one batch (the stages matched disjoint tracks).
         self._observe(s, np.concatenate(obs_rows), dets, np.concatenate(obs_dets))
@@ -602,13 +603,14 @@ class OCSORT:
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
         doubt = np.zeros(len(births), dtype=bool)
+        live = np.flatnonzero(~(s.tentative & (s.time_since_update > 0)))  # not removed below
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
             doubt = ~_birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
-                                             unc.birth_occlusion_exempt, boxes, pred)
+                                             unc.birth_occlusion_exempt, boxes, pred[live])
             if unc.birth_persistence is None:
                 births, doubt = births[~doubt], doubt[~doubt]
-        if unc.birth_suppression_gate is not None and len(births) and len(s):
-            keep = ~_occlusion.inside_any(*self._gate_terms(s, dets, births, None),
+        if unc.birth_suppression_gate is not None and len(births) and len(live):
+            keep = ~_occlusion.inside_any(*self._gate_terms(s, dets, births, live),
                                           unc.birth_suppression_gate)
             births, doubt = births[keep], doubt[keep]
         if len(births):
