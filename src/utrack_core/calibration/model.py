@@ -232,11 +232,14 @@ class HeteroscedasticModel(CovarianceModel):
         z = (features - self.feature_mean) / self.feature_std
         return np.column_stack([np.ones(len(z)), z])
 
+    def _regressions(self, features: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Unclipped bias and log standard deviation (N, 4) each, box-size units."""
+        X = self.design(features)
+        return X @ self.alpha, X @ self.beta
+
     def normalised_moments(self, features: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Bias (N, 4) and standard deviations (N, 4) in box-size units."""
-        X = self.design(features)
-        mu = X @ self.alpha
-        log_std = X @ self.beta
+        mu, log_std = self._regressions(features)
         if self.bias_range is not None:
             mu = np.clip(mu, self.bias_range[0], self.bias_range[1])
         if self.log_std_range is not None:
@@ -260,8 +263,7 @@ class HeteroscedasticModel(CovarianceModel):
             which binds on every model) by more than 1e-9. The domain check counts them
             (:class:`~.domain.DomainReport.clipped`).
         """
-        X = self.design(features)
-        mu, log_std = X @ self.alpha, X @ self.beta
+        mu, log_std = self._regressions(features)
         tol = 1e-9  # the fit data's extremes lie on the bounds, up to rounding
 
         def beyond(x: FloatArray, lo: Any, hi: Any) -> BoolArray:

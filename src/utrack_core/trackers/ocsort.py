@@ -603,13 +603,15 @@ class OCSORT:
         # Births, in the reference's order of unmatched detections.
         births = high[um_d]
         doubt = np.zeros(len(births), dtype=bool)
-        live = np.flatnonzero(~(s.tentative & (s.time_since_update > 0)))  # not removed below
+        dying = s.tentative & (s.time_since_update > 0)  # removed below: no say in births
+        live = np.flatnonzero(~dying) if dying.any() else None  # None: every track
         if unc.birth_max_uncertainty is not None and self._ratio is not None:
             doubt = ~_birth_gate.sure_births(births, self._ratio, unc.birth_max_uncertainty,
-                                             unc.birth_occlusion_exempt, boxes, pred[live])
+                                             unc.birth_occlusion_exempt, boxes,
+                                             pred if live is None else pred[live])
             if unc.birth_persistence is None:
                 births, doubt = births[~doubt], doubt[~doubt]
-        if unc.birth_suppression_gate is not None and len(births) and len(live):
+        if unc.birth_suppression_gate is not None and len(births) and len(s):
             keep = ~_occlusion.inside_any(*self._gate_terms(s, dets, births, live),
                                           unc.birth_suppression_gate)
             births, doubt = births[keep], doubt[keep]
