@@ -170,3 +170,10 @@ def test_the_domain_check_reports_the_share_of_clipped_predictions(tmp_path, cap
     out = capsys.readouterr()
     assert "0.2 % of the detections got a clipped covariance" in out.err
     assert json.loads(out.out)["domain_check"]["clipped"] == pytest.approx(1 / 400)
+
+
+def test_a_clipped_mask_of_the_wrong_length_is_refused() -> None:
+    model, feats = _fitted_away_from_the_left_border()
+    check = cal.DomainCheck(model.fit_range)
+    with pytest.raises(UtrackError, match=r"clipped must have shape \(20,\).*got \(19,\)"):
+        check.add(feats[:20], model.clipped(feats[:19]))

@@ -281,6 +281,9 @@ class DomainCheck:
         `clipped` (N,): which of them the model clipped (:meth:`~.model.CovarianceModel.
         clipped`); give it on every call or on none.
         """
+        if clipped is not None and np.shape(clipped) != (len(features),):
+            raise UtrackError(f"clipped must have shape ({len(features)},), one flag per "
+                              f"detection of features, got {np.shape(clipped)}")
         if self.fit_range is None or len(features) == 0:
             return
         if clipped is not None:
