@@ -313,9 +313,12 @@ class OCSORT:
 
     # ------------------------------------------------------------------ association
     def _first_association(
-        self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_boxes: FloatArray
+        self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_boxes: FloatArray,
+        rows: IntArray | None = None,
     ) -> tuple[IntArray, IntArray, IntArray]:
-        """``associate``: IoU + velocity-direction consistency; returns (D, T)-indexed lists."""
+        """``associate``: IoU + velocity-direction consistency; returns (D, T)-indexed lists.
+
+        `rows`: the store rows of `trk_boxes` (None: every row); T indexes them."""
         cfg = self.config
         D, T = len(det_idx), len(trk_boxes)
         if T == 0:
@@ -324,13 +327,13 @@ class OCSORT:
             return _EMPTY_PAIRS, _EMPTY_INT, np.arange(T)
         prev_all = self._k.previous_obs(s.last_obs, s.ring_obs, s.ring_age, s.age, None,
                                         cfg.delta_t)
-        cost, iou = self._k.first_round_cost(
-            prev_all, s.hits, s.has_velocity, s.velocity, dets.boxes[det_idx],
-            dets.scores[det_idx], trk_boxes, cfg.inertia,
-        )
         # The observation history does not change before _observe: reuse it there.
         self._prev_all = (s, prev_all)
-        allowed = self._allowed(s, dets, det_idx, None)
+        sub = (prev_all, s.hits, s.has_velocity, s.velocity) if rows is None else (
+            prev_all[rows], s.hits[rows], s.has_velocity[rows], s.velocity[rows])
+        cost, iou = self._k.first_round_cost(
+            *sub, dets.boxes[det_idx], dets.scores[det_idx], trk_boxes, cfg.inertia)
+        allowed = self._allowed(s, dets, det_idx, rows)
         if allowed is not None:
             iou = np.where(allowed, iou, 0.0)
             cost = np.where(allowed, cost, 0.0)
@@ -506,7 +509,7 @@ class OCSORT:
         tent = np.flatnonzero(s.tentative)
         if len(tent):  # tentative tracks take what the confirmed ones leave (last stage)
             conf = np.flatnonzero(~s.tentative)
-            matched, um_d, um_t = self._first_association(s.take(conf), dets, high, pred[conf])
+            matched, um_d, um_t = self._first_association(s, dets, high, pred[conf], conf)
             matched[:, 1], um_t = conf[matched[:, 1]], conf[um_t]
         else:
             matched, um_d, um_t = self._first_association(s, dets, high, pred)
