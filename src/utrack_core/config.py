@@ -154,13 +154,15 @@ class UncertaintyConfig:
         Scale-free, like the gate. docs/results_mot17.md ("Births in crowds").
     birth_persistence : int or None
         OC-SORT, with `birth_max_uncertainty`: a detection the gate holds back starts a
-        *tentative* track instead, as ByteTrack starts every track: matched only after the
-        confirmed tracks (by IoU, in a last stage), never output, removed at its first miss,
-        and confirmed once matched this many times after its birth frame. A person a crowd
-        keeps partly hidden stays uncertain and is detected frame after frame; the false
-        boxes the gate is for come and go, and take no detection from a confirmed track
-        meanwhile. None: off (held back for as long as uncertain). The calibrated OC-SORT
-        uses OC-SORT's ``min_hits``, 3 (docs/results_mot17.md, "Births in crowds").
+        *tentative* track instead, as ByteTrack starts every track: on the frame after its
+        birth matched only after the other tracks (by IoU, in a last stage), from its first
+        match on in every stage (ByteTrack's rule for its unconfirmed tracks; session 18),
+        never output, removed at its first miss, and confirmed once matched this many times
+        after its birth frame. A person a crowd keeps partly hidden stays uncertain and is
+        detected frame after frame; the false boxes the gate is for come and go, and take
+        no detection from a confirmed track on the frame after they appear. None: off
+        (held back for as long as uncertain). The calibrated OC-SORT uses OC-SORT's
+        ``min_hits``, 3 (docs/results_mot17.md, "Births in crowds").
         ByteTrack does not read it (its births are unconfirmed tracks already; longer
         confirmation paid nowhere there, docs/trackers.md).
     measurement_noise_scale : float

@@ -141,8 +141,9 @@ def uncertaintytrack(
         uncertainty (``birth_max_uncertainty=2.0``); no ellipse filter, no relaxation.
         OC-SORT: SORT's own Kalman filter (in ``[cx, cy, s, r]`` the detector covariance
         costs identities, with SORT's or size-scaled motion noise) and the birth
-        gate at 1.5, whose held-back detections start tentative tracks, confirmed by
-        ``min_hits`` (3) matches (``birth_persistence``); lost tracks re-found by the
+        gate at 1.5, whose held-back detections start tentative tracks (matched last on
+        the frame after their birth, then in every stage), confirmed by ``min_hits`` (3)
+        matches (``birth_persistence``); lost tracks re-found by the
         Mahalanobis distance under their grown covariance (``refind_gate``: the
         chi-square(4) 95 % quantile, with SORT's R: ``gate_noise="tracker"``).
 
@@ -190,10 +191,10 @@ def _calibrated(tracker: str) -> UncertaintyConfig:
     """Return the calibrated variant's extensions (see :func:`uncertaintytrack`)."""
     gate = CALIBRATED_BIRTH_MAX_UNCERTAINTY[tracker]
     if tracker == "ocsort":
-        # An uncertain detection starts a tentative track, confirmed by min_hits (3)
-        # matches; lost tracks are re-found inside their grown covariance at the
-        # chi-square(4) 95 % gate, with SORT's own R: nothing depends on the covariances'
-        # absolute scale (session 17, docs/occlusion.md).
+        # An uncertain detection starts a tentative track (ByteTrack's unconfirmed rule,
+        # session 18), confirmed by min_hits (3) matches; lost tracks are re-found inside
+        # their grown covariance at the chi-square(4) 95 % gate, with SORT's own R: nothing
+        # depends on the covariances' absolute scale (session 17, docs/occlusion.md).
         return UncertaintyConfig(birth_max_uncertainty=gate,
                                  birth_persistence=OCSORTConfig().min_hits,
                                  refind_gate=CHI2_4DOF_95, gate_noise="tracker")

@@ -1,14 +1,16 @@
 """``birth_persistence``: a detection the birth gate holds back starts a *tentative* track
 (the calibrated OC-SORT's births, session 17; session 16 held the box back instead).
 
-A tentative track is what ByteTrack makes of every birth, an unconfirmed track: matched
-only after the confirmed tracks (a last IoU stage), never output, removed at its first miss,
-and confirmed once matched ``birth_persistence`` times after its birth frame. These tests pin
-that: an uncertain person is shown on the frame a certain one would be (after the first
-``min_hits`` frames, in which OC-SORT shows every confirmed track at once); a transient box
-never, and its track is gone at its first miss (a frame without detections included); a
-confirmed track keeps a detection a tentative one overlaps more; certain boxes as without
-the field; OC-SORT only (ByteTrack's births are unconfirmed tracks already).
+A tentative track is what ByteTrack makes of every birth, an unconfirmed track: on the
+frame after its birth matched only after the other tracks (a last IoU stage), in every stage
+once matched (session 18), never output, removed at its first miss, and confirmed once
+matched ``birth_persistence`` times after its birth frame. These tests pin that: an
+uncertain person is shown on the frame a certain one would be (after the first ``min_hits``
+frames, in which OC-SORT shows every confirmed track at once); a transient box never, and
+its track is gone at its first miss (a frame without detections included); a confirmed track
+keeps a detection a tentative one born last frame overlaps more, and loses it to one matched
+since; certain boxes as without the field; OC-SORT only (ByteTrack's births are unconfirmed
+tracks already).
 """
 
 from __future__ import annotations
@@ -101,6 +103,27 @@ def test_a_confirmed_track_keeps_a_detection_a_tentative_one_overlaps_more() -> 
     out = tracker.update(_frame([beside], u=0.03, person=False))
     assert out.ids.tolist() == [1] and tracker.num_tracks == 1
     np.testing.assert_allclose(out.boxes[0], beside)
+
+
+def test_matched_once_a_tentative_track_competes_in_every_stage() -> None:
+    # ByteTrack's rule for its unconfirmed tracks: only a track born last frame is matched
+    # after the others; from its first match on it competes (and still waits for
+    # birth_persistence matches to be shown, and dies at its first miss).
+    cfg = _calibrated_ocsort()
+    tracker = OCSORT(cfg)
+    _run(tracker, WARM)  # PERSON: track 1, confirmed
+    beside = PERSON + np.array([25.0, 0.0, 25.0, 0.0])  # IoU 1/3 with PERSON
+    tracker.update(_frame([beside]))  # `beside` starts tentative track 2
+    tracker.update(_frame([beside]))  # both matched: track 2's first match
+    # only `beside`: track 2 overlaps it most and now competes in the first round, so it
+    # takes it; track 1 is missed (kept, lost) and track 2, matched twice, is not shown yet
+    out = tracker.update(_frame([beside], u=0.03, person=False))
+    assert out.ids.tolist() == [] and tracker.num_tracks == 2
+    s = tracker._store
+    assert s.time_since_update[s.id == 2].tolist() == [0]
+    assert s.time_since_update[s.id == 1].tolist() == [1]
+    out = tracker.update(_frame([beside], u=0.03, person=False))  # its third match
+    assert out.ids.tolist() == [2]
 
 
 def test_certain_boxes_are_born_as_without_the_field() -> None:

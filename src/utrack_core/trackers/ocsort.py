@@ -506,9 +506,12 @@ class OCSORT:
         else:
             pred = np.zeros((0, 4))
 
-        tent = np.flatnonzero(s.tentative)
-        if len(tent):  # tentative tracks take what the confirmed ones leave (last stage)
-            conf = np.flatnonzero(~s.tentative)
+        # A tentative track born last frame takes what the others leave (a last stage);
+        # matched once, it competes in every stage (ByteTrack's rule for its unconfirmed).
+        fresh = s.tentative & (s.hit_streak == 0)
+        tent = np.flatnonzero(fresh)
+        if len(tent):
+            conf = np.flatnonzero(~fresh)
             matched, um_d, um_t = self._first_association(s, dets, high, pred[conf], conf)
             matched[:, 1], um_t = conf[matched[:, 1]], conf[um_t]
         else:
