@@ -316,9 +316,7 @@ class OCSORT:
         self, s: TrackStore, dets: Detections, det_idx: IntArray, trk_boxes: FloatArray,
         rows: IntArray | None = None,
     ) -> tuple[IntArray, IntArray, IntArray]:
-        """``associate``: IoU + velocity-direction consistency; returns (D, T)-indexed lists.
-
-        `rows`: the store rows of `trk_boxes` (None: every row); T indexes them."""
+        """``associate`` of `trk_boxes`, store rows `rows` (None: all); (D, T)-indexed."""
         cfg = self.config
         D, T = len(det_idx), len(trk_boxes)
         if T == 0:
