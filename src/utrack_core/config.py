@@ -192,7 +192,7 @@ class UncertaintyConfig:
         with ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
     refind_gate : float or None
         Occlusion (docs/occlusion.md): an association stage (the last but OC-SORT's one for
-        tentative tracks) between the confirmed tracks left unmatched and the high-score
+        tentative tracks born last frame) between the other tracks left unmatched and the high-score
         detections left over, by the squared Mahalanobis distance under ``H P H^T + R_det``
         of the track's *prediction*, whose ``P`` grows with every unobserved frame (``R_det``:
         see `gate_noise`); pairs above this gate (e.g. ``CHI2_4DOF_95``) are forbidden.
