@@ -109,15 +109,15 @@ def _area_filter(r: TrackResults, min_area: float) -> TrackResults:
 
 def _cache_name(label: str, cfg: Any) -> str:
     """Folder of a tracker's cached tracks: its label and a digest of its configuration and
-    of the trackers' source, so neither a preset that changes (session 17's calibrated
+    of the library's source, so neither a preset that changes (session 17's calibrated
     OC-SORT) nor a rule that changes under the same configuration (session 18's tentative
     tracks) is read from an older run."""
     import hashlib
 
-    import utrack_core.trackers as trackers_pkg
+    import utrack_core
 
     digest = hashlib.sha256(repr(cfg).encode())
-    for src in sorted(Path(trackers_pkg.__file__).parent.rglob("*.py")):
+    for src in sorted(Path(utrack_core.__file__).parent.rglob("*.py")):
         digest.update(src.read_bytes())
     return f"{label.replace(' ', '_')}_{digest.hexdigest()[:12]}"
 

@@ -287,3 +287,44 @@ def test_continuation_hiou_scores_the_cues_on_a_confuser(tmp_path: Path) -> None
                                   "gt": tmp_path / "gt"})
     assert out["pairs"] == 2 and out["confusers"] == 1
     assert out["hiou_right"] == 0.0 and out["score_right"] == 0.0
+
+
+@pytest.mark.parametrize("setting", ["tcm", "hmiou+tcm"])
+def test_tcm_on_ocsort_follows_tentative_tracks_that_compete(setting: str) -> None:
+    """The calibrated OC-SORT's tentative track skips the first round only on the frame
+    after its birth (session 18): once matched it competes, and the confidence term must
+    cover it (the subclass raised on such a track). One score for everybody: no change."""
+    cues = _bench()
+    cfg = uncertaintytrack("ocsort", variant="calibrated")  # birth gate 1.5
+
+    def cov(u: float, b: list[float]) -> np.ndarray:
+        w, h = b[2] - b[0], b[3] - b[1]
+        return np.diag([(u * w) ** 2, (u * h) ** 2, (u * w) ** 2, (u * h) ** 2])
+
+    person, far = [100.0, 100.0, 150.0, 250.0], [700.0, 100.0, 750.0, 250.0]
+    other = [400.0, 100.0, 450.0, 250.0]
+
+    def at(b: list[float], i: int) -> list[float]:
+        return [b[0] + 2 * i, b[1], b[2] + 2 * i, b[3]]
+
+    # two uncertain boxes (3 x the reference) start tentative tracks one frame apart, so
+    # a fresh one and one matched since its birth meet in the same frame
+    frames = [([person], [0.03])] * 3 + [([person, at(far, 0)], [0.03, 0.09])] + [
+        ([person, at(far, i), at(other, i)], [0.03, 0.09, 0.09]) for i in range(1, 6)
+    ]
+    plain = OCSORT(cfg)
+    make, context = cues.maker(setting)
+    with context:
+        cue = make(cfg)
+        competed = False
+        for boxes, us in frames:
+            covs = np.array([cov(u, b) for u, b in zip(us, boxes, strict=True)])
+            d = Detections(boxes=np.array(boxes), scores=np.full(len(boxes), 0.85),
+                           covariances=covs)
+            s = plain._store
+            competed |= bool((s.tentative & (s.hit_streak > 0)).any())
+            x, y = plain.update(d), cue.update(d)
+            np.testing.assert_array_equal(x.ids, y.ids)
+            np.testing.assert_array_equal(x.boxes, y.boxes)
+        assert competed  # a tentative track matched once took part in the first round
+        assert sorted(x.ids.tolist()) == [1, 2, 3]  # both confirmed by their third match

@@ -99,13 +99,13 @@ def test_a_confirmed_track_keeps_a_detection_a_tentative_one_overlaps_more() -> 
     tracker.update(_frame([beside]))  # PERSON matched; `beside` starts tentative track 2
     assert tracker.num_tracks == 2
     # only `beside` is detected: IoU 1 with track 2's box, 1/3 with track 1's. A tentative
-    # track takes what the confirmed ones leave, so track 1 keeps it and track 2 goes.
+    # track born last frame takes what the others leave, so track 1 keeps it, track 2 goes.
     out = tracker.update(_frame([beside], u=0.03, person=False))
     assert out.ids.tolist() == [1] and tracker.num_tracks == 1
     np.testing.assert_allclose(out.boxes[0], beside)
 
 
-def test_matched_once_a_tentative_track_competes_in_every_stage() -> None:
+def test_matched_once_a_tentative_track_competes_from_the_first_round_on() -> None:
     # ByteTrack's rule for its unconfirmed tracks: only a track born last frame is matched
     # after the others; from its first match on it competes (and still waits for
     # birth_persistence matches to be shown, and dies at its first miss).
