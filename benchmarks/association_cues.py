@@ -349,8 +349,7 @@ class TCMOCSORT(OCSORT):
             cost, iou = first(prev, hits, has_v, vel, det_boxes, det_scores, trk_boxes, inertia)
             pred = self._first
             if len(pred) != len(trk_boxes) and len(pred) == len(self._store):
-                st = self._store  # the first round skips tentative tracks born last frame
-                pred = pred[~(st.tentative & (st.hit_streak == 0))]
+                pred = pred[~ocsort_module._last_stage_only(self._store)]  # not in round 1
             if len(pred) != len(trk_boxes):
                 raise RuntimeError("tcm: a track was dropped before the first round")
             dif = np.abs(det_scores[:, None] - pred[None, :])

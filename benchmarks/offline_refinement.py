@@ -41,6 +41,7 @@ then refines the same finished tracks. Deterministic (no randomness; seed not us
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import sys
 import tempfile
@@ -114,12 +115,21 @@ def _cache_name(label: str, cfg: Any) -> str:
     tracks) is read from an older run."""
     import hashlib
 
+    digest = hashlib.sha256(repr(cfg).encode() + _source_digest())
+    return f"{label.replace(' ', '_')}_{digest.hexdigest()[:12]}"
+
+
+@functools.cache
+def _source_digest() -> bytes:
+    """SHA-256 of the library's source files, read once per run."""
+    import hashlib
+
     import utrack_core
 
-    digest = hashlib.sha256(repr(cfg).encode())
+    digest = hashlib.sha256()
     for src in sorted(Path(utrack_core.__file__).parent.rglob("*.py")):
         digest.update(src.read_bytes())
-    return f"{label.replace(' ', '_')}_{digest.hexdigest()[:12]}"
+    return digest.digest()
 
 
 def _cached(path: Path | None, build: Any) -> TrackResults:

@@ -78,6 +78,11 @@ def _spec(delta_t: int, dim: int = 7) -> dict[str, tuple[tuple[int, ...], object
     }
 
 
+def _last_stage_only(s: TrackStore) -> BoolArray:
+    """(T,) tentative tracks born last frame: matched after the others (ByteTrack's rule)."""
+    return np.asarray(s.tentative & (s.hit_streak == 0), dtype=bool)
+
+
 def _mask(n: int, idx: IntArray) -> BoolArray:
     m = np.zeros(n, dtype=bool)
     m[idx] = True
@@ -504,9 +509,7 @@ class OCSORT:
         else:
             pred = np.zeros((0, 4))
 
-        # A tentative track born last frame takes what the others leave (a last stage);
-        # matched once, it competes in every stage (ByteTrack's rule for its unconfirmed).
-        fresh = s.tentative & (s.hit_streak == 0)
+        fresh = _last_stage_only(s)  # matched once, a tentative track competes everywhere
         tent = np.flatnonzero(fresh)
         if len(tent):
             conf = np.flatnonzero(~fresh)
