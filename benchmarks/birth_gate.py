@@ -30,7 +30,11 @@ Parts (``--part``):
     MOT17 model, MOT15 in domain and PETS09-S2L1's second half (``--pets09-detections``:
     the ``pets09-person`` file of benchmarks/pets09_pipeline.py; the set is skipped
     without it). 0.5 ("half the box hidden") is the exemption fixed before the run; 0.25
-    shows the sensitivity.
+    shows the sensitivity. Two transfer sets without labels follow (session 19; not checks
+    of the issue, scored as the MOT15 sets): MOT17 half-val with a model fitted on all of
+    MOT15 train (Faster R-CNN boxes: the model is too cautious for YOLOX-X's), and
+    PETS09-S2L1's second half with the model fitted on all of MOT17 in place of the
+    ``pets09-person`` detector's own covariances (with ``--pets09-detections``).
 ``gates``
     The calibrated OC-SORT preset with its birth gate at each ``birth_max_uncertainty`` of
     :data:`GATES`, with and without ``birth_persistence`` (OC-SORT's ``min_hits``), against
@@ -143,10 +147,68 @@ def _datasets(args: argparse.Namespace) -> dict[str, tuple[Path, Path, list[str]
                                                 lambda f: cv._mot15_indomain_data(data, f)),
                                        0.0, "MOT15"),
     }
+    # Transfer without labels in the other direction (session 19; not checks of the issue):
+    # a model fitted on MOT15's Faster R-CNN boxes carried to MOT17's YOLOX-X, whose boxes
+    # are tighter (the model reads as ~10 times too cautious, the direction that costs the
+    # covariance filter), and the MOT17 model on the pets09-person detector.
+    out[TRANSFER_MOT17] = (*_cached(c, "mot17_mot15model", lambda f: _mot17_mot15_model(
+        f, data)), 100.0, "MOT17")
     if args.pets09_detections is not None:
         out["PETS09-S2L1 second half"] = (
             *_cached(c, "pets09", lambda f: _pets09(f, args.pets09_detections)), 0.0, "MOT15")
+        out[TRANSFER_PETS09] = (*_cached(c, "pets09_mot17model", lambda f: _pets09_mot17_model(
+            f, data, args.pets09_detections)), 0.0, "MOT15")
     return out
+
+
+#: The two transfer sets of session 19 (``protocol`` only; scored with the checks of the
+#: MOT15 sets: HOTA and IDF1 not lower, MOTA at least baseline - 0.1).
+TRANSFER_MOT17 = "Transfer: MOT17 half-val, MOT15 covariance model"
+TRANSFER_PETS09 = "Transfer: PETS09-S2L1 second half, MOT17 covariance model"
+
+
+def _model_fitted_on(sources: list[Any], halves: tuple[str, ...]) -> Any:
+    """A covariance model fitted on the given halves of every sequence of `sources`."""
+    fit = cv.MatchedDetections.concatenate([
+        collect_matches(s, split_frames(s.gt_dir, half)) for s in sources for half in halves])
+    return cv.fit_model(fit.features, fit.errors, fit.boxes)
+
+
+def _mot17_mot15_model(folder: Path, data: Path) -> tuple[Path, Path, list[str]]:
+    """MOT17 val halves (YOLOX-X) with the model fitted on all of MOT15 train."""
+    model = _model_fitted_on(find_sequences(data / "MOT15" / "detections" / "sort_frcnn",
+                                            data / "MOT15" / "train"), ("all",))
+    m17 = data / "MOT17"
+    sources = find_sequences(m17 / "detections" / "yolox_x_ablation", m17 / "train")
+    names = [s.name for s in sources]
+    gt = folder / "gt_val_half"
+    write_half_split_gt(m17 / "train", gt, split="second_half", sequences=names)
+    dets = folder / "dets"
+    dets.mkdir()
+    for s in sources:
+        info = read_seqinfo(s.gt_dir / "seqinfo.ini")
+        cv.apply_model(model, cv.second_half_detections(s, folder), dets / f"{s.name}.txt",
+                       (float(info.im_width), float(info.im_height)), min_score=0.1)
+    return dets, gt, names
+
+
+def _pets09_mot17_model(folder: Path, data: Path, detections: Path
+                        ) -> tuple[Path, Path, list[str]]:
+    """PETS09-S2L1's second half (`pets09-person`) with the model fitted on all of MOT17
+    (both halves, as the MOT15 transfer set) in place of the detector's own covariances."""
+    import pets09_pipeline as pp
+
+    m17 = data / "MOT17"
+    model = _model_fitted_on(find_sequences(m17 / "detections" / "yolox_x_ablation",
+                                            m17 / "train"), ("first_half", "second_half"))
+    (folder / "own").mkdir()
+    own, gt, names = _pets09(folder / "own", detections)
+    dets = folder / "dets"
+    dets.mkdir()
+    info = read_seqinfo(gt / pp.SEQ / "seqinfo.ini")
+    cv.apply_model(model, own / f"{pp.SEQ}.txt", dets / f"{pp.SEQ}.txt",
+                   (float(info.im_width), float(info.im_height)), min_score=0.1)
+    return dets, gt, names
 
 
 def _configs(tr: str) -> list[tuple[str, Any]]:
@@ -171,12 +233,12 @@ def _configs(tr: str) -> list[tuple[str, Any]]:
                  part("calibrated, the gate alone (before session 16)", birth_persistence=None,
                       refind_gate=None),
                  part("calibrated + birth hold-back", birth_suppression_gate=CHI2_4DOF_95)]
-    if tr == "bytetrack":  # the preset's two parts apart, and its scale guard
+    if tr == "bytetrack":  # the preset's parts apart: its birth gate, its scale guard
         rows += [
             ("calibrated without the birth gate", dataclasses.replace(
                 cal, uncertainty=dataclasses.replace(cal.uncertainty, birth_max_uncertainty=None))),
-            ("calibrated + guarded scale", dataclasses.replace(
-                cal, uncertainty=dataclasses.replace(cal.uncertainty, covariance_scale="guarded"))),
+            ("calibrated, R as given (before session 19)", dataclasses.replace(
+                cal, uncertainty=dataclasses.replace(cal.uncertainty, covariance_scale="fixed"))),
         ]
     return rows
 

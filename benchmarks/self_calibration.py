@@ -102,7 +102,7 @@ class _Recorder(OnlineNoiseScale):
 
 
 def _configs() -> list[tuple[str, Any, SelfCalibrationConfig | None]]:
-    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    cal = _as_given()
     online = dataclasses.replace(cal, uncertainty=dataclasses.replace(
         cal.uncertainty, covariance_scale="online"))
     return [
@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
                 c = fits["measurement"]["scale"]
             if "unlabelled" in parts:
                 scaled = _scaled_copy(dets, names, c, Path(tmp_s) / f"{name}_scaled")
-                cal = uncertaintytrack("bytetrack", variant="calibrated")
+                cal = _as_given()
                 jobs = [("bytetrack", "fixed (as given)", cal, dets, gt, names, min_area, bench),
                         ("bytetrack", f"unlabelled c = {c:.3g}", cal, scaled, gt, names,
                          min_area, bench)]
@@ -254,14 +254,15 @@ SCALES = (1 / 16, 1 / 4, 1.0, 4.0, 16.0)
 def _scale_part(dets: Path, gt: Path, names: list[str], min_area: float, bench: str,
                 tmp: Path, workers: int) -> list[dict[str, Any]]:
     """Both baselines once, then per k the calibrated rows on the covariances times k."""
-    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    cal = _as_given()
     rows: list[tuple[str, Any, Any]] = [("ByteTrack baseline", baseline("bytetrack"), None),
                                         ("OC-SORT baseline", baseline("ocsort"), None)]
     for k in SCALES:
         rows += [("calibrated ByteTrack, R as given", cal, k),
                  ("calibrated ByteTrack, online_measurement",
                   _with(cal, SelfCalibrationConfig(statistic="measurement")), k),
-                 ("calibrated ByteTrack, guarded", _mode(cal, "guarded"), k),
+                 ("calibrated ByteTrack, guarded (the preset since session 19)",
+                  _mode(cal, "guarded"), k),
                  ("calibrated OC-SORT", uncertaintytrack("ocsort", variant="calibrated"), k)]
     folders = {k: dets if k == 1.0 else _scaled_copy(dets, names, k, tmp / f"{k:g}")
                for k in SCALES}
@@ -288,7 +289,7 @@ def _load(dets: Path, gt: Path, names: list[str]) -> list[list[tuple[int, Any]]]
 
 def _unlabelled_fits(seqs: list[Any]) -> dict[str, Any]:
     """`fit_unlabelled_scale` with both statistics (a statistic at its bound is recorded)."""
-    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    cal = _as_given()
     out: dict[str, Any] = {}
     for stat in ("measurement", "innovation"):
         t = time.perf_counter()
@@ -326,7 +327,7 @@ def _scaled_copy(dets: Path, names: list[str], c: float, out: Path) -> Path:
 def _nees_part(seqs: list[Any], gt: Path, names: list[str], c: float,
                reference: list[Any] | None) -> list[dict[str, Any]]:
     """NEES of the updated tracks against their IoU >= 0.5 ground truth, per R scale."""
-    cal = uncertaintytrack("bytetrack", variant="calibrated")
+    cal = _as_given()
     rows = [("fixed (as given)", cal, 1.0, seqs),
             ("online, innovation NIS", _configs()[1][1], 1.0, seqs),
             ("online, measurement NIS", _with(cal, SelfCalibrationConfig(
@@ -375,6 +376,12 @@ def _frame_nees(tracks: Any, truth: Any) -> Any:
 def _with(cfg: Any, sc: SelfCalibrationConfig) -> Any:
     """`cfg` whose online estimator uses `sc` (the statistic is not an UncertaintyConfig field)."""
     return _mode(cfg, "online" if sc.statistic == "innovation" else "online_measurement")
+
+
+def _as_given() -> Any:
+    """The calibrated ByteTrack with the detector's R as given (``covariance_scale="fixed"``):
+    the preset before session 19, which made ``"guarded"`` the preset."""
+    return _mode(uncertaintytrack("bytetrack", variant="calibrated"), "fixed")
 
 
 def _mode(cfg: Any, mode: str) -> Any:

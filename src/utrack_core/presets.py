@@ -137,7 +137,9 @@ def uncertaintytrack(
     variant : {"paper", "calibrated"}, keyword-only
         ``"paper"``: the four extensions with the paper's values (SPEC 2-7).
         ``"calibrated"``: for calibrated covariances. ByteTrack: the covariance Kalman
-        filter (``measurement_noise="jacobian"``) and births gated by relative
+        filter (``measurement_noise="jacobian"``) with its scale guarded online
+        (``covariance_scale="guarded"``: R shrunk where the innovations read it as more
+        than four times too large; as given elsewhere) and births gated by relative
         uncertainty (``birth_max_uncertainty=2.0``); no ellipse filter, no relaxation.
         OC-SORT: SORT's own Kalman filter (in ``[cx, cy, s, r]`` the detector covariance
         costs identities, with SORT's or size-scaled motion noise) and the birth
@@ -198,4 +200,7 @@ def _calibrated(tracker: str) -> UncertaintyConfig:
         return UncertaintyConfig(birth_max_uncertainty=gate,
                                  birth_persistence=OCSORTConfig().min_hits,
                                  refind_gate=CHI2_4DOF_95, gate_noise="tracker")
-    return UncertaintyConfig(measurement_noise="jacobian", birth_max_uncertainty=gate)
+    # The detector's R, shrunk where its own innovations read it as several times too large
+    # (a covariance model carried to a more precise detector; session 19).
+    return UncertaintyConfig(measurement_noise="jacobian", birth_max_uncertainty=gate,
+                             covariance_scale="guarded")

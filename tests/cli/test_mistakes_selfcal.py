@@ -46,7 +46,9 @@ def test_online_scale_runs_and_changes_the_tracks(
 ) -> None:
     fixed, online = tmp_path / "fixed.txt", tmp_path / "online.txt"
     common = ["track", *UT, "--detections", cov_file, "--quiet"]
-    assert run(capsys, *common, "--output", fixed)[0] == 0
+    # (the preset itself is "guarded" since session 19: compare with R as given)
+    assert run(capsys, *common, "--output", fixed,
+               "--set", "uncertainty.covariance_scale=fixed")[0] == 0
     code, _, err = run(capsys, *common, "--output", online,
                        "--set", f"uncertainty.covariance_scale={mode}")
     assert code == 0, err

@@ -211,6 +211,7 @@ def test_calibrated_presets():
     assert not b.uncertainty.ellipse_filter
     assert not b.uncertainty.relaxation
     assert b.uncertainty.birth_max_uncertainty == CALIBRATED_BIRTH_MAX_UNCERTAINTY["bytetrack"]
+    assert b.uncertainty.covariance_scale == "guarded"  # session 19 (see test_selfcal.py)
     o = uncertaintytrack("ocsort", variant="calibrated")
     assert o.uncertainty.measurement_noise == "fixed"
     assert o.uncertainty.birth_max_uncertainty == CALIBRATED_BIRTH_MAX_UNCERTAINTY["ocsort"]

@@ -41,13 +41,15 @@ BOX_DECIMALS, COV_DECIMALS = 4, 3
 #: frames an ordinary birth would be shown, and its re-find gate passes no pair on these
 #: 262 frames (test_the_calibrated_ocsort_uses_its_gate_on_the_sample pins the tentative
 #: tracks; tests/trackers/test_birth_persistence.py and test_occlusion.py the mechanisms).
+#: Session 19 changed the calibrated ByteTrack deliberately (``covariance_scale="guarded"``:
+#: 27ffb7a8... before; on the sample the guard fires on some frames, HOTA 68.11 -> 68.09).
 EXPECTED = {
     "bytetrack/mot17":
         "617d66c923a6430e0b7a08a38755a9874b20069689267e21ee4002b4d4fa3cf8",
     "ut-bytetrack/mot17/paper":
         "1319b59a73281dd7db4fecfe030316a1933ec906b6196f853f5f8a42495eedd8",
     "ut-bytetrack/mot17/calibrated":
-        "27ffb7a871d7048e7fa7274e119892cf195251de7e85a8c4e6408e4cb4e911f1",
+        "3412e274e3aaed2d617141e3c55720d04fdd5a6eff4ece5c1775271b83c620c3",
     "ut-bytetrack/mot17/paper-released":
         "c19d42234711ef6a9a7405a4bd76073869fde949c00ef69a76164720cbc9533a",
     "bytetrack/bdd100k":
@@ -55,7 +57,7 @@ EXPECTED = {
     "ut-bytetrack/bdd100k/paper":
         "d3f4ee50043333a6ae8dacdf71b610eb22a92eb6f972b630361ce5390b00f494",
     "ut-bytetrack/bdd100k/calibrated":
-        "27ffb7a871d7048e7fa7274e119892cf195251de7e85a8c4e6408e4cb4e911f1",
+        "3412e274e3aaed2d617141e3c55720d04fdd5a6eff4ece5c1775271b83c620c3",
     "ut-bytetrack/bdd100k/paper-released":
         "2b2af12975b948adb1da8727c914be91033628e5a5664c63b7727c8e05ab9342",
     "ocsort/mot17":

@@ -138,3 +138,16 @@ def test_unknown_mode_is_refused() -> None:
         "covariance_scale must be 'fixed', 'online', 'online_measurement' or 'guarded', "
         "got 'auto'"
     )
+
+
+def test_the_calibrated_preset_is_the_guarded_tracker(frames: Any) -> None:
+    """Since session 19 the calibrated ByteTrack preset guards its scale: on a model 16
+    times too cautious it gives the guarded tracks, not those of R as given."""
+    tracker = build_tracker(uncertaintytrack("bytetrack", variant="calibrated"))
+    out = []
+    for b, s, c in frames:
+        t = tracker.update(Detections(boxes=b, scores=s, covariances=c * 16.0))
+        out.append((t.ids.tolist(), t.boxes.round(6).tolist()))
+    assert tracker.covariance_scale < 0.5
+    assert out == _run("guarded", frames, k=16.0)[1]
+    assert out != _run("fixed", frames, k=16.0)[1]
