@@ -12,7 +12,9 @@ import pytest
 
 from utrack_core.calibration import DomainShiftWarning
 from utrack_core.io import read_detections, read_mot_ground_truth
+from utrack_core.trackers._relative import relative_uncertainty
 
+from ..conftest import shared_path
 from . import bench_module
 
 
@@ -70,3 +72,44 @@ def test_no_label_of_the_scored_half_reaches_the_model(tmp_path) -> None:
                                     / "gt" / "gt.txt"))
     gb = dict(read_mot_ground_truth(gt_wild / "SEQ-01" / "gt" / "gt.txt"))
     assert not np.array_equal(ga[1].boxes, gb[1].boxes)
+
+
+def test_the_reverse_transfer_set_carries_a_mot15_model_to_mot17(tmp_path) -> None:
+    """Session 19's transfer set: the val halves' own YOLOX-X boxes and scores, with the
+    covariances of a model that saw MOT15 only (another detector), so neither the boxes nor
+    a MOT17 label shaped them."""
+    data = shared_path("data")
+    shared_path("data", "MOT15", "train")
+    shared_path("data", "MOT17", "train")
+    bg = bench_module("birth_gate")
+    cv = bench_module("calibrated_variant")
+    with pytest.warns(DomainShiftWarning):  # YOLOX-X scores lie below MOT15's fit range
+        dets, gt, names = bg._mot17_mot15_model(tmp_path / "t", data)
+    assert len(names) == 7 and all(n.startswith("MOT17-") for n in names)
+    src = {s.name: s for s in cv.find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
+                                                data / "MOT17" / "train")}
+    seq = names[0]
+    raw = cv.second_half_detections(src[seq], tmp_path)
+    plain = [d for _, d in read_detections(raw)]
+    built = [d for _, d in read_detections(dets / f"{seq}.txt")]
+    keep = [d.scores >= 0.1 for d in plain]  # apply's --min-score
+    assert len(built) == len(plain)
+    for p, b, k in zip(plain, built, keep, strict=True):
+        np.testing.assert_array_equal(p.boxes[k], b.boxes)
+        np.testing.assert_array_equal(p.scores[k], b.scores)
+        assert b.covariances is not None
+    frames = [f for f, _ in read_mot_ground_truth(gt / seq / "gt" / "gt.txt")]
+    assert min(frames) == 1  # the val half, renumbered from 1
+    # the model is MOT15's: a MOT17-fitted (LOO) model gives other covariances
+    with pytest.warns(DomainShiftWarning):
+        loo, _, _ = cv._mot17_data(data, tmp_path / "loo")
+    other = [d for _, d in read_detections(loo / f"{seq}.txt")]
+
+    def spread(frames):  # geometric mean of the relative corner std of confident boxes
+        u = np.concatenate([relative_uncertainty(d.boxes[d.scores > 0.6],
+                                                 d.covariances[d.scores > 0.6]) for d in frames])
+        return float(np.exp(np.log(u).mean()))
+
+    # MOT15's Faster R-CNN boxes are looser: its model is the too-cautious one the docs say
+    # (measured on MOT17-02: 2.8 times the LOO models' spread)
+    assert spread(built) > 2.0 * spread(other)

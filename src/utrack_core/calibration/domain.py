@@ -211,8 +211,8 @@ class DomainReport:
             "are extrapolated (within the spread the model fitted). The model is fitted per "
             "detector and domain: utrack calibrate "
             "fit on labelled sequences of this detector; without labels, rescale it (utrack "
-            "calibrate fit --unlabelled) or track with --set "
-            "uncertainty.covariance_scale=guarded (docs/calibration.md)"
+            "calibrate fit --unlabelled) or track with uncertainty.covariance_scale=guarded "
+            "(the calibrated ut-bytetrack preset's; docs/calibration.md)"
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -45,9 +45,9 @@ EXAMPLES = """examples:
   utrack track --tracker ut-bytetrack --detections dets/ --output res/ --offline \\
       --results-format native        # refined boxes with their (smoothed) covariances
   utrack track --tracker ut-bytetrack --variant calibrated --detections dets/ --output res/ \\
-      --set uncertainty.covariance_scale=guarded   # a covariance model from another
-                                     # detector: shrink R where the tracker's own
-                                     # innovations say it is too large (docs/calibration.md)
+      --set uncertainty.covariance_scale=fixed   # the detector's R as given; the preset
+                                     # shrinks it where the tracker's own innovations
+                                     # say it is too large (docs/calibration.md)
   utrack track --tracker bytetrack --detections dets/ --output res/ \\
       --set uncertainty.refind_gate=9.4877   # occlusion options, off by default: re-find
                                      # by the grown covariance (in the calibrated OC-SORT
