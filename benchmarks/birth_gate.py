@@ -21,7 +21,8 @@ Parts (``--part``):
     The checks of issue #29 for both trackers, each row against its own baseline:
     baseline, its NSA control (``measurement_noise="nsa"``), the calibrated preset and the
     preset with ``birth_occlusion_exempt`` 0.25 / 0.5; for ByteTrack also the preset
-    without its birth gate and with ``covariance_scale="guarded"``; for OC-SORT also the
+    without its birth gate and with the detector's R as given (``covariance_scale="fixed"``,
+    the preset before session 19, which guards the scale); for OC-SORT also the
     preset's parts apart: without its re-find stage (``refind_gate``), without its tentative
     births (``birth_persistence=None``: an uncertain detection held back for as long as it
     stays uncertain), the gate alone (the preset before session 16), and with
@@ -40,7 +41,7 @@ Parts (``--part``):
     :data:`GATES`, with and without ``birth_persistence`` (OC-SORT's ``min_hits``), against
     the baseline, on every set (with ``--in-sequence``: on the in-sequence sets).
 ``--in-sequence``
-    Instead of those four sets: MOT17's val halves and MOT15's second halves, each
+    Instead of the other sets: MOT17's val halves and MOT15's second halves, each
     sequence's covariance model fitted on its *own* first half (its ground truth) and
     applied to its second half: the protocol of issue #29's held-out crowded sequence.
 
@@ -482,7 +483,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--part", choices=["all", "anatomy", "protocol", "gates"], default="all")
     p.add_argument("--workers", type=int, default=2, help="rows scored in parallel")
     p.add_argument("--in-sequence", action="store_true",
-                   help="instead of the four sets: MOT17 and MOT15 second halves, each "
+                   help="instead of the other sets: MOT17 and MOT15 second halves, each "
                         "sequence's covariances fitted on its own first half")
     args = p.parse_args(argv)
     for need in (args.data / "MOT17" / "train", args.data / "MOT15" / "train"):

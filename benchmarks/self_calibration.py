@@ -16,6 +16,9 @@ builds them:
 ``pets09``  PETS09-S2L1 second half (gt frames 399-795) with a probabilistic detector's own
             covariances (``--pets-detections``: the ``pets09-person`` file that
             benchmarks/pets09_pipeline.py writes), renumbered from 1.
+``mot17-mot15model``  MOT17 half-val with a model fitted on all of MOT15 train: another
+            detector's model, too cautious for YOLOX-X (session 19; benchmarks/birth_gate.py
+            builds it).
 
 ``--part nis``: per set, the NIS ``z^T S^-1 z`` (``S = H P H^T + R``, chi2(4): median
 3.357, mean 4) and ``z^T R^-1 z`` of the confident matches (score > 0.6, IoU >= 0.5 with
@@ -32,7 +35,8 @@ model: the scaled model's covariances are the model's times ``c``).
 ``--part nees``: NEES ``e^T P^-1 e`` (:func:`utrack_core.consistency.nees`) of the tracks
 updated in a frame (posterior xyxy box and covariance) against the ground-truth box they match
 (IoU >= 0.5, Hungarian; MOT17 pedestrians, MOT15 non-ignored rows), chi2(4), for the
-covariances as given, both online scales and the unlabelled scale.
+covariances as given, both online scales, the guarded one (the calibrated ByteTrack preset
+since session 19; also a ``--part track`` row) and the unlabelled scale.
 ``--part scale``: a covariance model of the wrong scale, isolated from one of the wrong shape:
 every covariance of a set times k in ``SCALES`` (powers of two, so the products are exact),
 tracked by the calibrated ByteTrack with the R as given, with ``"online_measurement"``
@@ -59,6 +63,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _bench import SHARED, environment, print_environment, save_json, table
+from birth_gate import _mot17_mot15_model
 from calibrated_variant import (
     _mot15_data,
     _mot15_indomain_data,
@@ -185,7 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     makers = {"mot17": (_mot17_data, 100.0, "MOT17"), "mot15": (_mot15_data, 0.0, "MOT15"),
               "mot15-indomain": (_mot15_indomain_data, 0.0, "MOT15"),
               "pets09": (lambda _data, tmp: _pets09_data(args.pets_detections, tmp), 0.0,
-                         "MOT15")}
+                         "MOT15"),
+              "mot17-mot15model": (lambda data, tmp: _mot17_mot15_model(tmp / "m1715", data),
+                                   100.0, "MOT17")}
     res: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp_s:
         for name in args.sets.split(","):
@@ -198,9 +205,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"\n{name}: tracking")
                 jobs = [("bytetrack", lab, cfg if sc is None else _with(cfg, sc), dets, gt,
                          names, min_area, bench) for lab, cfg, sc in _configs()]
-                jobs[0] = ("bytetrack", "fixed (as given)",
-                           uncertaintytrack("bytetrack", variant="calibrated"), dets, gt, names,
+                jobs[0] = ("bytetrack", "fixed (as given)", _as_given(), dets, gt, names,
                            min_area, bench)
+                jobs.append(("bytetrack", "guarded (the preset since session 19)",
+                             _mode(_as_given(), "guarded"), dets, gt, names, min_area, bench))
                 recs = _run(jobs, args.workers)
                 res[f"{name} track"] = recs
                 print(table(["row", *COLUMNS], [[r["label"], *[r[k] for k in COLUMNS]]
@@ -332,6 +340,7 @@ def _nees_part(seqs: list[Any], gt: Path, names: list[str], c: float,
             ("online, innovation NIS", _configs()[1][1], 1.0, seqs),
             ("online, measurement NIS", _with(cal, SelfCalibrationConfig(
                 statistic="measurement")), 1.0, seqs),
+            ("guarded (the preset since session 19)", _mode(cal, "guarded"), 1.0, seqs),
             (f"unlabelled c = {c:.3g}", cal, c, seqs)]
     if reference is not None:
         rows.append(("in-domain labelled models", cal, 1.0, reference))

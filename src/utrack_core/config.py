@@ -188,8 +188,9 @@ class UncertaintyConfig:
         statistic's estimate used only to *shrink* R, by ``min(1, c / 0.25)``
         (``SelfCalibrationConfig.guard``): R as given wherever the innovations are
         consistent with a calibrated R, a smaller one where they say it is several times
-        too large (an under-confident model, which costs the fixed filter most). ByteTrack
-        with ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
+        too large (an under-confident model, which costs the fixed filter most); the
+        calibrated ByteTrack preset's since session 19. ByteTrack with
+        ``measurement_noise="jacobian"``/``"released"`` only: OC-SORT raises.
     refind_gate : float or None
         Occlusion (docs/occlusion.md): an association stage (the last but OC-SORT's one for
         tentative tracks born last frame) between the other tracks left unmatched and the high-score

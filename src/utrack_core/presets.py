@@ -13,11 +13,14 @@ detections and its relaxation stage re-finds lost tracks on low-score boxes
 (docs/results_mot17.md); the calibrated variant keeps what pays and uses the uncertainty
 where it does not cost detections: an uncertain detection may update a track but does not
 start one (OC-SORT's starts a tentative track, shown once confirmed by ``min_hits`` matches;
-OC-SORT also re-finds lost tracks by their grown covariance). Its
+OC-SORT also re-finds lost tracks by their grown covariance; ByteTrack's Kalman filter
+guards the covariances' scale online). Its
 settings were chosen on MOT17 half-val, with leave-one-sequence-out covariances and (OC-SORT's
 births and re-find stage) with covariances fitted on each sequence's own first half too;
 MOT15 and PETS09 check that they transfer (docs/results_mot17.md; session 17 compared its
-OC-SORT candidates on MOT15 as well, so MOT15 is no clean hold-out for that choice).
+OC-SORT candidates on MOT15 as well, so MOT15 is no clean hold-out for that choice). The
+scale guard (session 19) ties on MOT17 and was chosen for the transfer to another
+detector's covariance model (MOT17 with a model fitted on MOT15).
 """
 
 from __future__ import annotations

@@ -7,11 +7,13 @@ are the second half only, and the covariance model never sees a label of that ha
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from utrack_core.calibration import DomainShiftWarning
-from utrack_core.io import read_detections, read_mot_ground_truth
+from utrack_core.io import read_detections, read_mot_ground_truth, read_seqinfo
 from utrack_core.trackers._relative import relative_uncertainty
 
 from ..conftest import shared_path
@@ -99,7 +101,8 @@ def test_the_reverse_transfer_set_carries_a_mot15_model_to_mot17(tmp_path) -> No
         np.testing.assert_array_equal(p.scores[k], b.scores)
         assert b.covariances is not None
     frames = [f for f, _ in read_mot_ground_truth(gt / seq / "gt" / "gt.txt")]
-    assert min(frames) == 1  # the val half, renumbered from 1
+    n = read_seqinfo(data / "MOT17" / "train" / seq / "seqinfo.ini").seq_length
+    assert (min(frames), max(frames)) == (1, n - (n // 2 + 1))  # the val half, renumbered
     # the model is MOT15's: a MOT17-fitted (LOO) model gives other covariances
     with pytest.warns(DomainShiftWarning):
         loo, _, _ = cv._mot17_data(data, tmp_path / "loo")
@@ -113,3 +116,15 @@ def test_the_reverse_transfer_set_carries_a_mot15_model_to_mot17(tmp_path) -> No
     # MOT15's Faster R-CNN boxes are looser: its model is the too-cautious one the docs say
     # (measured on MOT17-02: 2.8 times the LOO models' spread)
     assert spread(built) > 2.0 * spread(other)
+
+
+def test_rows_named_r_as_given_take_the_detector_r_unscaled() -> None:
+    """Since session 19 the calibrated ByteTrack preset guards its scale: the benchmark rows
+    that compare with the detector's R as given must say covariance_scale="fixed"."""
+    rows = dict(bench_module("birth_gate")._configs("bytetrack"))
+    assert rows["calibrated preset"].uncertainty.covariance_scale == "guarded"
+    given = rows["calibrated, R as given (before session 19)"]
+    assert given.uncertainty.covariance_scale == "fixed"
+    assert given == dataclasses.replace(rows["calibrated preset"], uncertainty=dataclasses.replace(
+        rows["calibrated preset"].uncertainty, covariance_scale="fixed"))
+    assert bench_module("self_calibration")._as_given() == given

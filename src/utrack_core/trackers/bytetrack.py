@@ -155,7 +155,7 @@ class ByteTrack:
 
     @property
     def covariance_scale(self) -> float:
-        """The factor on the detector's R (``covariance_scale="online"``; else 1)."""
+        """The factor on the detector's R (``covariance_scale`` online modes; else 1)."""
         return 1.0 if self._selfcal is None else self._selfcal.scale
 
     @property
