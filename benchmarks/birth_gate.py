@@ -168,17 +168,10 @@ TRANSFER_MOT17 = "Transfer: MOT17 half-val, MOT15 covariance model"
 TRANSFER_PETS09 = "Transfer: PETS09-S2L1 second half, MOT17 covariance model"
 
 
-def _model_fitted_on(sources: list[Any], halves: tuple[str, ...]) -> Any:
-    """A covariance model fitted on the given halves of every sequence of `sources`."""
-    fit = cv.MatchedDetections.concatenate([
-        collect_matches(s, split_frames(s.gt_dir, half)) for s in sources for half in halves])
-    return cv.fit_model(fit.features, fit.errors, fit.boxes)
-
-
 def _mot17_mot15_model(folder: Path, data: Path) -> tuple[Path, Path, list[str]]:
     """MOT17 val halves (YOLOX-X) with the model fitted on all of MOT15 train."""
-    model = _model_fitted_on(find_sequences(data / "MOT15" / "detections" / "sort_frcnn",
-                                            data / "MOT15" / "train"), ("all",))
+    model = cv.model_fitted_on(find_sequences(data / "MOT15" / "detections" / "sort_frcnn",
+                                              data / "MOT15" / "train"), ("all",))
     m17 = data / "MOT17"
     sources = find_sequences(m17 / "detections" / "yolox_x_ablation", m17 / "train")
     names = [s.name for s in sources]
@@ -199,9 +192,7 @@ def _pets09_mot17_model(folder: Path, data: Path, detections: Path
     (both halves, as the MOT15 transfer set) in place of the detector's own covariances."""
     import pets09_pipeline as pp
 
-    m17 = data / "MOT17"
-    model = _model_fitted_on(find_sequences(m17 / "detections" / "yolox_x_ablation",
-                                            m17 / "train"), ("first_half", "second_half"))
+    model = cv.mot17_model(data)
     (folder / "own").mkdir()
     own, gt, names = _pets09(folder / "own", detections)
     dets = folder / "dets"

@@ -406,15 +406,23 @@ def _temporal_share(data: Path) -> dict[str, float]:
     return out
 
 
+def model_fitted_on(sources: list[Any], halves: tuple[str, ...]) -> Any:
+    """A covariance model fitted on the given halves of every sequence of `sources`."""
+    fit = MatchedDetections.concatenate([
+        collect_matches(s, split_frames(s.gt_dir, half)) for s in sources for half in halves
+    ])
+    return fit_model(fit.features, fit.errors, fit.boxes)
+
+
+def mot17_model(data: Path) -> Any:
+    """The covariance model fitted on both halves of every MOT17 train sequence."""
+    return model_fitted_on(find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
+                                          data / "MOT17" / "train"), ("first_half", "second_half"))
+
+
 def _mot15_data(data: Path, tmp: Path) -> tuple[Path, Path, list[str]]:
     """MOT15 SORT-FRCNN detections with a covariance model fitted on all of MOT17."""
-    sources = find_sequences(data / "MOT17" / "detections" / "yolox_x_ablation",
-                             data / "MOT17" / "train")
-    fit = MatchedDetections.concatenate([
-        collect_matches(s, split_frames(s.gt_dir, half))
-        for s in sources for half in ("first_half", "second_half")
-    ])
-    model = fit_model(fit.features, fit.errors, fit.boxes)
+    model = mot17_model(data)
     gt = data / "MOT15" / "train"
     names = sorted(p.name for p in gt.iterdir() if (p / "seqinfo.ini").is_file())
     dets = tmp / "dets15"
